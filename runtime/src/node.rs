@@ -1,0 +1,330 @@
+//! The node contract: a node kind declares its ports and parameters up front and builds nodes;
+//! a node processes one frame at a time, in order, and has optional lifecycle hooks.
+
+use crate::error::{BuildError, NodeError};
+use crate::message::{Message, Packet, PortType};
+use crate::params::{ParamSpec, Params};
+use std::any::Any;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// What a node tells the runtime after `process`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// The frame was processed; outputs are delivered.
+    Continue,
+    /// Only meaningful for sources (nodes without inputs): there is no frame at this index, the
+    /// stream has ended. Outputs set during this call are discarded.
+    EndOfStream,
+}
+
+/// A stage of a pipeline.
+///
+/// The runtime calls `start` once, then `process` once per frame with strictly increasing frame
+/// indices (0, 1, 2, …) — never concurrently for one node — and finally `finish` exactly once,
+/// whether the run ended normally, failed elsewhere, or was interrupted.
+pub trait Node: Send {
+    /// Processes one frame: read `inputs`, write `outputs`. An output left unset is delivered as
+    /// an explicit "nothing". Returning an error stops the whole graph; the error is reported
+    /// with this node's id and the frame index.
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError>;
+
+    /// Called once before the first frame. An error stops the graph before any frame runs.
+    fn start(&mut self) -> Result<(), NodeError> {
+        Ok(())
+    }
+
+    /// Called once at the end, also after an error elsewhere or an interrupt: sinks flush and
+    /// close their files here. An error is reported but every other node still finishes.
+    fn finish(&mut self) -> Result<(), NodeError> {
+        Ok(())
+    }
+
+    /// For sources: how many frames the stream will have, if known (drives the progress bar).
+    fn expected_frames(&self) -> Option<u64> {
+        None
+    }
+
+    /// A one-line summary printed at the end of a run (for example a metrics sink's table), if
+    /// the node has one.
+    fn summary(&self) -> Option<String> {
+        None
+    }
+}
+
+/// Per-frame context handed to `process`.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameContext<'a> {
+    /// Frame index, from 0.
+    pub frame: u64,
+    /// The node's id in the graph.
+    pub node_id: &'a str,
+}
+
+/// An input port declaration.
+#[derive(Clone, Debug)]
+pub struct InputSpec {
+    /// Port name (unique among the node's inputs).
+    pub name: &'static str,
+    /// Message type it accepts.
+    pub ty: PortType,
+    /// Whether the graph must connect it.
+    pub required: bool,
+    /// One line on what the port receives.
+    pub doc: &'static str,
+}
+
+impl InputSpec {
+    /// A required input of message type `T`.
+    pub fn required<T: Message>(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            name,
+            ty: PortType::of::<T>(),
+            required: true,
+            doc,
+        }
+    }
+    /// An optional input of message type `T`: when unconnected it always receives "nothing".
+    pub fn optional<T: Message>(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            required: false,
+            ..Self::required::<T>(name, doc)
+        }
+    }
+}
+
+/// An output port declaration.
+#[derive(Clone, Debug)]
+pub struct OutputSpec {
+    /// Port name (unique among the node's outputs).
+    pub name: &'static str,
+    /// Message type it carries.
+    pub ty: PortType,
+    /// One line on what the port sends.
+    pub doc: &'static str,
+}
+
+impl OutputSpec {
+    /// An output of message type `T`.
+    pub fn of<T: Message>(name: &'static str, doc: &'static str) -> Self {
+        OutputSpec {
+            name,
+            ty: PortType::of::<T>(),
+            doc,
+        }
+    }
+}
+
+/// What a node's constructor gets besides its parameters.
+#[derive(Clone, Debug)]
+pub struct BuildContext {
+    /// The node's id in the graph.
+    pub node_id: String,
+    /// Folder where sinks write their files (created by the caller).
+    pub out_dir: PathBuf,
+    /// Folder of the graph file, against which relative paths in parameters are resolved.
+    pub base_dir: PathBuf,
+}
+
+impl BuildContext {
+    /// Resolves a path parameter: relative paths are taken from the working directory when they
+    /// exist there, otherwise from the graph file's folder.
+    pub fn resolve_path(&self, p: &str) -> PathBuf {
+        let path = PathBuf::from(p);
+        if path.is_absolute() || path.exists() {
+            path
+        } else {
+            self.base_dir.join(path)
+        }
+    }
+
+    /// A path inside the output folder.
+    pub fn out_path(&self, file: &str) -> PathBuf {
+        self.out_dir.join(file)
+    }
+}
+
+/// Builds a node of one kind from checked parameters.
+pub type NodeFactory = Arc<dyn Fn(&BuildContext, &Params) -> Result<Box<dyn Node>, BuildError> + Send + Sync>;
+
+/// A node kind: its name, documentation, ports, parameters and constructor.
+#[derive(Clone)]
+pub struct NodeKind {
+    /// Name used as `kind:` in graph files.
+    pub name: &'static str,
+    /// One line on what the node does.
+    pub doc: &'static str,
+    /// Input ports.
+    pub inputs: Vec<InputSpec>,
+    /// Output ports.
+    pub outputs: Vec<OutputSpec>,
+    /// Parameters.
+    pub params: Vec<ParamSpec>,
+    /// Constructor.
+    pub factory: NodeFactory,
+}
+
+impl std::fmt::Debug for NodeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeKind")
+            .field("name", &self.name)
+            .field("inputs", &self.inputs)
+            .field("outputs", &self.outputs)
+            .field("params", &self.params)
+            .finish()
+    }
+}
+
+impl NodeKind {
+    /// A kind with no ports or parameters yet; add them with the builder methods.
+    pub fn new(
+        name: &'static str,
+        doc: &'static str,
+        factory: impl Fn(&BuildContext, &Params) -> Result<Box<dyn Node>, BuildError> + Send + Sync + 'static,
+    ) -> Self {
+        NodeKind {
+            name,
+            doc,
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            params: Vec::new(),
+            factory: Arc::new(factory),
+        }
+    }
+    /// Adds an input port.
+    pub fn input(mut self, spec: InputSpec) -> Self {
+        self.inputs.push(spec);
+        self
+    }
+    /// Adds an output port.
+    pub fn output(mut self, spec: OutputSpec) -> Self {
+        self.outputs.push(spec);
+        self
+    }
+    /// Adds a parameter.
+    pub fn param(mut self, spec: ParamSpec) -> Self {
+        self.params.push(spec);
+        self
+    }
+    /// Whether this kind is a source (has no inputs).
+    pub fn is_source(&self) -> bool {
+        self.inputs.is_empty()
+    }
+}
+
+/// The inputs of one node for one frame, by port name.
+pub struct Inputs {
+    pub(crate) names: Vec<&'static str>,
+    pub(crate) types: Vec<PortType>,
+    pub(crate) packets: Vec<Packet>,
+}
+
+impl Inputs {
+    /// Inputs from (declared ports, packets), for calling a node directly in tests.
+    pub fn from_parts(specs: &[InputSpec], packets: Vec<Packet>) -> Self {
+        Inputs {
+            names: specs.iter().map(|s| s.name).collect(),
+            types: specs.iter().map(|s| s.ty).collect(),
+            packets,
+        }
+    }
+
+    fn index(&self, name: &str) -> Result<usize, NodeError> {
+        self.names
+            .iter()
+            .position(|n| *n == name)
+            .ok_or_else(|| NodeError::new(format!("node reads undeclared input \"{name}\"")))
+    }
+
+    /// The message on input `name`, or `None` for "nothing" (an unconnected optional input, the
+    /// first frame of a delayed edge, or a producer that sent nothing this frame).
+    pub fn get<T: Message>(&self, name: &str) -> Result<Option<&T>, NodeError> {
+        let i = self.index(name)?;
+        match &self.packets[i] {
+            None => Ok(None),
+            Some(p) => (p.as_ref() as &dyn Any)
+                .downcast_ref::<T>()
+                .map(Some)
+                .ok_or_else(|| {
+                    NodeError::new(format!(
+                        "input \"{name}\" carries {} but the node reads it as {}",
+                        self.types[i].name,
+                        T::NAME
+                    ))
+                }),
+        }
+    }
+
+    /// The shared message on input `name`, to pass on without copying.
+    pub fn get_arc<T: Message>(&self, name: &str) -> Result<Option<Arc<T>>, NodeError> {
+        let i = self.index(name)?;
+        match &self.packets[i] {
+            None => Ok(None),
+            Some(p) => p.clone().downcast::<T>().map(Some).map_err(|_| {
+                NodeError::new(format!(
+                    "input \"{name}\" carries {} but the node reads it as {}",
+                    self.types[i].name,
+                    T::NAME
+                ))
+            }),
+        }
+    }
+
+    /// The message on input `name`; "nothing" is an error naming the port.
+    pub fn require<T: Message>(&self, name: &str) -> Result<&T, NodeError> {
+        self.get(name)?
+            .ok_or_else(|| NodeError::new(format!("input \"{name}\" received nothing")))
+    }
+}
+
+/// The outputs of one node for one frame, by port name.
+pub struct Outputs {
+    pub(crate) names: Vec<&'static str>,
+    pub(crate) types: Vec<PortType>,
+    pub(crate) packets: Vec<Packet>,
+}
+
+impl Outputs {
+    /// Empty outputs for the declared ports, for calling a node directly in tests.
+    pub fn for_specs(specs: &[OutputSpec]) -> Self {
+        Outputs {
+            names: specs.iter().map(|s| s.name).collect(),
+            types: specs.iter().map(|s| s.ty).collect(),
+            packets: vec![None; specs.len()],
+        }
+    }
+
+    /// Sets output `name` for this frame.
+    pub fn put<T: Message>(&mut self, name: &str, value: T) -> Result<(), NodeError> {
+        self.put_arc(name, Arc::new(value))
+    }
+
+    /// Sets output `name` to a shared message (no copy).
+    pub fn put_arc<T: Message>(&mut self, name: &str, value: Arc<T>) -> Result<(), NodeError> {
+        let i = self
+            .names
+            .iter()
+            .position(|n| *n == name)
+            .ok_or_else(|| NodeError::new(format!("node writes undeclared output \"{name}\"")))?;
+        if self.types[i] != PortType::of::<T>() {
+            return Err(NodeError::new(format!(
+                "output \"{name}\" is declared as {} but the node wrote {}",
+                self.types[i].name,
+                T::NAME
+            )));
+        }
+        self.packets[i] = Some(value);
+        Ok(())
+    }
+
+    /// The message set on output `name`, if any (for tests).
+    pub fn get<T: Message>(&self, name: &str) -> Option<&T> {
+        let i = self.names.iter().position(|n| *n == name)?;
+        self.packets[i].as_ref()?.downcast_ref::<T>()
+    }
+}
