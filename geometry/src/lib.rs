@@ -1,1 +1,36 @@
-//! placeholder
+//! Camera geometry and a CPU rasterizer: the pixel/metre layer under every sharpy node.
+//! Sources render with it, `match` back-projects with it, `refine` differentiates through it.
+//!
+//! Conventions (shared by every item of this crate):
+//! - Camera frame: OpenCV, x right, y down, z forward, metres.
+//! - Pixel (u, v) — column u, row v — has its centre at exactly (u, v) in projected coordinates
+//!   (`u = fx·x/z + cx`), so `cx = (width − 1)/2` is the image centre. The rasterizer samples at
+//!   integer coordinates and [`Intrinsics::unproject`] inverts [`Intrinsics::project`], so rendered
+//!   depth back-projects onto the rendered surface.
+//! - Depth images: `Image<u16>` in millimetres at the edge, `Image<f32>` in metres inside; 0 means
+//!   missing.
+//! - Triangles are vertex-index triples; a front face is counter-clockwise seen from outside in a
+//!   right-handed frame (MANO's convention), i.e. its normal `(v1−v0)×(v2−v0)` points outwards.
+//! - Nothing here panics on bad input: bad sizes and intrinsics are typed errors, bad triangles
+//!   are skipped and counted.
+//!
+//! Modules: [`image`] (the owned image type), [`camera`] (pinhole intrinsics), [`depth`]
+//! (back-projection and normals), [`raster`] (visibility-buffer rasterizer, attribute images,
+//! shading, barycentric derivatives), [`shapes`] (procedural meshes for tests, benches and scenes).
+
+pub mod camera;
+pub mod depth;
+pub mod error;
+pub mod image;
+pub mod raster;
+pub mod shapes;
+
+pub use camera::Intrinsics;
+pub use depth::{DepthValue, PixelPoint, backproject, backproject_points, normals_from_points};
+pub use error::GeometryError;
+pub use image::Image;
+pub use raster::{
+    BarycentricJacobian, Colors, CullMode, Interpolate, NO_TRIANGLE, PixelRect, RasterOptions, RasterStats,
+    Rasterizer, Sample, ShadeOptions, VisBuffer, barycentric_gradients, vertex_normals,
+};
+pub use shapes::TriMesh;

@@ -1,0 +1,2 @@
+//! Placeholder until the rasterizer benchmark lands.
+fn main() {}

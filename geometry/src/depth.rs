@@ -1,0 +1,119 @@
+//! Depth images to camera-frame points and per-pixel normals.
+//! Used by `match` (back-projected pixels, the t_n normal filter) and by the synthetic source.
+
+use glam::Vec3;
+
+use crate::camera::Intrinsics;
+use crate::error::GeometryError;
+use crate::image::Image;
+
+/// A depth sample type: how a pixel value converts to metres along the optical axis.
+pub trait DepthValue: Copy {
+    /// Depth in metres, or `None` for a missing measurement.
+    fn metres(self) -> Option<f32>;
+}
+
+/// Millimetres, as cameras and PNG files store depth; 0 is missing.
+impl DepthValue for u16 {
+    fn metres(self) -> Option<f32> {
+        (self != 0).then(|| self as f32 * 1e-3)
+    }
+}
+
+/// Metres, sharpy's internal depth; 0, negative and non-finite values are missing.
+impl DepthValue for f32 {
+    fn metres(self) -> Option<f32> {
+        (self.is_finite() && self > 0.0).then_some(self)
+    }
+}
+
+/// One valid back-projected pixel: its column, row and camera-frame point (metres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelPoint {
+    /// Column.
+    pub u: u32,
+    /// Row.
+    pub v: u32,
+    /// Camera-frame point, metres.
+    pub point: [f32; 3],
+}
+
+/// Back-projects a depth image to a point image: pixel (u, v) with depth z becomes
+/// `((u − cx)·z/fx, (v − cy)·z/fy, z)`; missing pixels become `[NaN; 3]`.
+///
+/// Errors if the intrinsics are invalid or their size differs from the depth image's.
+pub fn backproject<D: DepthValue>(
+    depth: &Image<D>,
+    intr: &Intrinsics,
+) -> Result<Image<[f32; 3]>, GeometryError> {
+    check(depth, intr)?;
+    let (fx, fy) = (1.0 / intr.fx as f32, 1.0 / intr.fy as f32);
+    let (cx, cy) = (intr.cx as f32, intr.cy as f32);
+    Ok(Image::from_fn(
+        depth.width(),
+        depth.height(),
+        |u, v| match depth.get(u, v).and_then(|d| d.metres()) {
+            Some(z) => [(u as f32 - cx) * z * fx, (v as f32 - cy) * z * fy, z],
+            None => [f32::NAN; 3],
+        },
+    ))
+}
+
+/// Back-projects only the valid pixels of a depth image, row-major, as a point list.
+pub fn backproject_points<D: DepthValue>(
+    depth: &Image<D>,
+    intr: &Intrinsics,
+) -> Result<Vec<PixelPoint>, GeometryError> {
+    check(depth, intr)?;
+    let (fx, fy) = (1.0 / intr.fx as f32, 1.0 / intr.fy as f32);
+    let (cx, cy) = (intr.cx as f32, intr.cy as f32);
+    Ok(depth
+        .pixels()
+        .filter_map(|(u, v, d)| {
+            let z = d.metres()?;
+            Some(PixelPoint {
+                u,
+                v,
+                point: [(u as f32 - cx) * z * fx, (v as f32 - cy) * z * fy, z],
+            })
+        })
+        .collect())
+}
+
+/// Per-pixel unit normals of a point image, as the reference code computes them:
+/// `n = (P(u+1,v) − P(u−1,v)) × (P(u,v+1) − P(u,v−1))`, flipped to face the camera (n·P ≤ 0).
+///
+/// The normal is `[0; 3]` where a 4-neighbour is missing (non-finite), on the image border, at
+/// the pixel itself missing, or where the cross product vanishes.
+pub fn normals_from_points(points: &Image<[f32; 3]>) -> Image<[f32; 3]> {
+    let (w, h) = points.size();
+    let at = |u: u32, v: u32| {
+        points
+            .get(u, v)
+            .map(|p| Vec3::from_array(*p))
+            .filter(|p| p.is_finite())
+    };
+    Image::from_fn(w, h, |u, v| {
+        if u == 0 || v == 0 || u + 1 >= w || v + 1 >= h {
+            return [0.0; 3];
+        }
+        let (Some(c), Some(l), Some(r), Some(t), Some(b)) =
+            (at(u, v), at(u - 1, v), at(u + 1, v), at(u, v - 1), at(u, v + 1))
+        else {
+            return [0.0; 3];
+        };
+        let n = (r - l).cross(b - t);
+        let len = n.length();
+        if !(len > 0.0) || !len.is_finite() {
+            return [0.0; 3];
+        }
+        // Orient towards the camera: the viewing ray to the pixel is +c.
+        let n = if n.dot(c) > 0.0 { -n / len } else { n / len };
+        n.to_array()
+    })
+}
+
+fn check<D>(depth: &Image<D>, intr: &Intrinsics) -> Result<(), GeometryError> {
+    intr.validate()?;
+    depth.check_size("depth image vs intrinsics", intr.width, intr.height)
+}

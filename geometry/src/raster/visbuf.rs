@@ -1,0 +1,347 @@
+//! The visibility buffer a render leaves behind, and the images derived from it: depth, mask,
+//! interpolated per-vertex attributes (correspondence image F, normals), per-triangle attributes.
+
+use glam::{DVec3, Vec2, Vec3, Vec4};
+
+use super::gradients::{BarycentricJacobian, barycentric_gradients};
+use super::{NO_TRIANGLE, RasterStats, TriCoeffs};
+use crate::camera::Intrinsics;
+use crate::error::GeometryError;
+use crate::image::Image;
+
+/// An inclusive pixel rectangle: columns `x0..=x1`, rows `y0..=y1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelRect {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// Last column (inclusive).
+    pub x1: u32,
+    /// Last row (inclusive).
+    pub y1: u32,
+}
+
+impl PixelRect {
+    /// The smallest rectangle containing both.
+    pub fn union(self, o: PixelRect) -> PixelRect {
+        PixelRect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+
+    /// Number of columns.
+    pub fn width(&self) -> u32 {
+        self.x1.saturating_sub(self.x0) + 1
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> u32 {
+        self.y1.saturating_sub(self.y0) + 1
+    }
+
+    /// True when pixel (x, y) lies inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        (self.x0..=self.x1).contains(&x) && (self.y0..=self.y1).contains(&y)
+    }
+}
+
+/// What the rasterizer knows about one covered pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Index of the visible triangle in the triangle list rendered.
+    pub triangle: u32,
+    /// Depth z (metres along the optical axis) of the surface at the pixel centre.
+    pub depth: f32,
+    /// Perspective-correct barycentrics of the pixel centre w.r.t. the triangle's vertices in the
+    /// order given; they sum to 1 and may be a hair outside [0, 1] at edges.
+    pub bary: [f32; 3],
+}
+
+/// Per pixel: the visible triangle, its depth and barycentrics; plus a copy of the mesh rendered,
+/// so that attribute images and derivatives need nothing else.
+///
+/// Pixels no triangle covers have triangle id [`NO_TRIANGLE`], depth 0 and barycentrics 0.
+#[derive(Clone, Debug, Default)]
+pub struct VisBuffer {
+    pub(super) ids: Image<u32>,
+    pub(super) depth: Image<f32>,
+    pub(super) bary: Image<[f32; 3]>,
+    pub(super) rect: Option<PixelRect>,
+    pub(super) intr: Intrinsics,
+    pub(super) vertices: Vec<[f32; 3]>,
+    pub(super) triangles: Vec<[u32; 3]>,
+    pub(super) coeffs: Vec<TriCoeffs>,
+    pub(super) stats: RasterStats,
+}
+
+impl VisBuffer {
+    pub(super) fn with_size(width: u32, height: u32) -> Self {
+        Self {
+            ids: Image::new(width, height, NO_TRIANGLE),
+            depth: Image::new(width, height, 0.0),
+            bary: Image::new(width, height, [0.0; 3]),
+            ..Self::default()
+        }
+    }
+
+    pub(super) fn clear_rect(&mut self, r: PixelRect) {
+        let w = self.ids.width() as usize;
+        for y in r.y0..=r.y1 {
+            let span = y as usize * w + r.x0 as usize..=y as usize * w + r.x1 as usize;
+            if let Some(s) = self.ids.data_mut().get_mut(span.clone()) {
+                s.fill(NO_TRIANGLE);
+            }
+            if let Some(s) = self.depth.data_mut().get_mut(span.clone()) {
+                s.fill(0.0);
+            }
+            if let Some(s) = self.bary.data_mut().get_mut(span) {
+                s.fill([0.0; 3]);
+            }
+        }
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.ids.width()
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.ids.height()
+    }
+
+    /// The intrinsics of the render.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intr
+    }
+
+    /// Counts of what happened to the triangles.
+    pub fn stats(&self) -> RasterStats {
+        self.stats
+    }
+
+    /// Per-pixel visible triangle index, [`NO_TRIANGLE`] where none.
+    pub fn triangle_ids(&self) -> &Image<u32> {
+        &self.ids
+    }
+
+    /// Rendered depth in metres (z along the optical axis), 0 where no triangle is visible.
+    pub fn depth(&self) -> &Image<f32> {
+        &self.depth
+    }
+
+    /// Per-pixel perspective-correct barycentrics, `[0; 3]` where no triangle is visible.
+    pub fn barycentrics(&self) -> &Image<[f32; 3]> {
+        &self.bary
+    }
+
+    /// The vertices rendered (camera frame, metres).
+    pub fn vertices(&self) -> &[[f32; 3]] {
+        &self.vertices
+    }
+
+    /// The triangles rendered, as given (including skipped ones).
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+
+    /// Tight bounding rectangle of the covered pixels, `None` when nothing is visible.
+    pub fn covered_rect(&self) -> Option<PixelRect> {
+        self.rect
+    }
+
+    /// The sample at pixel (x, y), `None` outside the image or where nothing is visible.
+    pub fn sample(&self, x: u32, y: u32) -> Option<Sample> {
+        let i = self.ids.index(x, y)?;
+        let triangle = *self.ids.data().get(i)?;
+        if triangle == NO_TRIANGLE {
+            return None;
+        }
+        Some(Sample {
+            triangle,
+            depth: *self.depth.data().get(i)?,
+            bary: *self.bary.data().get(i)?,
+        })
+    }
+
+    /// Every covered pixel as `(x, y, sample)`, row-major.
+    pub fn covered(&self) -> impl Iterator<Item = (u32, u32, Sample)> + '_ {
+        let r = self.rect.unwrap_or(PixelRect {
+            x0: 1,
+            y0: 1,
+            x1: 0,
+            y1: 0,
+        });
+        let rows = if self.rect.is_some() { r.y0..=r.y1 } else { 1..=0 };
+        rows.flat_map(move |y| (r.x0..=r.x1).filter_map(move |x| self.sample(x, y).map(|s| (x, y, s))))
+    }
+
+    /// Rendered depth in millimetres as a camera stores it: `round(1000·z)`, 0 where nothing is
+    /// visible or beyond 65.535 m.
+    pub fn depth_mm(&self) -> Image<u16> {
+        self.depth.map(|&z| {
+            let mm = (z * 1000.0).round();
+            if mm >= 1.0 && mm <= u16::MAX as f32 {
+                mm as u16
+            } else {
+                0
+            }
+        })
+    }
+
+    /// Silhouette mask: 255 where a triangle is visible, 0 elsewhere.
+    pub fn mask(&self) -> Image<u8> {
+        self.ids.map(|&id| if id == NO_TRIANGLE { 0 } else { 255 })
+    }
+
+    /// An image of a per-vertex attribute interpolated with the perspective-correct barycentrics
+    /// (e.g. the correspondence image F from per-vertex colours, or normals), `background`
+    /// elsewhere. Errors if `attrs` is shorter than the vertex list rendered.
+    pub fn interpolate<A: Interpolate>(&self, attrs: &[A], background: A) -> Result<Image<A>, GeometryError> {
+        let mut out = Image::new(self.width(), self.height(), background);
+        self.interpolate_into(attrs, &mut out)?;
+        Ok(out)
+    }
+
+    /// Like [`VisBuffer::interpolate`] but writes only the covered pixels of `out`, leaving the
+    /// rest as it was (reuse a buffer, or composite over an existing image).
+    pub fn interpolate_into<A: Interpolate>(
+        &self,
+        attrs: &[A],
+        out: &mut Image<A>,
+    ) -> Result<(), GeometryError> {
+        self.interpolate_with(attrs, out, A::interpolate)
+    }
+
+    /// Interpolation with a caller-given blend `f(vertex values, barycentrics)`, for attribute
+    /// types without an [`Interpolate`] impl. Writes only the covered pixels of `out`.
+    pub fn interpolate_with<A: Copy, F: Fn([A; 3], [f32; 3]) -> A>(
+        &self,
+        attrs: &[A],
+        out: &mut Image<A>,
+        f: F,
+    ) -> Result<(), GeometryError> {
+        if attrs.len() < self.vertices.len() {
+            return Err(GeometryError::AttributeCount {
+                what: "per-vertex attribute",
+                expected: self.vertices.len(),
+                got: attrs.len(),
+            });
+        }
+        out.check_size("attribute image vs render", self.width(), self.height())?;
+        for (x, y, s) in self.covered() {
+            let Some(tri) = self.triangles.get(s.triangle as usize) else {
+                continue;
+            };
+            let (Some(&a), Some(&b), Some(&c)) = (
+                attrs.get(tri[0] as usize),
+                attrs.get(tri[1] as usize),
+                attrs.get(tri[2] as usize),
+            ) else {
+                continue;
+            };
+            out.set(x, y, f([a, b, c], s.bary));
+        }
+        Ok(())
+    }
+
+    /// An image of a per-triangle attribute (e.g. a segment label), `background` elsewhere.
+    /// Errors if `attrs` is shorter than the triangle list rendered.
+    pub fn per_triangle<A: Copy>(&self, attrs: &[A], background: A) -> Result<Image<A>, GeometryError> {
+        if attrs.len() < self.triangles.len() {
+            return Err(GeometryError::AttributeCount {
+                what: "per-triangle attribute",
+                expected: self.triangles.len(),
+                got: attrs.len(),
+            });
+        }
+        Ok(Image::from_fn(self.width(), self.height(), |x, y| {
+            self.sample(x, y)
+                .and_then(|s| attrs.get(s.triangle as usize).copied())
+                .unwrap_or(background)
+        }))
+    }
+
+    /// The visible triangle at (x, y) with the derivatives of its barycentrics and depth at that
+    /// pixel centre w.r.t. its three vertices (as rendered); `None` where nothing is visible.
+    pub fn jacobian_at(&self, x: u32, y: u32) -> Option<(u32, BarycentricJacobian)> {
+        let s = self.sample(x, y)?;
+        let tri = self.triangles.get(s.triangle as usize)?;
+        let v = [
+            self.vertices.get(tri[0] as usize)?,
+            self.vertices.get(tri[1] as usize)?,
+            self.vertices.get(tri[2] as usize)?,
+        ]
+        .map(|p| p.map(f64::from));
+        Some((
+            s.triangle,
+            barycentric_gradients(v, [x as f64, y as f64], &self.intr)?,
+        ))
+    }
+
+    /// Unit normal of triangle `tri`'s plane, facing the camera.
+    pub(super) fn face_normal(&self, tri: u32) -> Option<DVec3> {
+        let c = self.coeffs.get(tri as usize)?;
+        let n = c.n[0] + c.n[1] + c.n[2];
+        // N = Σ nᵢ = (v1−v0)×(v2−v0); k = v0·N > 0 means N points away from the camera.
+        let n = if c.k > 0.0 { -n } else { n };
+        n.try_normalize()
+    }
+}
+
+/// Attribute types that interpolate linearly with barycentrics: `Σ bᵢ·aᵢ`.
+pub trait Interpolate: Copy {
+    /// The blend of three vertex values with barycentric weights `b` (summing to 1).
+    fn interpolate(v: [Self; 3], b: [f32; 3]) -> Self;
+}
+
+impl Interpolate for f32 {
+    fn interpolate(v: [f32; 3], b: [f32; 3]) -> f32 {
+        v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+    }
+}
+
+impl Interpolate for f64 {
+    fn interpolate(v: [f64; 3], b: [f32; 3]) -> f64 {
+        v[0] * b[0] as f64 + v[1] * b[1] as f64 + v[2] * b[2] as f64
+    }
+}
+
+impl<const N: usize> Interpolate for [f32; N] {
+    fn interpolate(v: [[f32; N]; 3], b: [f32; 3]) -> [f32; N] {
+        std::array::from_fn(|c| v[0][c] * b[0] + v[1][c] * b[1] + v[2][c] * b[2])
+    }
+}
+
+/// Rounded and clamped to 0–255 (colours).
+impl<const N: usize> Interpolate for [u8; N] {
+    fn interpolate(v: [[u8; N]; 3], b: [f32; 3]) -> [u8; N] {
+        std::array::from_fn(|c| {
+            (v[0][c] as f32 * b[0] + v[1][c] as f32 * b[1] + v[2][c] as f32 * b[2])
+                .round()
+                .clamp(0.0, 255.0) as u8
+        })
+    }
+}
+
+impl Interpolate for Vec2 {
+    fn interpolate(v: [Vec2; 3], b: [f32; 3]) -> Vec2 {
+        v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+    }
+}
+
+impl Interpolate for Vec3 {
+    fn interpolate(v: [Vec3; 3], b: [f32; 3]) -> Vec3 {
+        v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+    }
+}
+
+impl Interpolate for Vec4 {
+    fn interpolate(v: [Vec4; 3], b: [f32; 3]) -> Vec4 {
+        v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+    }
+}
