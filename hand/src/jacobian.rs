@@ -1,0 +1,304 @@
+//! Exact Jacobians of the posed vertices and keypoints w.r.t. Ω = (R, t, θ, β) (39 columns, order
+//! [`crate::pose::PARAM_ROT`] …), by the chain rule through the kinematic tree, for the refine stage.
+//!
+//! Derivation. A vertex is v = Σ_k w_k·(Q_k·v_p + o_k) + t with o_k = g_k − Q_k·J_k. A parameter φ
+//! that turns joint j's local rotation by the world angular velocity ω_φ = Q_parent(j)·J_l(r_j)·∂r_j/∂φ
+//! (J_l: left Jacobian of SO(3)) rotates the whole subtree of j about the posed joint g_j, so
+//! ∂v/∂φ = ω_φ × (Σ_{k∈sub(j)} w_k·u_k − (Σ_{k∈sub(j)} w_k)·g_j) with u_k = A_k·v_p.
+//! β acts three ways: through v_p (∂v_p/∂β = shapedirs, skinned by Σ w_k Q_k), through the rest
+//! joints in the chain (∂o_k/∂β with rotations fixed), and through the anatomical axes (which are
+//! built from the shaped rest joints and tips, so each joint's axis-angle r_j depends on β); all three
+//! are exact.
+//!
+//! Held constant: the pose-corrective blend shapes posedirs·vec(R − I) are included in v_p but their
+//! derivative (w.r.t. θ, R, and β through the axes) is taken as zero, the usual approximation; with
+//! zero posedirs the Jacobian is exact.
+
+use crate::anatomical::{ANATOMICAL_JOINT, AnatomicalAxes, AnatomicalError, JOINT_PARAMS};
+use crate::model::{NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS};
+use crate::pose::{
+    HandParams, ManoParams, NUM_ANATOMICAL, NUM_FULL_POSE, NUM_PARAMS, PARAM_BETA, PARAM_ROT,
+    PARAM_THETA, PARAM_TRANS,
+};
+use crate::rotation::{Vec3, cross, left_jacobian, mat_vec, scale, sub};
+use crate::skinning::{JointState, KEYPOINT_SOURCES, KeypointSource, SkinOutput, Skinner};
+use thiserror::Error;
+
+/// The Jacobian of one 3-D point: `rows[axis][param]`, params in Ω order.
+pub type PointJacobian = [[f64; NUM_PARAMS]; 3];
+
+/// Jacobians of a forward pass.
+#[derive(Clone, Debug, Default)]
+pub struct JacobianOutput {
+    /// One entry per requested vertex (all vertices in order, or the ids given to
+    /// [`Skinner::jacobian_for`] in their order).
+    pub vertex_jac: Vec<PointJacobian>,
+    /// The 21 keypoints in manopth order.
+    pub keypoint_jac: Vec<PointJacobian>,
+}
+
+/// A Jacobian request could not be served.
+#[derive(Debug, Error, PartialEq)]
+pub enum JacobianError {
+    /// The shaped rest pose gives degenerate anatomical axes.
+    #[error(transparent)]
+    Anatomical(#[from] AnatomicalError),
+    /// A requested vertex is outside the mesh.
+    #[error("vertex {vertex} is outside the mesh of {num_vertices} vertices")]
+    BadVertex {
+        /// The id given.
+        vertex: u32,
+        /// Vertices in the model.
+        num_vertices: usize,
+    },
+}
+
+/// Per-pose derivative quantities shared by every vertex.
+struct ChainDerivs {
+    /// World angular velocity of each global-rotation column.
+    omega_rot: [Vec3; 3],
+    /// World angular velocity of each θ column (about its joint).
+    omega_theta: [Vec3; NUM_ANATOMICAL],
+    /// World angular velocity of joint j caused by β_m moving its anatomical axes.
+    omega_beta: [[Vec3; NUM_BETAS]; NUM_JOINTS],
+    /// ∂g_k/∂β_m with rotations fixed: ∂g_0 = ∂J_0, ∂g_k = Q_p·(∂J_k − ∂J_p) + ∂g_p.
+    dg: [[Vec3; NUM_BETAS]; NUM_JOINTS],
+    /// ∂o_k/∂β_m with rotations fixed: ∂g_k − Q_k·∂J_k.
+    doff: [[Vec3; NUM_BETAS]; NUM_JOINTS],
+}
+
+impl Skinner {
+    /// Forward pass for Ω plus the Jacobian of every vertex and keypoint.
+    pub fn forward_with_jacobian(
+        &self,
+        params: &HandParams,
+        out: &mut SkinOutput,
+        jac: &mut JacobianOutput,
+    ) -> Result<(), JacobianError> {
+        let d = self.forward_chain(params, out)?;
+        jac.vertex_jac.resize(self.n, [[0.0; NUM_PARAMS]; 3]);
+        for (v, rows) in jac.vertex_jac.iter_mut().enumerate() {
+            self.vertex_rows(v, &out.v_posed, &out.state, &d, rows);
+        }
+        self.keypoint_rows(&out.state, &d, &out.v_posed, &mut jac.keypoint_jac);
+        Ok(())
+    }
+
+    /// Forward pass for Ω plus the Jacobian of the given vertices only (rows in `ids` order) and
+    /// of the keypoints: what the refine stage needs for its matched vertices.
+    pub fn jacobian_for(
+        &self,
+        params: &HandParams,
+        ids: &[u32],
+        out: &mut SkinOutput,
+        jac: &mut JacobianOutput,
+    ) -> Result<(), JacobianError> {
+        if let Some(&vertex) = ids.iter().find(|&&v| v as usize >= self.n) {
+            return Err(JacobianError::BadVertex {
+                vertex,
+                num_vertices: self.n,
+            });
+        }
+        let d = self.forward_chain(params, out)?;
+        jac.vertex_jac.resize(ids.len(), [[0.0; NUM_PARAMS]; 3]);
+        for (rows, &v) in jac.vertex_jac.iter_mut().zip(ids) {
+            self.vertex_rows(v as usize, &out.v_posed, &out.state, &d, rows);
+        }
+        self.keypoint_rows(&out.state, &d, &out.v_posed, &mut jac.keypoint_jac);
+        Ok(())
+    }
+
+    /// Runs the forward pass and collects the per-joint derivative quantities.
+    fn forward_chain(&self, params: &HandParams, out: &mut SkinOutput) -> Result<ChainDerivs, AnatomicalError> {
+        let rest = self.rest_joints(&params.betas);
+        let tips = self.rest_tips(&params.betas);
+        let (axes, daxes) = AnatomicalAxes::with_derivative(
+            &rest,
+            &self.j_shapedirs,
+            &tips,
+            &self.tip_shapedirs,
+            self.side,
+        )?;
+        let mut pose = [0.0; NUM_FULL_POSE];
+        pose[..3].copy_from_slice(&params.rot);
+        pose[3..].copy_from_slice(&axes.to_axis_angle(&params.theta));
+        let mano = ManoParams {
+            pose,
+            betas: params.betas,
+            trans: params.trans,
+        };
+        self.forward(&mano, out);
+        let st = &out.state;
+        let jl: Vec<_> = (0..NUM_JOINTS)
+            .map(|k| left_jacobian([pose[3 * k], pose[3 * k + 1], pose[3 * k + 2]]))
+            .collect();
+        let mut d = ChainDerivs {
+            omega_rot: [[0.0; 3]; 3],
+            omega_theta: [[0.0; 3]; NUM_ANATOMICAL],
+            omega_beta: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
+            dg: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
+            doff: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
+        };
+        // Global rotation: ∂R_0/∂r_i·R_0ᵀ = [J_l(r_0)·e_i]×.
+        for i in 0..3 {
+            d.omega_rot[i] = [jl[0][0][i], jl[0][1][i], jl[0][2][i]];
+        }
+        // θ_i: r_j = −Σ θ_i·e_i, so ∂r_j/∂θ_i = −e_i; world frame via the parent's rotation.
+        for i in 0..NUM_ANATOMICAL {
+            let j = ANATOMICAL_JOINT[i];
+            let qp = &st.world[PARENTS[j] as usize];
+            d.omega_theta[i] = mat_vec(qp, mat_vec(&jl[j], scale(axes.axis(i), -1.0)));
+        }
+        // β through the axes: ∂r_j/∂β_m = −Σ_i θ_i·∂e_i/∂β_m.
+        for j in 1..NUM_JOINTS {
+            let qp = &st.world[PARENTS[j] as usize];
+            for m in 0..NUM_BETAS {
+                let mut dr = [0.0; 3];
+                for &i in JOINT_PARAMS[j] {
+                    let de = daxes[j][crate::anatomical::ANATOMICAL_AXIS[i] as usize][m];
+                    for a in 0..3 {
+                        dr[a] -= params.theta[i] * de[a];
+                    }
+                }
+                d.omega_beta[j][m] = mat_vec(qp, mat_vec(&jl[j], dr));
+            }
+        }
+        // β through the rest joints, rotations fixed.
+        for k in 0..NUM_JOINTS {
+            for m in 0..NUM_BETAS {
+                let djk = self.j_shapedirs[k][m];
+                d.dg[k][m] = if k == 0 {
+                    djk
+                } else {
+                    let p = PARENTS[k] as usize;
+                    let rel = mat_vec(&st.world[p], sub(djk, self.j_shapedirs[p][m]));
+                    [rel[0] + d.dg[p][m][0], rel[1] + d.dg[p][m][1], rel[2] + d.dg[p][m][2]]
+                };
+                d.doff[k][m] = sub(d.dg[k][m], mat_vec(&st.world[k], djk));
+            }
+        }
+        Ok(d)
+    }
+
+    /// The 3×39 Jacobian of vertex v.
+    fn vertex_rows(&self, v: usize, v_posed: &[f64], st: &JointState, d: &ChainDerivs, rows: &mut PointJacobian) {
+        *rows = [[0.0; NUM_PARAMS]; 3];
+        let vp = [v_posed[3 * v], v_posed[3 * v + 1], v_posed[3 * v + 2]];
+        let (lo, hi) = (self.skin_start[v] as usize, self.skin_start[v + 1] as usize);
+        // Subtree sums S_j = Σ_{k∈sub(j)} w_k·u_k and W_j = Σ w_k, over the joints this vertex uses.
+        let mut s = [[0.0; 3]; NUM_JOINTS];
+        let mut w_sum = [0.0; NUM_JOINTS];
+        let mut active: u32 = 0;
+        let mut blend = [[0.0; 3]; 3];
+        let mut x = [0.0; 3];
+        let mut w_total = 0.0;
+        for e in lo..hi {
+            let (k, w) = (self.skin_joint[e] as usize, self.skin_weight[e]);
+            let q = &st.world[k];
+            let qv = mat_vec(q, vp);
+            let u = [
+                w * (qv[0] + st.offset[k][0]),
+                w * (qv[1] + st.offset[k][1]),
+                w * (qv[2] + st.offset[k][2]),
+            ];
+            for a in 0..3 {
+                x[a] += u[a];
+                for c in 0..3 {
+                    blend[a][c] += w * q[a][c];
+                }
+            }
+            w_total += w;
+            // β through the chain offsets: Σ_k w_k·∂o_k/∂β.
+            for m in 0..NUM_BETAS {
+                for a in 0..3 {
+                    rows[a][PARAM_BETA + m] += w * d.doff[k][m][a];
+                }
+            }
+            let mut j = k;
+            while j != 0 {
+                for a in 0..3 {
+                    s[j][a] += u[a];
+                }
+                w_sum[j] += w;
+                active |= 1 << j;
+                j = PARENTS[j] as usize;
+            }
+        }
+        // Global rotation about g_0 and translation.
+        let arm0 = sub(x, scale(st.posed[0], w_total));
+        for i in 0..3 {
+            put(rows, PARAM_ROT + i, cross(d.omega_rot[i], arm0));
+            rows[i][PARAM_TRANS + i] = 1.0;
+        }
+        // Joint rotations: θ columns and β through the axes.
+        while active != 0 {
+            let j = active.trailing_zeros() as usize;
+            active &= active - 1;
+            let arm = sub(s[j], scale(st.posed[j], w_sum[j]));
+            for &i in JOINT_PARAMS[j] {
+                put(rows, PARAM_THETA + i, cross(d.omega_theta[i], arm));
+            }
+            for m in 0..NUM_BETAS {
+                add_to(rows, PARAM_BETA + m, cross(d.omega_beta[j][m], arm));
+            }
+        }
+        // β through v_p: (Σ_k w_k·Q_k)·shapedirs_v.
+        let n3 = 3 * self.n;
+        for m in 0..NUM_BETAS {
+            let base = m * n3 + 3 * v;
+            let sd = [self.shapedirs_t[base], self.shapedirs_t[base + 1], self.shapedirs_t[base + 2]];
+            add_to(rows, PARAM_BETA + m, mat_vec(&blend, sd));
+        }
+    }
+
+    /// The Jacobians of the 21 keypoints (joints: rotations of strict ancestors; tips: vertices).
+    fn keypoint_rows(&self, st: &JointState, d: &ChainDerivs, v_posed: &[f64], out: &mut Vec<PointJacobian>) {
+        out.resize(NUM_KEYPOINTS, [[0.0; NUM_PARAMS]; 3]);
+        for (rows, src) in out.iter_mut().zip(KEYPOINT_SOURCES) {
+            let k = match src {
+                KeypointSource::Tip(f) => {
+                    self.vertex_rows(self.tips[f] as usize, v_posed, st, d, rows);
+                    continue;
+                }
+                KeypointSource::Joint(k) => k,
+            };
+            *rows = [[0.0; NUM_PARAMS]; 3];
+            let g = st.posed[k];
+            for i in 0..3 {
+                put(rows, PARAM_ROT + i, cross(d.omega_rot[i], sub(g, st.posed[0])));
+                rows[i][PARAM_TRANS + i] = 1.0;
+            }
+            for m in 0..NUM_BETAS {
+                put(rows, PARAM_BETA + m, d.dg[k][m]);
+            }
+            let mut j = PARENTS[k];
+            while j > 0 {
+                let ju = j as usize;
+                let arm = sub(g, st.posed[ju]);
+                for &i in JOINT_PARAMS[ju] {
+                    put(rows, PARAM_THETA + i, cross(d.omega_theta[i], arm));
+                }
+                for m in 0..NUM_BETAS {
+                    add_to(rows, PARAM_BETA + m, cross(d.omega_beta[ju][m], arm));
+                }
+                j = PARENTS[ju];
+            }
+        }
+    }
+}
+
+/// Writes a 3-vector into column `col`.
+#[inline]
+fn put(rows: &mut PointJacobian, col: usize, x: Vec3) {
+    rows[0][col] = x[0];
+    rows[1][col] = x[1];
+    rows[2][col] = x[2];
+}
+
+/// Adds a 3-vector into column `col`.
+#[inline]
+fn add_to(rows: &mut PointJacobian, col: usize, x: Vec3) {
+    rows[0][col] += x[0];
+    rows[1][col] += x[1];
+    rows[2][col] += x[2];
+}
