@@ -1,0 +1,48 @@
+//! The registry of node kinds a graph may use, with "did you mean" suggestions for typos.
+
+use sharpy_runtime::NodeKind;
+use std::collections::BTreeMap;
+
+/// Node kinds by name.
+#[derive(Default, Clone, Debug)]
+pub struct Registry {
+    kinds: BTreeMap<&'static str, NodeKind>,
+}
+
+impl Registry {
+    /// An empty registry.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a kind (a later kind of the same name replaces the earlier one).
+    pub fn register(&mut self, kind: NodeKind) -> &mut Self {
+        self.kinds.insert(kind.name, kind);
+        self
+    }
+
+    /// The kind called `name`.
+    pub fn get(&self, name: &str) -> Option<&NodeKind> {
+        self.kinds.get(name)
+    }
+
+    /// All kinds, sorted by name.
+    pub fn kinds(&self) -> impl Iterator<Item = &NodeKind> {
+        self.kinds.values()
+    }
+
+    /// Up to three known kinds closest to `name` (edit distance), best first.
+    pub fn closest(&self, name: &str) -> Vec<&'static str> {
+        closest(name, self.kinds.keys().copied())
+    }
+}
+
+/// Up to three candidates closest to `name`, best first; only plausible ones.
+pub fn closest<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut scored: Vec<(f64, &str)> = candidates
+        .map(|c| (strsim::normalized_damerau_levenshtein(name, c), c))
+        .filter(|(s, c)| *s >= 0.4 || c.contains(name) || name.contains(c))
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(b.1)));
+    scored.into_iter().take(3).map(|(_, c)| c).collect()
+}

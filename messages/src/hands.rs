@@ -1,0 +1,142 @@
+//! Per-hand detections and what the correspondence and matching stages make of them: box, side,
+//! mask and correspondence image F; per-pixel segment labels; the 3D and 2D correspondences.
+
+use serde::Serialize;
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
+
+/// An axis-aligned pixel box: columns `x0..x1`, rows `y0..y1` (end exclusive).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+pub struct BBox {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// One past the last row.
+    pub y1: u32,
+}
+
+impl BBox {
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.x1.saturating_sub(self.x0)
+    }
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.y1.saturating_sub(self.y0)
+    }
+    /// Whether pixel (x, y) of the full image lies inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1
+    }
+    /// Grown by `pad` pixels on every side, clipped to a `width × height` image.
+    pub fn padded(&self, pad: u32, width: u32, height: u32) -> BBox {
+        BBox {
+            x0: self.x0.saturating_sub(pad),
+            y0: self.y0.saturating_sub(pad),
+            x1: self.x1.saturating_add(pad).min(width),
+            y1: self.y1.saturating_add(pad).min(height),
+        }
+    }
+}
+
+/// The hands a detector found in a frame; an empty list means "no hands" (never a skipped frame).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Hands {
+    /// Frame index these detections belong to.
+    pub frame: u64,
+    /// At most one hand per side is typical; order is by side (left first).
+    pub hands: Vec<DetectedHand>,
+}
+
+/// One detected hand. Images are crops of the frame at `bbox`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectedHand {
+    /// Left or right.
+    pub side: Side,
+    /// Detector confidence in [0, 1].
+    pub score: f32,
+    /// Box in the full frame; `mask` and `correspondence` cover exactly this box.
+    pub bbox: BBox,
+    /// Hand mask M (255 = hand, 0 = not).
+    pub mask: Image<u8>,
+    /// Predicted correspondence image F in [0, 1]^3 (meaningful where the mask is set).
+    pub correspondence: Image<[f32; 3]>,
+}
+
+/// The correspondence stage's output for a frame.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Labelled {
+    /// Frame index.
+    pub frame: u64,
+    /// Per detected hand, same order as `Hands`.
+    pub hands: Vec<LabelledHand>,
+}
+
+/// Segment labels d(F) for one hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabelledHand {
+    /// The detection the labels come from.
+    pub detection: DetectedHand,
+    /// Per pixel of the box: segment label 0..20, or [`LabelledHand::INVALID`].
+    pub labels: Image<u8>,
+    /// Pixels per label (the sizes of the sets S2d).
+    pub pixels_per_label: [u32; 20],
+}
+
+impl LabelledHand {
+    /// Label of a pixel outside the mask or with an unusable correspondence.
+    pub const INVALID: u8 = u8::MAX;
+}
+
+/// The matching stage's output for a frame.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Matches {
+    /// Frame index.
+    pub frame: u64,
+    /// Per detected hand.
+    pub hands: Vec<HandMatches>,
+}
+
+/// Correspondences of one hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandMatches {
+    /// The labelled detection they come from (mask for the Jaccard index, F for E2d).
+    pub labelled: LabelledHand,
+    /// 3D correspondences C3d after the filters t_d and t_n.
+    pub c3d: Vec<Match3d>,
+    /// 2D correspondences C2d: pixels with a valid label.
+    pub c2d: Vec<Match2d>,
+    /// Median depth of the hand's pixels (m), the reference of the t_d filter.
+    pub median_depth: f32,
+}
+
+/// A data point matched to a model vertex.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Match3d {
+    /// Pixel in the full frame.
+    pub pixel: [u32; 2],
+    /// Back-projected point (m, camera frame).
+    pub point: [f32; 3],
+    /// Depth normal at the point (unit, towards the camera).
+    pub normal: [f32; 3],
+    /// Matched model vertex.
+    pub vertex: u32,
+    /// Segment label of the pixel.
+    pub label: u8,
+    /// Distance in correspondence space between the pixel's F and the vertex's c(v).
+    pub distance: f32,
+}
+
+/// A pixel with a predicted correspondence, for the 2D term.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Match2d {
+    /// Pixel in the full frame.
+    pub pixel: [u32; 2],
+    /// Predicted correspondence F at the pixel.
+    pub target: [f32; 3],
+    /// Segment label of the pixel.
+    pub label: u8,
+}

@@ -1,0 +1,110 @@
+//! The tracker's estimate of each hand (pose, shape, keypoints, mesh, status) and the uncertainty
+//! stage's verdict on each of its segments, parameters and keypoints.
+
+use serde::Serialize;
+use sharpy_hand::Side;
+
+/// Pose and shape of a hand in both parameterisations.
+#[derive(Clone, Debug, PartialEq, Serialize, Default)]
+pub struct HandPose {
+    /// MANO axis-angle pose: global rotation (3) + 15 joints (45), flat hand mean.
+    pub pose_axis_angle: Vec<f64>,
+    /// The paper's 23 anatomical joint angles (rad).
+    pub pose_anatomical: Vec<f64>,
+    /// Global rotation, axis-angle (rad), about joint 0.
+    pub global_rot: [f64; 3],
+    /// Translation (m), camera frame.
+    pub trans: [f64; 3],
+    /// Shape coefficients β (10).
+    pub betas: Vec<f64>,
+}
+
+/// How a hand's estimate came about this frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackStatus {
+    /// (Re-)initialised this frame: Procrustes + pose prior.
+    Initialized,
+    /// Refined from the previous frame's estimate.
+    Tracking,
+    /// The fit failed its checks; the next frame re-initialises.
+    Lost,
+}
+
+/// The estimate of one hand for one frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct HandState {
+    /// Left or right.
+    pub side: Side,
+    /// How the estimate came about.
+    pub status: TrackStatus,
+    /// Pose and shape.
+    #[serde(flatten)]
+    pub pose: HandPose,
+    /// The 21 keypoints (manopth order), metres, camera frame.
+    pub keypoints: [[f64; 3]; 21],
+    /// Posed mesh vertices (m, camera frame), for sinks that draw the hand.
+    #[serde(skip)]
+    pub vertices: Vec<[f32; 3]>,
+    /// Final energy of the fit.
+    pub energy: f64,
+    /// Solver iterations used.
+    pub iterations: u32,
+    /// 3D correspondences used.
+    pub num_matches: u32,
+}
+
+/// The estimates of all hands of a frame.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct HandStates {
+    /// Frame index.
+    pub frame: u64,
+    /// One per tracked hand.
+    pub hands: Vec<HandState>,
+}
+
+/// The uncertainty verdict on one segment (paper section 5).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Default)]
+pub struct SegmentUncertainty {
+    /// Too few of its vertices were matched (ratio < τ_v).
+    pub unobserved: bool,
+    /// Its pixels disagree with the rendered correspondences (2D).
+    pub error_2d: bool,
+    /// Its matched vertices are far from their data points in depth (3D).
+    pub error_3d: bool,
+    /// Matched vertices / segment vertices.
+    pub visible_ratio: f32,
+    /// Fraction of its pixels whose correspondence error exceeds ε_2d.
+    pub error_2d_ratio: f32,
+    /// Fraction of its matched vertices whose depth error exceeds ε_3d.
+    pub error_3d_ratio: f32,
+}
+
+impl SegmentUncertainty {
+    /// Whether any flag is set.
+    pub fn uncertain(&self) -> bool {
+        self.unobserved || self.error_2d || self.error_3d
+    }
+}
+
+/// The uncertainty verdict on one hand.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct HandUncertainty {
+    /// Left or right.
+    pub side: Side,
+    /// Per segment (20, label order).
+    pub segments: Vec<SegmentUncertainty>,
+    /// Per anatomical parameter (23).
+    pub uncertain_params: Vec<bool>,
+    /// Per keypoint (21, manopth order).
+    pub uncertain_keypoints: Vec<bool>,
+}
+
+/// The uncertainty verdicts of a frame, one per tracked hand.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Uncertainties {
+    /// Frame index.
+    pub frame: u64,
+    /// Same order as `HandStates`.
+    pub hands: Vec<HandUncertainty>,
+}
