@@ -2,7 +2,7 @@
 //! The synthetic source renders frames with it, `refine` renders the hand for E2d, sinks overlay.
 //!
 //! How it works, and why:
-//! - Coverage uses 8-bit sub-pixel fixed-point edge functions in `i64`, evaluated incrementally over
+//! - Coverage uses 12-bit sub-pixel fixed-point edge functions in `i64`, evaluated incrementally over
 //!   the triangle's bounding box with the top-left fill rule, so a closed mesh is watertight: every
 //!   pixel centre inside it is drawn exactly once per surface layer.
 //! - Depth testing uses `1/z`, which is affine in screen space, in `f32` (larger = closer).
@@ -42,8 +42,9 @@ pub const NO_TRIANGLE: u32 = u32::MAX;
 /// Largest image side the rasterizer accepts (keeps the fixed-point edge functions exact in i64).
 pub const MAX_SIDE: u32 = 8192;
 
-/// Sub-pixel bits of the fixed-point vertex positions.
-const SUB_BITS: u32 = 8;
+/// Sub-pixel bits of the fixed-point vertex positions: coordinates stay below 2^27 and edge
+/// function values below 2^56, exact in i64.
+const SUB_BITS: u32 = 12;
 const SUB: i64 = 1 << SUB_BITS;
 /// Guard band beyond each image side, pixels: vertices within it are rasterized directly.
 const GUARD: f64 = 8192.0;
