@@ -2,14 +2,17 @@
 //! with exact Jacobians, the anatomical 23-DoF pose, the correspondence space and the pose prior.
 
 pub mod anatomical;
+pub mod correspondence;
 pub mod jacobian;
 pub mod model;
 pub mod pose;
 pub mod rotation;
+pub mod segments;
 pub mod skinning;
 
 pub use model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS, Side};
 pub use anatomical::{ANATOMICAL_LIMITS, ANATOMICAL_NAMES, AnatomicalAxes};
+pub use correspondence::CorrespondenceSpace;
 pub use jacobian::{JacobianOutput, PointJacobian};
 pub use pose::{HandParams, HandPose, ManoInput, ManoParams, NUM_ANATOMICAL, NUM_PARAMS};
 pub use skinning::{SkinOutput, Skinner};
