@@ -1,1 +1,16 @@
-//! placeholder
+//! sharpy's pipeline node kinds — sources, detectors, the tracking stages, uncertainty and sinks —
+//! and the registry that graph files draw on.
+//!
+//! Each module declares its kinds (ports, parameters with defaults, units and docs) and registers
+//! them in [`registry`].
+
+use sharpy_graph::Registry;
+
+pub mod util;
+
+/// Every node kind sharpy knows.
+pub fn registry() -> Registry {
+    let mut r = Registry::new();
+    util::register(&mut r);
+    r
+}

@@ -1,0 +1,49 @@
+//! Small utility nodes that any pipeline can use: `passthrough` (for wiring and tests) and
+//! `null` (a sink that drops frames, to measure a pipeline without output cost).
+
+use sharpy_graph::Registry;
+use sharpy_messages::Frame;
+use sharpy_runtime::{Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs};
+
+/// Registers the utility kinds.
+pub fn register(r: &mut Registry) {
+    r.register(
+        NodeKind::new(
+            "null",
+            "Drops every frame (a sink for timing a pipeline)",
+            |_, _| Ok(Box::new(Null)),
+        )
+        .input(InputSpec::optional::<Frame>("frame", "frames to drop")),
+    );
+    r.register(
+        NodeKind::new("passthrough", "Forwards each frame unchanged", |_, _| {
+            Ok(Box::new(Passthrough))
+        })
+        .input(InputSpec::required::<Frame>("frame", "input frames"))
+        .output(OutputSpec::of::<Frame>("frame", "the same frames")),
+    );
+}
+
+struct Null;
+
+impl Node for Null {
+    fn process(&mut self, _: &FrameContext, _: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        Ok(Flow::Continue)
+    }
+}
+
+struct Passthrough;
+
+impl Node for Passthrough {
+    fn process(
+        &mut self,
+        _: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        if let Some(frame) = inputs.get_arc::<Frame>("frame")? {
+            outputs.put_arc("frame", frame)?;
+        }
+        Ok(Flow::Continue)
+    }
+}

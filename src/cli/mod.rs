@@ -1,0 +1,85 @@
+//! Command-line parsing and dispatch. Each subcommand lives in its own module; errors are
+//! reported once, here, with their full cause chain.
+
+mod graph_cmds;
+mod run;
+
+use clap::{Parser, Subcommand};
+use sharpy_graph::Override;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The default pipeline, run by `sharpy` with no arguments.
+pub const DEFAULT_GRAPH: &str = include_str!("../../examples/default.ron");
+/// Name shown for the embedded default graph.
+pub const DEFAULT_GRAPH_NAME: &str = "examples/default.ron";
+
+/// sharpy — hand pose and shape tracking for RGB-D cameras, in pure Rust.
+#[derive(Parser)]
+#[command(name = "sharpy", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a pipeline graph (the built-in default when GRAPH is omitted).
+    Run(RunArgs),
+    /// Check a graph without running it.
+    Check {
+        /// The graph file (RON).
+        graph: PathBuf,
+        /// Override a parameter: NODE.PARAM=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        set: Vec<Override>,
+    },
+    /// Print a graph in Graphviz DOT (feedback edges dashed).
+    Dot {
+        /// The graph file (RON).
+        graph: PathBuf,
+    },
+    /// List node kinds with their ports and parameters.
+    Nodes {
+        /// Show only this kind.
+        kind: Option<String>,
+    },
+}
+
+/// Arguments of `sharpy run`.
+#[derive(clap::Args, Default)]
+pub struct RunArgs {
+    /// The graph file (RON); default: the built-in synthetic pipeline.
+    pub graph: Option<PathBuf>,
+    /// Output folder (default: out/<graph file stem>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (overrides the graph's `threads`).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Override a parameter: NODE.PARAM=VALUE (repeatable).
+    #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+    pub set: Vec<Override>,
+    /// Print plain log lines instead of a progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Parses the command line and runs it; the exit code says how it went.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run::run(RunArgs::default()),
+        Some(Command::Run(args)) => run::run(args),
+        Some(Command::Check { graph, set }) => graph_cmds::check(&graph, &set).map(|()| ExitCode::SUCCESS),
+        Some(Command::Dot { graph }) => graph_cmds::dot(&graph).map(|()| ExitCode::SUCCESS),
+        Some(Command::Nodes { kind }) => graph_cmds::nodes(kind.as_deref()).map(|()| ExitCode::SUCCESS),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
