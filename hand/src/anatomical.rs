@@ -95,8 +95,8 @@ const TH_ONE: (f64, f64) = (-1.0, 1.0);
 
 /// Reference limits (min, max) in radians of each anatomical parameter (DESIGN.md).
 pub const ANATOMICAL_LIMITS: [(f64, f64); NUM_ANATOMICAL] = [
-    MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, TH_BEND,
-    TH_ONE, TH_ONE, TH_BEND, TH_ONE, TH_ONE, DIP,
+    MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, MCP, SPLAY, PIP, DIP, TH_BEND, TH_ONE,
+    TH_ONE, TH_BEND, TH_ONE, TH_ONE, DIP,
 ];
 
 /// Anatomical parameters of each MANO joint (empty for the wrist, whose rotation is the global R).

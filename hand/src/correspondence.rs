@@ -8,9 +8,14 @@
 //! L_f the length of the finger axis O → tip nearest to p (all planar), clamped to [0,1].
 //! Value = 0.35·n_y + 0.65 (n the rest-pose normal, y the thin axis).
 //!
-//! d(): the finger is the hue bin, with boundaries halfway between neighbouring fingers' hues (the
-//! mean hue of each finger's three joints and tip); the segment is the saturation bin of that finger,
-//! with boundaries at the saturations of its three joints (MCP/PIP/DIP, thumb CMC/MCP/IP).
+//! d(): the finger is the hue bin, the segment the saturation bin of that finger. The bins come from
+//! the model itself, in two steps: (1) from its joints — hue boundaries halfway between neighbouring
+//! fingers' hues (the mean hue of each finger's three joints and tip), saturation boundaries at the
+//! saturations of each finger's three joints (MCP/PIP/DIP, thumb CMC/MCP/IP); (2) each boundary is
+//! then moved, within the interval between its neighbours, to the value that best separates the
+//! vertices by their dominant skinning joint (ties: nearest the joint-derived value), because a
+//! joint centre is only roughly where the skin switches bones. So d() fits any MANO-format model
+//! and its labels follow the joints that move each vertex (what §5 needs: segment → pose parameter).
 
 use crate::model::{HandModel, NUM_JOINTS};
 use crate::rotation::{Vec3, cross, dot, norm, normalize, scale, sub};
@@ -127,7 +132,11 @@ impl CorrespondenceSpace {
         for (j, row) in model.j_regressor.iter().enumerate().take(NUM_JOINTS) {
             for &(v, w) in row {
                 let p = verts.get(v as usize).ok_or(bad("J_regressor", v as usize, n))?;
-                joints[j] = [joints[j][0] + w * p[0], joints[j][1] + w * p[1], joints[j][2] + w * p[2]];
+                joints[j] = [
+                    joints[j][0] + w * p[0],
+                    joints[j][1] + w * p[1],
+                    joints[j][2] + w * p[2],
+                ];
             }
         }
         let mut tips = [[0.0; 3]; NUM_FINGERS];
@@ -150,9 +159,12 @@ impl CorrespondenceSpace {
         for f in 0..NUM_FINGERS - 1 {
             hue_bounds[f] = 0.5 * (finger_hues[f] + finger_hues[f + 1]);
         }
-        if hue_bounds.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(CorrespondenceError::Degenerate { what: "finger hue order" });
+        if finger_hues.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(CorrespondenceError::Degenerate {
+                what: "finger hue order",
+            });
         }
+        calibrate(model, &geo, &finger_hues, &mut hue_bounds, &mut sat_bounds);
         let mut space = Self {
             colors: Vec::with_capacity(n),
             labels: Vec::with_capacity(n),
@@ -212,11 +224,7 @@ impl CorrespondenceSpace {
 }
 
 fn bad(array: &'static str, index: usize, limit: usize) -> CorrespondenceError {
-    CorrespondenceError::BadIndex {
-        array,
-        index,
-        limit,
-    }
+    CorrespondenceError::BadIndex { array, index, limit }
 }
 
 /// The cylinder frame from the rest mesh, joints and tips.
@@ -241,9 +249,9 @@ fn geometry(
     };
     let wrist = flat(joints[0]);
     let mcp_mean = scale(
-        [1, 4, 7, 10]
-            .iter()
-            .fold([0.0; 3], |s, &j| [s[0] + joints[j][0], s[1] + joints[j][1], s[2] + joints[j][2]]),
+        [1, 4, 7, 10].iter().fold([0.0; 3], |s, &j| {
+            [s[0] + joints[j][0], s[1] + joints[j][1], s[2] + joints[j][2]]
+        }),
         0.25,
     );
     let degenerate = |what| CorrespondenceError::Degenerate { what };
@@ -253,7 +261,11 @@ fn geometry(
     // Lateral: in-plane, ⊥ forward, pointing to the index side (index MCP − pinky MCP).
     let side = cross(axis, forward);
     let toward_index = sub(joints[1], joints[7]);
-    let lateral = if dot(side, toward_index) >= 0.0 { side } else { scale(side, -1.0) };
+    let lateral = if dot(side, toward_index) >= 0.0 {
+        side
+    } else {
+        scale(side, -1.0)
+    };
     let center = sub(wrist, scale(forward, HUE_CENTER_BEHIND));
     let origin = sub(wrist, scale(forward, SATURATION_ORIGIN_BEHIND));
     let mut axes = [([0.0; 3], 0.0); NUM_FINGERS];
@@ -281,10 +293,130 @@ fn geometry(
         a_min = a_min.min(a);
         a_max = a_max.max(a);
     }
-    if !(a_max - a_min > 1e-9) {
+    let extent = a_max - a_min;
+    if extent.is_nan() || extent <= 1e-9 {
         return Err(degenerate("hue extent"));
     }
     geo.hue_min = a_min;
     geo.hue_max = a_max;
     Ok(geo)
+}
+
+/// The finger (0..5, label order) and segment (1..3) of a joint; `None` for the wrist.
+fn joint_finger_segment(joint: usize) -> Option<(usize, usize)> {
+    FINGER_JOINTS
+        .iter()
+        .enumerate()
+        .find_map(|(f, js)| js.iter().position(|&j| j == joint).map(|s| (f, s + 1)))
+}
+
+/// A vertex for calibration: hue, rest position, dominant joint's (finger, segment).
+type Sample = (f64, Vec3, Option<(usize, usize)>);
+
+/// Step (2) of the bins: moves each boundary to best separate vertices by dominant joint.
+fn calibrate(
+    model: &HandModel,
+    geo: &Geometry,
+    finger_hues: &[f64; NUM_FINGERS],
+    hue_bounds: &mut [f64; NUM_FINGERS - 1],
+    sat_bounds: &mut [[f64; 3]; NUM_FINGERS],
+) {
+    // Per vertex: hue, dominant joint's (finger, segment) or None for the wrist.
+    let samples: Vec<Sample> = model
+        .v_template
+        .iter()
+        .zip(&model.weights)
+        .map(|(p, w)| {
+            let k = (0..NUM_JOINTS)
+                .max_by(|&a, &b| w[a].total_cmp(&w[b]))
+                .unwrap_or(0);
+            (geo.hue(*p), *p, joint_finger_segment(k))
+        })
+        .collect();
+    for f in 0..NUM_FINGERS - 1 {
+        let lo = if f == 0 {
+            finger_hues[0]
+        } else {
+            hue_bounds[f - 1].max(finger_hues[f])
+        };
+        let below: Vec<f64> = samples
+            .iter()
+            .filter(|s| s.2.map(|x| x.0) == Some(f))
+            .map(|s| s.0)
+            .collect();
+        let above: Vec<f64> = samples
+            .iter()
+            .filter(|s| s.2.map(|x| x.0) == Some(f + 1))
+            .map(|s| s.0)
+            .collect();
+        hue_bounds[f] = best_threshold(&below, &above, lo, finger_hues[f + 1], hue_bounds[f]);
+    }
+    for (f, bounds) in sat_bounds.iter_mut().enumerate() {
+        let in_bin = |h: f64| hue_bounds.iter().filter(|&&b| h >= b).count() == f;
+        // (saturation, expected segment) of this finger's vertices and of the wrist's in its bin.
+        let sat: Vec<(f64, usize)> = samples
+            .iter()
+            .filter(|s| in_bin(s.0))
+            .filter_map(|s| match s.2 {
+                None => Some((0, s.1)),
+                Some((g, seg)) if g == f => Some((seg, s.1)),
+                _ => None,
+            })
+            .map(|(seg, p)| (geo.saturation_for(p, geo.nearest_finger(p)), seg))
+            .collect();
+        for b in 0..3 {
+            let lo = if b == 0 { 0.0 } else { bounds[b - 1] };
+            let hi = if b == 2 { 1.0 } else { bounds[b + 1].max(lo) };
+            let below: Vec<f64> = sat.iter().filter(|x| x.1 <= b).map(|x| x.0).collect();
+            let above: Vec<f64> = sat.iter().filter(|x| x.1 > b).map(|x| x.0).collect();
+            bounds[b] = best_threshold(&below, &above, lo, hi, bounds[b].clamp(lo, hi));
+        }
+    }
+}
+
+/// The threshold t in [lo, hi] with the fewest `below` values ≥ t plus `above` values < t;
+/// among equally good ones the nearest to `init`. Candidates lie midway between sorted values.
+fn best_threshold(below: &[f64], above: &[f64], lo: f64, hi: f64, init: f64) -> f64 {
+    let mut all: Vec<(f64, bool)> = below
+        .iter()
+        .map(|&x| (x, false))
+        .chain(above.iter().map(|&x| (x, true)))
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // errors(t) for t just above all[i−1]: below values ≥ t + above values < t.
+    let mut errors = below.len();
+    let mut best = (usize::MAX, f64::INFINITY, init);
+    let consider = |t: f64, e: usize, best: &mut (usize, f64, f64)| {
+        if t >= lo && t <= hi {
+            let d = (t - init).abs();
+            if e < best.0 || (e == best.0 && d < best.1) {
+                *best = (e, d, t);
+            }
+        }
+    };
+    let t0 = all.first().map_or(init, |x| x.0 - 1e-9);
+    consider(t0.max(lo), errors_at(&all, t0.max(lo)), &mut best);
+    for i in 0..all.len() {
+        if all[i].1 {
+            errors += 1;
+        } else {
+            errors -= 1;
+        }
+        let next = all.get(i + 1).map_or(all[i].0 + 1e-9, |x| x.0);
+        if next > all[i].0 {
+            consider(0.5 * (all[i].0 + next), errors, &mut best);
+        }
+    }
+    // The joint-derived value itself, if as good as the best.
+    consider(init, errors_at(&all, init), &mut best);
+    if best.0 == usize::MAX {
+        init.clamp(lo, hi)
+    } else {
+        best.2
+    }
+}
+
+/// Misclassified samples for threshold t.
+fn errors_at(all: &[(f64, bool)], t: f64) -> usize {
+    all.iter().filter(|(x, above)| (*x >= t) != *above).count()
 }

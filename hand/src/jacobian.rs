@@ -14,11 +14,14 @@
 //! derivative (w.r.t. θ, R, and β through the axes) is taken as zero, the usual approximation; with
 //! zero posedirs the Jacobian is exact.
 
+// Index loops over joints, parameters and axes read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use crate::anatomical::{ANATOMICAL_JOINT, AnatomicalAxes, AnatomicalError, JOINT_PARAMS};
 use crate::model::{NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS};
 use crate::pose::{
-    HandParams, ManoParams, NUM_ANATOMICAL, NUM_FULL_POSE, NUM_PARAMS, PARAM_BETA, PARAM_ROT,
-    PARAM_THETA, PARAM_TRANS,
+    HandParams, ManoParams, NUM_ANATOMICAL, NUM_FULL_POSE, NUM_PARAMS, PARAM_BETA, PARAM_ROT, PARAM_THETA,
+    PARAM_TRANS,
 };
 use crate::rotation::{Vec3, cross, left_jacobian, mat_vec, scale, sub};
 use crate::skinning::{JointState, KEYPOINT_SOURCES, KeypointSource, SkinOutput, Skinner};
@@ -109,16 +112,15 @@ impl Skinner {
     }
 
     /// Runs the forward pass and collects the per-joint derivative quantities.
-    fn forward_chain(&self, params: &HandParams, out: &mut SkinOutput) -> Result<ChainDerivs, AnatomicalError> {
+    fn forward_chain(
+        &self,
+        params: &HandParams,
+        out: &mut SkinOutput,
+    ) -> Result<ChainDerivs, AnatomicalError> {
         let rest = self.rest_joints(&params.betas);
         let tips = self.rest_tips(&params.betas);
-        let (axes, daxes) = AnatomicalAxes::with_derivative(
-            &rest,
-            &self.j_shapedirs,
-            &tips,
-            &self.tip_shapedirs,
-            self.side,
-        )?;
+        let (axes, daxes) =
+            AnatomicalAxes::with_derivative(&rest, &self.j_shapedirs, &tips, &self.tip_shapedirs, self.side)?;
         let mut pose = [0.0; NUM_FULL_POSE];
         pose[..3].copy_from_slice(&params.rot);
         pose[3..].copy_from_slice(&axes.to_axis_angle(&params.theta));
@@ -172,7 +174,11 @@ impl Skinner {
                 } else {
                     let p = PARENTS[k] as usize;
                     let rel = mat_vec(&st.world[p], sub(djk, self.j_shapedirs[p][m]));
-                    [rel[0] + d.dg[p][m][0], rel[1] + d.dg[p][m][1], rel[2] + d.dg[p][m][2]]
+                    [
+                        rel[0] + d.dg[p][m][0],
+                        rel[1] + d.dg[p][m][1],
+                        rel[2] + d.dg[p][m][2],
+                    ]
                 };
                 d.doff[k][m] = sub(d.dg[k][m], mat_vec(&st.world[k], djk));
             }
@@ -181,7 +187,14 @@ impl Skinner {
     }
 
     /// The 3×39 Jacobian of vertex v.
-    fn vertex_rows(&self, v: usize, v_posed: &[f64], st: &JointState, d: &ChainDerivs, rows: &mut PointJacobian) {
+    fn vertex_rows(
+        &self,
+        v: usize,
+        v_posed: &[f64],
+        st: &JointState,
+        d: &ChainDerivs,
+        rows: &mut PointJacobian,
+    ) {
         *rows = [[0.0; NUM_PARAMS]; 3];
         let vp = [v_posed[3 * v], v_posed[3 * v + 1], v_posed[3 * v + 2]];
         let (lo, hi) = (self.skin_start[v] as usize, self.skin_start[v + 1] as usize);
@@ -246,7 +259,11 @@ impl Skinner {
         let n3 = 3 * self.n;
         for m in 0..NUM_BETAS {
             let base = m * n3 + 3 * v;
-            let sd = [self.shapedirs_t[base], self.shapedirs_t[base + 1], self.shapedirs_t[base + 2]];
+            let sd = [
+                self.shapedirs_t[base],
+                self.shapedirs_t[base + 1],
+                self.shapedirs_t[base + 2],
+            ];
             add_to(rows, PARAM_BETA + m, mat_vec(&blend, sd));
         }
     }

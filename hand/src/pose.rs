@@ -109,6 +109,8 @@ fn copy_checked(field: &'static str, src: &[f64], dst: &mut [f64]) -> Result<(),
 }
 
 /// The hand (non-global) part of a MANO pose, as manopth accepts it.
+// A parameter value, not stored in bulk: the 360-byte variant costs nothing worth boxing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum HandPose {
     /// 45 axis-angle values, joints 1..15.

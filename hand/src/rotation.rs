@@ -232,7 +232,12 @@ mod tests {
 
     #[test]
     fn rodrigues_log_round_trip() {
-        for r in [[0.3, -0.2, 0.9], [1e-7, 2e-7, -1e-7], [0.0, 0.0, 3.0], [-2.0, 1.0, 0.5]] {
+        for r in [
+            [0.3, -0.2, 0.9],
+            [1e-7, 2e-7, -1e-7],
+            [0.0, 0.0, 3.0],
+            [-2.0, 1.0, 0.5],
+        ] {
             let back = log_rotation(&rodrigues(r));
             for i in 0..3 {
                 assert!((back[i] - r[i]).abs() < 1e-9, "{r:?} → {back:?}");

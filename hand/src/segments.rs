@@ -66,11 +66,10 @@ pub fn label_params(label: u8) -> &'static [usize] {
 
 /// The label of a finger joint's segment; `None` for the wrist (it spans all 5 palm regions).
 pub fn joint_label(joint: usize) -> Option<u8> {
-    FINGER_JOINTS.iter().enumerate().find_map(|(f, js)| {
-        js.iter()
-            .position(|&j| j == joint)
-            .map(|s| label(f, s + 1))
-    })
+    FINGER_JOINTS
+        .iter()
+        .enumerate()
+        .find_map(|(f, js)| js.iter().position(|&j| j == joint).map(|s| label(f, s + 1)))
 }
 
 /// The keypoint (manopth order) of a joint.

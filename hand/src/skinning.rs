@@ -2,9 +2,7 @@
 //! vertex normals, the 16 joints and the 21 keypoints, with a reusable workspace (no allocation).
 
 use crate::anatomical::{AnatomicalAxes, AnatomicalError};
-use crate::model::{
-    HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, NUM_POSE_FEATURES, PARENTS, Side,
-};
+use crate::model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, NUM_POSE_FEATURES, PARENTS, Side};
 use crate::pose::{HandParams, ManoParams, NUM_FULL_POSE};
 use crate::rotation::{IDENTITY, Mat3, Vec3, cross, mat_mul, mat_vec, rodrigues, sub};
 use thiserror::Error;
@@ -47,8 +45,7 @@ pub const KEYPOINT_SOURCES: [KeypointSource; NUM_KEYPOINTS] = [
 ];
 
 /// Keypoint index (manopth order) of each MANO joint.
-pub const JOINT_TO_KEYPOINT: [usize; NUM_JOINTS] =
-    [0, 5, 6, 7, 9, 10, 11, 17, 18, 19, 13, 14, 15, 1, 2, 3];
+pub const JOINT_TO_KEYPOINT: [usize; NUM_JOINTS] = [0, 5, 6, 7, 9, 10, 11, 17, 18, 19, 13, 14, 15, 1, 2, 3];
 
 /// Keypoint index of each fingertip (thumb, index, middle, ring, pinky).
 pub const TIP_TO_KEYPOINT: [usize; 5] = [4, 8, 12, 16, 20];
@@ -173,11 +170,7 @@ fn expect_len(array: &'static str, got: usize, expected: usize) -> Result<(), Sk
     if got == expected {
         Ok(())
     } else {
-        Err(SkinError::ArrayLength {
-            array,
-            expected,
-            got,
-        })
+        Err(SkinError::ArrayLength { array, expected, got })
     }
 }
 
@@ -368,7 +361,11 @@ impl Skinner {
         for (v, dst) in out.vertices.iter_mut().enumerate() {
             let vp = [out.v_posed[3 * v], out.v_posed[3 * v + 1], out.v_posed[3 * v + 2]];
             let p = self.skin_vertex(v, st, vp);
-            *dst = [p[0] + params.trans[0], p[1] + params.trans[1], p[2] + params.trans[2]];
+            *dst = [
+                p[0] + params.trans[0],
+                p[1] + params.trans[1],
+                p[2] + params.trans[2],
+            ];
         }
         vertex_normals(&self.faces, &out.vertices, &mut out.normals);
         for k in 0..NUM_JOINTS {

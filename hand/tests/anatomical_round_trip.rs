@@ -5,8 +5,7 @@ mod common;
 
 use common::{Rng, synthetic_hand};
 use sharpy_hand::anatomical::{
-    ANATOMICAL_JOINT, ANATOMICAL_LIMITS, ANATOMICAL_NAMES, AnatomicalAxes, JOINT_PARAMS,
-    clamp_to_limits,
+    ANATOMICAL_JOINT, ANATOMICAL_LIMITS, ANATOMICAL_NAMES, AnatomicalAxes, JOINT_PARAMS, clamp_to_limits,
 };
 use sharpy_hand::model::Side;
 use sharpy_hand::pose::HandParams;
@@ -41,7 +40,13 @@ fn theta_to_axis_angle_and_back_is_exact() {
             let theta = random_theta(&mut rng);
             let back = axes.from_axis_angle(&axes.to_axis_angle(&theta));
             for i in 0..23 {
-                assert!((back[i] - theta[i]).abs() < 1e-9, "{}: {} vs {}", ANATOMICAL_NAMES[i], back[i], theta[i]);
+                assert!(
+                    (back[i] - theta[i]).abs() < 1e-9,
+                    "{}: {} vs {}",
+                    ANATOMICAL_NAMES[i],
+                    back[i],
+                    theta[i]
+                );
             }
         }
     }
@@ -82,7 +87,11 @@ fn positive_bend_is_flexion_toward_the_palm() {
             let mut p = HandParams::default();
             p.theta[i] = 0.8;
             s.forward_hand(&p, &mut out).expect("axes");
-            assert!(out.keypoints[kp][1] < rest[kp][1] - 0.01, "{side:?} {}", ANATOMICAL_NAMES[i]);
+            assert!(
+                out.keypoints[kp][1] < rest[kp][1] - 0.01,
+                "{side:?} {}",
+                ANATOMICAL_NAMES[i]
+            );
         }
     }
 }
@@ -91,15 +100,24 @@ fn positive_bend_is_flexion_toward_the_palm() {
 fn same_theta_gives_mirror_image_poses_on_both_hands() {
     let right = synthetic_hand(Side::Right, 6, false, 4);
     let left = synthetic_hand(Side::Left, 6, false, 4);
-    let (sr, sl) = (Skinner::new(&right).expect("right"), Skinner::new(&left).expect("left"));
+    let (sr, sl) = (
+        Skinner::new(&right).expect("right"),
+        Skinner::new(&left).expect("left"),
+    );
     let (mut or, mut ol) = (sr.output(), sl.output());
     let mut rng = Rng(8);
     for _ in 0..5 {
-        let p = HandParams { theta: random_theta(&mut rng), betas: [0.5; 10], ..HandParams::default() };
+        let p = HandParams {
+            theta: random_theta(&mut rng),
+            betas: [0.5; 10],
+            ..HandParams::default()
+        };
         sr.forward_hand(&p, &mut or).expect("axes");
         sl.forward_hand(&p, &mut ol).expect("axes");
         for (a, b) in or.vertices.iter().zip(&ol.vertices) {
-            assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12 && (a[2] + b[2]).abs() < 1e-12);
+            assert!(
+                (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12 && (a[2] + b[2]).abs() < 1e-12
+            );
         }
     }
 }

@@ -1,16 +1,18 @@
 //! Analytic Jacobians of vertices and keypoints w.r.t. Ω = (R, t, θ, β) against central finite
 //! differences of the forward pass.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::{Rng, random_vec, synthetic_hand};
-use sharpy_hand::jacobian::JacobianOutput;
+use sharpy_hand::jacobian::{JacobianOutput, PointJacobian};
 use sharpy_hand::model::{HandModel, Side};
 use sharpy_hand::pose::{HandParams, NUM_PARAMS};
 use sharpy_hand::skinning::{SkinOutput, Skinner};
 
 /// Central differences of all vertices and keypoints: `[point][axis][param]`.
-fn finite_differences(s: &Skinner, p: &HandParams, h: f64) -> (Vec<[[f64; NUM_PARAMS]; 3]>, Vec<[[f64; NUM_PARAMS]; 3]>) {
+fn finite_differences(s: &Skinner, p: &HandParams, h: f64) -> (Vec<PointJacobian>, Vec<PointJacobian>) {
     let x0 = p.to_vector();
     let (mut op, mut om) = (s.output(), s.output());
     let mut jv = vec![[[0.0; NUM_PARAMS]; 3]; s.num_vertices()];
@@ -114,10 +116,12 @@ fn subset_matches_full_jacobian() {
     let s = Skinner::new(&model).expect("valid model");
     let mut rng = Rng(9);
     let p = random_params(&mut rng);
-    let (mut out, mut full, mut sub): (SkinOutput, _, _) = (s.output(), JacobianOutput::default(), JacobianOutput::default());
+    let (mut out, mut full, mut sub): (SkinOutput, _, _) =
+        (s.output(), JacobianOutput::default(), JacobianOutput::default());
     s.forward_with_jacobian(&p, &mut out, &mut full).expect("axes");
     let ids = [3u32, 77, 5, 120, 3];
-    s.jacobian_for(&p, &ids, &mut out, &mut sub).expect("ids in range");
+    s.jacobian_for(&p, &ids, &mut out, &mut sub)
+        .expect("ids in range");
     for (row, &v) in sub.vertex_jac.iter().zip(&ids) {
         assert_eq!(row, &full.vertex_jac[v as usize]);
     }

@@ -22,7 +22,9 @@ fn reference(model: &HandModel, p: &ManoParams) -> Reference {
         .map(|v| {
             Vector3::from_fn(|a, _| {
                 model.v_template[v][a]
-                    + (0..10).map(|k| model.shapedirs[(v * 3 + a) * 10 + k] * p.betas[k]).sum::<f64>()
+                    + (0..10)
+                        .map(|k| model.shapedirs[(v * 3 + a) * 10 + k] * p.betas[k])
+                        .sum::<f64>()
             })
         })
         .collect();
@@ -50,7 +52,9 @@ fn reference(model: &HandModel, p: &ManoParams) -> Reference {
         .map(|v| {
             v_shaped[v]
                 + Vector3::from_fn(|a, _| {
-                    (0..NUM_POSE_FEATURES).map(|q| model.posedirs[(v * 3 + a) * 135 + q] * feat[q]).sum()
+                    (0..NUM_POSE_FEATURES)
+                        .map(|q| model.posedirs[(v * 3 + a) * 135 + q] * feat[q])
+                        .sum()
                 })
         })
         .collect();
@@ -98,11 +102,24 @@ fn reference(model: &HandModel, p: &ManoParams) -> Reference {
         normals[k] += c;
     }
     normals.iter_mut().for_each(|x| *x = x.normalize());
-    let joints: Vec<Vector3<f64>> = g.iter().map(|m| m.fixed_view::<3, 1>(0, 3).into_owned() + t).collect();
+    let joints: Vec<Vector3<f64>> = g
+        .iter()
+        .map(|m| m.fixed_view::<3, 1>(0, 3).into_owned() + t)
+        .collect();
     let tip = |f: usize| vertices[model.tip_vertices[f] as usize];
-    let order = [0, 13, 14, 15, 100, 1, 2, 3, 101, 4, 5, 6, 102, 10, 11, 12, 103, 7, 8, 9, 104];
-    let keypoints = order.iter().map(|&i| if i >= 100 { tip(i - 100) } else { joints[i] }).collect();
-    Reference { vertices, normals, joints, keypoints }
+    let order = [
+        0, 13, 14, 15, 100, 1, 2, 3, 101, 4, 5, 6, 102, 10, 11, 12, 103, 7, 8, 9, 104,
+    ];
+    let keypoints = order
+        .iter()
+        .map(|&i| if i >= 100 { tip(i - 100) } else { joints[i] })
+        .collect();
+    Reference {
+        vertices,
+        normals,
+        joints,
+        keypoints,
+    }
 }
 
 fn max_err(a: &[[f64; 3]], b: &[Vector3<f64>]) -> f64 {

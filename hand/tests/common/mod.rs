@@ -119,7 +119,9 @@ pub fn synthetic_hand(side: Side, per_bone: usize, posedirs: bool, seed: u64) ->
         }
     }
     let n = v_template.len();
-    let shapedirs: Vec<f64> = (0..n * 3 * NUM_BETAS).map(|_| rng.uniform(-0.004, 0.004)).collect();
+    let shapedirs: Vec<f64> = (0..n * 3 * NUM_BETAS)
+        .map(|_| rng.uniform(-0.004, 0.004))
+        .collect();
     let posedirs: Vec<f64> = (0..n * 3 * NUM_POSE_FEATURES)
         .map(|_| if posedirs { rng.uniform(-0.002, 0.002) } else { 0.0 })
         .collect();
