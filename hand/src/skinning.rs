@@ -81,12 +81,12 @@ pub enum SkinError {
     },
 }
 
-/// One non-zero column of `posedirs`, restricted to the coordinate range where it is non-zero.
+/// A run of non-zero entries of one `posedirs` column (feature).
 #[derive(Clone, Debug)]
 pub(crate) struct PoseColumn {
     /// Pose feature p (0..135).
     pub feature: usize,
-    /// First coordinate (v·3 + axis) with a non-zero entry.
+    /// First coordinate (v·3 + axis) of the run.
     pub lo: usize,
     /// Start of this column's values in `Skinner::posedirs_t`.
     pub offset: usize,
@@ -147,7 +147,7 @@ pub struct Skinner {
     pub(crate) template: Vec<f64>,
     /// shapedirs transposed: `[m][v·3 + axis]`.
     pub(crate) shapedirs_t: Vec<f64>,
-    /// Non-zero posedirs columns, each over its non-zero coordinate range.
+    /// Runs of non-zero posedirs entries, per feature.
     pub(crate) posedirs_t: Vec<f64>,
     pub(crate) pose_columns: Vec<PoseColumn>,
     /// J_regressor·v_template.
@@ -436,24 +436,45 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// posedirs (V·3×135, row-major) → its non-zero columns, each over its non-zero coordinate range.
+/// Zero gaps shorter than this (coordinates) are stored rather than splitting a run.
+const RUN_GAP: usize = 8;
+
+/// posedirs (V·3×135, row-major) → its non-zero columns as runs of non-zero coordinates (pose
+/// correctives are local to a joint: storing and visiting only the runs skips the zeros).
 fn pack_posedirs(posedirs: &[f64], n3: usize) -> (Vec<f64>, Vec<PoseColumn>) {
     let mut data = Vec::new();
     let mut cols = Vec::new();
     for p in 0..NUM_POSE_FEATURES {
         let at = |i: usize| posedirs[i * NUM_POSE_FEATURES + p];
-        let Some(lo) = (0..n3).find(|&i| at(i) != 0.0) else {
-            continue;
-        };
-        let hi = (0..n3).rev().find(|&i| at(i) != 0.0).map_or(lo, |h| h) + 1;
-        let offset = data.len();
-        data.extend((lo..hi).map(at));
-        cols.push(PoseColumn {
-            feature: p,
-            lo,
-            offset,
-            len: hi - lo,
-        });
+        let mut i = 0;
+        while i < n3 {
+            if at(i) == 0.0 {
+                i += 1;
+                continue;
+            }
+            let lo = i;
+            let mut hi = i + 1;
+            let mut zeros = 0;
+            let mut j = i + 1;
+            while j < n3 && zeros < RUN_GAP {
+                if at(j) != 0.0 {
+                    hi = j + 1;
+                    zeros = 0;
+                } else {
+                    zeros += 1;
+                }
+                j += 1;
+            }
+            let offset = data.len();
+            data.extend((lo..hi).map(at));
+            cols.push(PoseColumn {
+                feature: p,
+                lo,
+                offset,
+                len: hi - lo,
+            });
+            i = hi;
+        }
     }
     (data, cols)
 }
