@@ -1,0 +1,2 @@
+//! sharpy's tracking stages as plain libraries (usable without the runtime): segment labels d(F),
+//! segment-constrained matching, initialisation (Procrustes + PCA prior) and the model fit.
