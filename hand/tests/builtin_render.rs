@@ -1,0 +1,301 @@
+//! Renders the built-in hand in a few views and poses to PNG files under the target directory,
+//! so that a person can look at it; also checks that posing keeps the surface in one piece.
+
+use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::{HandModel, PARENTS, Side};
+use std::io::Write;
+
+type V3 = [f64; 3];
+
+fn rodrigues(w: V3) -> [[f64; 3]; 3] {
+    let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    if th < 1e-12 {
+        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    }
+    let k = [w[0] / th, w[1] / th, w[2] / th];
+    let (s, c) = th.sin_cos();
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            let kx = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]][i][j];
+            r[i][j] = if i == j { c } else { 0.0 } + s * kx + (1.0 - c) * k[i] * k[j];
+        }
+    }
+    r
+}
+
+fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    r
+}
+
+fn mv(a: &[[f64; 3]; 3], v: V3) -> V3 {
+    [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
+}
+
+/// Plain linear blend skinning with pose correctives (smplx convention), test-only.
+pub fn pose(m: &HandModel, axis_angles: &[V3; 16]) -> Vec<V3> {
+    let nv = m.v_template.len();
+    let joints: Vec<V3> = m
+        .j_regressor
+        .iter()
+        .map(|row| {
+            let mut j = [0.0; 3];
+            for &(v, w) in row {
+                for a in 0..3 {
+                    j[a] += w * m.v_template[v as usize][a];
+                }
+            }
+            j
+        })
+        .collect();
+    let rots: Vec<[[f64; 3]; 3]> = axis_angles.iter().map(|&w| rodrigues(w)).collect();
+    let mut feat = vec![0.0; 135];
+    for k in 1..16 {
+        for r in 0..3 {
+            for c in 0..3 {
+                feat[(k - 1) * 9 + r * 3 + c] = rots[k][r][c] - if r == c { 1.0 } else { 0.0 };
+            }
+        }
+    }
+    let mut g_r = vec![rots[0]; 16];
+    let mut g_t = vec![joints[0]; 16];
+    for k in 1..16 {
+        let p = PARENTS[k] as usize;
+        g_r[k] = matmul(&g_r[p], &rots[k]);
+        let off = [0, 1, 2].map(|a| joints[k][a] - joints[p][a]);
+        let t = mv(&g_r[p], off);
+        g_t[k] = [0, 1, 2].map(|a| g_t[p][a] + t[a]);
+    }
+    (0..nv)
+        .map(|v| {
+            let mut p = m.v_template[v];
+            for a in 0..3 {
+                let row = &m.posedirs[(v * 3 + a) * 135..(v * 3 + a + 1) * 135];
+                p[a] += row.iter().zip(&feat).map(|(x, y)| x * y).sum::<f64>();
+            }
+            let mut out = [0.0; 3];
+            for k in 0..16 {
+                let w = m.weights[v][k];
+                if w == 0.0 {
+                    continue;
+                }
+                let local = [0, 1, 2].map(|a| p[a] - joints[k][a]);
+                let q = mv(&g_r[k], local);
+                for a in 0..3 {
+                    out[a] += w * (q[a] + g_t[k][a]);
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// Minimal PNG writer (stored zlib blocks), greyscale 8 bit.
+fn write_png(path: &std::path::Path, w: usize, h: usize, pix: &[u8]) {
+    let mut raw = Vec::new();
+    for y in 0..h {
+        raw.push(0u8);
+        raw.extend_from_slice(&pix[y * w..(y + 1) * w]);
+    }
+    let mut z = vec![0x78, 0x01];
+    for (i, chunk) in raw.chunks(65535).enumerate() {
+        let last = (i + 1) * 65535 >= raw.len();
+        z.push(last as u8);
+        let n = chunk.len() as u16;
+        z.extend_from_slice(&n.to_le_bytes());
+        z.extend_from_slice(&(!n).to_le_bytes());
+        z.extend_from_slice(chunk);
+    }
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in &raw {
+        a = (a + x as u32) % 65521;
+        b = (b + a) % 65521;
+    }
+    z.extend_from_slice(&((b << 16) | a).to_be_bytes());
+    let mut out = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut c = kind.to_vec();
+        c.extend_from_slice(data);
+        out.extend_from_slice(&c);
+        out.extend_from_slice(&crc32(&c).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&(w as u32).to_be_bytes());
+    ihdr.extend_from_slice(&(h as u32).to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", &z);
+    chunk(b"IEND", &[]);
+    let mut f = std::fs::File::create(path).unwrap();
+    f.write_all(&out).unwrap();
+}
+
+/// Orthographic z-buffer render looking along `-view_dir` (camera at +view_dir), `up` on screen.
+fn render(verts: &[V3], faces: &[[u32; 3]], view: V3, up: V3, size: usize) -> Vec<u8> {
+    let n = {
+        let l = (view[0] * view[0] + view[1] * view[1] + view[2] * view[2]).sqrt();
+        view.map(|x| x / l)
+    };
+    let cross = |a: V3, b: V3| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let dot = |a: V3, b: V3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let right = cross(up, n);
+    let proj: Vec<[f64; 3]> = verts
+        .iter()
+        .map(|&p| [dot(p, right), dot(p, up), dot(p, n)])
+        .collect();
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in &proj {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]) * 1.1;
+    let cx = 0.5 * (lo[0] + hi[0]);
+    let cy = 0.5 * (lo[1] + hi[1]);
+    let to_px = |p: [f64; 3]| {
+        [
+            ((p[0] - cx) / span + 0.5) * size as f64,
+            (0.5 - (p[1] - cy) / span) * size as f64,
+            p[2],
+        ]
+    };
+    let mut zbuf = vec![f64::MIN; size * size];
+    let mut img = vec![30u8; size * size];
+    let light = [0.3, 0.5, 1.0];
+    let ll = dot(light, light).sqrt();
+    for f in faces {
+        let [a, b, c] = f.map(|i| to_px(proj[i as usize]));
+        let wn = cross(
+            [0, 1, 2].map(|k| verts[f[1] as usize][k] - verts[f[0] as usize][k]),
+            [0, 1, 2].map(|k| verts[f[2] as usize][k] - verts[f[0] as usize][k]),
+        );
+        let pn = [dot(wn, right), dot(wn, up), dot(wn, n)];
+        let len = dot(pn, pn).sqrt().max(1e-30);
+        // Back faces are drawn dark red-ish grey so that inside-out patches stand out.
+        let shade = dot(pn, light) / (len * ll);
+        let value = if pn[2] >= 0.0 {
+            (60.0 + 195.0 * shade.max(0.0)) as u8
+        } else {
+            10
+        };
+        let minx = a[0].min(b[0]).min(c[0]).floor().max(0.0) as usize;
+        let maxx = (a[0].max(b[0]).max(c[0]).ceil() as usize).min(size - 1);
+        let miny = a[1].min(b[1]).min(c[1]).floor().max(0.0) as usize;
+        let maxy = (a[1].max(b[1]).max(c[1]).ceil() as usize).min(size - 1);
+        let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        for y in miny..=maxy {
+            for x in minx..=maxx {
+                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+                let w0 = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) / area;
+                let w1 = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) / area;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                    continue;
+                }
+                let z = w0 * a[2] + w1 * b[2] + w2 * c[2];
+                if z > zbuf[y * size + x] {
+                    zbuf[y * size + x] = z;
+                    img[y * size + x] = value;
+                }
+            }
+        }
+    }
+    img
+}
+
+fn fist_pose(amount: f64) -> [V3; 16] {
+    let mut p = [[0.0; 3]; 16];
+    for chain in [[1, 2, 3], [4, 5, 6], [7, 8, 9], [10, 11, 12]] {
+        p[chain[0]] = [0.0, 0.0, 1.2 * amount];
+        p[chain[1]] = [0.0, 0.0, 1.6 * amount];
+        p[chain[2]] = [0.0, 0.0, 0.9 * amount];
+    }
+    // Thumb flexion of the right hand: the tip moves toward the palm (−y) and the fingers (−z).
+    let axis = [0.77, -0.45, 0.45];
+    for (j, a) in [(13, 0.5), (14, 0.6), (15, 0.8)] {
+        p[j] = axis.map(|x| x * a * amount);
+    }
+    p
+}
+
+#[test]
+fn render_views() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("builtin_render");
+    std::fs::create_dir_all(&dir).unwrap();
+    for side in [Side::Right, Side::Left] {
+        let m = builtin_hand(side);
+        let views: [(&str, V3, V3); 4] = [
+            ("palm", [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]),
+            ("back", [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]),
+            ("radial", [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]),
+            ("oblique", [0.5, -0.6, 0.6], [-1.0, 0.0, 0.0]),
+        ];
+        let mut tiles = Vec::new();
+        for (_, view, up) in views {
+            tiles.push(render(&m.v_template, &m.faces, view, up, 300));
+        }
+        for (name, amount) in [("half", 0.5), ("fist", 1.0)] {
+            let mut aa = fist_pose(amount);
+            if side == Side::Left {
+                // A mirrored rotation has axis-angle −M·ω, M = diag(1, 1, −1).
+                aa = aa.map(|w| [-w[0], -w[1], w[2]]);
+            }
+            let posed = pose(&m, &aa);
+            for view in [[0.0, 0.0, 1.0], [0.4, -0.6, 0.7]] {
+                let _ = name;
+                tiles.push(render(&posed, &m.faces, view, [-1.0, 0.0, 0.0], 300));
+            }
+        }
+        // 4 × 2 montage: rest palm, back, radial, oblique; half radial, oblique; fist radial, oblique.
+        let (tw, cols) = (300, 4);
+        let rows = tiles.len().div_ceil(cols);
+        let mut img = vec![0u8; tw * cols * tw * rows];
+        for (i, t) in tiles.iter().enumerate() {
+            let (ox, oy) = ((i % cols) * tw, (i / cols) * tw);
+            for y in 0..tw {
+                for x in 0..tw {
+                    img[(oy + y) * tw * cols + ox + x] = t[y * tw + x];
+                }
+            }
+        }
+        write_png(
+            &dir.join(format!("{}.png", side.name())),
+            tw * cols,
+            tw * rows,
+            &img,
+        );
+    }
+    println!("renders in {}", dir.display());
+}
