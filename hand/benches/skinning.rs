@@ -1,19 +1,17 @@
 //! Speed targets of the hand model (one core): forward pass (vertices + normals + keypoints)
 //! under 50 µs, forward pass plus the full 39-column Jacobian under 300 µs.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-
 use criterion::{Criterion, criterion_group, criterion_main};
+use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::jacobian::JacobianOutput;
 use sharpy_hand::model::{HandModel, Side};
 use sharpy_hand::pose::HandParams;
 use sharpy_hand::skinning::Skinner;
 use std::hint::black_box;
 
-/// The model benchmarked: a synthetic MANO-like hand of about 1500 vertices.
+/// The model benchmarked: the built-in hand.
 fn bench_model() -> HandModel {
-    common::synthetic_hand(Side::Right, 92, std::env::var("BENCH_POSEDIRS").is_ok(), 1)
+    builtin_hand(Side::Right)
 }
 
 fn params() -> HandParams {
