@@ -122,7 +122,7 @@ impl Intrinsics {
     /// lie outside the image; see [`Intrinsics::contains`].
     pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
         let [x, y, z] = p;
-        if !(z > 0.0) || !x.is_finite() || !y.is_finite() || !z.is_finite() {
+        if z <= 0.0 || !x.is_finite() || !y.is_finite() || !z.is_finite() {
             return None;
         }
         // u = fx·x/z + cx, v = fy·y/z + cy

@@ -16,7 +16,7 @@ pub trait DepthValue: Copy {
 /// Millimetres, as cameras and PNG files store depth; 0 is missing.
 impl DepthValue for u16 {
     fn metres(self) -> Option<f32> {
-        (self != 0).then(|| self as f32 * 1e-3)
+        (self != 0).then_some(self as f32 * 1e-3)
     }
 }
 
@@ -104,7 +104,7 @@ pub fn normals_from_points(points: &Image<[f32; 3]>) -> Image<[f32; 3]> {
         };
         let n = (r - l).cross(b - t);
         let len = n.length();
-        if !(len > 0.0) || !len.is_finite() {
+        if len <= 0.0 || !len.is_finite() {
             return [0.0; 3];
         }
         // Orient towards the camera: the viewing ray to the pixel is +c.

@@ -18,6 +18,8 @@
 //! (back-projection and normals), [`raster`] (visibility-buffer rasterizer, attribute images,
 //! shading, barycentric derivatives), [`shapes`] (procedural meshes for tests, benches and scenes).
 
+#![warn(missing_docs)]
+
 pub mod camera;
 pub mod depth;
 pub mod error;

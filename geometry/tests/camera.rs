@@ -5,10 +5,18 @@ use sharpy_geometry::{GeometryError, Image, Intrinsics};
 #[test]
 fn project_unproject_round_trip() {
     let k = Intrinsics::new(612.3, 598.1, 321.7, 243.2, 640, 480).unwrap();
-    for &(u, v, z) in &[(0.0, 0.0, 0.3), (639.0, 479.0, 2.0), (321.7, 243.2, 1.0), (100.25, 400.5, 0.01)] {
+    for &(u, v, z) in &[
+        (0.0, 0.0, 0.3),
+        (639.0, 479.0, 2.0),
+        (321.7, 243.2, 1.0),
+        (100.25, 400.5, 0.01),
+    ] {
         let p = k.unproject(u, v, z);
         let uv = k.project(p).unwrap();
-        assert!((uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9, "{uv:?} vs {u},{v}");
+        assert!(
+            (uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9,
+            "{uv:?} vs {u},{v}"
+        );
         assert!((p[2] - z).abs() < 1e-15);
     }
     // The principal point is the optical axis.
@@ -43,13 +51,30 @@ fn invalid_intrinsics_are_typed_errors() {
     };
     assert_eq!(field(Intrinsics::new(0.0, 600.0, 319.5, 239.5, 640, 480)), "fx");
     assert_eq!(field(Intrinsics::new(600.0, -1.0, 319.5, 239.5, 640, 480)), "fy");
-    assert_eq!(field(Intrinsics::new(f64::NAN, 600.0, 319.5, 239.5, 640, 480)), "fx");
-    assert_eq!(field(Intrinsics::new(600.0, 600.0, f64::INFINITY, 239.5, 640, 480)), "cx");
-    assert_eq!(field(Intrinsics::new(600.0, 600.0, 319.5, f64::NAN, 640, 480)), "cy");
-    assert_eq!(field(Intrinsics::new(600.0, 600.0, 319.5, 239.5, 0, 480)), "width");
-    assert_eq!(field(Intrinsics::new(600.0, 600.0, 319.5, 239.5, 640, 0)), "height");
+    assert_eq!(
+        field(Intrinsics::new(f64::NAN, 600.0, 319.5, 239.5, 640, 480)),
+        "fx"
+    );
+    assert_eq!(
+        field(Intrinsics::new(600.0, 600.0, f64::INFINITY, 239.5, 640, 480)),
+        "cx"
+    );
+    assert_eq!(
+        field(Intrinsics::new(600.0, 600.0, 319.5, f64::NAN, 640, 480)),
+        "cy"
+    );
+    assert_eq!(
+        field(Intrinsics::new(600.0, 600.0, 319.5, 239.5, 0, 480)),
+        "width"
+    );
+    assert_eq!(
+        field(Intrinsics::new(600.0, 600.0, 319.5, 239.5, 640, 0)),
+        "height"
+    );
     assert!(Intrinsics::default_vga().validate().is_ok());
-    let msg = Intrinsics::new(-3.0, 600.0, 0.0, 0.0, 1, 1).unwrap_err().to_string();
+    let msg = Intrinsics::new(-3.0, 600.0, 0.0, 0.0, 1, 1)
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("fx") && msg.contains("-3"), "{msg}");
 }
 
@@ -57,7 +82,10 @@ fn invalid_intrinsics_are_typed_errors() {
 fn scaled_keeps_the_image_centre() {
     let k = Intrinsics::default_vga();
     let h = k.scaled(320, 240).unwrap();
-    assert_eq!((h.fx, h.fy, h.cx, h.cy, h.width, h.height), (300.0, 300.0, 159.5, 119.5, 320, 240));
+    assert_eq!(
+        (h.fx, h.fy, h.cx, h.cy, h.width, h.height),
+        (300.0, 300.0, 159.5, 119.5, 320, 240)
+    );
     // A point projects to the same place in image-edge units at both resolutions.
     let p = [0.05, -0.03, 0.7];
     let (a, b) = (k.project(p).unwrap(), h.project(p).unwrap());
@@ -81,10 +109,20 @@ fn image_basics() {
     *img.get_mut(0, 0).unwrap() = 1;
     let doubled = img.map(|&p| p as u32 * 2);
     assert_eq!(doubled.data(), &[2, 0, 0, 0, 0, 14]);
-    let coords: Vec<_> = img.pixels().filter(|(_, _, p)| **p != 0).map(|(x, y, _)| (x, y)).collect();
+    let coords: Vec<_> = img
+        .pixels()
+        .filter(|(_, _, p)| **p != 0)
+        .map(|(x, y, _)| (x, y))
+        .collect();
     assert_eq!(coords, vec![(0, 0), (2, 1)]);
-    assert_eq!(Image::from_fn(2, 2, |x, y| x + 10 * y).into_data(), vec![0, 1, 10, 11]);
-    assert!(matches!(Image::from_vec(2, 2, vec![0u8; 3]), Err(GeometryError::ImageDataLength { .. })));
+    assert_eq!(
+        Image::from_fn(2, 2, |x, y| x + 10 * y).into_data(),
+        vec![0, 1, 10, 11]
+    );
+    assert!(matches!(
+        Image::from_vec(2, 2, vec![0u8; 3]),
+        Err(GeometryError::ImageDataLength { .. })
+    ));
     let empty = Image::new(0, 5, 0.0f32);
     assert!(empty.is_empty() && empty.get(0, 0).is_none() && empty.pixels().count() == 0);
     assert!(img.check_size("x", 3, 2).is_ok() && img.check_size("x", 2, 3).is_err());

@@ -5,7 +5,11 @@ use sharpy_geometry::{Image, Intrinsics, backproject, backproject_points, normal
 #[test]
 fn backprojects_mm_and_metres_consistently() {
     let k = Intrinsics::new(500.0, 510.0, 31.5, 23.5, 64, 48).unwrap();
-    let mm = Image::from_fn(64, 48, |u, v| if (u + v) % 7 == 0 { 0 } else { 400 + (u + v) as u16 });
+    let mm = Image::from_fn(
+        64,
+        48,
+        |u, v| if (u + v) % 7 == 0 { 0 } else { 400 + (u + v) as u16 },
+    );
     let m = mm.map(|&d| d as f32 / 1000.0);
     let (pm, pf) = (backproject(&mm, &k).unwrap(), backproject(&m, &k).unwrap());
     for (u, v, p) in pm.pixels() {
@@ -69,7 +73,8 @@ fn normals_of_planes() {
         }
     }
     // A fronto-parallel plane faces the camera: (0, 0, -1).
-    let flat = normals_from_points(&backproject(&Image::new(8, 8, 500u16), &k.scaled(8, 8).unwrap()).unwrap());
+    let flat =
+        normals_from_points(&backproject(&Image::new(8, 8, 500u16), &k.scaled(8, 8).unwrap()).unwrap());
     assert_eq!(flat.get(3, 3), Some(&[0.0, 0.0, -1.0]));
 }
 

@@ -13,9 +13,20 @@ fn small_camera() -> Intrinsics {
 /// A sphere and a capsule overlapping it, in front of a tilted back plane.
 fn scene() -> TriMesh {
     let mut m = TriMesh::uv_sphere([0.02, -0.01, 0.5], 0.08, 12, 20);
-    m.append(&TriMesh::capsule([-0.15, 0.05, 0.45], [0.1, 0.08, 0.55], 0.025, 4, 12));
+    m.append(&TriMesh::capsule(
+        [-0.15, 0.05, 0.45],
+        [0.1, 0.08, 0.55],
+        0.025,
+        4,
+        12,
+    ));
     // Listed anticlockwise as seen in the image (y down), so its front faces the camera.
-    m.append(&TriMesh::quad([[-0.4, -0.3, 0.7], [-0.4, 0.3, 0.7], [0.4, 0.3, 0.8], [0.4, -0.3, 0.8]]));
+    m.append(&TriMesh::quad([
+        [-0.4, -0.3, 0.7],
+        [-0.4, 0.3, 0.7],
+        [0.4, 0.3, 0.8],
+        [0.4, -0.3, 0.8],
+    ]));
     m
 }
 
@@ -31,11 +42,19 @@ fn compare_with_ray_cast(mesh: &TriMesh, k: &Intrinsics, opts: RasterOptions) ->
                 (None, None) => agree += 1,
                 (Some((id, z)), Some(s)) if s.triangle == id => {
                     agree += 1;
-                    assert!((s.depth as f64 - z).abs() < 1e-5, "pixel ({u},{v}): depth {} vs {z}", s.depth);
+                    assert!(
+                        (s.depth as f64 - z).abs() < 1e-5,
+                        "pixel ({u},{v}): depth {} vs {z}",
+                        s.depth
+                    );
                 }
                 (Some((_, z)), Some(s)) => {
                     // Different triangle at a shared edge: same surface, same depth.
-                    assert!((s.depth as f64 - z).abs() < 1e-3, "pixel ({u},{v}): depth {} vs {z}", s.depth);
+                    assert!(
+                        (s.depth as f64 - z).abs() < 1e-3,
+                        "pixel ({u},{v}): depth {} vs {z}",
+                        s.depth
+                    );
                 }
                 _ => {}
             }
@@ -54,7 +73,10 @@ fn agrees_with_brute_force_ray_cast() {
 #[test]
 fn agrees_with_ray_cast_when_culling_back_faces() {
     // The scene's meshes are closed and outward-wound; the quad faces the camera.
-    let opts = RasterOptions { cull: CullMode::Back, ..RasterOptions::default() };
+    let opts = RasterOptions {
+        cull: CullMode::Back,
+        ..RasterOptions::default()
+    };
     let (agree, total) = compare_with_ray_cast(&scene(), &small_camera(), opts);
     assert!(agree as f64 >= 0.995 * total as f64, "{agree}/{total}");
 }
@@ -62,16 +84,29 @@ fn agrees_with_ray_cast_when_culling_back_faces() {
 #[test]
 fn agrees_with_ray_cast_across_the_near_plane() {
     // A floor that starts behind the camera and runs away from it, and a sphere cut by z_near.
-    let mut m = TriMesh::quad([[-1.0, 0.1, -0.5], [-1.0, 0.1, 3.0], [1.0, 0.1, 3.0], [1.0, 0.1, -0.5]]);
+    let mut m = TriMesh::quad([
+        [-1.0, 0.1, -0.5],
+        [-1.0, 0.1, 3.0],
+        [1.0, 0.1, 3.0],
+        [1.0, 0.1, -0.5],
+    ]);
     m.append(&TriMesh::uv_sphere([0.0, -0.02, 0.05], 0.06, 10, 16));
-    let opts = RasterOptions { z_near: 0.03, ..RasterOptions::default() };
+    let opts = RasterOptions {
+        z_near: 0.03,
+        ..RasterOptions::default()
+    };
     let k = small_camera();
     let (agree, total) = compare_with_ray_cast(&m, &k, opts);
     assert!(agree as f64 >= 0.995 * total as f64, "{agree}/{total}");
     let mut r = Rasterizer::new(opts);
     let vis = r.render(&m.vertices, &m.triangles, &k).unwrap();
     assert!(vis.stats().clipped > 0);
-    assert!(vis.depth().data().iter().all(|&z| z == 0.0 || z >= 0.03 * (1.0 - 1e-6)));
+    assert!(
+        vis.depth()
+            .data()
+            .iter()
+            .all(|&z| z == 0.0 || z >= 0.03 * (1.0 - 1e-6))
+    );
 }
 
 #[test]
@@ -79,7 +114,10 @@ fn closed_mesh_is_watertight() {
     // Render each front face alone: every pixel of the silhouette must be covered exactly once.
     let k = Intrinsics::new(90.0, 90.0, 31.5, 31.5, 64, 64).unwrap();
     let mesh = TriMesh::uv_sphere([0.003, -0.002, 0.5], 0.2, 9, 13);
-    let opts = RasterOptions { cull: CullMode::Back, ..RasterOptions::default() };
+    let opts = RasterOptions {
+        cull: CullMode::Back,
+        ..RasterOptions::default()
+    };
     let mut r = Rasterizer::new(opts);
     let full = r.render(&mesh.vertices, &mesh.triangles, &k).unwrap().mask();
     let mut count = vec![0u32; 64 * 64];
@@ -133,8 +171,8 @@ fn fill_rule_on_edges_through_pixel_centres() {
     for v in 0..40u32 {
         for u in 0..40u32 {
             let c = count[(v * 40 + u) as usize];
-            let inside = u > 4 && u < 34 && v > 3 && v < 33;
-            let outside = u < 4 || u > 34 || v < 3 || v > 33;
+            let inside = (5..34).contains(&u) && (4..33).contains(&v);
+            let outside = !(4..=34).contains(&u) || !(3..=33).contains(&v);
             assert!(c <= 1, "({u},{v}) drawn {c} times");
             if inside {
                 assert_eq!(c, 1, "({u},{v}) missing");
@@ -154,8 +192,18 @@ fn fill_rule_on_edges_through_pixel_centres() {
 #[test]
 fn triangles_behind_the_near_plane_are_rejected() {
     let k = small_camera();
-    let m = TriMesh::quad([[-1.0, -1.0, 0.005], [1.0, -1.0, 0.005], [1.0, 1.0, 0.005], [-1.0, 1.0, 0.005]]);
-    let behind = TriMesh::quad([[-1.0, -1.0, -1.0], [1.0, -1.0, -1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, -1.0]]);
+    let m = TriMesh::quad([
+        [-1.0, -1.0, 0.005],
+        [1.0, -1.0, 0.005],
+        [1.0, 1.0, 0.005],
+        [-1.0, 1.0, 0.005],
+    ]);
+    let behind = TriMesh::quad([
+        [-1.0, -1.0, -1.0],
+        [1.0, -1.0, -1.0],
+        [1.0, 1.0, -1.0],
+        [-1.0, 1.0, -1.0],
+    ]);
     let mut r = Rasterizer::new(RasterOptions::default());
     for mesh in [m, behind] {
         let vis = r.render(&mesh.vertices, &mesh.triangles, &k).unwrap();
@@ -169,7 +217,12 @@ fn triangles_behind_the_near_plane_are_rejected() {
 fn huge_triangles_use_the_guard_band() {
     // Vertices hundreds of thousands of pixels off-screen; the plane must still fill the image.
     let k = small_camera();
-    let m = TriMesh::quad([[-500.0, -500.0, 1.0], [500.0, -500.0, 1.0], [500.0, 500.0, 1.0], [-500.0, 500.0, 1.0]]);
+    let m = TriMesh::quad([
+        [-500.0, -500.0, 1.0],
+        [500.0, -500.0, 1.0],
+        [500.0, 500.0, 1.0],
+        [-500.0, 500.0, 1.0],
+    ]);
     let mut r = Rasterizer::new(RasterOptions::default());
     let vis = r.render(&m.vertices, &m.triangles, &k).unwrap();
     assert_eq!(vis.stats().covered_pixels, 160 * 120);
@@ -204,12 +257,21 @@ fn invalid_degenerate_and_empty_input() {
 
 #[test]
 fn bad_parameters_are_errors() {
-    let mut r = Rasterizer::new(RasterOptions { z_near: 0.0, ..RasterOptions::default() });
+    let mut r = Rasterizer::new(RasterOptions {
+        z_near: 0.0,
+        ..RasterOptions::default()
+    });
     assert!(r.render(&[], &[], &small_camera()).is_err());
     let mut r = Rasterizer::new(RasterOptions::default());
-    let bad = Intrinsics { fy: f64::NAN, ..small_camera() };
+    let bad = Intrinsics {
+        fy: f64::NAN,
+        ..small_camera()
+    };
     assert!(r.render(&[], &[], &bad).is_err());
-    let huge = Intrinsics { width: 10_000, ..small_camera() };
+    let huge = Intrinsics {
+        width: 10_000,
+        ..small_camera()
+    };
     assert!(r.render(&[], &[], &huge).is_err());
 }
 
@@ -237,10 +299,17 @@ fn culling_modes() {
     let k = small_camera();
     let m = TriMesh::uv_sphere([0.0, 0.0, 0.5], 0.1, 12, 18);
     let render = |cull| {
-        let mut r = Rasterizer::new(RasterOptions { cull, ..RasterOptions::default() });
+        let mut r = Rasterizer::new(RasterOptions {
+            cull,
+            ..RasterOptions::default()
+        });
         r.render(&m.vertices, &m.triangles, &k).unwrap().clone()
     };
-    let (none, back, front) = (render(CullMode::None), render(CullMode::Back), render(CullMode::Front));
+    let (none, back, front) = (
+        render(CullMode::None),
+        render(CullMode::Back),
+        render(CullMode::Front),
+    );
     assert_eq!(none.triangle_ids(), back.triangle_ids());
     assert_eq!(none.mask(), front.mask());
     assert!(back.stats().culled > 0 && front.stats().culled > 0);

@@ -200,7 +200,8 @@ impl Rasterizer {
         );
         let screen = Screen::new(intr);
         for (id, tri) in triangles.iter().enumerate() {
-            let Some(idx) = tri_indices(tri, vertices.len()) else {
+            // Ids must stay below NO_TRIANGLE; a list that long is skipped past that point.
+            let (Some(idx), true) = (tri_indices(tri, vertices.len()), id < NO_TRIANGLE as usize) else {
                 stats.invalid += 1;
                 continue;
             };
@@ -367,13 +368,19 @@ impl Rasterizer {
             let row_z = plane.b * (y as f32 - screen.cy) + plane.c;
             let [mut w0, mut w1, mut w2] = row;
             let mut xf = x0 as f32 - screen.cx;
+            // The triangle is convex, so each row's coverage is one span: stop after leaving it.
+            let mut entered = false;
             for (z, tid) in zrow.iter_mut().zip(irow.iter_mut()) {
                 if (w0 | w1 | w2) >= 0 {
-                    let inv_z = plane.a.mul_add(xf, row_z);
+                    entered = true;
+                    // Plain multiply-add: `mul_add` is a slow libm call without the fma target feature.
+                    let inv_z = plane.a * xf + row_z;
                     if inv_z > *z {
                         *z = inv_z;
                         *tid = id;
                     }
+                } else if entered {
+                    break;
                 }
                 w0 += e[0].step_x;
                 w1 += e[1].step_x;
@@ -397,17 +404,23 @@ impl Rasterizer {
     fn resolve(&mut self, screen: &Screen) -> usize {
         let Some(r) = self.touched else { return 0 };
         let vis = &mut self.vis;
-        let (fx, fy, cx, cy) = (screen.fx, screen.fy, screen.cx64, screen.cy64);
         let width = vis.ids.width() as usize;
+        let (x0, x1) = (r.x0 as usize, r.x1 as usize);
         let mut count = 0;
         let mut tight: Option<PixelRect> = None;
         for y in r.y0..=r.y1 {
-            let dy = (y as f64 - cy) / fy;
-            for x in r.x0..=r.x1 {
-                let i = y as usize * width + x as usize;
-                let Some(&id) = vis.ids.data().get(i) else {
-                    continue;
-                };
+            let base = y as usize * width;
+            let span = base + x0..=base + x1;
+            let (Some(ids), Some(depth), Some(bary)) = (
+                vis.ids.data().get(span.clone()),
+                vis.depth.data_mut().get_mut(span.clone()),
+                vis.bary.data_mut().get_mut(span),
+            ) else {
+                break;
+            };
+            let dy = (y as f64 - screen.cy64) / screen.fy;
+            let (mut first, mut last) = (usize::MAX, 0);
+            for (k, ((&id, z), b)) in ids.iter().zip(depth.iter_mut()).zip(bary.iter_mut()).enumerate() {
                 if id == NO_TRIANGLE {
                     continue;
                 }
@@ -415,25 +428,25 @@ impl Rasterizer {
                     continue;
                 };
                 // bᵢ = d·nᵢ / S, S = Σ d·nᵢ = d·N, z = (v0·N)/(d·N).
-                let d = DVec3::new((x as f64 - cx) / fx, dy, 1.0);
+                let d = DVec3::new(((x0 + k) as f64 - screen.cx64) / screen.fx, dy, 1.0);
                 let s = [d.dot(c.n[0]), d.dot(c.n[1]), d.dot(c.n[2])];
                 let sum = s[0] + s[1] + s[2];
-                let (b, z) = if sum != 0.0 {
-                    (s.map(|si| (si / sum) as f32), (c.k / sum) as f32)
+                if sum != 0.0 {
+                    let inv = 1.0 / sum;
+                    *b = s.map(|si| (si * inv) as f32);
+                    *z = (c.k * inv) as f32;
                 } else {
-                    ([1.0 / 3.0; 3], 0.0)
-                };
-                if let Some(dst) = vis.depth.data_mut().get_mut(i) {
-                    *dst = z;
-                }
-                if let Some(dst) = vis.bary.data_mut().get_mut(i) {
-                    *dst = b;
+                    *b = [1.0 / 3.0; 3];
                 }
                 count += 1;
+                first = first.min(k);
+                last = k;
+            }
+            if first <= last {
                 let p = PixelRect {
-                    x0: x,
+                    x0: (x0 + first) as u32,
                     y0: y,
-                    x1: x,
+                    x1: (x0 + last) as u32,
                     y1: y,
                 };
                 tight = Some(tight.map_or(p, |t| t.union(p)));

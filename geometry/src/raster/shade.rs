@@ -1,7 +1,7 @@
 //! A simple shaded colour rendering (Lambert + ambient) composited over a background image:
 //! the skin of the synthetic source's colour frames and the mesh of the overlay sink.
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 
 use super::VisBuffer;
 use crate::error::GeometryError;
@@ -105,42 +105,42 @@ impl VisBuffer {
             Vec::new()
         };
         let alpha = opts.opacity.clamp(0.0, 1.0);
-        let intr = self.intr;
-        for (x, y, s) in self.covered() {
-            let Some(tri) = self.triangles.get(s.triangle as usize) else {
-                continue;
+        let (ifx, ify) = (1.0 / self.intr.fx as f32, 1.0 / self.intr.fy as f32);
+        let (cx, cy) = (self.intr.cx as f32, self.intr.cy as f32);
+        let dst = target.data_mut();
+        self.for_each_covered(|i, x, y, id, b| {
+            let Some(tri) = self.triangles.get(id as usize) else {
+                return;
             };
             let corner = |k: usize| tri[k] as usize;
-            let b = s.bary;
             let color = match colors {
                 Colors::Uniform(c) => Vec3::from_array(c),
                 Colors::PerVertex(c) => {
                     let at = |k| c.get(corner(k)).map_or(Vec3::ZERO, |v| Vec3::from_array(*v));
                     at(0) * b[0] + at(1) * b[1] + at(2) * b[2]
                 }
-                Colors::PerTriangle(c) => c
-                    .get(s.triangle as usize)
-                    .map_or(Vec3::ZERO, |v| Vec3::from_array(*v)),
+                Colors::PerTriangle(c) => c.get(id as usize).map_or(Vec3::ZERO, |v| Vec3::from_array(*v)),
             };
-            let view = DVec3::from_array(intr.ray(x as f64, y as f64)).as_vec3();
+            let view = Vec3::new((x as f32 - cx) * ifx, (y as f32 - cy) * ify, 1.0);
             let normal = if opts.smooth {
                 let at = |k| vnormals.get(corner(k)).copied().unwrap_or(Vec3::ZERO);
                 (at(0) * b[0] + at(1) * b[1] + at(2) * b[2]).try_normalize()
             } else {
                 None
             }
-            .or_else(|| self.face_normal(s.triangle).map(|n| n.as_vec3()))
+            .or_else(|| self.face_normal(id).map(|n| n.as_vec3()))
             .unwrap_or(-Vec3::Z);
             // Two-sided: the lit side is the one facing the camera (n·view < 0).
             let normal = if normal.dot(view) > 0.0 { -normal } else { normal };
             let shade = opts.ambient + opts.diffuse * normal.dot(light).max(0.0);
             let lit = (color * shade).clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
-            if let Some(px) = target.get_mut(x, y) {
+            if let Some(px) = dst.get_mut(i) {
                 for (c, l) in px.iter_mut().zip(lit.to_array()) {
-                    *c = (*c as f32 * (1.0 - alpha) + l * alpha).round().clamp(0.0, 255.0) as u8;
+                    // Round half up; the saturating `as` keeps it in 0–255.
+                    *c = (*c as f32 * (1.0 - alpha) + l * alpha + 0.5) as u8;
                 }
             }
-        }
+        });
         Ok(())
     }
 }

@@ -170,26 +170,19 @@ impl VisBuffer {
 
     /// Every covered pixel as `(x, y, sample)`, row-major.
     pub fn covered(&self) -> impl Iterator<Item = (u32, u32, Sample)> + '_ {
-        let r = self.rect.unwrap_or(PixelRect {
-            x0: 1,
-            y0: 1,
-            x1: 0,
-            y1: 0,
-        });
-        let rows = if self.rect.is_some() { r.y0..=r.y1 } else { 1..=0 };
-        rows.flat_map(move |y| (r.x0..=r.x1).filter_map(move |x| self.sample(x, y).map(|s| (x, y, s))))
+        self.rect.into_iter().flat_map(move |r| {
+            (r.y0..=r.y1)
+                .flat_map(move |y| (r.x0..=r.x1).filter_map(move |x| self.sample(x, y).map(|s| (x, y, s))))
+        })
     }
 
     /// Rendered depth in millimetres as a camera stores it: `round(1000·z)`, 0 where nothing is
     /// visible or beyond 65.535 m.
     pub fn depth_mm(&self) -> Image<u16> {
         self.depth.map(|&z| {
-            let mm = (z * 1000.0).round();
-            if mm >= 1.0 && mm <= u16::MAX as f32 {
-                mm as u16
-            } else {
-                0
-            }
+            // Round half up; `as` saturates (and maps NaN to 0), the range check drops overflow.
+            let mm = z * 1000.0 + 0.5;
+            if mm < u16::MAX as f32 + 0.5 { mm as u16 } else { 0 }
         })
     }
 
@@ -233,19 +226,22 @@ impl VisBuffer {
             });
         }
         out.check_size("attribute image vs render", self.width(), self.height())?;
-        for (x, y, s) in self.covered() {
-            let Some(tri) = self.triangles.get(s.triangle as usize) else {
-                continue;
+        let dst = out.data_mut();
+        self.for_each_covered(|i, _, _, id, bary| {
+            let Some(tri) = self.triangles.get(id as usize) else {
+                return;
             };
             let (Some(&a), Some(&b), Some(&c)) = (
                 attrs.get(tri[0] as usize),
                 attrs.get(tri[1] as usize),
                 attrs.get(tri[2] as usize),
             ) else {
-                continue;
+                return;
             };
-            out.set(x, y, f([a, b, c], s.bary));
-        }
+            if let Some(p) = dst.get_mut(i) {
+                *p = f([a, b, c], bary);
+            }
+        });
         Ok(())
     }
 
@@ -259,11 +255,34 @@ impl VisBuffer {
                 got: attrs.len(),
             });
         }
-        Ok(Image::from_fn(self.width(), self.height(), |x, y| {
-            self.sample(x, y)
-                .and_then(|s| attrs.get(s.triangle as usize).copied())
-                .unwrap_or(background)
-        }))
+        let mut out = Image::new(self.width(), self.height(), background);
+        let dst = out.data_mut();
+        self.for_each_covered(|i, _, _, id, _| {
+            if let (Some(p), Some(&a)) = (dst.get_mut(i), attrs.get(id as usize)) {
+                *p = a;
+            }
+        });
+        Ok(out)
+    }
+
+    /// Calls `f(linear index, x, y, triangle, barycentrics)` for every covered pixel, row-major,
+    /// scanning row slices of the covered rectangle only.
+    pub(super) fn for_each_covered(&self, mut f: impl FnMut(usize, u32, u32, u32, [f32; 3])) {
+        let Some(r) = self.rect else { return };
+        let w = self.width() as usize;
+        for y in r.y0..=r.y1 {
+            let base = y as usize * w;
+            let span = base + r.x0 as usize..=base + r.x1 as usize;
+            let (Some(ids), Some(bary)) = (self.ids.data().get(span.clone()), self.bary.data().get(span))
+            else {
+                return;
+            };
+            for (k, (&id, &b)) in ids.iter().zip(bary).enumerate() {
+                if id != NO_TRIANGLE {
+                    f(base + r.x0 as usize + k, r.x0 + k as u32, y, id, b);
+                }
+            }
+        }
     }
 
     /// The visible triangle at (x, y) with the derivatives of its barycentrics and depth at that

@@ -18,7 +18,9 @@ pub fn ray_cast(
     let mut best: Option<(u32, f64)> = None;
     for (id, t) in triangles.iter().enumerate() {
         let [a, b, c] = t.map(|i| vertices[i as usize].map(f64::from));
-        let Some(tt) = moller_trumbore(d, a, b, c) else { continue };
+        let Some(tt) = moller_trumbore(d, a, b, c) else {
+            continue;
+        };
         // d has z = 1, so the ray parameter is the depth.
         if tt >= z_near && best.is_none_or(|(_, z)| tt < z) {
             best = Some((id as u32, tt));
@@ -31,7 +33,11 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
