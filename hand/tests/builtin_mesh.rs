@@ -296,3 +296,33 @@ fn shape_directions_do_what_they_say() {
         }
     }
 }
+
+#[test]
+fn obj_and_ply_export() {
+    use sharpy_hand::export::{write_obj, write_ply};
+    let m = builtin_hand(Side::Right);
+    let dir = std::env::temp_dir();
+    let obj = dir.join("sharpy_builtin_test.obj");
+    write_obj(&obj, &m.v_template, &m.faces).unwrap();
+    let text = std::fs::read_to_string(&obj).unwrap();
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("v ")).count(),
+        m.num_vertices()
+    );
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("f ")).count(),
+        m.faces.len()
+    );
+    let ply = dir.join("sharpy_builtin_test.ply");
+    let colors = vec![[255u8, 128, 0]; m.num_vertices()];
+    write_ply(&ply, &m.v_template, &m.faces, Some(&colors)).unwrap();
+    let text = std::fs::read_to_string(&ply).unwrap();
+    assert!(text.contains(&format!("element vertex {}", m.num_vertices())));
+    assert!(text.contains("property uchar red"));
+    assert!(text.lines().any(|l| l.ends_with(" 255 128 0")));
+    let err = write_ply("/nonexistent/dir/x.ply", &m.v_template, &m.faces, None).unwrap_err();
+    assert!(err.to_string().contains("/nonexistent/dir/x.ply"));
+    assert!(write_ply(&ply, &m.v_template, &m.faces, Some(&colors[..3])).is_err());
+    let _ = std::fs::remove_file(obj);
+    let _ = std::fs::remove_file(ply);
+}

@@ -1,5 +1,6 @@
 //! Renders the built-in hand in a few views and poses to PNG files under the target directory,
-//! so that a person can look at it; also checks that posing keeps the surface in one piece.
+//! so that a person can look at it (rest pose in four views, a half curl and a fist).
+#![allow(clippy::needless_range_loop)]
 
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{HandModel, PARENTS, Side};
