@@ -4,7 +4,7 @@
 //! # Construction
 //!
 //! A control cage — a palm "box" of nine-column cross-section rings, four hexagonal ports on its
-//! distal face and one on its radial side, each extruded into a finger tube of seven rings with
+//! distal face and one on its radial side, each extruded into a finger tube of eight rings with
 //! a capped tip — is built from a handful of proportions ([`params`]). One Catmull–Clark step
 //! followed by the limit-point projection turns it into a smooth, closed, genus-0 quad mesh,
 //! split into triangles. Since both steps are fixed linear maps, the surface is a linear function
