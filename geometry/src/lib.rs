@@ -17,6 +17,24 @@
 //! Modules: [`image`] (the owned image type), [`camera`] (pinhole intrinsics), [`depth`]
 //! (back-projection and normals), [`raster`] (visibility-buffer rasterizer, attribute images,
 //! shading, barycentric derivatives), [`shapes`] (procedural meshes for tests, benches and scenes).
+//!
+//! ```
+//! use sharpy_geometry::{backproject, CullMode, Intrinsics, RasterOptions, Rasterizer, TriMesh};
+//!
+//! let k = Intrinsics::default_vga();
+//! let ball = TriMesh::uv_sphere([0.0, 0.0, 0.5], 0.05, 16, 24);
+//! let mut raster = Rasterizer::new(RasterOptions { cull: CullMode::Back, ..Default::default() });
+//! let vis = raster.render(&ball.vertices, &ball.triangles, &k)?;
+//! let depth_mm = vis.depth_mm(); // what a camera would deliver
+//! let mask = vis.mask();
+//! let points = backproject(&depth_mm, &k)?; // back onto the surface, within quantisation
+//! assert_eq!(mask.get(320, 240), Some(&255));
+//! assert!((points.get(320, 240).unwrap()[2] - 0.45).abs() < 1e-3);
+//! // Per-vertex attributes (here the positions themselves) interpolated per pixel.
+//! let f = vis.interpolate(&ball.vertices, [0.0; 3])?;
+//! assert!((f.get(320, 240).unwrap()[2] - 0.45).abs() < 1e-3);
+//! # Ok::<(), sharpy_geometry::GeometryError>(())
+//! ```
 
 #![warn(missing_docs)]
 
