@@ -340,9 +340,8 @@ impl<const N: usize> Interpolate for [f32; N] {
 impl<const N: usize> Interpolate for [u8; N] {
     fn interpolate(v: [[u8; N]; 3], b: [f32; 3]) -> [u8; N] {
         std::array::from_fn(|c| {
-            (v[0][c] as f32 * b[0] + v[1][c] as f32 * b[1] + v[2][c] as f32 * b[2])
-                .round()
-                .clamp(0.0, 255.0) as u8
+            // Round half up; the saturating `as` clamps to 0–255 (and maps NaN to 0).
+            (v[0][c] as f32 * b[0] + v[1][c] as f32 * b[1] + v[2][c] as f32 * b[2] + 0.5) as u8
         })
     }
 }
