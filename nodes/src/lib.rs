@@ -6,11 +6,13 @@
 
 use sharpy_graph::Registry;
 
+pub mod source;
 pub mod util;
 
 /// Every node kind sharpy knows.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     util::register(&mut r);
+    source::register(&mut r);
     r
 }

@@ -1,0 +1,11 @@
+//! Sources: the nodes that bring RGB-D frames (and ground truth, when known) into a pipeline.
+//! `synthetic` renders scripted hand sequences; recorded-data sources sit beside it.
+
+use sharpy_graph::Registry;
+
+pub mod synthetic;
+
+/// Registers the source kinds.
+pub fn register(r: &mut Registry) {
+    synthetic::register(r);
+}

@@ -1,0 +1,456 @@
+//! The synthetic frame generator as a library: configuration, hand placement in front of the
+//! camera, and the per-frame pipeline choreography → skinning → render → sensor model → Frame.
+//!
+//! The `synthetic` node and `sharpy synth export` both drive it; it knows nothing of the runtime.
+
+use super::depth_noise::{DepthNoise, sensor_depth};
+use super::render::{AssetError, HandAsset, Layers, Light, PosedHand, render_layers, skin_albedo};
+use super::rng::{GaussTable, Rng};
+use super::scene::{Background, SceneStyle, render_background};
+use super::sequences::{Choreography, Motion, Sequence, random_motion};
+use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
+use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues};
+use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
+use sharpy_messages::{Frame, GroundTruth, HandPose, HandTruth};
+use std::sync::Arc;
+
+/// Which hands are in the picture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hands {
+    /// The left hand only.
+    Left,
+    /// The right hand only.
+    Right,
+    /// Both, side by side (left hand on the image's right, as a person facing the camera).
+    Both,
+}
+
+impl Hands {
+    /// The sides, left first (the order of the ground truth).
+    pub fn sides(self) -> Vec<Side> {
+        match self {
+            Hands::Left => vec![Side::Left],
+            Hands::Right => vec![Side::Right],
+            Hands::Both => vec![Side::Left, Side::Right],
+        }
+    }
+}
+
+/// Everything that defines a synthetic sequence.
+#[derive(Clone, Debug)]
+pub struct SynthConfig {
+    /// The scripted motion.
+    pub sequence: Sequence,
+    /// Number of frames (the script plays over all of them).
+    pub frames: usize,
+    /// Which hands.
+    pub hands: Hands,
+    /// Distance of the wrist from the camera (m).
+    pub distance: f64,
+    /// Image width (px); intrinsics are the VGA camera scaled to it.
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// Seed of everything random (shape, random keys, scene, noise).
+    pub seed: u64,
+    /// Shape β.
+    pub betas: [f64; NUM_BETAS],
+    /// Draw β from N(0, 0.8²) (clamped to ±2) instead of `betas`.
+    pub random_shape: bool,
+    /// Apply the sensor model (depth noise, edges, dropout; colour noise). Off: ideal depth, mm.
+    pub noise: bool,
+    /// Depth sensor parameters (when `noise`).
+    pub depth_noise: DepthNoise,
+    /// Frame rate (timestamps, wobble speed).
+    pub fps: f64,
+    /// Skin tone, 0 (light) – 1 (dark).
+    pub skin_tone: f64,
+    /// Draw a forearm below each wrist.
+    pub forearm: bool,
+    /// Per frame: a fresh random hand configuration and scene (training data), ignoring the script.
+    pub randomize: bool,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            sequence: Sequence::Tour,
+            frames: 120,
+            hands: Hands::Right,
+            distance: 0.5,
+            width: 640,
+            height: 480,
+            seed: 0,
+            betas: [0.0; NUM_BETAS],
+            random_shape: false,
+            noise: true,
+            depth_noise: DepthNoise::default(),
+            fps: 30.0,
+            skin_tone: 0.3,
+            forearm: true,
+            randomize: false,
+        }
+    }
+}
+
+/// Why a generator could not be built or a frame not rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// The camera or rendering failed (bad size, intrinsics).
+    #[error("rendering: {0}")]
+    Geometry(#[from] GeometryError),
+    /// A hand model is unusable.
+    #[error(transparent)]
+    Asset(#[from] AssetError),
+    /// A pose could not be converted (degenerate model axes).
+    #[error("pose: {0}")]
+    Pose(String),
+}
+
+/// The prepared hand models, left and right (shared between generators).
+#[derive(Clone, Debug)]
+pub struct Assets {
+    left: HandAsset,
+    right: HandAsset,
+}
+
+impl Assets {
+    /// The built-in hands.
+    pub fn builtin() -> Result<Self, SynthError> {
+        Self::from_models(builtin_hand(Side::Left), builtin_hand(Side::Right))
+    }
+
+    /// From a left and a right model.
+    pub fn from_models(left: HandModel, right: HandModel) -> Result<Self, SynthError> {
+        Ok(Assets {
+            left: HandAsset::new(left)?,
+            right: HandAsset::new(right)?,
+        })
+    }
+
+    /// The asset of a side.
+    pub fn get(&self, side: Side) -> &HandAsset {
+        match side {
+            Side::Left => &self.left,
+            Side::Right => &self.right,
+        }
+    }
+}
+
+/// One hand of one frame: parameters and props.
+#[derive(Clone, Debug)]
+struct HandSpec {
+    side: Side,
+    params: HandParams,
+    /// Ball centre (m, camera) and radius.
+    ball: Option<([f64; 3], f64)>,
+    skin: [f32; 3],
+}
+
+/// Stream purposes of [`Rng::stream`].
+const SHAPE: u64 = 1;
+const DEPTH: u64 = 2;
+const COLOR: u64 = 3;
+const RANDOM: u64 = 4;
+
+/// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
+/// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
+fn base_rotation() -> [[f64; 3]; 3] {
+    let a = 2.0 * std::f64::consts::PI / 3.0 / 3f64.sqrt();
+    rodrigues([a, a, a])
+}
+
+/// Generates the frames of one configuration.
+pub struct Generator {
+    cfg: SynthConfig,
+    intr: Intrinsics,
+    assets: Arc<Assets>,
+    choreo: Vec<Choreography>,
+    betas: [f64; NUM_BETAS],
+    style: SceneStyle,
+    background: Background,
+    raster: Rasterizer,
+    gauss: GaussTable,
+}
+
+impl Generator {
+    /// A generator with the built-in hands.
+    pub fn new(cfg: SynthConfig) -> Result<Self, SynthError> {
+        Self::with_assets(cfg, Arc::new(Assets::builtin()?))
+    }
+
+    /// A generator with prepared models.
+    pub fn with_assets(cfg: SynthConfig, assets: Arc<Assets>) -> Result<Self, SynthError> {
+        let intr = Intrinsics::default_vga().scaled(cfg.width, cfg.height)?;
+        let sides = cfg.hands.sides();
+        let choreo = (0..sides.len())
+            .map(|k| Choreography::new(cfg.sequence, cfg.frames, cfg.fps, cfg.seed, k as u64))
+            .collect();
+        let betas = if cfg.random_shape {
+            random_betas(&mut Rng::stream(cfg.seed, SHAPE, 0))
+        } else {
+            cfg.betas
+        };
+        let style = SceneStyle::new(cfg.seed, cfg.randomize);
+        let background = render_background(&style, &intr)?;
+        Ok(Generator {
+            cfg,
+            intr,
+            assets,
+            choreo,
+            betas,
+            style,
+            background,
+            raster: Rasterizer::default(),
+            gauss: GaussTable::new(),
+        })
+    }
+
+    /// The camera.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intr
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SynthConfig {
+        &self.cfg
+    }
+
+    /// The shape used (after `random_shape`).
+    pub fn betas(&self) -> [f64; NUM_BETAS] {
+        self.betas
+    }
+
+    /// Wrist home position of hand `k` of `n` (m, camera frame): centred, or side by side.
+    fn home(&self, side: Side, n: usize) -> [f64; 3] {
+        let x = match (n, side) {
+            (1, _) => 0.0,
+            // A person facing the camera: the right hand appears on the image's left.
+            (_, Side::Right) => -0.12,
+            (_, Side::Left) => 0.12,
+        };
+        [x, 0.085, self.cfg.distance]
+    }
+
+    /// The hands of a scripted frame.
+    fn scripted(&self, index: usize) -> Vec<HandSpec> {
+        let sides = self.cfg.hands.sides();
+        let skin = skin_albedo(self.cfg.skin_tone);
+        sides
+            .iter()
+            .enumerate()
+            .map(|(k, &side)| {
+                let m = self.choreo.get(k).map_or_else(
+                    || Choreography::new(Sequence::Random, 1, 30.0, 0, 0).at(0),
+                    |c| c.at(index),
+                );
+                let home = self.home(side, sides.len());
+                self.place(side, &m, home, self.betas, skin)
+            })
+            .collect()
+    }
+
+    /// A fresh random frame (training data): one or two hands, any shape, pose, turn, distance,
+    /// skin tone; the hands may overlap.
+    fn randomized(&self, index: usize) -> Vec<HandSpec> {
+        let mut rng = Rng::stream(self.cfg.seed, RANDOM, index as u64);
+        let sides = match rng.below(4) {
+            0 => vec![Side::Left],
+            1 => vec![Side::Right],
+            _ => vec![Side::Left, Side::Right],
+        };
+        let n = sides.len();
+        let mut out = Vec::new();
+        for &side in &sides {
+            let mut m: Motion = random_motion(&mut rng);
+            // Larger turns than the tracking sequences: any view a detector may meet.
+            let angle = rng.range(0.0, 1.4);
+            let axis = [rng.normal(), rng.normal(), rng.normal()];
+            let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
+            m.turn = axis.map(|a| a / norm * angle);
+            let z = rng.range(0.3, 0.85);
+            // Two hands close enough to occlude each other now and then.
+            let spread = if n == 2 { rng.range(0.03, 0.14) } else { 0.0 };
+            let x = match side {
+                Side::Right => -spread,
+                Side::Left => spread,
+            } + rng.range(-0.12, 0.12) * z;
+            let home = [x, rng.range(-0.02, 0.12), z];
+            m.offset = [0.0; 3];
+            let betas = random_betas(&mut rng);
+            let skin = skin_albedo(rng.uniform());
+            if rng.below(5) == 0 {
+                m.theta = super::sequences::neutral_theta();
+                m.ball = 1.0;
+            }
+            out.push(self.place(side, &m, home, betas, skin));
+        }
+        out
+    }
+
+    /// Camera-frame parameters of a hand whose wrist is at `home` + the motion's offset.
+    fn place(
+        &self,
+        side: Side,
+        m: &Motion,
+        home: [f64; 3],
+        betas: [f64; NUM_BETAS],
+        skin: [f32; 3],
+    ) -> HandSpec {
+        let rot = mat_mul(&rodrigues(m.turn), &base_rotation());
+        let wrist = [0, 1, 2].map(|a| home[a] + m.offset[a]);
+        let j0 = self.assets.get(side).skinner.rest_joints(&betas)[0];
+        let trans = [0, 1, 2].map(|a| wrist[a] - j0[a]);
+        let ball = (m.ball > 0.05).then(|| {
+            let r = 0.036 * m.ball;
+            // In front of the palm (−y in the hand frame), between the palm centre and the fingers.
+            let local = [-0.075, -(0.014 + r), 0.0];
+            let c = mat_vec(&rot, local);
+            ([0, 1, 2].map(|a| wrist[a] + c[a]), r)
+        });
+        HandSpec {
+            side,
+            params: HandParams {
+                rot: log_rotation(&rot),
+                trans,
+                theta: m.theta,
+                betas,
+            },
+            ball,
+            skin,
+        }
+    }
+
+    /// Renders frame `index`.
+    pub fn frame(&mut self, index: u64) -> Result<Frame, SynthError> {
+        let i = index as usize;
+        let specs = if self.cfg.randomize {
+            self.style = SceneStyle::new(self.cfg.seed ^ index.wrapping_mul(0x9E37_79B9), true);
+            self.background = render_background(&self.style, &self.intr)?;
+            self.randomized(i)
+        } else {
+            self.scripted(i)
+        };
+        let mut truths = Vec::new();
+        let mut posed = Vec::new();
+        for spec in &specs {
+            let asset = self.assets.get(spec.side);
+            let mano = asset
+                .skinner
+                .hand_to_mano(&spec.params)
+                .map_err(|e| SynthError::Pose(e.to_string()))?;
+            let mut out = asset.skinner.output();
+            asset.skinner.forward(&mano, &mut out);
+            let rot = rodrigues(spec.params.rot);
+            let wrist = out.joints[0];
+            let forearm = self
+                .cfg
+                .forearm
+                .then(|| forearm_mesh(&rot, wrist, spec.params.betas[0]));
+            posed.push(PosedHand {
+                asset,
+                vertices: out.vertices.iter().map(|v| v.map(|c| c as f32)).collect(),
+                normals: out.normals.iter().map(|v| v.map(|c| c as f32)).collect(),
+                skin: spec.skin,
+                ball: spec.ball.map(|(c, r)| (c.map(|v| v as f32), r as f32)),
+                forearm,
+            });
+            truths.push(HandTruth {
+                side: spec.side,
+                pose: HandPose {
+                    pose_axis_angle: mano.pose.to_vec(),
+                    pose_anatomical: spec.params.theta.to_vec(),
+                    global_rot: spec.params.rot,
+                    trans: spec.params.trans,
+                    betas: spec.params.betas.to_vec(),
+                },
+                keypoints: out.keypoints,
+                segment_visible: None,
+            });
+        }
+        let light = Light {
+            dir: self.style.light,
+            ambient: self.style.ambient,
+        };
+        let layers = render_layers(&mut self.raster, &self.background, &posed, light, &self.intr)?;
+        let Layers {
+            depth,
+            facing,
+            mut color,
+            hand_index,
+            correspondence,
+            visible,
+        } = layers;
+        for (t, v) in truths.iter_mut().zip(visible) {
+            t.segment_visible = Some(v);
+        }
+        let seed = self.cfg.seed;
+        let sensor = self.cfg.noise.then_some(&self.cfg.depth_noise);
+        let depth = sensor_depth(
+            &depth,
+            &facing,
+            sensor,
+            &self.gauss,
+            &mut Rng::stream(seed, DEPTH, index),
+        );
+        if self.cfg.noise {
+            color_noise(&mut color, &self.gauss, &mut Rng::stream(seed, COLOR, index));
+        }
+        Ok(Frame {
+            index,
+            timestamp_ns: (index as f64 * 1e9 / self.cfg.fps.max(1e-6)).round() as u64,
+            intrinsics: self.intr,
+            color,
+            depth,
+            ground_truth: Some(GroundTruth {
+                hands: truths,
+                hand_index: Some(hand_index),
+                correspondence: Some(correspondence),
+            }),
+        })
+    }
+}
+
+/// β ~ N(0, 0.8²), clamped to ±2 (a plausible adult hand).
+fn random_betas(rng: &mut Rng) -> [f64; NUM_BETAS] {
+    std::array::from_fn(|_| (0.8 * rng.normal()).clamp(-2.0, 2.0))
+}
+
+/// Camera noise on colour: Gaussian, σ = 2 grey levels per channel.
+fn color_noise(img: &mut Image<[u8; 3]>, gauss: &GaussTable, rng: &mut Rng) {
+    let mut buf = [0.0f32; 4];
+    let mut k = 4;
+    for px in img.data_mut() {
+        for c in px.iter_mut() {
+            if k == 4 {
+                buf = gauss.four(rng);
+                k = 0;
+            }
+            // `as` saturates; +0.5 rounds (f32::round is a slow libm call).
+            *c = (*c as f32 + 2.0 * buf[k] + 0.5) as u8;
+            k += 1;
+        }
+    }
+}
+
+/// A forearm: a flattened capsule from just behind the wrist along the hand's proximal axis (+x
+/// in the hand frame), so the hand does not float; it is not part of the hand's mask.
+fn forearm_mesh(rot: &[[f64; 3]; 3], wrist: [f64; 3], size_beta: f64) -> TriMesh {
+    let s = 1.0 + 0.05 * size_beta;
+    let r = (0.024 * s) as f32;
+    let mut m = TriMesh::capsule(
+        [(0.03 * s) as f32, 0.0, 0.0],
+        [(0.3 * s) as f32, 0.0, 0.0],
+        r,
+        4,
+        16,
+    );
+    for v in &mut m.vertices {
+        // Flatter dorsal–palmar (y), wider radial–ulnar (z), like a wrist.
+        let local = [v[0] as f64, v[1] as f64 * 0.7, v[2] as f64 * 1.25];
+        let p = mat_vec(rot, local);
+        *v = [0, 1, 2].map(|a| (p[a] + wrist[a]) as f32);
+    }
+    m
+}
