@@ -6,13 +6,17 @@
 
 use sharpy_graph::Registry;
 
+pub mod detect;
 pub mod source;
+pub mod track;
 pub mod util;
 
 /// Every node kind sharpy knows.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     util::register(&mut r);
+    detect::register(&mut r);
+    track::register(&mut r);
     source::register(&mut r);
     r
 }

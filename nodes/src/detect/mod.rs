@@ -1,0 +1,90 @@
+//! Detectors: per frame, the hands with box, side, mask M and correspondence image F (paper §3.1).
+//! `oracle` reads them from a synthetic frame's ground truth; the learned network sits beside it.
+
+use sharpy_graph::Registry;
+use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_messages::{Frame, Hands};
+use sharpy_runtime::{
+    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamSpec, Params,
+};
+
+pub mod oracle;
+
+use oracle::Corruption;
+
+/// Registers the detector kinds.
+pub fn register(r: &mut Registry) {
+    r.register(oracle_kind());
+}
+
+/// The `oracle` kind: ground-truth detections with optional network-like mistakes.
+pub fn oracle_kind() -> NodeKind {
+    NodeKind::new(
+        "oracle",
+        "Detector from ground truth (synthetic frames): box, side, mask and F per hand, optionally corrupted like a network's output",
+        build_oracle,
+    )
+    .input(InputSpec::required::<Frame>("frame", "frames with ground truth (hand index and F)"))
+    .output(OutputSpec::of::<Hands>("hands", "one detection per visible hand, left first; empty when none"))
+    .param(ParamSpec::float("f_noise", 0.0, 0.0, 1.0, "", "σ of Gaussian noise on each channel of F (clamped to [0, 1])"))
+    .param(ParamSpec::float("edge_blur", 0.0, 0.0, 20.0, "px", "box-blur radius of mask and F at silhouettes"))
+    .param(ParamSpec::float("mislabel", 0.0, 0.0, 1.0, "", "fraction of each finger's pixels given a neighbour finger's hue, as one patch"))
+    .param(ParamSpec::float("dropout", 0.0, 0.0, 0.9, "", "fraction of the hand's pixels dropped from the mask"))
+    .param(ParamSpec::int("dropout_blobs", 3, 1, 100, "", "number of round holes the dropped pixels form"))
+    .param(ParamSpec::float("false_pixels", 0.0, 0.0, 1.0, "", "spurious mask pixels near the hand, as a fraction of its pixels, random F"))
+    .param(ParamSpec::int("false_margin", 12, 1, 100, "px", "how far outside the hand spurious pixels may lie"))
+    .param(ParamSpec::int("min_pixels", 50, 1, 1_000_000, "px", "a hand with fewer visible pixels is not detected"))
+    .param(ParamSpec::int("seed", 0, 0, i64::MAX, "", "seed of the corruptions (per frame and hand)"))
+    .param(ParamSpec::path("model", Some("builtin"), "hand model for the hue bins of `mislabel`: `builtin` or a right-hand MANO-format .npz (left mirrored)"))
+}
+
+fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let corruption = Corruption {
+        f_noise: p.f64("f_noise")? as f32,
+        edge_blur: p.f64("edge_blur")? as f32,
+        mislabel: p.f64("mislabel")? as f32,
+        dropout: p.f64("dropout")? as f32,
+        dropout_blobs: p.usize("dropout_blobs")? as u32,
+        false_pixels: p.f64("false_pixels")? as f32,
+        false_margin: p.usize("false_margin")? as u32,
+        seed: p.i64("seed")? as u64,
+    };
+    let [left, right] = crate::track::correspond::load_models(ctx, p.str("model")?)?;
+    let space = |m| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    Ok(Box::new(Oracle {
+        spaces: vec![(Side::Left, space(&left)?), (Side::Right, space(&right)?)],
+        corruption,
+        min_pixels: p.usize("min_pixels")? as u32,
+        detections: 0,
+        frames: 0,
+    }))
+}
+
+struct Oracle {
+    spaces: Vec<(Side, CorrespondenceSpace)>,
+    corruption: Corruption,
+    min_pixels: u32,
+    detections: u64,
+    frames: u64,
+}
+
+impl Node for Oracle {
+    fn process(&mut self, _: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let hands = oracle::detect(frame, &self.spaces, &self.corruption, self.min_pixels);
+        self.frames += 1;
+        self.detections += hands.len() as u64;
+        outputs.put(
+            "hands",
+            Hands {
+                frame: frame.index,
+                hands,
+            },
+        )?;
+        Ok(Flow::Continue)
+    }
+
+    fn summary(&self) -> Option<String> {
+        Some(format!("{} detections in {} frames", self.detections, self.frames))
+    }
+}

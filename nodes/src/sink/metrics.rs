@@ -1,0 +1,97 @@
+//! The `metrics` sink: accuracy of the tracked hands against the frames' ground truth (MEPE, PCK,
+//! AUC, shape error, failure rate; see `sharpy_tracking::metrics`), printed and saved at the end.
+
+use sharpy_graph::Registry;
+use sharpy_messages::{Frame, HandStates};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs, ParamSpec,
+    Params,
+};
+use sharpy_tracking::metrics::{EstimateSample, Evaluator, ShapeModels, TruthSample};
+use std::path::PathBuf;
+
+use crate::track::correspond::{load_models, model_param};
+
+/// Registers `metrics`.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `metrics` kind.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "metrics",
+        "Accuracy against ground truth: MEPE, 3D PCK@15/30 mm, AUC 0–50 mm per side, shape error, failure rate; table at the end, JSON file",
+        build,
+    )
+    .input(InputSpec::required::<Frame>("frame", "frames with ground truth (frames without are skipped)"))
+    .input(InputSpec::optional::<HandStates>("states", "the tracker's estimates (nothing = no hand estimated)"))
+    .param(ParamSpec::string("file", "metrics.json", "report file in the output folder; empty = none"))
+    .param(model_param())
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let [l, r] = load_models(ctx, p.str("model")?)?;
+    let shape = ShapeModels::new(&[&l, &r]).map_err(|e| BuildError::param("model", e.to_string()))?;
+    let file = p.str("file")?;
+    Ok(Box::new(Metrics {
+        eval: Evaluator::new(Some(shape)),
+        path: (!file.is_empty()).then(|| ctx.out_path(file)),
+    }))
+}
+
+struct Metrics {
+    eval: Evaluator,
+    path: Option<PathBuf>,
+}
+
+/// The ground truth and estimates of one frame as metric samples (`None` without ground truth).
+pub fn samples(frame: &Frame, states: Option<&HandStates>) -> Option<(Vec<TruthSample>, Vec<EstimateSample>)> {
+    let gt = frame.ground_truth.as_ref()?;
+    let truth = gt
+        .hands
+        .iter()
+        .map(|h| TruthSample {
+            side: h.side,
+            keypoints: h.keypoints,
+            betas: h.pose.betas.clone(),
+        })
+        .collect();
+    let est = states
+        .map(|s| {
+            s.hands
+                .iter()
+                .map(|h| EstimateSample {
+                    side: h.side,
+                    status: h.status,
+                    keypoints: h.keypoints,
+                    betas: h.pose.betas.clone(),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    Some((truth, est))
+}
+
+impl Node for Metrics {
+    fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        if let Some((truth, est)) = samples(frame, inputs.get::<HandStates>("states")?) {
+            self.eval.add_frame(&truth, &est);
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        let Some(path) = &self.path else {
+            return Ok(());
+        };
+        let json = serde_json::to_string_pretty(&self.eval.report())
+            .map_err(|e| NodeError::new(format!("metrics report: {e}")))?;
+        std::fs::write(path, json + "\n").map_err(|e| NodeError::new(format!("{}: {e}", path.display())))
+    }
+
+    fn summary(&self) -> Option<String> {
+        (self.eval.frames() > 0).then(|| self.eval.report().table())
+    }
+}

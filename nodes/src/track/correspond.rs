@@ -1,0 +1,112 @@
+//! The `correspond` node: segment labels d(F) per mask pixel of each detected hand (paper §3.1,
+//! the sets S2d), with invalid pixels marked, between the detector and `match`.
+
+use sharpy_graph::Registry;
+use sharpy_hand::builtin::{builtin_hand, mirror};
+use sharpy_hand::npz::load_npz;
+use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
+use sharpy_messages::{Hands, Labelled};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
+    ParamSpec, Params,
+};
+use sharpy_tracking::labels::{LabelStats, label_detection};
+
+/// Registers `correspond`.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `correspond` kind.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "correspond",
+        "Segment labels d(F) per mask pixel of each hand (the sets S2d); non-finite or out-of-range F is invalid",
+        |ctx, p| build(ctx, p),
+    )
+    .input(InputSpec::required::<Hands>("hands", "detections with mask M and correspondence image F"))
+    .output(OutputSpec::of::<Labelled>("labelled", "per hand: label image (255 invalid) and pixels per label"))
+    .param(model_param())
+}
+
+/// The `model` parameter shared by the tracking nodes.
+pub fn model_param() -> ParamSpec {
+    ParamSpec::path(
+        "model",
+        Some("builtin"),
+        "hand model: `builtin` or a right-hand MANO-format .npz (the left hand is its mirror)",
+    )
+}
+
+/// The left and right models named by a `model` parameter: the built-in hands, or a right-hand
+/// `.npz` and its mirror image (the convention of the synthetic source).
+pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], BuildError> {
+    if model.is_empty() || model == "builtin" {
+        return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
+    }
+    let path = ctx.resolve_path(model);
+    let right =
+        load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
+    Ok([mirror(right.clone()), right])
+}
+
+/// The correspondence spaces of both sides, left first.
+pub fn load_spaces(ctx: &BuildContext, p: &Params) -> Result<[CorrespondenceSpace; 2], BuildError> {
+    let [l, r] = load_models(ctx, p.str("model")?)?;
+    let space = |m: &HandModel| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    Ok([space(&l)?, space(&r)?])
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    Ok(Box::new(Correspond {
+        spaces: load_spaces(ctx, p)?,
+        totals: LabelStats::default(),
+        hands: 0,
+    }))
+}
+
+struct Correspond {
+    spaces: [CorrespondenceSpace; 2],
+    totals: LabelStats,
+    hands: u64,
+}
+
+impl Node for Correspond {
+    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+        // Absence is a message: no detections in → an empty list out.
+        let Some(hands) = inputs.get::<Hands>("hands")? else {
+            outputs.put("labelled", Labelled { frame: ctx.frame, hands: Vec::new() })?;
+            return Ok(Flow::Continue);
+        };
+        let mut out = Labelled {
+            frame: hands.frame,
+            hands: Vec::with_capacity(hands.hands.len()),
+        };
+        for det in &hands.hands {
+            let space = &self.spaces[usize::from(det.side == Side::Right)];
+            let (lab, st) = label_detection(space, det).map_err(|e| NodeError::new(e.to_string()))?;
+            self.totals.mask_pixels += st.mask_pixels;
+            self.totals.labelled += st.labelled;
+            self.totals.non_finite += st.non_finite;
+            self.totals.out_of_range += st.out_of_range;
+            self.hands += 1;
+            out.hands.push(lab);
+        }
+        outputs.put("labelled", out)?;
+        Ok(Flow::Continue)
+    }
+
+    fn summary(&self) -> Option<String> {
+        let t = &self.totals;
+        (self.hands > 0).then(|| {
+            format!(
+                "{} hands, {:.0} mask pixels each, {:.2} % labelled ({} non-finite, {} out of range)",
+                self.hands,
+                t.mask_pixels as f64 / self.hands as f64,
+                100.0 * t.labelled as f64 / t.mask_pixels.max(1) as f64,
+                t.non_finite,
+                t.out_of_range
+            )
+        })
+    }
+}

@@ -1,0 +1,107 @@
+//! The `match` node: segment-constrained nearest neighbours in correspondence space, back-projected
+//! from depth and filtered by t_d and t_n (paper §3.2) — C3d and C2d for `initialize` and `refine`.
+
+use sharpy_graph::Registry;
+use sharpy_messages::{Frame, Labelled, Matches, Side};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
+    ParamSpec, Params,
+};
+use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, MatchStats, Matcher};
+
+use super::correspond::{load_spaces, model_param};
+
+/// Registers `match`.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `match` kind.
+pub fn kind() -> NodeKind {
+    let d = MatchConfig::default();
+    NodeKind::new(
+        "match",
+        "Nearest vertex in correspondence space per labelled pixel (same segment only, or unconstrained), back-projected, filtered by t_d and t_n",
+        build,
+    )
+    .input(InputSpec::required::<Labelled>("labelled", "labelled hands from `correspond`"))
+    .input(InputSpec::required::<Frame>("frame", "the frame: depth (mm) and intrinsics"))
+    .output(OutputSpec::of::<Matches>("matches", "per hand: C3d (point, normal, vertex), C2d, median depth"))
+    .param(ParamSpec::choice("mode", "segment", MatchMode::NAMES, "segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)"))
+    .param(ParamSpec::float("t_d", DEFAULT_T_DEPTH as f64, 0.0, 10.0, "m", "drop pixels farther than this from the hand's median depth"))
+    .param(ParamSpec::float("t_n", DEFAULT_T_NORMAL as f64, 0.0, 1.0, "", "drop pixels whose depth normal has |n_z| below this"))
+    .param(ParamSpec::float("max_distance", 0.0, 0.0, 2.0, "", "drop matches farther than this in correspondence space; 0 = no limit"))
+    .param(ParamSpec::int("stride", d.stride as i64, 1, 64, "px", "grid step of the C3d pixels (anchored at the frame origin)"))
+    .param(ParamSpec::int("max_points", d.max_points as i64, 0, 1_000_000, "", "cap on C3d candidates per hand: the stride grows until they fit; 0 = no cap"))
+    .param(ParamSpec::int("c2d_stride", d.c2d_stride as i64, 1, 64, "px", "grid step of the C2d pixels"))
+    .param(model_param())
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let mode_name = p.str("mode")?;
+    let mode = MatchMode::from_name(mode_name).ok_or_else(|| BuildError::param("mode", format!("unknown mode {mode_name:?}")))?;
+    let cfg = MatchConfig {
+        mode,
+        t_depth: p.f64("t_d")? as f32,
+        t_normal: p.f64("t_n")? as f32,
+        max_distance: p.f64("max_distance")? as f32,
+        stride: p.usize("stride")? as u32,
+        max_points: p.usize("max_points")?,
+        c2d_stride: p.usize("c2d_stride")? as u32,
+    };
+    let [l, r] = load_spaces(ctx, p)?;
+    let matcher = |s| Matcher::new(s, mode).map_err(|e| BuildError::param("model", e.to_string()));
+    Ok(Box::new(Match {
+        matchers: [matcher(&l)?, matcher(&r)?],
+        cfg,
+        totals: MatchStats::default(),
+        hands: 0,
+    }))
+}
+
+struct Match {
+    matchers: [Matcher; 2],
+    cfg: MatchConfig,
+    totals: MatchStats,
+    hands: u64,
+}
+
+impl Node for Match {
+    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let mut out = Matches {
+            frame: frame.index,
+            hands: Vec::new(),
+        };
+        if let Some(labelled) = inputs.get::<Labelled>("labelled")? {
+            for hand in &labelled.hands {
+                let m = &self.matchers[usize::from(hand.detection.side == Side::Right)];
+                let (hm, st) = m
+                    .match_hand(hand, &frame.depth, &frame.intrinsics, &self.cfg)
+                    .map_err(|e| NodeError::new(format!("frame {}: {e}", ctx.frame)))?;
+                self.totals.add(&st);
+                self.hands += 1;
+                out.hands.push(hm);
+            }
+        }
+        outputs.put("matches", out)?;
+        Ok(Flow::Continue)
+    }
+
+    fn summary(&self) -> Option<String> {
+        let t = &self.totals;
+        let per = |n: u32| n as f64 / self.hands.max(1) as f64;
+        (self.hands > 0).then(|| {
+            format!(
+                "{} hands: |C3d| {:.0} per hand (stride ≤ {}); dropped per hand: t_d {:.0}, t_n {:.0}, no depth {:.0}, max_distance {:.0}",
+                self.hands,
+                per(t.matched),
+                t.stride,
+                per(t.depth_gate),
+                per(t.normal_gate),
+                per(t.no_depth),
+                per(t.too_far)
+            )
+        })
+    }
+}

@@ -1,0 +1,13 @@
+//! The tracking stages as nodes (paper §3.2–4): `correspond` (d(F)), `match` (C3d, C2d),
+//! `initialize` and `refine` (the model fit). The math lives in `sharpy-tracking`.
+
+use sharpy_graph::Registry;
+
+pub mod correspond;
+pub mod matching;
+
+/// Registers the tracking kinds.
+pub fn register(r: &mut Registry) {
+    correspond::register(r);
+    matching::register(r);
+}
