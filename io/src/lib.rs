@@ -1,1 +1,23 @@
-//! placeholder
+//! sharpy's file formats, at both edges of the pipeline: recordings in (H2O folders, MCAP from
+//! Foxglove or ROS 2 tools) and results out (JSONL rows, MCAP for Foxglove, PNG images).
+//!
+//! Everything here is plain library code, usable without the runtime; the `folder`,
+//! `mcap_reader`, `jsonl` and `mcap_writer` node kinds are thin wrappers. Errors are
+//! [`IoError`]s naming the file and, where there is one, the topic, line or frame.
+
+pub mod camera_msgs;
+pub mod cdr;
+pub mod error;
+pub mod folder;
+pub mod foxglove_json;
+pub mod jsonl;
+pub mod mcap_read;
+pub mod mcap_write;
+pub mod png;
+pub mod proto;
+
+pub use error::{IoError, IoResult};
+pub use folder::{FolderFrame, H2oFolder};
+pub use jsonl::{GroundTruthRow, HandRow, JsonlWriter, Row, read_rows, write_row};
+pub use mcap_read::{McapFrameReader, McapReadOptions};
+pub use mcap_write::{McapRecorder, MeshTopology};

@@ -1,7 +1,7 @@
 //! The tracker's estimate of each hand (pose, shape, keypoints, mesh, status) and the uncertainty
 //! stage's verdict on each of its segments, parameters and keypoints.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sharpy_hand::Side;
 
 /// Pose and shape of a hand in both parameterisations.
@@ -20,7 +20,7 @@ pub struct HandPose {
 }
 
 /// How a hand's estimate came about this frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TrackStatus {
     /// (Re-)initialised this frame: Procrustes + pose prior.
@@ -64,7 +64,7 @@ pub struct HandStates {
 }
 
 /// The uncertainty verdict on one segment (paper section 5).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct SegmentUncertainty {
     /// Too few of its vertices were matched (ratio < τ_v).
     pub unobserved: bool,

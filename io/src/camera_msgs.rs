@@ -1,0 +1,346 @@
+//! Camera messages as the MCAP reader finds them — foxglove.RawImage / CameraCalibration
+//! (protobuf or JSON) and ROS 2 sensor_msgs Image / CameraInfo (CDR) — decoded to one common
+//! form, then converted to sharpy's colour (RGB8) and depth (u16 mm) images.
+
+use crate::cdr::CdrReader;
+use crate::proto::{self, WireValue};
+use base64::Engine;
+use serde::Deserialize;
+use sharpy_geometry::{Image, Intrinsics};
+
+/// How a channel's messages are encoded, from its schema name and message encoding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wire {
+    /// foxglove.* in protobuf.
+    FoxgloveProto,
+    /// foxglove.* in JSON (bytes as base64).
+    FoxgloveJson,
+    /// ROS 2 sensor_msgs in CDR.
+    Ros2Cdr,
+}
+
+/// What a channel carries, as far as the reader cares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChannelKind {
+    /// Raw images (colour or depth: decided by the encoding of its first message).
+    Image(Wire),
+    /// Camera calibrations.
+    Calibration(Wire),
+}
+
+/// Classifies a channel from its schema name and message encoding; `None`: not a camera stream.
+pub fn classify(schema_name: &str, message_encoding: &str) -> Option<ChannelKind> {
+    let wire = match message_encoding {
+        "protobuf" if schema_name.starts_with("foxglove.") => Wire::FoxgloveProto,
+        "json" if schema_name.starts_with("foxglove.") => Wire::FoxgloveJson,
+        "cdr" => Wire::Ros2Cdr,
+        _ => return None,
+    };
+    match schema_name {
+        "foxglove.RawImage" | "sensor_msgs/msg/Image" => Some(ChannelKind::Image(wire)),
+        "foxglove.CameraCalibration" | "sensor_msgs/msg/CameraInfo" => {
+            Some(ChannelKind::Calibration(wire))
+        }
+        _ => None,
+    }
+}
+
+/// A raw image message in any of the supported wire formats.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RawImageMsg {
+    /// Header time (ns), 0 when the message has none.
+    pub stamp_ns: u64,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Pixel encoding (`rgb8`, `16UC1`, …).
+    pub encoding: String,
+    /// Bytes per row.
+    pub step: u32,
+    /// Multi-byte pixels are big-endian (ROS `is_bigendian`; foxglove is always little-endian).
+    pub big_endian: bool,
+    /// Pixel bytes.
+    pub data: Vec<u8>,
+}
+
+/// A camera calibration message in any of the supported wire formats.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CalibrationMsg {
+    /// Header time (ns), 0 when the message has none.
+    pub stamp_ns: u64,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// The 3×3 camera matrix K, row-major.
+    pub k: Vec<f64>,
+}
+
+impl CalibrationMsg {
+    /// Pinhole intrinsics from K and the size; distortion is ignored (sharpy expects
+    /// undistorted, registered images).
+    pub fn intrinsics(&self) -> Result<Intrinsics, String> {
+        let [fx, _, cx, _, fy, cy, ..] = self.k[..] else {
+            return Err(format!("calibration K has {} values, expected 9", self.k.len()));
+        };
+        Intrinsics::new(fx, fy, cx, cy, self.width, self.height).map_err(|e| e.to_string())
+    }
+}
+
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct JsonTime {
+    sec: i64,
+    nsec: i64,
+}
+
+impl JsonTime {
+    fn ns(&self) -> u64 {
+        u64::try_from(i128::from(self.sec) * 1_000_000_000 + i128::from(self.nsec)).unwrap_or(0)
+    }
+}
+
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct JsonRawImage {
+    timestamp: JsonTime,
+    width: u32,
+    height: u32,
+    encoding: String,
+    step: u32,
+    data: String,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct JsonCalibration {
+    timestamp: JsonTime,
+    width: u32,
+    height: u32,
+    #[serde(rename = "K")]
+    k: Vec<f64>,
+}
+
+/// Decodes a raw image message.
+pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
+    match wire {
+        Wire::FoxgloveProto => {
+            let mut m = RawImageMsg::default();
+            for f in proto::fields(data) {
+                let (n, v) = f?;
+                let int = || v.as_u64().and_then(|x| u32::try_from(x).ok()).unwrap_or(0);
+                match (n, v) {
+                    (1, WireValue::Bytes(b)) => m.stamp_ns = proto::timestamp_ns(b)?,
+                    (2, _) => m.width = int(),
+                    (3, _) => m.height = int(),
+                    (4, WireValue::Bytes(b)) => m.encoding = String::from_utf8_lossy(b).into_owned(),
+                    (5, _) => m.step = int(),
+                    (6, WireValue::Bytes(b)) => m.data = b.to_vec(),
+                    _ => {}
+                }
+            }
+            Ok(m)
+        }
+        Wire::FoxgloveJson => {
+            let j: JsonRawImage =
+                serde_json::from_slice(data).map_err(|e| format!("JSON RawImage: {e}"))?;
+            let bytes = base64::engine::general_purpose::STANDARD
+                .decode(j.data.as_bytes())
+                .map_err(|e| format!("JSON RawImage: data is not base64: {e}"))?;
+            Ok(RawImageMsg {
+                stamp_ns: j.timestamp.ns(),
+                width: j.width,
+                height: j.height,
+                encoding: j.encoding,
+                step: j.step,
+                big_endian: false,
+                data: bytes,
+            })
+        }
+        Wire::Ros2Cdr => {
+            let mut r = CdrReader::new(data)?;
+            let stamp_ns = r.time_ns("header.stamp")?;
+            r.string("header.frame_id")?;
+            let height = r.u32("height")?;
+            let width = r.u32("width")?;
+            let encoding = r.string("encoding")?;
+            let big_endian = r.u8("is_bigendian")? != 0;
+            let step = r.u32("step")?;
+            let data = r.bytes("data")?.to_vec();
+            Ok(RawImageMsg {
+                stamp_ns,
+                width,
+                height,
+                encoding,
+                step,
+                big_endian,
+                data,
+            })
+        }
+    }
+}
+
+/// Decodes a camera calibration message.
+pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, String> {
+    match wire {
+        Wire::FoxgloveProto => {
+            let mut m = CalibrationMsg::default();
+            for f in proto::fields(data) {
+                let (n, v) = f?;
+                let int = || v.as_u64().and_then(|x| u32::try_from(x).ok()).unwrap_or(0);
+                match (n, v) {
+                    (1, WireValue::Bytes(b)) => m.stamp_ns = proto::timestamp_ns(b)?,
+                    (2, _) => m.width = int(),
+                    (3, _) => m.height = int(),
+                    (6, v) => proto::push_doubles(&mut m.k, v)?,
+                    _ => {}
+                }
+            }
+            Ok(m)
+        }
+        Wire::FoxgloveJson => {
+            let j: JsonCalibration =
+                serde_json::from_slice(data).map_err(|e| format!("JSON CameraCalibration: {e}"))?;
+            Ok(CalibrationMsg {
+                stamp_ns: j.timestamp.ns(),
+                width: j.width,
+                height: j.height,
+                k: j.k,
+            })
+        }
+        Wire::Ros2Cdr => {
+            let mut r = CdrReader::new(data)?;
+            let stamp_ns = r.time_ns("header.stamp")?;
+            r.string("header.frame_id")?;
+            let height = r.u32("height")?;
+            let width = r.u32("width")?;
+            r.string("distortion_model")?;
+            r.f64_seq("d")?;
+            let k = r.f64_array(9, "k")?;
+            Ok(CalibrationMsg {
+                stamp_ns,
+                width,
+                height,
+                k,
+            })
+        }
+    }
+}
+
+/// Whether an image encoding is one the reader takes as colour.
+pub fn is_color_encoding(e: &str) -> bool {
+    matches!(e, "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8")
+}
+
+/// Whether an image encoding is one the reader takes as depth.
+pub fn is_depth_encoding(e: &str) -> bool {
+    matches!(e, "16UC1" | "mono16" | "32FC1")
+}
+
+/// The rows of an image, each `row_bytes` long, checking `step` and the data length.
+fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = &[u8]>, String> {
+    let row_bytes = m.width as usize * bytes_per_pixel;
+    let step = if m.step == 0 { row_bytes } else { m.step as usize };
+    if step < row_bytes {
+        return Err(format!(
+            "{} image: step {step} is less than width {} × {bytes_per_pixel} bytes",
+            m.encoding, m.width
+        ));
+    }
+    let need = step * (m.height as usize).saturating_sub(1) + row_bytes;
+    if m.height > 0 && m.data.len() < need {
+        return Err(format!(
+            "{} image {}×{}: data has {} bytes, needs {need}",
+            m.encoding,
+            m.width,
+            m.height,
+            m.data.len()
+        ));
+    }
+    Ok((0..m.height as usize).filter_map(move |y| m.data.get(y * step..y * step + row_bytes)))
+}
+
+/// Converts a colour message (rgb8, bgr8, rgba8, bgra8, mono8) to RGB.
+pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
+    let (bpp, f): (usize, fn(&[u8]) -> [u8; 3]) = match m.encoding.as_str() {
+        "rgb8" => (3, |p| [p[0], p[1], p[2]]),
+        "bgr8" => (3, |p| [p[2], p[1], p[0]]),
+        "rgba8" => (4, |p| [p[0], p[1], p[2]]),
+        "bgra8" => (4, |p| [p[2], p[1], p[0]]),
+        "mono8" => (1, |p| [p[0], p[0], p[0]]),
+        e => return Err(format!("unsupported colour encoding {e:?}")),
+    };
+    let data: Vec<[u8; 3]> = rows(m, bpp)?.flat_map(|r| r.chunks_exact(bpp).map(f)).collect();
+    Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
+}
+
+/// Converts a depth message to millimetres: 16UC1 / mono16 are taken as mm, 32FC1 as metres
+/// (rounded to mm; NaN, infinite, non-positive or beyond 65.535 m become 0 = no measurement).
+pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
+    let data: Vec<u16> = match m.encoding.as_str() {
+        "16UC1" | "mono16" => {
+            let be = m.big_endian;
+            rows(m, 2)?
+                .flat_map(|r| {
+                    r.chunks_exact(2).map(move |p| {
+                        let b = [p[0], p[1]];
+                        if be { u16::from_be_bytes(b) } else { u16::from_le_bytes(b) }
+                    })
+                })
+                .collect()
+        }
+        "32FC1" => {
+            let be = m.big_endian;
+            rows(m, 4)?
+                .flat_map(|r| {
+                    r.chunks_exact(4).map(move |p| {
+                        let b = [p[0], p[1], p[2], p[3]];
+                        let z = if be { f32::from_be_bytes(b) } else { f32::from_le_bytes(b) };
+                        let mm = (f64::from(z) * 1000.0).round();
+                        if mm.is_finite() && mm > 0.0 && mm <= 65535.0 { mm as u16 } else { 0 }
+                    })
+                })
+                .collect()
+        }
+        e => return Err(format!("unsupported depth encoding {e:?}")),
+    };
+    Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cdr::CdrWriter;
+
+    #[test]
+    fn ros_image_and_conversions() {
+        let mut w = CdrWriter::default();
+        w.u32(5);
+        w.u32(7);
+        w.string("cam");
+        w.u32(2); // height
+        w.u32(2); // width
+        w.string("bgr8");
+        w.u8(0);
+        w.u32(8); // step with 2 bytes padding per row
+        w.bytes(&[1, 2, 3, 4, 5, 6, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0]);
+        let m = decode_image(Wire::Ros2Cdr, &w.finish()).unwrap();
+        assert_eq!(m.stamp_ns, 5_000_000_007);
+        let c = to_color(&m).unwrap();
+        assert_eq!(c.data(), &[[3, 2, 1], [6, 5, 4], [9, 8, 7], [12, 11, 10]]);
+        let short = RawImageMsg {
+            data: vec![0; 3],
+            ..m
+        };
+        assert!(to_color(&short).unwrap_err().contains("needs"));
+        let f = RawImageMsg {
+            width: 3,
+            height: 1,
+            encoding: "32FC1".into(),
+            data: [0.5f32, f32::NAN, -1.0].iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ..Default::default()
+        };
+        assert_eq!(to_depth_mm(&f).unwrap().data(), &[500, 0, 0]);
+    }
+}

@@ -1,0 +1,170 @@
+//! A minimal CDR (OMG XCDR1, as ROS 2 serialises messages into MCAP) reader, enough to decode
+//! `sensor_msgs/msg/Image` and `sensor_msgs/msg/CameraInfo` by hand.
+//!
+//! A message starts with a 4-byte encapsulation header (`00 00` big-endian, `00 01`
+//! little-endian, then two option bytes). Each primitive is aligned to its own size (8 for
+//! float64) counted from the end of the header; strings are a u32 length that includes the NUL,
+//! sequences a u32 count. XCDR2 and parameter lists are rejected with a message saying so.
+
+/// Reads primitives from one CDR message.
+pub struct CdrReader<'a> {
+    body: &'a [u8],
+    pos: usize,
+    little: bool,
+}
+
+impl<'a> CdrReader<'a> {
+    /// Checks the encapsulation header and positions the reader after it.
+    pub fn new(buf: &'a [u8]) -> Result<Self, String> {
+        let (head, body) = buf
+            .split_at_checked(4)
+            .ok_or("CDR: message shorter than its 4-byte encapsulation header")?;
+        let little = match (head[0], head[1]) {
+            (0, 0) => false,
+            (0, 1) => true,
+            (a, b) => {
+                return Err(format!(
+                    "CDR: encapsulation {a:02x} {b:02x} is not plain CDR (XCDR2 / parameter lists are not supported)"
+                ));
+            }
+        };
+        Ok(Self { body, pos: 0, little })
+    }
+
+    fn align(&mut self, n: usize) {
+        let rem = self.pos % n;
+        if rem != 0 {
+            self.pos += n - rem;
+        }
+    }
+
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.body.len())
+            .ok_or_else(|| format!("CDR: message ends inside {what} ({n} bytes at offset {})", self.pos))?;
+        let s = &self.body[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+
+    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], String> {
+        self.align(N);
+        let b = self.take(N, what)?;
+        let mut a = [0u8; N];
+        a.copy_from_slice(b);
+        Ok(a)
+    }
+
+    /// A u8 (also bool).
+    pub fn u8(&mut self, what: &str) -> Result<u8, String> {
+        Ok(self.array::<1>(what)?[0])
+    }
+
+    /// A u32.
+    pub fn u32(&mut self, what: &str) -> Result<u32, String> {
+        let a = self.array::<4>(what)?;
+        Ok(if self.little {
+            u32::from_le_bytes(a)
+        } else {
+            u32::from_be_bytes(a)
+        })
+    }
+
+    /// An i32.
+    pub fn i32(&mut self, what: &str) -> Result<i32, String> {
+        Ok(self.u32(what)? as i32)
+    }
+
+    /// A float64.
+    pub fn f64(&mut self, what: &str) -> Result<f64, String> {
+        let a = self.array::<8>(what)?;
+        Ok(if self.little {
+            f64::from_le_bytes(a)
+        } else {
+            f64::from_be_bytes(a)
+        })
+    }
+
+    /// A string (u32 length including the terminating NUL, then the bytes).
+    pub fn string(&mut self, what: &str) -> Result<String, String> {
+        let len = self.u32(what)? as usize;
+        let b = self.take(len, what)?;
+        let b = b.strip_suffix(&[0]).unwrap_or(b);
+        String::from_utf8(b.to_vec()).map_err(|_| format!("CDR: {what} is not UTF-8"))
+    }
+
+    /// A `uint8[]` sequence, borrowed.
+    pub fn bytes(&mut self, what: &str) -> Result<&'a [u8], String> {
+        let len = self.u32(what)? as usize;
+        self.take(len, what)
+    }
+
+    /// A `float64[]` sequence.
+    pub fn f64_seq(&mut self, what: &str) -> Result<Vec<f64>, String> {
+        let len = self.u32(what)? as usize;
+        if len > self.body.len() / 8 + 1 {
+            return Err(format!("CDR: {what} claims {len} doubles, more than the message holds"));
+        }
+        (0..len).map(|_| self.f64(what)).collect()
+    }
+
+    /// A `float64[N]` fixed array.
+    pub fn f64_array(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
+        (0..n).map(|_| self.f64(what)).collect()
+    }
+
+    /// A `builtin_interfaces/Time` (sec i32, nanosec u32) as ns, negative clamped to 0.
+    pub fn time_ns(&mut self, what: &str) -> Result<u64, String> {
+        let sec = self.i32(what)?;
+        let nsec = self.u32(what)?;
+        let ns = i64::from(sec) * 1_000_000_000 + i64::from(nsec);
+        Ok(u64::try_from(ns).unwrap_or(0))
+    }
+}
+
+/// Writes plain little-endian CDR (for tests that need a message from a second encoder).
+#[derive(Default)]
+pub struct CdrWriter {
+    body: Vec<u8>,
+}
+
+impl CdrWriter {
+    fn align(&mut self, n: usize) {
+        while self.body.len() % n != 0 {
+            self.body.push(0);
+        }
+    }
+    /// Appends a u8.
+    pub fn u8(&mut self, v: u8) {
+        self.body.push(v);
+    }
+    /// Appends a u32.
+    pub fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.body.extend_from_slice(&v.to_le_bytes());
+    }
+    /// Appends a float64.
+    pub fn f64(&mut self, v: f64) {
+        self.align(8);
+        self.body.extend_from_slice(&v.to_le_bytes());
+    }
+    /// Appends a string with its NUL.
+    pub fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32 + 1);
+        self.body.extend_from_slice(s.as_bytes());
+        self.body.push(0);
+    }
+    /// Appends a byte sequence.
+    pub fn bytes(&mut self, b: &[u8]) {
+        self.u32(b.len() as u32);
+        self.body.extend_from_slice(b);
+    }
+    /// The message with its encapsulation header.
+    pub fn finish(self) -> Vec<u8> {
+        let mut out = vec![0, 1, 0, 0];
+        out.extend(self.body);
+        out
+    }
+}

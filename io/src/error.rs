@@ -1,0 +1,106 @@
+//! The one error type of sharpy's file formats.
+//! Every variant names the file and, where there is one, the topic, line or frame it concerns.
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Errors reading or writing recordings and results. Paths are shown as given, so the message
+/// points the user at the exact file (for a folder recording: the frame's own PNG or text file).
+#[derive(Debug, Error)]
+pub enum IoError {
+    /// The operating system could not open, read or write a file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A PNG could not be decoded or encoded.
+    #[error("{}: {source}", path.display())]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// What the decoder said.
+        source: image::ImageError,
+    },
+    /// A file is readable but its content is not what the format requires (wrong bit depth,
+    /// sizes that disagree, a number that does not parse, …).
+    #[error("{}: {what}", path.display())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, in words.
+        what: String,
+    },
+    /// The MCAP container itself is broken: truncated, bad CRC, bad record. Frames before the
+    /// damage have already been delivered.
+    #[error("{}: corrupt or truncated MCAP after {frames} frame(s): {source}", path.display())]
+    Mcap {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Frames successfully read before the error.
+        frames: u64,
+        /// The MCAP library's error.
+        source: mcap::McapError,
+    },
+    /// One message inside an MCAP file cannot be decoded.
+    #[error("{}: topic {topic}, message at log time {log_time} ns: {what}", path.display())]
+    Message {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Topic of the message.
+        topic: String,
+        /// Log time of the message (ns), to find it with other tools.
+        log_time: u64,
+        /// What is wrong.
+        what: String,
+    },
+    /// The recording lacks a stream the reader needs (no depth channel, unknown topic, …).
+    #[error("{}: {what}", path.display())]
+    Missing {
+        /// The file.
+        path: PathBuf,
+        /// What is missing and what is there instead.
+        what: String,
+    },
+    /// Writing an MCAP file failed.
+    #[error("{}: writing MCAP: {source}", path.display())]
+    McapWrite {
+        /// The MCAP file.
+        path: PathBuf,
+        /// The MCAP library's error.
+        source: mcap::McapError,
+    },
+    /// A JSON line of a results file does not parse or does not match the row format.
+    #[error("{}: line {line}: {source}", path.display())]
+    Json {
+        /// The JSONL file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What serde said.
+        source: serde_json::Error,
+    },
+}
+
+impl IoError {
+    /// An OS error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        IoError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// A content error on `path`.
+    pub fn format(path: impl Into<PathBuf>, what: impl Into<String>) -> Self {
+        IoError::Format {
+            path: path.into(),
+            what: what.into(),
+        }
+    }
+}
+
+/// Result with [`IoError`].
+pub type IoResult<T> = Result<T, IoError>;

@@ -1,0 +1,315 @@
+//! H2O-style recording folders (`rgb/`, `depth/`, `cam_intrinsics.txt`, optional `hand_pose/`):
+//! the `folder` source reads one frame at a time through [`H2oFolder`].
+//!
+//! Layout, per frame number `n` written with six digits (`000042`):
+//! - `rgb/n.png`: 8-bit RGB colour; `depth/n.png`: 16-bit depth in mm, registered to colour.
+//! - `cam_intrinsics.txt` (once): `fx fy cx cy width height`.
+//! - `hand_pose/n.txt` (optional): H2O's 3D hand joints, 128 numbers: for the left then the right
+//!   hand a validity flag (0 = not annotated) followed by 21 × (x, y, z) in metres, camera frame.
+//!   H2O's joints are produced by manopth from its MANO fits, so they come in manopth's order
+//!   (wrist; thumb, index, middle, ring, pinky, each base to tip), the order sharpy uses: no
+//!   conversion. Pose and shape parameters are not in this file: they are left empty.
+//! - `timestamps.txt` (optional, not part of H2O): one integer per line, line `n` holding frame
+//!   `n`'s capture time in ns. Without it a frame's time is `n × 33 333 333` ns (30 Hz).
+
+use crate::error::{IoError, IoResult};
+use crate::png::{read_color_png, read_depth_png};
+use sharpy_geometry::{Image, Intrinsics};
+use sharpy_hand::Side;
+use sharpy_messages::{GroundTruth, HandPose, HandTruth};
+use std::path::{Path, PathBuf};
+
+/// Frame period assumed when a folder has no `timestamps.txt` (30 Hz, H2O's rate).
+pub const DEFAULT_FRAME_PERIOD_NS: u64 = 33_333_333;
+
+/// Numbers per hand in an H2O `hand_pose` file: validity flag + 21 × 3 coordinates.
+const H2O_HAND_LEN: usize = 1 + 21 * 3;
+
+/// An opened recording folder: intrinsics, the frame numbers present and optional timestamps.
+#[derive(Clone, Debug)]
+pub struct H2oFolder {
+    root: PathBuf,
+    intrinsics: Intrinsics,
+    numbers: Vec<u64>,
+    timestamps: Option<Vec<u64>>,
+}
+
+/// One frame of a folder recording, before it becomes a pipeline `Frame`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FolderFrame {
+    /// The file number (`rgb/000042.png` → 42).
+    pub number: u64,
+    /// Capture time, ns.
+    pub timestamp_ns: u64,
+    /// Colour image.
+    pub color: Image<[u8; 3]>,
+    /// Depth image, mm.
+    pub depth: Image<u16>,
+    /// Ground truth from `hand_pose/`, when the folder has it for this frame.
+    pub ground_truth: Option<GroundTruth>,
+}
+
+impl H2oFolder {
+    /// Opens a folder: reads the intrinsics and lists `rgb/` (sorted by number). Files in `rgb/`
+    /// whose name is not a number with extension `.png` are ignored.
+    pub fn open(root: impl AsRef<Path>) -> IoResult<Self> {
+        let root = root.as_ref().to_path_buf();
+        let intrinsics = read_intrinsics(&root.join("cam_intrinsics.txt"))?;
+        let rgb = root.join("rgb");
+        let entries = std::fs::read_dir(&rgb).map_err(|e| IoError::io(&rgb, e))?;
+        let mut numbers = Vec::new();
+        for entry in entries {
+            let entry = entry.map_err(|e| IoError::io(&rgb, e))?;
+            let name = entry.file_name();
+            let Some(name) = name.to_str() else { continue };
+            if let Some(stem) = name.strip_suffix(".png")
+                && let Ok(n) = stem.parse::<u64>()
+            {
+                numbers.push(n);
+            }
+        }
+        numbers.sort_unstable();
+        if numbers.is_empty() {
+            return Err(IoError::format(&rgb, "no frames: expected files like 000000.png"));
+        }
+        let ts_path = root.join("timestamps.txt");
+        let timestamps = if ts_path.exists() {
+            Some(read_timestamps(&ts_path)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            root,
+            intrinsics,
+            numbers,
+            timestamps,
+        })
+    }
+
+    /// The folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Camera intrinsics of every frame.
+    pub fn intrinsics(&self) -> Intrinsics {
+        self.intrinsics
+    }
+
+    /// Frame numbers present in `rgb/`, ascending.
+    pub fn numbers(&self) -> &[u64] {
+        &self.numbers
+    }
+
+    /// The frame numbers selected by `start ≤ n`, `n < stop` (`None`: to the end), then every
+    /// `step`-th of those (step 0 is taken as 1).
+    pub fn select(&self, start: u64, stop: Option<u64>, step: usize) -> Vec<u64> {
+        self.numbers
+            .iter()
+            .copied()
+            .filter(|&n| n >= start && stop.is_none_or(|s| n < s))
+            .step_by(step.max(1))
+            .collect()
+    }
+
+    /// Path of frame `number` in subfolder `dir` with extension `ext`.
+    pub fn frame_path(&self, dir: &str, number: u64, ext: &str) -> PathBuf {
+        self.root.join(dir).join(format!("{number:06}.{ext}"))
+    }
+
+    /// Reads frame `number`: both images, checked against each other and the intrinsics, and
+    /// the hand poses when `hand_pose/` has this frame.
+    pub fn read(&self, number: u64) -> IoResult<FolderFrame> {
+        let rgb_path = self.frame_path("rgb", number, "png");
+        let depth_path = self.frame_path("depth", number, "png");
+        let color = read_color_png(&rgb_path)?;
+        let depth = read_depth_png(&depth_path)?;
+        let k = self.intrinsics;
+        if color.size() != (k.width, k.height) {
+            return Err(IoError::format(
+                &rgb_path,
+                format!(
+                    "image is {}×{} but cam_intrinsics.txt says {}×{}",
+                    color.width(),
+                    color.height(),
+                    k.width,
+                    k.height
+                ),
+            ));
+        }
+        if depth.size() != color.size() {
+            return Err(IoError::format(
+                &depth_path,
+                format!(
+                    "depth is {}×{} but colour {} is {}×{} (depth must be registered to colour)",
+                    depth.width(),
+                    depth.height(),
+                    rgb_path.display(),
+                    color.width(),
+                    color.height()
+                ),
+            ));
+        }
+        let pose_path = self.frame_path("hand_pose", number, "txt");
+        let ground_truth = if pose_path.exists() {
+            Some(read_h2o_hand_pose(&pose_path)?)
+        } else {
+            None
+        };
+        let timestamp_ns = match &self.timestamps {
+            Some(ts) => *usize::try_from(number)
+                .ok()
+                .and_then(|i| ts.get(i))
+                .ok_or_else(|| {
+                    IoError::format(
+                        self.root.join("timestamps.txt"),
+                        format!("no line for frame {number} ({} lines)", ts.len()),
+                    )
+                })?,
+            None => number.saturating_mul(DEFAULT_FRAME_PERIOD_NS),
+        };
+        Ok(FolderFrame {
+            number,
+            timestamp_ns,
+            color,
+            depth,
+            ground_truth,
+        })
+    }
+}
+
+fn read_text(path: &Path) -> IoResult<String> {
+    std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))
+}
+
+/// Parses whitespace-separated reals, naming the file and the position of a bad one.
+fn parse_numbers(path: &Path, text: &str) -> IoResult<Vec<f64>> {
+    text.split_whitespace()
+        .enumerate()
+        .map(|(i, tok)| match tok.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(IoError::format(
+                path,
+                format!("number {} is {tok:?}, not a finite number", i + 1),
+            )),
+        })
+        .collect()
+}
+
+/// Reads `cam_intrinsics.txt`: `fx fy cx cy width height` (width and height whole numbers).
+pub fn read_intrinsics(path: &Path) -> IoResult<Intrinsics> {
+    let v = parse_numbers(path, &read_text(path)?)?;
+    let [fx, fy, cx, cy, w, h] = v[..] else {
+        return Err(IoError::format(
+            path,
+            format!(
+                "expected 6 numbers \"fx fy cx cy width height\", found {}",
+                v.len()
+            ),
+        ));
+    };
+    let size = |name: &str, x: f64| -> IoResult<u32> {
+        if x.fract() == 0.0 && x >= 1.0 && x <= u32::MAX as f64 {
+            Ok(x as u32)
+        } else {
+            Err(IoError::format(
+                path,
+                format!("{name} must be a positive whole number of pixels, found {x}"),
+            ))
+        }
+    };
+    Intrinsics::new(fx, fy, cx, cy, size("width", w)?, size("height", h)?)
+        .map_err(|e| IoError::format(path, e.to_string()))
+}
+
+fn read_timestamps(path: &Path) -> IoResult<Vec<u64>> {
+    read_text(path)?
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            l.trim().parse::<u64>().map_err(|_| {
+                IoError::format(
+                    path,
+                    format!("line {}: {:?} is not a whole number of ns", i + 1, l.trim()),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Reads an H2O `hand_pose/n.txt` file: 2 × (flag + 63 coordinates), left hand first. Hands with
+/// flag 0 are left out; pose and shape parameters are unknown (empty).
+pub fn read_h2o_hand_pose(path: &Path) -> IoResult<GroundTruth> {
+    let v = parse_numbers(path, &read_text(path)?)?;
+    if v.len() != 2 * H2O_HAND_LEN {
+        return Err(IoError::format(
+            path,
+            format!(
+                "expected {} numbers (left, right: validity flag + 21 × 3 joints), found {}",
+                2 * H2O_HAND_LEN,
+                v.len()
+            ),
+        ));
+    }
+    let mut hands = Vec::new();
+    for (side, chunk) in [Side::Left, Side::Right]
+        .into_iter()
+        .zip(v.chunks_exact(H2O_HAND_LEN))
+    {
+        let Some((&flag, coords)) = chunk.split_first() else { continue };
+        if flag == 0.0 {
+            continue;
+        }
+        let mut keypoints = [[0.0; 3]; 21];
+        for (kp, xyz) in keypoints.iter_mut().zip(coords.chunks_exact(3)) {
+            kp.copy_from_slice(xyz);
+        }
+        hands.push(HandTruth {
+            side,
+            pose: HandPose::default(),
+            keypoints,
+            segment_visible: None,
+        });
+    }
+    Ok(GroundTruth {
+        hands,
+        ..GroundTruth::default()
+    })
+}
+
+/// Writes a folder recording (the inverse of [`H2oFolder`]): for tests, fixtures and exporting
+/// other sources. `frames` are written under their `number`; ground truth as H2O hand poses.
+pub fn write_h2o_folder(root: &Path, intrinsics: &Intrinsics, frames: &[FolderFrame]) -> IoResult<()> {
+    for dir in ["rgb", "depth", "hand_pose"] {
+        let d = root.join(dir);
+        std::fs::create_dir_all(&d).map_err(|e| IoError::io(&d, e))?;
+    }
+    let k = intrinsics;
+    let kpath = root.join("cam_intrinsics.txt");
+    std::fs::write(
+        &kpath,
+        format!("{} {} {} {} {} {}\n", k.fx, k.fy, k.cx, k.cy, k.width, k.height),
+    )
+    .map_err(|e| IoError::io(&kpath, e))?;
+    for f in frames {
+        let n = f.number;
+        crate::png::write_color_png(&root.join("rgb").join(format!("{n:06}.png")), &f.color)?;
+        crate::png::write_depth_png(&root.join("depth").join(format!("{n:06}.png")), &f.depth)?;
+        if let Some(gt) = &f.ground_truth {
+            let mut words = Vec::with_capacity(2 * H2O_HAND_LEN);
+            for side in [Side::Left, Side::Right] {
+                match gt.hands.iter().find(|h| h.side == side) {
+                    Some(h) => {
+                        words.push("1".to_string());
+                        words.extend(h.keypoints.iter().flatten().map(|x| format!("{x}")));
+                    }
+                    None => words.extend(std::iter::repeat_n("0".to_string(), H2O_HAND_LEN)),
+                }
+            }
+            let p = root.join("hand_pose").join(format!("{n:06}.txt"));
+            std::fs::write(&p, words.join(" ") + "\n").map_err(|e| IoError::io(&p, e))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,226 @@
+//! The results file of a run — the `jsonl` sink — one JSON object per frame and line, and its
+//! typed reader so that `sharpy eval` and scripts read back exactly what was written.
+//!
+//! A row: `{"frame", "timestamp_ns", "hands": [...], "ground_truth": {"hands": [...]} | null}`.
+//! Each hand: `side`, `status` (estimates only), `keypoints` (21 × 3, m, camera frame, manopth
+//! order), `pose_axis_angle` (48), `pose_anatomical` (23), `global_rot` (3), `betas` (10),
+//! `trans` (3), `energy`, `iterations`, `num_matches`, and with an uncertainty verdict
+//! `segments` (20 × {unobserved, error_2d, error_3d, visible_ratio, error_2d_ratio,
+//! error_3d_ratio}), `uncertain_params` (23) and `uncertain_keypoints` (21). Ground-truth hands
+//! have the same pose fields (empty when the source does not know them) and `segment_visible`.
+//! Absent optional fields are left out; a non-finite energy is written as absent.
+
+use crate::error::{IoError, IoResult};
+use serde::{Deserialize, Serialize};
+use sharpy_hand::Side;
+use sharpy_messages::{
+    Frame, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty, TrackStatus,
+    Uncertainties,
+};
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// One line of a results file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Frame index.
+    pub frame: u64,
+    /// Frame time, ns.
+    pub timestamp_ns: u64,
+    /// The tracker's estimates (empty when no hand was tracked).
+    pub hands: Vec<HandRow>,
+    /// What the source knew to be true, if anything.
+    pub ground_truth: Option<GroundTruthRow>,
+}
+
+/// The ground truth of a row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct GroundTruthRow {
+    /// The true hands.
+    pub hands: Vec<HandRow>,
+}
+
+/// One hand of a row, estimated or true.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandRow {
+    /// Left or right.
+    pub side: Side,
+    /// How the estimate came about (estimates only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub status: Option<TrackStatus>,
+    /// 21 keypoints, m, camera frame, manopth order.
+    pub keypoints: Vec<[f64; 3]>,
+    /// MANO axis-angle pose (48; empty when unknown).
+    #[serde(default)]
+    pub pose_axis_angle: Vec<f64>,
+    /// Anatomical pose (23; empty when unknown).
+    #[serde(default)]
+    pub pose_anatomical: Vec<f64>,
+    /// Global rotation, axis-angle, rad.
+    #[serde(default)]
+    pub global_rot: [f64; 3],
+    /// Shape β (10; empty when unknown).
+    #[serde(default)]
+    pub betas: Vec<f64>,
+    /// Translation, m.
+    #[serde(default)]
+    pub trans: [f64; 3],
+    /// Final energy of the fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub energy: Option<f64>,
+    /// Solver iterations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<u32>,
+    /// 3D correspondences used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub num_matches: Option<u32>,
+    /// Per-segment uncertainty (20), when the uncertainty stage ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<Vec<SegmentUncertainty>>,
+    /// Per anatomical parameter: uncertain (23).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertain_params: Option<Vec<bool>>,
+    /// Per keypoint: uncertain (21).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertain_keypoints: Option<Vec<bool>>,
+    /// Ground truth only: visible fraction per segment (20), when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment_visible: Option<Vec<f32>>,
+}
+
+impl HandRow {
+    fn from_pose(side: Side, pose: &HandPose, keypoints: &[[f64; 3]; 21]) -> Self {
+        HandRow {
+            side,
+            status: None,
+            keypoints: keypoints.to_vec(),
+            pose_axis_angle: pose.pose_axis_angle.clone(),
+            pose_anatomical: pose.pose_anatomical.clone(),
+            global_rot: pose.global_rot,
+            betas: pose.betas.clone(),
+            trans: pose.trans,
+            energy: None,
+            iterations: None,
+            num_matches: None,
+            segments: None,
+            uncertain_params: None,
+            uncertain_keypoints: None,
+            segment_visible: None,
+        }
+    }
+
+    /// An estimated hand with its uncertainty verdict, if any.
+    pub fn from_state(s: &HandState, unc: Option<&HandUncertainty>) -> Self {
+        HandRow {
+            status: Some(s.status),
+            energy: s.energy.is_finite().then_some(s.energy),
+            iterations: Some(s.iterations),
+            num_matches: Some(s.num_matches),
+            segments: unc.map(|u| u.segments.clone()),
+            uncertain_params: unc.map(|u| u.uncertain_params.clone()),
+            uncertain_keypoints: unc.map(|u| u.uncertain_keypoints.clone()),
+            ..Self::from_pose(s.side, &s.pose, &s.keypoints)
+        }
+    }
+
+    /// A true hand.
+    pub fn from_truth(t: &HandTruth) -> Self {
+        HandRow {
+            segment_visible: t.segment_visible.clone(),
+            ..Self::from_pose(t.side, &t.pose, &t.keypoints)
+        }
+    }
+
+    /// The keypoints as a fixed array; `None` unless there are exactly 21.
+    pub fn keypoints21(&self) -> Option<[[f64; 3]; 21]> {
+        self.keypoints.as_slice().try_into().ok()
+    }
+}
+
+impl Row {
+    /// The row of one frame: estimates matched to uncertainty verdicts by side.
+    pub fn new(frame: &Frame, states: Option<&HandStates>, uncertainty: Option<&Uncertainties>) -> Self {
+        let hands = states
+            .map(|s| {
+                s.hands
+                    .iter()
+                    .map(|h| {
+                        let unc = uncertainty.and_then(|u| u.hands.iter().find(|x| x.side == h.side));
+                        HandRow::from_state(h, unc)
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        Row {
+            frame: frame.index,
+            timestamp_ns: frame.timestamp_ns,
+            hands,
+            ground_truth: frame.ground_truth.as_ref().map(|gt| GroundTruthRow {
+                hands: gt.hands.iter().map(HandRow::from_truth).collect(),
+            }),
+        }
+    }
+}
+
+/// Writes `row` as one line (no flush: see [`JsonlWriter`]).
+pub fn write_row(out: &mut impl Write, row: &Row) -> std::io::Result<()> {
+    serde_json::to_writer(&mut *out, row)?;
+    out.write_all(b"\n")
+}
+
+/// Reads every row of a results file; a bad line is an error naming its number. Blank lines are
+/// skipped.
+pub fn read_rows(path: impl AsRef<Path>) -> IoResult<Vec<Row>> {
+    let path = path.as_ref();
+    let f = File::open(path).map_err(|e| IoError::io(path, e))?;
+    let mut rows = Vec::new();
+    for (i, line) in BufReader::new(f).lines().enumerate() {
+        let line = line.map_err(|e| IoError::io(path, e))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        rows.push(serde_json::from_str(&line).map_err(|source| IoError::Json {
+            path: path.to_path_buf(),
+            line: i + 1,
+            source,
+        })?);
+    }
+    Ok(rows)
+}
+
+/// A results file being written; every row is flushed so that a crash loses at most the line
+/// being written.
+pub struct JsonlWriter {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl JsonlWriter {
+    /// Creates (truncates) `path`.
+    pub fn create(path: impl AsRef<Path>) -> IoResult<Self> {
+        let path = path.as_ref().to_path_buf();
+        let f = File::create(&path).map_err(|e| IoError::io(&path, e))?;
+        Ok(Self {
+            path,
+            out: BufWriter::new(f),
+        })
+    }
+
+    /// Writes and flushes one row.
+    pub fn write(&mut self, row: &Row) -> IoResult<()> {
+        write_row(&mut self.out, row)
+            .and_then(|_| self.out.flush())
+            .map_err(|e| IoError::io(&self.path, e))
+    }
+
+    /// Flushes buffered output.
+    pub fn flush(&mut self) -> IoResult<()> {
+        self.out.flush().map_err(|e| IoError::io(&self.path, e))
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
