@@ -1,8 +1,11 @@
 //! Command-line parsing and dispatch. Each subcommand lives in its own module; errors are
 //! reported once, here, with their full cause chain.
 
+mod eval;
 mod graph_cmds;
+mod model;
 mod run;
+mod synth;
 
 use clap::{Parser, Subcommand};
 use sharpy_graph::Override;
@@ -39,11 +42,19 @@ enum Command {
         /// The graph file (RON).
         graph: PathBuf,
     },
+    /// Recompute the accuracy table (MEPE, PCK, AUC, shape, failures) from a results JSONL.
+    Eval(eval::EvalArgs),
     /// List node kinds with their ports and parameters.
     Nodes {
         /// Show only this kind.
         kind: Option<String>,
     },
+    /// The hand model: export, pose, prior, info.
+    #[command(subcommand)]
+    Model(model::ModelCommand),
+    /// Synthetic data: export training sets.
+    #[command(subcommand)]
+    Synth(synth::SynthCommand),
 }
 
 /// Arguments of `sharpy run`.
@@ -73,7 +84,10 @@ pub fn main() -> ExitCode {
         Some(Command::Run(args)) => run::run(args),
         Some(Command::Check { graph, set }) => graph_cmds::check(&graph, &set).map(|()| ExitCode::SUCCESS),
         Some(Command::Dot { graph }) => graph_cmds::dot(&graph).map(|()| ExitCode::SUCCESS),
+        Some(Command::Eval(args)) => eval::eval(&args).map(|()| ExitCode::SUCCESS),
         Some(Command::Nodes { kind }) => graph_cmds::nodes(kind.as_deref()).map(|()| ExitCode::SUCCESS),
+        Some(Command::Model(cmd)) => model::run(cmd).map(|()| ExitCode::SUCCESS),
+        Some(Command::Synth(cmd)) => synth::run(cmd).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

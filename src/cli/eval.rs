@@ -1,0 +1,36 @@
+//! `sharpy eval RESULTS.jsonl`: the metrics table (MEPE, PCK@15/30, AUC, shape error, failure rate
+//! per side) recomputed from a results file alone, exactly as the `metrics` sink computes it.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `sharpy eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The `jsonl` sink's results file (one row per frame, with `ground_truth`).
+    pub results: PathBuf,
+    /// Hand model for the shape error: `builtin` or a right-hand MANO-format .npz.
+    #[arg(long, default_value = "builtin")]
+    pub model: String,
+    /// Also write the report as JSON (the `metrics` sink's `metrics.json` format).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// Prints the table; writes the JSON report when asked.
+pub fn eval(args: &EvalArgs) -> Result<()> {
+    let report = sharpy_nodes::sink::metrics::evaluate_file(&args.results, &args.model)?;
+    if report.frames == 0 {
+        anyhow::bail!("{}: no row has ground truth, nothing to evaluate", args.results.display());
+    }
+    println!("{}", report.table());
+    if let Some(out) = &args.json {
+        write_json(out, &report)?;
+    }
+    Ok(())
+}
+
+fn write_json(out: &Path, report: &impl serde::Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).context("serialising the report")?;
+    std::fs::write(out, text + "\n").with_context(|| format!("cannot write {}", out.display()))
+}

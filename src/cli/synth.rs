@@ -1,0 +1,101 @@
+//! `sharpy synth export`: renders synthetic frames to a folder of PNGs plus `manifest.json`, the
+//! training data for the learned detector. The work is done by `sharpy_nodes::synth_export`.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use sharpy_nodes::source::synthetic::{Hands, SEQUENCE_NAMES, Sequence};
+use sharpy_nodes::synth_export::{ExportOptions, export};
+use std::path::PathBuf;
+
+/// `sharpy synth …` subcommands.
+#[derive(Subcommand)]
+pub enum SynthCommand {
+    /// Write colour, mask, correspondence and depth PNGs and a manifest for training.
+    Export(ExportArgs),
+}
+
+/// Arguments of `sharpy synth export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// Sequence: tour, abduction, hyperextension, fist, ball_rotation, random.
+    #[arg(long, default_value = "random")]
+    pub sequence: String,
+    /// Number of frames.
+    #[arg(long, default_value_t = 100)]
+    pub frames: usize,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed (same seed, same files).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Hands: right, left or both.
+    #[arg(long, default_value = "right")]
+    pub side: String,
+    /// Image width (px).
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height (px).
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Every frame a fresh random scene: poses, shapes, one or two overlapping hands, distance,
+    /// rotation, skin tone, lighting, background, clutter, blur (ignores --sequence and --side).
+    #[arg(long)]
+    pub randomize: bool,
+    /// No sensor noise (ideal depth, clean colour).
+    #[arg(long)]
+    pub no_noise: bool,
+}
+
+/// Runs a `synth` subcommand.
+pub fn run(cmd: SynthCommand) -> Result<()> {
+    match cmd {
+        SynthCommand::Export(args) => run_export(args),
+    }
+}
+
+fn run_export(args: ExportArgs) -> Result<()> {
+    let Some(sequence) = Sequence::from_name(&args.sequence) else {
+        bail!("--sequence {}: expected one of {}", args.sequence, SEQUENCE_NAMES.join(", "));
+    };
+    let hands = match args.side.as_str() {
+        "left" => Hands::Left,
+        "right" => Hands::Right,
+        "both" => Hands::Both,
+        other => bail!("--side {other}: expected left, right or both"),
+    };
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    if !(16..=4096).contains(&args.width) || !(16..=4096).contains(&args.height) {
+        bail!("--width/--height must be within 16..4096");
+    }
+    let opts = ExportOptions {
+        out: args.out.clone(),
+        sequence,
+        frames: args.frames,
+        seed: args.seed,
+        hands,
+        width: args.width,
+        height: args.height,
+        randomize: args.randomize,
+        noise: !args.no_noise,
+    };
+    let start = std::time::Instant::now();
+    let mut last = 0;
+    let manifest = export(&opts, &mut |done, total| {
+        let pct = done * 10 / total.max(1);
+        if pct > last || done == total {
+            last = pct;
+            eprintln!("synth export: {done}/{total} frames");
+        }
+    })
+    .with_context(|| format!("exporting to {}", args.out.display()))?;
+    println!(
+        "wrote {} frames to {} in {:.1} s (manifest.json, color/, mask/, correspondence/, depth/)",
+        manifest.frames.len(),
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
