@@ -95,3 +95,49 @@ impl Node for Metrics {
         (self.eval.frames() > 0).then(|| self.eval.report().table())
     }
 }
+
+/// Why a results file cannot be evaluated; names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The file cannot be opened or a row is invalid.
+    #[error("{path}: {source}")]
+    Results {
+        /// The results file.
+        path: String,
+        /// What went wrong (with the line number for a bad row).
+        source: sharpy_tracking::metrics::MetricsError,
+    },
+    /// The shape model cannot be loaded.
+    #[error("--model {model}: {message}")]
+    Model {
+        /// The model argument.
+        model: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// `sharpy eval`: recomputes the metrics sink's report from a `jsonl` sink's results file, with
+/// the shape error on `model` (`builtin` or a right-hand MANO-format .npz, as the nodes take it).
+pub fn evaluate_file(
+    path: &std::path::Path,
+    model: &str,
+) -> Result<sharpy_tracking::metrics::MetricsReport, EvalError> {
+    let ctx = BuildContext {
+        node_id: "eval".to_string(),
+        out_dir: PathBuf::new(),
+        base_dir: PathBuf::from("."),
+    };
+    let model_err = |message: String| EvalError::Model {
+        model: model.to_string(),
+        message,
+    };
+    let [l, r] = load_models(&ctx, model).map_err(|e| model_err(e.to_string()))?;
+    let shape = ShapeModels::new(&[&l, &r]).map_err(|e| model_err(e.to_string()))?;
+    let results_err = |source| EvalError::Results {
+        path: path.display().to_string(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(|e| results_err(e.into()))?;
+    sharpy_tracking::metrics::evaluate_jsonl(std::io::BufReader::new(file), Some(shape)).map_err(results_err)
+}
