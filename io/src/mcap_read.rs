@@ -77,8 +77,15 @@ impl McapFrameReader {
     pub fn open(path: impl AsRef<Path>, opts: McapReadOptions) -> IoResult<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::open(&path).map_err(|e| IoError::io(&path, e))?;
+        // Chunk CRCs are checked before any message of the chunk is yielded: a damaged chunk
+        // (flipped bits in an uncompressed or lz4 chunk decode "fine") must be an error, never
+        // silently wrong pixels.
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true);
         Ok(Self {
-            messages: Some(mcap::io::MessageReader::new(BufReader::new(file))),
+            messages: Some(mcap::io::MessageReader::new_with_options(BufReader::new(file), options)),
             path,
             opts,
             channels: BTreeMap::new(),

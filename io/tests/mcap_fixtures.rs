@@ -1,0 +1,133 @@
+//! The MCAP reader on files written by a different implementation (tools/make_mcap_fixture.py,
+//! Python `mcap`): foxglove protobuf and ROS 2 CDR, zstd and lz4 chunks; and damaged files, which
+//! must give the frames before the damage and then an error naming the file.
+
+mod common;
+
+use common::*;
+use sharpy_io::{IoError, McapFrameReader, McapReadOptions};
+use sharpy_messages::Frame;
+use std::path::Path;
+
+fn opts() -> McapReadOptions {
+    McapReadOptions {
+        tolerance_ns: 20_000_000,
+        ..McapReadOptions::default()
+    }
+}
+
+fn read_all(path: &Path, opts: McapReadOptions) -> (Vec<Frame>, Option<IoError>) {
+    let mut r = McapFrameReader::open(path, opts).expect("open");
+    let mut frames = Vec::new();
+    loop {
+        match r.next_frame() {
+            Ok(Some(f)) => frames.push(f),
+            Ok(None) => return (frames, None),
+            Err(e) => return (frames, Some(e)),
+        }
+    }
+}
+
+fn check_frames(frames: &[Frame]) {
+    assert_eq!(frames.len() as u64, FRAMES);
+    for (i, f) in frames.iter().enumerate() {
+        let i = i as u64;
+        assert_eq!(f.index, i);
+        assert_eq!(f.timestamp_ns, i * PERIOD_NS, "colour time is the frame time");
+        assert_eq!(f.intrinsics, intrinsics());
+        assert_eq!(f.color, color(i), "colour of frame {i}");
+        assert_eq!(f.depth, depth(i), "depth of frame {i}");
+        assert!(f.ground_truth.is_none());
+    }
+}
+
+#[test]
+fn reads_foxglove_protobuf_from_python() {
+    let (frames, err) = read_all(&fixtures().join("mcap/foxglove_protobuf.mcap"), opts());
+    assert!(err.is_none(), "{err:?}");
+    check_frames(&frames);
+}
+
+#[test]
+fn reads_ros2_cdr_from_python() {
+    // bgr8 colour, 32FC1 depth in metres, CameraInfo after the first images, a String channel.
+    let (frames, err) = read_all(&fixtures().join("mcap/ros2_cdr.mcap"), opts());
+    assert!(err.is_none(), "{err:?}");
+    check_frames(&frames);
+}
+
+#[test]
+fn explicit_topics_and_tolerance() {
+    let path = fixtures().join("mcap/ros2_cdr.mcap");
+    let explicit = McapReadOptions {
+        color_topic: Some("/camera/image_raw".into()),
+        depth_topic: Some("/camera/depth/image_raw".into()),
+        calibration_topic: Some("/camera/camera_info".into()),
+        ..opts()
+    };
+    let (frames, err) = read_all(&path, explicit);
+    assert!(err.is_none(), "{err:?}");
+    check_frames(&frames);
+    // Depth comes 5 ms after colour: a 1 ms tolerance pairs nothing.
+    let tight = McapReadOptions {
+        tolerance_ns: 1_000_000,
+        ..opts()
+    };
+    let mut r = McapFrameReader::open(&path, tight).expect("open");
+    assert!(r.next_frame().expect("no error").is_none());
+    assert_eq!(r.skipped(), FRAMES);
+    let wrong = McapReadOptions {
+        depth_topic: Some("/no/such/topic".into()),
+        ..opts()
+    };
+    let (frames, err) = read_all(&path, wrong);
+    assert!(frames.is_empty());
+    let msg = err.expect("missing topic").to_string();
+    assert!(msg.contains("ros2_cdr.mcap") && msg.contains("/no/such/topic") && msg.contains("/camera/image_raw"), "{msg}");
+}
+
+#[test]
+fn truncated_file_gives_the_frames_before_the_cut_then_an_error() {
+    let src = fixtures().join("mcap/foxglove_protobuf.mcap");
+    let bytes = std::fs::read(&src).expect("read");
+    let dir = scratch("truncated");
+    let path = dir.join("cut.mcap");
+    // The fixture has ~4 KiB chunks: cutting at 70% keeps the first frames' chunks whole.
+    std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).expect("write");
+    let (frames, err) = read_all(&path, opts());
+    assert!(!frames.is_empty() && (frames.len() as u64) < FRAMES, "{} frames", frames.len());
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.color, color(i as u64));
+    }
+    let msg = err.expect("truncation is an error").to_string();
+    assert!(msg.contains("cut.mcap") && msg.contains("truncated"), "{msg}");
+    assert!(msg.contains(&format!("after {} frame", frames.len())), "{msg}");
+}
+
+#[test]
+fn corrupt_inputs_error_cleanly() {
+    let dir = scratch("corrupt");
+    let src = std::fs::read(fixtures().join("mcap/ros2_cdr.mcap")).expect("read");
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("empty.mcap", Vec::new()),
+        ("garbage.mcap", b"this is not an mcap file at all".to_vec()),
+        ("magic_only.mcap", src[..8].to_vec()),
+        ("flipped.mcap", {
+            // Damage a chunk in the middle: its CRC or decompression fails.
+            let mut b = src.clone();
+            let mid = b.len() / 2;
+            for x in &mut b[mid..mid + 64] {
+                *x ^= 0x5a;
+            }
+            b
+        }),
+    ];
+    for (name, bytes) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).expect("write");
+        let (_, err) = read_all(&path, opts());
+        let msg = err.unwrap_or_else(|| panic!("{name} must fail")).to_string();
+        assert!(msg.contains(name), "{name}: {msg}");
+    }
+    assert!(McapFrameReader::open(dir.join("absent.mcap"), opts()).is_err());
+}

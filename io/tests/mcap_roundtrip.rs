@@ -1,0 +1,176 @@
+//! MCAP round trip: frames written by the `mcap_writer` recorder come back bit-identical through
+//! the `mcap_reader`; the file has its summary and index, also when the recorder was only
+//! dropped (the Ctrl-C / error path).
+
+mod common;
+
+use common::*;
+use sharpy_hand::Side;
+use sharpy_io::{McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
+use sharpy_messages::{
+    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty, TrackStatus,
+    Uncertainties,
+};
+
+fn frame(i: u64) -> Frame {
+    // Odd sizes and full-range values catch stride and byte-order mistakes.
+    let (w, h) = (37, 23);
+    Frame {
+        index: i,
+        timestamp_ns: 1_700_000_000_000_000_000 + i * PERIOD_NS,
+        intrinsics: sharpy_geometry::Intrinsics::new(41.5, 40.25, 18.0, 11.0, w, h).expect("valid"),
+        color: sharpy_geometry::Image::from_fn(w, h, |x, y| [(x * 7 + i as u32) as u8, (y * 11) as u8, (x ^ y) as u8]),
+        depth: sharpy_geometry::Image::from_fn(w, h, |x, y| ((x * 1777 + y * 313 + i as u32 * 5) % 65536) as u16),
+        ground_truth: Some(GroundTruth {
+            hands: vec![HandTruth {
+                side: Side::Right,
+                pose: HandPose::default(),
+                keypoints: [[0.01, 0.02, 0.5]; 21],
+                segment_visible: None,
+            }],
+            ..GroundTruth::default()
+        }),
+    }
+}
+
+fn states(topo: &MeshTopology, n: usize) -> (HandStates, Uncertainties) {
+    let state = HandState {
+        side: Side::Right,
+        status: TrackStatus::Tracking,
+        pose: HandPose {
+            global_rot: [0.1, 0.2, 0.3],
+            trans: [0.0, 0.0, 0.5],
+            ..HandPose::default()
+        },
+        keypoints: [[0.0, 0.0, 0.5]; 21],
+        vertices: (0..n).map(|v| [v as f32 * 1e-4, 0.0, 0.5]).collect(),
+        energy: 1.0,
+        iterations: 3,
+        num_matches: 10,
+    };
+    let mut segments = vec![SegmentUncertainty::default(); 20];
+    segments[3].unobserved = true;
+    segments[7].error_3d = true;
+    let unc = HandUncertainty {
+        side: Side::Right,
+        segments,
+        uncertain_params: vec![false; 23],
+        uncertain_keypoints: vec![false; 21],
+    };
+    assert_eq!(topo.labels.len(), n);
+    (
+        HandStates { frame: 0, hands: vec![state] },
+        Uncertainties { frame: 0, hands: vec![unc] },
+    )
+}
+
+fn summary(path: &std::path::Path) -> mcap::Summary {
+    let bytes = std::fs::read(path).expect("read");
+    mcap::Summary::read(&bytes).expect("summary parses").expect("file has a summary")
+}
+
+#[test]
+fn images_and_intrinsics_survive_the_round_trip() {
+    let topo = MeshTopology::builtin(Side::Right).expect("built-in topology");
+    let (st, unc) = states(&topo, topo.labels.len());
+    let dir = scratch("roundtrip");
+    let path = dir.join("run.mcap");
+    let mut rec = McapRecorder::create(&path).expect("create");
+    let frames: Vec<Frame> = (0..3).map(frame).collect();
+    for f in &frames {
+        rec.write_frame(f, Some(&st), Some(&unc), &|_| Some(&topo)).expect("write");
+    }
+    assert_eq!(rec.meshes_skipped, 0);
+    rec.finish().expect("finish");
+    rec.finish().expect("finish twice is harmless");
+
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    for f in &frames {
+        let got = r.next_frame().expect("read").expect("a frame");
+        assert_eq!(got.color, f.color);
+        assert_eq!(got.depth, f.depth);
+        assert_eq!(got.intrinsics, f.intrinsics);
+        assert_eq!(got.timestamp_ns, f.timestamp_ns);
+    }
+    assert!(r.next_frame().expect("clean end").is_none());
+
+    let s = summary(&path);
+    let topics: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
+    for t in ["/camera/color", "/camera/depth", "/camera/calibration", "/hands/mesh", "/hands/keypoints", "/tf"] {
+        assert!(topics.iter().any(|x| x == t), "{t} in {topics:?}");
+    }
+    let stats = s.stats.expect("statistics");
+    // Per frame: colour, depth, calibration, 2 transforms, mesh, keypoints, ground truth.
+    assert_eq!(stats.message_count, 3 * 8);
+    assert!(!s.chunk_indexes.is_empty(), "chunk index written");
+}
+
+#[test]
+fn mesh_is_coloured_by_segment_and_skipped_when_it_does_not_fit() {
+    let topo = MeshTopology::builtin(Side::Right).expect("built-in topology");
+    let (st, unc) = states(&topo, topo.labels.len());
+    let dir = scratch("mesh");
+    let path = dir.join("mesh.mcap");
+    let mut rec = McapRecorder::create(&path).expect("create");
+    rec.write_frame(&frame(0), Some(&st), Some(&unc), &|_| Some(&topo)).expect("write");
+    let mut bad = st.clone();
+    bad.hands[0].vertices.truncate(10);
+    rec.write_frame(&frame(1), Some(&bad), None, &|_| Some(&topo)).expect("write");
+    assert_eq!(rec.meshes_skipped, 1);
+    rec.finish().expect("finish");
+
+    let bytes = std::fs::read(&path).expect("read");
+    let mesh: Vec<serde_json::Value> = mcap::MessageStream::new(&bytes)
+        .expect("stream")
+        .map(|m| m.expect("message"))
+        .filter(|m| m.channel.topic == "/hands/mesh")
+        .map(|m| serde_json::from_slice(&m.data).expect("json"))
+        .collect();
+    assert_eq!(mesh.len(), 2);
+    let tri = &mesh[0]["entities"][0]["triangles"][0];
+    let colors = tri["colors"].as_array().expect("colors");
+    assert_eq!(colors.len(), topo.labels.len());
+    assert_eq!(tri["indices"].as_array().expect("indices").len(), 3 * topo.faces.len());
+    let color_of = |label: u8| {
+        let v = topo.labels.iter().position(|&l| l == label).expect("label has vertices");
+        colors[v]["r"].as_f64().expect("r") as f32
+    };
+    assert_eq!(color_of(3), sharpy_io::mcap_write::UNOBSERVED[0]);
+    assert_eq!(color_of(7), sharpy_io::mcap_write::ERROR_PRONE[0]);
+    assert_eq!(color_of(0), sharpy_io::mcap_write::SKIN[0]);
+    assert!(mesh[1]["entities"].as_array().expect("entities").is_empty());
+}
+
+#[test]
+fn dropped_recorder_still_leaves_a_valid_file() {
+    let dir = scratch("dropped");
+    let path = dir.join("interrupted.mcap");
+    {
+        let mut rec = McapRecorder::create(&path).expect("create");
+        rec.write_frame(&frame(0), None, None, &|_| None).expect("write");
+        // No finish: the run was interrupted and the node dropped.
+    }
+    let s = summary(&path);
+    // Colour, depth, calibration, world→camera, empty mesh and keypoint updates, ground truth.
+    assert_eq!(s.stats.expect("statistics").message_count, 7);
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    assert_eq!(r.next_frame().expect("read").expect("frame").color, frame(0).color);
+}
+
+#[test]
+fn world_from_camera_maps_the_optical_axis_forward() {
+    // Rotating camera z (0,0,1) by WORLD_FROM_CAMERA gives world x; camera y (down) gives −z.
+    let [x, y, z, w] = sharpy_io::mcap_write::WORLD_FROM_CAMERA;
+    let rot = |v: [f64; 3]| {
+        // v' = v + 2w(q×v) + 2 q×(q×v)
+        let q = [x, y, z];
+        let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let t = cross(q, v).map(|c| 2.0 * c);
+        let u = cross(q, t);
+        [v[0] + w * t[0] + u[0], v[1] + w * t[1] + u[1], v[2] + w * t[2] + u[2]]
+    };
+    let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(p, q)| (p - q).abs() < 1e-12);
+    assert!(close(rot([0.0, 0.0, 1.0]), [1.0, 0.0, 0.0]));
+    assert!(close(rot([0.0, 1.0, 0.0]), [0.0, 0.0, -1.0]));
+    assert!(close(rot([1.0, 0.0, 0.0]), [0.0, -1.0, 0.0]));
+}
