@@ -7,6 +7,7 @@
 use sharpy_graph::Registry;
 
 pub mod detect;
+pub mod sink;
 pub mod source;
 pub mod track;
 pub mod util;
@@ -17,6 +18,7 @@ pub fn registry() -> Registry {
     util::register(&mut r);
     detect::register(&mut r);
     track::register(&mut r);
+    sink::register(&mut r);
     source::register(&mut r);
     r
 }

@@ -1,0 +1,13 @@
+//! Sinks: the pipeline's ends, which write results (JSONL, MCAP, overlays, metrics, clinical
+//! angles) to the run's output folder and flush them in `finish`.
+
+use sharpy_graph::Registry;
+
+pub mod metrics;
+pub mod overlay;
+
+/// Registers every sink kind.
+pub fn register(r: &mut Registry) {
+    metrics::register(r);
+    overlay::register(r);
+}
