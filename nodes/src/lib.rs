@@ -9,6 +9,7 @@ use sharpy_graph::Registry;
 pub mod detect;
 pub mod sink;
 pub mod source;
+pub mod synth_export;
 pub mod track;
 pub mod util;
 

@@ -56,7 +56,11 @@ pub fn run(cmd: SynthCommand) -> Result<()> {
 
 fn run_export(args: ExportArgs) -> Result<()> {
     let Some(sequence) = Sequence::from_name(&args.sequence) else {
-        bail!("--sequence {}: expected one of {}", args.sequence, SEQUENCE_NAMES.join(", "));
+        bail!(
+            "--sequence {}: expected one of {}",
+            args.sequence,
+            SEQUENCE_NAMES.join(", ")
+        );
     };
     let hands = match args.side.as_str() {
         "left" => Hands::Left,

@@ -241,10 +241,16 @@ impl Generator {
             .iter()
             .enumerate()
             .map(|(k, &side)| {
-                let m = self.choreo.get(k).map_or_else(
+                let mut m = self.choreo.get(k).map_or_else(
                     || Choreography::new(Sequence::Random, 1, 30.0, 0, 0).at(0),
                     |c| c.at(index),
                 );
+                if side == Side::Left {
+                    // The left hand plays the mirror image (x → −x) of the script: a rotation ω
+                    // mirrors to (ωx, −ωy, −ωz), so both hands pronate and supinate alike.
+                    m.turn = [m.turn[0], -m.turn[1], -m.turn[2]];
+                    m.offset[0] = -m.offset[0];
+                }
                 let home = self.home(side, sides.len());
                 self.place(side, &m, home, self.betas, skin)
             })
@@ -281,7 +287,7 @@ impl Generator {
             let betas = random_betas(&mut rng);
             let skin = skin_albedo(rng.uniform());
             if rng.below(5) == 0 {
-                m.theta = super::sequences::neutral_theta();
+                m.theta = super::sequences::grasp();
                 m.ball = 1.0;
             }
             out.push(self.place(side, &m, home, betas, skin));

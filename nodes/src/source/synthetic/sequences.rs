@@ -188,7 +188,7 @@ fn fist() -> [f64; NUM_ANATOMICAL] {
 }
 
 /// The ball grasp: fingers curled around a sphere, thumb opposed.
-fn grasp() -> [f64; NUM_ANATOMICAL] {
+pub fn grasp() -> [f64; NUM_ANATOMICAL] {
     pose(
         [
             [0.6, -0.15, 0.85, 0.4],

@@ -1,0 +1,333 @@
+//! `sharpy synth export`: writes synthetic frames as a training set for the learned detector —
+//! colour, hand mask, correspondence image F and depth as PNGs, and a `manifest.json` describing
+//! every frame (files, intrinsics, hands with side, box, 3D and 2D keypoints).
+//!
+//! File formats: `color/N.png` RGB8; `mask/N.png` 8-bit, 0 background, 1 left hand, 2 right hand;
+//! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
+
+use crate::sink::overlay::write_rgb8;
+use crate::source::synthetic::{Generator, Hands, Sequence, SynthConfig, SynthError};
+use serde::Serialize;
+use sharpy_geometry::{Image, Intrinsics};
+use sharpy_hand::Side;
+use sharpy_messages::{Frame, GroundTruth};
+use std::path::{Path, PathBuf};
+
+/// What to export.
+#[derive(Clone, Debug)]
+pub struct ExportOptions {
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Sequence (`random` is the usual choice; ignored with `randomize`).
+    pub sequence: Sequence,
+    /// Number of frames.
+    pub frames: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Which hands (ignored with `randomize`, which draws one or two per frame).
+    pub hands: Hands,
+    /// Image size.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Per frame a fresh random configuration: poses, shapes, one or two (overlapping) hands,
+    /// distance, rotation, skin tone, lighting, background, clutter, noise and blur.
+    pub randomize: bool,
+    /// Sensor noise on depth and colour.
+    pub noise: bool,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions {
+            out: PathBuf::from("synth"),
+            sequence: Sequence::Random,
+            frames: 100,
+            seed: 0,
+            hands: Hands::Right,
+            width: 640,
+            height: 480,
+            randomize: false,
+            noise: true,
+        }
+    }
+}
+
+/// Why an export failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The generator failed.
+    #[error("frame {frame}: {source}")]
+    Synth {
+        /// The frame.
+        frame: u64,
+        /// Why.
+        #[source]
+        source: SynthError,
+    },
+    /// A file could not be written.
+    #[error("{0}")]
+    Write(String),
+}
+
+/// The manifest written beside the images.
+#[derive(Clone, Debug, Serialize)]
+pub struct Manifest {
+    /// Format version.
+    pub version: u32,
+    /// Sequence name (or `randomized`).
+    pub sequence: String,
+    /// Seed.
+    pub seed: u64,
+    /// Meaning of the mask values.
+    pub mask_values: [&'static str; 3],
+    /// Scale of the correspondence PNG: F = value / 65535.
+    pub correspondence_scale: u32,
+    /// Depth PNG unit.
+    pub depth_unit: &'static str,
+    /// One entry per frame.
+    pub frames: Vec<FrameEntry>,
+}
+
+/// One frame of the manifest.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameEntry {
+    /// Frame index.
+    pub index: u64,
+    /// Colour PNG, relative to the manifest.
+    pub color: String,
+    /// Mask PNG.
+    pub mask: String,
+    /// Correspondence PNG.
+    pub correspondence: String,
+    /// Depth PNG.
+    pub depth: String,
+    /// Camera.
+    pub intrinsics: Intrinsics,
+    /// The hands in the frame (left first).
+    pub hands: Vec<HandEntry>,
+}
+
+/// One hand of a manifest frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct HandEntry {
+    /// `left` or `right`.
+    pub side: Side,
+    /// Value of this hand in the mask PNG.
+    pub mask_value: u8,
+    /// Tight box of its visible pixels `[x0, y0, x1, y1]` (end exclusive); `None` if unseen.
+    pub bbox: Option<[u32; 4]>,
+    /// Visible pixels.
+    pub pixels: u32,
+    /// 21 keypoints (m, camera frame, manopth order).
+    pub keypoints: Vec<[f64; 3]>,
+    /// The same projected to pixels (u, v).
+    pub keypoints_2d: Vec<[f64; 2]>,
+    /// Per segment (20): visible fraction of its vertices.
+    pub segment_visible: Vec<f32>,
+    /// Shape β.
+    pub betas: Vec<f64>,
+    /// MANO axis-angle pose (48, flat mean).
+    pub pose_axis_angle: Vec<f64>,
+    /// Translation (m).
+    pub trans: [f64; 3],
+}
+
+/// Mask value of a side.
+pub fn mask_value(side: Side) -> u8 {
+    match side {
+        Side::Left => 1,
+        Side::Right => 2,
+    }
+}
+
+/// Runs the export; `progress(done, total)` is called after each frame.
+pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<Manifest, ExportError> {
+    let cfg = SynthConfig {
+        sequence: opts.sequence,
+        frames: opts.frames,
+        hands: opts.hands,
+        width: opts.width,
+        height: opts.height,
+        seed: opts.seed,
+        noise: opts.noise,
+        randomize: opts.randomize,
+        random_shape: opts.randomize,
+        ..SynthConfig::default()
+    };
+    let mut generator = Generator::new(cfg).map_err(|source| ExportError::Synth { frame: 0, source })?;
+    for sub in ["color", "mask", "correspondence", "depth"] {
+        let dir = opts.out.join(sub);
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| ExportError::Write(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let mut frames = Vec::with_capacity(opts.frames);
+    for i in 0..opts.frames as u64 {
+        let mut frame = generator
+            .frame(i)
+            .map_err(|source| ExportError::Synth { frame: i, source })?;
+        if opts.randomize && i % 3 == 0 {
+            // Motion / focus blur on a third of the frames (colour only, as a camera blurs).
+            frame.color = box_blur(&frame.color, 1 + (i % 2) as u32);
+        }
+        frames.push(write_frame(&opts.out, &frame).map_err(ExportError::Write)?);
+        progress(i as usize + 1, opts.frames);
+    }
+    let manifest = Manifest {
+        version: 1,
+        sequence: if opts.randomize {
+            "randomized".into()
+        } else {
+            opts.sequence.name().into()
+        },
+        seed: opts.seed,
+        mask_values: ["background", "left", "right"],
+        correspondence_scale: 65535,
+        depth_unit: "mm",
+        frames,
+    };
+    let path = opts.out.join("manifest.json");
+    let text = serde_json::to_string_pretty(&manifest).map_err(|e| ExportError::Write(e.to_string()))?;
+    std::fs::write(&path, text)
+        .map_err(|e| ExportError::Write(format!("cannot write {}: {e}", path.display())))?;
+    Ok(manifest)
+}
+
+/// Writes one frame's PNGs and returns its manifest entry.
+fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
+    let name = format!("{:06}.png", frame.index);
+    let rel = |sub: &str| format!("{sub}/{name}");
+    let empty = GroundTruth::default();
+    let gt = frame.ground_truth.as_ref().unwrap_or(&empty);
+    let (w, h) = frame.color.size();
+    let index = gt.hand_index.clone().unwrap_or_else(|| Image::new(w, h, 0));
+    let side_of: Vec<u8> = gt.hands.iter().map(|t| mask_value(t.side)).collect();
+    let mask = index.map(|&k| {
+        if k == 0 {
+            0
+        } else {
+            side_of.get(k as usize - 1).copied().unwrap_or(0)
+        }
+    });
+    let corr = gt
+        .correspondence
+        .clone()
+        .unwrap_or_else(|| Image::new(w, h, [0.0; 3]));
+    write_rgb8(&out.join(rel("color")), &frame.color)?;
+    write_png(&out.join(rel("mask")), w, h, mask.data().to_vec(), |w, h, d| {
+        image::GrayImage::from_raw(w, h, d)
+    })?;
+    let f16: Vec<u16> = corr
+        .data()
+        .iter()
+        .flat_map(|c| c.map(|v| (v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16))
+        .collect();
+    write_png(&out.join(rel("correspondence")), w, h, f16, |w, h, d| {
+        image::ImageBuffer::<image::Rgb<u16>, Vec<u16>>::from_raw(w, h, d)
+    })?;
+    write_png(
+        &out.join(rel("depth")),
+        w,
+        h,
+        frame.depth.data().to_vec(),
+        |w, h, d| image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, d),
+    )?;
+    let hands = gt
+        .hands
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let (bbox, pixels) = bbox_of(&index, (k + 1) as u8);
+            HandEntry {
+                side: t.side,
+                mask_value: mask_value(t.side),
+                bbox,
+                pixels,
+                keypoints: t.keypoints.to_vec(),
+                keypoints_2d: t
+                    .keypoints
+                    .iter()
+                    .map(|&p| frame.intrinsics.project(p).unwrap_or([f64::NAN; 2]))
+                    .collect(),
+                segment_visible: t.segment_visible.clone().unwrap_or_default(),
+                betas: t.pose.betas.clone(),
+                pose_axis_angle: t.pose.pose_axis_angle.clone(),
+                trans: t.pose.trans,
+            }
+        })
+        .collect();
+    Ok(FrameEntry {
+        index: frame.index,
+        color: rel("color"),
+        mask: rel("mask"),
+        correspondence: rel("correspondence"),
+        depth: rel("depth"),
+        intrinsics: frame.intrinsics,
+        hands,
+    })
+}
+
+/// Encodes a buffer as PNG (lossless; 16-bit samples are written big-endian by the encoder).
+fn write_png<P, C>(
+    path: &Path,
+    w: u32,
+    h: u32,
+    data: Vec<P::Subpixel>,
+    make: impl FnOnce(u32, u32, Vec<P::Subpixel>) -> Option<image::ImageBuffer<P, C>>,
+) -> Result<(), String>
+where
+    P: image::Pixel + image::PixelWithColorType,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    let buf = make(w, h, data).ok_or_else(|| format!("{}: bad image size", path.display()))?;
+    let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(file),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    buf.write_with_encoder(encoder)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Tight box and pixel count of the pixels equal to `k`.
+fn bbox_of(index: &Image<u8>, k: u8) -> (Option<[u32; 4]>, u32) {
+    let (mut x0, mut y0, mut x1, mut y1, mut n) = (u32::MAX, u32::MAX, 0, 0, 0u32);
+    for (x, y, &v) in index.pixels() {
+        if v == k {
+            x0 = x0.min(x);
+            y0 = y0.min(y);
+            x1 = x1.max(x + 1);
+            y1 = y1.max(y + 1);
+            n += 1;
+        }
+    }
+    ((n > 0).then_some([x0, y0, x1, y1]), n)
+}
+
+/// Separable box blur of radius `r` (clamped at the borders).
+fn box_blur(img: &Image<[u8; 3]>, r: u32) -> Image<[u8; 3]> {
+    let (w, h) = img.size();
+    let pass = |src: &Image<[u8; 3]>, horizontal: bool| {
+        Image::from_fn(w, h, |x, y| {
+            let mut acc = [0u32; 3];
+            let mut n = 0;
+            for d in -(r as i64)..=r as i64 {
+                let (xx, yy) = if horizontal {
+                    ((x as i64 + d).clamp(0, w as i64 - 1) as u32, y)
+                } else {
+                    (x, (y as i64 + d).clamp(0, h as i64 - 1) as u32)
+                };
+                if let Some(p) = src.get(xx, yy) {
+                    for c in 0..3 {
+                        acc[c] += p[c] as u32;
+                    }
+                    n += 1;
+                }
+            }
+            acc.map(|a| (a / n.max(1)) as u8)
+        })
+    };
+    pass(&pass(img, true), false)
+}

@@ -1,0 +1,154 @@
+//! Ground truth of the synthetic source: determinism per seed, keypoints inside the hand mask,
+//! depth of hand pixels on the posed mesh, visible fractions under occlusion (ball rotation).
+
+use sharpy_hand::{ManoParams, Skinner};
+use sharpy_nodes::source::synthetic::{Assets, Generator, Hands, Sequence, SynthConfig};
+use std::sync::Arc;
+
+fn config(sequence: Sequence, hands: Hands, noise: bool) -> SynthConfig {
+    SynthConfig {
+        sequence,
+        frames: 40,
+        hands,
+        width: 160,
+        height: 120,
+        noise,
+        seed: 11,
+        ..SynthConfig::default()
+    }
+}
+
+#[test]
+fn same_seed_gives_identical_frames_and_other_seeds_differ() {
+    let assets = Arc::new(Assets::builtin().expect("builtin hands"));
+    let mut a = Generator::with_assets(config(Sequence::Tour, Hands::Both, true), assets.clone()).expect("a");
+    let mut b = Generator::with_assets(config(Sequence::Tour, Hands::Both, true), assets.clone()).expect("b");
+    // Frames do not depend on what was rendered before: b renders 25 first, then 7.
+    let b25 = b.frame(25).expect("b25");
+    let b7 = b.frame(7).expect("b7");
+    assert_eq!(a.frame(7).expect("a7"), b7);
+    assert_eq!(a.frame(25).expect("a25"), b25);
+    let mut other = config(Sequence::Tour, Hands::Both, true);
+    other.seed = 12;
+    let mut c = Generator::with_assets(other, assets).expect("c");
+    assert_ne!(c.frame(7).expect("c7").depth, b7.depth);
+}
+
+#[test]
+fn keypoints_project_inside_the_hand_mask() {
+    for seq in [Sequence::Abduction, Sequence::Fist, Sequence::Random] {
+        let mut g = Generator::new(config(seq, Hands::Both, false)).expect("generator");
+        for i in [0, 13, 27] {
+            let f = g.frame(i).expect("frame");
+            let gt = f.ground_truth.as_ref().expect("truth");
+            let index = gt.hand_index.as_ref().expect("index");
+            assert_eq!(gt.hands.len(), 2);
+            for (k, hand) in gt.hands.iter().enumerate() {
+                // Joints lie inside the finger; a keypoint is "in the mask" if its pixel or a
+                // neighbour (thin fingers at 160×120) belongs to the hand.
+                let mut inside = 0;
+                for kp in &hand.keypoints {
+                    let uv = f.intrinsics.project(*kp).expect("in front");
+                    let (u, v) = (uv[0].round() as i64, uv[1].round() as i64);
+                    let hit = (-1..=1).any(|dy| {
+                        (-1..=1)
+                            .any(|dx| index.get((u + dx) as u32, (v + dy) as u32) == Some(&((k + 1) as u8)))
+                    });
+                    inside += hit as usize;
+                }
+                assert!(
+                    inside >= 19,
+                    "{seq:?} frame {i} hand {k}: only {inside}/21 keypoints in the mask"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn hand_depth_lies_on_the_posed_mesh() {
+    let mut g = Generator::new(config(Sequence::Abduction, Hands::Right, true)).expect("generator");
+    let f = g.frame(5).expect("frame");
+    let gt = f.ground_truth.as_ref().expect("truth");
+    let hand = &gt.hands[0];
+    let index = gt.hand_index.as_ref().expect("index");
+    // Re-skin the hand from its ground-truth MANO parameters.
+    let model = sharpy_hand::builtin::builtin_hand(hand.side);
+    let skinner = Skinner::new(&model).expect("skinner");
+    let params = ManoParams::from_slices(&hand.pose.pose_axis_angle, &hand.pose.betas, &hand.pose.trans)
+        .expect("params");
+    let mut out = skinner.output();
+    skinner.forward(&params, &mut out);
+    let verts: Vec<[f32; 3]> = out.vertices.iter().map(|v| v.map(|c| c as f32)).collect();
+    let mut raster = sharpy_geometry::Rasterizer::default();
+    let vis = raster
+        .render(&verts, &model.faces, &f.intrinsics)
+        .expect("render");
+    let (mut n, mut sum2, mut far) = (0usize, 0.0f64, 0usize);
+    for (x, y, &k) in index.pixels() {
+        let d = *f.depth.get(x, y).expect("depth");
+        if k != 1 || d == 0 {
+            continue;
+        }
+        let Some(s) = vis.sample(x, y) else { continue };
+        let err = d as f64 * 1e-3 - s.depth as f64;
+        // Flying pixels at silhouettes are allowed to be far; everything else is noise only.
+        if err.abs() > 0.01 {
+            far += 1;
+            continue;
+        }
+        sum2 += err * err;
+        n += 1;
+    }
+    let rms = (sum2 / n as f64).sqrt();
+    assert!(n > 300, "{n} hand pixels");
+    assert!(rms < 0.003, "rms {rms} m");
+    assert!((far as f64) < 0.1 * n as f64, "{far} of {n} pixels off the mesh");
+    // The ground-truth keypoints are the re-skinned ones.
+    for (a, b) in hand.keypoints.iter().zip(&out.keypoints) {
+        assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-9));
+    }
+}
+
+#[test]
+fn ball_rotation_hides_fingers_in_turn() {
+    let mut g = Generator::new(SynthConfig {
+        frames: 120,
+        ..config(Sequence::BallRotation, Hands::Right, false)
+    })
+    .expect("generator");
+    let open = g.frame(0).expect("open");
+    let open_vis = open.ground_truth.as_ref().expect("truth").hands[0]
+        .segment_visible
+        .clone()
+        .expect("vis");
+    // Per finger (labels 4f+1..4f+3), the visible fraction over the rotation.
+    let finger = |v: &[f32], f: usize| (1..4).map(|s| v[4 * f + s]).sum::<f32>() / 3.0;
+    let mut min_per_finger = [1.0f32; 5];
+    let mut max_per_finger = [0.0f32; 5];
+    for i in (20..100).step_by(4) {
+        let f = g.frame(i).expect("frame");
+        let v = f.ground_truth.as_ref().expect("truth").hands[0]
+            .segment_visible
+            .clone()
+            .expect("vis");
+        for k in 0..5 {
+            min_per_finger[k] = min_per_finger[k].min(finger(&v, k));
+            max_per_finger[k] = max_per_finger[k].max(finger(&v, k));
+        }
+    }
+    for k in 0..5 {
+        let before = finger(&open_vis, k);
+        assert!(before > 0.25, "finger {k} visible {before} with the open hand");
+        assert!(
+            min_per_finger[k] < 0.5 * before,
+            "finger {k}: never hidden (min {})",
+            min_per_finger[k]
+        );
+    }
+    // Not all fingers at once: the fingers are hidden in turn.
+    assert!(
+        max_per_finger.iter().filter(|&&m| m > 0.25).count() >= 3,
+        "{max_per_finger:?}"
+    );
+}
