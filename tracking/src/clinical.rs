@@ -1,0 +1,326 @@
+//! Hand-function measures from a fitted hand (paper §6.1): finger abduction against the middle
+//! finger in the palm plane, MCP/PIP/DIP flexion, the 3-frame uncertainty filter and statistics.
+//!
+//! Everything works on the 21 keypoints (manopth order: wrist, thumb CMC/MCP/IP/tip, then index,
+//! middle, ring, pinky MCP/PIP/DIP/tip), so the same code gives the estimate and, from the
+//! ground-truth keypoints, the truth "computed the same way".
+//!
+//! Definitions (degrees):
+//! - Palm plane: through the wrist, index MCP and pinky MCP keypoints; its normal `n` is oriented
+//!   to the back of the hand (dorsal), which makes it independent of the side.
+//! - **Abduction** of finger f: the angle between the projections onto the palm plane of its
+//!   MCP→PIP segment (thumb: MCP→IP) and of the middle finger's MCP→PIP segment, signed positive
+//!   away from the middle finger (index and thumb towards the thumb side, ring and pinky towards the
+//!   little-finger side). The middle finger's own abduction is measured against the palm's axis
+//!   (wrist → middle MCP), positive towards the thumb side (radial deviation).
+//! - **Flexion** at a joint: the signed angle from the proximal bone to the distal bone about the
+//!   finger's bend axis `k = unit(n × d)`, `d` the finger's MCP→PIP direction projected onto the
+//!   palm plane; positive = towards the palm. MCP: wrist→MCP vs MCP→PIP (thumb: CMC→MCP vs MCP→IP);
+//!   PIP: MCP→PIP vs PIP→DIP (thumb: the IP joint, MCP→IP vs IP→tip); DIP: PIP→DIP vs DIP→tip (no
+//!   thumb DIP). **Hyperextension** is negative MCP flexion (reported as `mcp_flexion < 0`).
+
+use serde::Serialize;
+use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label};
+use sharpy_messages::Side;
+
+/// The measures, in CSV order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Measure {
+    /// Abduction against the middle finger, in the palm plane.
+    Abduction,
+    /// MCP flexion (negative: hyperextension); thumb MCP.
+    McpFlexion,
+    /// PIP flexion; the thumb's IP joint.
+    PipFlexion,
+    /// DIP flexion (not for the thumb).
+    DipFlexion,
+}
+
+impl Measure {
+    /// All measures.
+    pub const ALL: [Measure; 4] = [
+        Measure::Abduction,
+        Measure::McpFlexion,
+        Measure::PipFlexion,
+        Measure::DipFlexion,
+    ];
+
+    /// Name as written in the CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Measure::Abduction => "abduction",
+            Measure::McpFlexion => "mcp_flexion",
+            Measure::PipFlexion => "pip_flexion",
+            Measure::DipFlexion => "dip_flexion",
+        }
+    }
+}
+
+/// Keypoints of finger f base to tip: (MCP, PIP, DIP, tip); thumb (CMC, MCP, IP, tip).
+const CHAIN: [[usize; 4]; NUM_FINGERS] = [
+    [1, 2, 3, 4],
+    [5, 6, 7, 8],
+    [9, 10, 11, 12],
+    [13, 14, 15, 16],
+    [17, 18, 19, 20],
+];
+
+type V3 = [f64; 3];
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn unit(a: V3) -> Option<V3> {
+    let n = dot(a, a).sqrt();
+    (n > 1e-12 && n.is_finite()).then(|| [a[0] / n, a[1] / n, a[2] / n])
+}
+fn project(a: V3, n: V3) -> V3 {
+    let d = dot(a, n);
+    [a[0] - d * n[0], a[1] - d * n[1], a[2] - d * n[2]]
+}
+
+/// The palm frame of a hand: dorsal normal and the radial (thumb-side) direction in the plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PalmFrame {
+    /// Unit normal of the palm plane, pointing out of the back of the hand.
+    pub normal: V3,
+    /// Unit direction in the plane from the pinky MCP towards the index MCP (thumb side).
+    pub radial: V3,
+}
+
+impl PalmFrame {
+    /// The palm frame from the keypoints; `None` when wrist, index and pinky MCP are collinear.
+    ///
+    /// The dorsal side is the one the thumb is not on: for any hand the thumb CMC lies a little
+    /// towards the palm, but that is fragile; instead the orientation uses the side: MANO's right
+    /// hand has `(index − wrist) × (pinky − wrist)` pointing palmar (y down in its rest frame),
+    /// a mirrored left hand the other way.
+    pub fn new(kp: &[V3; 21], side: Side) -> Option<PalmFrame> {
+        let (w, i, p) = (kp[0], kp[5], kp[17]);
+        let c = cross(sub(i, w), sub(p, w));
+        let sign = match side {
+            Side::Right => -1.0,
+            Side::Left => 1.0,
+        };
+        let normal = unit([sign * c[0], sign * c[1], sign * c[2]])?;
+        let radial = unit(project(sub(i, p), normal))?;
+        Some(PalmFrame { normal, radial })
+    }
+}
+
+/// Signed angle (degrees) from `a` to `b`, both projected onto the plane ⊥ `axis`, positive
+/// counter-clockwise about `axis`.
+fn signed_angle(a: V3, b: V3, axis: V3) -> Option<f64> {
+    let (a, b) = (unit(project(a, axis))?, unit(project(b, axis))?);
+    Some(dot(cross(a, b), axis).atan2(dot(a, b)).to_degrees())
+}
+
+/// Abduction (degrees) of every finger (thumb first); `None` where the geometry is degenerate.
+pub fn abduction(kp: &[V3; 21], side: Side) -> [Option<f64>; NUM_FINGERS] {
+    let Some(frame) = PalmFrame::new(kp, side) else {
+        return [None; NUM_FINGERS];
+    };
+    let n = frame.normal;
+    // Thumb: MCP→IP = keypoints 2→3; fingers: MCP→PIP = CHAIN[f][0]→CHAIN[f][1].
+    let seg = |f: usize| {
+        if f == 0 {
+            sub(kp[3], kp[2])
+        } else {
+            sub(kp[CHAIN[f][1]], kp[CHAIN[f][0]])
+        }
+    };
+    let middle = seg(2);
+    // A rotation about n by +angle moves a vector towards radial iff (ref × radial)·n > 0.
+    let towards_radial = |reference: V3| {
+        let r = project(reference, n);
+        if dot(cross(r, frame.radial), n) >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        }
+    };
+    std::array::from_fn(|f| {
+        if f == 2 {
+            let axis = sub(kp[9], kp[0]);
+            let a = signed_angle(axis, middle, n)?;
+            return Some(a * towards_radial(axis));
+        }
+        let a = signed_angle(middle, seg(f), n)?;
+        // Positive away from the middle finger: thumb-side fingers towards radial, others away.
+        let away = if f <= 1 { 1.0 } else { -1.0 };
+        Some(a * towards_radial(middle) * away)
+    })
+}
+
+/// Flexion (degrees) of finger f at its three joints (MCP, PIP, DIP; thumb: MCP, IP, `None`).
+pub fn flexion(kp: &[V3; 21], side: Side, finger: usize) -> [Option<f64>; 3] {
+    let Some(frame) = PalmFrame::new(kp, side) else {
+        return [None; 3];
+    };
+    if finger >= NUM_FINGERS {
+        return [None; 3];
+    }
+    let n = frame.normal;
+    // Bones base to tip: the metacarpal (wrist→MCP; thumb CMC→MCP) then the phalanges.
+    let (pts, count) = if finger == 0 {
+        ([kp[1], kp[2], kp[3], kp[4], kp[4]], 2)
+    } else {
+        let c = CHAIN[finger];
+        ([kp[0], kp[c[0]], kp[c[1]], kp[c[2]], kp[c[3]]], 3)
+    };
+    let bones: [V3; 4] = std::array::from_fn(|b| sub(pts[b + 1], pts[b]));
+    // Bend axis from the finger's proximal phalanx in the palm plane; positive rotation about
+    // k = n × d turns d towards −n (the palm), i.e. flexion is positive.
+    let Some(d) = unit(project(bones[1], n)).or_else(|| unit(project(bones[0], n))) else {
+        return [None; 3];
+    };
+    let Some(k) = unit(cross(n, d)) else {
+        return [None; 3];
+    };
+    std::array::from_fn(|j| {
+        if j >= count {
+            return None;
+        }
+        signed_angle(bones[j], bones[j + 1], k)
+    })
+}
+
+/// All measures of one hand: `(finger, measure, degrees)`, `None` degrees where undefined.
+pub fn measures(kp: &[V3; 21], side: Side) -> Vec<(usize, Measure, Option<f64>)> {
+    let abd = abduction(kp, side);
+    let mut out = Vec::with_capacity(20);
+    for (f, &a) in abd.iter().enumerate() {
+        out.push((f, Measure::Abduction, a));
+        let flex = flexion(kp, side, f);
+        out.push((f, Measure::McpFlexion, flex[0]));
+        out.push((f, Measure::PipFlexion, flex[1]));
+        if f != 0 {
+            out.push((f, Measure::DipFlexion, flex[2]));
+        }
+    }
+    out
+}
+
+/// Finger name (thumb, index, middle, ring, pinky).
+pub fn finger_name(f: usize) -> &'static str {
+    FINGER_NAMES.get(f).copied().unwrap_or("?")
+}
+
+/// The segment labels a measure of finger f depends on: its three finger segments, plus the middle
+/// finger's for abduction (the reference direction).
+pub fn dependent_segments(finger: usize, measure: Measure) -> Vec<u8> {
+    let mut v: Vec<u8> = (1..=3).map(|s| label(finger, s)).collect();
+    if measure == Measure::Abduction && finger != 2 {
+        v.extend((1..=3).map(|s| label(2, s)));
+    }
+    v
+}
+
+/// The paper's filter (§6.1): a measurement is discarded when one of its segments was uncertain in
+/// any of the last `window` frames (the current one included). Feed one frame at a time.
+#[derive(Clone, Debug)]
+pub struct ValidityFilter {
+    window: usize,
+    /// Per segment: frames since it was last uncertain (`usize::MAX` = never).
+    since: [usize; 20],
+}
+
+impl ValidityFilter {
+    /// A filter over `window` frames (the paper: 3).
+    pub fn new(window: usize) -> Self {
+        Self {
+            window: window.max(1),
+            since: [usize::MAX; 20],
+        }
+    }
+
+    /// Advances one frame with this frame's per-segment flags (`None`: no verdict this frame, which
+    /// counts as certain).
+    pub fn push(&mut self, uncertain: Option<&[bool]>) {
+        for (l, s) in self.since.iter_mut().enumerate() {
+            let now = uncertain.and_then(|u| u.get(l)).copied().unwrap_or(false);
+            *s = if now { 0 } else { s.saturating_add(1) };
+        }
+    }
+
+    /// Whether none of `segments` was uncertain within the window (after the last `push`).
+    pub fn valid(&self, segments: &[u8]) -> bool {
+        segments
+            .iter()
+            .all(|&l| self.since.get(l as usize).is_none_or(|&s| s >= self.window))
+    }
+}
+
+/// Running mean and variance (Welford), of all and of the valid measurements.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Moments {
+    /// Count.
+    pub n: u64,
+    /// Mean.
+    pub mean: f64,
+    m2: f64,
+}
+
+impl Moments {
+    /// Adds a value.
+    pub fn add(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+    /// Sample variance (n − 1 in the denominator); `None` below 2 values.
+    pub fn variance(&self) -> Option<f64> {
+        (self.n >= 2).then(|| self.m2 / (self.n - 1) as f64)
+    }
+}
+
+/// Statistics of one angle over a sequence: the paper's unfiltered vs filtered comparison, and the
+/// error against the truth where known.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct AngleStats {
+    /// All measurements.
+    pub all: Moments,
+    /// Valid (kept by the filter) measurements.
+    pub valid: Moments,
+    /// |estimate − truth| over all measurements with a truth.
+    pub abs_error_all: Moments,
+    /// |estimate − truth| over the valid ones.
+    pub abs_error_valid: Moments,
+}
+
+impl AngleStats {
+    /// Adds one measurement.
+    pub fn add(&mut self, degrees: f64, valid: bool, truth: Option<f64>) {
+        self.all.add(degrees);
+        let err = truth.map(|t| (degrees - t).abs());
+        if let Some(e) = err {
+            self.abs_error_all.add(e);
+        }
+        if valid {
+            self.valid.add(degrees);
+            if let Some(e) = err {
+                self.abs_error_valid.add(e);
+            }
+        }
+    }
+    /// Fraction of measurements kept.
+    pub fn kept(&self) -> f64 {
+        if self.all.n == 0 {
+            0.0
+        } else {
+            self.valid.n as f64 / self.all.n as f64
+        }
+    }
+}

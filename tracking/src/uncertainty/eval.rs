@@ -1,0 +1,186 @@
+//! Does the uncertainty test work? Per segment and frame, its flags against the ground truth of a
+//! synthetic sequence: a segment is truly unreliable when its keypoint is off by more than a
+//! threshold (15 mm) or when too little of it is visible (ground-truth visible fraction < τ_v).
+//!
+//! Two readings of "flagged" are counted side by side: the segment's own flag (paper §5) and the
+//! chain flag of its keypoint (`uncertain_keypoints`: the segment or a more proximal one of its
+//! finger), because a finger segment whose parent is unobserved is misplaced without being wrong
+//! itself. The `uncertainty` node accumulates an [`UncertaintyEval`] whenever frames carry ground
+//! truth and prints [`UncertaintyEval::table`] as its run summary.
+
+use super::segment_keypoint;
+use serde::Serialize;
+use sharpy_hand::segments::NUM_LABELS;
+use sharpy_messages::{HandTruth, HandUncertainty};
+
+/// A 2×2 table of flagged vs truly unreliable.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Confusion {
+    /// Flagged and unreliable.
+    pub true_pos: u64,
+    /// Flagged but reliable.
+    pub false_pos: u64,
+    /// Not flagged but unreliable.
+    pub false_neg: u64,
+    /// Not flagged and reliable.
+    pub true_neg: u64,
+}
+
+impl Confusion {
+    /// Adds one judgement.
+    pub fn add(&mut self, flagged: bool, unreliable: bool) {
+        match (flagged, unreliable) {
+            (true, true) => self.true_pos += 1,
+            (true, false) => self.false_pos += 1,
+            (false, true) => self.false_neg += 1,
+            (false, false) => self.true_neg += 1,
+        }
+    }
+    /// TP / (TP + FN); `None` without unreliable segments.
+    pub fn recall(&self) -> Option<f64> {
+        frac(self.true_pos, self.true_pos + self.false_neg)
+    }
+    /// TP / (TP + FP); `None` without flags.
+    pub fn precision(&self) -> Option<f64> {
+        frac(self.true_pos, self.true_pos + self.false_pos)
+    }
+    /// Total judgements.
+    pub fn total(&self) -> u64 {
+        self.true_pos + self.false_pos + self.false_neg + self.true_neg
+    }
+}
+
+fn frac(a: u64, b: u64) -> Option<f64> {
+    (b > 0).then(|| a as f64 / b as f64)
+}
+
+/// Thresholds of the ground-truth side.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TruthCriteria {
+    /// A segment whose keypoint is farther than this from the truth is unreliable (m).
+    pub keypoint_error: f64,
+    /// A segment with a smaller ground-truth visible fraction is unreliable (τ_v).
+    pub visible: f64,
+}
+
+impl Default for TruthCriteria {
+    fn default() -> Self {
+        Self {
+            keypoint_error: 0.015,
+            visible: 0.08,
+        }
+    }
+}
+
+/// Flags vs truth over a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct UncertaintyEval {
+    /// Ground-truth thresholds used.
+    pub criteria: TruthCriteria,
+    /// Hand-frames judged.
+    pub hand_frames: u64,
+    /// With each segment's own flag.
+    pub segment: Confusion,
+    /// With the chain flag of the segment's keypoint.
+    pub chain: Confusion,
+    /// Segments visible in the truth (visible fraction ≥ τ_v), and how many of them were flagged.
+    pub visible_segments: u64,
+    /// Of `visible_segments`, flagged by their own flag.
+    pub visible_flagged: u64,
+    /// Per segment label: (flagged, unreliable) counts, for the per-segment breakdown.
+    pub per_label: Vec<(u64, u64)>,
+}
+
+impl UncertaintyEval {
+    /// An empty evaluation.
+    pub fn new(criteria: TruthCriteria) -> Self {
+        Self {
+            criteria,
+            per_label: vec![(0, 0); NUM_LABELS],
+            ..Self::default()
+        }
+    }
+
+    /// Whether segment `seg` of an estimate with keypoints `est` is truly unreliable.
+    pub fn unreliable(&self, seg: u8, est: &[[f64; 3]; 21], truth: &HandTruth) -> bool {
+        let hidden = truth
+            .segment_visible
+            .as_ref()
+            .and_then(|v| v.get(seg as usize))
+            .is_some_and(|&v| (v as f64) < self.criteria.visible);
+        let k = segment_keypoint(seg);
+        let d = (0..3)
+            .map(|a| (est[k][a] - truth.keypoints[k][a]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        hidden || d > self.criteria.keypoint_error
+    }
+
+    /// Adds one hand-frame: the verdict, the estimate's keypoints and the matching truth.
+    pub fn add(&mut self, verdict: &HandUncertainty, est: &[[f64; 3]; 21], truth: &HandTruth) {
+        self.hand_frames += 1;
+        if self.per_label.len() < NUM_LABELS {
+            self.per_label.resize(NUM_LABELS, (0, 0));
+        }
+        for (l, seg) in verdict.segments.iter().enumerate().take(NUM_LABELS) {
+            let bad = self.unreliable(l as u8, est, truth);
+            let own = seg.uncertain();
+            let chain = verdict
+                .uncertain_keypoints
+                .get(segment_keypoint(l as u8))
+                .copied()
+                .unwrap_or(own)
+                || own;
+            self.segment.add(own, bad);
+            self.chain.add(chain, bad);
+            let visible = truth
+                .segment_visible
+                .as_ref()
+                .and_then(|v| v.get(l))
+                .is_none_or(|&v| (v as f64) >= self.criteria.visible);
+            if visible {
+                self.visible_segments += 1;
+                self.visible_flagged += own as u64;
+            }
+            self.per_label[l].0 += own as u64;
+            self.per_label[l].1 += bad as u64;
+        }
+    }
+
+    /// Flagged fraction of the truly visible segments (the clean-sequence false-alarm rate).
+    pub fn visible_flag_rate(&self) -> Option<f64> {
+        frac(self.visible_flagged, self.visible_segments)
+    }
+
+    /// A printable table.
+    pub fn table(&self) -> String {
+        let pct = |x: Option<f64>| x.map_or("   n/a".to_string(), |v| format!("{:5.1} %", 100.0 * v));
+        let row = |name: &str, c: &Confusion| {
+            format!(
+                "  {name:<8} {:>7} {:>7} {:>7} {:>7}   {}   {}\n",
+                c.true_pos,
+                c.false_pos,
+                c.false_neg,
+                c.true_neg,
+                pct(c.recall()),
+                pct(c.precision())
+            )
+        };
+        let mut s = format!(
+            "uncertainty vs truth: {} hand-frames × 20 segments (unreliable: keypoint error > {:.0} mm or visible < {:.2})\n",
+            self.hand_frames,
+            1000.0 * self.criteria.keypoint_error,
+            self.criteria.visible
+        );
+        s += "  flag          TP      FP      FN      TN    recall  precision\n";
+        s += &row("segment", &self.segment);
+        s += &row("chain", &self.chain);
+        s += &format!(
+            "  visible segments flagged: {} of {} ({})",
+            self.visible_flagged,
+            self.visible_segments,
+            pct(self.visible_flag_rate())
+        );
+        s
+    }
+}
