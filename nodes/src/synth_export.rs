@@ -230,7 +230,7 @@ fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
         w,
         h,
         frame.depth.data().to_vec(),
-        |w, h, d| image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, d),
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw,
     )?;
     let hands = gt
         .hands

@@ -132,19 +132,19 @@ fn ball_rotation_hides_fingers_in_turn() {
             .segment_visible
             .clone()
             .expect("vis");
-        for k in 0..5 {
-            min_per_finger[k] = min_per_finger[k].min(finger(&v, k));
-            max_per_finger[k] = max_per_finger[k].max(finger(&v, k));
+        for (k, (lo, hi)) in min_per_finger
+            .iter_mut()
+            .zip(max_per_finger.iter_mut())
+            .enumerate()
+        {
+            *lo = lo.min(finger(&v, k));
+            *hi = hi.max(finger(&v, k));
         }
     }
-    for k in 0..5 {
+    for (k, &min) in min_per_finger.iter().enumerate() {
         let before = finger(&open_vis, k);
         assert!(before > 0.25, "finger {k} visible {before} with the open hand");
-        assert!(
-            min_per_finger[k] < 0.5 * before,
-            "finger {k}: never hidden (min {})",
-            min_per_finger[k]
-        );
+        assert!(min < 0.5 * before, "finger {k}: never hidden (min {min})");
     }
     // Not all fingers at once: the fingers are hidden in turn.
     assert!(

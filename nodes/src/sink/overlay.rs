@@ -138,7 +138,7 @@ impl Node for Overlay {
     }
 
     fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        if ctx.frame % self.every != 0 {
+        if !ctx.frame.is_multiple_of(self.every) {
             return Ok(Flow::Continue);
         }
         let frame = inputs.require::<Frame>("frame")?;

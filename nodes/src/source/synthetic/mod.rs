@@ -183,10 +183,12 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
     let dim = |name: &str| -> Result<u32, BuildError> {
         u32::try_from(params.i64(name)?).map_err(|_| BuildError::param(name, "out of range"))
     };
-    let mut depth_noise = depth_noise::DepthNoise::default();
-    depth_noise.dropout = params.f64("dropout")? as f32;
-    depth_noise.edge_missing = params.f64("edge_missing")? as f32;
-    depth_noise.edge_flying = params.f64("edge_flying")? as f32;
+    let depth_noise = depth_noise::DepthNoise {
+        dropout: params.f64("dropout")? as f32,
+        edge_missing: params.f64("edge_missing")? as f32,
+        edge_flying: params.f64("edge_flying")? as f32,
+        ..Default::default()
+    };
     Ok(SynthConfig {
         sequence,
         frames: params.usize("frames")?,

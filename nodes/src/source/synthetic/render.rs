@@ -266,10 +266,10 @@ fn visible_fractions(hand: &PosedHand<'_>, depth: &Image<f32>, intr: &Intrinsics
             continue;
         };
         let Some(&z) = depth.get(px, py) else { continue };
-        if (z - v[2]).abs() < 0.005 {
-            if let Some(c) = seen.get_mut(label as usize) {
-                *c += 1;
-            }
+        if (z - v[2]).abs() < 0.005
+            && let Some(c) = seen.get_mut(label as usize)
+        {
+            *c += 1;
         }
     }
     seen.iter()

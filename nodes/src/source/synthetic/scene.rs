@@ -97,7 +97,7 @@ impl SceneStyle {
     /// The scene of `seed`; `randomize` varies colours, textures, table height and light much more
     /// (training data), otherwise a calm default room with seed-dependent clutter.
     pub fn new(seed: u64, randomize: bool) -> Self {
-        let mut rng = Rng::stream(seed, 0x5CE_4E, 0);
+        let mut rng = Rng::stream(seed, 0x0005_CE4E, 0);
         let mut colour = |lo: f64, hi: f64| -> [f32; 3] {
             [
                 rng.range(lo, hi) as f32,
@@ -174,7 +174,7 @@ impl SceneStyle {
             };
             clutter.push((mesh, material));
         }
-        let mut rng = Rng::stream(seed, 0x119_47, 0);
+        let mut rng = Rng::stream(seed, 0x0001_1947, 0);
         let light = if randomize {
             unit3([rng.range(-0.7, 0.7) as f32, rng.range(-1.0, 0.2) as f32, -1.0])
         } else {
