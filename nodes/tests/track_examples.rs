@@ -12,7 +12,11 @@ fn every_example_graph_checks() {
         .filter(|p| p.extension().is_some_and(|x| x == "ron"))
         .collect();
     files.sort();
-    assert!(files.len() >= 7, "expected the tracking graphs in {}", dir.display());
+    assert!(
+        files.len() >= 7,
+        "expected the tracking graphs in {}",
+        dir.display()
+    );
     let mut failures = Vec::new();
     for f in &files {
         let res = sharpy_graph::load(f).and_then(|g| sharpy_graph::check(&g, f, &registry, &[]).map(|_| ()));
@@ -20,5 +24,9 @@ fn every_example_graph_checks() {
             failures.push(format!("{}: {e}", f.display()));
         }
     }
-    assert!(failures.is_empty(), "graphs that fail `sharpy check`:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "graphs that fail `sharpy check`:\n{}",
+        failures.join("\n")
+    );
 }

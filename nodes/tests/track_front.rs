@@ -6,8 +6,8 @@ use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{ManoParams, Side, Skinner};
 use sharpy_messages::{Frame, HandPose, HandState, HandStates, Hands, Labelled, Matches, TrackStatus};
 use sharpy_runtime::{
-    BuildContext, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamValue, Params,
-    RunOptions,
+    BuildContext, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamValue,
+    Params, RunOptions,
 };
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -15,7 +15,8 @@ use std::sync::Arc;
 
 fn build(reg: &Registry, kind: &str, params: &[(&str, ParamValue)], out: &Path) -> (Box<dyn Node>, NodeKind) {
     let k = reg.get(kind).unwrap_or_else(|| panic!("kind {kind}")).clone();
-    let given: BTreeMap<String, ParamValue> = params.iter().map(|(n, v)| (n.to_string(), v.clone())).collect();
+    let given: BTreeMap<String, ParamValue> =
+        params.iter().map(|(n, v)| (n.to_string(), v.clone())).collect();
     let p = Params::resolve(&k.params, given).expect("params");
     let ctx = BuildContext {
         node_id: kind.to_string(),
@@ -28,8 +29,14 @@ fn build(reg: &Registry, kind: &str, params: &[(&str, ParamValue)], out: &Path) 
 fn step(node: &mut Box<dyn Node>, k: &NodeKind, frame: u64, inputs: Vec<sharpy_runtime::Packet>) -> Outputs {
     let ins = Inputs::from_parts(&k.inputs, inputs);
     let mut outs = Outputs::for_specs(&k.outputs);
-    let ctx = FrameContext { frame, node_id: k.name };
-    assert_eq!(node.process(&ctx, &ins, &mut outs).expect("process"), Flow::Continue);
+    let ctx = FrameContext {
+        frame,
+        node_id: k.name,
+    };
+    assert_eq!(
+        node.process(&ctx, &ins, &mut outs).expect("process"),
+        Flow::Continue
+    );
     outs
 }
 
@@ -49,11 +56,24 @@ fn synthetic_frames_give_good_matches_within_budget() {
     let reg = sharpy_nodes::registry();
     let dir = std::env::temp_dir().join("sharpy-track-front");
     std::fs::create_dir_all(&dir).expect("dir");
-    let (mut src, ks) = build(&reg, "synthetic", &[("frames", ParamValue::Int(40)), ("sequence", ParamValue::Str("tour".into()))], &dir);
+    let (mut src, ks) = build(
+        &reg,
+        "synthetic",
+        &[
+            ("frames", ParamValue::Int(40)),
+            ("sequence", ParamValue::Str("tour".into())),
+        ],
+        &dir,
+    );
     let (mut oracle, ko) = build(&reg, "oracle", &[], &dir);
     let (mut corr, kc) = build(&reg, "correspond", &[], &dir);
     let (mut seg, km) = build(&reg, "match", &[], &dir);
-    let (mut unc, _) = build(&reg, "match", &[("mode", ParamValue::Str("unconstrained".into()))], &dir);
+    let (mut unc, _) = build(
+        &reg,
+        "match",
+        &[("mode", ParamValue::Str("unconstrained".into()))],
+        &dir,
+    );
     let skinner = Skinner::new(&builtin_hand(Side::Right)).expect("skinner");
     for i in 0..40u64 {
         let outs = step(&mut src, &ks, i, vec![]);
@@ -61,9 +81,15 @@ fn synthetic_frames_give_good_matches_within_budget() {
             continue;
         }
         let frame: Frame = outs.get::<Frame>("frame").expect("frame").clone();
-        let hands = step(&mut oracle, &ko, i, vec![arc(frame.clone())]).get::<Hands>("hands").expect("hands").clone();
+        let hands = step(&mut oracle, &ko, i, vec![arc(frame.clone())])
+            .get::<Hands>("hands")
+            .expect("hands")
+            .clone();
         assert_eq!(hands.hands.len(), 1, "frame {i}: one right hand");
-        let lab = step(&mut corr, &kc, i, vec![arc(hands)]).get::<Labelled>("labelled").expect("labelled").clone();
+        let lab = step(&mut corr, &kc, i, vec![arc(hands)])
+            .get::<Labelled>("labelled")
+            .expect("labelled")
+            .clone();
         let truth = &frame.ground_truth.as_ref().expect("truth").hands[0];
         let verts = posed_vertices(&skinner, &truth.pose);
         for (name, node) in [("segment", &mut seg), ("unconstrained", &mut unc)] {
@@ -74,12 +100,20 @@ fn synthetic_frames_give_good_matches_within_budget() {
                 .iter()
                 .map(|c| {
                     let v = verts[c.vertex as usize];
-                    1000.0 * (0..3).map(|a| (c.point[a] as f64 - v[a]).powi(2)).sum::<f64>().sqrt()
+                    1000.0
+                        * (0..3)
+                            .map(|a| (c.point[a] as f64 - v[a]).powi(2))
+                            .sum::<f64>()
+                            .sqrt()
                 })
                 .collect();
             d.sort_by(|a, b| a.total_cmp(b));
             let med = d[d.len() / 2];
-            println!("frame {i} {name}: |C3d| {} |C2d| {}, vertex–point median {med:.2} mm", hm.c3d.len(), hm.c2d.len());
+            println!(
+                "frame {i} {name}: |C3d| {} |C2d| {}, vertex–point median {med:.2} mm",
+                hm.c3d.len(),
+                hm.c2d.len()
+            );
             assert!((500..=3000).contains(&hm.c3d.len()), "|C3d| {}", hm.c3d.len());
             assert!(med < 6.0, "median {med}");
         }
@@ -90,11 +124,22 @@ fn synthetic_frames_give_good_matches_within_budget() {
 struct FakeTrack;
 
 impl Node for FakeTrack {
-    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
         let gt = frame.ground_truth.as_ref().ok_or("no truth")?;
         if ctx.frame == 2 {
-            outputs.put("states", HandStates { frame: frame.index, hands: vec![] })?;
+            outputs.put(
+                "states",
+                HandStates {
+                    frame: frame.index,
+                    hands: vec![],
+                },
+            )?;
             return Ok(Flow::Continue);
         }
         let hands = gt
@@ -109,7 +154,11 @@ impl Node for FakeTrack {
                 pose.betas[0] += 0.3 / (1.0 + ctx.frame as f64);
                 HandState {
                     side: t.side,
-                    status: if ctx.frame == 0 || ctx.frame == 5 { TrackStatus::Initialized } else { TrackStatus::Tracking },
+                    status: if ctx.frame == 0 || ctx.frame == 5 {
+                        TrackStatus::Initialized
+                    } else {
+                        TrackStatus::Tracking
+                    },
                     pose,
                     keypoints: kp,
                     vertices: vec![],
@@ -119,7 +168,13 @@ impl Node for FakeTrack {
                 }
             })
             .collect();
-        outputs.put("states", HandStates { frame: frame.index, hands })?;
+        outputs.put(
+            "states",
+            HandStates {
+                frame: frame.index,
+                hands,
+            },
+        )?;
         Ok(Flow::Continue)
     }
 }
@@ -156,14 +211,24 @@ fn eval_of_the_jsonl_equals_the_metrics_sink() {
     std::fs::create_dir_all(&out).expect("out");
     let report = sharpy_runtime::run(checked.instantiate(&out).expect("build"), RunOptions::default());
     assert!(report.first_error().is_none(), "{:?}", report.first_error());
-    let table = &report.summaries.iter().find(|(id, _)| id == "metrics").expect("metrics summary").1;
+    let table = &report
+        .summaries
+        .iter()
+        .find(|(id, _)| id == "metrics")
+        .expect("metrics summary")
+        .1;
     println!("{table}");
     let sink: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json")).expect("json");
-    let eval = sharpy_nodes::sink::metrics::evaluate_file(&out.join("results.jsonl"), "builtin").expect("eval");
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json"))
+            .expect("json");
+    let eval =
+        sharpy_nodes::sink::metrics::evaluate_file(&out.join("results.jsonl"), "builtin").expect("eval");
     assert_eq!(serde_json::to_value(&eval).expect("json"), sink);
     assert_eq!(&eval.table(), table);
     assert_eq!(eval.frames, 12);
-    assert!(eval.sides.iter().all(|s| s.missed == 1), "frame 2 has no estimate");
+    assert!(
+        eval.sides.iter().all(|s| s.missed == 1),
+        "frame 2 has no estimate"
+    );
     assert!(eval.all.mepe_mm.is_some_and(|m| m > 1.0 && m < 20.0));
 }

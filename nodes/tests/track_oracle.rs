@@ -26,7 +26,10 @@ fn at(d: &DetectedHand, x: u32, y: u32) -> (u8, [f32; 3]) {
         return (0, [0.0; 3]);
     }
     let (u, v) = (x - d.bbox.x0, y - d.bbox.y0);
-    (*d.mask.get(u, v).unwrap_or(&0), *d.correspondence.get(u, v).unwrap_or(&[0.0; 3]))
+    (
+        *d.mask.get(u, v).unwrap_or(&0),
+        *d.correspondence.get(u, v).unwrap_or(&[0.0; 3]),
+    )
 }
 
 #[test]
@@ -82,7 +85,15 @@ fn mislabel_moves_the_stated_fraction_of_finger_pixels_to_a_neighbour() {
     let s = scene(Side::Right);
     let t = truth_detection(&s);
     for frac in [0.1f32, 0.3] {
-        let d = run(&s.frame, &s, Corruption { mislabel: frac, seed: 3, ..Default::default() });
+        let d = run(
+            &s.frame,
+            &s,
+            Corruption {
+                mislabel: frac,
+                seed: 3,
+                ..Default::default()
+            },
+        );
         assert_eq!(d.mask, t.mask, "mislabel keeps the mask");
         let (mut finger_px, mut moved, mut to_non_neighbour) = (0u32, 0u32, 0u32);
         for (x, y, &m) in t.mask.pixels() {
@@ -103,7 +114,10 @@ fn mislabel_moves_the_stated_fraction_of_finger_pixels_to_a_neighbour() {
             }
         }
         let measured = moved as f32 / finger_px as f32;
-        println!("mislabel {frac}: measured {:.3} of {finger_px} finger pixels", measured);
+        println!(
+            "mislabel {frac}: measured {:.3} of {finger_px} finger pixels",
+            measured
+        );
         assert!((measured - frac).abs() < 0.02, "measured {measured} for {frac}");
         assert_eq!(to_non_neighbour, 0);
     }
@@ -115,11 +129,33 @@ fn dropout_false_pixels_blur_and_noise_do_what_they_say() {
     let t = truth_detection(&s);
     let hand = t.mask.data().iter().filter(|&&m| m > 0).count() as f32;
 
-    let d = run(&s.frame, &s, Corruption { dropout: 0.1, dropout_blobs: 2, seed: 1, ..Default::default() });
+    let d = run(
+        &s.frame,
+        &s,
+        Corruption {
+            dropout: 0.1,
+            dropout_blobs: 2,
+            seed: 1,
+            ..Default::default()
+        },
+    );
     let kept = d.mask.data().iter().filter(|&&m| m > 0).count() as f32;
-    assert!(((hand - kept) / hand - 0.1).abs() < 0.005, "dropped {}", (hand - kept) / hand);
+    assert!(
+        ((hand - kept) / hand - 0.1).abs() < 0.005,
+        "dropped {}",
+        (hand - kept) / hand
+    );
 
-    let d = run(&s.frame, &s, Corruption { false_pixels: 0.05, false_margin: 10, seed: 1, ..Default::default() });
+    let d = run(
+        &s.frame,
+        &s,
+        Corruption {
+            false_pixels: 0.05,
+            false_margin: 10,
+            seed: 1,
+            ..Default::default()
+        },
+    );
     let (mut extra, mut far) = (0u32, 0u32);
     for y in d.bbox.y0..d.bbox.y1 {
         for x in d.bbox.x0..d.bbox.x1 {
@@ -132,19 +168,41 @@ fn dropout_false_pixels_blur_and_noise_do_what_they_say() {
             }
         }
     }
-    assert!((extra as f32 / hand - 0.05).abs() < 0.002, "false pixels {}", extra as f32 / hand);
+    assert!(
+        (extra as f32 / hand - 0.05).abs() < 0.002,
+        "false pixels {}",
+        extra as f32 / hand
+    );
     assert_eq!(far, 0, "spurious pixels stay within the margin");
 
-    let d = run(&s.frame, &s, Corruption { edge_blur: 3.0, ..Default::default() });
+    let d = run(
+        &s.frame,
+        &s,
+        Corruption {
+            edge_blur: 3.0,
+            ..Default::default()
+        },
+    );
     let soft = d.mask.data().iter().filter(|&&m| m > 0 && m < 255).count();
     assert!(soft > 500, "soft silhouette pixels {soft}");
     assert!(d.bbox.width() > t.bbox.width(), "F bleeds outside");
 
     let sigma = 0.05;
-    let d = run(&s.frame, &s, Corruption { f_noise: sigma, seed: 2, ..Default::default() });
+    let d = run(
+        &s.frame,
+        &s,
+        Corruption {
+            f_noise: sigma,
+            seed: 2,
+            ..Default::default()
+        },
+    );
     let (mut sum2, mut n) = (0.0f64, 0u32);
     for (x, y, &m) in t.mask.pixels() {
-        let (f0, f1) = (t.correspondence.get(x, y).expect("F"), d.correspondence.get(x, y).expect("F"));
+        let (f0, f1) = (
+            t.correspondence.get(x, y).expect("F"),
+            d.correspondence.get(x, y).expect("F"),
+        );
         // Channels away from the clamp at 0 and 1.
         if m > 0 && f0[1] > 0.2 && f0[1] < 0.8 {
             sum2 += ((f1[1] - f0[1]) as f64).powi(2);

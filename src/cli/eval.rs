@@ -21,7 +21,10 @@ pub struct EvalArgs {
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let report = sharpy_nodes::sink::metrics::evaluate_file(&args.results, &args.model)?;
     if report.frames == 0 {
-        anyhow::bail!("{}: no row has ground truth, nothing to evaluate", args.results.display());
+        anyhow::bail!(
+            "{}: no row has ground truth, nothing to evaluate",
+            args.results.display()
+        );
     }
     println!("{}", report.table());
     if let Some(out) = &args.json {

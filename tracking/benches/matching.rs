@@ -19,7 +19,9 @@ fn bench(c: &mut Criterion) {
     let seg = Matcher::new(&s.space, MatchMode::Segment).expect("matcher");
     let all = Matcher::new(&s.space, MatchMode::Unconstrained).expect("matcher");
     let cfg = MatchConfig::default();
-    let (_, st) = seg.match_hand(&lab, &s.frame.depth, &s.frame.intrinsics, &cfg).expect("match");
+    let (_, st) = seg
+        .match_hand(&lab, &s.frame.depth, &s.frame.intrinsics, &cfg)
+        .expect("match");
     eprintln!(
         "hand: {} labelled pixels, box {}×{}, stride {}, |C3d| {}",
         st.labelled,
@@ -33,17 +35,28 @@ fn bench(c: &mut Criterion) {
     });
     for (name, m) in [("segment", &seg), ("unconstrained", &all)] {
         c.bench_function(&format!("match {name} (default stride/cap)"), |b| {
-            b.iter(|| m.match_hand(black_box(&lab), &s.frame.depth, &s.frame.intrinsics, &cfg).expect("match"))
+            b.iter(|| {
+                m.match_hand(black_box(&lab), &s.frame.depth, &s.frame.intrinsics, &cfg)
+                    .expect("match")
+            })
         });
     }
-    let full = MatchConfig { stride: 1, max_points: 0, ..cfg };
+    let full = MatchConfig {
+        stride: 1,
+        max_points: 0,
+        ..cfg
+    };
     c.bench_function("match segment (every pixel)", |b| {
-        b.iter(|| seg.match_hand(black_box(&lab), &s.frame.depth, &s.frame.intrinsics, &full).expect("match"))
+        b.iter(|| {
+            seg.match_hand(black_box(&lab), &s.frame.depth, &s.frame.intrinsics, &full)
+                .expect("match")
+        })
     });
     c.bench_function("correspond + match segment", |b| {
         b.iter(|| {
             let (l, _) = label_detection(&s.space, black_box(&det)).expect("labels");
-            seg.match_hand(&l, &s.frame.depth, &s.frame.intrinsics, &cfg).expect("match")
+            seg.match_hand(&l, &s.frame.depth, &s.frame.intrinsics, &cfg)
+                .expect("match")
         })
     });
     c.bench_function("matcher build (20 trees + 1)", |b| {

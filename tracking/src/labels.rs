@@ -60,7 +60,9 @@ pub fn label_of_pixel(space: &CorrespondenceSpace, f: [f32; 3]) -> Result<u8, Pi
     if f.iter().any(|c| !c.is_finite()) {
         return Err(PixelFault::NonFinite);
     }
-    if f.iter().any(|&c| !(-RANGE_TOLERANCE..=1.0 + RANGE_TOLERANCE).contains(&c)) {
+    if f.iter()
+        .any(|&c| !(-RANGE_TOLERANCE..=1.0 + RANGE_TOLERANCE).contains(&c))
+    {
         return Err(PixelFault::OutOfRange);
     }
     Ok(space.label_of(f))

@@ -159,7 +159,9 @@ pub struct Matcher {
 
 impl std::fmt::Debug for Matcher {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Matcher").field("mode", &self.mode).finish_non_exhaustive()
+        f.debug_struct("Matcher")
+            .field("mode", &self.mode)
+            .finish_non_exhaustive()
     }
 }
 
@@ -176,7 +178,10 @@ impl Matcher {
                 if ids.is_empty() {
                     return None;
                 }
-                let pts: Vec<[f32; 3]> = ids.iter().filter_map(|&v| colors.get(v as usize).copied()).collect();
+                let pts: Vec<[f32; 3]> = ids
+                    .iter()
+                    .filter_map(|&v| colors.get(v as usize).copied())
+                    .collect();
                 (pts.len() == ids.len()).then(|| (Tree::new_from_slice(&pts), ids.to_vec()))
             })
             .collect();
@@ -258,7 +263,14 @@ impl Matcher {
 
         let stride = self.grid_stride(hand, cfg);
         stats.stride = stride;
-        let points = crop_points(depth, intr, b.x0.saturating_sub(1), b.y0.saturating_sub(1), b.x1 + 1, b.y1 + 1);
+        let points = crop_points(
+            depth,
+            intr,
+            b.x0.saturating_sub(1),
+            b.y0.saturating_sub(1),
+            b.x1 + 1,
+            b.y1 + 1,
+        );
         let (px0, py0) = (b.x0.saturating_sub(1), b.y0.saturating_sub(1));
         let normals = normals_from_points(&points);
         let mut c3d = Vec::new();
@@ -266,7 +278,8 @@ impl Matcher {
             for u in (first_on_grid(b.x0, stride)..b.x1).step_by(stride as usize) {
                 let Some(label) = labelled(u, v) else { continue };
                 stats.candidates += 1;
-                let (Some(&p), Some(&n)) = (points.get(u - px0, v - py0), normals.get(u - px0, v - py0)) else {
+                let (Some(&p), Some(&n)) = (points.get(u - px0, v - py0), normals.get(u - px0, v - py0))
+                else {
                     stats.no_depth += 1;
                     continue;
                 };
@@ -356,7 +369,9 @@ impl Matcher {
         for v in (first_on_grid(b.y0, stride)..b.y1).step_by(stride as usize) {
             for u in (first_on_grid(b.x0, stride)..b.x1).step_by(stride as usize) {
                 let (x, y) = (u - b.x0, v - b.y0);
-                let Some(&label) = hand.labels.get(x, y) else { continue };
+                let Some(&label) = hand.labels.get(x, y) else {
+                    continue;
+                };
                 if label == LabelledHand::INVALID {
                     continue;
                 }

@@ -177,11 +177,16 @@ impl Evaluator {
                 continue;
             };
             for (k, (a, b)) in e.keypoints.iter().zip(&t.keypoints).enumerate() {
-                let err = 1000.0 * ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                let err =
+                    1000.0 * ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
                 acc.errors.push(err);
                 acc.per_keypoint[k] += err;
             }
-            if let Some(s) = self.shape.as_ref().and_then(|m| m.shape_error_mm(t.side, &e.betas, &t.betas)) {
+            if let Some(s) = self
+                .shape
+                .as_ref()
+                .and_then(|m| m.shape_error_mm(t.side, &e.betas, &t.betas))
+            {
                 acc.shape.push(s);
             }
         }
@@ -260,7 +265,13 @@ fn side_report(name: &str, accs: &[SideAccum]) -> SideReport {
     let total_kp = truth_hands * NUM_KEYPOINTS as u64;
     let frac = |n: usize| (total_kp > 0).then(|| 100.0 * n as f64 / total_kp as f64);
     let pck = |t: f64| frac(errors.iter().filter(|&&e| e <= t).count());
-    let auc = (total_kp > 0).then(|| errors.iter().map(|e| (1.0 - e / AUC_MAX_MM).max(0.0)).sum::<f64>() / total_kp as f64);
+    let auc = (total_kp > 0).then(|| {
+        errors
+            .iter()
+            .map(|e| (1.0 - e / AUC_MAX_MM).max(0.0))
+            .sum::<f64>()
+            / total_kp as f64
+    });
     let shape: Vec<f64> = accs.iter().flat_map(|a| a.shape.iter().copied()).collect();
     let estimated: u64 = accs.iter().map(|a| a.estimated).sum();
     let reinitialised: u64 = accs.iter().map(|a| a.reinit_after_first).sum();
@@ -282,7 +293,11 @@ fn side_report(name: &str, accs: &[SideAccum]) -> SideReport {
         pck30_pct: pck(PCK_THRESHOLDS_MM[1]),
         auc_0_50: auc,
         shape_error_mm: mean(&shape),
-        shape_error_final_mm: if accs.len() == 1 { shape.last().copied() } else { None },
+        shape_error_final_mm: if accs.len() == 1 {
+            shape.last().copied()
+        } else {
+            None
+        },
         estimated,
         reinitialised,
         failure_rate: (estimated > firsts).then(|| reinitialised as f64 / (estimated - firsts) as f64),
@@ -300,9 +315,23 @@ impl MetricsReport {
         let opt = |x: Option<f64>, prec: usize| x.map_or("-".to_string(), |v| format!("{v:.prec$}"));
         let mut s = format!(
             "accuracy over {} frames (21 keypoints, absolute camera space)\n{:<6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
-            self.frames, "hand", "hands", "missed", "MEPE mm", "PCK@15 %", "PCK@30 %", "AUC0-50", "shape mm", "final mm", "fail %"
+            self.frames,
+            "hand",
+            "hands",
+            "missed",
+            "MEPE mm",
+            "PCK@15 %",
+            "PCK@30 %",
+            "AUC0-50",
+            "shape mm",
+            "final mm",
+            "fail %"
         );
-        for r in self.sides.iter().chain((self.sides.len() > 1).then_some(&self.all)) {
+        for r in self
+            .sides
+            .iter()
+            .chain((self.sides.len() > 1).then_some(&self.all))
+        {
             s += &format!(
                 "{:<6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
                 r.side,
@@ -358,10 +387,13 @@ pub struct ResultsRow {
 }
 
 fn keypoints(h: &RowHand) -> Result<[[f64; 3]; NUM_KEYPOINTS], String> {
-    h.keypoints
-        .as_slice()
-        .try_into()
-        .map_err(|_| format!("{} hand has {} keypoints, expected 21", h.side.name(), h.keypoints.len()))
+    h.keypoints.as_slice().try_into().map_err(|_| {
+        format!(
+            "{} hand has {} keypoints, expected 21",
+            h.side.name(),
+            h.keypoints.len()
+        )
+    })
 }
 
 /// Parses a status word of the results file.
@@ -374,9 +406,12 @@ pub fn parse_status(s: &str) -> Option<TrackStatus> {
     }
 }
 
+/// The ground-truth hands and the estimates of one frame.
+pub type FrameSamples = (Vec<TruthSample>, Vec<EstimateSample>);
+
 impl ResultsRow {
     /// The row's ground truth and estimates as samples (`None` without ground truth).
-    pub fn samples(&self) -> Result<Option<(Vec<TruthSample>, Vec<EstimateSample>)>, String> {
+    pub fn samples(&self) -> Result<Option<FrameSamples>, String> {
         let Some(gt) = &self.ground_truth else {
             return Ok(None);
         };
@@ -411,7 +446,10 @@ impl ResultsRow {
 
 /// Recomputes the report from a results file (one JSON row per line; blank lines are skipped, rows
 /// without ground truth are not evaluated).
-pub fn evaluate_jsonl(reader: impl BufRead, shape: Option<ShapeModels>) -> Result<MetricsReport, MetricsError> {
+pub fn evaluate_jsonl(
+    reader: impl BufRead,
+    shape: Option<ShapeModels>,
+) -> Result<MetricsReport, MetricsError> {
     let mut ev = Evaluator::new(shape);
     for (i, line) in reader.lines().enumerate() {
         let line = line?;
@@ -420,7 +458,10 @@ pub fn evaluate_jsonl(reader: impl BufRead, shape: Option<ShapeModels>) -> Resul
         }
         let row_err = |message: String| MetricsError::Row { line: i + 1, message };
         let row: ResultsRow = serde_json::from_str(&line).map_err(|e| row_err(e.to_string()))?;
-        if let Some((truth, est)) = row.samples().map_err(|m| row_err(format!("frame {}: {m}", row.frame)))? {
+        if let Some((truth, est)) = row
+            .samples()
+            .map_err(|m| row_err(format!("frame {}: {m}", row.frame)))?
+        {
             ev.add_frame(&truth, &est);
         }
     }

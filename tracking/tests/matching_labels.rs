@@ -43,7 +43,11 @@ fn labels_of_truth_f_agree_with_true_segments() {
         let rate = on_triangle as f64 / total as f64;
         // Strict agreement with the dominant vertex is limited by the coarse palm triangles, whose
         // interpolated hue crosses a bin inside the triangle.
-        assert!(agree as f64 / total as f64 >= 0.90, "dominant-vertex agreement {}", pct(agree));
+        assert!(
+            agree as f64 / total as f64 >= 0.90,
+            "dominant-vertex agreement {}",
+            pct(agree)
+        );
         assert!(total > 3000, "hand too small: {total}");
         assert_eq!(stats.labelled, total);
         assert_eq!(stats.mask_pixels, total, "truth F is always valid");
@@ -55,10 +59,22 @@ fn labels_of_truth_f_agree_with_true_segments() {
 #[test]
 fn unusable_f_is_invalid() {
     let s = scene(Side::Right);
-    assert_eq!(label_of_pixel(&s.space, [f32::NAN, 0.5, 0.5]), Err(PixelFault::NonFinite));
-    assert_eq!(label_of_pixel(&s.space, [0.5, f32::INFINITY, 0.5]), Err(PixelFault::NonFinite));
-    assert_eq!(label_of_pixel(&s.space, [0.5, 1.2, 0.5]), Err(PixelFault::OutOfRange));
-    assert_eq!(label_of_pixel(&s.space, [-0.1, 0.5, 0.5]), Err(PixelFault::OutOfRange));
+    assert_eq!(
+        label_of_pixel(&s.space, [f32::NAN, 0.5, 0.5]),
+        Err(PixelFault::NonFinite)
+    );
+    assert_eq!(
+        label_of_pixel(&s.space, [0.5, f32::INFINITY, 0.5]),
+        Err(PixelFault::NonFinite)
+    );
+    assert_eq!(
+        label_of_pixel(&s.space, [0.5, 1.2, 0.5]),
+        Err(PixelFault::OutOfRange)
+    );
+    assert_eq!(
+        label_of_pixel(&s.space, [-0.1, 0.5, 0.5]),
+        Err(PixelFault::OutOfRange)
+    );
     assert!(label_of_pixel(&s.space, [0.5, 0.5, 0.5]).is_ok());
 
     let mut det = truth_detection(&s);
@@ -67,7 +83,11 @@ fn unusable_f_is_invalid() {
     let mut corrupted = 0;
     for i in (0..n).step_by(7) {
         if det.mask.data()[i] == 255 {
-            det.correspondence.data_mut()[i] = if corrupted % 2 == 0 { [f32::NAN; 3] } else { [2.0, 0.5, 0.5] };
+            det.correspondence.data_mut()[i] = if corrupted % 2 == 0 {
+                [f32::NAN; 3]
+            } else {
+                [2.0, 0.5, 0.5]
+            };
             corrupted += 1;
         }
     }
@@ -76,7 +96,12 @@ fn unusable_f_is_invalid() {
     assert_eq!(stats.labelled + corrupted, stats.mask_pixels);
     assert_eq!(lab.pixels_per_label.iter().sum::<u32>(), stats.labelled);
     // Off-mask pixels are invalid whatever their F.
-    let off = det.mask.data().iter().zip(lab.labels.data()).filter(|(m, l)| **m == 0 && **l != LabelledHand::INVALID);
+    let off = det
+        .mask
+        .data()
+        .iter()
+        .zip(lab.labels.data())
+        .filter(|(m, l)| **m == 0 && **l != LabelledHand::INVALID);
     assert_eq!(off.count(), 0);
 }
 

@@ -32,7 +32,9 @@ fn truth_f_matches_the_true_surface() {
                 max_points: 0,
                 ..MatchConfig::default()
             };
-            let (hm, stats) = m.match_hand(&lab, &s.frame.depth, &s.frame.intrinsics, &cfg).expect("match");
+            let (hm, stats) = m
+                .match_hand(&lab, &s.frame.depth, &s.frame.intrinsics, &cfg)
+                .expect("match");
             let mut d: Vec<f32> = hm
                 .c3d
                 .iter()
@@ -53,7 +55,10 @@ fn truth_f_matches_the_true_surface() {
                 hm.median_depth
             );
             assert!(stats.matched as f64 > 0.8 * stats.candidates as f64);
-            assert_eq!(stats.depth_gate, 0, "one hand, no background: nothing is far from the median");
+            assert_eq!(
+                stats.depth_gate, 0,
+                "one hand, no background: nothing is far from the median"
+            );
             assert!(med < 3.0 && p90 < 6.0, "median {med} p90 {p90}");
             assert!(within5 > 0.85);
             assert!((hm.median_depth - 0.5).abs() < 0.05);
@@ -65,7 +70,9 @@ fn truth_f_matches_the_true_surface() {
             // C2d on the default 2-px grid: about a quarter of the labelled pixels.
             let ratio = hm.c2d.len() as f64 / stats.labelled as f64;
             assert!((ratio - 0.25).abs() < 0.02, "c2d ratio {ratio}");
-            assert!(hm.c3d.iter().all(|c| (c.normal[0].powi(2) + c.normal[1].powi(2) + c.normal[2].powi(2) - 1.0).abs() < 1e-4));
+            assert!(hm.c3d.iter().all(|c| {
+                (c.normal[0].powi(2) + c.normal[1].powi(2) + c.normal[2].powi(2) - 1.0).abs() < 1e-4
+            }));
         }
     }
 }
@@ -109,7 +116,12 @@ fn plane_case(depth_of: impl Fn(u32, u32) -> u16) -> (LabelledHand, Image<u16>, 
     let v = s.space.vertices_of(label)[0];
     let f = s.space.colors()[v as usize];
     let intr = Intrinsics::default_vga();
-    let bbox = BBox { x0: 300, y0: 200, x1: 320, y1: 220 };
+    let bbox = BBox {
+        x0: 300,
+        y0: 200,
+        x1: 320,
+        y1: 220,
+    };
     let det = DetectedHand {
         side: Side::Right,
         score: 1.0,
@@ -143,7 +155,11 @@ fn flat_plane_keeps_every_pixel_and_finds_the_vertex() {
     assert!(hm.c3d.iter().all(|c| c.distance < 1e-6));
     let c = hm.c3d[0];
     assert!(c.vertex == v || c.distance == 0.0);
-    assert!((c.normal[2] + 1.0).abs() < 1e-5, "faces the camera: {:?}", c.normal);
+    assert!(
+        (c.normal[2] + 1.0).abs() < 1e-5,
+        "faces the camera: {:?}",
+        c.normal
+    );
     assert!((c.point[2] - 0.5).abs() < 1e-6);
     assert!((c.point[0] - (300.0 - 319.5) * 0.5 / 600.0).abs() < 1e-6);
     assert_eq!(hm.median_depth, 0.5);
@@ -153,7 +169,10 @@ fn flat_plane_keeps_every_pixel_and_finds_the_vertex() {
     assert_eq!(st2.matched, 100);
     assert!(hm2.c3d.iter().all(|c| c.pixel[0] % 2 == 0 && c.pixel[1] % 2 == 0));
     // The cap grows the stride.
-    let capped = MatchConfig { max_points: 50, ..one(1) };
+    let capped = MatchConfig {
+        max_points: 50,
+        ..one(1)
+    };
     let (_, st3) = m.match_hand(&lab, &depth, &intr, &capped).expect("match");
     assert!(st3.stride >= 3 && st3.matched <= 50, "{st3:?}");
 }
@@ -178,7 +197,10 @@ fn grazing_surface_is_dropped_by_t_n() {
     // 20 mm deeper per column at about 1 mm per pixel: |n_z| ≈ 0.05 < 0.1. The box spans 400 mm,
     // so t_d is widened to isolate t_n.
     let (lab, depth, intr, m, _) = plane_case(|u, _| (500 + 20 * u.saturating_sub(290)) as u16);
-    let cfg = MatchConfig { t_depth: 1.0, ..one(1) };
+    let cfg = MatchConfig {
+        t_depth: 1.0,
+        ..one(1)
+    };
     let (_, st) = m.match_hand(&lab, &depth, &intr, &cfg).expect("match");
     assert_eq!(st.normal_gate, 400, "{st:?}");
     // 2 mm per column: |n_z| ≈ 0.4, kept.
@@ -195,7 +217,10 @@ fn missing_depth_and_max_distance() {
     assert!(hm.c3d.len() < 375);
     // A far-off F with a tight max_distance: nothing survives.
     lab.detection.correspondence.fill([1.0, 0.0, 0.0]);
-    let cfg = MatchConfig { max_distance: 0.05, ..one(1) };
+    let cfg = MatchConfig {
+        max_distance: 0.05,
+        ..one(1)
+    };
     let (hm, st) = m.match_hand(&lab, &depth, &intr, &cfg).expect("match");
     assert!(hm.c3d.is_empty() && st.too_far > 0, "{st:?}");
 }
@@ -205,6 +230,11 @@ fn bad_inputs_are_errors() {
     let (mut lab, depth, intr, m, _) = plane_case(|_, _| 500);
     let small = Image::new(320, 240, 500u16);
     assert!(m.match_hand(&lab, &small, &intr, &one(1)).is_err());
-    lab.detection.bbox = BBox { x0: 630, y0: 200, x1: 650, y1: 220 };
+    lab.detection.bbox = BBox {
+        x0: 630,
+        y0: 200,
+        x1: 650,
+        y1: 220,
+    };
     assert!(m.match_hand(&lab, &depth, &intr, &one(1)).is_err());
 }

@@ -41,7 +41,10 @@ fn close(a: Option<f64>, b: f64) {
 fn known_mepe_pck_auc() {
     let mut ev = Evaluator::new(None);
     let t = truth(Side::Right, 0.5);
-    ev.add_frame(std::slice::from_ref(&t), &[estimate(&t, TrackStatus::Initialized)]);
+    ev.add_frame(
+        std::slice::from_ref(&t),
+        &[estimate(&t, TrackStatus::Initialized)],
+    );
     let r = ev.report();
     let right = &r.sides[0];
     assert_eq!(right.side, "right");
@@ -69,7 +72,15 @@ fn known_mepe_pck_auc() {
     let mut left = estimate(&t, TrackStatus::Tracking);
     left.side = Side::Left;
     ev.add_frame(std::slice::from_ref(&t), &[left]);
-    assert_eq!(ev.report().sides.iter().find(|s| s.side == "right").expect("right").missed, 3);
+    assert_eq!(
+        ev.report()
+            .sides
+            .iter()
+            .find(|s| s.side == "right")
+            .expect("right")
+            .missed,
+        3
+    );
 }
 
 #[test]
@@ -112,7 +123,11 @@ fn shape_error_is_the_mean_vertex_distance() {
             .iter()
             .enumerate()
             .map(|(v, p)| {
-                [0, 1, 2].map(|a| p[a] + (0..10).map(|k| right.shapedirs[(v * 3 + a) * 10 + k] * beta[k]).sum::<f64>())
+                [0, 1, 2].map(|a| {
+                    p[a] + (0..10)
+                        .map(|k| right.shapedirs[(v * 3 + a) * 10 + k] * beta[k])
+                        .sum::<f64>()
+                })
             })
             .collect()
     };
@@ -146,11 +161,19 @@ fn jsonl_rows_give_the_same_report() {
     for f in 0..6u64 {
         let tr = truth(Side::Right, 0.5 + 0.01 * f as f64);
         let tl = truth(Side::Left, 0.45);
-        let status = if f == 0 { TrackStatus::Initialized } else { TrackStatus::Tracking };
+        let status = if f == 0 {
+            TrackStatus::Initialized
+        } else {
+            TrackStatus::Tracking
+        };
         let mut er = estimate(&tr, status);
         er.betas[1] = 0.1 * f as f64;
         let el = estimate(&tl, status);
-        let ests: Vec<EstimateSample> = if f == 3 { vec![er.clone()] } else { vec![el.clone(), er.clone()] };
+        let ests: Vec<EstimateSample> = if f == 3 {
+            vec![er.clone()]
+        } else {
+            vec![el.clone(), er.clone()]
+        };
         ev.add_frame(&[tl.clone(), tr.clone()], &ests);
         let hand = |e: &EstimateSample| {
             serde_json::json!({
@@ -158,7 +181,8 @@ fn jsonl_rows_give_the_same_report() {
                 "keypoints": e.keypoints, "betas": e.betas, "trans": [0.0, 0.0, 0.5], "energy": 1.0
             })
         };
-        let truth_hand = |t: &TruthSample| serde_json::json!({"side": t.side, "keypoints": t.keypoints, "betas": t.betas});
+        let truth_hand =
+            |t: &TruthSample| serde_json::json!({"side": t.side, "keypoints": t.keypoints, "betas": t.betas});
         let row = serde_json::json!({
             "frame": f, "timestamp_ns": f * 33_333_333,
             "hands": ests.iter().map(hand).collect::<Vec<_>>(),
@@ -171,12 +195,18 @@ fn jsonl_rows_give_the_same_report() {
     let text = lines.join("\n");
     let from_file = evaluate_jsonl(text.as_bytes(), shape()).expect("jsonl");
     assert_eq!(from_file, ev.report());
-    assert_eq!(from_file.frames, 6, "the row without ground truth is not evaluated");
+    assert_eq!(
+        from_file.frames, 6,
+        "the row without ground truth is not evaluated"
+    );
     let table = from_file.table();
     println!("{table}");
     assert!(table.contains("left") && table.contains("right") && table.contains("all"));
 
     let broken = "{\"frame\": 0, \"hands\": [{\"side\": \"right\", \"keypoints\": [[0,0,0]]}], \"ground_truth\": {\"hands\": []}}";
     let err = evaluate_jsonl(broken.as_bytes(), None).expect_err("21 keypoints");
-    assert!(err.to_string().contains("line 1") && err.to_string().contains("keypoints"), "{err}");
+    assert!(
+        err.to_string().contains("line 1") && err.to_string().contains("keypoints"),
+        "{err}"
+    );
 }

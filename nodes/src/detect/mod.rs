@@ -5,7 +5,8 @@ use sharpy_graph::Registry;
 use sharpy_hand::{CorrespondenceSpace, Side};
 use sharpy_messages::{Frame, Hands};
 use sharpy_runtime::{
-    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamSpec, Params,
+    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
+    ParamSpec, Params,
 };
 
 pub mod oracle;
@@ -69,7 +70,12 @@ struct Oracle {
 }
 
 impl Node for Oracle {
-    fn process(&mut self, _: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+    fn process(
+        &mut self,
+        _: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
         let hands = oracle::detect(frame, &self.spaces, &self.corruption, self.min_pixels);
         self.frames += 1;
@@ -85,6 +91,9 @@ impl Node for Oracle {
     }
 
     fn summary(&self) -> Option<String> {
-        Some(format!("{} detections in {} frames", self.detections, self.frames))
+        Some(format!(
+            "{} detections in {} frames",
+            self.detections, self.frames
+        ))
     }
 }

@@ -45,8 +45,12 @@ impl Rng {
     /// A stream for (seed, frame, hand).
     pub fn new(seed: u64, frame: u64, hand: u64) -> Self {
         let mut r = Rng(seed ^ 0x9E37_79B9_7F4A_7C15);
-        r.0 ^= r.next_u64().wrapping_add(frame.wrapping_mul(0xD1B5_4A32_D192_ED03));
-        r.0 ^= r.next_u64().wrapping_add(hand.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7));
+        r.0 ^= r
+            .next_u64()
+            .wrapping_add(frame.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        r.0 ^= r
+            .next_u64()
+            .wrapping_add(hand.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7));
         r
     }
     /// Next 64 random bits.
@@ -84,7 +88,12 @@ struct Crop {
 }
 
 /// The detections of one frame from its ground truth (no ground truth, or no visible hand: none).
-pub fn detect(frame: &Frame, spaces: &[(Side, CorrespondenceSpace)], c: &Corruption, min_pixels: u32) -> Vec<DetectedHand> {
+pub fn detect(
+    frame: &Frame,
+    spaces: &[(Side, CorrespondenceSpace)],
+    c: &Corruption,
+    min_pixels: u32,
+) -> Vec<DetectedHand> {
     let Some(gt) = &frame.ground_truth else {
         return Vec::new();
     };
@@ -106,7 +115,8 @@ pub fn detect(frame: &Frame, spaces: &[(Side, CorrespondenceSpace)], c: &Corrupt
             continue;
         }
         let mut rng = Rng::new(c.seed, frame.index, k as u64);
-        let margin = (c.edge_blur.ceil() as u32).max(if c.false_pixels > 0.0 { c.false_margin } else { 0 }) + 2;
+        let margin =
+            (c.edge_blur.ceil() as u32).max(if c.false_pixels > 0.0 { c.false_margin } else { 0 }) + 2;
         let b = bbox.padded(margin, w, h);
         let mut crop = Crop {
             x0: b.x0,
@@ -120,7 +130,11 @@ pub fn detect(frame: &Frame, spaces: &[(Side, CorrespondenceSpace)], c: &Corrupt
             for x in b.x0..b.x1 {
                 let on = index.get(x, y) == Some(&id);
                 crop.mask.push(if on { 1.0 } else { 0.0 });
-                crop.f.push(if on { corr.get(x, y).copied().unwrap_or([0.0; 3]) } else { [0.0; 3] });
+                crop.f.push(if on {
+                    corr.get(x, y).copied().unwrap_or([0.0; 3])
+                } else {
+                    [0.0; 3]
+                });
             }
         }
         if c.mislabel > 0.0
@@ -196,7 +210,13 @@ fn mislabel(crop: &mut Crop, space: &CorrespondenceSpace, frac: f32, rng: &mut R
         }
     }
     let hue_lo = |g: usize| if g == 0 { 0.0 } else { space.hue_bounds[g - 1] };
-    let hue_hi = |g: usize| if g + 1 == NUM_FINGERS { 1.0 } else { space.hue_bounds[g] };
+    let hue_hi = |g: usize| {
+        if g + 1 == NUM_FINGERS {
+            1.0
+        } else {
+            space.hue_bounds[g]
+        }
+    };
     for (finger, pool) in by_finger.iter().enumerate() {
         let n = (frac * pool.len() as f32).round() as usize;
         if n == 0 || pool.is_empty() {
@@ -257,7 +277,11 @@ fn blur(crop: &mut Crop, r: u32) {
                 let mut acc = [0.0f32; 4];
                 let mut n = 0.0f32;
                 for d in -r..=r {
-                    let (xx, yy) = if horizontal { (x as i64 + d, y as i64) } else { (x as i64, y as i64 + d) };
+                    let (xx, yy) = if horizontal {
+                        (x as i64 + d, y as i64)
+                    } else {
+                        (x as i64, y as i64 + d)
+                    };
                     if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
                         continue;
                     }
@@ -276,7 +300,11 @@ fn blur(crop: &mut Crop, r: u32) {
     for (i, o) in out.iter().enumerate() {
         let m = o[3];
         crop.mask[i] = m;
-        crop.f[i] = if m > 1e-6 { [o[0] / m, o[1] / m, o[2] / m] } else { [0.0; 3] };
+        crop.f[i] = if m > 1e-6 {
+            [o[0] / m, o[1] / m, o[2] / m]
+        } else {
+            [0.0; 3]
+        };
     }
 }
 
@@ -320,7 +348,15 @@ fn false_pixels(crop: &mut Crop, frac: f32, margin: u32, rng: &mut Rng) {
 
 /// The detection: the crop cut to its non-zero mask, mask quantised to 0..255.
 fn finish(crop: &Crop, side: Side) -> Option<DetectedHand> {
-    let mask = Image::from_vec(crop.w, crop.h, crop.mask.iter().map(|&m| (m.clamp(0.0, 1.0) * 255.0).round() as u8).collect()).ok()?;
+    let mask = Image::from_vec(
+        crop.w,
+        crop.h,
+        crop.mask
+            .iter()
+            .map(|&m| (m.clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect(),
+    )
+    .ok()?;
     let b = bounds(&mask, |v| v > 0)?;
     let full = BBox {
         x0: b.x0 + crop.x0,
@@ -328,7 +364,9 @@ fn finish(crop: &Crop, side: Side) -> Option<DetectedHand> {
         x1: b.x1 + crop.x0,
         y1: b.y1 + crop.y0,
     };
-    let cut_mask = Image::from_fn(b.width(), b.height(), |x, y| mask.get(x + b.x0, y + b.y0).copied().unwrap_or(0));
+    let cut_mask = Image::from_fn(b.width(), b.height(), |x, y| {
+        mask.get(x + b.x0, y + b.y0).copied().unwrap_or(0)
+    });
     let cut_f = Image::from_fn(b.width(), b.height(), |x, y| {
         let i = ((y + b.y0) * crop.w + x + b.x0) as usize;
         match (cut_mask.get(x, y), crop.f.get(i)) {

@@ -4,8 +4,8 @@
 use sharpy_graph::Registry;
 use sharpy_messages::{Frame, HandStates};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs, ParamSpec,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
+    ParamSpec, Params,
 };
 use sharpy_tracking::metrics::{EstimateSample, Evaluator, ShapeModels, TruthSample};
 use std::path::PathBuf;
@@ -46,7 +46,10 @@ struct Metrics {
 }
 
 /// The ground truth and estimates of one frame as metric samples (`None` without ground truth).
-pub fn samples(frame: &Frame, states: Option<&HandStates>) -> Option<(Vec<TruthSample>, Vec<EstimateSample>)> {
+pub fn samples(
+    frame: &Frame,
+    states: Option<&HandStates>,
+) -> Option<(Vec<TruthSample>, Vec<EstimateSample>)> {
     let gt = frame.ground_truth.as_ref()?;
     let truth = gt
         .hands

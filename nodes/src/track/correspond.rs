@@ -7,8 +7,8 @@ use sharpy_hand::npz::load_npz;
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
 use sharpy_messages::{Hands, Labelled};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
+    Outputs, ParamSpec, Params,
 };
 use sharpy_tracking::labels::{LabelStats, label_detection};
 
@@ -22,7 +22,7 @@ pub fn kind() -> NodeKind {
     NodeKind::new(
         "correspond",
         "Segment labels d(F) per mask pixel of each hand (the sets S2d); non-finite or out-of-range F is invalid",
-        |ctx, p| build(ctx, p),
+        build,
     )
     .input(InputSpec::required::<Hands>("hands", "detections with mask M and correspondence image F"))
     .output(OutputSpec::of::<Labelled>("labelled", "per hand: label image (255 invalid) and pixels per label"))
@@ -45,15 +45,16 @@ pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], Bu
         return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
     }
     let path = ctx.resolve_path(model);
-    let right =
-        load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
+    let right = load_npz(&path, Side::Right)
+        .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
     Ok([mirror(right.clone()), right])
 }
 
 /// The correspondence spaces of both sides, left first.
 pub fn load_spaces(ctx: &BuildContext, p: &Params) -> Result<[CorrespondenceSpace; 2], BuildError> {
     let [l, r] = load_models(ctx, p.str("model")?)?;
-    let space = |m: &HandModel| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    let space =
+        |m: &HandModel| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
     Ok([space(&l)?, space(&r)?])
 }
 
@@ -72,10 +73,21 @@ struct Correspond {
 }
 
 impl Node for Correspond {
-    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
         // Absence is a message: no detections in → an empty list out.
         let Some(hands) = inputs.get::<Hands>("hands")? else {
-            outputs.put("labelled", Labelled { frame: ctx.frame, hands: Vec::new() })?;
+            outputs.put(
+                "labelled",
+                Labelled {
+                    frame: ctx.frame,
+                    hands: Vec::new(),
+                },
+            )?;
             return Ok(Flow::Continue);
         };
         let mut out = Labelled {

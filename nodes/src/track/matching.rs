@@ -4,10 +4,12 @@
 use sharpy_graph::Registry;
 use sharpy_messages::{Frame, Labelled, Matches, Side};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
+    Outputs, ParamSpec, Params,
 };
-use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, MatchStats, Matcher};
+use sharpy_tracking::matching::{
+    DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, MatchStats, Matcher,
+};
 
 use super::correspond::{load_spaces, model_param};
 
@@ -39,7 +41,8 @@ pub fn kind() -> NodeKind {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let mode_name = p.str("mode")?;
-    let mode = MatchMode::from_name(mode_name).ok_or_else(|| BuildError::param("mode", format!("unknown mode {mode_name:?}")))?;
+    let mode = MatchMode::from_name(mode_name)
+        .ok_or_else(|| BuildError::param("mode", format!("unknown mode {mode_name:?}")))?;
     let cfg = MatchConfig {
         mode,
         t_depth: p.f64("t_d")? as f32,
@@ -67,7 +70,12 @@ struct Match {
 }
 
 impl Node for Match {
-    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
         let mut out = Matches {
             frame: frame.index,

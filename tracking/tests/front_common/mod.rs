@@ -71,7 +71,9 @@ pub fn scene_with(side: Side, p: HandParams) -> Scene {
     let true_labels = Image::from_fn(intr.width, intr.height, |x, y| match vis.sample(x, y) {
         Some(s) if s.triangle != NO_TRIANGLE => {
             let tri = model.faces[s.triangle as usize];
-            let k = (0..3).max_by(|&a, &b| s.bary[a].total_cmp(&s.bary[b])).unwrap_or(0);
+            let k = (0..3)
+                .max_by(|&a, &b| s.bary[a].total_cmp(&s.bary[b]))
+                .unwrap_or(0);
             labels[tri[k] as usize]
         }
         _ => 255,
@@ -137,7 +139,13 @@ pub fn truth_detection(s: &Scene) -> sharpy_messages::DetectedHand {
         side: gt.hands[0].side,
         score: 1.0,
         bbox,
-        mask: Image::from_fn(w, h, |x, y| if idx.get(x + x0, y + y0) == Some(&1) { 255 } else { 0 }),
+        mask: Image::from_fn(w, h, |x, y| {
+            if idx.get(x + x0, y + y0) == Some(&1) {
+                255
+            } else {
+                0
+            }
+        }),
         correspondence: Image::from_fn(w, h, |x, y| corr.get(x + x0, y + y0).copied().unwrap_or([0.0; 3])),
     }
 }
