@@ -2,7 +2,13 @@
 //! segment-constrained matching, initialisation (Procrustes + PCA prior) and the model fit.
 
 pub mod clinical;
+pub mod energy;
+pub mod fit;
+pub mod init;
 pub mod labels;
 pub mod matching;
 pub mod metrics;
+pub mod procrustes;
+pub mod solver;
+pub mod track_state;
 pub mod uncertainty;

@@ -1,0 +1,384 @@
+//! The refine stage's energy (paper §4): E(Ω) = ω3d·λ·E3d + ω2d·E2d + Ereg over Ω = (R, t, θ, β),
+//! evaluated with its gradient and Gauss–Newton Hessian, so LM, Adam and L-BFGS minimise one function.
+//!
+//! Formulation. Every term is a sum of (robustly weighted) squared residuals r(Ω); the evaluation
+//! returns E, ∇E = 2·Jᵀr and H = 2·JᵀJ (the Gauss–Newton Hessian; exact for the quadratic priors).
+//! LM solves with H, Adam and L-BFGS use ∇E of the same E. The model Jacobian J_v comes from
+//! `sharpy_hand::jacobian`, which holds the pose-corrective blend shapes constant (their derivative
+//! is taken as zero), so ∇E is exact up to that term.
+
+pub mod data2d;
+pub mod data3d;
+pub mod normal;
+pub mod regularizers;
+
+use crate::fit::FitError;
+use normal::NormalEquations;
+use sharpy_geometry::{Image, Intrinsics, Rasterizer};
+use sharpy_hand::jacobian::JacobianOutput;
+use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, NUM_PARAMS, SkinOutput, Skinner};
+use sharpy_messages::{BBox, Match2d, Match3d};
+
+/// How λ is computed from the Jaccard index J of the predicted and the rendered mask.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LambdaFormula {
+    /// λ = exp(J + 1), as the paper writes it (§4).
+    ExpJPlus1,
+    /// λ = exp(1 − J), as the paper's reference code computes it (default).
+    Exp1MinusJ,
+    /// λ = 1 (ablation: no mask weighting).
+    One,
+}
+
+impl LambdaFormula {
+    /// Parses `exp_j_plus_1`, `exp_1_minus_j` or `one`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "exp_j_plus_1" => Some(Self::ExpJPlus1),
+            "exp_1_minus_j" => Some(Self::Exp1MinusJ),
+            "one" => Some(Self::One),
+            _ => None,
+        }
+    }
+
+    /// λ for a Jaccard index J ∈ [0, 1].
+    pub fn lambda(self, j: f64) -> f64 {
+        match self {
+            Self::ExpJPlus1 => (j + 1.0).exp(),
+            Self::Exp1MinusJ => (1.0 - j).exp(),
+            Self::One => 1.0,
+        }
+    }
+}
+
+/// Robust loss ρ(s) applied to each 3D match's squared residual s (metres²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Robust {
+    /// ρ(s) = s (plain least squares).
+    None,
+    /// Huber with threshold δ (m): ρ(s) = s for √s ≤ δ, 2δ√s − δ² beyond.
+    Huber(f64),
+    /// Geman–McClure with scale σ (m): ρ(s) = σ²·s / (s + σ²).
+    GemanMcClure(f64),
+}
+
+impl Robust {
+    /// Parses `none`, `huber` or `geman_mcclure` with the scale `c` (m).
+    pub fn parse(s: &str, c: f64) -> Option<Self> {
+        match s {
+            "none" => Some(Self::None),
+            "huber" => Some(Self::Huber(c)),
+            "geman_mcclure" => Some(Self::GemanMcClure(c)),
+            _ => None,
+        }
+    }
+
+    /// ρ(s).
+    pub fn rho(self, s: f64) -> f64 {
+        match self {
+            Self::None => s,
+            Self::Huber(d) if s > d * d => 2.0 * d * s.sqrt() - d * d,
+            Self::Huber(_) => s,
+            Self::GemanMcClure(c) => c * c * s / (s + c * c),
+        }
+    }
+
+    /// ρ'(s): the IRLS weight, so that ∇ρ(s) = ρ'(s)·∇s exactly.
+    pub fn weight(self, s: f64) -> f64 {
+        match self {
+            Self::None => 1.0,
+            Self::Huber(d) if s > d * d => d / s.sqrt(),
+            Self::Huber(_) => 1.0,
+            Self::GemanMcClure(c) => {
+                let c2 = c * c;
+                c2 * c2 / ((s + c2) * (s + c2))
+            }
+        }
+    }
+}
+
+/// Weights of the temporal term Σ w·‖x − x_prev‖² per parameter group (DESIGN.md reference).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TemporalWeights {
+    /// Translation (per m²), reference 1e-4.
+    pub trans: f64,
+    /// Global rotation (per rad²), reference 1e-4.
+    pub rot: f64,
+    /// Anatomical pose θ (per rad²), reference 1e-3.
+    pub pose: f64,
+    /// Shape β against the sequence's accumulated estimate, reference 0.01 (scaled by confidence).
+    pub shape: f64,
+}
+
+impl Default for TemporalWeights {
+    fn default() -> Self {
+        Self {
+            trans: 1e-4,
+            rot: 1e-4,
+            pose: 1e-3,
+            shape: 0.01,
+        }
+    }
+}
+
+/// The weights and switches of the energy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnergyConfig {
+    /// ω3d (reference 7.5).
+    pub w3d: f64,
+    /// ω2d (reference 0.01).
+    pub w2d: f64,
+    /// λ from the Jaccard index.
+    pub lambda: LambdaFormula,
+    /// Mix of E3d: 0 = point-to-point only, 1 = point-to-plane only.
+    pub point_to_plane: f64,
+    /// Robust loss on each 3D match.
+    pub robust: Robust,
+    /// Shape prior weight on ‖β‖² (reference 0.01).
+    pub shape_prior: f64,
+    /// Weight of the quadratic penalty outside the anatomical limits (per rad²).
+    pub limits: f64,
+    /// Temporal weights (used only where a reference is given).
+    pub temporal: TemporalWeights,
+    /// Whether E2d is evaluated (false: the "no E2d" ablation).
+    pub e2d: bool,
+}
+
+impl Default for EnergyConfig {
+    fn default() -> Self {
+        Self {
+            w3d: 7.5,
+            w2d: 0.01,
+            lambda: LambdaFormula::Exp1MinusJ,
+            point_to_plane: 0.5,
+            robust: Robust::Huber(0.01),
+            shape_prior: 0.01,
+            limits: 10.0,
+            temporal: TemporalWeights::default(),
+            e2d: true,
+        }
+    }
+}
+
+/// What the regularisers pull towards: the previous frame's estimate (temporal term) and the
+/// sequence's accumulated shape.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Reference {
+    /// Previous frame's Ω, when the hand was tracked there (R, t and θ temporal terms).
+    pub previous: Option<HandParams>,
+    /// Accumulated shape estimate and its weight multiplier (β temporal term).
+    pub shape: Option<([f64; 10], f64)>,
+}
+
+/// A hand model prepared for fitting: skinner, triangles, per-vertex correspondence colours c(v).
+#[derive(Clone, Debug)]
+pub struct HandContext {
+    /// Fast skinning with exact Jacobians.
+    pub skinner: Skinner,
+    /// Triangles of the mesh.
+    pub faces: Vec<[u32; 3]>,
+    /// c(v) per vertex, the attribute rendered for E2d.
+    pub colors: Vec<[f64; 3]>,
+    /// Segment label d(c(v)) per vertex.
+    pub labels: Vec<u8>,
+}
+
+impl HandContext {
+    /// Prepares a model; fails if its arrays do not fit or its correspondence space is degenerate.
+    pub fn new(model: &HandModel) -> Result<Self, FitError> {
+        let skinner = Skinner::new(model).map_err(|e| FitError::Model(e.to_string()))?;
+        let space = CorrespondenceSpace::new(model).map_err(|e| FitError::Model(e.to_string()))?;
+        Ok(Self {
+            skinner,
+            faces: model.faces.clone(),
+            colors: space.colors().iter().map(|c| c.map(f64::from)).collect(),
+            labels: space.vertex_labels().to_vec(),
+        })
+    }
+
+    /// Number of vertices.
+    pub fn num_vertices(&self) -> usize {
+        self.colors.len()
+    }
+}
+
+/// One frame's observations of one hand.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameData<'a> {
+    /// 3D correspondences C3d.
+    pub c3d: &'a [Match3d],
+    /// Which of `c3d` take part (the t_3d filter of the second stage turns some off).
+    pub active: &'a [bool],
+    /// 2D correspondences C2d (pixels with a predicted F).
+    pub c2d: &'a [Match2d],
+    /// Camera intrinsics (needed for E2d and the Jaccard index).
+    pub intrinsics: Option<&'a Intrinsics>,
+    /// Predicted hand mask M (a crop at the box), for the Jaccard index.
+    pub mask: Option<(&'a Image<u8>, BBox)>,
+}
+
+/// What `evaluate` computes besides E.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Derivatives {
+    /// E only.
+    None,
+    /// E and ∇E.
+    Gradient,
+    /// E, ∇E and the Gauss–Newton Hessian.
+    GaussNewton,
+}
+
+/// The parts of E at one Ω (each already weighted as it enters E).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Terms {
+    /// ω3d·λ·E3d.
+    pub e3d: f64,
+    /// ω2d·E2d.
+    pub e2d: f64,
+    /// Shape prior + anatomical limits + temporal term.
+    pub reg: f64,
+    /// Active 3D matches.
+    pub n3d: usize,
+    /// C2d pixels covered by the rendered model (the ones with an E2d residual).
+    pub n2d: usize,
+}
+
+/// E with (optionally) its gradient and Gauss–Newton Hessian.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// E(Ω).
+    pub energy: f64,
+    /// The weighted terms.
+    pub terms: Terms,
+    /// ∇E (zeros when not requested).
+    pub gradient: [f64; NUM_PARAMS],
+    /// 2·JᵀJ (row-major 39×39; empty when not requested).
+    pub hessian: Vec<f64>,
+}
+
+/// Reusable buffers of an evaluation (no allocation once sizes settle).
+#[derive(Debug, Default)]
+pub struct Workspace {
+    pub(crate) skin: SkinOutput,
+    pub(crate) jac: JacobianOutput,
+    pub(crate) raster: Rasterizer,
+    pub(crate) verts32: Vec<[f32; 3]>,
+    /// Vertex → row in `jac.vertex_jac` (u32::MAX: none).
+    pub(crate) slot: Vec<u32>,
+    pub(crate) ids: Vec<u32>,
+    pub(crate) per_vertex: data3d::PerVertex,
+    pub(crate) coverage: Vec<data2d::Covered>,
+    pub(crate) normal: NormalEquations,
+}
+
+/// The energy of one hand in one frame at one stage (λ fixed for the stage).
+#[derive(Clone, Copy, Debug)]
+pub struct Energy<'a> {
+    /// The model.
+    pub ctx: &'a HandContext,
+    /// Weights and switches.
+    pub cfg: &'a EnergyConfig,
+    /// Observations.
+    pub data: FrameData<'a>,
+    /// Temporal and shape references.
+    pub reference: &'a Reference,
+    /// λ of this stage (from the Jaccard index at the stage's start).
+    pub lambda: f64,
+}
+
+impl Energy<'_> {
+    /// Whether E2d takes part (switched on, intrinsics known, pixels given).
+    pub fn uses_e2d(&self) -> bool {
+        self.cfg.e2d && self.cfg.w2d > 0.0 && self.data.intrinsics.is_some() && !self.data.c2d.is_empty()
+    }
+
+    /// E(Ω) and the requested derivatives (module doc: E = Σ ρ(r²), ∇E = 2Jᵀr, H = 2JᵀJ).
+    pub fn evaluate(
+        &self,
+        x: &HandParams,
+        want: Derivatives,
+        ws: &mut Workspace,
+    ) -> Result<Evaluation, FitError> {
+        let e2d = self.uses_e2d();
+        let derivs = want != Derivatives::None;
+        self.pose(x, derivs, e2d, ws)?;
+        let mut ev = Evaluation {
+            energy: 0.0,
+            terms: Terms::default(),
+            gradient: [0.0; NUM_PARAMS],
+            hessian: Vec::new(),
+        };
+        ws.normal.reset(want == Derivatives::GaussNewton);
+        // ω3d·λ·E3d over the active C3d (§4, point-to-point + point-to-plane).
+        let w3 = self.cfg.w3d * self.lambda;
+        let (e3, n3) = data3d::accumulate(self, w3, derivs, ws);
+        ev.terms.e3d = w3 * e3;
+        ev.terms.n3d = n3;
+        // ω2d·E2d over the C2d pixels the rendered model covers (§4).
+        if let (true, Some(intr)) = (e2d, self.data.intrinsics) {
+            let (e2, n2) = data2d::accumulate_covered(self, intr, self.cfg.w2d, derivs, ws);
+            ev.terms.e2d = self.cfg.w2d * e2;
+            ev.terms.n2d = n2;
+        }
+        if derivs {
+            ev.gradient = ws.normal.gradient;
+        }
+        // Ereg: shape prior, anatomical limits, temporal smoothness.
+        ev.terms.reg = regularizers::accumulate(
+            self.cfg,
+            self.reference,
+            x,
+            derivs,
+            &mut ev.gradient,
+            &mut ws.normal,
+        );
+        ev.energy = ev.terms.e3d + ev.terms.e2d + ev.terms.reg;
+        if want == Derivatives::GaussNewton {
+            ev.hessian = ws.normal.hessian();
+        }
+        if !ev.energy.is_finite() {
+            return Err(FitError::NonFinite);
+        }
+        Ok(ev)
+    }
+
+    /// Poses the model at Ω; for E2d renders it and finds the covered C2d pixels; with
+    /// derivatives, also the Jacobians of the vertices the terms use (matched vertices and the
+    /// corners of covered triangles).
+    fn pose(&self, x: &HandParams, derivs: bool, e2d: bool, ws: &mut Workspace) -> Result<(), FitError> {
+        let s = &self.ctx.skinner;
+        let n = s.num_vertices();
+        s.forward_hand(x, &mut ws.skin)
+            .map_err(|e| FitError::Model(e.to_string()))?;
+        if let (true, Some(intr)) = (e2d, self.data.intrinsics) {
+            data2d::render(self, intr, ws)?;
+            data2d::coverage(self, ws);
+        }
+        if !derivs {
+            return Ok(());
+        }
+        ws.slot.clear();
+        ws.slot.resize(n, u32::MAX);
+        ws.ids.clear();
+        let need = |v: usize, ws: &mut Workspace| {
+            if v < n && ws.slot[v] == u32::MAX {
+                ws.slot[v] = ws.ids.len() as u32;
+                ws.ids.push(v as u32);
+            }
+        };
+        for (m, _) in self.data.c3d.iter().zip(self.data.active).filter(|(_, a)| **a) {
+            need(m.vertex as usize, ws);
+        }
+        if e2d {
+            for k in 0..ws.coverage.len() {
+                if let Some(tri) = self.ctx.faces.get(ws.coverage[k].triangle as usize) {
+                    tri.iter().for_each(|&v| need(v as usize, ws));
+                }
+            }
+        }
+        // Re-runs the forward pass of the same Ω (bit-identical) with the Jacobians of `ids`.
+        s.jacobian_for(x, &ws.ids, &mut ws.skin, &mut ws.jac)
+            .map_err(|e| FitError::Model(e.to_string()))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,385 @@
+//! One frame's model fit for one hand (the refine stage, paper §4): a two-stage schedule with the
+//! t_3d filter between the stages, λ from the Jaccard index, the solver, and the tracking-lost check.
+//!
+//! Schedule: stage 1 minimises E over all of C3d for half of the iterations, without E2d unless
+//! `e2d_in_first_stage` (a coarse, cheap alignment: E2d only helps near the solution, where the
+//! rendered and predicted silhouettes overlap); then pairs with |z_p − z_v| > t_3d on the current
+//! model are dropped (the paper's third filter, §3.2) and λ is recomputed; stage 2 runs the full
+//! energy for the remaining iterations. Anytime: each stage returns the best point it
+//! evaluated; an optional wall-clock budget ends the fit early (off by default: it breaks
+//! bit-determinism). Parameters whose joints have too few matches are frozen at their start value
+//! ("joints without correspondences keep their previous value").
+
+use crate::energy::{
+    Derivatives, Energy, EnergyConfig, Evaluation, FrameData, HandContext, Reference, Terms, Workspace,
+};
+use crate::procrustes::ProcrustesError;
+use crate::solver::{self, Budget, Objective, Settings, SolverKind, Stop};
+use sharpy_hand::anatomical::ANATOMICAL_JOINT;
+use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA};
+use sharpy_hand::segments::label_joint;
+use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_JOINTS, NUM_PARAMS, PARENTS};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Why a fit could not be computed (as opposed to a fit that is judged lost).
+#[derive(Debug, Error, PartialEq)]
+pub enum FitError {
+    /// The hand model is unusable (arrays, anatomical axes).
+    #[error("hand model: {0}")]
+    Model(String),
+    /// Rendering the model for E2d failed (bad intrinsics).
+    #[error("rendering the model for E2d: {0}")]
+    Render(String),
+    /// The energy became NaN or infinite.
+    #[error("the energy is not finite")]
+    NonFinite,
+    /// A solver got a start point of the wrong size.
+    #[error("solver: start point has {got} values, the objective {expected}")]
+    Dimension {
+        /// The objective's dimension.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+    /// The rigid initialisation failed.
+    #[error(transparent)]
+    Procrustes(#[from] ProcrustesError),
+}
+
+/// When a fit is declared lost (the next frame re-initialises).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LostConfig {
+    /// Fewer active 3D matches than this after the t_3d filter.
+    pub min_matches: usize,
+    /// Root-mean-square point-to-point distance of the active matches above this (m).
+    pub max_rms: f64,
+    /// Fraction of C3d kept by the t_3d filter below this.
+    pub min_inlier_ratio: f64,
+    /// Any |β_k| above this (a degenerate shape).
+    pub max_beta: f64,
+}
+
+impl Default for LostConfig {
+    fn default() -> Self {
+        Self {
+            min_matches: 30,
+            max_rms: 0.02,
+            min_inlier_ratio: 0.3,
+            max_beta: 5.0,
+        }
+    }
+}
+
+/// Why a fit was declared lost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LostReason {
+    /// Too few active matches.
+    TooFewMatches(usize),
+    /// The mean residual is too high (RMS, m).
+    HighResidual(f64),
+    /// The t_3d filter dropped too many matches (kept fraction).
+    FewInliers(f64),
+    /// Non-finite values, the hand behind the camera, or an extreme shape.
+    Degenerate,
+}
+
+/// Settings of a fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// The energy's weights.
+    pub energy: EnergyConfig,
+    /// Which optimiser.
+    pub solver: SolverKind,
+    /// Its tolerances.
+    pub settings: Settings,
+    /// Iterations over both stages; 0 = the solver's default for the first/later frames.
+    pub max_iterations: usize,
+    /// The t_3d filter between the stages (m); 0 disables it (one stage).
+    pub t_3d: f64,
+    /// A θ parameter is frozen when its joint's subtree has fewer matches than this.
+    pub min_segment_matches: usize,
+    /// Whether β is optimised this frame (the shape estimator decides).
+    pub update_shape: bool,
+    /// Whether stage 1 includes E2d (default: stage 2 only).
+    pub e2d_in_first_stage: bool,
+    /// Optional wall-clock budget for the whole fit.
+    pub budget: Option<Duration>,
+    /// The tracking-lost thresholds.
+    pub lost: LostConfig,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        Self {
+            energy: EnergyConfig::default(),
+            solver: SolverKind::Lm,
+            settings: Settings::default(),
+            max_iterations: 0,
+            t_3d: 0.1,
+            min_segment_matches: 5,
+            update_shape: true,
+            e2d_in_first_stage: false,
+            budget: None,
+            lost: LostConfig::default(),
+        }
+    }
+}
+
+/// The observations and start of one fit.
+#[derive(Clone, Copy, Debug)]
+pub struct FitInput<'a> {
+    /// Observations (its `active` is ignored: the fit manages the t_3d filter itself).
+    pub data: FrameData<'a>,
+    /// Start point (the initialise stage's output).
+    pub start: HandParams,
+    /// Temporal and shape references.
+    pub reference: Reference,
+    /// Whether this is the hand's first frame (selects the solver's first-frame iterations).
+    pub first_frame: bool,
+}
+
+/// The outcome of a fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitResult {
+    /// The best Ω found.
+    pub params: HandParams,
+    /// E at `params` (stage 2's energy).
+    pub energy: f64,
+    /// Its terms.
+    pub terms: Terms,
+    /// Solver iterations over both stages.
+    pub iterations: usize,
+    /// Energy evaluations over both stages.
+    pub evaluations: usize,
+    /// Active 3D matches after the t_3d filter.
+    pub num_matches: usize,
+    /// RMS point-to-point distance of the active matches at `params` (m).
+    pub rms: f64,
+    /// Jaccard index at the start of stage 2 (when a mask was given).
+    pub jaccard: Option<f64>,
+    /// λ of stage 2.
+    pub lambda: f64,
+    /// How the last stage stopped.
+    pub stop: Stop,
+    /// Set when the fit fails its checks.
+    pub lost: Option<LostReason>,
+}
+
+/// E over Ω with some parameters frozen: their gradient is zeroed and their Hessian row/column
+/// replaced by the identity, so every solver leaves them where they start.
+pub(crate) struct OmegaObjective<'e, 'w> {
+    pub energy: Energy<'e>,
+    pub ws: &'w mut Workspace,
+    pub free: [bool; NUM_PARAMS],
+}
+
+impl Objective for OmegaObjective<'_, '_> {
+    fn dim(&self) -> usize {
+        NUM_PARAMS
+    }
+
+    fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<solver::Eval, FitError> {
+        let p = HandParams::from_vector(x).map_err(|_| FitError::NonFinite)?;
+        let ev: Evaluation = self.energy.evaluate(&p, want, self.ws)?;
+        let mut gradient = Vec::new();
+        let mut hessian = ev.hessian;
+        if want != Derivatives::None {
+            gradient = ev.gradient.to_vec();
+            for (i, free) in self.free.iter().enumerate() {
+                if !free {
+                    gradient[i] = 0.0;
+                    if !hessian.is_empty() {
+                        for k in 0..NUM_PARAMS {
+                            hessian[i * NUM_PARAMS + k] = 0.0;
+                            hessian[k * NUM_PARAMS + i] = 0.0;
+                        }
+                        hessian[i * NUM_PARAMS + i] = 1.0;
+                    }
+                }
+            }
+        }
+        Ok(solver::Eval {
+            energy: ev.energy,
+            gradient,
+            hessian,
+        })
+    }
+}
+
+/// Which parameters may move: R, t always; θ_i when the subtree of its joint has at least
+/// `min` active matches (by the matched vertex's segment); β when `update_shape`.
+pub fn free_parameters(
+    ctx: &HandContext,
+    data: &FrameData<'_>,
+    min: usize,
+    update_shape: bool,
+) -> [bool; NUM_PARAMS] {
+    let mut count = [0usize; NUM_JOINTS];
+    for (m, _) in data.c3d.iter().zip(data.active).filter(|(_, a)| **a) {
+        let Some(j) = ctx.labels.get(m.vertex as usize).and_then(|&l| label_joint(l)) else {
+            continue;
+        };
+        // A match on a segment constrains its joint and every joint above it.
+        let mut k = j as i32;
+        while k >= 0 {
+            count[k as usize] += 1;
+            k = PARENTS[k as usize];
+        }
+    }
+    let mut free = [true; NUM_PARAMS];
+    for i in 0..NUM_ANATOMICAL {
+        free[PARAM_THETA + i] = count[ANATOMICAL_JOINT[i]] >= min;
+    }
+    for f in free.iter_mut().skip(PARAM_BETA) {
+        *f = update_shape;
+    }
+    free
+}
+
+/// The t_3d filter (§3.2): keeps pairs with |z_p − z_v| ≤ t_3d on the posed model in `ws.skin`.
+fn filter_depth(data: &FrameData<'_>, vertices: &[[f64; 3]], t_3d: f64) -> Vec<bool> {
+    data.c3d
+        .iter()
+        .map(|m| {
+            vertices
+                .get(m.vertex as usize)
+                .is_some_and(|v| (m.point[2] as f64 - v[2]).abs() <= t_3d)
+        })
+        .collect()
+}
+
+/// RMS point-to-point distance of the active pairs on the posed model.
+fn rms(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for (m, _) in data.c3d.iter().zip(active).filter(|(_, a)| **a) {
+        if let Some(v) = vertices.get(m.vertex as usize) {
+            s += (0..3).map(|k| (v[k] - m.point[k] as f64).powi(2)).sum::<f64>();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::INFINITY
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// λ at x: the formula applied to the Jaccard index; 1 without a mask or intrinsics.
+fn stage_lambda(e: &Energy<'_>, x: &HandParams, ws: &mut Workspace) -> Result<(f64, Option<f64>), FitError> {
+    let j = e.jaccard(x, ws)?;
+    Ok((j.map_or(1.0, |j| e.cfg.lambda.lambda(j)), j))
+}
+
+/// Fits Ω to one hand's observations (module doc for the schedule).
+pub fn fit(
+    ctx: &HandContext,
+    input: &FitInput<'_>,
+    cfg: &FitConfig,
+    ws: &mut Workspace,
+) -> Result<FitResult, FitError> {
+    let started = Instant::now();
+    let deadline = cfg.budget.map(|b| started + b);
+    let (first, later) = cfg.solver.default_iterations();
+    let total = match cfg.max_iterations {
+        0 if input.first_frame => first,
+        0 => later,
+        n => n,
+    };
+    let two_stages = cfg.t_3d > 0.0 && total >= 2;
+    let stage1 = if two_stages { (total / 2).max(1) } else { total };
+    let all = vec![true; input.data.c3d.len()];
+    let mut data = FrameData {
+        active: &all,
+        ..input.data
+    };
+    let mut x = input.start;
+    let (mut iterations, mut evaluations) = (0, 0);
+
+    // Stage 1: all of C3d.
+    fn energy<'a>(
+        ctx: &'a HandContext,
+        cfg: &'a EnergyConfig,
+        input: &'a FitInput<'a>,
+        data: FrameData<'a>,
+        lambda: f64,
+    ) -> Energy<'a> {
+        Energy {
+            ctx,
+            cfg,
+            data,
+            reference: &input.reference,
+            lambda,
+        }
+    }
+    let full = &cfg.energy;
+    let coarse = &EnergyConfig {
+        e2d: cfg.energy.e2d && (cfg.e2d_in_first_stage || !two_stages),
+        ..cfg.energy
+    };
+    let (lambda1, mut jaccard) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
+    let mut lambda = lambda1;
+    let free = free_parameters(ctx, &data, cfg.min_segment_matches, cfg.update_shape);
+    let run = |e: Energy<'_>, x: &HandParams, iters: usize, ws: &mut Workspace| {
+        let mut obj = OmegaObjective { energy: e, ws, free };
+        let budget = Budget {
+            max_iterations: iters,
+            deadline,
+        };
+        solver::solve(cfg.solver, &mut obj, &x.to_vector(), budget, &cfg.settings)
+    };
+    let mut report = run(energy(ctx, coarse, input, data, lambda), &x, stage1, ws)?;
+    iterations += report.iterations;
+    evaluations += report.evaluations;
+    x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
+
+    // Stage 2: the t_3d filter on the current model, λ again, the remaining iterations.
+    let filtered;
+    if two_stages {
+        ctx.skinner
+            .forward_hand(&x, &mut ws.skin)
+            .map_err(|e| FitError::Model(e.to_string()))?;
+        filtered = filter_depth(&data, &ws.skin.vertices, cfg.t_3d);
+        data.active = &filtered;
+        let (l2, j2) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
+        (lambda, jaccard) = (l2, j2);
+        if report.stop != Stop::Deadline {
+            report = run(energy(ctx, full, input, data, lambda), &x, total - stage1, ws)?;
+            iterations += report.iterations;
+            evaluations += report.evaluations;
+            x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
+        }
+    }
+
+    // The final state: terms at the best point, and the lost checks.
+    let final_ev = energy(ctx, full, input, data, lambda).evaluate(&x, Derivatives::None, ws)?;
+    let kept = data.active.iter().filter(|a| **a).count();
+    let residual = rms(&data, data.active, &ws.skin.vertices);
+    let wrist_z = ws.skin.joints[0][2];
+    let lost = if !(wrist_z > 0.0) || x.betas.iter().any(|b| b.abs() > cfg.lost.max_beta) {
+        Some(LostReason::Degenerate)
+    } else if kept < cfg.lost.min_matches {
+        Some(LostReason::TooFewMatches(kept))
+    } else if (kept as f64) < cfg.lost.min_inlier_ratio * input.data.c3d.len() as f64 {
+        Some(LostReason::FewInliers(
+            kept as f64 / input.data.c3d.len().max(1) as f64,
+        ))
+    } else if residual > cfg.lost.max_rms {
+        Some(LostReason::HighResidual(residual))
+    } else {
+        None
+    };
+    Ok(FitResult {
+        params: x,
+        energy: final_ev.energy,
+        terms: final_ev.terms,
+        iterations,
+        evaluations,
+        num_matches: kept,
+        rms: residual,
+        jaccard,
+        lambda,
+        stop: report.stop,
+        lost,
+    })
+}
