@@ -138,4 +138,29 @@ fn node_kind_runs_as_a_source_and_ends() {
     let params = Params::resolve(&kind.params, given).expect("params");
     let err = (kind.factory)(&ctx, &params).err().expect("error");
     assert!(err.to_string().contains("mano.npz"), "{err}");
+    // A MANO-format file (here: the built-in hand saved as .npz) loads and renders.
+    let path = std::env::temp_dir().join(format!("sharpy-synth-model-{}.npz", std::process::id()));
+    sharpy_hand::npz::save_npz(
+        &sharpy_hand::builtin::builtin_hand(sharpy_hand::Side::Right),
+        &path,
+    )
+    .expect("save");
+    let mut given = std::collections::BTreeMap::new();
+    given.insert("model".to_string(), ParamValue::Str(path.display().to_string()));
+    given.insert("width".to_string(), ParamValue::Int(64));
+    given.insert("height".to_string(), ParamValue::Int(48));
+    let params = Params::resolve(&kind.params, given).expect("params");
+    let mut node = (kind.factory)(&ctx, &params).expect("build with a model file");
+    let mut out = Outputs::for_specs(&kind.outputs);
+    node.process(
+        &FrameContext {
+            frame: 0,
+            node_id: "src",
+        },
+        &Inputs::from_parts(&[], vec![]),
+        &mut out,
+    )
+    .expect("process");
+    assert!(out.get::<sharpy_messages::Frame>("frame").is_some());
+    let _ = std::fs::remove_file(&path);
 }

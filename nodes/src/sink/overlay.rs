@@ -8,7 +8,7 @@ use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, Shad
 use sharpy_graph::Registry;
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::segments::label_color;
-use sharpy_hand::{CorrespondenceSpace, ManoParams, Side, Skinner};
+use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -34,6 +34,11 @@ pub fn kind() -> NodeKind {
     .param(ParamSpec::int("every", 1, 1, 1_000_000, "frames", "write every N-th frame"))
     .param(ParamSpec::string("prefix", "overlay", "sub-folder of the output folder for the PNGs"))
     .param(ParamSpec::float("opacity", 0.55, 0.0, 1.0, "", "opacity of the mesh over the image"))
+    .param(ParamSpec::path(
+        "model",
+        Some("builtin"),
+        "hand model of the drawn meshes: `builtin` or a MANO-format .npz (right; left mirrored)",
+    ))
 }
 
 /// Skin-ish colour of a trusted segment (linear 0–1).
@@ -54,8 +59,7 @@ struct SideModel {
 }
 
 impl SideModel {
-    fn builtin(side: Side) -> Result<Self, String> {
-        let model = builtin_hand(side);
+    fn new(model: HandModel) -> Result<Self, String> {
         let space = CorrespondenceSpace::new(&model).map_err(|e| e.to_string())?;
         let labels = space.vertex_labels();
         let tri_labels = model
@@ -86,6 +90,8 @@ pub struct Overlay {
     dir: PathBuf,
     every: u64,
     opacity: f32,
+    /// A loaded right-hand model (`None`: the built-in hands).
+    loaded: Option<HandModel>,
     left: Option<SideModel>,
     right: Option<SideModel>,
     raster: Rasterizer,
@@ -102,7 +108,14 @@ impl Overlay {
                 "must stay inside the output folder (no `..`)",
             ));
         }
+        let model = params.str("model")?;
+        let loaded = if model == "builtin" || model.is_empty() {
+            None
+        } else {
+            Some(crate::source::synthetic::load_model(&ctx.resolve_path(model))?)
+        };
         Ok(Overlay {
+            loaded,
             dir: ctx.out_path(prefix),
             every: params.usize("every")?.max(1) as u64,
             opacity: params.f64("opacity")? as f32,
@@ -124,7 +137,12 @@ impl Overlay {
             Side::Right => &mut self.right,
         };
         if slot.is_none() {
-            *slot = Some(SideModel::builtin(side).map_err(|e| NodeError::new(format!("hand model: {e}")))?);
+            let model = match (&self.loaded, side) {
+                (None, _) => builtin_hand(side),
+                (Some(m), Side::Right) => m.clone(),
+                (Some(m), Side::Left) => sharpy_hand::builtin::mirror(m.clone()),
+            };
+            *slot = Some(SideModel::new(model).map_err(|e| NodeError::new(format!("hand model: {e}")))?);
         }
         slot.as_ref()
             .ok_or_else(|| NodeError::new("hand model unavailable"))

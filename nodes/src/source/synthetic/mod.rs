@@ -220,16 +220,10 @@ pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError
         .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))
 }
 
-/// Reads a MANO-format `.npz`. The hand crate has no file loader yet, so only the built-in model
-/// is available; the error says so rather than silently using the built-in hand.
-fn load_model(path: &std::path::Path) -> Result<sharpy_hand::HandModel, BuildError> {
-    Err(BuildError::param(
-        "model",
-        format!(
-            "{}: loading MANO-format files is not available in this build yet; use `builtin`",
-            path.display()
-        ),
-    ))
+/// Reads a MANO-format `.npz` (a right hand); errors name the file and the array.
+pub fn load_model(path: &std::path::Path) -> Result<sharpy_hand::HandModel, BuildError> {
+    sharpy_hand::npz::load_npz(path, sharpy_hand::Side::Right)
+        .map_err(|e| BuildError::param("model", e.to_string()))
 }
 
 /// The source node.
