@@ -8,7 +8,7 @@
 
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
-use sharpy_geometry::{Image, Intrinsics, normals_from_points};
+use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::CorrespondenceSpace;
 use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, NUM_SEGMENTS};
 use thiserror::Error;
@@ -263,30 +263,17 @@ impl Matcher {
 
         let stride = self.grid_stride(hand, cfg);
         stats.stride = stride;
-        let points = crop_points(
-            depth,
-            intr,
-            b.x0.saturating_sub(1),
-            b.y0.saturating_sub(1),
-            b.x1 + 1,
-            b.y1 + 1,
-        );
-        let (px0, py0) = (b.x0.saturating_sub(1), b.y0.saturating_sub(1));
-        let normals = normals_from_points(&points);
+        let cam = Backproject::new(depth, intr);
         let mut c3d = Vec::new();
         for v in (first_on_grid(b.y0, stride)..b.y1).step_by(stride as usize) {
             for u in (first_on_grid(b.x0, stride)..b.x1).step_by(stride as usize) {
                 let Some(label) = labelled(u, v) else { continue };
                 stats.candidates += 1;
-                let (Some(&p), Some(&n)) = (points.get(u - px0, v - py0), normals.get(u - px0, v - py0))
-                else {
+                let Some(p) = cam.point(u as i64, v as i64) else {
                     stats.no_depth += 1;
                     continue;
                 };
-                if !p[2].is_finite() {
-                    stats.no_depth += 1;
-                    continue;
-                }
+                let n = cam.normal(u as i64, v as i64, p);
                 if (p[2] - median_depth).abs() > cfg.t_depth {
                     stats.depth_gate += 1;
                     continue;
@@ -403,21 +390,77 @@ fn median_mm(zs: &mut [u16]) -> Option<f32> {
     Some(*m as f32)
 }
 
-/// Camera-frame points (m) of the depth pixels in `x0..x1 × y0..y1` (clipped to the image), NaN
-/// where depth is missing: the input of the 4-neighbour normals, one pixel wider than the box so
-/// the box's own border pixels get normals.
-fn crop_points(depth: &Image<u16>, intr: &Intrinsics, x0: u32, y0: u32, x1: u32, y1: u32) -> Image<[f32; 3]> {
-    let (x1, y1) = (x1.min(depth.width()), y1.min(depth.height()));
-    let (fx, fy) = (1.0 / intr.fx as f32, 1.0 / intr.fy as f32);
-    let (cx, cy) = (intr.cx as f32, intr.cy as f32);
-    Image::from_fn(x1.saturating_sub(x0), y1.saturating_sub(y0), |x, y| {
-        let (u, v) = (x + x0, y + y0);
-        match depth.get(u, v).copied().filter(|&d| d != 0) {
-            Some(d) => {
-                let z = d as f32 * 1e-3;
-                [(u as f32 - cx) * z * fx, (v as f32 - cy) * z * fy, z]
-            }
-            None => [f32::NAN; 3],
+/// Back-projection of single depth pixels: only the C3d grid pixels and their 4-neighbours are
+/// touched, not the whole box (a third of the stage's time at stride 3 otherwise).
+struct Backproject<'a> {
+    depth: &'a Image<u16>,
+    inv_fx: f32,
+    inv_fy: f32,
+    cx: f32,
+    cy: f32,
+}
+
+impl<'a> Backproject<'a> {
+    fn new(depth: &'a Image<u16>, intr: &Intrinsics) -> Self {
+        Backproject {
+            depth,
+            inv_fx: 1.0 / intr.fx as f32,
+            inv_fy: 1.0 / intr.fy as f32,
+            cx: intr.cx as f32,
+            cy: intr.cy as f32,
         }
-    })
+    }
+
+    /// The camera-frame point (m) of pixel (u, v); `None` outside the image or without depth.
+    fn point(&self, u: i64, v: i64) -> Option<[f32; 3]> {
+        let (uu, vv) = (u32::try_from(u).ok()?, u32::try_from(v).ok()?);
+        let d = *self.depth.get(uu, vv)?;
+        (d != 0).then(|| {
+            let z = d as f32 * 1e-3;
+            [
+                (u as f32 - self.cx) * z * self.inv_fx,
+                (v as f32 - self.cy) * z * self.inv_fy,
+                z,
+            ]
+        })
+    }
+
+    /// The unit normal at pixel (u, v) with point `c`, exactly as
+    /// [`sharpy_geometry::normals_from_points`] computes it: `(P(u+1,v) − P(u−1,v)) × (P(u,v+1) −
+    /// P(u,v−1))`, facing the camera; `[0; 3]` where a 4-neighbour is missing or at the image border.
+    fn normal(&self, u: i64, v: i64, c: [f32; 3]) -> [f32; 3] {
+        let (w, h) = (self.depth.width() as i64, self.depth.height() as i64);
+        if u == 0 || v == 0 || u + 1 >= w || v + 1 >= h {
+            return [0.0; 3];
+        }
+        let (Some(l), Some(r), Some(t), Some(b)) = (
+            self.point(u - 1, v),
+            self.point(u + 1, v),
+            self.point(u, v - 1),
+            self.point(u, v + 1),
+        ) else {
+            return [0.0; 3];
+        };
+        let (a, d) = (sub(r, l), sub(b, t));
+        let n = [
+            a[1] * d[2] - a[2] * d[1],
+            a[2] * d[0] - a[0] * d[2],
+            a[0] * d[1] - a[1] * d[0],
+        ];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        if len <= 0.0 || !len.is_finite() {
+            return [0.0; 3];
+        }
+        // Orient towards the camera: the viewing ray to the pixel is +c.
+        let s = if n[0] * c[0] + n[1] * c[1] + n[2] * c[2] > 0.0 {
+            -1.0 / len
+        } else {
+            1.0 / len
+        };
+        n.map(|x| x * s)
+    }
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }

@@ -238,3 +238,20 @@ fn bad_inputs_are_errors() {
     };
     assert!(m.match_hand(&lab, &depth, &intr, &one(1)).is_err());
 }
+
+#[test]
+fn normals_are_the_geometry_crates_4_neighbour_normals() {
+    let s = scene(Side::Right);
+    let (lab, _) = label_detection(&s.space, &truth_detection(&s)).expect("labels");
+    let m = Matcher::new(&s.space, MatchMode::Segment).expect("matcher");
+    let (hm, _) = m
+        .match_hand(&lab, &s.frame.depth, &s.frame.intrinsics, &one(1))
+        .expect("match");
+    let pts = sharpy_geometry::backproject(&s.frame.depth, &s.frame.intrinsics).expect("points");
+    let normals = sharpy_geometry::normals_from_points(&pts);
+    for c in &hm.c3d {
+        let n = normals.get(c.pixel[0], c.pixel[1]).expect("pixel");
+        let p = pts.get(c.pixel[0], c.pixel[1]).expect("pixel");
+        assert!((0..3).all(|a| (n[a] - c.normal[a]).abs() < 1e-5 && (p[a] - c.point[a]).abs() < 1e-6));
+    }
+}
