@@ -13,7 +13,11 @@ fn sharpy(args: &[&str]) -> Output {
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -49,7 +53,10 @@ fn every_example_graph_passes_check() {
 fn check_reports_problems_with_place_and_exit_code() {
     let dir = tmp("check");
     let cases = [
-        ("(\n nodes: [\n  (id: \"a\" kind: \"null\"),\n ],\n)", "graph.ron:3:"),
+        (
+            "(\n nodes: [\n  (id: \"a\" kind: \"null\"),\n ],\n)",
+            "graph.ron:3:",
+        ),
         ("(nodes: [(id: \"a\", kind: \"nul\")])", "did you mean \"null\""),
         (
             "(nodes: [(id: \"p\", kind: \"passthrough\"), (id: \"n\", kind: \"null\")], edges: [(from: \"p.frame\", to: \"n.frame\")])",
@@ -68,10 +75,18 @@ fn check_reports_problems_with_place_and_exit_code() {
         assert!(!text(&o).contains("panicked"), "{}", text(&o));
         let o = sharpy(&["run", &path, "--out", &dir.join("out").to_string_lossy()]);
         assert!(!o.status.success());
-        assert!(text(&o).contains(expect), "run runs the same checks: {}", text(&o));
+        assert!(
+            text(&o).contains(expect),
+            "run runs the same checks: {}",
+            text(&o)
+        );
     }
     let o = sharpy(&["check", "does/not/exist.ron"]);
-    assert!(!o.status.success() && text(&o).contains("does/not/exist.ron"), "{}", text(&o));
+    assert!(
+        !o.status.success() && text(&o).contains("does/not/exist.ron"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -80,7 +95,11 @@ fn nodes_lists_every_kind_with_documented_parameters() {
     assert!(o.status.success());
     let listing = text(&o);
     for kind in sharpy_nodes::registry().kinds() {
-        assert!(listing.contains(&format!("{} — ", kind.name)), "{} missing", kind.name);
+        assert!(
+            listing.contains(&format!("{} — ", kind.name)),
+            "{} missing",
+            kind.name
+        );
         assert!(!kind.doc.is_empty(), "{} has no doc", kind.name);
         for p in &kind.params {
             assert!(!p.doc.is_empty(), "{}.{} has no doc", kind.name, p.name);
@@ -112,9 +131,26 @@ fn model_export_and_pose_agree_between_builtin_and_its_npz() {
     let a = dir.join("a.json");
     let b = dir.join("b.json");
     let p = params.to_string_lossy().into_owned();
-    let o = sharpy(&["model", "pose", "--builtin", "--params", &p, "--out", &a.to_string_lossy()]);
+    let o = sharpy(&[
+        "model",
+        "pose",
+        "--builtin",
+        "--params",
+        &p,
+        "--out",
+        &a.to_string_lossy(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    let o = sharpy(&["model", "pose", "--model", &npz.to_string_lossy(), "--params", &p, "--out", &b.to_string_lossy()]);
+    let o = sharpy(&[
+        "model",
+        "pose",
+        "--model",
+        &npz.to_string_lossy(),
+        "--params",
+        &p,
+        "--out",
+        &b.to_string_lossy(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let ja: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&a).unwrap()).unwrap();
     let jb: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&b).unwrap()).unwrap();
@@ -122,8 +158,118 @@ fn model_export_and_pose_agree_between_builtin_and_its_npz() {
     assert_eq!(ja["keypoints"].as_array().unwrap().len(), 21);
     assert_eq!(ja["vertices"].as_array().unwrap().len(), 1424);
     let ply = dir.join("hand.ply");
-    let o = sharpy(&["model", "export", "--builtin", "--colors", "--out", &ply.to_string_lossy()]);
-    assert!(o.status.success() && dir.join("hand.labels.ply").exists(), "{}", text(&o));
-    let o = sharpy(&["model", "pose", "--builtin", "--params", "missing.json", "--out", &a.to_string_lossy()]);
+    let o = sharpy(&[
+        "model",
+        "export",
+        "--builtin",
+        "--colors",
+        "--out",
+        &ply.to_string_lossy(),
+    ]);
+    assert!(
+        o.status.success() && dir.join("hand.labels.ply").exists(),
+        "{}",
+        text(&o)
+    );
+    let o = sharpy(&[
+        "model",
+        "pose",
+        "--builtin",
+        "--params",
+        "missing.json",
+        "--out",
+        &a.to_string_lossy(),
+    ]);
     assert!(!o.status.success() && text(&o).contains("missing.json"));
+}
+
+/// A short, small version of the main job, as arguments for `sharpy run`.
+fn small_track_args(out: &Path, threads: &str) -> Vec<String> {
+    [
+        "run",
+        "examples/track_synthetic.ron",
+        "--quiet",
+        "--threads",
+        threads,
+        "--set",
+        "source.frames=24",
+        "--set",
+        "source.width=320",
+        "--set",
+        "source.height=240",
+        "--set",
+        "overlay.every=100",
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([out.to_string_lossy().into_owned()])
+    .collect()
+}
+
+#[test]
+fn the_pipeline_is_bit_identical_on_one_and_two_threads() {
+    let dir = tmp("determinism");
+    let mut results = Vec::new();
+    for (i, threads) in ["1", "2", "2"].iter().enumerate() {
+        let out = dir.join(format!("run{i}"));
+        let args = small_track_args(&out, threads);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = sharpy(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        let jsonl = std::fs::read(out.join("results.jsonl")).unwrap();
+        assert_eq!(jsonl.iter().filter(|&&b| b == b'\n').count(), 24);
+        assert!(out.join("stats.json").exists());
+        results.push(jsonl);
+    }
+    assert!(results[0] == results[1], "1 vs 2 threads differ");
+    assert!(results[1] == results[2], "two runs on 2 threads differ");
+}
+
+#[test]
+fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
+    let dir = tmp("interrupt");
+    let out = dir.join("out");
+    let mut args = small_track_args(&out, "2");
+    args.iter_mut().for_each(|a| {
+        if a == "source.frames=24" {
+            *a = "source.frames=100000".to_string();
+        }
+    });
+    let child = Command::new(env!("CARGO_BIN_EXE_sharpy"))
+        .args(&args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until some results exist, then interrupt.
+    let results = out.join("results.jsonl");
+    let start = std::time::Instant::now();
+    while std::fs::metadata(&results).map_or(true, |m| m.len() < 2000) {
+        assert!(start.elapsed().as_secs() < 120, "no results after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    let o = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("sharpy did not stop within 60 s of Ctrl-C")
+        .unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(text(&o).contains("interrupted after"), "{}", text(&o));
+    let body = std::fs::read_to_string(&results).unwrap();
+    assert!(body.ends_with('\n'), "the last line is complete");
+    for (i, line) in body.lines().enumerate() {
+        let row: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(row["frame"].as_u64(), Some(i as u64));
+    }
+    assert!(out.join("stats.json").exists());
 }
