@@ -11,6 +11,7 @@ pub mod sink;
 pub mod source;
 pub mod synth_export;
 pub mod track;
+pub mod uncertainty;
 pub mod util;
 
 /// Every node kind sharpy knows.
@@ -19,6 +20,7 @@ pub fn registry() -> Registry {
     util::register(&mut r);
     detect::register(&mut r);
     track::register(&mut r);
+    uncertainty::register(&mut r);
     sink::register(&mut r);
     source::register(&mut r);
     r

@@ -27,6 +27,13 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         );
     }
     println!("{}", report.table());
+    // Uncertainty flags vs truth, when the results carry per-segment verdicts (issue 6).
+    let criteria = sharpy_nodes::uncertainty::TruthCriteria::default();
+    if let Some(u) = sharpy_nodes::uncertainty::evaluate_file(&args.results, criteria)
+        .with_context(|| format!("uncertainty evaluation of {}", args.results.display()))?
+    {
+        println!("{}", u.table());
+    }
     if let Some(out) = &args.json {
         write_json(out, &report)?;
     }

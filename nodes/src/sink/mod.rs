@@ -3,11 +3,13 @@
 
 use sharpy_graph::Registry;
 
+pub mod clinical;
 pub mod metrics;
 pub mod overlay;
 
 /// Registers every sink kind.
 pub fn register(r: &mut Registry) {
+    clinical::register(r);
     metrics::register(r);
     overlay::register(r);
 }

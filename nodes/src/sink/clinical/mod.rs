@@ -1,0 +1,213 @@
+//! The `clinical` sink (paper §6.1): turns each fitted hand into the angles a clinician reads —
+//! finger abduction, MCP/PIP/DIP flexion and MCP hyperextension — filtered by the uncertainty stage.
+//!
+//! Writes next to the run's other outputs: `<prefix>.csv` (long form, one measurement per line,
+//! see [`angles`]), `<prefix>_summary.csv` (mean and variance per angle, unfiltered and filtered,
+//! see [`summary`]) and `<prefix>_<side>.png` (the figure, see [`plot`]). The angle math and the
+//! filter are `sharpy_tracking::clinical`.
+
+pub mod angles;
+pub mod plot;
+pub mod summary;
+
+use angles::{CSV_HEADER, Row, hand_rows};
+use plot::{Panel, Series, write_plot};
+use sharpy_graph::Registry;
+use sharpy_messages::{Frame, HandStates, Side, Uncertainties};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
+    ParamSpec, Params,
+};
+use sharpy_tracking::clinical::{Measure, ValidityFilter, finger_name};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use summary::Summary;
+
+/// Registers the `clinical` kind.
+pub fn register(r: &mut Registry) {
+    r.register(
+        NodeKind::new(
+            "clinical",
+            "Hand-function angles (abduction, MCP/PIP/DIP flexion) per finger, filtered by uncertainty: CSV, summary, plots",
+            build,
+        )
+        .input(InputSpec::required::<Frame>("frame", "frames (timestamps, ground truth)"))
+        .input(InputSpec::required::<HandStates>("states", "fitted hands"))
+        .input(InputSpec::optional::<Uncertainties>(
+            "uncertainty",
+            "verdicts of the uncertainty stage; unconnected = every measurement valid",
+        ))
+        .param(ParamSpec::string("prefix", "clinical", "file name prefix in the output folder"))
+        .param(ParamSpec::int(
+            "window",
+            3,
+            1,
+            1000,
+            "frames",
+            "discard a measurement when one of its segments was uncertain within this many frames",
+        ))
+        .param(ParamSpec::bool("plots", true, "write the PNG figure per hand side")),
+    );
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let prefix = p.str("prefix")?.to_string();
+    if prefix.is_empty() || prefix.contains(['/', '\\']) {
+        return Err(BuildError::param(
+            "prefix",
+            "must be a plain, non-empty file name",
+        ));
+    }
+    Ok(Box::new(Clinical {
+        csv_path: ctx.out_path(&format!("{prefix}.csv")),
+        summary_path: ctx.out_path(&format!("{prefix}_summary.csv")),
+        plot_base: ctx.out_path(&prefix),
+        window: p.usize("window")?,
+        plots: p.bool("plots")?,
+        csv: None,
+        filters: BTreeMap::new(),
+        summary: Summary::default(),
+        series: BTreeMap::new(),
+    }))
+}
+
+type SeriesKey = (u8, Measure, usize);
+
+struct Clinical {
+    csv_path: PathBuf,
+    summary_path: PathBuf,
+    plot_base: PathBuf,
+    window: usize,
+    plots: bool,
+    csv: Option<BufWriter<File>>,
+    /// Per side (0 left, 1 right).
+    filters: BTreeMap<u8, ValidityFilter>,
+    summary: Summary,
+    /// Per (side, measure, finger): the plotted series.
+    series: BTreeMap<SeriesKey, Series>,
+}
+
+fn side_key(s: Side) -> u8 {
+    match s {
+        Side::Left => 0,
+        Side::Right => 1,
+    }
+}
+
+impl Clinical {
+    fn io(&self, e: std::io::Error) -> NodeError {
+        NodeError::new(format!("writing {}: {e}", self.csv_path.display()))
+    }
+
+    fn write_rows(&mut self, rows: &[Row]) -> Result<(), NodeError> {
+        if self.csv.is_none() {
+            let f = File::create(&self.csv_path).map_err(|e| self.io(e))?;
+            let mut w = BufWriter::new(f);
+            writeln!(w, "{CSV_HEADER}").map_err(|e| self.io(e))?;
+            self.csv = Some(w);
+        }
+        let mut err = None;
+        if let Some(w) = self.csv.as_mut() {
+            for r in rows {
+                if let Err(e) = writeln!(w, "{}", r.csv()) {
+                    err = Some(e);
+                    break;
+                }
+            }
+        }
+        err.map_or(Ok(()), |e| Err(self.io(e)))
+    }
+}
+
+impl Node for Clinical {
+    fn start(&mut self) -> Result<(), NodeError> {
+        // Create the CSV up front so that a run with no hand still leaves a valid (header-only) file.
+        self.write_rows(&[])
+    }
+
+    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        let (Some(frame), Some(states)) =
+            (inputs.get::<Frame>("frame")?, inputs.get::<HandStates>("states")?)
+        else {
+            return Ok(Flow::Continue);
+        };
+        let unc = inputs.get::<Uncertainties>("uncertainty")?;
+        let mut rows = Vec::new();
+        for state in &states.hands {
+            let key = side_key(state.side);
+            let window = self.window;
+            let filter = self
+                .filters
+                .entry(key)
+                .or_insert_with(|| ValidityFilter::new(window));
+            // A verdict message without this hand counts as fully uncertain; no message at all (an
+            // unconnected input) as certain.
+            let flags: Option<Vec<bool>> = unc.map(|u| {
+                u.hands
+                    .iter()
+                    .find(|h| h.side == state.side)
+                    .map_or(vec![true; 20], |h| {
+                        h.segments.iter().map(|s| s.uncertain()).collect()
+                    })
+            });
+            filter.push(flags.as_deref());
+            let truth = frame
+                .ground_truth
+                .as_ref()
+                .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side))
+                .map(|h| &h.keypoints);
+            rows.extend(hand_rows(ctx.frame, frame.timestamp_ns, state, truth, filter));
+        }
+        for r in &rows {
+            self.summary.add(r);
+            if self.plots {
+                self.series
+                    .entry((side_key(r.side), r.measure, r.finger))
+                    .or_default()
+                    .push((r.frame, r.degrees, r.valid));
+            }
+        }
+        self.write_rows(&rows)?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        if let Some(mut w) = self.csv.take() {
+            w.flush().map_err(|e| self.io(e))?;
+        }
+        std::fs::write(&self.summary_path, self.summary.csv())
+            .map_err(|e| NodeError::new(format!("writing {}: {e}", self.summary_path.display())))?;
+        if !self.plots {
+            return Ok(());
+        }
+        for side in [Side::Left, Side::Right] {
+            let key = side_key(side);
+            let panels: Vec<Panel> = Measure::ALL
+                .iter()
+                .map(|&m| Panel {
+                    title: format!("{} hand: {} (deg)", side.name(), m.name().replace('_', " ")),
+                    series: (0..5)
+                        .filter_map(|f| {
+                            self.series
+                                .get(&(key, m, f))
+                                .map(|s| (f, finger_name(f).to_string(), s.clone()))
+                        })
+                        .collect(),
+                })
+                .collect();
+            if panels.iter().all(|p| p.series.is_empty()) {
+                continue;
+            }
+            let path = PathBuf::from(format!("{}_{}.png", self.plot_base.display(), side.name()));
+            write_plot(&path, &panels)
+                .map_err(|e| NodeError::new(format!("plot {}: {e}", path.display())))?;
+        }
+        Ok(())
+    }
+
+    fn summary(&self) -> Option<String> {
+        (!self.summary.is_empty()).then(|| self.summary.text())
+    }
+}

@@ -1,0 +1,107 @@
+//! The clinical sink's sequence summary (paper §6.1): per hand, finger and measure, the mean and
+//! variance of the angle over all measurements and over those the uncertainty filter kept.
+//!
+//! Written as `clinical_summary.csv` and printed as the run summary. Variances are sample
+//! variances (n − 1) in degrees²; `mae` is the mean |estimate − truth| when ground truth exists.
+
+use super::angles::Row;
+use sharpy_messages::Side;
+use sharpy_tracking::clinical::{AngleStats, Measure, finger_name};
+use std::collections::BTreeMap;
+
+/// Statistics per (side, finger, measure).
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    stats: BTreeMap<(u8, usize, Measure), AngleStats>,
+}
+
+fn side_key(s: Side) -> u8 {
+    match s {
+        Side::Left => 0,
+        Side::Right => 1,
+    }
+}
+
+fn side_of(k: u8) -> &'static str {
+    if k == 0 { "left" } else { "right" }
+}
+
+/// The CSV header of the summary file.
+pub const SUMMARY_HEADER: &str =
+    "side,finger,measure,n,mean,variance,n_valid,mean_valid,variance_valid,kept,mae,mae_valid";
+
+fn opt(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.4}")).unwrap_or_default()
+}
+
+impl Summary {
+    /// Adds one measurement.
+    pub fn add(&mut self, row: &Row) {
+        self.stats
+            .entry((side_key(row.side), row.finger, row.measure))
+            .or_default()
+            .add(row.degrees, row.valid, row.truth);
+    }
+
+    /// The statistics of one angle, if measured.
+    pub fn get(&self, side: Side, finger: usize, measure: Measure) -> Option<&AngleStats> {
+        self.stats.get(&(side_key(side), finger, measure))
+    }
+
+    /// Whether nothing was measured.
+    pub fn is_empty(&self) -> bool {
+        self.stats.is_empty()
+    }
+
+    /// The summary as CSV (header + one line per angle).
+    pub fn csv(&self) -> String {
+        let mut s = format!("{SUMMARY_HEADER}\n");
+        for (&(side, f, m), st) in &self.stats {
+            let mae = |mo: &sharpy_tracking::clinical::Moments| (mo.n > 0).then_some(mo.mean);
+            s += &format!(
+                "{},{},{},{},{:.4},{},{},{},{},{:.4},{},{}\n",
+                side_of(side),
+                finger_name(f),
+                m.name(),
+                st.all.n,
+                st.all.mean,
+                opt(st.all.variance()),
+                st.valid.n,
+                opt((st.valid.n > 0).then_some(st.valid.mean)),
+                opt(st.valid.variance()),
+                st.kept(),
+                opt(mae(&st.abs_error_all)),
+                opt(mae(&st.abs_error_valid)),
+            );
+        }
+        s
+    }
+
+    /// A short printable table: abduction and MCP flexion per finger (the paper's comparison).
+    pub fn text(&self) -> String {
+        let mut s = String::from(
+            "clinical angles (deg): variance all → filtered, kept frames, mean |error| vs truth\n  side  finger  measure        var_all  var_valid   kept    mae\n",
+        );
+        for (&(side, f, m), st) in &self.stats {
+            if !matches!(m, Measure::Abduction | Measure::McpFlexion) {
+                continue;
+            }
+            let v = |x: Option<f64>| x.map_or("     -".into(), |v| format!("{v:9.2}"));
+            s += &format!(
+                "  {:<5} {:<7} {:<12} {} {} {:5.1} % {}\n",
+                side_of(side),
+                finger_name(f),
+                m.name(),
+                v(st.all.variance()),
+                v(st.valid.variance()),
+                100.0 * st.kept(),
+                if st.abs_error_all.n > 0 {
+                    format!("{:6.2}", st.abs_error_all.mean)
+                } else {
+                    String::new()
+                }
+            );
+        }
+        s.trim_end().to_string()
+    }
+}

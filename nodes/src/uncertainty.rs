@@ -1,0 +1,290 @@
+//! The `uncertainty` stage (paper §5): after `refine`, judges each fitted hand segment by segment
+//! (unobserved, error-prone in 2D or 3D) and maps the verdicts to its parameters and keypoints.
+//!
+//! Per hand it renders the fitted mesh's correspondence image F_v over the detection box (the
+//! 2D test compares it with the predicted F), and takes the depth errors of C3d against the fitted
+//! vertices (3D test). The math lives in `sharpy_tracking::uncertainty`. When frames carry ground
+//! truth, the node also scores its flags against it and prints the table as its run summary (and
+//! writes it as JSON to `eval_file`), so every synthetic run measures the test itself.
+
+use sharpy_geometry::{RasterOptions, Rasterizer};
+use sharpy_graph::Registry;
+use sharpy_hand::builtin::{builtin_hand, mirror};
+use sharpy_hand::{HandModel, Side, npz::load_npz};
+use sharpy_messages::{Frame, HandStates, Matches, Uncertainties};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
+    Outputs, ParamSpec, Params,
+};
+pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
+use sharpy_tracking::uncertainty::{
+    Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
+};
+use std::path::PathBuf;
+
+/// Registers the `uncertainty` kind.
+pub fn register(r: &mut Registry) {
+    let d = UncertaintyConfig::default();
+    let t = TruthCriteria::default();
+    r.register(
+        NodeKind::new(
+            "uncertainty",
+            "Per segment: unobserved / error-prone (2D, 3D) → uncertain parameters and keypoints (paper §5)",
+            build,
+        )
+        .input(InputSpec::required::<HandStates>(
+            "states",
+            "fitted hands (from refine)",
+        ))
+        .input(InputSpec::required::<Matches>(
+            "matches",
+            "the correspondences they were fitted to",
+        ))
+        .input(InputSpec::required::<Frame>(
+            "frame",
+            "the frame: intrinsics, and ground truth for the evaluation",
+        ))
+        .output(OutputSpec::of::<Uncertainties>(
+            "uncertainty",
+            "verdicts, one per fitted hand",
+        ))
+        .param(ParamSpec::float(
+            "tau_v",
+            d.tau_v,
+            0.0,
+            1.0,
+            "",
+            "unobserved below this matched-vertex fraction",
+        ))
+        .param(ParamSpec::float(
+            "eps_2d",
+            d.eps_2d,
+            0.0,
+            765.0,
+            "",
+            "L1 correspondence error (3 channels summed) above which a pixel is error-prone, in eps_2d_units",
+        ))
+        .param(ParamSpec::choice(
+            "eps_2d_units",
+            "unit",
+            &["unit", "byte"],
+            "unit: F in [0,1]^3; byte: 8-bit colours as the reference code (threshold / 255)",
+        ))
+        .param(ParamSpec::float(
+            "tau_2d",
+            d.tau_2d,
+            0.0,
+            1.0,
+            "",
+            "error-prone (2D) at this fraction of bad pixels",
+        ))
+        .param(ParamSpec::float(
+            "eps_3d",
+            d.eps_3d,
+            0.0,
+            10.0,
+            "m",
+            "mean |z| error above which a matched vertex is error-prone",
+        ))
+        .param(ParamSpec::float(
+            "tau_3d",
+            d.tau_3d,
+            0.0,
+            1.0,
+            "",
+            "error-prone (3D) above this fraction of bad matched vertices",
+        ))
+        .param(ParamSpec::path(
+            "model",
+            Some(""),
+            "hand model .npz (MANO format); empty = built-in hand",
+        ))
+        .param(ParamSpec::float(
+            "truth_keypoint_error",
+            t.keypoint_error,
+            0.0,
+            1.0,
+            "m",
+            "evaluation: a segment whose keypoint is off by more is truly unreliable",
+        ))
+        .param(ParamSpec::string(
+            "eval_file",
+            "uncertainty_eval.json",
+            "evaluation vs ground truth, written to the output folder when truth exists (empty = none)",
+        )),
+    );
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let units = match p.str("eps_2d_units")? {
+        "byte" => Eps2dUnits::Byte,
+        _ => Eps2dUnits::Unit,
+    };
+    let cfg = UncertaintyConfig {
+        tau_v: p.f64("tau_v")?,
+        eps_2d: p.f64("eps_2d")?,
+        eps_2d_units: units,
+        tau_2d: p.f64("tau_2d")?,
+        eps_3d: p.f64("eps_3d")?,
+        tau_3d: p.f64("tau_3d")?,
+    };
+    let model_path = p.str("model")?;
+    let load = |side: Side| -> Result<HandModel, BuildError> {
+        if model_path.is_empty() || model_path == "builtin" {
+            Ok(builtin_hand(side))
+        } else {
+            let path = ctx.resolve_path(model_path);
+            let right = load_npz(&path, Side::Right)
+                .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
+            Ok(match side {
+                Side::Right => right,
+                Side::Left => mirror(right),
+            })
+        }
+    };
+    let models = [Side::Left, Side::Right].map(|s| {
+        load(s).and_then(|m| SegmentModel::new(&m).map_err(|e| BuildError::param("model", e.to_string())))
+    });
+    let [left, right] = models;
+    let eval_file = p.str("eval_file")?;
+    Ok(Box::new(UncertaintyNode {
+        cfg,
+        left: left?,
+        right: right?,
+        raster: Rasterizer::new(RasterOptions::default()),
+        eval: UncertaintyEval::new(TruthCriteria {
+            keypoint_error: p.f64("truth_keypoint_error")?,
+            visible: cfg.tau_v,
+        }),
+        eval_path: (!eval_file.is_empty()).then(|| ctx.out_path(eval_file)),
+    }))
+}
+
+/// The node: per-side model tables, a reusable rasterizer and the running evaluation.
+struct UncertaintyNode {
+    cfg: UncertaintyConfig,
+    left: SegmentModel,
+    right: SegmentModel,
+    raster: Rasterizer,
+    eval: UncertaintyEval,
+    eval_path: Option<PathBuf>,
+}
+
+impl Node for UncertaintyNode {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        let (Some(states), Some(frame)) =
+            (inputs.get::<HandStates>("states")?, inputs.get::<Frame>("frame")?)
+        else {
+            // Nothing fitted this frame: an explicit empty verdict (absence is a message).
+            outputs.put(
+                "uncertainty",
+                Uncertainties {
+                    frame: ctx.frame,
+                    hands: Vec::new(),
+                },
+            )?;
+            return Ok(Flow::Continue);
+        };
+        let matches = inputs.get::<Matches>("matches")?;
+        let mut hands = Vec::with_capacity(states.hands.len());
+        for state in &states.hands {
+            let model = match state.side {
+                Side::Left => &self.left,
+                Side::Right => &self.right,
+            };
+            let hm = matches.and_then(|m| m.hands.iter().find(|h| h.labelled.detection.side == state.side));
+            let verdict = match hm {
+                // A hand kept without correspondences this frame is wholly unobserved.
+                None => unobserved_hand(state.side),
+                Some(hm) => {
+                    let err = |e: sharpy_tracking::uncertainty::UncertaintyError| {
+                        NodeError::new(format!("frame {}, {} hand: {e}", ctx.frame, state.side.name()))
+                    };
+                    let rendered = render_correspondence(
+                        &mut self.raster,
+                        model,
+                        &state.vertices,
+                        &frame.intrinsics,
+                        &hm.labelled.detection.bbox,
+                    )
+                    .map_err(err)?;
+                    judge_hand(&self.cfg, model, state.side, hm, &state.vertices, Some(&rendered))
+                        .map_err(err)?
+                }
+            };
+            if let Some(truth) = frame
+                .ground_truth
+                .as_ref()
+                .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side))
+            {
+                self.eval.add(&verdict, &state.keypoints, truth);
+            }
+            hands.push(verdict);
+        }
+        outputs.put(
+            "uncertainty",
+            Uncertainties {
+                frame: ctx.frame,
+                hands,
+            },
+        )?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        let Some(path) = &self.eval_path else {
+            return Ok(());
+        };
+        if self.eval.hand_frames == 0 {
+            return Ok(());
+        }
+        let json = serde_json::to_string_pretty(&self.eval)
+            .map_err(|e| NodeError::new(format!("uncertainty evaluation: {e}")))?;
+        std::fs::write(path, json).map_err(|e| NodeError::new(format!("writing {}: {e}", path.display())))
+    }
+
+    fn summary(&self) -> Option<String> {
+        (self.eval.hand_frames > 0).then(|| self.eval.table())
+    }
+}
+
+/// The uncertainty evaluation recomputed from a `jsonl` results file (`sharpy eval` prints it):
+/// every estimated hand with per-segment verdicts and a ground-truth hand of the same side counts.
+/// `None` when no row carries both.
+pub fn evaluate_file(
+    path: &std::path::Path,
+    criteria: TruthCriteria,
+) -> Result<Option<UncertaintyEval>, sharpy_io::IoError> {
+    use sharpy_messages::{HandPose, HandTruth};
+    let to_kp = |v: &[[f64; 3]]| -> Option<[[f64; 3]; 21]> { v.try_into().ok() };
+    let mut eval = UncertaintyEval::new(criteria);
+    for row in sharpy_io::read_rows(path)? {
+        let Some(gt) = &row.ground_truth else { continue };
+        for est in &row.hands {
+            let (Some(segments), Some(kp)) = (&est.segments, to_kp(&est.keypoints)) else {
+                continue;
+            };
+            let Some(t) = gt.hands.iter().find(|t| t.side == est.side) else {
+                continue;
+            };
+            let Some(tkp) = to_kp(&t.keypoints) else { continue };
+            let mut verdict = sharpy_tracking::uncertainty::hand_uncertainty(est.side, segments.clone());
+            if let Some(k) = &est.uncertain_keypoints {
+                verdict.uncertain_keypoints = k.clone();
+            }
+            let truth = HandTruth {
+                side: t.side,
+                pose: HandPose::default(),
+                keypoints: tkp,
+                segment_visible: t.segment_visible.clone(),
+            };
+            eval.add(&verdict, &kp, &truth);
+        }
+    }
+    Ok((eval.hand_frames > 0).then_some(eval))
+}

@@ -1,0 +1,140 @@
+//! The `uncertainty` node on real front-end output (synthetic → oracle → correspond → match) with a
+//! perfect fit (the ground-truth pose): nothing flagged on a clean open hand, a segment stripped of
+//! its matches is unobserved, a depth offset is error-prone 3D; and its evaluation vs the truth.
+
+mod uncertainty_common;
+
+use sharpy_hand::segments::label;
+use sharpy_messages::{Frame, Matches, Uncertainties};
+use sharpy_nodes::source::synthetic::{Generator, Hands, Sequence, SynthConfig};
+use sharpy_runtime::ParamValue;
+use std::sync::Arc;
+use uncertainty_common::{Front, node, pk, step, truth_states};
+
+fn frames(sequence: Sequence, n: usize, w: u32, h: u32) -> Vec<Arc<Frame>> {
+    let mut g = Generator::new(SynthConfig {
+        sequence,
+        frames: n,
+        hands: Hands::Right,
+        width: w,
+        height: h,
+        ..SynthConfig::default()
+    })
+    .expect("generator");
+    (0..n as u64)
+        .map(|i| Arc::new(g.frame(i).expect("frame")))
+        .collect()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("sharpy-unc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("dir");
+    d
+}
+
+#[test]
+fn flags_follow_the_evidence() {
+    let dir = tmp("flags");
+    let fs = frames(Sequence::Abduction, 40, 320, 240);
+    let f = &fs[0]; // open hand, palm to the camera
+    let mut front = Front::new(&[], &dir);
+    let matches = front.matches(f).expect("matches");
+    let states = truth_states(f);
+    let (kind, mut n) = node("uncertainty", &[], &dir);
+    let judge = |n: &mut Box<dyn sharpy_runtime::Node>, m: Matches| {
+        let out = step(
+            &kind,
+            n.as_mut(),
+            0,
+            vec![
+                ("states", pk(states.clone())),
+                ("matches", pk(m)),
+                ("frame", Some(f.clone())),
+            ],
+        );
+        out.get::<Uncertainties>("uncertainty").expect("verdict").clone()
+    };
+    let clean = judge(&mut n, (*matches).clone());
+    assert_eq!(clean.hands.len(), 1);
+    let flagged: Vec<usize> = (0..20)
+        .filter(|&l| clean.hands[0].segments[l].uncertain())
+        .collect();
+    assert!(
+        flagged.is_empty(),
+        "perfect fit on a clean open hand: {flagged:?} {:?}",
+        clean.hands[0].segments
+    );
+
+    let hidden = label(2, 3);
+    let deep = label(1, 2);
+    let mut m = (*matches).clone();
+    let hm = &mut m.hands[0];
+    let model =
+        sharpy_hand::CorrespondenceSpace::new(&sharpy_hand::builtin::builtin_hand(sharpy_hand::Side::Right))
+            .expect("space");
+    let labels = model.vertex_labels();
+    hm.c3d.retain(|x| labels[x.vertex as usize] != hidden);
+    for x in &mut hm.c3d {
+        if labels[x.vertex as usize] == deep {
+            x.point[2] += 0.15;
+        }
+    }
+    let v = judge(&mut n, m);
+    let s = &v.hands[0].segments;
+    assert!(s[hidden as usize].unobserved, "{:?}", s[hidden as usize]);
+    assert!(s[deep as usize].error_3d, "{:?}", s[deep as usize]);
+    assert!(
+        v.hands[0].uncertain_params[7] && v.hands[0].uncertain_params[2],
+        "middle DIP, index PIP"
+    );
+    // The summary scores the verdicts against the truth.
+    let table = n.summary().expect("ground truth seen");
+    assert!(table.contains("recall"), "{table}");
+    n.finish().expect("finish");
+    assert!(dir.join("uncertainty_eval.json").exists());
+}
+
+#[test]
+fn no_states_gives_an_empty_verdict() {
+    let dir = tmp("empty");
+    let (kind, mut n) = node("uncertainty", &[], &dir);
+    let out = step(&kind, n.as_mut(), 3, vec![]);
+    let u = out.get::<Uncertainties>("uncertainty").expect("verdict");
+    assert_eq!(u.frame, 3);
+    assert!(u.hands.is_empty());
+    assert!(n.summary().is_none());
+}
+
+/// The measurement for the note with a perfect fit: flags vs truth on the wrist-rotation sequence
+/// (fingers hidden in turn) and on clean abduction (false-alarm rate). Prints the tables.
+#[test]
+fn perfect_fit_hidden_fingers_are_flagged() {
+    let dir = tmp("eval");
+    for (seq, n_frames) in [(Sequence::BallRotation, 60), (Sequence::Abduction, 30)] {
+        let fs = frames(seq, n_frames, 640, 480);
+        let mut front = Front::new(&[], &dir);
+        let (kind, mut n) = node(
+            "uncertainty",
+            &[("eval_file", ParamValue::Str(String::new()))],
+            &dir,
+        );
+        for f in &fs {
+            let Some(m) = front.matches(f) else { continue };
+            step(
+                &kind,
+                n.as_mut(),
+                f.index,
+                vec![
+                    ("states", pk(truth_states(f))),
+                    ("matches", Some(m)),
+                    ("frame", Some(f.clone())),
+                ],
+            );
+        }
+        let table = n.summary().expect("evaluated");
+        eprintln!("{seq:?} (perfect fit, clean oracle):\n{table}");
+        let rate = table.lines().last().unwrap_or_default().to_string();
+        assert!(rate.contains("visible segments flagged"), "{table}");
+    }
+}
