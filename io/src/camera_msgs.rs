@@ -38,9 +38,7 @@ pub fn classify(schema_name: &str, message_encoding: &str) -> Option<ChannelKind
     };
     match schema_name {
         "foxglove.RawImage" | "sensor_msgs/msg/Image" => Some(ChannelKind::Image(wire)),
-        "foxglove.CameraCalibration" | "sensor_msgs/msg/CameraInfo" => {
-            Some(ChannelKind::Calibration(wire))
-        }
+        "foxglove.CameraCalibration" | "sensor_msgs/msg/CameraInfo" => Some(ChannelKind::Calibration(wire)),
         _ => None,
     }
 }
@@ -143,8 +141,7 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
             Ok(m)
         }
         Wire::FoxgloveJson => {
-            let j: JsonRawImage =
-                serde_json::from_slice(data).map_err(|e| format!("JSON RawImage: {e}"))?;
+            let j: JsonRawImage = serde_json::from_slice(data).map_err(|e| format!("JSON RawImage: {e}"))?;
             let bytes = base64::engine::general_purpose::STANDARD
                 .decode(j.data.as_bytes())
                 .map_err(|e| format!("JSON RawImage: data is not base64: {e}"))?;
@@ -261,9 +258,12 @@ fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = 
     Ok((0..m.height as usize).filter_map(move |y| m.data.get(y * step..y * step + row_bytes)))
 }
 
+/// Bytes per pixel and the pixel → RGB conversion of a colour encoding.
+type PixelFormat = (usize, fn(&[u8]) -> [u8; 3]);
+
 /// Converts a colour message (rgb8, bgr8, rgba8, bgra8, mono8) to RGB.
 pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
-    let (bpp, f): (usize, fn(&[u8]) -> [u8; 3]) = match m.encoding.as_str() {
+    let (bpp, f): PixelFormat = match m.encoding.as_str() {
         "rgb8" => (3, |p| [p[0], p[1], p[2]]),
         "bgr8" => (3, |p| [p[2], p[1], p[0]]),
         "rgba8" => (4, |p| [p[0], p[1], p[2]]),
@@ -285,7 +285,11 @@ pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
                 .flat_map(|r| {
                     r.chunks_exact(2).map(move |p| {
                         let b = [p[0], p[1]];
-                        if be { u16::from_be_bytes(b) } else { u16::from_le_bytes(b) }
+                        if be {
+                            u16::from_be_bytes(b)
+                        } else {
+                            u16::from_le_bytes(b)
+                        }
                     })
                 })
                 .collect()
@@ -296,9 +300,17 @@ pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
                 .flat_map(|r| {
                     r.chunks_exact(4).map(move |p| {
                         let b = [p[0], p[1], p[2], p[3]];
-                        let z = if be { f32::from_be_bytes(b) } else { f32::from_le_bytes(b) };
+                        let z = if be {
+                            f32::from_be_bytes(b)
+                        } else {
+                            f32::from_le_bytes(b)
+                        };
                         let mm = (f64::from(z) * 1000.0).round();
-                        if mm.is_finite() && mm > 0.0 && mm <= 65535.0 { mm as u16 } else { 0 }
+                        if mm.is_finite() && mm > 0.0 && mm <= 65535.0 {
+                            mm as u16
+                        } else {
+                            0
+                        }
                     })
                 })
                 .collect()
@@ -338,7 +350,10 @@ mod tests {
             width: 3,
             height: 1,
             encoding: "32FC1".into(),
-            data: [0.5f32, f32::NAN, -1.0].iter().flat_map(|x| x.to_le_bytes()).collect(),
+            data: [0.5f32, f32::NAN, -1.0]
+                .iter()
+                .flat_map(|x| x.to_le_bytes())
+                .collect(),
             ..Default::default()
         };
         assert_eq!(to_depth_mm(&f).unwrap().data(), &[500, 0, 0]);

@@ -43,7 +43,12 @@ impl<'a> CdrReader<'a> {
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.body.len())
-            .ok_or_else(|| format!("CDR: message ends inside {what} ({n} bytes at offset {})", self.pos))?;
+            .ok_or_else(|| {
+                format!(
+                    "CDR: message ends inside {what} ({n} bytes at offset {})",
+                    self.pos
+                )
+            })?;
         let s = &self.body[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -105,7 +110,9 @@ impl<'a> CdrReader<'a> {
     pub fn f64_seq(&mut self, what: &str) -> Result<Vec<f64>, String> {
         let len = self.u32(what)? as usize;
         if len > self.body.len() / 8 + 1 {
-            return Err(format!("CDR: {what} claims {len} doubles, more than the message holds"));
+            return Err(format!(
+                "CDR: {what} claims {len} doubles, more than the message holds"
+            ));
         }
         (0..len).map(|_| self.f64(what)).collect()
     }
@@ -132,7 +139,7 @@ pub struct CdrWriter {
 
 impl CdrWriter {
     fn align(&mut self, n: usize) {
-        while self.body.len() % n != 0 {
+        while !self.body.len().is_multiple_of(n) {
             self.body.push(0);
         }
     }

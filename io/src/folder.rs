@@ -257,7 +257,9 @@ pub fn read_h2o_hand_pose(path: &Path) -> IoResult<GroundTruth> {
         .into_iter()
         .zip(v.chunks_exact(H2O_HAND_LEN))
     {
-        let Some((&flag, coords)) = chunk.split_first() else { continue };
+        let Some((&flag, coords)) = chunk.split_first() else {
+            continue;
+        };
         if flag == 0.0 {
             continue;
         }

@@ -144,7 +144,15 @@ pub fn time(ns: u64) -> Value {
 }
 
 /// A foxglove.RawImage; `data` is base64-encoded.
-pub fn raw_image(stamp_ns: u64, frame_id: &str, width: u32, height: u32, encoding: &str, step: u32, data: &[u8]) -> Value {
+pub fn raw_image(
+    stamp_ns: u64,
+    frame_id: &str,
+    width: u32,
+    height: u32,
+    encoding: &str,
+    step: u32,
+    data: &[u8],
+) -> Value {
     json!({
         "timestamp": time(stamp_ns),
         "frame_id": frame_id,

@@ -85,7 +85,10 @@ impl McapFrameReader {
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
         Ok(Self {
-            messages: Some(mcap::io::MessageReader::new_with_options(BufReader::new(file), options)),
+            messages: Some(mcap::io::MessageReader::new_with_options(
+                BufReader::new(file),
+                options,
+            )),
             path,
             opts,
             channels: BTreeMap::new(),
@@ -187,7 +190,10 @@ impl McapFrameReader {
             };
             Err(IoError::Missing {
                 path: self.path.clone(),
-                what: format!("no {what} stream: found no {wanted}; channels: {}", self.channel_list()),
+                what: format!(
+                    "no {what} stream: found no {wanted}; channels: {}",
+                    self.channel_list()
+                ),
             })
         };
         if !self.color_chosen {
@@ -207,9 +213,11 @@ impl McapFrameReader {
             return Ok(r);
         }
         let topic = msg.channel.topic.clone();
-        let kind = msg.channel.schema.as_ref().and_then(|s| {
-            camera_msgs::classify(&s.name, &msg.channel.message_encoding)
-        });
+        let kind = msg
+            .channel
+            .schema
+            .as_ref()
+            .and_then(|s| camera_msgs::classify(&s.name, &msg.channel.message_encoding));
         let mut info = ChannelInfo {
             topic: topic.clone(),
             kind,
@@ -237,10 +245,17 @@ impl McapFrameReader {
                 info.first_encoding = Some(enc.clone());
                 let explicit_color = self.opts.color_topic.as_deref() == Some(topic.as_str());
                 let explicit_depth = self.opts.depth_topic.as_deref() == Some(topic.as_str());
-                if explicit_color || (camera_msgs::is_color_encoding(&enc) && wants(&self.opts.color_topic, self.color_chosen) && !explicit_depth) {
+                if explicit_color
+                    || (camera_msgs::is_color_encoding(&enc)
+                        && wants(&self.opts.color_topic, self.color_chosen)
+                        && !explicit_depth)
+                {
                     self.color_chosen = true;
                     Role::Color
-                } else if explicit_depth || (camera_msgs::is_depth_encoding(&enc) && wants(&self.opts.depth_topic, self.depth_chosen)) {
+                } else if explicit_depth
+                    || (camera_msgs::is_depth_encoding(&enc)
+                        && wants(&self.opts.depth_topic, self.depth_chosen))
+                {
                     self.depth_chosen = true;
                     Role::Depth
                 } else {
@@ -289,7 +304,11 @@ impl McapFrameReader {
                 // first one (for images before any calibration): keep the list short.
                 if self.calibs.len() > 2 * MAX_PENDING {
                     let oldest_needed = self.pending.front().map_or(t, |p| p.0);
-                    let keep_from = self.calibs.iter().rposition(|c| c.0 <= oldest_needed).unwrap_or(0);
+                    let keep_from = self
+                        .calibs
+                        .iter()
+                        .rposition(|c| c.0 <= oldest_needed)
+                        .unwrap_or(0);
                     self.calibs.drain(1..keep_from.max(1));
                 }
             }
@@ -305,10 +324,12 @@ impl McapFrameReader {
             let depth_known = self.max_depth_t.is_some_and(|t| t >= tc);
             let calib_known = self.max_calib_t.is_some_and(|t| t >= tc)
                 || (!self.calibs.is_empty() && self.max_color_t.is_some_and(|t| t > tc));
-            if !forced && !(depth_known && calib_known) {
+            if !(forced || (depth_known && calib_known)) {
                 break;
             }
-            let Some((tc, color)) = self.pending.pop_front() else { break };
+            let Some((tc, color)) = self.pending.pop_front() else {
+                break;
+            };
             let tol = self.opts.tolerance_ns;
             let best = self
                 .depths
@@ -320,7 +341,13 @@ impl McapFrameReader {
                 continue;
             };
             let depth = depth.clone();
-            let intrinsics = match self.calibs.iter().rev().find(|c| c.0 <= tc).or(self.calibs.first()) {
+            let intrinsics = match self
+                .calibs
+                .iter()
+                .rev()
+                .find(|c| c.0 <= tc)
+                .or(self.calibs.first())
+            {
                 Some(&(_, k)) => k,
                 None => {
                     return Err(IoError::Missing {
@@ -332,22 +359,24 @@ impl McapFrameReader {
                     });
                 }
             };
-            let what = |w: u32, h: u32, name: &str| {
-                IoError::Missing {
-                    path: self.path.clone(),
-                    what: format!(
-                        "frame {} (colour at {tc} ns): {name} is {w}×{h} but the calibration says {}×{}",
-                        self.frames + self.ready.len() as u64,
-                        intrinsics.width,
-                        intrinsics.height
-                    ),
-                }
+            let what = |w: u32, h: u32, name: &str| IoError::Missing {
+                path: self.path.clone(),
+                what: format!(
+                    "frame {} (colour at {tc} ns): {name} is {w}×{h} but the calibration says {}×{}",
+                    self.frames + self.ready.len() as u64,
+                    intrinsics.width,
+                    intrinsics.height
+                ),
             };
             if color.size() != (intrinsics.width, intrinsics.height) {
                 return Err(what(color.width(), color.height(), "the colour image"));
             }
             if depth.size() != color.size() {
-                return Err(what(depth.width(), depth.height(), "the depth image (must be registered to colour)"));
+                return Err(what(
+                    depth.width(),
+                    depth.height(),
+                    "the depth image (must be registered to colour)",
+                ));
             }
             // Depth images too old for any later colour image are no longer needed.
             while self.depths.front().is_some_and(|d| d.0.saturating_add(tol) < tc) && self.depths.len() > 1 {

@@ -14,7 +14,7 @@ use crate::error::{IoError, IoResult};
 use crate::foxglove_json as fx;
 use serde_json::{Value, json};
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
-use sharpy_messages::{Frame, HandState, HandUncertainty, HandStates, Uncertainties};
+use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -150,11 +150,23 @@ impl McapRecorder {
         let t = frame.timestamp_ns;
         let (w, h) = frame.color.size();
         let rgb: Vec<u8> = frame.color.data().iter().flatten().copied().collect();
-        self.put(self.ch.color, frame, &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, &rgb))?;
+        self.put(
+            self.ch.color,
+            frame,
+            &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, &rgb),
+        )?;
         let (dw, dh) = frame.depth.size();
         let depth: Vec<u8> = frame.depth.data().iter().flat_map(|d| d.to_le_bytes()).collect();
-        self.put(self.ch.depth, frame, &fx::raw_image(t, "camera", dw, dh, "16UC1", dw * 2, &depth))?;
-        self.put(self.ch.calibration, frame, &fx::camera_calibration(t, "camera", &frame.intrinsics))?;
+        self.put(
+            self.ch.depth,
+            frame,
+            &fx::raw_image(t, "camera", dw, dh, "16UC1", dw * 2, &depth),
+        )?;
+        self.put(
+            self.ch.calibration,
+            frame,
+            &fx::camera_calibration(t, "camera", &frame.intrinsics),
+        )?;
         self.put(
             self.ch.tf,
             frame,
@@ -168,7 +180,11 @@ impl McapRecorder {
             let unc = uncertainty.and_then(|u| u.hands.iter().find(|x| x.side == hand.side));
             let name = format!("hand_{}", hand.side.name());
             let q = fx::quat_from_axis_angle(hand.pose.global_rot);
-            self.put(self.ch.tf, frame, &fx::frame_transform(t, "camera", &name, hand.keypoints[0], q))?;
+            self.put(
+                self.ch.tf,
+                frame,
+                &fx::frame_transform(t, "camera", &name, hand.keypoints[0], q),
+            )?;
             match topology(hand.side).and_then(|topo| mesh_entity(t, &name, hand, unc, topo)) {
                 Some(e) => meshes.push(e),
                 None => {
@@ -179,7 +195,10 @@ impl McapRecorder {
             }
             let colors: Vec<[f32; 4]> = (0..21)
                 .map(|k| {
-                    let bad = unc.and_then(|u| u.uncertain_keypoints.get(k)).copied().unwrap_or(false);
+                    let bad = unc
+                        .and_then(|u| u.uncertain_keypoints.get(k))
+                        .copied()
+                        .unwrap_or(false);
                     if bad { ERROR_PRONE } else { KEYPOINT }
                 })
                 .collect();
@@ -191,7 +210,14 @@ impl McapRecorder {
             let ents = gt
                 .hands
                 .iter()
-                .map(|h| sphere_entity(t, &format!("gt_{}", h.side.name()), &h.keypoints, &[GT_KEYPOINT; 21]))
+                .map(|h| {
+                    sphere_entity(
+                        t,
+                        &format!("gt_{}", h.side.name()),
+                        &h.keypoints,
+                        &[GT_KEYPOINT; 21],
+                    )
+                })
                 .collect();
             self.put(self.ch.gt_keypoints, frame, &scene_update(t, ents))?;
         }
@@ -268,7 +294,13 @@ pub fn segment_color(label: u8, unc: Option<&HandUncertainty>) -> [f32; 4] {
 
 /// The hand mesh as an indexed triangle list with per-vertex colours; `None` when the vertices
 /// do not fit the topology.
-fn mesh_entity(t: u64, id: &str, hand: &HandState, unc: Option<&HandUncertainty>, topo: &MeshTopology) -> Option<Value> {
+fn mesh_entity(
+    t: u64,
+    id: &str,
+    hand: &HandState,
+    unc: Option<&HandUncertainty>,
+    topo: &MeshTopology,
+) -> Option<Value> {
     let n = hand.vertices.len();
     if n == 0 || n != topo.labels.len() || topo.faces.iter().flatten().any(|&i| i as usize >= n) {
         return None;
@@ -278,7 +310,11 @@ fn mesh_entity(t: u64, id: &str, hand: &HandState, unc: Option<&HandUncertainty>
         .iter()
         .map(|v| fx::xyz([f64::from(v[0]), f64::from(v[1]), f64::from(v[2])]))
         .collect();
-    let colors: Vec<Value> = topo.labels.iter().map(|&l| fx::color(segment_color(l, unc))).collect();
+    let colors: Vec<Value> = topo
+        .labels
+        .iter()
+        .map(|&l| fx::color(segment_color(l, unc)))
+        .collect();
     let indices: Vec<u32> = topo.faces.iter().flatten().copied().collect();
     let tri = json!({
         "pose": fx::identity_pose(),

@@ -28,10 +28,7 @@ pub fn read_color_png(path: &Path) -> IoResult<Image<[u8; 3]>> {
         other => {
             return Err(IoError::format(
                 path,
-                format!(
-                    "colour PNG must be 8-bit RGB or RGBA, found {:?}",
-                    other.color()
-                ),
+                format!("colour PNG must be 8-bit RGB or RGBA, found {:?}", other.color()),
             ));
         }
     };

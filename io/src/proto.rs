@@ -80,7 +80,9 @@ impl<'a> Fields<'a> {
             0 => WireValue::Varint(self.varint()?),
             1 => {
                 let b = self.take(8)?;
-                WireValue::Fixed64(u64::from_le_bytes(b.try_into().map_err(|_| "protobuf: bad fixed64")?))
+                WireValue::Fixed64(u64::from_le_bytes(
+                    b.try_into().map_err(|_| "protobuf: bad fixed64")?,
+                ))
             }
             2 => {
                 let len = usize::try_from(self.varint()?).map_err(|_| "protobuf: length too large")?;
@@ -88,7 +90,9 @@ impl<'a> Fields<'a> {
             }
             5 => {
                 let b = self.take(4)?;
-                WireValue::Fixed32(u32::from_le_bytes(b.try_into().map_err(|_| "protobuf: bad fixed32")?))
+                WireValue::Fixed32(u32::from_le_bytes(
+                    b.try_into().map_err(|_| "protobuf: bad fixed32")?,
+                ))
             }
             t => return Err(format!("protobuf: unsupported wire type {t} (field {number})")),
         };
@@ -173,7 +177,7 @@ mod tests {
         let mut m = Vec::new();
         put_fixed32(&mut m, 2, 32);
         put_bytes(&mut m, 4, b"rgb8");
-        put_varint(&mut m, (9 << 3) | 0);
+        put_varint(&mut m, 9 << 3); // field 9, wire type 0 (varint)
         put_varint(&mut m, 300);
         let got: Vec<_> = fields(&m).collect::<Result<_, _>>().unwrap();
         assert_eq!(got[0], (2, WireValue::Fixed32(32)));

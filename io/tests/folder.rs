@@ -12,7 +12,13 @@ use std::path::PathBuf;
 
 fn keypoints(i: u64, side: Side) -> [[f64; 3]; 21] {
     let s = if side == Side::Left { -0.1 } else { 0.1 };
-    std::array::from_fn(|j| [s + 0.01 * j as f64, -0.02 + 0.001 * i as f64, 0.5 + 0.002 * j as f64])
+    std::array::from_fn(|j| {
+        [
+            s + 0.01 * j as f64,
+            -0.02 + 0.001 * i as f64,
+            0.5 + 0.002 * j as f64,
+        ]
+    })
 }
 
 /// The fixture's frames: frame 0 has both hands, frame 1 only the right, frame 2 no hand_pose.
@@ -104,7 +110,9 @@ fn broken(name: &str, damage: impl FnOnce(&std::path::Path)) -> IoError {
 
 #[test]
 fn missing_depth_png_names_the_file() {
-    let e = broken("nodepth", |d| std::fs::remove_file(d.join("depth/000001.png")).expect("rm"));
+    let e = broken("nodepth", |d| {
+        std::fs::remove_file(d.join("depth/000001.png")).expect("rm")
+    });
     assert!(e.to_string().contains("depth/000001.png"), "{e}");
 }
 
@@ -115,7 +123,10 @@ fn eight_bit_depth_is_rejected() {
         img.save(d.join("depth/000000.png")).expect("save");
     });
     let msg = e.to_string();
-    assert!(msg.contains("depth/000000.png") && msg.contains("16-bit"), "{msg}");
+    assert!(
+        msg.contains("depth/000000.png") && msg.contains("16-bit"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -125,7 +136,10 @@ fn grey_colour_is_rejected() {
         img.save(d.join("rgb/000002.png")).expect("save");
     });
     let msg = e.to_string();
-    assert!(msg.contains("rgb/000002.png") && msg.contains("8-bit RGB"), "{msg}");
+    assert!(
+        msg.contains("rgb/000002.png") && msg.contains("8-bit RGB"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -135,7 +149,10 @@ fn size_mismatches_name_both_sides() {
         img.save(d.join("depth/000000.png")).expect("save");
     });
     let msg = e.to_string();
-    assert!(msg.contains("depth/000000.png") && msg.contains("16×24") && msg.contains("registered"), "{msg}");
+    assert!(
+        msg.contains("depth/000000.png") && msg.contains("16×24") && msg.contains("registered"),
+        "{msg}"
+    );
     let e = broken("intrsize", |d| {
         std::fs::write(d.join("cam_intrinsics.txt"), "30 31 15.5 11.5 64 48").expect("write")
     });
@@ -151,19 +168,31 @@ fn bad_intrinsics_are_rejected() {
         ("kneg", "-30 31 15.5 11.5 32 24", "fx"),
         ("kfrac", "30 31 15.5 11.5 32.5 24", "width"),
     ] {
-        let e = broken(name, |d| std::fs::write(d.join("cam_intrinsics.txt"), text).expect("write"));
+        let e = broken(name, |d| {
+            std::fs::write(d.join("cam_intrinsics.txt"), text).expect("write")
+        });
         let msg = e.to_string();
-        assert!(msg.contains("cam_intrinsics.txt") && msg.contains(needle), "{name}: {msg}");
+        assert!(
+            msg.contains("cam_intrinsics.txt") && msg.contains(needle),
+            "{name}: {msg}"
+        );
     }
-    let e = broken("knone", |d| std::fs::remove_file(d.join("cam_intrinsics.txt")).expect("rm"));
+    let e = broken("knone", |d| {
+        std::fs::remove_file(d.join("cam_intrinsics.txt")).expect("rm")
+    });
     assert!(e.to_string().contains("cam_intrinsics.txt"), "{e}");
 }
 
 #[test]
 fn bad_hand_pose_names_the_file() {
-    let e = broken("pose", |d| std::fs::write(d.join("hand_pose/000001.txt"), "1 2 3").expect("write"));
+    let e = broken("pose", |d| {
+        std::fs::write(d.join("hand_pose/000001.txt"), "1 2 3").expect("write")
+    });
     let msg = e.to_string();
-    assert!(msg.contains("hand_pose/000001.txt") && msg.contains("128"), "{msg}");
+    assert!(
+        msg.contains("hand_pose/000001.txt") && msg.contains("128"),
+        "{msg}"
+    );
     let e = broken("posenan", |d| {
         let mut words = vec!["0"; 128];
         words[5] = "nan";

@@ -7,8 +7,8 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::{JsonlWriter, Row, read_rows};
 use sharpy_messages::{
-    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty, TrackStatus,
-    Uncertainties,
+    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty,
+    TrackStatus, Uncertainties,
 };
 
 fn pose(k: f64) -> HandPose {
@@ -45,7 +45,11 @@ fn states(i: u64) -> HandStates {
         frame: i,
         hands: vec![HandState {
             side: Side::Left,
-            status: if i == 0 { TrackStatus::Initialized } else { TrackStatus::Tracking },
+            status: if i == 0 {
+                TrackStatus::Initialized
+            } else {
+                TrackStatus::Tracking
+            },
             pose: pose(1.0),
             keypoints: std::array::from_fn(|j| [0.1 + j as f64 * 1e-3, std::f64::consts::PI, 0.7]),
             vertices: vec![[0.0; 3]; 5],
@@ -85,7 +89,11 @@ fn rows_round_trip() {
     let mut written = Vec::new();
     for i in 0..3 {
         let (f, s, u) = (frame(i), states(i), uncertainty(i));
-        let row = if i == 1 { Row::new(&f, None, None) } else { Row::new(&f, Some(&s), Some(&u)) };
+        let row = if i == 1 {
+            Row::new(&f, None, None)
+        } else {
+            Row::new(&f, Some(&s), Some(&u))
+        };
         w.write(&row).expect("write");
         written.push(row);
     }
@@ -113,7 +121,12 @@ fn rows_round_trip() {
     }
     assert_eq!(first["hands"][0]["status"], "initialized");
     assert_eq!(first["hands"][0]["side"], "left");
-    assert_eq!(first["hands"][0]["segments"][5]["error_3d_ratio"].as_f64().map(|x| x as f32), Some(0.6));
+    assert_eq!(
+        first["hands"][0]["segments"][5]["error_3d_ratio"]
+            .as_f64()
+            .map(|x| x as f32),
+        Some(0.6)
+    );
 }
 
 #[test]

@@ -83,7 +83,10 @@ fn explicit_topics_and_tolerance() {
     let (frames, err) = read_all(&path, wrong);
     assert!(frames.is_empty());
     let msg = err.expect("missing topic").to_string();
-    assert!(msg.contains("ros2_cdr.mcap") && msg.contains("/no/such/topic") && msg.contains("/camera/image_raw"), "{msg}");
+    assert!(
+        msg.contains("ros2_cdr.mcap") && msg.contains("/no/such/topic") && msg.contains("/camera/image_raw"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -95,7 +98,11 @@ fn truncated_file_gives_the_frames_before_the_cut_then_an_error() {
     // The fixture has ~4 KiB chunks: cutting at 70% keeps the first frames' chunks whole.
     std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).expect("write");
     let (frames, err) = read_all(&path, opts());
-    assert!(!frames.is_empty() && (frames.len() as u64) < FRAMES, "{} frames", frames.len());
+    assert!(
+        !frames.is_empty() && (frames.len() as u64) < FRAMES,
+        "{} frames",
+        frames.len()
+    );
     for (i, f) in frames.iter().enumerate() {
         assert_eq!(f.color, color(i as u64));
     }

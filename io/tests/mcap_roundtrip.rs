@@ -8,8 +8,8 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::{McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
 use sharpy_messages::{
-    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty, TrackStatus,
-    Uncertainties,
+    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty,
+    TrackStatus, Uncertainties,
 };
 
 fn frame(i: u64) -> Frame {
@@ -19,8 +19,12 @@ fn frame(i: u64) -> Frame {
         index: i,
         timestamp_ns: 1_700_000_000_000_000_000 + i * PERIOD_NS,
         intrinsics: sharpy_geometry::Intrinsics::new(41.5, 40.25, 18.0, 11.0, w, h).expect("valid"),
-        color: sharpy_geometry::Image::from_fn(w, h, |x, y| [(x * 7 + i as u32) as u8, (y * 11) as u8, (x ^ y) as u8]),
-        depth: sharpy_geometry::Image::from_fn(w, h, |x, y| ((x * 1777 + y * 313 + i as u32 * 5) % 65536) as u16),
+        color: sharpy_geometry::Image::from_fn(w, h, |x, y| {
+            [(x * 7 + i as u32) as u8, (y * 11) as u8, (x ^ y) as u8]
+        }),
+        depth: sharpy_geometry::Image::from_fn(w, h, |x, y| {
+            ((x * 1777 + y * 313 + i as u32 * 5) % 65536) as u16
+        }),
         ground_truth: Some(GroundTruth {
             hands: vec![HandTruth {
                 side: Side::Right,
@@ -59,14 +63,22 @@ fn states(topo: &MeshTopology, n: usize) -> (HandStates, Uncertainties) {
     };
     assert_eq!(topo.labels.len(), n);
     (
-        HandStates { frame: 0, hands: vec![state] },
-        Uncertainties { frame: 0, hands: vec![unc] },
+        HandStates {
+            frame: 0,
+            hands: vec![state],
+        },
+        Uncertainties {
+            frame: 0,
+            hands: vec![unc],
+        },
     )
 }
 
 fn summary(path: &std::path::Path) -> mcap::Summary {
     let bytes = std::fs::read(path).expect("read");
-    mcap::Summary::read(&bytes).expect("summary parses").expect("file has a summary")
+    mcap::Summary::read(&bytes)
+        .expect("summary parses")
+        .expect("file has a summary")
 }
 
 #[test]
@@ -78,7 +90,8 @@ fn images_and_intrinsics_survive_the_round_trip() {
     let mut rec = McapRecorder::create(&path).expect("create");
     let frames: Vec<Frame> = (0..3).map(frame).collect();
     for f in &frames {
-        rec.write_frame(f, Some(&st), Some(&unc), &|_| Some(&topo)).expect("write");
+        rec.write_frame(f, Some(&st), Some(&unc), &|_| Some(&topo))
+            .expect("write");
     }
     assert_eq!(rec.meshes_skipped, 0);
     rec.finish().expect("finish");
@@ -96,7 +109,14 @@ fn images_and_intrinsics_survive_the_round_trip() {
 
     let s = summary(&path);
     let topics: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
-    for t in ["/camera/color", "/camera/depth", "/camera/calibration", "/hands/mesh", "/hands/keypoints", "/tf"] {
+    for t in [
+        "/camera/color",
+        "/camera/depth",
+        "/camera/calibration",
+        "/hands/mesh",
+        "/hands/keypoints",
+        "/tf",
+    ] {
         assert!(topics.iter().any(|x| x == t), "{t} in {topics:?}");
     }
     let stats = s.stats.expect("statistics");
@@ -112,10 +132,12 @@ fn mesh_is_coloured_by_segment_and_skipped_when_it_does_not_fit() {
     let dir = scratch("mesh");
     let path = dir.join("mesh.mcap");
     let mut rec = McapRecorder::create(&path).expect("create");
-    rec.write_frame(&frame(0), Some(&st), Some(&unc), &|_| Some(&topo)).expect("write");
+    rec.write_frame(&frame(0), Some(&st), Some(&unc), &|_| Some(&topo))
+        .expect("write");
     let mut bad = st.clone();
     bad.hands[0].vertices.truncate(10);
-    rec.write_frame(&frame(1), Some(&bad), None, &|_| Some(&topo)).expect("write");
+    rec.write_frame(&frame(1), Some(&bad), None, &|_| Some(&topo))
+        .expect("write");
     assert_eq!(rec.meshes_skipped, 1);
     rec.finish().expect("finish");
 
@@ -130,9 +152,16 @@ fn mesh_is_coloured_by_segment_and_skipped_when_it_does_not_fit() {
     let tri = &mesh[0]["entities"][0]["triangles"][0];
     let colors = tri["colors"].as_array().expect("colors");
     assert_eq!(colors.len(), topo.labels.len());
-    assert_eq!(tri["indices"].as_array().expect("indices").len(), 3 * topo.faces.len());
+    assert_eq!(
+        tri["indices"].as_array().expect("indices").len(),
+        3 * topo.faces.len()
+    );
     let color_of = |label: u8| {
-        let v = topo.labels.iter().position(|&l| l == label).expect("label has vertices");
+        let v = topo
+            .labels
+            .iter()
+            .position(|&l| l == label)
+            .expect("label has vertices");
         colors[v]["r"].as_f64().expect("r") as f32
     };
     assert_eq!(color_of(3), sharpy_io::mcap_write::UNOBSERVED[0]);
@@ -154,7 +183,10 @@ fn dropped_recorder_still_leaves_a_valid_file() {
     // Colour, depth, calibration, world→camera, empty mesh and keypoint updates, ground truth.
     assert_eq!(s.stats.expect("statistics").message_count, 7);
     let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
-    assert_eq!(r.next_frame().expect("read").expect("frame").color, frame(0).color);
+    assert_eq!(
+        r.next_frame().expect("read").expect("frame").color,
+        frame(0).color
+    );
 }
 
 #[test]
@@ -164,10 +196,20 @@ fn world_from_camera_maps_the_optical_axis_forward() {
     let rot = |v: [f64; 3]| {
         // v' = v + 2w(q×v) + 2 q×(q×v)
         let q = [x, y, z];
-        let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
         let t = cross(q, v).map(|c| 2.0 * c);
         let u = cross(q, t);
-        [v[0] + w * t[0] + u[0], v[1] + w * t[1] + u[1], v[2] + w * t[2] + u[2]]
+        [
+            v[0] + w * t[0] + u[0],
+            v[1] + w * t[1] + u[1],
+            v[2] + w * t[2] + u[2],
+        ]
     };
     let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(p, q)| (p - q).abs() < 1e-12);
     assert!(close(rot([0.0, 0.0, 1.0]), [1.0, 0.0, 0.0]));

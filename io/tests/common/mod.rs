@@ -24,7 +24,11 @@ pub fn intrinsics() -> Intrinsics {
 pub fn color(i: u64) -> Image<[u8; 3]> {
     Image::from_fn(W, H, |x, y| {
         let (x, y, i) = (x as u64, y as u64, i);
-        [((8 * x + 40 * i) % 256) as u8, ((10 * y) % 256) as u8, ((3 * (x + y) + i) % 256) as u8]
+        [
+            ((8 * x + 40 * i) % 256) as u8,
+            ((10 * y) % 256) as u8,
+            ((3 * (x + y) + i) % 256) as u8,
+        ]
     })
 }
 

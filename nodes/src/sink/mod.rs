@@ -4,6 +4,8 @@
 use sharpy_graph::Registry;
 
 pub mod clinical;
+pub mod jsonl;
+pub mod mcap_writer;
 pub mod metrics;
 pub mod overlay;
 
@@ -12,4 +14,6 @@ pub fn register(r: &mut Registry) {
     clinical::register(r);
     metrics::register(r);
     overlay::register(r);
+    jsonl::register(r);
+    mcap_writer::register(r);
 }

@@ -3,9 +3,13 @@
 
 use sharpy_graph::Registry;
 
+pub mod folder;
+pub mod mcap_reader;
 pub mod synthetic;
 
 /// Registers the source kinds.
 pub fn register(r: &mut Registry) {
     synthetic::register(r);
+    folder::register(r);
+    mcap_reader::register(r);
 }

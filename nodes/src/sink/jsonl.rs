@@ -1,0 +1,81 @@
+//! The `jsonl` sink: one JSON row per frame (estimates, uncertainty, ground truth) in the run's
+//! output folder, flushed per frame; the row format lives in `sharpy_io::jsonl`.
+
+use sharpy_graph::Registry;
+use sharpy_io::{JsonlWriter, Row};
+use sharpy_messages::{Frame, HandStates, Uncertainties};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
+    ParamSpec, Params,
+};
+use std::path::PathBuf;
+
+/// Registers the `jsonl` kind.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `jsonl` node kind: ports and parameters.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "jsonl",
+        "Results file: one JSON row per frame (hands, uncertainty, ground truth)",
+        |ctx, params| Ok(Box::new(JsonlSink::build(ctx, params)?)),
+    )
+    .input(InputSpec::required::<Frame>(
+        "frame",
+        "the frame (index, time, ground truth)",
+    ))
+    .input(InputSpec::optional::<HandStates>("states", "tracked hands"))
+    .input(InputSpec::optional::<Uncertainties>(
+        "uncertainty",
+        "per-segment and per-parameter verdicts",
+    ))
+    .param(ParamSpec::path(
+        "file",
+        Some("results.jsonl"),
+        "output file, relative to the run's output folder",
+    ))
+}
+
+/// Writes the results file.
+pub struct JsonlSink {
+    path: PathBuf,
+    writer: Option<JsonlWriter>,
+}
+
+impl JsonlSink {
+    /// Resolves the output path; the file is created in `start`.
+    pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
+        Ok(Self {
+            path: ctx.out_path(params.str("file")?),
+            writer: None,
+        })
+    }
+}
+
+impl Node for JsonlSink {
+    fn start(&mut self) -> Result<(), NodeError> {
+        self.writer = Some(JsonlWriter::create(&self.path).map_err(|e| NodeError::new(e.to_string()))?);
+        Ok(())
+    }
+
+    fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let row = Row::new(
+            frame,
+            inputs.get::<HandStates>("states")?,
+            inputs.get::<Uncertainties>("uncertainty")?,
+        );
+        let w = self.writer.as_mut().ok_or("results file was not opened")?;
+        w.write(&row).map_err(|e| NodeError::new(e.to_string()))?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        if let Some(w) = self.writer.as_mut() {
+            w.flush().map_err(|e| NodeError::new(e.to_string()))?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,211 @@
+//! The `mcap_writer` sink: a Foxglove-ready MCAP of the run (images, calibration, hand meshes
+//! coloured by uncertainty, keypoints, transforms), finished in `finish` so the file is valid
+//! after an error or Ctrl-C too. Format and topics: `sharpy_io::mcap_write`.
+
+use sharpy_graph::Registry;
+use sharpy_hand::Side;
+use sharpy_io::{McapRecorder, MeshTopology};
+use sharpy_messages::{Frame, HandStates, Uncertainties};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
+    ParamSpec, Params,
+};
+use std::path::PathBuf;
+
+/// Registers the `mcap_writer` kind.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `mcap_writer` node kind: ports and parameters.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "mcap_writer",
+        "Foxglove MCAP: colour/depth images, calibration, hand meshes (grey = unobserved, red = error-prone), keypoints, transforms",
+        |ctx, params| Ok(Box::new(McapSink::build(ctx, params)?)),
+    )
+    .input(InputSpec::required::<Frame>("frame", "the frame (images, intrinsics, ground truth)"))
+    .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh vertices)"))
+    .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
+    .param(ParamSpec::path("file", Some("recording.mcap"), "output file, relative to the run's output folder"))
+    .param(ParamSpec::path(
+        "model",
+        Some(""),
+        "MANO-format .npz whose faces the tracked meshes use; empty: the built-in hand",
+    ))
+}
+
+/// Writes the recording.
+pub struct McapSink {
+    path: PathBuf,
+    recorder: Option<McapRecorder>,
+    left: MeshTopology,
+    right: MeshTopology,
+}
+
+impl McapSink {
+    /// Loads the mesh topology of both sides; the file is created in `start`.
+    pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
+        let model = params.str("model")?;
+        let topology = |side: Side| -> Result<MeshTopology, BuildError> {
+            if model.is_empty() {
+                MeshTopology::builtin(side).map_err(|e| BuildError::Other(format!("built-in hand: {e}")))
+            } else {
+                let path = ctx.resolve_path(model);
+                let m = sharpy_hand::npz::load_npz(&path, side)
+                    .map_err(|e| BuildError::param("model", e.to_string()))?;
+                MeshTopology::from_model(&m)
+                    .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))
+            }
+        };
+        Ok(Self {
+            path: ctx.out_path(params.str("file")?),
+            recorder: None,
+            left: topology(Side::Left)?,
+            right: topology(Side::Right)?,
+        })
+    }
+}
+
+impl Node for McapSink {
+    fn start(&mut self) -> Result<(), NodeError> {
+        self.recorder = Some(McapRecorder::create(&self.path).map_err(|e| NodeError::new(e.to_string()))?);
+        Ok(())
+    }
+
+    fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let states = inputs.get::<HandStates>("states")?;
+        let unc = inputs.get::<Uncertainties>("uncertainty")?;
+        let (left, right) = (&self.left, &self.right);
+        let topology = |side: Side| Some(if side == Side::Left { left } else { right });
+        let rec = self.recorder.as_mut().ok_or("recording was not opened")?;
+        rec.write_frame(frame, states, unc, &topology)
+            .map_err(|e| NodeError::new(e.to_string()))?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        if let Some(rec) = self.recorder.as_mut() {
+            rec.finish().map_err(|e| NodeError::new(e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    fn summary(&self) -> Option<String> {
+        let n = self.recorder.as_ref().map_or(0, |r| r.meshes_skipped);
+        (n > 0).then(|| format!("{n} hand mesh(es) not drawn: vertex count differs from the model"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The four file node kinds end to end through the node API: folder fixture → jsonl +
+    //! mcap_writer → mcap_reader gives the same frames back.
+
+    use super::*;
+    use crate::sink::jsonl;
+    use crate::source::{folder, mcap_reader};
+    use sharpy_runtime::{Node, ParamValue};
+    use std::collections::BTreeMap;
+    use std::path::Path;
+    use std::sync::Arc;
+
+    fn build(kind: &NodeKind, ctx: &BuildContext, given: &[(&str, ParamValue)]) -> Box<dyn Node> {
+        let given: BTreeMap<String, ParamValue> =
+            given.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        let params = Params::resolve(&kind.params, given).expect("params");
+        (kind.factory)(ctx, &params).unwrap_or_else(|e| panic!("{}: {e}", kind.name))
+    }
+
+    #[test]
+    fn folder_to_files_and_back() {
+        let out = std::env::temp_dir().join(format!("sharpy-nodes-io-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(&out).expect("out dir");
+        let ctx = BuildContext {
+            node_id: "test".into(),
+            out_dir: out.clone(),
+            base_dir: Path::new(env!("CARGO_MANIFEST_DIR")).join(".."),
+        };
+        let fixture = ParamValue::Str("tests/fixtures/h2o_tiny".into());
+        let (fk, jk, mk) = (folder::kind(), jsonl::kind(), kind());
+        let mut src = build(&fk, &ctx, &[("path", fixture.clone())]);
+        assert_eq!(src.expected_frames(), Some(3));
+        let mut sinks = [build(&jk, &ctx, &[]), build(&mk, &ctx, &[])];
+        for s in &mut sinks {
+            s.start().expect("start");
+        }
+        let mut frames = Vec::new();
+        for i in 0.. {
+            let fctx = FrameContext {
+                frame: i,
+                node_id: "src",
+            };
+            let mut outs = Outputs::for_specs(&fk.outputs);
+            let none = Inputs::from_parts(&[], vec![]);
+            if src.process(&fctx, &none, &mut outs).expect("read") == Flow::EndOfStream {
+                break;
+            }
+            let frame = outs.get::<Frame>("frame").expect("frame").clone();
+            let packet: sharpy_runtime::Packet = Some(Arc::new(frame.clone()));
+            for (s, k) in sinks.iter_mut().zip([&jk, &mk]) {
+                let ins = Inputs::from_parts(&k.inputs, vec![packet.clone(), None, None]);
+                s.process(&fctx, &ins, &mut Outputs::for_specs(&[]))
+                    .expect("write");
+            }
+            frames.push(frame);
+        }
+        assert_eq!(frames.len(), 3);
+        for s in &mut sinks {
+            s.finish().expect("finish");
+        }
+
+        let rows = sharpy_io::read_rows(out.join("results.jsonl")).expect("rows");
+        assert_eq!(rows.len(), 3);
+        assert_eq!(rows[0].ground_truth.as_ref().map(|g| g.hands.len()), Some(2));
+
+        let rk = mcap_reader::kind();
+        let path = ParamValue::Str(out.join("recording.mcap").display().to_string());
+        let mut reader = build(&rk, &ctx, &[("path", path)]);
+        for (i, f) in frames.iter().enumerate() {
+            let fctx = FrameContext {
+                frame: i as u64,
+                node_id: "rd",
+            };
+            let mut outs = Outputs::for_specs(&rk.outputs);
+            let flow = reader
+                .process(&fctx, &Inputs::from_parts(&[], vec![]), &mut outs)
+                .expect("read");
+            assert_eq!(flow, Flow::Continue);
+            let got = outs.get::<Frame>("frame").expect("frame");
+            assert_eq!(
+                (&got.color, &got.depth, got.intrinsics),
+                (&f.color, &f.depth, f.intrinsics)
+            );
+        }
+        let fctx = FrameContext {
+            frame: 3,
+            node_id: "rd",
+        };
+        let mut outs = Outputs::for_specs(&rk.outputs);
+        assert_eq!(
+            reader
+                .process(&fctx, &Inputs::from_parts(&[], vec![]), &mut outs)
+                .expect("end"),
+            Flow::EndOfStream
+        );
+
+        // A missing folder fails at build time, naming the parameter and the path.
+        let params = Params::resolve(
+            &fk.params,
+            [("path".to_string(), ParamValue::Str("no/such/dir".into()))].into(),
+        )
+        .expect("params");
+        let err = (fk.factory)(&ctx, &params)
+            .err()
+            .expect("missing folder")
+            .to_string();
+        assert!(err.contains("path") && err.contains("no/such/dir"), "{err}");
+    }
+}

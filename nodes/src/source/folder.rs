@@ -1,0 +1,99 @@
+//! The `folder` source: RGB-D frames from an H2O-style recording folder (`rgb/`, `depth/`,
+//! `cam_intrinsics.txt`, optional `hand_pose/` ground truth), read one frame per call.
+
+use sharpy_graph::Registry;
+use sharpy_io::H2oFolder;
+use sharpy_messages::Frame;
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
+    ParamSpec, Params,
+};
+
+/// Registers the `folder` kind.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `folder` node kind: ports and parameters.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "folder",
+        "RGB-D frames from an H2O-layout folder (rgb/, depth/ 16-bit mm, cam_intrinsics.txt, optional hand_pose/)",
+        |ctx, params| Ok(Box::new(FolderSource::build(ctx, params)?)),
+    )
+    .output(OutputSpec::of::<Frame>(
+        "frame",
+        "colour, depth (mm), intrinsics; ground-truth keypoints when hand_pose/ has the frame",
+    ))
+    .param(ParamSpec::path("path", None, "the recording folder"))
+    .param(ParamSpec::int("start", 0, 0, i64::MAX, "frame number", "first frame number (file name) to read"))
+    .param(ParamSpec::int(
+        "stop",
+        -1,
+        -1,
+        i64::MAX,
+        "frame number",
+        "stop before this frame number; -1 reads to the end",
+    ))
+    .param(ParamSpec::int("step", 1, 1, 1_000_000, "frames", "read every step-th of the selected frames"))
+}
+
+/// Reads the selected frames of one folder in order.
+pub struct FolderSource {
+    folder: H2oFolder,
+    numbers: Vec<u64>,
+}
+
+impl FolderSource {
+    /// Opens the folder (intrinsics and frame list are checked here, before the run starts).
+    pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
+        let path = ctx.resolve_path(params.str("path")?);
+        let folder = H2oFolder::open(&path).map_err(|e| BuildError::param("path", e.to_string()))?;
+        let start = params.usize("start")? as u64;
+        let stop = match params.i64("stop")? {
+            s if s < 0 => None,
+            s => Some(s as u64),
+        };
+        let numbers = folder.select(start, stop, params.usize("step")?);
+        if numbers.is_empty() {
+            return Err(BuildError::param(
+                "start",
+                format!(
+                    "no frames of {} in the selection (frames {}..={} exist)",
+                    path.display(),
+                    folder.numbers().first().copied().unwrap_or(0),
+                    folder.numbers().last().copied().unwrap_or(0)
+                ),
+            ));
+        }
+        Ok(Self { folder, numbers })
+    }
+}
+
+impl Node for FolderSource {
+    fn process(&mut self, ctx: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+        let Some(&number) = usize::try_from(ctx.frame).ok().and_then(|i| self.numbers.get(i)) else {
+            return Ok(Flow::EndOfStream);
+        };
+        let f = self
+            .folder
+            .read(number)
+            .map_err(|e| NodeError::new(e.to_string()))?;
+        outputs.put(
+            "frame",
+            Frame {
+                index: ctx.frame,
+                timestamp_ns: f.timestamp_ns,
+                intrinsics: self.folder.intrinsics(),
+                color: f.color,
+                depth: f.depth,
+                ground_truth: f.ground_truth,
+            },
+        )?;
+        Ok(Flow::Continue)
+    }
+
+    fn expected_frames(&self) -> Option<u64> {
+        Some(self.numbers.len() as u64)
+    }
+}
