@@ -245,7 +245,10 @@ fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = 
             m.encoding, m.width
         ));
     }
-    let need = step * (m.height as usize).saturating_sub(1) + row_bytes;
+    // Sizes come from the file: saturate rather than overflow on absurd values.
+    let need = step
+        .saturating_mul((m.height as usize).saturating_sub(1))
+        .saturating_add(row_bytes);
     if m.height > 0 && m.data.len() < need {
         return Err(format!(
             "{} image {}×{}: data has {} bytes, needs {need}",

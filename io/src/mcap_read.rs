@@ -131,9 +131,12 @@ impl McapFrameReader {
             match messages.next() {
                 Some(Ok(msg)) => {
                     if let Err(e) = self.handle(&msg) {
+                        // A bad message ends the stream like a damaged file: the frames that
+                        // can be completed from what came before are still delivered first.
                         self.messages = None;
-                        self.pending.clear();
-                        return Err(e);
+                        let _ = self.resolve(true);
+                        self.error = Some(e);
+                        continue;
                     }
                     self.resolve(false)?;
                 }

@@ -216,3 +216,83 @@ fn world_from_camera_maps_the_optical_axis_forward() {
     assert!(close(rot([0.0, 1.0, 0.0]), [0.0, 0.0, -1.0]));
     assert!(close(rot([1.0, 0.0, 0.0]), [0.0, -1.0, 0.0]));
 }
+
+#[test]
+fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
+    use sharpy_io::foxglove_json as fx;
+    let dir = scratch("badmsg");
+    let path = dir.join("bad.mcap");
+    let file = std::io::BufWriter::new(std::fs::File::create(&path).expect("create"));
+    let mut w = mcap::WriteOptions::new()
+        .compression(None)
+        .create(file)
+        .expect("writer");
+    let image = w
+        .add_schema(
+            "foxglove.RawImage",
+            "jsonschema",
+            fx::raw_image_schema().to_string().as_bytes(),
+        )
+        .expect("schema");
+    let calib = w
+        .add_schema("foxglove.CameraCalibration", "jsonschema", b"{}")
+        .expect("schema");
+    let none = Default::default();
+    let (c, d, k) = (
+        w.add_channel(image, "/rgb", "json", &none).expect("ch"),
+        w.add_channel(image, "/depth", "json", &none).expect("ch"),
+        w.add_channel(calib, "/info", "json", &none).expect("ch"),
+    );
+    let mut put = |ch: u16, t: u64, data: Vec<u8>| {
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: t,
+            publish_time: t,
+        };
+        w.write_to_known_channel(&header, &data).expect("write");
+    };
+    for i in 0..3u64 {
+        let f = frame(i);
+        let t = f.timestamp_ns;
+        put(
+            k,
+            t,
+            fx::camera_calibration(t, "cam", &f.intrinsics)
+                .to_string()
+                .into_bytes(),
+        );
+        let rgb: Vec<u8> = f.color.data().iter().flatten().copied().collect();
+        let (wd, ht) = f.color.size();
+        let color = if i == 2 {
+            b"{not json".to_vec()
+        } else {
+            fx::raw_image(t, "cam", wd, ht, "rgb8", wd * 3, &rgb)
+                .to_string()
+                .into_bytes()
+        };
+        put(c, t, color);
+        let dep: Vec<u8> = f.depth.data().iter().flat_map(|x| x.to_le_bytes()).collect();
+        put(
+            d,
+            t,
+            fx::raw_image(t, "cam", wd, ht, "16UC1", wd * 2, &dep)
+                .to_string()
+                .into_bytes(),
+        );
+    }
+    w.finish().expect("finish");
+    drop(w);
+
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    for i in 0..2 {
+        let got = r.next_frame().expect("good frame").expect("a frame");
+        assert_eq!(got.color, frame(i).color);
+    }
+    let msg = r.next_frame().expect_err("bad message").to_string();
+    assert!(
+        msg.contains("bad.mcap") && msg.contains("/rgb") && msg.contains("JSON RawImage"),
+        "{msg}"
+    );
+    assert!(r.next_frame().expect("nothing after the error").is_none());
+}
