@@ -48,7 +48,23 @@ pub fn register(r: &mut Registry) {
             "frames",
             "discard a measurement when one of its segments was uncertain within this many frames",
         ))
-        .param(ParamSpec::bool("plots", true, "write the PNG figure per hand side")),
+        .param(ParamSpec::bool("plots", true, "write the PNG figure per hand side"))
+        .param(ParamSpec::int(
+            "first_frame",
+            0,
+            0,
+            i64::MAX,
+            "frames",
+            "first frame analysed (CSV, summary, plots); earlier frames only feed the filter",
+        ))
+        .param(ParamSpec::int(
+            "last_frame",
+            -1,
+            -1,
+            i64::MAX,
+            "frames",
+            "last frame analysed; -1 = to the end (e.g. only the phase where the fingers hold still)",
+        )),
     );
 }
 
@@ -65,6 +81,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         summary_path: ctx.out_path(&format!("{prefix}_summary.csv")),
         plot_base: ctx.out_path(&prefix),
         window: p.usize("window")?,
+        first: p.i64("first_frame")?.max(0) as u64,
+        last: u64::try_from(p.i64("last_frame")?).ok(),
         plots: p.bool("plots")?,
         csv: None,
         filters: BTreeMap::new(),
@@ -80,6 +98,9 @@ struct Clinical {
     summary_path: PathBuf,
     plot_base: PathBuf,
     window: usize,
+    /// Frames analysed: `first..=last` (`None`: to the end).
+    first: u64,
+    last: Option<u64>,
     plots: bool,
     csv: Option<BufWriter<File>>,
     /// Per side (0 left, 1 right).
@@ -159,6 +180,10 @@ impl Node for Clinical {
                 .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side))
                 .map(|h| &h.keypoints);
             rows.extend(hand_rows(ctx.frame, frame.timestamp_ns, state, truth, filter));
+        }
+        // The filter has seen every frame; only the analysed range is written and counted.
+        if ctx.frame < self.first || self.last.is_some_and(|l| ctx.frame > l) {
+            return Ok(Flow::Continue);
         }
         for r in &rows {
             self.summary.add(r);
