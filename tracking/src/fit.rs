@@ -1,11 +1,12 @@
 //! One frame's model fit for one hand (the refine stage, paper §4): a two-stage schedule with the
 //! t_3d filter between the stages, λ from the Jaccard index, the solver, and the tracking-lost check.
 //!
-//! Schedule: stage 1 minimises E over all of C3d for half of the iterations, without E2d unless
+//! Schedule: stage 1 minimises E over all of C3d for up to `max_iterations`, without E2d unless
 //! `e2d_in_first_stage` (a coarse, cheap alignment: E2d only helps near the solution, where the
 //! rendered and predicted silhouettes overlap); then pairs with |z_p − z_v| > t_3d on the current
 //! model are dropped (the paper's third filter, §3.2) and λ is recomputed; stage 2 runs the full
-//! energy for the remaining iterations. Anytime: each stage returns the best point it
+//! energy for up to `max_iterations` again (LM stops much earlier once E stops falling). E2d uses
+//! at most `max_c2d` pixels of C2d (a regular subsample, deterministic). Anytime: each stage returns the best point it
 //! evaluated; an optional wall-clock budget ends the fit early (off by default: it breaks
 //! bit-determinism). Parameters whose joints have too few matches are frozen at their start value
 //! ("joints without correspondences keep their previous value").
@@ -19,6 +20,7 @@ use sharpy_hand::anatomical::ANATOMICAL_JOINT;
 use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA};
 use sharpy_hand::segments::label_joint;
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_JOINTS, NUM_PARAMS, PARENTS};
+use sharpy_messages::Match2d;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -93,8 +95,10 @@ pub struct FitConfig {
     pub solver: SolverKind,
     /// Its tolerances.
     pub settings: Settings,
-    /// Iterations over both stages; 0 = the solver's default for the first/later frames.
+    /// Iterations per stage; 0 = the solver's default for the first/later frames.
     pub max_iterations: usize,
+    /// At most this many C2d pixels enter E2d (every k-th pixel; 0 = all).
+    pub max_c2d: usize,
     /// The t_3d filter between the stages (m); 0 disables it (one stage).
     pub t_3d: f64,
     /// A θ parameter is frozen when its joint's subtree has fewer matches than this.
@@ -116,6 +120,7 @@ impl Default for FitConfig {
             solver: SolverKind::Lm,
             settings: Settings::default(),
             max_iterations: 0,
+            max_c2d: 2000,
             t_3d: 0.1,
             min_segment_matches: 5,
             update_shape: true,
@@ -286,11 +291,22 @@ pub fn fit(
         0 => later,
         n => n,
     };
-    let two_stages = cfg.t_3d > 0.0 && total >= 2;
-    let stage1 = if two_stages { (total / 2).max(1) } else { total };
+    let two_stages = cfg.t_3d > 0.0;
     let all = vec![true; input.data.c3d.len()];
+    let c2d = input.data.c2d;
+    let stride = if cfg.max_c2d > 0 {
+        c2d.len().div_ceil(cfg.max_c2d).max(1)
+    } else {
+        1
+    };
+    let sub: Vec<Match2d> = if stride > 1 {
+        c2d.iter().step_by(stride).copied().collect()
+    } else {
+        Vec::new()
+    };
     let mut data = FrameData {
         active: &all,
+        c2d: if stride > 1 { &sub } else { c2d },
         ..input.data
     };
     let mut x = input.start;
@@ -328,7 +344,7 @@ pub fn fit(
         };
         solver::solve(cfg.solver, &mut obj, &x.to_vector(), budget, &cfg.settings)
     };
-    let mut report = run(energy(ctx, coarse, input, data, lambda), &x, stage1, ws)?;
+    let mut report = run(energy(ctx, coarse, input, data, lambda), &x, total, ws)?;
     iterations += report.iterations;
     evaluations += report.evaluations;
     x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
@@ -344,7 +360,7 @@ pub fn fit(
         let (l2, j2) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
         (lambda, jaccard) = (l2, j2);
         if report.stop != Stop::Deadline {
-            report = run(energy(ctx, full, input, data, lambda), &x, total - stage1, ws)?;
+            report = run(energy(ctx, full, input, data, lambda), &x, total, ws)?;
             iterations += report.iterations;
             evaluations += report.evaluations;
             x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
@@ -356,7 +372,7 @@ pub fn fit(
     let kept = data.active.iter().filter(|a| **a).count();
     let residual = rms(&data, data.active, &ws.skin.vertices);
     let wrist_z = ws.skin.joints[0][2];
-    let lost = if !(wrist_z > 0.0) || x.betas.iter().any(|b| b.abs() > cfg.lost.max_beta) {
+    let lost = if wrist_z.is_nan() || wrist_z <= 0.0 || x.betas.iter().any(|b| b.abs() > cfg.lost.max_beta) {
         Some(LostReason::Degenerate)
     } else if kept < cfg.lost.min_matches {
         Some(LostReason::TooFewMatches(kept))

@@ -8,7 +8,7 @@
 //!    t_model = t + R·J_0 − J_0.
 //! 2. Pose: LM over z = (R, t, c ∈ R^k) with θ = μ + Σ_j c_j·u_j (the prior's first k components)
 //!    on ω3d·E3d + limits + w_pca·Σ c_j²/σ_j² (a Mahalanobis prior that keeps the pose plausible);
-//!    β is held. The reference code runs 25 L-BFGS iterations here; LM needs far fewer.
+//!    β is held. The reference code runs 25 L-BFGS iterations here; LM (default) needs far fewer.
 
 use crate::energy::{Derivatives, Energy, EnergyConfig, FrameData, HandContext, Reference, Workspace};
 use crate::fit::FitError;
@@ -31,6 +31,8 @@ pub struct InitConfig {
     pub pca_prior: f64,
     /// Minimum palm-region pairs for a palm-only Procrustes.
     pub min_palm_pairs: usize,
+    /// Optimiser of the PCA-space fit (LM by default; the reference code uses L-BFGS).
+    pub solver: SolverKind,
     /// The energy's weights (E2d and the temporal term are not used here).
     pub energy: EnergyConfig,
 }
@@ -42,6 +44,7 @@ impl Default for InitConfig {
             pca_iterations: 10,
             pca_prior: 0.01,
             min_palm_pairs: 20,
+            solver: SolverKind::Lm,
             energy: EnergyConfig {
                 e2d: false,
                 ..EnergyConfig::default()
@@ -273,7 +276,7 @@ pub fn initialize(
         weight: cfg.pca_prior,
     };
     let report = solver::solve(
-        SolverKind::Lm,
+        cfg.solver,
         &mut obj,
         &z,
         Budget::iterations(cfg.pca_iterations),

@@ -4,10 +4,14 @@
 use sharpy_graph::Registry;
 
 pub mod correspond;
+pub mod initialize;
 pub mod matching;
+pub mod refine;
 
 /// Registers the tracking kinds.
 pub fn register(r: &mut Registry) {
     correspond::register(r);
     matching::register(r);
+    initialize::register(r);
+    refine::register(r);
 }

@@ -6,6 +6,9 @@
 //! ρ'_i, vertex v contributes ∇ = 2·J_vᵀ·Σ_i ρ'_i A_i d_i and H = 2·J_vᵀ (Σ_i ρ'_i A_i) J_v, so
 //! each matched vertex costs three Jacobian rows however many pixels matched it.
 
+// Index loops over 3×3 blocks read like the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use super::{Energy, Workspace};
 use sharpy_hand::NUM_PARAMS;
 

@@ -59,7 +59,7 @@ pub fn minimize(
         }
         let mut d: Vec<f64> = q.iter().map(|v| -v).collect();
         let mut slope = dot(&cur.gradient, &d);
-        if !(slope < 0.0) {
+        if slope.is_nan() || slope >= 0.0 {
             // Not a descent direction (stale curvature): restart along −g.
             hist.clear();
             let g2 = dot(&cur.gradient, &cur.gradient).sqrt().max(1e-300);

@@ -54,14 +54,14 @@ impl SolverKind {
         }
     }
 
-    /// Iterations when the caller asks for the solver's default: (first frame, later frames).
-    /// LM converges in a few steps; Adam follows the paper (200 / 50); L-BFGS the reference
-    /// initialiser's scale-up (50 / 20).
+    /// Iterations per fit stage when the caller asks for the solver's default: (first frame,
+    /// later frames). LM converges in a few steps; Adam's two stages add up to the paper's
+    /// 200 / 50; L-BFGS runs the reference initialiser's 25 on the first frame, 10 later.
     pub fn default_iterations(self) -> (usize, usize) {
         match self {
             Self::Lm => (20, 10),
-            Self::Adam => (200, 50),
-            Self::Lbfgs => (50, 20),
+            Self::Adam => (100, 25),
+            Self::Lbfgs => (25, 10),
         }
     }
 }
@@ -112,7 +112,7 @@ impl Default for Settings {
         Self {
             lm_damping: 1e-4,
             step_tolerance: 1e-7,
-            relative_decrease: 1e-5,
+            relative_decrease: 1e-4,
             adam_lr: 0.01,
             adam_change: 1e-3,
             lbfgs_history: 10,

@@ -1,0 +1,182 @@
+//! The `initialize` node (paper §4, "Initialization"): per matched hand, the previous frame's
+//! estimate when the hand is still tracked, otherwise Procrustes + the PCA pose prior.
+//!
+//! A hand with a previous state of the same side whose status is not `Lost` starts from that
+//! state (status `Tracking`). Otherwise (first frame, new hand, lost) it is initialised from its
+//! matches (status `Initialized`), with the previous β when there is one (the shape outlives a
+//! loss). With fewer than `min_matches` matches the hand is passed on as `Lost` at the
+//! initialisation it would have had from nothing, and `refine` does not fit it.
+
+use super::correspond::{load_models, model_param};
+use super::refine::{hand_params_of, state_of};
+use sharpy_graph::Registry;
+use sharpy_hand::{HandParams, PosePrior, Side};
+use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
+    Outputs, ParamSpec, Params,
+};
+use sharpy_tracking::energy::{HandContext, Workspace};
+use sharpy_tracking::init::{InitConfig, initialize};
+
+/// Registers `initialize`.
+pub fn register(r: &mut Registry) {
+    r.register(kind());
+}
+
+/// The `initialize` kind.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "initialize",
+        "Start point of each hand's fit: the previous estimate while tracked, else Procrustes + PCA pose prior",
+        build,
+    )
+    .input(InputSpec::required::<Matches>("matches", "C3d and C2d per hand"))
+    .input(InputSpec::optional::<HandStates>(
+        "previous",
+        "refine's states of the previous frame (wire with delay: 1)",
+    ))
+    .output(OutputSpec::of::<HandStates>(
+        "states",
+        "per matched hand: start point, status Tracking / Initialized / Lost",
+    ))
+    .param(model_param())
+    .param(ParamSpec::int(
+        "min_matches",
+        50,
+        3,
+        1_000_000,
+        "matches",
+        "fewer 3D matches than this: no initialisation, the hand is passed on as lost",
+    ))
+    .param(ParamSpec::int(
+        "pca_components",
+        10,
+        1,
+        23,
+        "",
+        "PCA pose components optimised during initialisation",
+    ))
+    .param(ParamSpec::int(
+        "pca_iterations",
+        10,
+        0,
+        1000,
+        "iterations",
+        "solver iterations in PCA space (0: rigid only, pose = prior mean)",
+    ))
+    .param(ParamSpec::float(
+        "pca_prior",
+        0.01,
+        0.0,
+        1e6,
+        "",
+        "weight of the Mahalanobis prior Σ c²/σ² on the PCA coefficients",
+    ))
+    .param(ParamSpec::choice(
+        "solver",
+        "lm",
+        &["lm", "lbfgs"],
+        "optimiser of the PCA-space fit (the reference code uses L-BFGS)",
+    ))
+    .param(ParamSpec::float(
+        "w_3d",
+        7.5,
+        0.0,
+        1e6,
+        "",
+        "ω3d of E3d during initialisation",
+    ))
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let [left, right] = load_models(ctx, p.str("model")?)?;
+    let hand = |m| HandContext::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    let mut cfg = InitConfig {
+        pca_components: p.usize("pca_components")?,
+        pca_iterations: p.usize("pca_iterations")?,
+        pca_prior: p.f64("pca_prior")?,
+        ..InitConfig::default()
+    };
+    cfg.energy.w3d = p.f64("w_3d")?;
+    cfg.solver = match p.str("solver")? {
+        "lbfgs" => sharpy_tracking::solver::SolverKind::Lbfgs,
+        _ => sharpy_tracking::solver::SolverKind::Lm,
+    };
+    Ok(Box::new(Initialize {
+        hands: [hand(&left)?, hand(&right)?],
+        prior: PosePrior::builtin(),
+        cfg,
+        min_matches: p.usize("min_matches")?,
+        ws: Workspace::default(),
+    }))
+}
+
+struct Initialize {
+    /// Left, right.
+    hands: [HandContext; 2],
+    prior: PosePrior,
+    cfg: InitConfig,
+    min_matches: usize,
+    ws: Workspace,
+}
+
+impl Node for Initialize {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        let matches = inputs.require::<Matches>("matches")?;
+        let previous = inputs.get::<HandStates>("previous")?;
+        let mut out = HandStates {
+            frame: matches.frame,
+            hands: Vec::with_capacity(matches.hands.len()),
+        };
+        for hm in &matches.hands {
+            let side = hm.labelled.detection.side;
+            let prev = previous.and_then(|s| s.hands.iter().find(|h| h.side == side));
+            if let Some(prev) = prev.filter(|h| h.status != TrackStatus::Lost) {
+                out.hands.push(HandState {
+                    status: TrackStatus::Tracking,
+                    num_matches: hm.c3d.len() as u32,
+                    ..prev.clone()
+                });
+                continue;
+            }
+            let hand = &self.hands[usize::from(side == Side::Right)];
+            let betas = prev.map_or([0.0; 10], |h| hand_params_of(h).betas);
+            let start = HandParams {
+                betas,
+                theta: self.prior.to_pose(&[]),
+                ..HandParams::default()
+            };
+            if hm.c3d.len() < self.min_matches {
+                let mut st = state_of(hand, &start, TrackStatus::Lost, side)
+                    .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
+                st.num_matches = hm.c3d.len() as u32;
+                out.hands.push(st);
+                continue;
+            }
+            let init = initialize(hand, &self.prior, &hm.c3d, &betas, &self.cfg, &mut self.ws);
+            let mut st = match init {
+                Ok(r) => {
+                    let mut st = state_of(hand, &r.params, TrackStatus::Initialized, side)
+                        .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
+                    st.energy = r.energy;
+                    st.iterations = r.iterations as u32;
+                    st
+                }
+                // Degenerate matches (collinear points, non-finite values) are a lost hand, not
+                // a failed graph.
+                Err(_) => state_of(hand, &start, TrackStatus::Lost, side)
+                    .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?,
+            };
+            st.num_matches = hm.c3d.len() as u32;
+            out.hands.push(st);
+        }
+        outputs.put("states", out)?;
+        Ok(Flow::Continue)
+    }
+}

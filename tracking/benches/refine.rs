@@ -1,0 +1,57 @@
+//! One refine call per hand at 640×480 (the model-fit half of the 15 ms budget): a tracking frame
+//! (start = the truth moved by a typical inter-frame step, temporal reference set), ~1500 C3d
+//! matches and ~2000 C2d pixels, with LM (default) and with Adam (the paper's schedule).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+#[path = "../tests/fit_common/mod.rs"]
+mod fit_common;
+
+use fit_common::{bent_pose, keypoint_error, perturbed, scene};
+use sharpy_tracking::energy::{Reference, Workspace};
+use sharpy_tracking::fit::{FitConfig, FitInput, fit};
+use sharpy_tracking::solver::SolverKind;
+
+fn bench(c: &mut Criterion) {
+    let mut truth = bent_pose();
+    truth.trans[2] = 0.6;
+    let s = scene(truth, 0.002, 10, 7, 7);
+    let start = perturbed(&s.truth, 0.2);
+    let input = FitInput {
+        data: s.data(),
+        start,
+        reference: Reference {
+            previous: Some(start),
+            shape: None,
+        },
+        first_frame: false,
+    };
+    let mut group = c.benchmark_group("refine");
+    group.sample_size(20);
+    for (name, solver) in [("lm", SolverKind::Lm), ("adam", SolverKind::Adam)] {
+        let cfg = FitConfig {
+            solver,
+            ..FitConfig::default()
+        };
+        let mut ws = Workspace::default();
+        let r = fit(&s.ctx, &input, &cfg, &mut ws).expect("fit");
+        eprintln!(
+            "{name}: |C3d| {}, |C2d| {} (covered {}), {} iterations, {} evaluations, keypoints {:.2} → {:.2} mm",
+            s.c3d.len(),
+            s.c2d.len(),
+            r.terms.n2d,
+            r.iterations,
+            r.evaluations,
+            keypoint_error(&s.ctx, &start, &s.keypoints) * 1e3,
+            keypoint_error(&s.ctx, &r.params, &s.keypoints) * 1e3
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(fit(&s.ctx, black_box(&input), &cfg, &mut ws).expect("fit")))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
