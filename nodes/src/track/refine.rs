@@ -57,7 +57,14 @@ pub fn kind() -> NodeKind {
         &["huber", "geman_mcclure", "none"],
         "robust loss on each 3D match",
     ))
-    .param(float("robust_scale", 0.01, 1.0, "m", "scale of the robust loss"))
+    .param(ParamSpec::float(
+        "robust_scale",
+        0.01,
+        1e-6,
+        1.0,
+        "m",
+        "scale of the robust loss (Huber δ, Geman–McClure σ)",
+    ))
     .param(float("t_3d", 0.1, 10.0, "m", "after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)"))
     .param(ParamSpec::choice("solver", "lm", &["lm", "adam", "lbfgs"], "optimiser"))
     .param(ParamSpec::int(
