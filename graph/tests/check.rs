@@ -3,8 +3,8 @@
 
 use sharpy_graph::{GraphError, Override, Registry, check, parse_graph, to_dot};
 use sharpy_runtime::{
-    Flow, FrameContext, InputSpec, Inputs, Message, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamSpec,
-    RunOptions, run,
+    Flow, FrameContext, InputSpec, Inputs, Message, Node, NodeError, NodeKind, OutputSpec, Outputs,
+    ParamSpec, RunOptions, run,
 };
 use std::path::Path;
 
@@ -20,7 +20,11 @@ impl Message for Hands {
 struct Dummy;
 impl Node for Dummy {
     fn process(&mut self, ctx: &FrameContext, _: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        Ok(if ctx.frame >= 3 { Flow::EndOfStream } else { Flow::Continue })
+        Ok(if ctx.frame >= 3 {
+            Flow::EndOfStream
+        } else {
+            Flow::Continue
+        })
     }
 }
 
@@ -33,7 +37,12 @@ fn registry() -> Registry {
         })
         .output(OutputSpec::of::<Frame>("frame", "frames"))
         .param(ParamSpec::int("frames", 120, 1, 1_000_000, "frames", "how many"))
-        .param(ParamSpec::choice("sequence", "tour", &["tour", "fist"], "which motion"))
+        .param(ParamSpec::choice(
+            "sequence",
+            "tour",
+            &["tour", "fist"],
+            "which motion",
+        ))
         .param(ParamSpec::float("distance", 0.5, 0.1, 3.0, "m", "hand distance")),
     );
     r.register(
@@ -91,7 +100,10 @@ fn a_valid_graph_passes_runs_and_draws() {
     assert!(g.summary().contains("4 nodes"), "{}", g.summary());
     assert!(g.summary().contains("1 feedback"));
     let dot = to_dot(&g);
-    assert!(dot.contains("\"match\" -> \"detect\"") && dot.contains("style=dashed"), "{dot}");
+    assert!(
+        dot.contains("\"match\" -> \"detect\"") && dot.contains("style=dashed"),
+        "{dot}"
+    );
     let spec = g.instantiate(Path::new("/tmp")).unwrap();
     let report = run(spec, RunOptions::default());
     assert!(report.error.is_none(), "{:?}", report.error);
@@ -113,14 +125,20 @@ fn unknown_top_level_field() {
 
 #[test]
 fn duplicate_node_id() {
-    let e = err(&GOOD.replace(r#"(id: "sink", kind: "sink"),"#, r#"(id: "sink", kind: "sink"), (id: "match", kind: "sink"),"#));
+    let e = err(&GOOD.replace(
+        r#"(id: "sink", kind: "sink"),"#,
+        r#"(id: "sink", kind: "sink"), (id: "match", kind: "sink"),"#,
+    ));
     assert!(e.contains("duplicate node id \"match\""), "{e}");
 }
 
 #[test]
 fn unknown_kind_suggests_the_closest() {
     let e = err(&GOOD.replace(r#"kind: "detect""#, r#"kind: "detekt""#));
-    assert!(e.contains("unknown kind \"detekt\"") && e.contains("did you mean \"detect\""), "{e}");
+    assert!(
+        e.contains("unknown kind \"detekt\"") && e.contains("did you mean \"detect\""),
+        "{e}"
+    );
 }
 
 #[test]
@@ -128,7 +146,10 @@ fn unknown_node_or_port_in_an_edge() {
     let e = err(&GOOD.replace(r#"to: "match.hands")"#, r#"to: "mach.hands")"#));
     assert!(e.contains("no node \"mach\"") && e.contains("\"match\""), "{e}");
     let e = err(&GOOD.replace(r#"to: "match.hands")"#, r#"to: "match.hand")"#));
-    assert!(e.contains("has no input \"hand\"") && e.contains("\"hands\""), "{e}");
+    assert!(
+        e.contains("has no input \"hand\"") && e.contains("\"hands\""),
+        "{e}"
+    );
     let e = err(&GOOD.replace(r#"from: "source.frame""#, r#"from: "source.frames""#));
     assert!(e.contains("has no output \"frames\""), "{e}");
     let e = err(&GOOD.replace(r#"from: "source.frame""#, r#"from: "source""#));
@@ -147,32 +168,53 @@ fn two_edges_into_one_input() {
 #[test]
 fn required_input_left_unconnected() {
     let e = err(&GOOD.replace(r#"(from: "detect.hands", to: "match.hands"),"#, ""));
-    assert!(e.contains("input \"hands\" of \"match\" (match) is required but not connected"), "{e}");
+    assert!(
+        e.contains("input \"hands\" of \"match\" (match) is required but not connected"),
+        "{e}"
+    );
 }
 
 #[test]
 fn port_type_mismatch_names_both_ends() {
-    let e = err(&GOOD.replace(r#"(from: "detect.hands", to: "match.hands"),"#, r#"(from: "source.frame", to: "match.hands"),"#));
-    assert!(e.contains("\"match.hands\" expects Hands but \"source.frame\" carries Frame"), "{e}");
+    let e = err(&GOOD.replace(
+        r#"(from: "detect.hands", to: "match.hands"),"#,
+        r#"(from: "source.frame", to: "match.hands"),"#,
+    ));
+    assert!(
+        e.contains("\"match.hands\" expects Hands but \"source.frame\" carries Frame"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_cycle_without_delay_names_its_nodes() {
     let e = err(&GOOD.replace("delay: 1", "delay: 0"));
-    assert!(e.contains("cycle without a delay: detect -> match -> detect"), "{e}");
+    assert!(
+        e.contains("cycle without a delay: detect -> match -> detect"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_mistyped_and_out_of_range_parameters() {
     let e = err(&GOOD.replace(r#""frames": 3"#, r#""framez": 3"#));
-    assert!(e.contains("node \"source\": parameter \"framez\": unknown parameter"), "{e}");
+    assert!(
+        e.contains("node \"source\": parameter \"framez\": unknown parameter"),
+        "{e}"
+    );
     let e = err(&GOOD.replace(r#""frames": 3"#, r#""frames": "three""#));
     assert!(e.contains("parameter \"frames\": expected int"), "{e}");
     let e = err(&GOOD.replace(r#""frames": 3"#, r#""frames": 0"#));
     assert!(e.contains("parameter \"frames\": 0 is out of range"), "{e}");
     let e = err(&GOOD.replace(r#""distance": 1"#, r#""distance": 7.5"#));
-    assert!(e.contains("\"distance\": 7.5 is out of range: expected float in [0.1, 3]"), "{e}");
-    let e = err(&GOOD.replace(r#"(id: "detect", kind: "detect")"#, r#"(id: "detect", kind: "detect", params: { "x": 1 })"#));
+    assert!(
+        e.contains("\"distance\": 7.5 is out of range: expected float in [0.1, 3]"),
+        "{e}"
+    );
+    let e = err(&GOOD.replace(
+        r#"(id: "detect", kind: "detect")"#,
+        r#"(id: "detect", kind: "detect", params: { "x": 1 })"#,
+    ));
     assert!(e.contains("takes no parameters"), "{e}");
 }
 
@@ -191,9 +233,13 @@ fn overrides_are_checked_like_the_file() {
     assert_eq!(g.nodes[0].params.i64("frames").unwrap(), 7);
     let g = check_text(GOOD, &set("source.sequence=fist")).unwrap();
     assert_eq!(g.nodes[0].params.str("sequence").unwrap(), "fist");
-    let e = check_text(GOOD, &set("source.frames=-1")).unwrap_err().to_string();
+    let e = check_text(GOOD, &set("source.frames=-1"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("\"frames\": -1 is out of range"), "{e}");
-    let e = check_text(GOOD, &set("source.sequence=ball")).unwrap_err().to_string();
+    let e = check_text(GOOD, &set("source.sequence=ball"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not one of"), "{e}");
     let e = check_text(GOOD, &set("sorce.frames=1")).unwrap_err().to_string();
     assert!(e.contains("no node \"sorce\"") && e.contains("\"source\""), "{e}");

@@ -25,7 +25,10 @@ impl Node for Work {
     fn process(&mut self, _: &FrameContext, inp: &Inputs, out: &mut Outputs) -> Result<Flow, NodeError> {
         let mut x = *inp.require::<u64>("in")?;
         for _ in 0..self.0 {
-            x = black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407));
+            x = black_box(
+                x.wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407),
+            );
         }
         out.put("out", x)?;
         Ok(Flow::Continue)

@@ -80,9 +80,12 @@ impl Node for Add {
     }
 }
 
+/// What a sink saw: (frame, value) in order.
+type Seen = Arc<Mutex<Vec<(u64, Option<u64>)>>>;
+
 /// Records every frame it sees; counts finish calls.
 struct Collect {
-    seen: Arc<Mutex<Vec<(u64, Option<u64>)>>>,
+    seen: Seen,
     sink_done: Arc<AtomicU64>,
     finished: Arc<AtomicU64>,
     spin: Duration,
@@ -139,7 +142,7 @@ fn edge(from: (usize, usize), to: (usize, usize)) -> EdgeSpec {
 }
 
 struct Probe {
-    seen: Arc<Mutex<Vec<(u64, Option<u64>)>>>,
+    seen: Seen,
     sink_done: Arc<AtomicU64>,
     max_ahead: Arc<AtomicU64>,
     finished: Arc<AtomicU64>,
@@ -459,7 +462,7 @@ fn absence_is_delivered_as_nothing() {
             if ctx.frame == 10 {
                 return Ok(Flow::EndOfStream);
             }
-            if ctx.frame % 2 == 0 {
+            if ctx.frame.is_multiple_of(2) {
                 out.put("out", ctx.frame)?;
             }
             Ok(Flow::Continue)
@@ -477,5 +480,5 @@ fn absence_is_delivered_as_nothing() {
     assert!(report.error.is_none());
     let seen = p.seen();
     assert_eq!(seen.len(), 10);
-    assert!(seen.iter().all(|(f, v)| (f % 2 == 0) == v.is_some()));
+    assert!(seen.iter().all(|(f, v)| f.is_multiple_of(2) == v.is_some()));
 }

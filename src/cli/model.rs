@@ -95,7 +95,9 @@ pub fn run(cmd: ModelCommand) -> Result<()> {
 }
 
 fn extension(path: &Path) -> String {
-    path.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default()
+    path.extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default()
 }
 
 fn export(model: &HandModel, colors: bool, out: &Path) -> Result<()> {
@@ -122,7 +124,10 @@ fn export(model: &HandModel, colors: bool, out: &Path) -> Result<()> {
             return Ok(());
         }
         "ply" => sharpy_hand::export::write_ply(out, &model.v_template, &model.faces, None)?,
-        e => bail!("{}: unknown extension {e:?}; use .npz, .obj or .ply", out.display()),
+        e => bail!(
+            "{}: unknown extension {e:?}; use .npz, .obj or .ply",
+            out.display()
+        ),
     }
     eprintln!("wrote {}", out.display());
     Ok(())
@@ -152,16 +157,21 @@ struct PoseFile {
 
 fn fixed<const N: usize>(file: &Path, field: &str, v: Option<Vec<f64>>) -> Result<[f64; N]> {
     let v = v.unwrap_or_else(|| vec![0.0; N]);
-    let arr: [f64; N] = v
-        .as_slice()
-        .try_into()
-        .map_err(|_| anyhow::anyhow!("{}: \"{field}\" must have {N} numbers, got {}", file.display(), v.len()))?;
+    let arr: [f64; N] = v.as_slice().try_into().map_err(|_| {
+        anyhow::anyhow!(
+            "{}: \"{field}\" must have {N} numbers, got {}",
+            file.display(),
+            v.len()
+        )
+    })?;
     Ok(arr)
 }
 
 fn pose(model: &HandModel, params: &Path, out: &Path) -> Result<()> {
-    let text = std::fs::read_to_string(params).with_context(|| format!("cannot read {}", params.display()))?;
-    let p: PoseFile = serde_json::from_str(&text).with_context(|| format!("{}: not a valid parameter file", params.display()))?;
+    let text =
+        std::fs::read_to_string(params).with_context(|| format!("cannot read {}", params.display()))?;
+    let p: PoseFile = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a valid parameter file", params.display()))?;
     let (global_rot, hand_pose) = match (p.pose, p.pca) {
         (Some(full), None) => {
             let full: [f64; 48] = fixed(params, "pose", Some(full))?;
@@ -180,7 +190,9 @@ fn pose(model: &HandModel, params: &Path, out: &Path) -> Result<()> {
         trans: fixed(params, "trans", p.trans)?,
         flat_hand_mean: p.flat_hand_mean.unwrap_or(true),
     };
-    let mano = input.resolve(model).with_context(|| format!("{}", params.display()))?;
+    let mano = input
+        .resolve(model)
+        .with_context(|| format!("{}", params.display()))?;
     let skinner = Skinner::new(model).context("the model cannot be skinned")?;
     let mut posed = skinner.output();
     skinner.forward(&mano, &mut posed);
@@ -192,7 +204,8 @@ fn pose(model: &HandModel, params: &Path, out: &Path) -> Result<()> {
                 "keypoints": posed.keypoints,
                 "joints": posed.joints,
             });
-            std::fs::write(out, serde_json::to_string(&json)?).with_context(|| format!("cannot write {}", out.display()))?;
+            std::fs::write(out, serde_json::to_string(&json)?)
+                .with_context(|| format!("cannot write {}", out.display()))?;
         }
         e => bail!("{}: unknown extension {e:?}; use .json or .obj", out.display()),
     }
