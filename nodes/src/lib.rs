@@ -7,6 +7,7 @@
 use sharpy_graph::Registry;
 
 pub mod detect;
+pub mod model;
 pub mod sink;
 pub mod source;
 pub mod synth_export;

@@ -9,8 +9,7 @@
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::Registry;
-use sharpy_hand::builtin::{builtin_hand, mirror};
-use sharpy_hand::{HandModel, Side, npz::load_npz};
+use sharpy_hand::Side;
 use sharpy_messages::{Frame, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -94,11 +93,7 @@ pub fn register(r: &mut Registry) {
             "",
             "error-prone (3D) above this fraction of bad matched vertices",
         ))
-        .param(ParamSpec::path(
-            "model",
-            Some(""),
-            "hand model .npz (MANO format); empty = built-in hand",
-        ))
+        .param(crate::model::model_param())
         .param(ParamSpec::float(
             "truth_keypoint_error",
             t.keypoint_error,
@@ -128,24 +123,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         eps_3d: p.f64("eps_3d")?,
         tau_3d: p.f64("tau_3d")?,
     };
-    let model_path = p.str("model")?;
-    let load = |side: Side| -> Result<HandModel, BuildError> {
-        if model_path.is_empty() || model_path == "builtin" {
-            Ok(builtin_hand(side))
-        } else {
-            let path = ctx.resolve_path(model_path);
-            let right = load_npz(&path, Side::Right)
-                .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
-            Ok(match side {
-                Side::Right => right,
-                Side::Left => mirror(right),
-            })
-        }
-    };
-    let models = [Side::Left, Side::Right].map(|s| {
-        load(s).and_then(|m| SegmentModel::new(&m).map_err(|e| BuildError::param("model", e.to_string())))
-    });
-    let [left, right] = models;
+    let [left, right] = crate::model::load_models(ctx, p.str("model")?)?
+        .map(|m| SegmentModel::new(&m).map_err(|e| BuildError::param("model", e.to_string())));
     let eval_file = p.str("eval_file")?;
     Ok(Box::new(UncertaintyNode {
         cfg,

@@ -36,7 +36,7 @@ pub fn oracle_kind() -> NodeKind {
     .param(ParamSpec::int("false_margin", 12, 1, 100, "px", "how far outside the hand spurious pixels may lie"))
     .param(ParamSpec::int("min_pixels", 50, 1, 1_000_000, "px", "a hand with fewer visible pixels is not detected"))
     .param(ParamSpec::int("seed", 0, 0, i64::MAX, "", "seed of the corruptions (per frame and hand)"))
-    .param(ParamSpec::path("model", Some("builtin"), "hand model for the hue bins of `mislabel`: `builtin` or a right-hand MANO-format .npz (left mirrored)"))
+    .param(crate::model::model_param())
 }
 
 fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
@@ -50,7 +50,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
         false_margin: p.usize("false_margin")? as u32,
         seed: p.i64("seed")? as u64,
     };
-    let [left, right] = crate::track::correspond::load_models(ctx, p.str("model")?)?;
+    let [left, right] = crate::model::load_models(ctx, p.str("model")?)?;
     let space = |m| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
     Ok(Box::new(Oracle {
         spaces: vec![(Side::Left, space(&left)?), (Side::Right, space(&right)?)],

@@ -28,11 +28,7 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh vertices)"))
     .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
     .param(ParamSpec::path("file", Some("recording.mcap"), "output file, relative to the run's output folder"))
-    .param(ParamSpec::path(
-        "model",
-        Some(""),
-        "MANO-format .npz whose faces the tracked meshes use; empty: the built-in hand",
-    ))
+    .param(crate::model::model_param())
 }
 
 /// Writes the recording.
@@ -47,22 +43,14 @@ impl McapSink {
     /// Loads the mesh topology of both sides; the file is created in `start`.
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let model = params.str("model")?;
-        let topology = |side: Side| -> Result<MeshTopology, BuildError> {
-            if model.is_empty() {
-                MeshTopology::builtin(side).map_err(|e| BuildError::Other(format!("built-in hand: {e}")))
-            } else {
-                let path = ctx.resolve_path(model);
-                let m = sharpy_hand::npz::load_npz(&path, side)
-                    .map_err(|e| BuildError::param("model", e.to_string()))?;
-                MeshTopology::from_model(&m)
-                    .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))
-            }
-        };
+        let [left, right] = crate::model::load_models(ctx, model)?.map(|m| {
+            MeshTopology::from_model(&m).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+        });
         Ok(Self {
             path: ctx.out_path(params.str("file")?),
             recorder: None,
-            left: topology(Side::Left)?,
-            right: topology(Side::Right)?,
+            left: left?,
+            right: right?,
         })
     }
 }

@@ -10,7 +10,7 @@ use sharpy_runtime::{
 use sharpy_tracking::metrics::{EstimateSample, Evaluator, ShapeModels, TruthSample};
 use std::path::PathBuf;
 
-use crate::track::correspond::{load_models, model_param};
+use crate::model::{load_models, model_param};
 
 /// Registers `metrics`.
 pub fn register(r: &mut Registry) {

@@ -6,7 +6,6 @@
 
 use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, ShadeOptions};
 use sharpy_graph::Registry;
-use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::segments::label_color;
 use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
@@ -34,11 +33,7 @@ pub fn kind() -> NodeKind {
     .param(ParamSpec::int("every", 1, 1, 1_000_000, "frames", "write every N-th frame"))
     .param(ParamSpec::string("prefix", "overlay", "sub-folder of the output folder for the PNGs"))
     .param(ParamSpec::float("opacity", 0.55, 0.0, 1.0, "", "opacity of the mesh over the image"))
-    .param(ParamSpec::path(
-        "model",
-        Some("builtin"),
-        "hand model of the drawn meshes: `builtin` or a MANO-format .npz (right; left mirrored)",
-    ))
+    .param(crate::model::model_param())
 }
 
 /// Skin-ish colour of a trusted segment (linear 0–1).
@@ -90,8 +85,8 @@ pub struct Overlay {
     dir: PathBuf,
     every: u64,
     opacity: f32,
-    /// A loaded right-hand model (`None`: the built-in hands).
-    loaded: Option<HandModel>,
+    /// Both hand models, left first (see `crate::model::load_models`).
+    loaded: [HandModel; 2],
     left: Option<SideModel>,
     right: Option<SideModel>,
     raster: Rasterizer,
@@ -108,12 +103,7 @@ impl Overlay {
                 "must stay inside the output folder (no `..`)",
             ));
         }
-        let model = params.str("model")?;
-        let loaded = if model == "builtin" || model.is_empty() {
-            None
-        } else {
-            Some(crate::source::synthetic::load_model(&ctx.resolve_path(model))?)
-        };
+        let loaded = crate::model::load_models(ctx, params.str("model")?)?;
         Ok(Overlay {
             loaded,
             dir: ctx.out_path(prefix),
@@ -137,11 +127,7 @@ impl Overlay {
             Side::Right => &mut self.right,
         };
         if slot.is_none() {
-            let model = match (&self.loaded, side) {
-                (None, _) => builtin_hand(side),
-                (Some(m), Side::Right) => m.clone(),
-                (Some(m), Side::Left) => sharpy_hand::builtin::mirror(m.clone()),
-            };
+            let model = crate::model::of_side(&self.loaded, side).clone();
             *slot = Some(SideModel::new(model).map_err(|e| NodeError::new(format!("hand model: {e}")))?);
         }
         slot.as_ref()

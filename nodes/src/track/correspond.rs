@@ -1,14 +1,13 @@
 //! The `correspond` node: segment labels d(F) per mask pixel of each detected hand (paper §3.1,
 //! the sets S2d), with invalid pixels marked, between the detector and `match`.
 
+use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
-use sharpy_hand::builtin::{builtin_hand, mirror};
-use sharpy_hand::npz::load_npz;
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
 use sharpy_messages::{Hands, Labelled};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
 use sharpy_tracking::labels::{LabelStats, label_detection};
 
@@ -27,27 +26,6 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::required::<Hands>("hands", "detections with mask M and correspondence image F"))
     .output(OutputSpec::of::<Labelled>("labelled", "per hand: label image (255 invalid) and pixels per label"))
     .param(model_param())
-}
-
-/// The `model` parameter shared by the tracking nodes.
-pub fn model_param() -> ParamSpec {
-    ParamSpec::path(
-        "model",
-        Some("builtin"),
-        "hand model: `builtin` or a right-hand MANO-format .npz (the left hand is its mirror)",
-    )
-}
-
-/// The left and right models named by a `model` parameter: the built-in hands, or a right-hand
-/// `.npz` and its mirror image (the convention of the synthetic source).
-pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], BuildError> {
-    if model.is_empty() || model == "builtin" {
-        return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
-    }
-    let path = ctx.resolve_path(model);
-    let right = load_npz(&path, Side::Right)
-        .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
-    Ok([mirror(right.clone()), right])
 }
 
 /// The correspondence spaces of both sides, left first.

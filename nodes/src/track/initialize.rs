@@ -7,8 +7,8 @@
 //! loss). With fewer than `min_matches` matches the hand is passed on as `Lost` at the
 //! initialisation it would have had from nothing, and `refine` does not fit it.
 
-use super::correspond::{load_models, model_param};
 use super::refine::{hand_params_of, state_of};
+use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
 use sharpy_hand::{HandParams, PosePrior, Side};
 use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};

@@ -11,7 +11,8 @@ use sharpy_tracking::matching::{
     DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, MatchStats, Matcher,
 };
 
-use super::correspond::{load_spaces, model_param};
+use super::correspond::load_spaces;
+use crate::model::model_param;
 
 /// Registers `match`.
 pub fn register(r: &mut Registry) {

@@ -5,7 +5,7 @@
 //! start point when it is the previous frame's estimate (status `Tracking`); β is pulled towards the
 //! sequence's running estimate with a weight that grows with confident frames (`track_state`).
 
-use super::correspond::{load_models, model_param};
+use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, Side};
 use sharpy_messages::{Frame, HandPose, HandState, HandStates, Matches, TrackStatus};

@@ -148,11 +148,7 @@ pub fn kind() -> NodeKind {
         true,
         "draw a forearm below the wrist (not part of the hand mask)",
     ))
-    .param(ParamSpec::path(
-        "model",
-        Some("builtin"),
-        "hand model: `builtin` or a MANO-format .npz (right hand; the left is mirrored)",
-    ))
+    .param(crate::model::model_param())
 }
 
 /// Reads the node's parameters into a generator configuration.
@@ -213,17 +209,8 @@ pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError
     if model == "builtin" || model.is_empty() {
         return Assets::builtin().map_err(|e| BuildError::Other(e.to_string()));
     }
-    let path = ctx.resolve_path(model);
-    let right = load_model(&path)?;
-    let left = sharpy_hand::builtin::mirror(right.clone());
-    Assets::from_models(left, right)
-        .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))
-}
-
-/// Reads a MANO-format `.npz` (a right hand); errors name the file and the array.
-pub fn load_model(path: &std::path::Path) -> Result<sharpy_hand::HandModel, BuildError> {
-    sharpy_hand::npz::load_npz(path, sharpy_hand::Side::Right)
-        .map_err(|e| BuildError::param("model", e.to_string()))
+    let [left, right] = crate::model::load_models(ctx, model)?;
+    Assets::from_models(left, right).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
 }
 
 /// The source node.

@@ -1,0 +1,37 @@
+//! The hand model every node of a pipeline shares: the `model` parameter (the built-in hand or a
+//! user's right-hand MANO `.npz`, whose mirror image is the left hand) and its loading.
+
+use sharpy_hand::builtin::{builtin_hand, mirror};
+use sharpy_hand::npz::load_npz;
+use sharpy_hand::{HandModel, Side};
+use sharpy_runtime::{BuildContext, BuildError, ParamSpec};
+
+/// The `model` parameter, identical on every node that needs the hand model.
+pub fn model_param() -> ParamSpec {
+    ParamSpec::path(
+        "model",
+        Some("builtin"),
+        "hand model: `builtin` or a right-hand MANO-format .npz (the left hand is its mirror)",
+    )
+}
+
+/// The left and right models named by a `model` parameter, left first: the built-in hands, or a
+/// right-hand `.npz` and its mirror image. One convention for every node, so that the synthetic
+/// source, the tracker and the sinks always agree on a vertex's meaning.
+pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], BuildError> {
+    if model.is_empty() || model == "builtin" {
+        return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
+    }
+    let path = ctx.resolve_path(model);
+    let right = load_npz(&path, Side::Right)
+        .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
+    Ok([mirror(right.clone()), right])
+}
+
+/// The model of one side from a pair loaded by [`load_models`].
+pub fn of_side(models: &[HandModel; 2], side: Side) -> &HandModel {
+    match side {
+        Side::Left => &models[0],
+        Side::Right => &models[1],
+    }
+}
