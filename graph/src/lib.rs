@@ -4,6 +4,8 @@
 //! `load` → [`GraphFile`] (syntax), `check` → [`CheckedGraph`] (semantics: kinds, ports, types,
 //! cycles, parameters), `instantiate` → the runtime's `PipelineSpec`.
 
+#![warn(missing_docs)]
+
 pub mod check;
 pub mod dot;
 pub mod error;

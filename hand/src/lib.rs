@@ -1,6 +1,8 @@
 //! The parametric hand of sharpy: a MANO-format model, its built-in procedural hand, skinning
 //! with exact Jacobians, the anatomical 23-DoF pose, the correspondence space and the pose prior.
 
+#![warn(missing_docs)]
+
 pub mod anatomical;
 pub mod builtin;
 pub mod correspondence;

@@ -5,6 +5,8 @@
 //! `mcap_reader`, `jsonl` and `mcap_writer` node kinds are thin wrappers. Errors are
 //! [`IoError`]s naming the file and, where there is one, the topic, line or frame.
 
+#![warn(missing_docs)]
+
 pub mod camera_msgs;
 pub mod cdr;
 pub mod error;

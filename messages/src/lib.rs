@@ -5,6 +5,8 @@
 //! Absence is a message: a detector that finds no hand sends `Hands` with an empty list.
 //! Units: metres and radians; camera frame x right, y down, z forward; depth in mm at the edge.
 
+#![warn(missing_docs)]
+
 pub mod frame;
 pub mod hands;
 pub mod state;

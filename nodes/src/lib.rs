@@ -4,6 +4,8 @@
 //! Each module declares its kinds (ports, parameters with defaults, units and docs) and registers
 //! them in [`registry`].
 
+#![warn(missing_docs)]
+
 use sharpy_graph::Registry;
 
 pub mod detect;

@@ -4,6 +4,8 @@
 //! The runtime knows nothing of hands. A graph file is turned into a [`PipelineSpec`] by the graph
 //! crate; [`run`] executes it frame by frame, in order, deterministically.
 
+#![warn(missing_docs)]
+
 pub mod error;
 pub mod message;
 pub mod node;

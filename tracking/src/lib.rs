@@ -1,6 +1,8 @@
 //! sharpy's tracking stages as plain libraries (usable without the runtime): segment labels d(F),
 //! segment-constrained matching, initialisation (Procrustes + PCA prior) and the model fit.
 
+#![warn(missing_docs)]
+
 pub mod clinical;
 pub mod energy;
 pub mod fit;
