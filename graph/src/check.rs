@@ -351,8 +351,10 @@ fn override_value(raw: &str, kind: Option<&ParamKind>) -> Result<ParamValue, Str
     if text_like && !raw.trim_start().starts_with('"') {
         return Ok(ParamValue::Str(raw.to_string()));
     }
-    let value: ron::Value = ron::from_str(raw).map_err(|e| format!("not a valid value: {}", e.code))?;
-    param_value(&value)
+    let expected = kind.map_or(String::new(), |k| format!(": expected {k}"));
+    let value: ron::Value =
+        ron::from_str(raw).map_err(|e| format!("not a valid value ({}){expected}", e.code))?;
+    param_value(&value).map_err(|m| format!("{raw:?} is not a valid value ({m}){expected}"))
 }
 
 /// A cycle of non-delayed edges, as node indices in order, if there is one.

@@ -23,8 +23,8 @@ pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], Bu
         return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
     }
     let path = ctx.resolve_path(model);
-    let right = load_npz(&path, Side::Right)
-        .map_err(|e| BuildError::param("model", format!("{}: {e}", path.display())))?;
+    // The loader's errors already name the file and the array.
+    let right = load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", e.to_string()))?;
     Ok([mirror(right.clone()), right])
 }
 
