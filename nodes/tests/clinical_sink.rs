@@ -6,6 +6,7 @@ mod uncertainty_common;
 
 use sharpy_messages::{Frame, HandStates, SegmentUncertainty, Uncertainties};
 use sharpy_nodes::source::synthetic::{Generator, Hands, Sequence, SynthConfig};
+use sharpy_runtime::{ParamValue, Params};
 use sharpy_tracking::uncertainty::hand_uncertainty;
 use std::sync::Arc;
 use uncertainty_common::{node, pk, step, truth_states};
@@ -117,6 +118,55 @@ fn csv_filter_summary_and_plot() {
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
         assert!(png.len() > 2000);
     }
+}
+
+/// `filter: all_in_window`: only a run of 3 uncertain frames discards; frames 3..=7 are uncertain,
+/// so the measurements of frames 5, 6, 7 are discarded and 3, 4 (the run's start) are kept.
+#[test]
+fn all_in_window_filter_discards_runs_only() {
+    let dir = std::env::temp_dir().join(format!("sharpy-clinical-all-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let params = [
+        ("filter", ParamValue::Str("all_in_window".into())),
+        ("plots", ParamValue::Bool(false)),
+    ];
+    let (kind, mut n) = node("clinical", &params, &dir);
+    n.start().expect("start");
+    for f in &frames(10) {
+        let states = truth_states(f);
+        let unc = verdicts(&states, (3..=7).contains(&f.index));
+        step(
+            &kind,
+            n.as_mut(),
+            f.index,
+            vec![
+                ("frame", Some(f.clone())),
+                ("states", pk(states)),
+                ("uncertainty", pk(unc)),
+            ],
+        );
+    }
+    n.finish().expect("finish");
+    let csv = std::fs::read_to_string(dir.join("clinical.csv")).expect("csv");
+    for f in 0..10u64 {
+        let row = csv
+            .lines()
+            .find(|l| l.starts_with(&format!("{f},")) && l.contains(",right,index,pip_flexion,"))
+            .expect("row");
+        let expect = !(5..=7).contains(&f);
+        assert!(
+            row.contains(if expect { ",true," } else { ",false," }),
+            "frame {f}: {row}"
+        );
+    }
+    // An unknown rule is refused at build time.
+    let kind = sharpy_nodes::registry()
+        .get("clinical")
+        .expect("registered")
+        .clone();
+    let given = [("filter".to_string(), ParamValue::Str("sometimes".into()))].into();
+    assert!(Params::resolve(&kind.params, given).is_err());
 }
 
 #[test]

@@ -227,38 +227,102 @@ pub fn dependent_segments(finger: usize, measure: Measure) -> Vec<u8> {
     v
 }
 
-/// The paper's filter (§6.1): a measurement is discarded when one of its segments was uncertain in
-/// any of the last `window` frames (the current one included). Feed one frame at a time.
+/// How the filter reads the paper's rule (§6.1): "filter out all measurements, in which one of the
+/// respective finger segments is marked as uncertain within three consecutive frames".
+///
+/// The sentence has two readings:
+/// - [`FilterRule::AnyInWindow`] (the default): discard when a segment was uncertain in *any* of the
+///   last `window` frames (the current one included) — every flagged frame is discarded, and so are
+///   the `window − 1` frames after it, while the fit recovers;
+/// - [`FilterRule::AllInWindow`]: discard only when a segment was uncertain in *all* of the last
+///   `window` consecutive frames — a debounce, an isolated flag (one or two frames) is ignored.
+///
+/// `AnyInWindow` is the default because it is the only reading consistent with the paper's figure
+/// (caption of its Fig. 4: "unobserved or error-prone poses are listed as disconnected grey dots",
+/// i.e. every flagged pose is discarded, which `AllInWindow` would not do for the first two frames
+/// of a run) and it is what the issue specifies ("uncertain within the last 3 frames").
+/// The word "consecutive" does lean towards `AllInWindow`, hence the option.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterRule {
+    /// Uncertain in at least one of the last `window` frames → discarded.
+    #[default]
+    AnyInWindow,
+    /// Uncertain in every one of the last `window` frames → discarded.
+    AllInWindow,
+}
+
+impl FilterRule {
+    /// Both rules.
+    pub const ALL: [FilterRule; 2] = [FilterRule::AnyInWindow, FilterRule::AllInWindow];
+
+    /// Name as a parameter value.
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterRule::AnyInWindow => "any_in_window",
+            FilterRule::AllInWindow => "all_in_window",
+        }
+    }
+
+    /// The rule of a parameter value.
+    pub fn from_name(s: &str) -> Option<FilterRule> {
+        FilterRule::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
+/// The paper's filter (§6.1) over a window of frames (the paper: 3), by default a measurement is
+/// discarded when one of its segments was uncertain in any of the last `window` frames (the current
+/// one included); see [`FilterRule`] for the other reading. Feed one frame at a time.
 #[derive(Clone, Debug)]
 pub struct ValidityFilter {
     window: usize,
+    rule: FilterRule,
     /// Per segment: frames since it was last uncertain (`usize::MAX` = never).
     since: [usize; 20],
+    /// Per segment: length of the current run of uncertain frames (0 when certain now).
+    run: [usize; 20],
 }
 
 impl ValidityFilter {
-    /// A filter over `window` frames (the paper: 3).
+    /// A filter over `window` frames with the default rule ([`FilterRule::AnyInWindow`]).
     pub fn new(window: usize) -> Self {
+        Self::with_rule(window, FilterRule::default())
+    }
+
+    /// A filter over `window` frames with `rule`.
+    pub fn with_rule(window: usize, rule: FilterRule) -> Self {
         Self {
             window: window.max(1),
+            rule,
             since: [usize::MAX; 20],
+            run: [0; 20],
         }
+    }
+
+    /// The rule.
+    pub fn rule(&self) -> FilterRule {
+        self.rule
     }
 
     /// Advances one frame with this frame's per-segment flags (`None`: no verdict this frame, which
     /// counts as certain).
     pub fn push(&mut self, uncertain: Option<&[bool]>) {
-        for (l, s) in self.since.iter_mut().enumerate() {
+        for (l, (s, r)) in self.since.iter_mut().zip(self.run.iter_mut()).enumerate() {
             let now = uncertain.and_then(|u| u.get(l)).copied().unwrap_or(false);
             *s = if now { 0 } else { s.saturating_add(1) };
+            *r = if now { r.saturating_add(1) } else { 0 };
         }
     }
 
-    /// Whether none of `segments` was uncertain within the window (after the last `push`).
+    /// Whether `segments` pass the rule within the window (after the last `push`).
     pub fn valid(&self, segments: &[u8]) -> bool {
-        segments
-            .iter()
-            .all(|&l| self.since.get(l as usize).is_none_or(|&s| s >= self.window))
+        segments.iter().all(|&l| {
+            let l = l as usize;
+            match self.rule {
+                FilterRule::AnyInWindow => self.since.get(l).is_none_or(|&s| s >= self.window),
+                FilterRule::AllInWindow => self.run.get(l).is_none_or(|&r| r < self.window),
+            }
+        })
     }
 }
 

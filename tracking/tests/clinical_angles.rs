@@ -3,7 +3,8 @@
 
 use sharpy_messages::Side;
 use sharpy_tracking::clinical::{
-    AngleStats, Measure, Moments, ValidityFilter, abduction, dependent_segments, flexion, measures,
+    AngleStats, FilterRule, Measure, Moments, ValidityFilter, abduction, dependent_segments, flexion,
+    measures,
 };
 
 type Kp = [[f64; 3]; 21];
@@ -186,6 +187,41 @@ fn filter_discards_for_three_frames() {
     g.push(Some(&m));
     assert!(g.valid(&dependent_segments(1, Measure::McpFlexion)));
     assert!(!g.valid(&dependent_segments(1, Measure::Abduction)));
+}
+
+#[test]
+fn all_in_window_discards_only_a_run_of_three() {
+    assert_eq!(ValidityFilter::new(3).rule(), FilterRule::AnyInWindow);
+    for r in FilterRule::ALL {
+        assert_eq!(FilterRule::from_name(r.name()), Some(r));
+    }
+    assert_eq!(FilterRule::from_name("sometimes"), None);
+    let mut f = ValidityFilter::with_rule(3, FilterRule::AllInWindow);
+    let segs = dependent_segments(1, Measure::McpFlexion); // index 5, 6, 7
+    let mut bad = [false; 20];
+    bad[6] = true;
+    // Flags at 1, 2 (two in a row), a gap, then 4, 5, 6, 7 (a run of four).
+    let pattern = [false, true, true, false, true, true, true, true, false];
+    let expect = [true, true, true, true, true, true, false, false, true];
+    for (k, (&u, &e)) in pattern.iter().zip(&expect).enumerate() {
+        f.push(Some(if u { &bad } else { &[false; 20] }));
+        assert_eq!(f.valid(&segs), e, "frame {k}");
+    }
+    // No verdict counts as certain and breaks a run.
+    let mut g = ValidityFilter::with_rule(3, FilterRule::AllInWindow);
+    g.push(Some(&bad));
+    g.push(Some(&bad));
+    g.push(None);
+    g.push(Some(&bad));
+    assert!(g.valid(&segs));
+    // A window of 1: both rules discard exactly the flagged frames.
+    for r in FilterRule::ALL {
+        let mut h = ValidityFilter::with_rule(1, r);
+        h.push(Some(&bad));
+        assert!(!h.valid(&segs));
+        h.push(Some(&[false; 20]));
+        assert!(h.valid(&segs));
+    }
 }
 
 #[test]

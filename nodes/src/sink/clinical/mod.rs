@@ -18,7 +18,7 @@ use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
     ParamSpec, Params,
 };
-use sharpy_tracking::clinical::{Measure, ValidityFilter, finger_name};
+use sharpy_tracking::clinical::{FilterRule, Measure, ValidityFilter, finger_name};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -47,6 +47,13 @@ pub fn register(r: &mut Registry) {
             1000,
             "frames",
             "discard a measurement when one of its segments was uncertain within this many frames",
+        ))
+        .param(ParamSpec::choice(
+            "filter",
+            "any_in_window",
+            &["any_in_window", "all_in_window"],
+            "any_in_window: discard when a segment was uncertain in any of the last `window` frames (the \
+             paper's figure: every flagged pose is a grey dot); all_in_window: only when uncertain in all of them",
         ))
         .param(ParamSpec::bool("plots", true, "write the PNG figure per hand side"))
         .param(ParamSpec::int(
@@ -81,6 +88,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         summary_path: ctx.out_path(&format!("{prefix}_summary.csv")),
         plot_base: ctx.out_path(&prefix),
         window: p.usize("window")?,
+        rule: FilterRule::from_name(p.str("filter")?)
+            .ok_or_else(|| BuildError::param("filter", "any_in_window or all_in_window"))?,
         first: p.i64("first_frame")?.max(0) as u64,
         last: u64::try_from(p.i64("last_frame")?).ok(),
         plots: p.bool("plots")?,
@@ -98,6 +107,8 @@ struct Clinical {
     summary_path: PathBuf,
     plot_base: PathBuf,
     window: usize,
+    /// How the window is read (see [`FilterRule`]).
+    rule: FilterRule,
     /// Frames analysed: `first..=last` (`None`: to the end).
     first: u64,
     last: Option<u64>,
@@ -158,11 +169,11 @@ impl Node for Clinical {
         let mut rows = Vec::new();
         for state in &states.hands {
             let key = side_key(state.side);
-            let window = self.window;
+            let (window, rule) = (self.window, self.rule);
             let filter = self
                 .filters
                 .entry(key)
-                .or_insert_with(|| ValidityFilter::new(window));
+                .or_insert_with(|| ValidityFilter::with_rule(window, rule));
             // A verdict message without this hand counts as fully uncertain; no message at all (an
             // unconnected input) as certain.
             let flags: Option<Vec<bool>> = unc.map(|u| {
