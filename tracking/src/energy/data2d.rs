@@ -122,8 +122,37 @@ impl Energy<'_> {
     }
 }
 
+/// Per-triangle sums over the covered pixels that see it, in the 9 coordinates of its corners
+/// (3j + k: vertex j, axis k): M_t = Σ_px Σ_ch G_chᵀ G_ch and a_t = Σ_px Σ_ch r_ch·G_ch, with G_ch
+/// the pixel's ∂F_v[ch]/∂(v_0, v_1, v_2); then J_pᵀJ_p summed over a triangle's pixels is
+/// J_tᵀ M_t J_t, nine rows per triangle however many pixels see it.
+#[derive(Clone, Debug, Default)]
+pub struct PerTriangle {
+    m: Vec<[[f64; 9]; 9]>,
+    a: Vec<[f64; 9]>,
+    seen: Vec<bool>,
+    touched: Vec<u32>,
+}
+
+impl PerTriangle {
+    fn reset(&mut self, n: usize) {
+        // Only the touched entries are non-zero: clear those, resize once.
+        for &t in &self.touched {
+            self.m[t as usize] = [[0.0; 9]; 9];
+            self.a[t as usize] = [0.0; 9];
+            self.seen[t as usize] = false;
+        }
+        self.touched.clear();
+        self.seen.resize(n, false);
+        self.m.resize(n, [[0.0; 9]; 9]);
+        self.a.resize(n, [0.0; 9]);
+    }
+}
+
 /// Σ ‖F_v − F‖² (unweighted) over the covered C2d pixels of `ws.coverage` and their count; with
 /// `derivs`, adds w·(∇, rows) to the normal equations.
+// Index loops over the 9×9 blocks read like the matrix formulas they implement.
+#[allow(clippy::needless_range_loop)]
 pub(crate) fn accumulate_covered(
     e: &Energy<'_>,
     intr: &Intrinsics,
@@ -131,8 +160,8 @@ pub(crate) fn accumulate_covered(
     derivs: bool,
     ws: &mut Workspace,
 ) -> (f64, usize) {
-    let sw = w.sqrt();
     let (mut energy, mut count) = (0.0, 0usize);
+    ws.per_triangle.reset(e.ctx.faces.len());
     for cov in &ws.coverage {
         let (Some(m), Some(tri)) = (
             e.data.c2d.get(cov.index as usize),
@@ -163,43 +192,103 @@ pub(crate) fn accumulate_covered(
         if !derivs {
             continue;
         }
-        let slots = idx.map(|i| ws.slot.get(i).copied().unwrap_or(u32::MAX));
-        let (Some(j0), Some(j1), Some(j2)) = (
-            ws.jac.vertex_jac.get(slots[0] as usize),
-            ws.jac.vertex_jac.get(slots[1] as usize),
-            ws.jac.vertex_jac.get(slots[2] as usize),
-        ) else {
-            continue;
-        };
-        let jv = [j0, j1, j2];
-        // G[ch][3j + k] = Σ_i c(v_i)[ch]·∂b_i/∂v_j[k]; J_p[ch] = Σ_{j,k} G[ch][3j + k]·J_vj[k]
-        // (all three channels per Jacobian row, so each row of J_vj is read once).
-        let mut rows = [[0.0; NUM_PARAMS]; 3];
-        for (j, jvj) in jv.iter().enumerate() {
-            for (k, jrow) in jvj.iter().enumerate() {
-                let col = 3 * j + k;
-                let g: [f64; 3] = std::array::from_fn(|ch| {
-                    c[0][ch] * bj.d_bary[0][col] + c[1][ch] * bj.d_bary[1][col] + c[2][ch] * bj.d_bary[2][col]
-                });
-                let [r0, r1, r2] = &mut rows;
-                for q in 0..NUM_PARAMS {
-                    r0[q] += g[0] * jrow[q];
-                    r1[q] += g[1] * jrow[q];
-                    r2[q] += g[2] * jrow[q];
-                }
+        // G[col][ch] = Σ_i c(v_i)[ch]·∂b_i/∂v[col] (col = 3j + k: corner j, axis k).
+        let g: [[f64; 3]; 9] = std::array::from_fn(|col| {
+            std::array::from_fn(|ch| {
+                c[0][ch] * bj.d_bary[0][col] + c[1][ch] * bj.d_bary[1][col] + c[2][ch] * bj.d_bary[2][col]
+            })
+        });
+        let t = cov.triangle as usize;
+        let pt = &mut ws.per_triangle;
+        if !pt.seen[t] {
+            pt.seen[t] = true;
+            pt.touched.push(t as u32);
+        }
+        for (p, gp) in g.iter().enumerate() {
+            // a_t += Σ_ch r_ch·G_ch (the gradient's coefficients on the corners' rows).
+            pt.a[t][p] += r[0] * gp[0] + r[1] * gp[1] + r[2] * gp[2];
+            // M_t += Σ_ch G_chᵀ G_ch (upper triangle; mirrored when used).
+            for (q, gq) in g.iter().enumerate().skip(p) {
+                pt.m[t][p][q] += gp[0] * gq[0] + gp[1] * gq[1] + gp[2] * gq[2];
             }
         }
-        for (ch, row) in rows.iter_mut().enumerate() {
-            // ∇ += 2·w·J_pᵀ r; row √w·J_p.
-            let gr = 2.0 * w * r[ch];
-            for (dst, x) in ws.normal.gradient.iter_mut().zip(row.iter()) {
-                *dst += gr * x;
+    }
+    if derivs {
+        let sw = w.sqrt();
+        let pt = &ws.per_triangle;
+        for &t in &pt.touched {
+            let Some(tri) = e.ctx.faces.get(t as usize) else {
+                continue;
+            };
+            let slots = tri.map(|i| ws.slot.get(i as usize).copied().unwrap_or(u32::MAX));
+            let (Some(j0), Some(j1), Some(j2)) = (
+                ws.jac.vertex_jac.get(slots[0] as usize),
+                ws.jac.vertex_jac.get(slots[1] as usize),
+                ws.jac.vertex_jac.get(slots[2] as usize),
+            ) else {
+                continue;
+            };
+            // J_t: the triangle's nine vertex-Jacobian rows, row 3j + k = ∂v_j[k]/∂Ω.
+            let jt: [&[f64; NUM_PARAMS]; 9] =
+                std::array::from_fn(|p| [j0, j1, j2][p / 3].get(p % 3).unwrap_or(&ZERO_ROW));
+            // ∇ += 2·w·J_tᵀ a_t.
+            let a = &pt.a[t as usize];
+            for (p, jrow) in jt.iter().enumerate() {
+                let ga = 2.0 * w * a[p];
+                if ga != 0.0 {
+                    for (dst, j) in ws.normal.gradient.iter_mut().zip(jrow.iter()) {
+                        *dst += ga * j;
+                    }
+                }
             }
+            // Rows √w·Lᵀ J_t with L Lᵀ = M_t, so that their JᵀJ is w·J_tᵀ M_t J_t.
             if ws.normal.collect {
-                row.iter_mut().for_each(|x| *x *= sw);
-                ws.normal.push(row);
+                let l = cholesky9(&pt.m[t as usize]);
+                for k in 0..9 {
+                    let mut row = [0.0; NUM_PARAMS];
+                    let mut any = false;
+                    for (p, jrow) in jt.iter().enumerate().skip(k) {
+                        let cf = sw * l[p][k];
+                        if cf != 0.0 {
+                            any = true;
+                            for (dst, j) in row.iter_mut().zip(jrow.iter()) {
+                                *dst += cf * j;
+                            }
+                        }
+                    }
+                    if any {
+                        ws.normal.push(&row);
+                    }
+                }
             }
         }
     }
     (energy, count)
+}
+
+/// A Jacobian row of zeros (stands in for a missing row; never expected).
+static ZERO_ROW: [f64; NUM_PARAMS] = [0.0; NUM_PARAMS];
+
+/// Lower-triangular L with L·Lᵀ = M for a symmetric positive semi-definite 9×9 M given by its
+/// upper triangle (M[p][q], q ≥ p); a (numerically) zero pivot gives a zero column.
+#[allow(clippy::needless_range_loop)]
+fn cholesky9(m: &[[f64; 9]; 9]) -> [[f64; 9]; 9] {
+    let mut l = [[0.0; 9]; 9];
+    let scale: f64 = (0..9).map(|i| m[i][i].abs()).sum();
+    let eps = 1e-12 * scale;
+    for j in 0..9 {
+        // d = M_jj − Σ_k L_jk².
+        let d = m[j][j] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d <= eps {
+            continue;
+        }
+        let dj = d.sqrt();
+        l[j][j] = dj;
+        for i in j + 1..9 {
+            // L_ij = (M_ij − Σ_k L_ik·L_jk) / L_jj, with M_ij = M[j][i] from the upper triangle.
+            let s = m[j][i] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            l[i][j] = s / dj;
+        }
+    }
+    l
 }

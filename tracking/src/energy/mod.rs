@@ -268,6 +268,7 @@ pub struct Workspace {
     pub(crate) ids: Vec<u32>,
     pub(crate) per_vertex: data3d::PerVertex,
     pub(crate) coverage: Vec<data2d::Covered>,
+    pub(crate) per_triangle: data2d::PerTriangle,
     pub(crate) normal: NormalEquations,
 }
 
