@@ -1,0 +1,171 @@
+"""Reads a `sharpy synth export` folder and serves training samples for the dense detector.
+
+An export folder holds ``manifest.json`` plus ``color/*.png`` (RGB8), ``mask/*.png`` (0 background,
+1 left, 2 right), ``correspondence/*.png`` (RGB16, F = value / 65535) and ``depth/*.png`` (unused
+here). Paths in the manifest are relative to the manifest.
+
+Each sample is a random crop of a frame (aspect kept at the network's W:H), resized to the network
+input, with photometric augmentation on the colour only:
+
+* crop: scale in ``[min_scale, 1]`` of the frame, biased (with probability ``hand_crop_p``) to be
+  centred near a visible hand, which imitates the ``network`` node's ROI crop (previous box ±
+  ``roi_pad``) as well as the full-frame first frame;
+* colour jitter (brightness, contrast, saturation, per-channel gain), Gaussian blur, Gaussian noise,
+  horizontal flips are NOT used (a flip swaps left and right and would need the F map mirrored,
+  which the mesh's correspondence colouring does not allow simply).
+
+Colour is resized bilinearly; mask and F are resized with nearest neighbour so that F is never
+blended with the background at the hand's border.
+
+Returned tensors (numpy float32 / int64): ``image`` [3,H,W] in [0,1] (no mean/std normalisation,
+the ONNX contract), ``mask`` [H,W] in {0,1,2}, ``corr`` [3,H,W] in [0,1].
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image, ImageFilter
+
+
+def load_export(folder: str, max_frames: int | None = None):
+    """Loads every frame of an export into memory.
+
+    Returns a list of dicts with ``color`` (uint8 HxWx3), ``mask`` (uint8 HxW), ``corr`` (uint16
+    HxWx3) and ``boxes`` (list of [x0, y0, x1, y1] of the visible hands).
+    """
+    with open(os.path.join(folder, "manifest.json")) as f:
+        manifest = json.load(f)
+    scale = float(manifest.get("correspondence_scale", 65535))
+    frames = []
+    for entry in manifest["frames"][:max_frames]:
+        color = np.asarray(Image.open(os.path.join(folder, entry["color"])).convert("RGB"))
+        mask = np.asarray(Image.open(os.path.join(folder, entry["mask"])))
+        corr = read_png16_rgb(os.path.join(folder, entry["correspondence"]))
+        boxes = [h["bbox"] for h in entry["hands"] if h.get("bbox")]
+        frames.append(
+            {"color": color, "mask": mask.astype(np.uint8), "corr": corr, "boxes": boxes,
+             "corr_scale": scale}
+        )
+    return frames
+
+
+def read_png16_rgb(path: str) -> np.ndarray:
+    """Reads a 16-bit RGB PNG as uint16 HxWx3 (values 0..65535).
+
+    Uses OpenCV when it is installed (exact 16 bits). Pillow cannot hold 16-bit RGB images and
+    keeps only the high byte; the fallback rescales that by 257, so F is then quantised to 1/255
+    (error <= 0.004, well under the 0.05 target, but prefer OpenCV).
+    """
+    try:
+        import cv2  # type: ignore
+
+        img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+        if img is not None and img.dtype == np.uint16 and img.ndim == 3:
+            return np.ascontiguousarray(img[:, :, ::-1])  # BGR -> RGB
+    except ImportError:
+        pass
+    return np.asarray(Image.open(path).convert("RGB")).astype(np.uint16) * 257
+
+
+@dataclass
+class AugmentConfig:
+    """Augmentation strengths (all sampled uniformly per sample)."""
+
+    min_scale: float = 0.35
+    hand_crop_p: float = 0.6
+    brightness: float = 0.3
+    contrast: float = 0.3
+    saturation: float = 0.3
+    gain: float = 0.1
+    blur_p: float = 0.3
+    blur_max: float = 1.2
+    noise_max: float = 0.04
+
+
+class DenseDataset:
+    """Random-crop dataset over loaded export frames (indexable, length = number of frames).
+
+    ``augment=False`` gives the deterministic full-frame resize used by evaluation.
+    """
+
+    def __init__(self, frames, width: int, height: int, augment: bool = True,
+                 cfg: AugmentConfig | None = None, seed: int = 0):
+        self.frames = frames
+        self.width = width
+        self.height = height
+        self.augment = augment
+        self.cfg = cfg or AugmentConfig()
+        self.rng = np.random.default_rng(seed)
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def _crop_box(self, fr):
+        """Chooses a crop [x0, y0, x1, y1] (float, frame pixels) with the network's aspect."""
+        h, w = fr["mask"].shape
+        if not self.augment:
+            return 0.0, 0.0, float(w), float(h)
+        rng, cfg = self.rng, self.cfg
+        aspect = self.width / self.height
+        s = rng.uniform(cfg.min_scale, 1.0)
+        cw = min(w, h * aspect) * s
+        ch = cw / aspect
+        if fr["boxes"] and rng.random() < cfg.hand_crop_p:
+            b = fr["boxes"][rng.integers(len(fr["boxes"]))]
+            cx = (b[0] + b[2]) / 2 + rng.normal(0, cw * 0.15)
+            cy = (b[1] + b[3]) / 2 + rng.normal(0, ch * 0.15)
+        else:
+            cx = rng.uniform(cw / 2, w - cw / 2)
+            cy = rng.uniform(ch / 2, h - ch / 2)
+        x0 = float(np.clip(cx - cw / 2, 0, w - cw))
+        y0 = float(np.clip(cy - ch / 2, 0, h - ch))
+        return x0, y0, x0 + cw, y0 + ch
+
+    def _photometric(self, img: np.ndarray) -> np.ndarray:
+        """Colour jitter, blur and noise on a float HxWx3 image in [0,1]."""
+        rng, cfg = self.rng, self.cfg
+        img = img * rng.uniform(1 - cfg.brightness, 1 + cfg.brightness)
+        mean = img.mean()
+        img = (img - mean) * rng.uniform(1 - cfg.contrast, 1 + cfg.contrast) + mean
+        grey = img.mean(axis=2, keepdims=True)
+        img = (img - grey) * rng.uniform(1 - cfg.saturation, 1 + cfg.saturation) + grey
+        img = img * rng.uniform(1 - cfg.gain, 1 + cfg.gain, size=(1, 1, 3))
+        img = np.clip(img, 0, 1)
+        if rng.random() < cfg.blur_p:
+            pil = Image.fromarray((img * 255).astype(np.uint8))
+            pil = pil.filter(ImageFilter.GaussianBlur(rng.uniform(0.3, cfg.blur_max)))
+            img = np.asarray(pil).astype(np.float32) / 255
+        img = img + rng.normal(0, rng.uniform(0, cfg.noise_max), size=img.shape)
+        return np.clip(img, 0, 1).astype(np.float32)
+
+    def __getitem__(self, i: int):
+        fr = self.frames[i]
+        box = self._crop_box(fr)
+        size = (self.width, self.height)
+        color = Image.fromarray(fr["color"]).resize(size, Image.BILINEAR, box=box)
+        # Nearest resize of F: the same source pixels as the mask (pick indices directly).
+        h, w = fr["mask"].shape
+        xs = np.clip(((np.arange(self.width) + 0.5) * (box[2] - box[0]) / self.width + box[0])
+                     .astype(np.int64), 0, w - 1)
+        ys = np.clip(((np.arange(self.height) + 0.5) * (box[3] - box[1]) / self.height + box[1])
+                     .astype(np.int64), 0, h - 1)
+        mask = fr["mask"][ys][:, xs]
+        corr = fr["corr"][ys][:, xs].astype(np.float32) / fr["corr_scale"]
+        img = np.asarray(color).astype(np.float32) / 255
+        if self.augment:
+            img = self._photometric(img)
+        return (np.ascontiguousarray(img.transpose(2, 0, 1)),
+                mask.astype(np.int64),
+                np.ascontiguousarray(corr.transpose(2, 0, 1)))
+
+
+def batches(ds: DenseDataset, batch_size: int, rng: np.random.Generator):
+    """Yields shuffled (image, mask, corr) numpy batches for one epoch."""
+    order = rng.permutation(len(ds))
+    for k in range(0, len(order) - batch_size + 1, batch_size):
+        items = [ds[int(j)] for j in order[k : k + batch_size]]
+        yield tuple(np.stack(x) for x in zip(*items))

@@ -1,0 +1,52 @@
+"""Exports a trained checkpoint to ONNX in sharpy's `dense` layout.
+
+Opset 13, fixed input shape [1,3,H,W], input ``image``, outputs ``logits`` and ``correspondence``
+(no dynamic axes: tract optimises a fixed shape ~3× faster). The model is put in eval mode so
+BatchNorm uses its running statistics; the file is checked with ``onnx.checker``.
+
+Example:
+  python export.py --checkpoint /tmp/sharpy-run/last.pt --out /tmp/sharpy-run/detector_dense.onnx
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import onnx
+import torch
+
+from model import DenseNet
+
+
+def load_model(checkpoint: str) -> DenseNet:
+    """Builds the model from a checkpoint's arguments and loads its weights (eval mode)."""
+    ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    a = ck["args"]
+    model = DenseNet(a["width"], a["height"])
+    model.load_state_dict(ck["model"])
+    return model.eval()
+
+
+def export(model: DenseNet, out: str) -> None:
+    """Writes the ONNX file and checks it."""
+    dummy = torch.zeros(1, 3, model.height, model.width)
+    torch.onnx.export(model, (dummy,), out, input_names=["image"],
+                      output_names=["logits", "correspondence"], opset_version=13,
+                      do_constant_folding=True, dynamo=False)
+    m = onnx.load(out)
+    onnx.checker.check_model(m)
+    ops = sorted({n.op_type for n in m.graph.node})
+    print(f"wrote {out}: opset 13, ops {ops}")
+
+
+def main():
+    """Parses arguments and exports."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--out", required=True)
+    args = p.parse_args()
+    export(load_model(args.checkpoint), args.out)
+
+
+if __name__ == "__main__":
+    main()
