@@ -9,6 +9,7 @@ use sharpy_runtime::{
     ParamSpec, Params,
 };
 
+pub mod network;
 pub mod oracle;
 
 use oracle::Corruption;
@@ -16,6 +17,7 @@ use oracle::Corruption;
 /// Registers the detector kinds.
 pub fn register(r: &mut Registry) {
     r.register(oracle_kind());
+    r.register(network::network_kind());
 }
 
 /// The `oracle` kind: ground-truth detections with optional network-like mistakes.

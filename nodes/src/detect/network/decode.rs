@@ -1,0 +1,357 @@
+//! Decoding the two output layouts into instances in the network's input frame (normalised
+//! coordinates), and mapping an instance back to a full-frame [`DetectedHand`].
+//!
+//! Everything here is plain arithmetic on `f32` slices, independent of tract, so it is tested on
+//! its own (`nodes/tests/network_decode.rs`, against a numpy reference).
+
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
+use sharpy_messages::{BBox, DetectedHand};
+
+/// A dense map of `channels` planes of `width × height` values, channel-major (NCHW without N).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planes {
+    /// Number of planes.
+    pub channels: usize,
+    /// Plane width.
+    pub width: usize,
+    /// Plane height.
+    pub height: usize,
+    /// `channels · height · width` values.
+    pub data: Vec<f32>,
+}
+
+impl Planes {
+    /// Value of plane `c` at (x, y) (no bounds check beyond the slice's).
+    pub fn at(&self, c: usize, x: usize, y: usize) -> f32 {
+        self.data
+            .get((c * self.height + y) * self.width + x)
+            .copied()
+            .unwrap_or(0.0)
+    }
+
+    /// Bilinear sample of plane `c` at normalised (u, v) ∈ [0, 1]² (pixel centres at (i + ½)/n).
+    pub fn sample(&self, c: usize, u: f32, v: f32) -> f32 {
+        if self.width == 0 || self.height == 0 {
+            return 0.0;
+        }
+        let fx = (u * self.width as f32 - 0.5).clamp(0.0, (self.width - 1) as f32);
+        let fy = (v * self.height as f32 - 0.5).clamp(0.0, (self.height - 1) as f32);
+        let (x0, y0) = (fx.floor() as usize, fy.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
+        let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+        let top = self.at(c, x0, y0) * (1.0 - ax) + self.at(c, x1, y0) * ax;
+        let bottom = self.at(c, x0, y1) * (1.0 - ax) + self.at(c, x1, y1) * ax;
+        top * (1.0 - ay) + bottom * ay
+    }
+}
+
+/// One hand found by the network, in the network input's normalised coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instance {
+    /// Left (class 1) or right (class 2).
+    pub side: Side,
+    /// Class probability in [0, 1].
+    pub score: f32,
+    /// `[x0, y0, x1, y1]`, normalised to [0, 1] over the network input.
+    pub bbox: [f32; 4],
+    /// Mask probability over the network input (one plane; 0 outside the instance).
+    pub mask: Planes,
+}
+
+/// Decoding settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecodeConfig {
+    /// Minimum class probability of a detection.
+    pub score_threshold: f32,
+    /// Boxes of one class overlapping more than this (IoU) are suppressed.
+    pub nms_iou: f32,
+    /// At most this many hands, the highest scores.
+    pub max_hands: usize,
+}
+
+fn side_of(class: usize) -> Side {
+    if class == 1 { Side::Left } else { Side::Right }
+}
+
+/// `dense` layout: argmax over `logits` (3 planes: background, left, right); per side the largest
+/// 4-connected component of pixels whose argmax is that side; score = mean softmax probability of
+/// the side over the component; box = the component's pixel bounds.
+pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
+    let (w, h) = (logits.width, logits.height);
+    let n = w * h;
+    let mut class = vec![0u8; n];
+    let mut prob = vec![[0f32; 3]; n];
+    for y in 0..h {
+        for x in 0..w {
+            let l = [logits.at(0, x, y), logits.at(1, x, y), logits.at(2, x, y)];
+            let p = softmax3(l);
+            let mut best = 0;
+            for c in [1usize, 2] {
+                if l[c] > l[best] {
+                    best = c;
+                }
+            }
+            class[y * w + x] = best as u8;
+            prob[y * w + x] = p;
+        }
+    }
+    let mut out = Vec::new();
+    let mut label = vec![u32::MAX; n];
+    for c in 1..3u8 {
+        let mut best: Option<Vec<usize>> = None;
+        for start in 0..n {
+            if class[start] != c || label[start] != u32::MAX {
+                continue;
+            }
+            let comp = flood(&class, &mut label, start, w, h, c, start as u32);
+            if best.as_ref().is_none_or(|b| comp.len() > b.len()) {
+                best = Some(comp);
+            }
+        }
+        let Some(comp) = best else { continue };
+        let score = comp.iter().map(|&i| prob[i][c as usize]).sum::<f32>() / comp.len() as f32;
+        if score < cfg.score_threshold {
+            continue;
+        }
+        let mut mask = vec![0f32; n];
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        for &i in &comp {
+            mask[i] = 1.0;
+            let (x, y) = (i % w, i / w);
+            x0 = x0.min(x);
+            y0 = y0.min(y);
+            x1 = x1.max(x + 1);
+            y1 = y1.max(y + 1);
+        }
+        out.push(Instance {
+            side: side_of(c as usize),
+            score,
+            bbox: [
+                x0 as f32 / w as f32,
+                y0 as f32 / h as f32,
+                x1 as f32 / w as f32,
+                y1 as f32 / h as f32,
+            ],
+            mask: Planes {
+                channels: 1,
+                width: w,
+                height: h,
+                data: mask,
+            },
+        });
+    }
+    finish(out, cfg.max_hands)
+}
+
+fn flood(class: &[u8], label: &mut [u32], start: usize, w: usize, h: usize, c: u8, id: u32) -> Vec<usize> {
+    let mut comp = Vec::new();
+    let mut stack = vec![start];
+    label[start] = id;
+    while let Some(i) = stack.pop() {
+        comp.push(i);
+        let (x, y) = (i % w, i / w);
+        let mut push = |j: usize| {
+            if class[j] == c && label[j] == u32::MAX {
+                label[j] = id;
+                stack.push(j);
+            }
+        };
+        if x > 0 {
+            push(i - 1);
+        }
+        if x + 1 < w {
+            push(i + 1);
+        }
+        if y > 0 {
+            push(i - w);
+        }
+        if y + 1 < h {
+            push(i + w);
+        }
+    }
+    comp
+}
+
+fn softmax3(l: [f32; 3]) -> [f32; 3] {
+    let m = l[0].max(l[1]).max(l[2]);
+    let e = [(l[0] - m).exp(), (l[1] - m).exp(), (l[2] - m).exp()];
+    let s = e[0] + e[1] + e[2];
+    [e[0] / s, e[1] / s, e[2] / s]
+}
+
+/// Highest scores first, at most `max_hands`, then ordered left first (stable by score).
+fn finish(mut out: Vec<Instance>, max_hands: usize) -> Vec<Instance> {
+    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    out.truncate(max_hands);
+    out.sort_by_key(|i| i.side != Side::Left);
+    out
+}
+
+/// The raw `yolact` tensors of one image (batch dimension dropped).
+#[derive(Clone, Debug, PartialEq)]
+pub struct YolactRaw {
+    /// Number of priors P.
+    pub priors_count: usize,
+    /// Number of prototypes K.
+    pub k: usize,
+    /// Prototype grid height Hp.
+    pub proto_height: usize,
+    /// Prototype grid width Wp.
+    pub proto_width: usize,
+    /// `loc` [P, 4]: (dx, dy, dw, dh) offsets.
+    pub loc: Vec<f32>,
+    /// `conf` [P, 3]: logits of background, left, right.
+    pub conf: Vec<f32>,
+    /// `mask_coeff` [P, K].
+    pub mask_coeff: Vec<f32>,
+    /// `proto` [Hp, Wp, K].
+    pub proto: Vec<f32>,
+    /// `priors` [P, 4]: (cx, cy, w, h), normalised.
+    pub priors: Vec<f32>,
+}
+
+/// IoU of two `[x0, y0, x1, y1]` boxes.
+pub fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
+    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = ix * iy;
+    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+/// `yolact` layout: SSD box decoding with variances (0.1, 0.2), softmax over `conf`, per class
+/// (left, right) a score threshold and greedy NMS, the `max_hands` best overall; mask =
+/// sigmoid(proto · coeff) on the prototype grid, zero at cells whose centre lies outside the box.
+pub fn decode_yolact(raw: &YolactRaw, cfg: &DecodeConfig) -> Vec<Instance> {
+    let p = raw.priors_count;
+    let get4 = |v: &[f32], i: usize| -> [f32; 4] {
+        let s = v.get(i * 4..i * 4 + 4).unwrap_or(&[0.0; 4]);
+        [s[0], s[1], s[2], s[3]]
+    };
+    let boxes: Vec<[f32; 4]> = (0..p)
+        .map(|i| {
+            let (l, pr) = (get4(&raw.loc, i), get4(&raw.priors, i));
+            let cx = pr[0] + l[0] * 0.1 * pr[2];
+            let cy = pr[1] + l[1] * 0.1 * pr[3];
+            let w = pr[2] * (l[2] * 0.2).exp();
+            let h = pr[3] * (l[3] * 0.2).exp();
+            [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0].map(|v| v.clamp(0.0, 1.0))
+        })
+        .collect();
+    let probs: Vec<[f32; 3]> = (0..p)
+        .map(|i| {
+            let s = raw.conf.get(i * 3..i * 3 + 3).unwrap_or(&[1.0, 0.0, 0.0]);
+            softmax3([s[0], s[1], s[2]])
+        })
+        .collect();
+    let mut kept: Vec<(f32, usize, usize)> = Vec::new();
+    for c in [1usize, 2] {
+        let mut cand: Vec<usize> = (0..p).filter(|&i| probs[i][c] > cfg.score_threshold).collect();
+        cand.sort_by(|&a, &b| probs[b][c].total_cmp(&probs[a][c]));
+        let mut chosen: Vec<usize> = Vec::new();
+        for i in cand {
+            if chosen.iter().all(|&q| iou(&boxes[i], &boxes[q]) <= cfg.nms_iou) {
+                chosen.push(i);
+            }
+        }
+        kept.extend(chosen.into_iter().map(|i| (probs[i][c], c, i)));
+    }
+    kept.sort_by(|a, b| b.0.total_cmp(&a.0));
+    kept.truncate(cfg.max_hands);
+    let out = kept
+        .into_iter()
+        .map(|(score, c, i)| Instance {
+            side: side_of(c),
+            score,
+            bbox: boxes[i],
+            mask: yolact_mask(raw, i, &boxes[i]),
+        })
+        .collect();
+    finish(out, cfg.max_hands)
+}
+
+fn yolact_mask(raw: &YolactRaw, prior: usize, b: &[f32; 4]) -> Planes {
+    let (w, h, k) = (raw.proto_width, raw.proto_height, raw.k);
+    let coeff = raw.mask_coeff.get(prior * k..prior * k + k).unwrap_or(&[]);
+    let mut data = vec![0f32; w * h];
+    for y in 0..h {
+        let v = (y as f32 + 0.5) / h as f32;
+        for x in 0..w {
+            let u = (x as f32 + 0.5) / w as f32;
+            if u < b[0] || u >= b[2] || v < b[1] || v >= b[3] {
+                continue;
+            }
+            let base = (y * w + x) * k;
+            let proto = raw.proto.get(base..base + k).unwrap_or(&[]);
+            let dot: f32 = proto.iter().zip(coeff).map(|(a, c)| a * c).sum();
+            data[y * w + x] = 1.0 / (1.0 + (-dot).exp());
+        }
+    }
+    Planes {
+        channels: 1,
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// A region of the frame that was fed to the network (resized to the input size).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Roi {
+    /// Left edge (px, full frame).
+    pub x0: f32,
+    /// Top edge (px).
+    pub y0: f32,
+    /// Width (px).
+    pub width: f32,
+    /// Height (px).
+    pub height: f32,
+}
+
+/// Maps an instance back to the full frame: box from the normalised box through `roi` (rounded
+/// outwards, clipped to the frame); mask = the instance mask sampled bilinearly at each pixel
+/// centre ≥ 0.5 (and inside the instance box); F = `correspondence` (3 planes) sampled there,
+/// clamped to [0, 1], zero off the mask. `None` when the box is empty in the frame.
+pub fn to_detected(
+    inst: &Instance,
+    correspondence: &Planes,
+    roi: &Roi,
+    frame_width: u32,
+    frame_height: u32,
+) -> Option<DetectedHand> {
+    let fx = |u: f32| roi.x0 + u * roi.width;
+    let fy = |v: f32| roi.y0 + v * roi.height;
+    let clip = |v: f32, max: u32| (v.max(0.0) as u32).min(max);
+    let bbox = BBox {
+        x0: clip(fx(inst.bbox[0]).floor(), frame_width),
+        y0: clip(fy(inst.bbox[1]).floor(), frame_height),
+        x1: clip(fx(inst.bbox[2]).ceil(), frame_width),
+        y1: clip(fy(inst.bbox[3]).ceil(), frame_height),
+    };
+    if bbox.width() == 0 || bbox.height() == 0 || roi.width <= 0.0 || roi.height <= 0.0 {
+        return None;
+    }
+    let mut mask = Image::new(bbox.width(), bbox.height(), 0u8);
+    let mut corr = Image::new(bbox.width(), bbox.height(), [0f32; 3]);
+    for y in bbox.y0..bbox.y1 {
+        let v = (y as f32 + 0.5 - roi.y0) / roi.height;
+        for x in bbox.x0..bbox.x1 {
+            let u = (x as f32 + 0.5 - roi.x0) / roi.width;
+            let inside = u >= inst.bbox[0] && u < inst.bbox[2] && v >= inst.bbox[1] && v < inst.bbox[3];
+            if !inside || inst.mask.sample(0, u, v) < 0.5 {
+                continue;
+            }
+            let f = [0, 1, 2].map(|c| correspondence.sample(c, u, v).clamp(0.0, 1.0));
+            mask.set(x - bbox.x0, y - bbox.y0, 255);
+            corr.set(x - bbox.x0, y - bbox.y0, f);
+        }
+    }
+    Some(DetectedHand {
+        side: inst.side,
+        score: inst.score,
+        bbox,
+        mask,
+        correspondence: corr,
+    })
+}

@@ -1,0 +1,304 @@
+//! The `network` detector: a learned ONNX model run with tract finds each hand — box, left/right,
+//! mask M — and regresses its correspondence image F from the colour image (paper §3.1).
+//!
+//! # The model contract
+//!
+//! - **Input**: exactly one tensor, `image`, `[1, 3, H, W]` f32: RGB planes scaled to [0, 1]
+//!   (`value / 255`), **no mean/std normalisation** (a model trained with ImageNet statistics
+//!   must fold them into its first layer). `W×H` is the node's `input_size`; the model may declare
+//!   symbolic or fixed dimensions (fixed ones must equal `input_size`). The shape is fixed before
+//!   tract optimises the model, once, at build time.
+//! - **Outputs**, layout chosen from the names (every dimension known once the input is fixed,
+//!   all f32, extra outputs ignored):
+//!   - `dense` (when an output is named `logits`): `logits` `[1, 3, Ho, Wo]` — background, left,
+//!     right — and `correspondence` `[1, 3, Hc, Wc]` in [0, 1]. Both cover the whole input (any
+//!     resolution; sampled bilinearly). Per side, the largest 4-connected component of pixels
+//!     whose argmax is that side is the hand; its score is the mean softmax probability of the side
+//!     over the component, its box the component's bounds.
+//!   - `yolact` (when an output is named `loc`): `loc` `[1, P, 4]` (SSD offsets dx, dy, dw, dh),
+//!     `conf` `[1, P, 3]` (logits of background, left, right), `mask_coeff` `[1, P, K]`, `proto`
+//!     `[1, Hp, Wp, K]`, `priors` `[P, 4]` (cx, cy, w, h normalised to [0, 1]) and
+//!     `correspondence` `[1, 3, Hc, Wc]`. Boxes decode with variances (0.1, 0.2):
+//!     cx = pcx + dx·0.1·pw, cy = pcy + dy·0.1·ph, w = pw·e^(0.2·dw), h = ph·e^(0.2·dh), clipped
+//!     to [0, 1]; softmax over `conf`; per class a score threshold (`score_threshold`, strict) and
+//!     greedy NMS (suppress IoU > `nms_iou`); the `max_hands` best overall. Mask =
+//!     sigmoid(proto · coeff) on the prototype grid, zero at cells whose centre lies outside the box.
+//! - In both layouts the mask is sampled bilinearly at each frame pixel of the box and thresholded
+//!   at 0.5; F is the correspondence map sampled there (clamped to [0, 1]), zero off the mask.
+//!   Hands are listed left first.
+//!
+//! A model that breaks the contract is refused at build time with the tensor and the expected
+//! shape named.
+//!
+//! # Tracking crop
+//!
+//! With the optional `previous` input wired from this node's own `hands` output (`delay: 1`),
+//! a frame that follows one with hands is fed as the union of the previous boxes grown by
+//! `roi_pad` px, widened to the input's aspect ratio and clipped to the frame, resized to
+//! `input_size`; the first frame and any frame after one without hands use the full frame.
+//! Outputs are mapped back to full-frame coordinates.
+//!
+//! tract runs one thread here (its multithreaded matrix-multiply executor is not enabled); the
+//! pipeline's worker pool runs other nodes beside it. No model is shipped yet (issue 7).
+
+use sharpy_geometry::Image;
+use sharpy_messages::{DetectedHand, Frame, Hands};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
+    Outputs, ParamSpec, Params,
+};
+use std::time::Instant;
+
+pub mod decode;
+pub mod model;
+
+use decode::{DecodeConfig, Roi};
+use model::{NetworkModel, RawOutputs};
+
+/// Default network input size, `WIDTHxHEIGHT`.
+pub const DEFAULT_INPUT_SIZE: &str = "256x192";
+
+/// The `network` kind.
+pub fn network_kind() -> NodeKind {
+    NodeKind::new(
+        "network",
+        "Learned detector: an ONNX model (dense or yolact layout, run with tract) gives box, side, mask and F per hand; crops to the previous hands' ROI",
+        build,
+    )
+    .input(InputSpec::required::<Frame>("frame", "colour frames"))
+    .input(InputSpec::optional::<Hands>("previous", "this node's previous output (wire with delay: 1) for the ROI crop"))
+    .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, left first; empty when none"))
+    .param(ParamSpec::path("model", Some(""), "ONNX detector model (README, 'The learned detector'); none is shipped yet, so this must be set"))
+    .param(ParamSpec::string("input_size", DEFAULT_INPUT_SIZE, "network input WIDTHxHEIGHT in px; the model's input shape is fixed to it"))
+    .param(ParamSpec::float("score_threshold", 0.5, 0.0, 1.0, "", "minimum class probability of a detection"))
+    .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
+    .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
+    .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
+}
+
+/// Parses `WIDTHxHEIGHT` (each 8..=4096).
+pub fn parse_input_size(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("{s:?} is not WIDTHxHEIGHT (for example {DEFAULT_INPUT_SIZE})");
+    let (w, h) = s.trim().split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: usize = w.trim().parse().map_err(|_| bad())?;
+    let h: usize = h.trim().parse().map_err(|_| bad())?;
+    if !(8..=4096).contains(&w) || !(8..=4096).contains(&h) {
+        return Err(format!("{s:?}: width and height must lie in 8..=4096"));
+    }
+    Ok((w, h))
+}
+
+fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let path = p.str("model")?;
+    if path.trim().is_empty() {
+        return Err(BuildError::param(
+            "model",
+            format!(
+                "node \"{}\": no detector model is shipped yet (issue 7); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
+                ctx.node_id, ctx.node_id
+            ),
+        ));
+    }
+    let (width, height) =
+        parse_input_size(p.str("input_size")?).map_err(|m| BuildError::param("input_size", m))?;
+    let cfg = DecodeConfig {
+        score_threshold: p.f64("score_threshold")? as f32,
+        nms_iou: p.f64("nms_iou")? as f32,
+        max_hands: p.usize("max_hands")?,
+    };
+    let model = NetworkModel::load(&ctx.resolve_path(path), width, height)
+        .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?;
+    Ok(Box::new(NetworkNode {
+        detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32),
+        frames: 0,
+        detections: 0,
+        roi_frames: 0,
+        seconds: 0.0,
+    }))
+}
+
+/// The detector without the runtime: model, decoding settings and the ROI rule.
+#[derive(Debug)]
+pub struct NetworkDetector {
+    model: NetworkModel,
+    cfg: DecodeConfig,
+    roi_pad: u32,
+}
+
+impl NetworkDetector {
+    /// A detector from a loaded model.
+    pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_pad: u32) -> Self {
+        NetworkDetector { model, cfg, roi_pad }
+    }
+
+    /// Loads `path` for `width × height` input (see [`NetworkModel::load`]).
+    pub fn load(
+        path: &std::path::Path,
+        width: usize,
+        height: usize,
+        cfg: DecodeConfig,
+        roi_pad: u32,
+    ) -> Result<Self, String> {
+        Ok(Self::new(NetworkModel::load(path, width, height)?, cfg, roi_pad))
+    }
+
+    /// The region fed to the network: the full frame without previous hands, else their boxes'
+    /// union grown by `roi_pad`, widened to the input's aspect ratio, clipped to the frame.
+    pub fn roi(&self, frame_width: u32, frame_height: u32, previous: Option<&Hands>) -> Roi {
+        let (iw, ih) = self.model.input_size();
+        roi_for(
+            frame_width,
+            frame_height,
+            previous,
+            self.roi_pad,
+            iw as f32 / ih as f32,
+        )
+    }
+
+    /// Detects the hands in `color`, cropping to the ROI of `previous`. Returns the hands (full-frame
+    /// coordinates, left first) and the region that was used.
+    pub fn detect(
+        &self,
+        color: &Image<[u8; 3]>,
+        previous: Option<&Hands>,
+    ) -> Result<(Vec<DetectedHand>, Roi), String> {
+        let (fw, fh) = color.size();
+        let roi = self.roi(fw, fh, previous);
+        let (iw, ih) = self.model.input_size();
+        let input = crop_resize(color, &roi, iw, ih);
+        let out = self.model.run(&input)?;
+        let (instances, corr) = match &out {
+            RawOutputs::Dense {
+                logits,
+                correspondence,
+            } => (decode::decode_dense(logits, &self.cfg), correspondence),
+            RawOutputs::Yolact { raw, correspondence } => {
+                (decode::decode_yolact(raw, &self.cfg), correspondence)
+            }
+        };
+        let hands = instances
+            .iter()
+            .filter_map(|i| decode::to_detected(i, corr, &roi, fw, fh))
+            .collect();
+        Ok((hands, roi))
+    }
+}
+
+/// The ROI rule of [`NetworkDetector::roi`], for an input aspect ratio `aspect` = W / H.
+pub fn roi_for(frame_width: u32, frame_height: u32, previous: Option<&Hands>, pad: u32, aspect: f32) -> Roi {
+    let full = Roi {
+        x0: 0.0,
+        y0: 0.0,
+        width: frame_width as f32,
+        height: frame_height as f32,
+    };
+    let Some(prev) = previous.filter(|h| !h.hands.is_empty()) else {
+        return full;
+    };
+    let mut b = prev.hands[0].bbox;
+    for h in &prev.hands[1..] {
+        b.x0 = b.x0.min(h.bbox.x0);
+        b.y0 = b.y0.min(h.bbox.y0);
+        b.x1 = b.x1.max(h.bbox.x1);
+        b.y1 = b.y1.max(h.bbox.y1);
+    }
+    let b = b.padded(pad, frame_width, frame_height);
+    let (mut w, mut h) = (b.width() as f32, b.height() as f32);
+    if w <= 0.0 || h <= 0.0 {
+        return full;
+    }
+    if w / h < aspect {
+        w = (h * aspect).min(frame_width as f32);
+    } else {
+        h = (w / aspect).min(frame_height as f32);
+    }
+    let (w, h) = (w.ceil(), h.ceil());
+    let place = |lo: u32, hi: u32, size: f32, max: u32| {
+        let c = (lo + hi) as f32 / 2.0;
+        (c - size / 2.0).floor().clamp(0.0, (max as f32 - size).max(0.0))
+    };
+    Roi {
+        x0: place(b.x0, b.x1, w, frame_width),
+        y0: place(b.y0, b.y1, h, frame_height),
+        width: w.min(frame_width as f32),
+        height: h.min(frame_height as f32),
+    }
+}
+
+/// The `roi` of `color` resized bilinearly to `width × height`, as [3, H, W] planes in [0, 1].
+pub fn crop_resize(color: &Image<[u8; 3]>, roi: &Roi, width: usize, height: usize) -> Vec<f32> {
+    let (fw, fh) = color.size();
+    let mut out = vec![0f32; 3 * width * height];
+    if fw == 0 || fh == 0 {
+        return out;
+    }
+    let px = |x: u32, y: u32| color.get(x, y).copied().unwrap_or([0; 3]);
+    for j in 0..height {
+        let sy = (roi.y0 + (j as f32 + 0.5) * roi.height / height as f32 - 0.5).clamp(0.0, (fh - 1) as f32);
+        let (y0, ay) = (sy.floor() as u32, sy - sy.floor());
+        let y1 = (y0 + 1).min(fh - 1);
+        for i in 0..width {
+            let sx = (roi.x0 + (i as f32 + 0.5) * roi.width / width as f32 - 0.5).clamp(0.0, (fw - 1) as f32);
+            let (x0, ax) = (sx.floor() as u32, sx - sx.floor());
+            let x1 = (x0 + 1).min(fw - 1);
+            let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
+            for k in 0..3 {
+                let top = a[k] as f32 * (1.0 - ax) + b[k] as f32 * ax;
+                let bottom = c[k] as f32 * (1.0 - ax) + d[k] as f32 * ax;
+                out[(k * height + j) * width + i] = (top * (1.0 - ay) + bottom * ay) / 255.0;
+            }
+        }
+    }
+    out
+}
+
+struct NetworkNode {
+    detector: NetworkDetector,
+    frames: u64,
+    detections: u64,
+    roi_frames: u64,
+    seconds: f64,
+}
+
+impl Node for NetworkNode {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let previous = inputs.get::<Hands>("previous")?;
+        let t = Instant::now();
+        let (hands, roi) = self
+            .detector
+            .detect(&frame.color, previous)
+            .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+        self.seconds += t.elapsed().as_secs_f64();
+        self.frames += 1;
+        self.detections += hands.len() as u64;
+        if roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32 {
+            self.roi_frames += 1;
+        }
+        outputs.put(
+            "hands",
+            Hands {
+                frame: frame.index,
+                hands,
+            },
+        )?;
+        Ok(Flow::Continue)
+    }
+
+    fn summary(&self) -> Option<String> {
+        let ms = if self.frames > 0 {
+            1e3 * self.seconds / self.frames as f64
+        } else {
+            0.0
+        };
+        Some(format!(
+            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame",
+            self.detections, self.frames, self.roi_frames
+        ))
+    }
+}

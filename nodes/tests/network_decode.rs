@@ -1,0 +1,155 @@
+//! The `yolact` decoding against an independent numpy reference: `tools/make_detector_fixtures.py`
+//! wrote a tiny model with constant outputs and, next to it, what its reference decoding makes of
+//! them (boxes, sides, scores, cropped masks on the prototype grid).
+
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
+use sharpy_nodes::detect::network::decode::{DecodeConfig, decode_yolact, iou};
+use sharpy_nodes::detect::network::model::{Layout, NetworkModel, RawOutputs};
+use sharpy_nodes::detect::network::{NetworkDetector, crop_resize};
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+fn expected() -> serde_json::Value {
+    let text = std::fs::read_to_string(fixture("detector_yolact_expected.json")).expect("expected json");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn f(v: &serde_json::Value) -> f32 {
+    v.as_f64().expect("number") as f32
+}
+
+#[test]
+fn yolact_decoding_matches_the_numpy_reference() {
+    let exp = expected();
+    let cfg = DecodeConfig {
+        score_threshold: f(&exp["score_threshold"]),
+        nms_iou: f(&exp["nms_iou"]),
+        max_hands: exp["max_hands"].as_u64().expect("max_hands") as usize,
+    };
+    let model = NetworkModel::load(&fixture("detector_yolact.onnx"), 64, 48).expect("load");
+    assert_eq!(model.layout(), Layout::Yolact);
+    let out = model
+        .run(&crop_resize(
+            &Image::new(64, 48, [10, 20, 30]),
+            &full(64, 48),
+            64,
+            48,
+        ))
+        .expect("run");
+    let RawOutputs::Yolact { raw, correspondence } = out else {
+        panic!("layout")
+    };
+    assert_eq!(
+        (raw.priors_count, raw.k, raw.proto_height, raw.proto_width),
+        (6, 4, 8, 8)
+    );
+    assert_eq!(
+        (
+            correspondence.channels,
+            correspondence.height,
+            correspondence.width
+        ),
+        (3, 16, 16)
+    );
+    let got = decode_yolact(&raw, &cfg);
+    let want = exp["detections"].as_array().expect("detections");
+    assert_eq!(got.len(), want.len());
+    // The reference orders by score; the node orders left first.
+    for w in want {
+        let side = if w["side"] == "left" {
+            Side::Left
+        } else {
+            Side::Right
+        };
+        let g = got.iter().find(|g| g.side == side).expect("side");
+        assert!(
+            (g.score - f(&w["score"])).abs() < 1e-5,
+            "{} vs {}",
+            g.score,
+            w["score"]
+        );
+        for (a, b) in g.bbox.iter().zip(w["box"].as_array().expect("box")) {
+            assert!((a - f(b)).abs() < 1e-5, "{:?} vs {}", g.bbox, w["box"]);
+        }
+        let m = w["mask"].as_array().expect("mask");
+        assert_eq!(g.mask.data.len(), m.len());
+        for (a, b) in g.mask.data.iter().zip(m) {
+            assert!((a - f(b)).abs() < 1e-5);
+        }
+    }
+    // Looser threshold, more hands: the suppressed twin of prior 0 stays suppressed by NMS.
+    let many = decode_yolact(&raw, &DecodeConfig { max_hands: 10, ..cfg });
+    assert_eq!(many.len(), 3);
+    for a in &many {
+        for b in &many {
+            if a.side == b.side && a != b {
+                assert!(iou(&a.bbox, &b.bbox) <= cfg.nms_iou);
+            }
+        }
+    }
+    // Without NMS the twin comes back.
+    assert_eq!(
+        decode_yolact(
+            &raw,
+            &DecodeConfig {
+                max_hands: 10,
+                nms_iou: 1.0,
+                ..cfg
+            }
+        )
+        .len(),
+        4
+    );
+}
+
+fn full(w: u32, h: u32) -> sharpy_nodes::detect::network::decode::Roi {
+    sharpy_nodes::detect::network::decode::Roi {
+        x0: 0.0,
+        y0: 0.0,
+        width: w as f32,
+        height: h as f32,
+    }
+}
+
+#[test]
+fn yolact_detections_map_to_the_frame() {
+    let exp = expected();
+    let cfg = DecodeConfig {
+        score_threshold: 0.5,
+        nms_iou: 0.5,
+        max_hands: 2,
+    };
+    let det = NetworkDetector::load(&fixture("detector_yolact.onnx"), 64, 48, cfg, 150).expect("load");
+    let (hands, _) = det
+        .detect(&Image::new(640, 480, [0, 0, 0]), None)
+        .expect("detect");
+    assert_eq!(hands.len(), 2);
+    let left = exp["detections"]
+        .as_array()
+        .expect("d")
+        .iter()
+        .find(|d| d["side"] == "left")
+        .expect("left")
+        .clone();
+    let b: Vec<f32> = left["box"].as_array().expect("box").iter().map(f).collect();
+    let h = &hands[0];
+    assert_eq!(h.side, Side::Left);
+    assert_eq!(h.bbox.x0, (b[0] * 640.0).floor() as u32);
+    assert_eq!(h.bbox.y0, (b[1] * 480.0).floor() as u32);
+    assert_eq!(h.bbox.x1, (b[2] * 640.0).ceil() as u32);
+    assert_eq!(h.bbox.y1, (b[3] * 480.0).ceil() as u32);
+    // F lies in [0, 1] and is zero off the mask.
+    for ((_, _, &m), (_, _, c)) in h.mask.pixels().zip(h.correspondence.pixels()) {
+        assert!(c.iter().all(|v| (0.0..=1.0).contains(v)));
+        if m == 0 {
+            assert_eq!(*c, [0.0; 3]);
+        }
+    }
+    assert!(h.mask.data().contains(&255));
+}

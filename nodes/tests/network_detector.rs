@@ -1,0 +1,278 @@
+//! The `network` detector on tiny ONNX fixtures made by `tools/make_detector_fixtures.py`: the dense
+//! model finds a painted blob (box, side, mask, F), the tracking crop maps boxes back to the full
+//! frame, the node runs with its feedback input, and models that break the contract are refused.
+
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
+use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
+use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::detect::network::model::NetworkModel;
+use sharpy_nodes::detect::network::{NetworkDetector, network_kind, roi_for};
+use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+const CFG: DecodeConfig = DecodeConfig {
+    score_threshold: 0.5,
+    nms_iou: 0.5,
+    max_hands: 2,
+};
+
+/// A grey 320×240 image with filled axis-aligned rectangles of pure colours.
+fn painted(rects: &[(BBox, [u8; 3])]) -> Image<[u8; 3]> {
+    Image::from_fn(320, 240, |x, y| {
+        rects
+            .iter()
+            .find(|(b, _)| b.contains(x, y))
+            .map_or([50, 50, 50], |r| r.1)
+    })
+}
+
+fn close(a: BBox, b: BBox, tol: u32) -> bool {
+    a.x0.abs_diff(b.x0) <= tol
+        && a.y0.abs_diff(b.y0) <= tol
+        && a.x1.abs_diff(b.x1) <= tol
+        && a.y1.abs_diff(b.y1) <= tol
+}
+
+fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
+    let (mut inter, mut count) = (0u32, 0u32);
+    for (x, y, &m) in h.mask.pixels() {
+        if m == 255 {
+            count += 1;
+            if truth.contains(h.bbox.x0 + x, h.bbox.y0 + y) {
+                inter += 1;
+            }
+        }
+    }
+    let area = truth.width() * truth.height();
+    inter as f32 / (count + area - inter) as f32
+}
+
+#[test]
+fn dense_model_finds_the_painted_hands() {
+    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, 150).expect("load");
+    let left = BBox {
+        x0: 40,
+        y0: 60,
+        x1: 100,
+        y1: 140,
+    };
+    let right = BBox {
+        x0: 200,
+        y0: 30,
+        x1: 260,
+        y1: 90,
+    };
+    let img = painted(&[(left, [255, 0, 0]), (right, [0, 255, 0])]);
+    let (hands, roi) = det.detect(&img, None).expect("detect");
+    assert_eq!(
+        (roi.width, roi.height),
+        (320.0, 240.0),
+        "full frame without previous hands"
+    );
+    assert_eq!(hands.len(), 2, "{hands:?}");
+    assert_eq!(hands[0].side, Side::Left);
+    assert_eq!(hands[1].side, Side::Right);
+    assert!(close(hands[0].bbox, left, 2), "{:?} vs {left:?}", hands[0].bbox);
+    assert!(close(hands[1].bbox, right, 2), "{:?} vs {right:?}", hands[1].bbox);
+    assert!(mask_iou(&hands[0], left) > 0.9);
+    assert!(mask_iou(&hands[1], right) > 0.9);
+    assert!(hands.iter().all(|h| h.score > 0.5 && h.score <= 1.0));
+    // F is the image itself in this model: red inside the left hand's mask, away from its edge.
+    let c = hands[0].correspondence.get(30, 40).copied().unwrap_or_default();
+    assert!((c[0] - 1.0).abs() < 1e-3 && c[1] < 1e-3 && c[2] < 1e-3, "{c:?}");
+    assert_eq!(
+        hands[0].mask.size(),
+        (hands[0].bbox.width(), hands[0].bbox.height())
+    );
+    // No hand: nothing.
+    let (none, _) = det.detect(&painted(&[]), None).expect("detect");
+    assert!(none.is_empty());
+}
+
+#[test]
+fn roi_crop_maps_boxes_back_to_the_frame() {
+    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 64, 48, CFG, 20).expect("load");
+    let hand = BBox {
+        x0: 200,
+        y0: 150,
+        x1: 240,
+        y1: 200,
+    };
+    let img = painted(&[(hand, [255, 0, 0])]);
+    let prev = Hands {
+        frame: 0,
+        hands: vec![DetectedHand {
+            side: Side::Left,
+            score: 1.0,
+            bbox: BBox {
+                x0: 195,
+                y0: 145,
+                x1: 245,
+                y1: 205,
+            },
+            mask: Image::new(50, 60, 255),
+            correspondence: Image::new(50, 60, [0.0; 3]),
+        }],
+    };
+    let (hands, roi) = det.detect(&img, Some(&prev)).expect("detect");
+    // Union ± 20 px: 175..265 × 125..225 (90×100), widened to 4:3 → 134×100 around the centre.
+    assert_eq!((roi.width, roi.height), (134.0, 100.0), "{roi:?}");
+    assert_eq!((roi.x0, roi.y0), (153.0, 125.0), "{roi:?}");
+    assert_eq!(hands.len(), 1);
+    // At 64×48 on a 134×100 crop a network pixel is ~2.1 px of the frame.
+    assert!(close(hands[0].bbox, hand, 3), "{:?} vs {hand:?}", hands[0].bbox);
+    assert!(mask_iou(&hands[0], hand) > 0.85);
+    // The same hand at full frame on 64×48 is coarser (5 px per network pixel) but still mapped back.
+    let (full, _) = det.detect(&img, None).expect("detect");
+    assert!(close(full[0].bbox, hand, 5), "{:?}", full[0].bbox);
+    // Crops near the border stay inside the frame.
+    let edge = Hands {
+        frame: 0,
+        hands: vec![DetectedHand {
+            bbox: BBox {
+                x0: 300,
+                y0: 220,
+                x1: 320,
+                y1: 240,
+            },
+            ..prev.hands[0].clone()
+        }],
+    };
+    let r = roi_for(320, 240, Some(&edge), 20, 4.0 / 3.0);
+    assert!(
+        r.x0 >= 0.0 && r.x0 + r.width <= 320.0 && r.y0 >= 0.0 && r.y0 + r.height <= 240.0,
+        "{r:?}"
+    );
+    assert_eq!(
+        roi_for(320, 240, Some(&Hands::default()), 20, 4.0 / 3.0).width,
+        320.0,
+        "lost: full frame"
+    );
+}
+
+fn params(values: &[(&str, ParamValue)]) -> Result<Params, (String, String)> {
+    let given: BTreeMap<String, ParamValue> =
+        values.iter().map(|(n, v)| (n.to_string(), v.clone())).collect();
+    Params::resolve(&network_kind().params, given)
+}
+
+fn ctx() -> BuildContext {
+    BuildContext {
+        node_id: "detect".into(),
+        out_dir: std::env::temp_dir(),
+        base_dir: PathBuf::from("."),
+    }
+}
+
+fn build_error(values: &[(&str, ParamValue)]) -> String {
+    let p = params(values).expect("params");
+    match (network_kind().factory)(&ctx(), &p) {
+        Ok(_) => panic!("built"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn node_runs_with_feedback_and_refuses_bad_models() {
+    let kind = network_kind();
+    let model = fixture("detector_dense.onnx").display().to_string();
+    let p = params(&[
+        ("model", ParamValue::Str(model)),
+        ("input_size", ParamValue::Str("80x60".into())),
+        ("roi_pad", ParamValue::Int(20)),
+    ])
+    .expect("params");
+    let mut node = (kind.factory)(&ctx(), &p).expect("build");
+    let hand = BBox {
+        x0: 100,
+        y0: 100,
+        x1: 150,
+        y1: 160,
+    };
+    let frame = Frame {
+        index: 0,
+        timestamp_ns: 0,
+        intrinsics: sharpy_geometry::Intrinsics::default_vga(),
+        color: painted(&[(hand, [0, 255, 0])]),
+        depth: Image::new(320, 240, 0),
+        ground_truth: None,
+    };
+    let mut previous: Option<Arc<Hands>> = None;
+    for f in 0..3u64 {
+        let fr = Frame {
+            index: f,
+            ..frame.clone()
+        };
+        let packets = vec![
+            Some(Arc::new(fr) as Arc<dyn std::any::Any + Send + Sync>),
+            previous.clone().map(|h| h as _),
+        ];
+        let ins = Inputs::from_parts(&kind.inputs, packets);
+        let mut outs = Outputs::for_specs(&kind.outputs);
+        let flow = node
+            .process(
+                &FrameContext {
+                    frame: f,
+                    node_id: "detect",
+                },
+                &ins,
+                &mut outs,
+            )
+            .expect("process");
+        assert_eq!(flow, Flow::Continue);
+        let hands = outs.get::<Hands>("hands").expect("hands").clone();
+        assert_eq!(hands.frame, f);
+        assert_eq!(hands.hands.len(), 1);
+        assert_eq!(hands.hands[0].side, Side::Right);
+        assert!(
+            close(hands.hands[0].bbox, hand, 4),
+            "frame {f}: {:?}",
+            hands.hands[0].bbox
+        );
+        previous = Some(Arc::new(hands));
+    }
+    let summary = node.summary().unwrap_or_default();
+    assert!(summary.contains("2 on the ROI crop"), "{summary}");
+
+    let none = build_error(&[]);
+    assert!(
+        none.contains("no detector model is shipped yet") && none.contains("--set detect.model="),
+        "{none}"
+    );
+    let bad = build_error(&[(
+        "model",
+        ParamValue::Str(fixture("detector_bad_logits.onnx").display().to_string()),
+    )]);
+    assert!(
+        bad.contains("`logits`") && bad.contains("[1, 3, Ho, Wo]"),
+        "{bad}"
+    );
+    let missing = build_error(&[("model", ParamValue::Str("/nonexistent/detector.onnx".into()))]);
+    assert!(missing.contains("/nonexistent/detector.onnx"), "{missing}");
+    let size = build_error(&[
+        (
+            "model",
+            ParamValue::Str(fixture("detector_dense.onnx").display().to_string()),
+        ),
+        ("input_size", ParamValue::Str("big".into())),
+    ]);
+    assert!(size.contains("input_size"), "{size}");
+    // A model with a fixed input of another size is refused naming the input and its shape.
+    assert!(NetworkModel::load(&fixture("detector_fixed_64x48.onnx"), 64, 48).is_ok());
+    let err = NetworkModel::load(&fixture("detector_fixed_64x48.onnx"), 80, 60)
+        .map(|_| ())
+        .unwrap_err();
+    assert!(
+        err.contains("input `image`") && err.contains("[1, 3, 60, 80]"),
+        "{err}"
+    );
+}
