@@ -5,9 +5,10 @@
 mod front_common;
 
 use front_common::{scene, truth_detection};
+use sharpy_geometry::Image;
 use sharpy_hand::segments::{label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, Side};
-use sharpy_messages::{DetectedHand, Frame};
+use sharpy_messages::{DetectedHand, Frame, GroundTruth};
 use sharpy_nodes::detect::oracle::{Corruption, detect};
 
 fn spaces(s: &front_common::Scene) -> Vec<(Side, CorrespondenceSpace)> {
@@ -62,6 +63,8 @@ fn all_on(seed: u64) -> Corruption {
         dropout_blobs: 3,
         false_pixels: 0.02,
         false_margin: 12,
+        smooth: 1.5,
+        smooth_scale: 2,
         seed,
     }
 }
@@ -211,4 +214,132 @@ fn dropout_false_pixels_blur_and_noise_do_what_they_say() {
     }
     let measured = (sum2 / n as f64).sqrt();
     assert!((measured - sigma as f64).abs() < 0.003, "noise σ {measured}");
+}
+
+/// A 640×480 frame whose "hand" is the rectangle [x0, x1) × [y0, y1), F given per pixel.
+fn block_frame(x0: u32, x1: u32, y0: u32, y1: u32, f: impl Fn(u32, u32) -> [f32; 3]) -> Frame {
+    let intr = sharpy_geometry::Intrinsics::default_vga();
+    let (w, h) = (intr.width, intr.height);
+    let on = |x: u32, y: u32| x >= x0 && x < x1 && y >= y0 && y < y1;
+    Frame {
+        index: 3,
+        timestamp_ns: 0,
+        intrinsics: intr,
+        color: Image::new(w, h, [0u8; 3]),
+        depth: Image::new(w, h, 500u16),
+        ground_truth: Some(GroundTruth {
+            hands: vec![
+                scene(Side::Right)
+                    .frame
+                    .ground_truth
+                    .expect("truth")
+                    .hands
+                    .remove(0),
+            ],
+            hand_index: Some(Image::from_fn(w, h, |x, y| u8::from(on(x, y)))),
+            correspondence: Some(Image::from_fn(
+                w,
+                h,
+                |x, y| if on(x, y) { f(x, y) } else { [0.0; 3] },
+            )),
+        }),
+    }
+}
+
+fn detect_one(frame: &Frame, c: Corruption) -> DetectedHand {
+    let mut d = detect(frame, &[], &c, 50);
+    assert_eq!(d.len(), 1);
+    d.remove(0)
+}
+
+fn smoothing(smooth: f32, smooth_scale: u32) -> Corruption {
+    Corruption {
+        smooth,
+        smooth_scale,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn smoothing_is_mask_normalised_no_background_bleeds_in() {
+    // A constant F stays exactly constant up to the mask's edge, and the mask is untouched.
+    let c = [0.3, 0.6, 0.9];
+    let frame = block_frame(101, 171, 203, 260, |_, _| c);
+    let clean = detect_one(&frame, Corruption::default());
+    for corruption in [smoothing(3.0, 1), smoothing(0.0, 4), smoothing(2.0, 3)] {
+        let d = detect_one(&frame, corruption);
+        assert_eq!(d.bbox, clean.bbox);
+        assert_eq!(d.mask, clean.mask);
+        for (x, y, f) in d.correspondence.pixels() {
+            for k in 0..3 {
+                assert!((f[k] - c[k]).abs() < 1e-5, "{corruption:?} at {x},{y}: {f:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn smoothing_blends_a_colour_step_symmetrically_over_a_few_sigma() {
+    // Two "fingers" touching at x = 140: hue 0.2 left, 0.6 right.
+    let (a, b) = (0.2f32, 0.6f32);
+    let frame = block_frame(100, 180, 200, 260, |x, _| [if x < 140 { a } else { b }, 0.5, 0.5]);
+    let sigma = 2.0;
+    let d = detect_one(&frame, smoothing(sigma, 1));
+    let hue = |x: u32| d.correspondence.get(x - d.bbox.x0, 230 - d.bbox.y0).expect("F")[0];
+    // Symmetric about the step: h(139 − k) + h(140 + k) = a + b.
+    for k in 0..10 {
+        assert!((hue(139 - k) + hue(140 + k) - (a + b)).abs() < 1e-5, "k {k}");
+    }
+    // Monotone across the step, half a pixel from it Φ(0.5/σ) of the way, untouched beyond 3σ.
+    assert!((140..150).all(|x| hue(x) <= hue(x + 1) + 1e-6));
+    let phi = 0.5987; // Φ(0.25)
+    assert!(
+        (hue(140) - (a + (b - a) * phi)).abs() < 0.01,
+        "h(140) = {}",
+        hue(140)
+    );
+    assert!((hue(147) - b).abs() < 1e-6 && (hue(132) - a).abs() < 1e-6);
+    // Channels that do not change across the step stay put.
+    assert!(
+        d.correspondence
+            .pixels()
+            .all(|(_, _, f)| (f[1] - 0.5).abs() < 1e-5)
+    );
+
+    // The low-resolution head: the step spreads over about one block on each side.
+    let d = detect_one(&frame, smoothing(0.0, 4));
+    let hue = |x: u32| d.correspondence.get(x - d.bbox.x0, 230 - d.bbox.y0).expect("F")[0];
+    assert!((hue(139) + hue(140) - (a + b)).abs() < 1e-5);
+    assert!(hue(139) > a + 0.05 && hue(140) < b - 0.05);
+    assert!((hue(133) - a).abs() < 1e-6 && (hue(146) - b).abs() < 1e-6);
+}
+
+#[test]
+fn smoothing_on_a_rendered_hand_stays_within_the_colours_it_mixes() {
+    let s = scene(Side::Right);
+    let t = truth_detection(&s);
+    let mut last = 0.0;
+    for sigma in [1.0, 3.0] {
+        let (mut moved, mut n) = (0.0f64, 0u32);
+        let d = run(&s.frame, &s, smoothing(sigma, 1));
+        assert_eq!(d.mask, t.mask);
+        assert_eq!(d, run(&s.frame, &s, smoothing(sigma, 1)), "deterministic");
+        for (x, y, &m) in t.mask.pixels() {
+            let (f0, f1) = (
+                t.correspondence.get(x, y).expect("F"),
+                d.correspondence.get(x, y).expect("F"),
+            );
+            if m > 0 {
+                assert!(f1.iter().all(|c| (0.0..=1.0).contains(c)));
+                moved += f64::from((f1[0] - f0[0]).abs());
+                n += 1;
+            } else {
+                assert_eq!(*f1, [0.0; 3]);
+            }
+        }
+        // More blur, larger mean hue change.
+        let mean = moved / f64::from(n);
+        assert!(mean > last, "σ {sigma}: mean hue change {mean}");
+        last = mean;
+    }
 }

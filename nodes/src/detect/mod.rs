@@ -31,6 +31,8 @@ pub fn oracle_kind() -> NodeKind {
     .output(OutputSpec::of::<Hands>("hands", "one detection per visible hand, left first; empty when none"))
     .param(ParamSpec::float("f_noise", 0.0, 0.0, 1.0, "", "σ of Gaussian noise on each channel of F (clamped to [0, 1])"))
     .param(ParamSpec::float("edge_blur", 0.0, 0.0, 20.0, "px", "box-blur radius of mask and F at silhouettes"))
+    .param(ParamSpec::float("smooth", 0.0, 0.0, 20.0, "px", "σ of a mask-normalised Gaussian low-pass of F inside the mask (adjacent fingers' colours blend); 0 = off"))
+    .param(ParamSpec::int("smooth_scale", 1, 1, 16, "", "F average-pooled to 1/this resolution inside the mask and bilinearly upsampled, as a low-resolution network head; 1 = off"))
     .param(ParamSpec::float("mislabel", 0.0, 0.0, 1.0, "", "fraction of each finger's pixels given a neighbour finger's hue, as one patch"))
     .param(ParamSpec::float("dropout", 0.0, 0.0, 0.9, "", "fraction of the hand's pixels dropped from the mask"))
     .param(ParamSpec::int("dropout_blobs", 3, 1, 100, "", "number of round holes the dropped pixels form"))
@@ -45,6 +47,8 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
     let corruption = Corruption {
         f_noise: p.f64("f_noise")? as f32,
         edge_blur: p.f64("edge_blur")? as f32,
+        smooth: p.f64("smooth")? as f32,
+        smooth_scale: p.usize("smooth_scale")? as u32,
         mislabel: p.f64("mislabel")? as f32,
         dropout: p.f64("dropout")? as f32,
         dropout_blobs: p.usize("dropout_blobs")? as u32,

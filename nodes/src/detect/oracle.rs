@@ -6,11 +6,17 @@
 //! 1. `mislabel`: in each finger (segments 1–3), a contiguous patch of that fraction of its pixels
 //!    gets the hue of a neighbouring finger (saturation and value kept), so d(F) says "neighbour";
 //! 2. `dropout`: that fraction of the hand's pixels is removed, as `dropout_blobs` round holes;
-//! 3. `edge_blur`: mask and F are box-blurred with that radius (px), so silhouettes turn soft and F
+//! 3. `smooth` and `smooth_scale`: F is low-passed inside the mask, the mask itself kept — a
+//!    Gaussian of σ = `smooth` px, then an average-pool to 1/`smooth_scale` resolution (blocks on
+//!    the frame grid) and a bilinear upsample back, as a network head predicting at low resolution
+//!    does. Both are mask-normalised (Σ w·M·F / Σ w·M), so no background colour bleeds in, but
+//!    where fingers touch or lie within a few σ of each other F blends their colours: the hues
+//!    between two fingers' bins that make plain nearest-neighbour matching err (paper §3.2);
+//! 4. `edge_blur`: mask and F are box-blurred with that radius (px), so silhouettes turn soft and F
 //!    bleeds onto the background a little, as a network's upsampled output does;
-//! 4. `false_pixels`: that fraction (of the hand's pixels) of spurious mask pixels, as blobs within
+//! 5. `false_pixels`: that fraction (of the hand's pixels) of spurious mask pixels, as blobs within
 //!    `false_margin` px outside the hand, with uniformly random F;
-//! 5. `f_noise`: Gaussian noise of that σ on every channel of F, clamped to [0, 1].
+//! 6. `f_noise`: Gaussian noise of that σ on every channel of F, clamped to [0, 1].
 
 use sharpy_geometry::Image;
 use sharpy_hand::segments::{NUM_FINGERS, label_finger, label_segment};
@@ -24,6 +30,10 @@ pub struct Corruption {
     pub f_noise: f32,
     /// Box-blur radius (px) of mask and F at silhouettes.
     pub edge_blur: f32,
+    /// σ (px) of the mask-normalised Gaussian low-pass of F inside the mask; 0 = off.
+    pub smooth: f32,
+    /// Resolution divisor of F's average-pool + bilinear upsample inside the mask; 0 or 1 = off.
+    pub smooth_scale: u32,
     /// Fraction of each finger's pixels given a neighbour finger's hue.
     pub mislabel: f32,
     /// Fraction of the hand's pixels dropped.
@@ -144,6 +154,12 @@ pub fn detect(
         }
         if c.dropout > 0.0 {
             dropout(&mut crop, c.dropout, c.dropout_blobs.max(1), &mut rng);
+        }
+        if c.smooth > 0.0 {
+            smooth(&mut crop, c.smooth);
+        }
+        if c.smooth_scale > 1 {
+            rescale(&mut crop, c.smooth_scale);
         }
         if c.edge_blur > 0.0 {
             blur(&mut crop, c.edge_blur.ceil() as u32);
@@ -308,7 +324,114 @@ fn blur(crop: &mut Crop, r: u32) {
     }
 }
 
-/// Step 4: spurious blobs within `margin` px outside the hand, with random F.
+/// Step 3a: F ← G_σ ∗ (M·F) / G_σ ∗ M on the mask's pixels (separable, truncated at 3σ); the
+/// mask is kept.
+fn smooth(crop: &mut Crop, sigma: f32) {
+    let r = (3.0 * sigma).ceil().max(1.0) as i64;
+    let kernel: Vec<f32> = (-r..=r)
+        .map(|d| (-0.5 * (d as f32 / sigma).powi(2)).exp())
+        .collect();
+    let (w, h) = (crop.w as usize, crop.h as usize);
+    let src: Vec<[f32; 4]> = weighted(crop);
+    let pass = |src: &[[f32; 4]], horizontal: bool| -> Vec<[f32; 4]> {
+        let mut dst = vec![[0.0; 4]; src.len()];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = [0.0f32; 4];
+                for (k, d) in (-r..=r).enumerate() {
+                    let (xx, yy) = if horizontal {
+                        (x as i64 + d, y as i64)
+                    } else {
+                        (x as i64, y as i64 + d)
+                    };
+                    // Outside the crop the mask is zero: nothing to add.
+                    if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
+                        continue;
+                    }
+                    let s = src[yy as usize * w + xx as usize];
+                    for c in 0..4 {
+                        acc[c] += kernel[k] * s[c];
+                    }
+                }
+                dst[y * w + x] = acc;
+            }
+        }
+        dst
+    };
+    let out = pass(&pass(&src, true), false);
+    normalise_on_mask(crop, &out);
+}
+
+/// Step 3b: F average-pooled over `s`×`s` blocks of the frame grid (mask-weighted) and upsampled
+/// bilinearly (pixel centres, as `align_corners = false`), normalised by the pooled mask the same
+/// way; the mask is kept.
+fn rescale(crop: &mut Crop, s: u32) {
+    let s = s as i64;
+    let (x0, y0) = (crop.x0 as i64, crop.y0 as i64);
+    let (w, h) = (crop.w as i64, crop.h as i64);
+    // Low-resolution blocks covering the crop, indexed from (bx0, by0).
+    let (bx0, by0) = (x0.div_euclid(s), y0.div_euclid(s));
+    let bw = (x0 + w - 1).div_euclid(s) - bx0 + 1;
+    let bh = (y0 + h - 1).div_euclid(s) - by0 + 1;
+    let src = weighted(crop);
+    let mut low = vec![[0.0f32; 4]; (bw * bh) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let b = ((y0 + y).div_euclid(s) - by0) * bw + (x0 + x).div_euclid(s) - bx0;
+            let v = src[(y * w + x) as usize];
+            for c in 0..4 {
+                low[b as usize][c] += v[c];
+            }
+        }
+    }
+    // Blocks cut by the crop edge hold only the pixels inside it; those outside have M = 0, so the
+    // sums are already the full blocks' sums.
+    let area = (s * s) as f32;
+    for v in &mut low {
+        *v = v.map(|a| a / area);
+    }
+    let at = |bx: i64, by: i64| -> [f32; 4] {
+        let (bx, by) = (bx.clamp(0, bw - 1), by.clamp(0, bh - 1));
+        low[(by * bw + bx) as usize]
+    };
+    let mut out = vec![[0.0f32; 4]; src.len()];
+    for y in 0..h {
+        for x in 0..w {
+            // The pixel centre in block coordinates (block centres at integers).
+            let fx = ((x0 + x) as f32 + 0.5) / s as f32 - 0.5 - bx0 as f32;
+            let fy = ((y0 + y) as f32 + 0.5) / s as f32 - 0.5 - by0 as f32;
+            let (ix, iy) = (fx.floor() as i64, fy.floor() as i64);
+            let (tx, ty) = (fx - ix as f32, fy - iy as f32);
+            let (a, b, c, d) = (at(ix, iy), at(ix + 1, iy), at(ix, iy + 1), at(ix + 1, iy + 1));
+            let o = &mut out[(y * w + x) as usize];
+            for k in 0..4 {
+                o[k] = (1.0 - ty) * ((1.0 - tx) * a[k] + tx * b[k]) + ty * ((1.0 - tx) * c[k] + tx * d[k]);
+            }
+        }
+    }
+    normalise_on_mask(crop, &out);
+}
+
+/// Per pixel [M·F, M].
+fn weighted(crop: &Crop) -> Vec<[f32; 4]> {
+    crop.mask
+        .iter()
+        .zip(&crop.f)
+        .map(|(&m, f)| [f[0] * m, f[1] * m, f[2] * m, m])
+        .collect()
+}
+
+/// F ← filtered (M·F) / filtered M on the mask's pixels (left as they were where the filtered
+/// mask vanishes), clamped to [0, 1].
+fn normalise_on_mask(crop: &mut Crop, filtered: &[[f32; 4]]) {
+    for ((m, f), o) in crop.mask.iter().zip(crop.f.iter_mut()).zip(filtered) {
+        if *m > 0.0 && o[3] > 1e-6 {
+            *f = [0, 1, 2].map(|c| (o[c] / o[3]).clamp(0.0, 1.0));
+        }
+    }
+}
+
+/// Step 5: spurious blobs within `margin` px outside the hand, with random F.
 fn false_pixels(crop: &mut Crop, frac: f32, margin: u32, rng: &mut Rng) {
     let hand = crop.mask.iter().filter(|&&m| m > 0.0).count();
     let total = (frac * hand as f32).round() as usize;
