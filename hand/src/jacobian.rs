@@ -56,8 +56,14 @@ pub enum JacobianError {
     },
 }
 
-/// Per-pose derivative quantities shared by every vertex.
-struct ChainDerivs {
+/// Per-pose derivative quantities shared by every vertex, from one forward pass
+/// ([`Skinner::forward_for_jacobians`]); [`Skinner::vertex_jacobians`] turns them into the
+/// Jacobian of any vertex without posing the model again.
+#[derive(Clone, Debug)]
+pub struct ChainDerivs {
+    /// The posed joints of the forward pass these belong to (checks that the caller's
+    /// [`SkinOutput`] still holds that pose).
+    posed: [Vec3; NUM_JOINTS],
     /// World angular velocity of each global-rotation column.
     omega_rot: [Vec3; 3],
     /// World angular velocity of each θ column (about its joint).
@@ -111,11 +117,65 @@ impl Skinner {
         Ok(())
     }
 
+    /// Forward pass for Ω into `out` (vertex normals only when `normals`; else `out.normals` is
+    /// left empty) and the per-pose quantities from which [`Self::vertex_jacobians`] builds the
+    /// Jacobians of any vertices afterwards: one pass serves both the energy's residuals and, once
+    /// the caller knows which vertices it needs, their Jacobians.
+    pub fn forward_for_jacobians(
+        &self,
+        params: &HandParams,
+        out: &mut SkinOutput,
+        normals: bool,
+    ) -> Result<ChainDerivs, JacobianError> {
+        Ok(self.forward_chain_with(params, out, normals)?)
+    }
+
+    /// The Jacobians of the given vertices (rows in `ids` order, into `jac.vertex_jac`; the
+    /// keypoint Jacobians are left as they are) at the pose of the forward pass that returned
+    /// `chain` and filled `out`, which must not have been re-posed since.
+    pub fn vertex_jacobians(
+        &self,
+        chain: &ChainDerivs,
+        ids: &[u32],
+        out: &SkinOutput,
+        jac: &mut JacobianOutput,
+    ) -> Result<(), JacobianError> {
+        if let Some(&vertex) = ids.iter().find(|&&v| v as usize >= self.n) {
+            return Err(JacobianError::BadVertex {
+                vertex,
+                num_vertices: self.n,
+            });
+        }
+        debug_assert!(
+            chain
+                .posed
+                .iter()
+                .zip(&out.state.posed)
+                .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)),
+            "vertex_jacobians: the SkinOutput was re-posed after forward_for_jacobians"
+        );
+        jac.vertex_jac.resize(ids.len(), [[0.0; NUM_PARAMS]; 3]);
+        for (rows, &v) in jac.vertex_jac.iter_mut().zip(ids) {
+            self.vertex_rows(v as usize, &out.v_posed, &out.state, chain, rows);
+        }
+        Ok(())
+    }
+
     /// Runs the forward pass and collects the per-joint derivative quantities.
     fn forward_chain(
         &self,
         params: &HandParams,
         out: &mut SkinOutput,
+    ) -> Result<ChainDerivs, AnatomicalError> {
+        self.forward_chain_with(params, out, true)
+    }
+
+    /// [`Self::forward_chain`], with the vertex normals only when `normals`.
+    fn forward_chain_with(
+        &self,
+        params: &HandParams,
+        out: &mut SkinOutput,
+        normals: bool,
     ) -> Result<ChainDerivs, AnatomicalError> {
         let rest = self.rest_joints(&params.betas);
         let tips = self.rest_tips(&params.betas);
@@ -129,12 +189,13 @@ impl Skinner {
             betas: params.betas,
             trans: params.trans,
         };
-        self.forward(&mano, out);
+        self.forward_with(&mano, out, normals);
         let st = &out.state;
         let jl: Vec<_> = (0..NUM_JOINTS)
             .map(|k| left_jacobian([pose[3 * k], pose[3 * k + 1], pose[3 * k + 2]]))
             .collect();
         let mut d = ChainDerivs {
+            posed: st.posed,
             omega_rot: [[0.0; 3]; 3],
             omega_theta: [[0.0; 3]; NUM_ANATOMICAL],
             omega_beta: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],

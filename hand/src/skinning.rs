@@ -348,9 +348,26 @@ impl Skinner {
         Ok(())
     }
 
+    /// Forward pass for Ω without the vertex normals (`out.normals` is left empty): for callers
+    /// that only need positions, such as the model fit, whose terms use the observed normals.
+    pub fn forward_hand_without_normals(
+        &self,
+        params: &HandParams,
+        out: &mut SkinOutput,
+    ) -> Result<(), AnatomicalError> {
+        let mano = self.hand_to_mano(params)?;
+        self.forward_with(&mano, out, false);
+        Ok(())
+    }
+
     /// Forward pass (MANO/smplx LBS): vertices, normals, joints and keypoints into `out`.
     /// Non-finite parameters give non-finite outputs, never a panic.
     pub fn forward(&self, params: &ManoParams, out: &mut SkinOutput) {
+        self.forward_with(params, out, true);
+    }
+
+    /// [`Self::forward`], with the area-weighted normals only when `normals` (else emptied).
+    pub(crate) fn forward_with(&self, params: &ManoParams, out: &mut SkinOutput, normals: bool) {
         if out.vertices.len() != self.n || out.v_posed.len() != 3 * self.n {
             *out = self.output();
         }
@@ -367,7 +384,12 @@ impl Skinner {
                 p[2] + params.trans[2],
             ];
         }
-        vertex_normals(&self.faces, &out.vertices, &mut out.normals);
+        if normals {
+            out.normals.resize(self.n, [0.0; 3]);
+            vertex_normals(&self.faces, &out.vertices, &mut out.normals);
+        } else {
+            out.normals.clear();
+        }
         for k in 0..NUM_JOINTS {
             for a in 0..3 {
                 out.joints[k][a] = st.posed[k][a] + params.trans[a];

@@ -1,6 +1,11 @@
 //! One refine call per hand at 640×480 (the model-fit half of the 15 ms budget): a tracking frame
 //! (start = the truth moved by a typical inter-frame step, temporal reference set), ~1500 C3d
 //! matches and ~2000 C2d pixels, with LM (default) and with Adam (the paper's schedule).
+//!
+//! Instruction counts (deterministic, unlike the shared machine's wall clock): `REFINE_ONLY=lm`
+//! runs just the LM fit `REFINE_REPS` times (default 1) on one workspace and exits, so
+//! `REFINE_ONLY=lm REFINE_REPS=<1|3> valgrind --tool=callgrind --toggle-collect='sharpy_tracking::fit::fit*'
+//! target/release/deps/refine-<hash> --bench` gives a steady-state fit as half the difference.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -27,6 +32,32 @@ fn bench(c: &mut Criterion) {
         },
         first_frame: false,
     };
+    // REFINE_ONLY=<lm|adam>: one fit with that solver, no timing (for callgrind).
+    let only = std::env::var("REFINE_ONLY").ok();
+    if let Some(name) = only.as_deref() {
+        let solver = SolverKind::parse(name).expect("REFINE_ONLY: lm, adam or lbfgs");
+        let cfg = FitConfig {
+            solver,
+            ..FitConfig::default()
+        };
+        let reps: usize = std::env::var("REFINE_REPS")
+            .ok()
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(1);
+        let mut ws = Workspace::default();
+        let mut r = fit(&s.ctx, &input, &cfg, &mut ws).expect("fit");
+        for _ in 1..reps {
+            r = fit(&s.ctx, &input, &cfg, &mut ws).expect("fit");
+        }
+        eprintln!(
+            "{name}: {} iterations, {} evaluations, E {:.9e}, keypoints {:.4} mm",
+            r.iterations,
+            r.evaluations,
+            r.energy,
+            keypoint_error(&s.ctx, &r.params, &s.keypoints) * 1e3
+        );
+        return;
+    }
     let mut group = c.benchmark_group("refine");
     group.sample_size(20);
     for (name, solver) in [("lm", SolverKind::Lm), ("adam", SolverKind::Adam)] {

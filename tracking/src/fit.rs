@@ -177,6 +177,16 @@ pub(crate) struct OmegaObjective<'e, 'w> {
     pub energy: Energy<'e>,
     pub ws: &'w mut Workspace,
     pub free: [bool; NUM_PARAMS],
+    /// The lowest-energy point evaluated so far with its terms (ties keep the earlier point, as
+    /// the solvers' own best point does), so the fit need not evaluate it again.
+    pub best: Option<(Vec<f64>, Evaluated)>,
+}
+
+/// E and its terms at one point.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Evaluated {
+    pub energy: f64,
+    pub terms: Terms,
 }
 
 impl Objective for OmegaObjective<'_, '_> {
@@ -187,6 +197,19 @@ impl Objective for OmegaObjective<'_, '_> {
     fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<solver::Eval, FitError> {
         let p = HandParams::from_vector(x).map_err(|_| FitError::NonFinite)?;
         let ev: Evaluation = self.energy.evaluate(&p, want, self.ws)?;
+        if self.best.as_ref().is_none_or(|(_, b)| ev.energy < b.energy) {
+            let at = Evaluated {
+                energy: ev.energy,
+                terms: ev.terms,
+            };
+            match &mut self.best {
+                Some((bx, b)) => {
+                    bx.copy_from_slice(x);
+                    *b = at;
+                }
+                None => self.best = Some((x.to_vec(), at)),
+            }
+        }
         let mut gradient = Vec::new();
         let mut hessian = ev.hessian;
         if want != Derivatives::None {
@@ -336,15 +359,26 @@ pub fn fit(
     let (lambda1, mut jaccard) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
     let mut lambda = lambda1;
     let free = free_parameters(ctx, &data, cfg.min_segment_matches, cfg.update_shape);
+    // A stage's solve, with the best point the objective evaluated (and its terms).
     let run = |e: Energy<'_>, x: &HandParams, iters: usize, ws: &mut Workspace| {
-        let mut obj = OmegaObjective { energy: e, ws, free };
+        let mut obj = OmegaObjective {
+            energy: e,
+            ws,
+            free,
+            best: None,
+        };
         let budget = Budget {
             max_iterations: iters,
             deadline,
         };
-        solver::solve(cfg.solver, &mut obj, &x.to_vector(), budget, &cfg.settings)
+        let report = solver::solve(cfg.solver, &mut obj, &x.to_vector(), budget, &cfg.settings)?;
+        Ok::<_, FitError>((report, obj.best))
     };
-    let mut report = run(energy(ctx, coarse, input, data, lambda), &x, total, ws)?;
+    let (mut report, mut evaluated) = run(energy(ctx, coarse, input, data, lambda), &x, total, ws)?;
+    // With two stages, stage 1's energy is not the final one (no E2d, other λ and C3d).
+    if two_stages {
+        evaluated = None;
+    }
     iterations += report.iterations;
     evaluations += report.evaluations;
     x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
@@ -353,14 +387,15 @@ pub fn fit(
     let filtered;
     if two_stages {
         ctx.skinner
-            .forward_hand(&x, &mut ws.skin)
+            .forward_hand_without_normals(&x, &mut ws.skin)
             .map_err(|e| FitError::Model(e.to_string()))?;
         filtered = filter_depth(&data, &ws.skin.vertices, cfg.t_3d);
         data.active = &filtered;
-        let (l2, j2) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
-        (lambda, jaccard) = (l2, j2);
+        // λ at the same x: the model is already posed.
+        let j2 = energy(ctx, full, input, data, 1.0).jaccard_of_posed(ws)?;
+        (lambda, jaccard) = (j2.map_or(1.0, |j| full.lambda.lambda(j)), j2);
         if report.stop != Stop::Deadline {
-            report = run(energy(ctx, full, input, data, lambda), &x, total, ws)?;
+            (report, evaluated) = run(energy(ctx, full, input, data, lambda), &x, total, ws)?;
             iterations += report.iterations;
             evaluations += report.evaluations;
             x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
@@ -368,7 +403,23 @@ pub fn fit(
     }
 
     // The final state: terms at the best point, and the lost checks.
-    let final_ev = energy(ctx, full, input, data, lambda).evaluate(&x, Derivatives::None, ws)?;
+    // The last stage evaluated its best point already (the same energy at the same x gives the
+    // same terms, bit for bit); only the posed model is needed again, for the checks below.
+    let final_ev = match evaluated {
+        Some((at, ev)) if at == report.x => {
+            ctx.skinner
+                .forward_hand_without_normals(&x, &mut ws.skin)
+                .map_err(|e| FitError::Model(e.to_string()))?;
+            ev
+        }
+        _ => {
+            let ev = energy(ctx, full, input, data, lambda).evaluate(&x, Derivatives::None, ws)?;
+            Evaluated {
+                energy: ev.energy,
+                terms: ev.terms,
+            }
+        }
+    };
     let kept = data.active.iter().filter(|a| **a).count();
     let residual = rms(&data, data.active, &ws.skin.vertices);
     let wrist_z = ws.skin.joints[0][2];

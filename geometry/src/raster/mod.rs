@@ -165,6 +165,31 @@ impl Rasterizer {
         triangles: &[[u32; 3]],
         intr: &Intrinsics,
     ) -> Result<&VisBuffer, GeometryError> {
+        self.render_with(vertices, triangles, intr, true)
+    }
+
+    /// Like [`Self::render`], but only which triangle each pixel sees (triangle ids, the stats and
+    /// the covered rectangle): the resolve pass is skipped, so depth holds the scan's `1/z` and
+    /// the barycentrics stay zero ([`VisBuffer::is_resolved`] is false; use the ids only). The ids
+    /// are exactly those of [`Self::render`]. For callers that recompute what they need at a few
+    /// pixels, like the refine stage's E2d (its barycentrics and their gradients are analytic).
+    pub fn render_ids(
+        &mut self,
+        vertices: &[[f32; 3]],
+        triangles: &[[u32; 3]],
+        intr: &Intrinsics,
+    ) -> Result<&VisBuffer, GeometryError> {
+        self.render_with(vertices, triangles, intr, false)
+    }
+
+    /// [`Self::render`], with the resolve pass only when `resolve`.
+    fn render_with(
+        &mut self,
+        vertices: &[[f32; 3]],
+        triangles: &[[u32; 3]],
+        intr: &Intrinsics,
+        resolve: bool,
+    ) -> Result<&VisBuffer, GeometryError> {
         intr.validate()?;
         if intr.width > MAX_SIDE || intr.height > MAX_SIDE {
             return Err(GeometryError::ImageTooLarge {
@@ -181,7 +206,7 @@ impl Rasterizer {
                 reason: "must be finite and positive",
             });
         }
-        self.prepare(vertices, triangles, intr);
+        self.prepare(vertices, triangles, intr, resolve);
         let mut stats = RasterStats {
             triangles: triangles.len(),
             ..RasterStats::default()
@@ -234,12 +259,11 @@ impl Rasterizer {
                 c: (normal.z / k) as f32,
             };
             let id32 = id as u32;
-            let coeffs = TriCoeffs {
-                n: [v1.cross(v2), v2.cross(v0), v0.cross(v1)],
-                k,
-            };
-            if let Some(slot) = self.vis.coeffs.get_mut(id) {
-                *slot = coeffs;
+            if resolve && let Some(slot) = self.vis.coeffs.get_mut(id) {
+                *slot = TriCoeffs {
+                    n: [v1.cross(v2), v2.cross(v0), v0.cross(v1)],
+                    k,
+                };
             }
             if idx.iter().all(|&i| self.proj[i].simple) {
                 let [p0, p1, p2] = idx.map(|i| self.proj[i].p);
@@ -265,28 +289,37 @@ impl Rasterizer {
             stats.drawn += 1;
             stats.clipped += 1;
         }
-        stats.covered_pixels = self.resolve(&screen);
+        stats.covered_pixels = if resolve {
+            self.resolve(&screen)
+        } else {
+            self.count_covered()
+        };
+        self.vis.resolved = resolve;
         self.vis.stats = stats;
         Ok(&self.vis)
     }
 
-    /// Sizes the buffers, clears what the previous frame touched, stores the mesh copy.
-    fn prepare(&mut self, vertices: &[[f32; 3]], triangles: &[[u32; 3]], intr: &Intrinsics) {
+    /// Sizes the buffers, clears what the previous frame touched, stores the mesh copy (only
+    /// when resolving: an ids-only render leaves the mesh copy and the coefficients empty).
+    fn prepare(&mut self, vertices: &[[f32; 3]], triangles: &[[u32; 3]], intr: &Intrinsics, resolve: bool) {
         let vis = &mut self.vis;
         if vis.ids.size() != (intr.width, intr.height) {
             *vis = VisBuffer::with_size(intr.width, intr.height);
             self.touched = None;
         } else if let Some(r) = self.touched.take() {
-            vis.clear_rect(r);
+            // An ids-only frame wrote no barycentrics: they are still zero.
+            vis.clear_rect(r, vis.resolved);
         }
         vis.intr = *intr;
         vis.rect = None;
         vis.vertices.clear();
-        vis.vertices.extend_from_slice(vertices);
         vis.triangles.clear();
-        vis.triangles.extend_from_slice(triangles);
         vis.coeffs.clear();
-        vis.coeffs.resize(triangles.len(), TriCoeffs::default());
+        if resolve {
+            vis.vertices.extend_from_slice(vertices);
+            vis.triangles.extend_from_slice(triangles);
+            vis.coeffs.resize(triangles.len(), TriCoeffs::default());
+        }
     }
 
     fn project_vertices(&mut self, vertices: &[[f32; 3]], intr: &Intrinsics) {
@@ -398,6 +431,39 @@ impl Rasterizer {
             y1: ymax as u32,
         };
         self.touched = Some(self.touched.map_or(r, |t| t.union(r)));
+    }
+
+    /// The ids-only counterpart of [`Self::resolve`]: counts the covered pixels and sets the
+    /// tight covered rectangle, leaving depth (`1/z`) and barycentrics as they are.
+    fn count_covered(&mut self) -> usize {
+        let Some(r) = self.touched else { return 0 };
+        let vis = &mut self.vis;
+        let width = vis.ids.width() as usize;
+        let (x0, x1) = (r.x0 as usize, r.x1 as usize);
+        let mut count = 0;
+        let mut tight: Option<PixelRect> = None;
+        for y in r.y0..=r.y1 {
+            let base = y as usize * width;
+            let Some(ids) = vis.ids.data().get(base + x0..=base + x1) else {
+                break;
+            };
+            let covered = ids.iter().filter(|&&id| id != NO_TRIANGLE).count();
+            if covered == 0 {
+                continue;
+            }
+            count += covered;
+            let first = ids.iter().position(|&id| id != NO_TRIANGLE).unwrap_or(0);
+            let last = ids.iter().rposition(|&id| id != NO_TRIANGLE).unwrap_or(0);
+            let p = PixelRect {
+                x0: (x0 + first) as u32,
+                y0: y,
+                x1: (x0 + last) as u32,
+                y1: y,
+            };
+            tight = Some(tight.map_or(p, |t| t.union(p)));
+        }
+        vis.rect = tight;
+        count
     }
 
     /// Turns `1/z` into z and fills the barycentrics of every covered pixel; returns their count.

@@ -76,6 +76,8 @@ pub struct VisBuffer {
     pub(super) triangles: Vec<[u32; 3]>,
     pub(super) coeffs: Vec<TriCoeffs>,
     pub(super) stats: RasterStats,
+    /// Whether depth and barycentrics were resolved (false after [`super::Rasterizer::render_ids`]).
+    pub(super) resolved: bool,
 }
 
 impl VisBuffer {
@@ -88,7 +90,8 @@ impl VisBuffer {
         }
     }
 
-    pub(super) fn clear_rect(&mut self, r: PixelRect) {
+    /// Resets the pixels of `r` to "no triangle" (barycentrics too when `bary`).
+    pub(super) fn clear_rect(&mut self, r: PixelRect, bary: bool) {
         let w = self.ids.width() as usize;
         for y in r.y0..=r.y1 {
             let span = y as usize * w + r.x0 as usize..=y as usize * w + r.x1 as usize;
@@ -98,7 +101,7 @@ impl VisBuffer {
             if let Some(s) = self.depth.data_mut().get_mut(span.clone()) {
                 s.fill(0.0);
             }
-            if let Some(s) = self.bary.data_mut().get_mut(span) {
+            if bary && let Some(s) = self.bary.data_mut().get_mut(span) {
                 s.fill([0.0; 3]);
             }
         }
@@ -117,6 +120,13 @@ impl VisBuffer {
     /// The intrinsics of the render.
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intr
+    }
+
+    /// Whether depth and barycentrics hold the resolved values ([`super::Rasterizer::render`]);
+    /// false after [`super::Rasterizer::render_ids`], where only the triangle ids, the stats and
+    /// the covered rectangle are meaningful.
+    pub fn is_resolved(&self) -> bool {
+        self.resolved
     }
 
     /// Counts of what happened to the triangles.

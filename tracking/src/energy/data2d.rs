@@ -32,8 +32,9 @@ pub(crate) fn render(e: &Energy<'_>, intr: &Intrinsics, ws: &mut Workspace) -> R
     ws.verts32.clear();
     ws.verts32
         .extend(ws.skin.vertices.iter().map(|v| v.map(|x| x as f32)));
+    // Only the visible triangle per pixel is used (E2d recomputes barycentrics analytically).
     ws.raster
-        .render(&ws.verts32, &e.ctx.faces, intr)
+        .render_ids(&ws.verts32, &e.ctx.faces, intr)
         .map_err(|err| FitError::Render(err.to_string()))?;
     Ok(())
 }
@@ -82,13 +83,21 @@ impl Energy<'_> {
     /// The Jaccard index of the predicted mask and the model rendered at Ω (for λ); `None` without
     /// intrinsics or a mask.
     pub fn jaccard(&self, x: &HandParams, ws: &mut Workspace) -> Result<Option<f64>, FitError> {
+        if self.data.intrinsics.is_none() || self.data.mask.is_none() {
+            return Ok(None);
+        }
+        self.ctx
+            .skinner
+            .forward_hand_without_normals(x, &mut ws.skin)
+            .map_err(|err| FitError::Model(err.to_string()))?;
+        self.jaccard_of_posed(ws)
+    }
+
+    /// [`Self::jaccard`] of the model already posed in `ws.skin` (no second forward pass).
+    pub(crate) fn jaccard_of_posed(&self, ws: &mut Workspace) -> Result<Option<f64>, FitError> {
         let (Some(intr), Some(_)) = (self.data.intrinsics, self.data.mask) else {
             return Ok(None);
         };
-        self.ctx
-            .skinner
-            .forward_hand(x, &mut ws.skin)
-            .map_err(|err| FitError::Model(err.to_string()))?;
         render(self, intr, ws)?;
         Ok(jaccard_of_render(self, ws))
     }
@@ -117,7 +126,9 @@ impl Energy<'_> {
         ws.slot.clear();
         ws.slot.extend(0..s.num_vertices() as u32);
         ws.normal.reset(false);
+        super::reset_vertex_gradient(ws);
         let (e, _) = accumulate_covered(self, intr, 1.0, true, ws);
+        super::fold_vertex_gradient(ws);
         Ok(Some((e, ws.normal.gradient)))
     }
 }
@@ -231,33 +242,47 @@ pub(crate) fn accumulate_covered(
             // J_t: the triangle's nine vertex-Jacobian rows, row 3j + k = ∂v_j[k]/∂Ω.
             let jt: [&[f64; NUM_PARAMS]; 9] =
                 std::array::from_fn(|p| [j0, j1, j2][p / 3].get(p % 3).unwrap_or(&ZERO_ROW));
-            // ∇ += 2·w·J_tᵀ a_t.
+            // ∇ += 2·w·J_tᵀ a_t (through ∂E/∂v of the corners, folded in once per vertex).
             let a = &pt.a[t as usize];
-            for (p, jrow) in jt.iter().enumerate() {
-                let ga = 2.0 * w * a[p];
-                if ga != 0.0 {
-                    for (dst, j) in ws.normal.gradient.iter_mut().zip(jrow.iter()) {
-                        *dst += ga * j;
+            for (j, &s) in slots.iter().enumerate() {
+                if let Some(dv) = ws.vertex_grad.get_mut(s as usize) {
+                    for k in 0..3 {
+                        dv[k] += 2.0 * w * a[3 * j + k];
                     }
                 }
             }
             // Rows √w·Lᵀ J_t with L Lᵀ = M_t, so that their JᵀJ is w·J_tᵀ M_t J_t.
+            // Kept only in the columns the triangle's corners move with (`normal`'s groups).
             if ws.normal.collect {
                 let l = cholesky9(&pt.m[t as usize]);
+                // (A vertex without a mask, never expected, keeps every column.)
+                let mask = slots.iter().fold(0, |m, &s| {
+                    m | ws.vertex_mask.get(s as usize).copied().unwrap_or(u64::MAX)
+                });
+                let g = ws.normal.group(mask);
+                // J_t gathered into the group's columns once, so that the combinations below
+                // run over contiguous rows.
+                let cols = ws.normal.columns(g);
+                let width = cols.len();
+                let compact = &mut ws.gathered;
+                compact.resize(9, [0.0; NUM_PARAMS]);
+                for (dst, jrow) in compact.iter_mut().zip(&jt) {
+                    for (d, &col) in dst.iter_mut().zip(cols) {
+                        *d = jrow[col];
+                    }
+                }
                 for k in 0..9 {
-                    let mut row = [0.0; NUM_PARAMS];
-                    let mut any = false;
-                    for (p, jrow) in jt.iter().enumerate().skip(k) {
+                    if (k..9).all(|p| l[p][k] == 0.0) {
+                        continue;
+                    }
+                    let (_, row) = ws.normal.rows(g, 1);
+                    for (p, jrow) in compact.iter().enumerate().skip(k) {
                         let cf = sw * l[p][k];
                         if cf != 0.0 {
-                            any = true;
-                            for (dst, j) in row.iter_mut().zip(jrow.iter()) {
+                            for (dst, j) in row.iter_mut().zip(&jrow[..width]) {
                                 *dst += cf * j;
                             }
                         }
-                    }
-                    if any {
-                        ws.normal.push(&row);
                     }
                 }
             }

@@ -91,27 +91,39 @@ pub(crate) fn accumulate(e: &Energy<'_>, w: f64, derivs: bool, ws: &mut Workspac
                 continue;
             };
             let (m, g) = (&pv.m[v as usize], &pv.g[v as usize]);
-            // ∇ += 2·w·J_vᵀ g_v.
-            for a in 0..3 {
-                let ga = 2.0 * w * g[a];
-                for (dst, j) in ws.normal.gradient.iter_mut().zip(&jv[a]) {
-                    *dst += ga * j;
+            // ∇ += 2·w·J_vᵀ g_v (through ∂E/∂v, folded in once per vertex).
+            if let Some(dv) = ws.vertex_grad.get_mut(slot as usize) {
+                for a in 0..3 {
+                    dv[a] += 2.0 * w * g[a];
                 }
             }
-            // Rows √w·Lᵀ J_v with L Lᵀ = M_v, so that their JᵀJ is w·J_vᵀ M_v J_v.
+            // Rows √w·Lᵀ J_v with L Lᵀ = M_v, so that their JᵀJ is w·J_vᵀ M_v J_v, kept only in
+            // the columns the vertex moves with (`normal`'s groups).
             if ws.normal.collect {
                 let l = cholesky3(m);
+                let g = ws
+                    .normal
+                    .group(ws.vertex_mask.get(slot as usize).copied().unwrap_or(u64::MAX));
+                // J_v gathered into the group's columns once (contiguous rows below).
+                let cols = ws.normal.columns(g);
+                let width = cols.len();
+                let mut compact = [[0.0; NUM_PARAMS]; 3];
+                for (dst, jrow) in compact.iter_mut().zip(jv) {
+                    for (d, &col) in dst.iter_mut().zip(cols) {
+                        *d = jrow[col];
+                    }
+                }
+                let (_, rows) = ws.normal.rows(g, 3);
                 for k in 0..3 {
-                    let mut row = [0.0; NUM_PARAMS];
+                    let row = &mut rows[k * width..(k + 1) * width];
                     for a in k..3 {
                         let c = sw * l[a][k];
                         if c != 0.0 {
-                            for (dst, j) in row.iter_mut().zip(&jv[a]) {
+                            for (dst, j) in row.iter_mut().zip(&compact[a][..width]) {
                                 *dst += c * j;
                             }
                         }
                     }
-                    ws.normal.push(&row);
                 }
             }
         }

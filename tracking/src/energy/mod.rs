@@ -266,6 +266,14 @@ pub struct Workspace {
     /// Vertex → row in `jac.vertex_jac` (u32::MAX: none).
     pub(crate) slot: Vec<u32>,
     pub(crate) ids: Vec<u32>,
+    /// Per row of `jac.vertex_jac`: the θ columns that vertex moves with (`normal::theta_mask`).
+    pub(crate) vertex_mask: Vec<u64>,
+    /// Per row of `jac.vertex_jac`: ∂E/∂v of the data terms (∇E = Σ_v J_vᵀ·∂E/∂v, folded into
+    /// the gradient once per vertex by [`fold_vertex_gradient`] rather than once per term and
+    /// triangle).
+    pub(crate) vertex_grad: Vec<[f64; 3]>,
+    /// Scratch: a triangle's nine vertex-Jacobian rows gathered into one group's columns (E2d).
+    pub(crate) gathered: Vec<[f64; NUM_PARAMS]>,
     pub(crate) per_vertex: data3d::PerVertex,
     pub(crate) coverage: Vec<data2d::Covered>,
     pub(crate) per_triangle: data2d::PerTriangle,
@@ -310,6 +318,7 @@ impl Energy<'_> {
             hessian: Vec::new(),
         };
         ws.normal.reset(want == Derivatives::GaussNewton);
+        reset_vertex_gradient(ws);
         // ω3d·λ·E3d over the active C3d (§4, point-to-point + point-to-plane).
         let w3 = self.cfg.w3d * self.lambda;
         let (e3, n3) = data3d::accumulate(self, w3, derivs, ws);
@@ -322,6 +331,7 @@ impl Energy<'_> {
             ev.terms.n2d = n2;
         }
         if derivs {
+            fold_vertex_gradient(ws);
             ev.gradient = ws.normal.gradient;
         }
         // Ereg: shape prior, anatomical limits, temporal smoothness.
@@ -349,15 +359,25 @@ impl Energy<'_> {
     fn pose(&self, x: &HandParams, derivs: bool, e2d: bool, ws: &mut Workspace) -> Result<(), FitError> {
         let s = &self.ctx.skinner;
         let n = s.num_vertices();
-        s.forward_hand(x, &mut ws.skin)
-            .map_err(|e| FitError::Model(e.to_string()))?;
+        // One forward pass (no model normals: the terms use the observed ones); with derivatives
+        // it also keeps the per-pose chain quantities, so the Jacobians below need no second pass.
+        let chain = if derivs {
+            Some(
+                s.forward_for_jacobians(x, &mut ws.skin, false)
+                    .map_err(|e| FitError::Model(e.to_string()))?,
+            )
+        } else {
+            s.forward_hand_without_normals(x, &mut ws.skin)
+                .map_err(|e| FitError::Model(e.to_string()))?;
+            None
+        };
         if let (true, Some(intr)) = (e2d, self.data.intrinsics) {
             data2d::render(self, intr, ws)?;
             data2d::coverage(self, ws);
         }
-        if !derivs {
+        let Some(chain) = chain else {
             return Ok(());
-        }
+        };
         ws.slot.clear();
         ws.slot.resize(n, u32::MAX);
         ws.ids.clear();
@@ -377,9 +397,32 @@ impl Energy<'_> {
                 }
             }
         }
-        // Re-runs the forward pass of the same Ω (bit-identical) with the Jacobians of `ids`.
-        s.jacobian_for(x, &ws.ids, &mut ws.skin, &mut ws.jac)
+        s.vertex_jacobians(&chain, &ws.ids, &ws.skin, &mut ws.jac)
             .map_err(|e| FitError::Model(e.to_string()))?;
+        ws.vertex_mask.clear();
+        ws.vertex_mask
+            .extend(ws.jac.vertex_jac.iter().map(|j| normal::theta_mask(j)));
         Ok(())
+    }
+}
+
+/// Zeroes ∂E/∂v for every vertex with a Jacobian row (`ws.vertex_grad`, indexed like
+/// `ws.jac.vertex_jac`).
+pub(crate) fn reset_vertex_gradient(ws: &mut Workspace) {
+    ws.vertex_grad.clear();
+    ws.vertex_grad.resize(ws.jac.vertex_jac.len(), [0.0; 3]);
+}
+
+/// ∇E += Σ_v J_vᵀ·∂E/∂v over the vertices the data terms touched (chain rule through the posed
+/// vertices: one 39-wide row per vertex and axis).
+pub(crate) fn fold_vertex_gradient(ws: &mut Workspace) {
+    for (dv, jv) in ws.vertex_grad.iter().zip(&ws.jac.vertex_jac) {
+        for (&d, jrow) in dv.iter().zip(jv) {
+            if d != 0.0 {
+                for (dst, j) in ws.normal.gradient.iter_mut().zip(jrow) {
+                    *dst += d * j;
+                }
+            }
+        }
     }
 }

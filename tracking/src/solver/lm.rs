@@ -2,8 +2,17 @@
 //! by a dense Cholesky (39×39 for the refine stage), with Nielsen's damping update.
 //!
 //! Stops when the step's largest component is below `step_tolerance`, when an accepted step
-//! lowers E by less than `relative_decrease`·E, when μ explodes (no descent left), at the
-//! iteration limit or at the deadline; always returns the best point evaluated.
+//! lowers E by less than `relative_decrease`·E, when the next step's predicted decrease is below
+//! that (see below), when μ explodes (no descent left), at the iteration limit or at the deadline;
+//! always returns the best point evaluated.
+//!
+//! Predicted-decrease test. The Gauss–Newton model predicts the step's decrease
+//! L(δ) = −(gᵀδ + ½·δᵀHδ) before E is evaluated there (Madsen, Nielsen & Tingleff, "Methods for
+//! non-linear least squares problems", 2004, §3.2: the gain ratio's denominator). When the model
+//! has just been confirmed (the previous step was accepted, so μ is not inflated by rejections)
+//! and L(δ) < `relative_decrease`·E, the step is expected to be the last one (its decrease would
+//! fail the decrease test): it is evaluated for E only (no Jacobians, no H), kept if it lowers E,
+//! and the solver stops.
 
 use super::{Best, Budget, Objective, Report, Settings, Stop};
 use crate::energy::Derivatives;
@@ -27,6 +36,9 @@ pub fn minimize(
     let mut nu = 2.0;
     let mut stop = Stop::MaxIterations;
     let mut iterations = 0;
+    // Whether the model was confirmed by an accepted step since μ last grew (the first step
+    // counts as confirmed: μ starts small). Gates the predicted-decrease test (module doc).
+    let mut confirmed = true;
     while iterations < budget.max_iterations {
         if budget.expired() {
             stop = Stop::Deadline;
@@ -46,6 +58,7 @@ pub fn minimize(
         });
         let g = DVector::from_column_slice(&cur.gradient);
         let Some(chol) = h.cholesky() else {
+            confirmed = false;
             mu *= nu;
             nu *= 2.0;
             continue;
@@ -60,13 +73,21 @@ pub fn minimize(
             stop = Stop::Converged;
             break;
         }
+        // Predicted decrease L(δ) = −(gᵀδ + ½·δᵀHδ) (the gain ratio's denominator).
+        let hd = DMatrix::from_row_slice(n, n, &cur.hessian) * &delta;
+        let predicted = -(g.dot(&delta) + 0.5 * delta.dot(&hd));
         let trial: Vec<f64> = x.iter().zip(delta.iter()).map(|(a, d)| a + d).collect();
+        if confirmed && predicted < s.relative_decrease * cur.energy.abs() {
+            let last = obj.evaluate(&trial, Derivatives::None)?;
+            evaluations += 1;
+            best.offer(&trial, last.energy);
+            stop = Stop::Converged;
+            break;
+        }
         let next = obj.evaluate(&trial, Derivatives::GaussNewton)?;
         evaluations += 1;
         best.offer(&trial, next.energy);
-        // Gain ratio ρ = actual / predicted decrease, predicted = −(gᵀδ + ½·δᵀHδ).
-        let hd = DMatrix::from_row_slice(n, n, &cur.hessian) * &delta;
-        let predicted = -(g.dot(&delta) + 0.5 * delta.dot(&hd));
+        // Gain ratio ρ = actual / predicted decrease.
         let actual = cur.energy - next.energy;
         if actual > 0.0 && next.energy.is_finite() {
             let rho = if predicted > 0.0 { actual / predicted } else { 1.0 };
@@ -75,11 +96,13 @@ pub fn minimize(
             let small = actual < s.relative_decrease * cur.energy.abs();
             x = trial;
             cur = next;
+            confirmed = true;
             if small {
                 stop = Stop::Converged;
                 break;
             }
         } else {
+            confirmed = false;
             mu *= nu;
             nu *= 2.0;
             if mu > 1e12 * max_diag.max(1e-12) {
