@@ -380,3 +380,47 @@ fn add_to(rows: &mut PointJacobian, col: usize, x: Vec3) {
     rows[1][col] += x[1];
     rows[2][col] += x[2];
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin::builtin_hand;
+    use crate::model::Side;
+
+    #[test]
+    fn one_pass_jacobians_equal_jacobian_for_bit_for_bit() {
+        let s = Skinner::new(&builtin_hand(Side::Right)).expect("valid model");
+        let mut p = HandParams {
+            rot: [0.3, -0.2, 0.1],
+            trans: [0.01, 0.02, 0.5],
+            ..HandParams::default()
+        };
+        for (i, t) in p.theta.iter_mut().enumerate() {
+            *t = 0.05 * (i % 5) as f64;
+        }
+        p.betas[0] = 0.5;
+        p.betas[3] = -0.3;
+        let ids: Vec<u32> = (0..s.num_vertices() as u32).step_by(7).collect();
+        let (mut out_a, mut jac_a) = (SkinOutput::default(), JacobianOutput::default());
+        s.jacobian_for(&p, &ids, &mut out_a, &mut jac_a)
+            .expect("jacobians");
+        let (mut out_b, mut jac_b) = (SkinOutput::default(), JacobianOutput::default());
+        let chain = s.forward_for_jacobians(&p, &mut out_b, false).expect("forward");
+        s.vertex_jacobians(&chain, &ids, &out_b, &mut jac_b)
+            .expect("jacobians");
+        assert_eq!(jac_a.vertex_jac, jac_b.vertex_jac);
+        assert_eq!(out_a.vertices, out_b.vertices);
+        assert!(out_b.normals.is_empty());
+        // The plain forward pass without normals poses the same vertices.
+        let mut out_c = SkinOutput::default();
+        s.forward_hand_without_normals(&p, &mut out_c).expect("forward");
+        assert_eq!(out_a.vertices, out_c.vertices);
+        assert_eq!(
+            s.vertex_jacobians(&chain, &[s.num_vertices() as u32], &out_b, &mut jac_b),
+            Err(JacobianError::BadVertex {
+                vertex: s.num_vertices() as u32,
+                num_vertices: s.num_vertices()
+            })
+        );
+    }
+}

@@ -610,3 +610,66 @@ fn ceil_div(a: i64) -> i64 {
 fn floor_div(a: i64) -> i64 {
     a.div_euclid(SUB)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::TriMesh;
+
+    fn scene() -> (TriMesh, Intrinsics) {
+        let mut m = TriMesh::uv_sphere([0.02, -0.01, 0.5], 0.08, 12, 20);
+        m.append(&TriMesh::uv_sphere([-0.05, 0.03, 0.45], 0.04, 8, 12));
+        (m, Intrinsics::default_vga().scaled(160, 120).expect("valid size"))
+    }
+
+    #[test]
+    fn render_ids_matches_render_and_leaves_buffers_clean() {
+        let (m, k) = scene();
+        let opts = RasterOptions {
+            cull: CullMode::Back,
+            ..RasterOptions::default()
+        };
+        let mut full = Rasterizer::new(opts);
+        let reference = full
+            .render(&m.vertices, &m.triangles, &k)
+            .expect("renders")
+            .clone();
+        assert!(reference.is_resolved());
+        // One rasterizer alternating full and ids-only frames of a moving mesh: each frame's ids,
+        // stats and rectangle must equal a fresh full render's, and the full frames' buffers too.
+        let mut r = Rasterizer::new(opts);
+        for (i, dx) in [0.0f32, 0.01, -0.02, 0.0].iter().enumerate() {
+            let moved: Vec<[f32; 3]> = m.vertices.iter().map(|v| [v[0] + dx, v[1], v[2]]).collect();
+            let fresh = Rasterizer::new(opts)
+                .render(&moved, &m.triangles, &k)
+                .expect("renders")
+                .clone();
+            let ids_only = i % 2 == 1;
+            let vis = if ids_only {
+                r.render_ids(&moved, &m.triangles, &k)
+            } else {
+                r.render(&moved, &m.triangles, &k)
+            }
+            .expect("renders");
+            assert_eq!(vis.is_resolved(), !ids_only);
+            assert_eq!(
+                vis.triangle_ids().data(),
+                fresh.triangle_ids().data(),
+                "frame {i}"
+            );
+            assert_eq!(vis.stats(), fresh.stats(), "frame {i}");
+            assert_eq!(vis.covered_rect(), fresh.covered_rect(), "frame {i}");
+            if ids_only {
+                assert!(vis.barycentrics().data().iter().all(|b| *b == [0.0; 3]));
+            } else {
+                assert_eq!(vis.depth().data(), fresh.depth().data(), "frame {i}");
+                assert_eq!(
+                    vis.barycentrics().data(),
+                    fresh.barycentrics().data(),
+                    "frame {i}"
+                );
+            }
+        }
+        assert!(reference.stats().covered_pixels > 0);
+    }
+}

@@ -113,3 +113,75 @@ pub fn minimize(
     }
     Ok(best.report(iterations, evaluations, stop))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::Eval;
+
+    /// E(x) = x_0² + (x_1 − 1)² + (x_2 − 2)² + (x_0 + x_1 − 1)² + (x_0 − 1)²: linear least squares
+    /// (Gauss–Newton is exact) with a non-zero minimum, E = 0.6 at x = (0.4, 0.8, 2).
+    struct Quadratic {
+        gauss_newton: usize,
+        energy_only: usize,
+    }
+
+    impl Objective for Quadratic {
+        fn dim(&self) -> usize {
+            3
+        }
+        fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, FitError> {
+            let r = [x[0], x[1] - 1.0, x[2] - 2.0, x[0] + x[1] - 1.0, x[0] - 1.0];
+            let j = [
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+                [1.0, 1.0, 0.0],
+                [1.0, 0.0, 0.0],
+            ];
+            let energy = r.iter().map(|v| v * v).sum();
+            let (mut gradient, mut hessian) = (Vec::new(), Vec::new());
+            match want {
+                Derivatives::None => self.energy_only += 1,
+                _ => {
+                    self.gauss_newton += 1;
+                    gradient = (0..3)
+                        .map(|c| 2.0 * (0..5).map(|k| j[k][c] * r[k]).sum::<f64>())
+                        .collect();
+                    hessian = (0..9)
+                        .map(|e| 2.0 * (0..5).map(|k| j[k][e / 3] * j[k][e % 3]).sum::<f64>())
+                        .collect();
+                }
+            }
+            Ok(Eval {
+                energy,
+                gradient,
+                hessian,
+            })
+        }
+    }
+
+    #[test]
+    fn predicted_decrease_test_ends_with_an_energy_only_evaluation() {
+        let mut obj = Quadratic {
+            gauss_newton: 0,
+            energy_only: 0,
+        };
+        let r = minimize(
+            &mut obj,
+            &[5.0, -3.0, 0.0],
+            Budget::iterations(20),
+            &Settings::default(),
+        )
+        .expect("solves");
+        assert_eq!(r.stop, Stop::Converged);
+        for (x, want) in r.x.iter().zip([0.4, 0.8, 2.0]) {
+            assert!((x - want).abs() < 1e-3, "{:?}", r.x);
+        }
+        assert!((r.energy - 0.6).abs() < 1e-6);
+        // Every evaluation is counted; the last one (the step the model says gains too little) is
+        // an E-only evaluation, and there is exactly one of those.
+        assert_eq!(obj.energy_only, 1);
+        assert_eq!(r.evaluations, obj.gauss_newton + obj.energy_only);
+    }
+}
