@@ -203,24 +203,42 @@ pub(crate) fn accumulate_covered(
         if !derivs {
             continue;
         }
-        // G[col][ch] = Σ_i c(v_i)[ch]·∂b_i/∂v[col] (col = 3j + k: corner j, axis k).
-        let g: [[f64; 3]; 9] = std::array::from_fn(|col| {
-            std::array::from_fn(|ch| {
-                c[0][ch] * bj.d_bary[0][col] + c[1][ch] * bj.d_bary[1][col] + c[2][ch] * bj.d_bary[2][col]
-            })
-        });
+        // G[col][ch] = Σ_i c(v_i)[ch]·∂b_i/∂v[col] (col = 3j + k: corner j, axis k). The b_i sum
+        // to 1, so Σ_i ∂b_i/∂v = 0 and G = Σ_{i=1,2} e_i ⊗ ∂b_i/∂v with e_i = c(v_i) − c(v_0):
+        // rank 2. With K_ij = e_i·e_j = (Q Qᵀ)_ij (Cholesky, 2×2), Σ_ch G_ch G_chᵀ = E_1 E_1ᵀ + E_2 E_2ᵀ
+        // for E_1 = q11·∂b_1 + q21·∂b_2, E_2 = q22·∂b_2: two rank-1 updates instead of three.
+        let e1 = [c[1][0] - c[0][0], c[1][1] - c[0][1], c[1][2] - c[0][2]];
+        let e2 = [c[2][0] - c[0][0], c[2][1] - c[0][1], c[2][2] - c[0][2]];
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let (k11, k12, k22) = (dot(e1, e1), dot(e1, e2), dot(e2, e2));
+        let (q11, q21) = if k11 > 0.0 {
+            let q = k11.sqrt();
+            (q, k12 / q)
+        } else {
+            (0.0, 0.0)
+        };
+        let q22 = (k22 - q21 * q21).max(0.0).sqrt();
+        let (d1, d2) = (&bj.d_bary[1], &bj.d_bary[2]);
+        let big_e: [[f64; 9]; 2] = [
+            std::array::from_fn(|p| q11 * d1[p] + q21 * d2[p]),
+            std::array::from_fn(|p| q22 * d2[p]),
+        ];
+        // Σ_ch r_ch·G_ch = (r·e_1)·∂b_1 + (r·e_2)·∂b_2.
+        let (r1, r2) = (dot(r, e1), dot(r, e2));
         let t = cov.triangle as usize;
         let pt = &mut ws.per_triangle;
         if !pt.seen[t] {
             pt.seen[t] = true;
             pt.touched.push(t as u32);
         }
-        for (p, gp) in g.iter().enumerate() {
+        let (a, mt) = (&mut pt.a[t], &mut pt.m[t]);
+        for p in 0..9 {
             // a_t += Σ_ch r_ch·G_ch (the gradient's coefficients on the corners' rows).
-            pt.a[t][p] += r[0] * gp[0] + r[1] * gp[1] + r[2] * gp[2];
-            // M_t += Σ_ch G_chᵀ G_ch (upper triangle; mirrored when used).
-            for (q, gq) in g.iter().enumerate().skip(p) {
-                pt.m[t][p][q] += gp[0] * gq[0] + gp[1] * gq[1] + gp[2] * gq[2];
+            a[p] += r1 * d1[p] + r2 * d2[p];
+            // M_t += Σ_ch G_ch G_chᵀ (upper triangle; mirrored when used).
+            let (x1, x2) = (big_e[0][p], big_e[1][p]);
+            for q in p..9 {
+                mt[p][q] += x1 * big_e[0][q] + x2 * big_e[1][q];
             }
         }
     }
@@ -271,11 +289,15 @@ pub(crate) fn accumulate_covered(
                         *d = jrow[col];
                     }
                 }
-                for k in 0..9 {
-                    if (k..9).all(|p| l[p][k] == 0.0) {
-                        continue;
-                    }
-                    let (_, row) = ws.normal.rows(g, 1);
+                // One row per non-zero column of L (M_t's rank: at most 2 per pixel).
+                let used: [bool; 9] = std::array::from_fn(|k| (k..9).any(|p| l[p][k] != 0.0));
+                let count = used.iter().filter(|&&u| u).count();
+                let (_, rows) = ws.normal.rows(g, count);
+                let mut chunks = rows.chunks_exact_mut(width.max(1));
+                for k in (0..9).filter(|&k| used[k]) {
+                    let Some(row) = chunks.next() else {
+                        break;
+                    };
                     for (p, jrow) in compact.iter().enumerate().skip(k) {
                         let cf = sw * l[p][k];
                         if cf != 0.0 {

@@ -17,6 +17,29 @@
 use sharpy_hand::NUM_PARAMS;
 use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// Hashes a column mask (one u64) by a multiplicative mix: the map is looked up once per vertex
+/// and triangle, where SipHash's cost would show.
+#[derive(Default)]
+struct MaskHasher(u64);
+
+impl Hasher for MaskHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        // The product's high half depends on every bit of x; fold it into the low half, which
+        // picks the bucket.
+        let h = (self.0 ^ x).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        self.0 = h ^ (h >> 32);
+    }
+}
 
 /// Columns every row keeps: R, t (before θ) and β (after θ).
 const DENSE: u64 = ((1u64 << PARAM_THETA) - 1) | (((1u64 << NUM_PARAMS) - 1) & !((1u64 << PARAM_BETA) - 1));
@@ -51,7 +74,7 @@ struct Group {
 pub struct NormalEquations {
     /// Every group seen so far (kept to reuse their buffers), by column mask.
     groups: Vec<Group>,
-    index: HashMap<u64, usize>,
+    index: HashMap<u64, usize, BuildHasherDefault<MaskHasher>>,
     /// The groups used this evaluation, in the order of their first row.
     order: Vec<usize>,
     /// The group of the last row pushed (consecutive rows usually share one).
@@ -72,7 +95,7 @@ impl Default for NormalEquations {
     fn default() -> Self {
         Self {
             groups: Vec::new(),
-            index: HashMap::new(),
+            index: HashMap::default(),
             order: Vec::new(),
             last: None,
             epoch: 0,
