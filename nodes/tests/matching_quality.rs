@@ -96,6 +96,9 @@ impl Score {
     fn mean(&self) -> f64 {
         self.dist.iter().map(|&d| d as f64).sum::<f64>() / self.dist.len().max(1) as f64
     }
+    fn rms(&self) -> f64 {
+        (self.dist.iter().map(|&d| (d as f64).powi(2)).sum::<f64>() / self.dist.len().max(1) as f64).sqrt()
+    }
     fn quantile(&self, q: f64) -> f32 {
         let mut d = self.dist.clone();
         if d.is_empty() {
@@ -281,6 +284,20 @@ fn settings() -> Vec<(&'static str, Corruption)> {
         ("corrupted smooth 2 scale 4", smooth(2.0, 4, corrupted())),
         ("f_noise 0.08", noisy),
         ("f_noise 0.08 smooth 4", smooth(4.0, 1, noisy)),
+        (
+            "f_noise 0.04",
+            Corruption {
+                f_noise: 0.04,
+                ..clean
+            },
+        ),
+        (
+            "f_noise 0.06",
+            Corruption {
+                f_noise: 0.06,
+                ..clean
+            },
+        ),
     ]
 }
 
@@ -361,6 +378,35 @@ fn clean_f_scores_near_perfect_for_both_matchers() {
     );
 }
 
+/// Where d()'s hue bounds sit between adjacent fingers' vertex hues (finger segments 1–3 only):
+/// the constraint can only change a match where F falls in a part of its bin without vertices.
+#[test]
+#[ignore = "a printout for the analysis of the matching table"]
+fn hue_gaps_between_fingers() {
+    let fx = fixture();
+    let (colors, labels) = (fx.space.colors(), fx.space.vertex_labels());
+    let hues = |f: usize| -> Vec<f32> {
+        colors
+            .iter()
+            .zip(labels)
+            .filter(|(_, l)| label_finger(**l) == f && label_segment(**l) > 0)
+            .map(|(c, _)| c[0])
+            .collect()
+    };
+    println!("| fingers | max hue of lower | d() bound | min hue of upper | gap |");
+    println!("|---|---|---|---|---|");
+    for f in 0..4 {
+        let lo = hues(f).into_iter().fold(f32::MIN, f32::max);
+        let hi = hues(f + 1).into_iter().fold(f32::MAX, f32::min);
+        println!(
+            "| {f}/{} | {lo:.4} | {:.4} | {hi:.4} | {:.4} |",
+            f + 1,
+            fx.space.hue_bounds[f],
+            hi - lo
+        );
+    }
+}
+
 #[test]
 #[ignore = "long: ~60 frames × 12 settings; run with --ignored --nocapture"]
 fn matching_quality_table() {
@@ -392,19 +438,20 @@ fn matching_quality_table() {
         "\ncorrespondence quality, {frames} frames of tour (640x480, seed 0); per matched pair of C3d, on-hand pairs:"
     );
     println!(
-        "| setting | matcher | pairs/hand | off-hand % | d(F) = true seg % | vertex on true seg % | on true finger % | mean mm | median mm | p90 mm | > 20 mm % |"
+        "| setting | matcher | pairs/hand | off-hand % | d(F) = true seg % | vertex on true seg % | on true finger % | mean mm | RMS mm | median mm | p90 mm | > 20 mm % |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for ((name, _), s) in settings.iter().zip(&scores) {
         for (mode, s) in ["segment", "unconstrained"].iter().zip(s) {
             println!(
-                "| {name} | {mode} | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                "| {name} | {mode} | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
                 s.pairs as f64 / s.hands.max(1) as f64,
                 100.0 * s.off_hand as f64 / s.pairs.max(1) as f64,
                 s.pct(s.pixel_label_ok),
                 s.pct(s.segment_ok),
                 s.pct(s.finger_ok),
                 s.mean(),
+                s.rms(),
                 s.quantile(0.5),
                 s.quantile(0.9),
                 s.over(20.0)
