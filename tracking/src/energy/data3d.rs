@@ -75,11 +75,15 @@ pub(crate) fn accumulate(e: &Energy<'_>, w: f64, derivs: bool, ws: &mut Workspac
             pv.seen[vi] = true;
             pv.touched.push(vi as u32);
         }
+        // A d = (1 − α)·d + α·n·(n·d): no 3×3 product needed for g.
+        let n = m.normal.map(f64::from);
+        let nd = alpha * (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]);
+        let (mv, gv) = (&mut pv.m[vi], &mut pv.g[vi]);
         for r in 0..3 {
             for c in 0..3 {
-                pv.m[vi][r][c] += rw * a[r][c];
-                pv.g[vi][r] += rw * a[r][c] * d[c];
+                mv[r][c] += rw * a[r][c];
             }
+            gv[r] += rw * ((1.0 - alpha) * d[r] + nd * n[r]);
         }
     }
     if derivs {
