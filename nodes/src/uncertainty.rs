@@ -6,15 +6,25 @@
 //! vertices (3D test). The math lives in `sharpy_tracking::uncertainty`. When frames carry ground
 //! truth, the node also scores its flags against it and prints the table as its run summary (and
 //! writes it as JSON to `eval_file`), so every synthetic run measures the test itself.
+//!
+//! The unobserved and 3D tests count *distinct* matched vertices, so they need C3d at the image's
+//! resolution: the fit's C3d is subsampled (`match.stride`, grown by its `max_points` cap with the
+//! hand's size in the image), and at stride 3 a segment of N visible vertices covered by fewer than
+//! N grid pixels reads as less visible than it is (measured on `ball_rotation`: |V_vis|/|S3d| at
+//! 0.72–0.93 of the true visible fraction, vs 1.0 at stride 1). The node therefore matches the
+//! labelled pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
+//! segment-constrained search and the t_d, t_n gates (paper §3.2); `c3d_stride = 0` reuses the
+//! fit's C3d as given.
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::Registry;
-use sharpy_hand::Side;
-use sharpy_messages::{Frame, HandStates, Matches, Uncertainties};
+use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, ParamSpec, Params,
 };
+use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, Matcher};
 pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
     Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
@@ -93,6 +103,30 @@ pub fn register(r: &mut Registry) {
             "",
             "error-prone (3D) above this fraction of bad matched vertices",
         ))
+        .param(ParamSpec::int(
+            "c3d_stride",
+            1,
+            0,
+            64,
+            "px",
+            "grid step of the pixels matched again for the unobserved and 3D tests (1 = every labelled pixel); 0 = reuse the fit's (subsampled) C3d",
+        ))
+        .param(ParamSpec::float(
+            "t_d",
+            DEFAULT_T_DEPTH as f64,
+            0.0,
+            10.0,
+            "m",
+            "re-matching: drop pixels farther than this from the hand's median depth (keep equal to match.t_d)",
+        ))
+        .param(ParamSpec::float(
+            "t_n",
+            DEFAULT_T_NORMAL as f64,
+            0.0,
+            1.0,
+            "",
+            "re-matching: drop pixels whose depth normal has |n_z| below this (keep equal to match.t_n)",
+        ))
         .param(crate::model::model_param())
         .param(ParamSpec::float(
             "truth_keypoint_error",
@@ -123,13 +157,36 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         eps_3d: p.f64("eps_3d")?,
         tau_3d: p.f64("tau_3d")?,
     };
-    let [left, right] = crate::model::load_models(ctx, p.str("model")?)?
-        .map(|m| SegmentModel::new(&m).map_err(|e| BuildError::param("model", e.to_string())));
+    let models = crate::model::load_models(ctx, p.str("model")?)?;
+    let [left, right] = models
+        .each_ref()
+        .map(|m| SegmentModel::new(m).map_err(|e| BuildError::param("model", e.to_string())));
+    let stride = p.usize("c3d_stride")? as u32;
+    let rematch = if stride == 0 {
+        None
+    } else {
+        let matcher = |m| {
+            let space = CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()))?;
+            Matcher::new(&space, MatchMode::Segment).map_err(|e| BuildError::param("model", e.to_string()))
+        };
+        let [l, r] = models.each_ref().map(matcher);
+        Some(Rematch {
+            matchers: [l?, r?],
+            cfg: MatchConfig {
+                t_depth: p.f64("t_d")? as f32,
+                t_normal: p.f64("t_n")? as f32,
+                stride,
+                max_points: 0,
+                ..MatchConfig::default()
+            },
+        })
+    };
     let eval_file = p.str("eval_file")?;
     Ok(Box::new(UncertaintyNode {
         cfg,
         left: left?,
         right: right?,
+        rematch,
         raster: Rasterizer::new(RasterOptions::default()),
         eval: UncertaintyEval::new(TruthCriteria {
             keypoint_error: p.f64("truth_keypoint_error")?,
@@ -139,11 +196,18 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     }))
 }
 
+/// Matching at the image's resolution for the unobserved and 3D tests: per side (left, right).
+struct Rematch {
+    matchers: [Matcher; 2],
+    cfg: MatchConfig,
+}
+
 /// The node: per-side model tables, a reusable rasterizer and the running evaluation.
 struct UncertaintyNode {
     cfg: UncertaintyConfig,
     left: SegmentModel,
     right: SegmentModel,
+    rematch: Option<Rematch>,
     raster: Rasterizer,
     eval: UncertaintyEval,
     eval_path: Option<PathBuf>,
@@ -183,6 +247,24 @@ impl Node for UncertaintyNode {
                 Some(hm) => {
                     let err = |e: sharpy_tracking::uncertainty::UncertaintyError| {
                         NodeError::new(format!("frame {}, {} hand: {e}", ctx.frame, state.side.name()))
+                    };
+                    let full: HandMatches;
+                    let hm = match &self.rematch {
+                        None => hm,
+                        Some(r) => {
+                            let m = &r.matchers[usize::from(state.side == Side::Right)];
+                            full = m
+                                .match_hand(&hm.labelled, &frame.depth, &frame.intrinsics, &r.cfg)
+                                .map_err(|e| {
+                                    NodeError::new(format!(
+                                        "frame {}, {} hand, re-matching: {e}",
+                                        ctx.frame,
+                                        state.side.name()
+                                    ))
+                                })?
+                                .0;
+                            &full
+                        }
                     };
                     let rendered = render_correspondence(
                         &mut self.raster,

@@ -1,6 +1,7 @@
 //! The `uncertainty` node on real front-end output (synthetic → oracle → correspond → match) with a
 //! perfect fit (the ground-truth pose): nothing flagged on a clean open hand, a segment stripped of
-//! its matches is unobserved, a depth offset is error-prone 3D; and its evaluation vs the truth.
+//! its matches is unobserved, a depth offset is error-prone 3D; the visible fractions do not depend
+//! on the fit's C3d subsampling (the node re-matches every pixel); and its evaluation vs the truth.
 
 mod uncertainty_common;
 
@@ -41,7 +42,8 @@ fn flags_follow_the_evidence() {
     let mut front = Front::new(&[], &dir);
     let matches = front.matches(f).expect("matches");
     let states = truth_states(f);
-    let (kind, mut n) = node("uncertainty", &[], &dir);
+    // The doctored C3d below must reach the tests as given: no re-matching.
+    let (kind, mut n) = node("uncertainty", &[("c3d_stride", ParamValue::Int(0))], &dir);
     let judge = |n: &mut Box<dyn sharpy_runtime::Node>, m: Matches| {
         let out = step(
             &kind,
@@ -93,6 +95,52 @@ fn flags_follow_the_evidence() {
     assert!(table.contains("recall"), "{table}");
     n.finish().expect("finish");
     assert!(dir.join("uncertainty_eval.json").exists());
+}
+
+/// The unobserved test counts distinct matched vertices: on the fit's C3d subsampled at stride 4 a
+/// segment reads as much less visible than at full resolution; re-matching every pixel (the
+/// default `c3d_stride = 1`) gives the same verdict whatever C3d the fit used.
+#[test]
+fn visible_fractions_do_not_depend_on_the_fit_subsampling() {
+    let dir = tmp("stride");
+    let fs = frames(Sequence::Abduction, 1, 320, 240);
+    let f = &fs[0];
+    let states = truth_states(f);
+    let ratios = |front_stride: i64, c3d_stride: i64| -> Vec<f32> {
+        let mut front = Front::with_match(
+            &[],
+            &[
+                ("stride", ParamValue::Int(front_stride)),
+                ("max_points", ParamValue::Int(0)),
+            ],
+            &dir,
+        );
+        let m = front.matches(f).expect("matches");
+        let (kind, mut n) = node(
+            "uncertainty",
+            &[("c3d_stride", ParamValue::Int(c3d_stride))],
+            &dir,
+        );
+        let out = step(
+            &kind,
+            n.as_mut(),
+            0,
+            vec![
+                ("states", pk(states.clone())),
+                ("matches", Some(m)),
+                ("frame", Some(f.clone())),
+            ],
+        );
+        let u = out.get::<Uncertainties>("uncertainty").expect("verdict");
+        u.hands[0].segments.iter().map(|s| s.visible_ratio).collect()
+    };
+    let sum = |v: &[f32]| v.iter().sum::<f32>();
+    let (fine, coarse) = (ratios(1, 0), ratios(4, 0));
+    assert!(
+        sum(&coarse) < 0.8 * sum(&fine),
+        "stride 4 {coarse:?} vs 1 {fine:?}"
+    );
+    assert_eq!(ratios(4, 1), fine, "re-matched at full resolution");
 }
 
 #[test]

@@ -103,10 +103,15 @@ pub struct Front {
 impl Front {
     /// The three nodes, oracle parameters as given.
     pub fn new(oracle: &[(&str, ParamValue)], dir: &Path) -> Self {
+        Self::with_match(oracle, &[], dir)
+    }
+
+    /// The three nodes, oracle and match parameters as given.
+    pub fn with_match(oracle: &[(&str, ParamValue)], matching: &[(&str, ParamValue)], dir: &Path) -> Self {
         Front {
             oracle: node("oracle", oracle, dir),
             correspond: node("correspond", &[], dir),
-            matcher: node("match", &[], dir),
+            matcher: node("match", matching, dir),
         }
     }
 
