@@ -16,7 +16,7 @@ use sharpy_geometry::{Image, RasterOptions, Rasterizer};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::segments::{label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, Side, Skinner};
-use sharpy_messages::Frame;
+use sharpy_messages::{Frame, LabelledHand};
 use sharpy_nodes::detect::oracle::{Corruption, detect};
 use sharpy_nodes::source::synthetic::{Generator, SynthConfig};
 use sharpy_tracking::labels::label_detection;
@@ -150,14 +150,16 @@ fn dist_mm(a: [f32; 3], b: [f32; 3]) -> f32 {
 }
 
 /// Both matchers against one frame's oracle detection of the right hand; adds to `scores`
-/// (segment, unconstrained) and to `diff` the pairs where the two disagree on the vertex.
+/// (segment, unconstrained, and segment with the TRUE labels in place of d(F) — the bound of what
+/// the constraint could give with a perfect segmentation) and to `diff` the pairs where the first
+/// two disagree on the vertex.
 fn score_frame(
     frame: &Frame,
     space: &CorrespondenceSpace,
     matchers: &[Matcher; 2],
     t: &Truth,
     c: &Corruption,
-    scores: &mut [Score; 2],
+    scores: &mut [Score; 3],
     diff: &mut Diff,
 ) {
     let spaces = [(Side::Right, space.clone())];
@@ -170,14 +172,25 @@ fn score_frame(
     let Ok((lab, _)) = label_detection(space, &det) else {
         return;
     };
+    // The true segment wherever the pixel is on the hand (d(F) elsewhere: false pixels).
+    let b = det.bbox;
+    let mut truly = lab.clone();
+    truly.labels = Image::from_fn(b.width(), b.height(), |x, y| {
+        let l = lab.labels.get(x, y).copied().unwrap_or(LabelledHand::INVALID);
+        match t.labels.get(x + b.x0, y + b.y0) {
+            Some(&tl) if l != LabelledHand::INVALID && tl != 255 => tl,
+            _ => l,
+        }
+    });
     let vl = space.vertex_labels();
     let mut c3d = Vec::new();
-    for (m, s) in matchers.iter().zip(scores.iter_mut()) {
+    let runs = [(&matchers[0], &lab), (&matchers[1], &lab), (&matchers[0], &truly)];
+    for ((m, lab), s) in runs.into_iter().zip(scores.iter_mut()) {
         let cfg = MatchConfig {
             mode: m.mode(),
             ..MatchConfig::default()
         };
-        let Ok((hm, _)) = m.match_hand(&lab, &frame.depth, &frame.intrinsics, &cfg) else {
+        let Ok((hm, _)) = m.match_hand(lab, &frame.depth, &frame.intrinsics, &cfg) else {
             return;
         };
         s.hands += 1;
@@ -334,7 +347,7 @@ fn benchmark_generator() -> Generator {
 fn clean_f_scores_near_perfect_for_both_matchers() {
     let fx = fixture();
     let mut g = benchmark_generator();
-    let mut scores = [Score::default(), Score::default()];
+    let mut scores = [Score::default(), Score::default(), Score::default()];
     for i in [0u64, 150] {
         let frame = g.frame(i).expect("frame");
         let t = truth(&frame, &fx.model, &fx.skinner, &fx.space).expect("truth");
@@ -422,7 +435,7 @@ fn matching_quality_table() {
         .into_iter()
         .filter(|(n, _)| n.contains(only.as_str()))
         .collect();
-    let mut scores = vec![[Score::default(), Score::default()]; settings.len()];
+    let mut scores = vec![[Score::default(), Score::default(), Score::default()]; settings.len()];
     let mut diffs = vec![Diff::default(); settings.len()];
     for k in 0..frames {
         let i = k * 300 / frames;
@@ -442,7 +455,7 @@ fn matching_quality_table() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for ((name, _), s) in settings.iter().zip(&scores) {
-        for (mode, s) in ["segment", "unconstrained"].iter().zip(s) {
+        for (mode, s) in ["segment", "unconstrained", "segment, true labels"].iter().zip(s) {
             println!(
                 "| {name} | {mode} | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
                 s.pairs as f64 / s.hands.max(1) as f64,
