@@ -16,6 +16,7 @@ pub const SEQUENCE_NAMES: &[&str] = &[
     "fist",
     "ball_rotation",
     "random",
+    "hidden_finger",
 ];
 
 /// A scripted motion.
@@ -36,6 +37,11 @@ pub enum Sequence {
     /// Random plausible poses (correlated finger curl, moderate splay and thumb) with random turns
     /// and drift, a new pose about every 25 frames.
     Random,
+    /// Fingers hidden behind the others: the open hand, fingers together, turns edge-on (90°
+    /// about the forearm), first with the index towards the camera, then the little finger, and
+    /// the fingers behind spread and close again while they are hidden — the truth moves where
+    /// the camera cannot see it, for the uncertainty evaluation (not part of `tour`).
+    HiddenFinger,
 }
 
 impl Sequence {
@@ -48,6 +54,7 @@ impl Sequence {
             "fist" => Sequence::Fist,
             "ball_rotation" => Sequence::BallRotation,
             "random" => Sequence::Random,
+            "hidden_finger" => Sequence::HiddenFinger,
             _ => return None,
         })
     }
@@ -61,6 +68,7 @@ impl Sequence {
             Sequence::Fist => "fist",
             Sequence::BallRotation => "ball_rotation",
             Sequence::Random => "random",
+            Sequence::HiddenFinger => "hidden_finger",
         }
     }
 }
@@ -268,6 +276,44 @@ fn ball_keys() -> Keys {
     ]
 }
 
+/// The open hand, fingers pressed together ([`adducted`]'s splay), except the fingers `spread`
+/// (0 index … 3 pinky), which take [`spread`]'s splay; thumb as in [`neutral_theta`].
+fn splayed(spread_fingers: &[usize]) -> [f64; NUM_ANATOMICAL] {
+    let (mut t, (closed, open)) = (neutral_theta(), (adducted(), spread()));
+    for k in 0..4 {
+        let src = if spread_fingers.contains(&k) {
+            &open
+        } else {
+            &closed
+        };
+        t[4 * k + 1] = src[4 * k + 1];
+    }
+    clamp(t)
+}
+
+fn hidden_finger_keys() -> Keys {
+    let n = still(neutral_theta());
+    // About the camera's vertical axis = the forearm, as in the ball sequence: +90° shows the
+    // index side edge-on (middle, ring and little finger behind it), −90° the little-finger side.
+    // Seen edge-on, splay moves a finger along the line of sight, so the fingers behind spread
+    // and close again without coming out from behind the front one.
+    let turn = |deg: f64, theta| Motion {
+        turn: [0.0, deg.to_radians(), 0.0],
+        ..still(theta)
+    };
+    vec![
+        (0.0, n),
+        (0.12, turn(90.0, splayed(&[]))),
+        (0.27, turn(90.0, splayed(&[1, 2, 3]))),
+        (0.42, turn(90.0, splayed(&[]))),
+        (0.5, n),
+        (0.62, turn(-90.0, splayed(&[]))),
+        (0.77, turn(-90.0, splayed(&[0, 1, 2]))),
+        (0.9, turn(-90.0, splayed(&[]))),
+        (1.0, n),
+    ]
+}
+
 /// Random plausible keys: a new pose about every 25 frames, neutral at both ends.
 fn random_keys(frames: usize, rng: &mut Rng) -> Keys {
     let inner = (frames / 25).max(1);
@@ -346,6 +392,7 @@ impl Choreography {
             Sequence::Fist => vec![fist_keys()],
             Sequence::BallRotation => vec![ball_keys()],
             Sequence::Random => vec![random_keys(frames, &mut rng)],
+            Sequence::HiddenFinger => vec![hidden_finger_keys()],
             Sequence::Tour => vec![
                 abduction_keys(),
                 hyperextension_keys(),
