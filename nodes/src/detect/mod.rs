@@ -10,8 +10,10 @@ use sharpy_runtime::{
 };
 
 pub mod network;
+pub mod occlusion;
 pub mod oracle;
 
+use occlusion::SwapParams;
 use oracle::Corruption;
 
 /// Registers the detector kinds.
@@ -41,6 +43,7 @@ pub fn oracle_kind() -> NodeKind {
     .param(ParamSpec::int("min_pixels", 50, 1, 1_000_000, "px", "a hand with fewer visible pixels is not detected"))
     .param(ParamSpec::int("seed", 0, 0, i64::MAX, "", "seed of the corruptions (per frame and hand)"))
     .param(crate::model::model_param())
+    .swap_params()
 }
 
 fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
@@ -62,6 +65,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
         spaces: vec![(Side::Left, space(&left)?), (Side::Right, space(&right)?)],
         corruption,
         min_pixels: p.usize("min_pixels")? as u32,
+        swap: occlusion::FingerSwap::from_params(p)?,
         detections: 0,
         frames: 0,
     }))
@@ -71,6 +75,7 @@ struct Oracle {
     spaces: Vec<(Side, CorrespondenceSpace)>,
     corruption: Corruption,
     min_pixels: u32,
+    swap: occlusion::FingerSwap,
     detections: u64,
     frames: u64,
 }
@@ -83,7 +88,8 @@ impl Node for Oracle {
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
-        let hands = oracle::detect(frame, &self.spaces, &self.corruption, self.min_pixels);
+        let mut hands = oracle::detect(frame, &self.spaces, &self.corruption, self.min_pixels);
+        self.swap.apply(frame.index, &mut hands, &self.spaces);
         self.frames += 1;
         self.detections += hands.len() as u64;
         outputs.put(
