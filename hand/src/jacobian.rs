@@ -73,7 +73,8 @@ pub struct ChainDerivs {
     /// ∂g_k/∂β_m with rotations fixed: ∂g_0 = ∂J_0, ∂g_k = Q_p·(∂J_k − ∂J_p) + ∂g_p.
     dg: [[Vec3; NUM_BETAS]; NUM_JOINTS],
     /// ∂o_k/∂β_m with rotations fixed: ∂g_k − Q_k·∂J_k.
-    doff: [[Vec3; NUM_BETAS]; NUM_JOINTS],
+    /// Stored axis-major (`doff[k][axis][m]`) so that a vertex's β columns take it as rows.
+    doff: [[[f64; NUM_BETAS]; 3]; NUM_JOINTS],
 }
 
 impl Skinner {
@@ -200,7 +201,7 @@ impl Skinner {
             omega_theta: [[0.0; 3]; NUM_ANATOMICAL],
             omega_beta: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
             dg: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
-            doff: [[[0.0; 3]; NUM_BETAS]; NUM_JOINTS],
+            doff: [[[0.0; NUM_BETAS]; 3]; NUM_JOINTS],
         };
         // Global rotation: ∂R_0/∂r_i·R_0ᵀ = [J_l(r_0)·e_i]×.
         for i in 0..3 {
@@ -241,7 +242,10 @@ impl Skinner {
                         rel[2] + d.dg[p][m][2],
                     ]
                 };
-                d.doff[k][m] = sub(d.dg[k][m], mat_vec(&st.world[k], djk));
+                let doff = sub(d.dg[k][m], mat_vec(&st.world[k], djk));
+                for a in 0..3 {
+                    d.doff[k][a][m] = doff[a];
+                }
             }
         }
         Ok(d)
@@ -283,9 +287,9 @@ impl Skinner {
             }
             w_total += w;
             // β through the chain offsets: Σ_k w_k·∂o_k/∂β.
-            for m in 0..NUM_BETAS {
-                for a in 0..3 {
-                    rows[a][PARAM_BETA + m] += w * d.doff[k][m][a];
+            for (row, doff) in rows.iter_mut().zip(&d.doff[k]) {
+                for (dst, o) in row[PARAM_BETA..].iter_mut().zip(doff) {
+                    *dst += w * o;
                 }
             }
             let mut j = k;

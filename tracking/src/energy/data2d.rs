@@ -280,14 +280,11 @@ pub(crate) fn accumulate_covered(
                 let g = ws.normal.group(mask);
                 // J_t gathered into the group's columns once, so that the combinations below
                 // run over contiguous rows.
-                let cols = ws.normal.columns(g);
-                let width = cols.len();
+                let width = ws.normal.columns(g).len();
                 let compact = &mut ws.gathered;
                 compact.resize(9, [0.0; NUM_PARAMS]);
                 for (dst, jrow) in compact.iter_mut().zip(&jt) {
-                    for (d, &col) in dst.iter_mut().zip(cols) {
-                        *d = jrow[col];
-                    }
+                    ws.normal.gather(g, jrow, dst);
                 }
                 // One row per non-zero column of L (M_t's rank: at most 2 per pixel).
                 let used: [bool; 9] = std::array::from_fn(|k| (k..9).any(|p| l[p][k] != 0.0));

@@ -109,13 +109,10 @@ pub(crate) fn accumulate(e: &Energy<'_>, w: f64, derivs: bool, ws: &mut Workspac
                     .normal
                     .group(ws.vertex_mask.get(slot as usize).copied().unwrap_or(u64::MAX));
                 // J_v gathered into the group's columns once (contiguous rows below).
-                let cols = ws.normal.columns(g);
-                let width = cols.len();
+                let width = ws.normal.columns(g).len();
                 let mut compact = [[0.0; NUM_PARAMS]; 3];
                 for (dst, jrow) in compact.iter_mut().zip(jv) {
-                    for (d, &col) in dst.iter_mut().zip(cols) {
-                        *d = jrow[col];
-                    }
+                    ws.normal.gather(g, jrow, dst);
                 }
                 let (_, rows) = ws.normal.rows(g, 3);
                 for k in 0..3 {

@@ -63,6 +63,9 @@ pub fn theta_mask(rows: &[[f64; NUM_PARAMS]]) -> u64 {
 struct Group {
     /// The columns of Ω this group's compact rows hold, increasing.
     cols: Vec<usize>,
+    /// The same columns as runs of consecutive ones (start, length): R and t, each finger's θ,
+    /// β, so that gathering a row copies a few slices.
+    runs: Vec<(usize, usize)>,
     /// Compact rows, row-major.
     rows: Vec<f64>,
     /// The evaluation in which this group last received a row (`NormalEquations::epoch`).
@@ -144,8 +147,17 @@ impl NormalEquations {
             Some((m, g)) if m == mask => g,
             _ => {
                 let g = *self.index.entry(mask).or_insert_with(|| {
+                    let cols: Vec<usize> = (0..NUM_PARAMS).filter(|&i| mask & (1 << i) != 0).collect();
+                    let mut runs: Vec<(usize, usize)> = Vec::new();
+                    for &c in &cols {
+                        match runs.last_mut() {
+                            Some((start, len)) if *start + *len == c => *len += 1,
+                            _ => runs.push((c, 1)),
+                        }
+                    }
                     self.groups.push(Group {
-                        cols: (0..NUM_PARAMS).filter(|&i| mask & (1 << i) != 0).collect(),
+                        cols,
+                        runs,
                         ..Group::default()
                     });
                     self.groups.len() - 1
@@ -159,6 +171,18 @@ impl NormalEquations {
     /// The columns of group `g` (increasing indices into Ω).
     pub fn columns(&self, g: usize) -> &[usize] {
         &self.groups[g].cols
+    }
+
+    /// Copies the values of a full row `src` at group `g`'s columns into `dst` (its first
+    /// `columns(g).len()` values): a compact row of that group.
+    pub fn gather(&self, g: usize, src: &[f64; NUM_PARAMS], dst: &mut [f64]) {
+        let mut at = 0;
+        for &(start, len) in &self.groups[g].runs {
+            if let (Some(d), Some(s)) = (dst.get_mut(at..at + len), src.get(start..start + len)) {
+                d.copy_from_slice(s);
+            }
+            at += len;
+        }
     }
 
     /// Appends `count` zero rows to group `g` and returns the group's columns (increasing
@@ -280,6 +304,21 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn gather_copies_the_group_columns() {
+        let mut ne = NormalEquations::default();
+        ne.reset(true);
+        let r = row(3, &[1, 2, 7]);
+        let g = ne.group(theta_mask(std::slice::from_ref(&r)));
+        let cols = ne.columns(g).to_vec();
+        assert_eq!(cols.len(), PARAM_THETA + 3 + (NUM_PARAMS - PARAM_BETA));
+        let mut dst = vec![0.0; cols.len()];
+        ne.gather(g, &r, &mut dst);
+        for (d, &c) in dst.iter().zip(&cols) {
+            assert_eq!(*d, r[c]);
         }
     }
 
