@@ -9,7 +9,8 @@ cargo build --release --quiet --bin sharpy
 bin="${CARGO_TARGET_DIR:-target}/release/sharpy"
 names=("$@")
 if [ ${#names[@]} -eq 0 ]; then
-    names=(track_synthetic track_corrupted track_unconstrained track_no_e2d track_adam track_no_temporal)
+    names=(track_synthetic track_corrupted track_unconstrained track_no_e2d track_adam track_no_temporal
+           track_smooth track_smooth_unconstrained)
 fi
 for name in "${names[@]}"; do
     out="out/bench/$name"
