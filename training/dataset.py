@@ -10,12 +10,12 @@ input, with photometric augmentation on the colour only:
 * crop: scale in ``[min_scale, 1]`` of the frame, biased (with probability ``hand_crop_p``) to be
   centred near a visible hand, which imitates the ``network`` node's ROI crop (previous box ±
   ``roi_pad``) as well as the full-frame first frame;
-* colour jitter (brightness, contrast, saturation, per-channel gain), Gaussian blur, Gaussian noise,
-  horizontal flips are NOT used (a flip swaps left and right and would need the F map mirrored,
-  which the mesh's correspondence colouring does not allow simply).
+* colour jitter (brightness, contrast, saturation, per-channel gain), Gaussian blur, Gaussian noise;
+* horizontal flips that swap the left/right labels (exact: see ``DenseDataset``).
 
-Colour is resized bilinearly; mask and F are resized with nearest neighbour so that F is never
-blended with the background at the hand's border.
+Colour is resampled exactly like the node (bilinear, half-pixel, no antialiasing, OpenCV);
+mask and F with nearest neighbour so that F is never blended with the background at the hand's
+border.
 
 Returned tensors (numpy float32 / int64): ``image`` [3,H,W] in [0,1] (no mean/std normalisation,
 the ONNX contract), ``mask`` [H,W] in {0,1,2}, ``corr`` [3,H,W] in [0,1].
@@ -27,8 +27,9 @@ import json
 import os
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-from PIL import Image, ImageFilter
+from PIL import Image
 
 
 def load_export(folder: str, max_frames: int | None = None):
@@ -89,16 +90,24 @@ class AugmentConfig:
 class DenseDataset:
     """Random-crop dataset over loaded export frames (indexable, length = number of frames).
 
-    ``augment=False`` gives the deterministic full-frame resize used by evaluation.
+    ``augment=False`` gives the deterministic full-frame resize used by evaluation. ``flip_p`` is
+    the probability of a horizontal flip: the left model is the exact mirror image of the right one
+    and the correspondence colouring c(v) is mirror-invariant (hue is signed towards the thumb,
+    saturation is a distance, value uses the normal's thin-axis component), so a flipped right hand
+    IS a left hand with the same F values: the image and maps are flipped and labels 1 ↔ 2
+    swapped. This doubles the data for the left/right decision and removes the position cue
+    (two-hand frames put the left hand on the image's right), so the side has to come from the
+    hand's chirality.
     """
 
     def __init__(self, frames, width: int, height: int, augment: bool = True,
-                 cfg: AugmentConfig | None = None, seed: int = 0):
+                 cfg: AugmentConfig | None = None, seed: int = 0, flip_p: float = 0.5):
         self.frames = frames
         self.width = width
         self.height = height
         self.augment = augment
         self.cfg = cfg or AugmentConfig()
+        self.flip_p = flip_p
         self.rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
@@ -126,41 +135,51 @@ class DenseDataset:
         return x0, y0, x0 + cw, y0 + ch
 
     def _photometric(self, img: np.ndarray) -> np.ndarray:
-        """Colour jitter, blur and noise on a float HxWx3 image in [0,1]."""
+        """Colour jitter, blur and noise on a float32 HxWx3 image in [0,1] (vectorised, cv2)."""
         rng, cfg = self.rng, self.cfg
-        img = img * rng.uniform(1 - cfg.brightness, 1 + cfg.brightness)
+        img = img * np.float32(rng.uniform(1 - cfg.brightness, 1 + cfg.brightness))
         mean = img.mean()
-        img = (img - mean) * rng.uniform(1 - cfg.contrast, 1 + cfg.contrast) + mean
+        img = (img - mean) * np.float32(rng.uniform(1 - cfg.contrast, 1 + cfg.contrast)) + mean
         grey = img.mean(axis=2, keepdims=True)
-        img = (img - grey) * rng.uniform(1 - cfg.saturation, 1 + cfg.saturation) + grey
-        img = img * rng.uniform(1 - cfg.gain, 1 + cfg.gain, size=(1, 1, 3))
-        img = np.clip(img, 0, 1)
+        img = (img - grey) * np.float32(rng.uniform(1 - cfg.saturation, 1 + cfg.saturation)) + grey
+        img = img * rng.uniform(1 - cfg.gain, 1 + cfg.gain, size=(1, 1, 3)).astype(np.float32)
+        np.clip(img, 0, 1, out=img)
         if rng.random() < cfg.blur_p:
-            pil = Image.fromarray((img * 255).astype(np.uint8))
-            pil = pil.filter(ImageFilter.GaussianBlur(rng.uniform(0.3, cfg.blur_max)))
-            img = np.asarray(pil).astype(np.float32) / 255
-        img = img + rng.normal(0, rng.uniform(0, cfg.noise_max), size=img.shape)
-        return np.clip(img, 0, 1).astype(np.float32)
+            img = cv2.GaussianBlur(img, (0, 0), float(rng.uniform(0.3, cfg.blur_max)))
+        sigma = rng.uniform(0, cfg.noise_max)
+        img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
+        return np.clip(img, 0, 1)
 
     def __getitem__(self, i: int):
         fr = self.frames[i]
         box = self._crop_box(fr)
-        size = (self.width, self.height)
-        color = Image.fromarray(fr["color"]).resize(size, Image.BILINEAR, box=box)
-        # Nearest resize of F: the same source pixels as the mask (pick indices directly).
-        h, w = fr["mask"].shape
-        xs = np.clip(((np.arange(self.width) + 0.5) * (box[2] - box[0]) / self.width + box[0])
-                     .astype(np.int64), 0, w - 1)
-        ys = np.clip(((np.arange(self.height) + 0.5) * (box[3] - box[1]) / self.height + box[1])
-                     .astype(np.int64), 0, h - 1)
-        mask = fr["mask"][ys][:, xs]
-        corr = fr["corr"][ys][:, xs].astype(np.float32) / fr["corr_scale"]
-        img = np.asarray(color).astype(np.float32) / 255
+        img, mask, corr = resample(fr, box, self.width, self.height)
         if self.augment:
             img = self._photometric(img)
+            if self.rng.random() < self.flip_p:
+                img, mask, corr = img[:, ::-1], mask[:, ::-1], corr[:, ::-1]
+                mask = np.choose(mask, np.array([0, 2, 1], dtype=mask.dtype))
         return (np.ascontiguousarray(img.transpose(2, 0, 1)),
                 mask.astype(np.int64),
                 np.ascontiguousarray(corr.transpose(2, 0, 1)))
+
+
+def resample(fr, box, width: int, height: int):
+    """Crop ``box`` of a frame resized to ``width × height``: colour float32 HxWx3 in [0,1], bilinear
+    with half-pixel centres and no antialiasing (exactly the `network` node's ``crop_resize``);
+    mask (uint8 HxW) and F (float32 HxWx3) by nearest neighbour, so F is never blended with the
+    background at the hand's border."""
+    h, w = fr["mask"].shape
+    sx, sy = (box[2] - box[0]) / width, (box[3] - box[1]) / height
+    # dst (i, j) -> src (x0 + (i + 0.5)·sx − 0.5, …), clamped at the border like the node.
+    m = np.array([[sx, 0, box[0] + 0.5 * sx - 0.5], [0, sy, box[1] + 0.5 * sy - 0.5]])
+    color = cv2.warpAffine(fr["color"], m, (width, height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                           borderMode=cv2.BORDER_REPLICATE)
+    xs = np.clip(((np.arange(width) + 0.5) * sx + box[0]).astype(np.int64), 0, w - 1)
+    ys = np.clip(((np.arange(height) + 0.5) * sy + box[1]).astype(np.int64), 0, h - 1)
+    mask = fr["mask"][ys][:, xs]
+    corr = fr["corr"][ys][:, xs].astype(np.float32) * np.float32(1.0 / fr["corr_scale"])
+    return color.astype(np.float32) * np.float32(1.0 / 255), mask, corr
 
 
 def batches(ds: DenseDataset, batch_size: int, rng: np.random.Generator):

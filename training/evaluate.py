@@ -28,9 +28,7 @@ import json
 
 import numpy as np
 import onnxruntime as ort
-from PIL import Image
-
-from dataset import load_export
+from dataset import load_export, resample
 
 
 def crop_for(fr, mode: str, pad: float, aspect: float, shape):
@@ -54,14 +52,9 @@ def crop_for(fr, mode: str, pad: float, aspect: float, shape):
 
 
 def sample(fr, box, width, height):
-    """Network input (1,3,H,W) and nearest-resampled ground truth for a crop."""
-    h, w = fr["mask"].shape
-    img = Image.fromarray(fr["color"]).resize((width, height), Image.BILINEAR, box=box)
-    xs = np.clip(((np.arange(width) + 0.5) * (box[2] - box[0]) / width + box[0]).astype(int), 0, w - 1)
-    ys = np.clip(((np.arange(height) + 0.5) * (box[3] - box[1]) / height + box[1]).astype(int), 0, h - 1)
-    mask = fr["mask"][ys][:, xs]
-    corr = fr["corr"][ys][:, xs].astype(np.float32) / fr["corr_scale"]
-    x = (np.asarray(img).astype(np.float32) / 255).transpose(2, 0, 1)[None]
+    """Network input (1,3,H,W), resampled exactly like the node, and nearest-resampled truth."""
+    img, mask, corr = resample(fr, box, width, height)
+    x = img.transpose(2, 0, 1)[None]
     return np.ascontiguousarray(x), mask, corr
 
 

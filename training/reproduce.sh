@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces the dense detector: build sharpy, venv, data, train, export, check, evaluate.
-# Usage: training/reproduce.sh   (env: MINUTES=23 VENV=/tmp/venv-train WORK=/tmp TARGET=/tmp/target-train)
+# Usage: training/reproduce.sh   (env: MINUTES=95 VENV=/tmp/venv-train WORK=/tmp TARGET=/tmp/target-train)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-MINUTES="${MINUTES:-23}"
+MINUTES="${MINUTES:-95}"
 VENV="${VENV:-/tmp/venv-train}"
 WORK="${WORK:-/tmp}"
 TARGET="${TARGET:-/tmp/target-train}"
@@ -16,13 +16,16 @@ py="$VENV/bin/python"
 
 [ -f "$WORK/sharpy-train/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
   --frames 2000 --seed 1 --width 320 --height 240 --out "$WORK/sharpy-train"
+[ -f "$WORK/sharpy-train2/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
+  --frames 4000 --seed 2 --width 320 --height 240 --out "$WORK/sharpy-train2"
 [ -f "$WORK/sharpy-eval/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
   --frames 200 --seed 999 --width 320 --height 240 --out "$WORK/sharpy-eval"
 
 cd "$here"
-nice -n 10 "$py" train.py --data "$WORK/sharpy-train" --out "$WORK/sharpy-run" --minutes "$MINUTES" --seed 0
+nice -n 5 "$py" train.py --data "$WORK/sharpy-train" "$WORK/sharpy-train2" --out "$WORK/sharpy-run" --minutes "$MINUTES" --seed 0
 "$py" export.py --checkpoint "$WORK/sharpy-run/last.pt" --out "$WORK/sharpy-run/detector_dense.onnx"
-"$py" check_onnx.py --onnx "$WORK/sharpy-run/detector_dense.onnx" --checkpoint "$WORK/sharpy-run/last.pt"
+"$py" check_onnx.py --onnx "$WORK/sharpy-run/detector_dense.onnx" --checkpoint "$WORK/sharpy-run/last.pt" \
+  --tract-bin "$here/tract_run.sh"
 "$py" evaluate.py --onnx "$WORK/sharpy-run/detector_dense.onnx" --data "$WORK/sharpy-eval" \
   --json "$WORK/sharpy-run/eval.json"
 echo "copy $WORK/sharpy-run/detector_dense.onnx to models/ only if meets_targets is true above"
