@@ -3,9 +3,11 @@
 //! matches and ~2000 C2d pixels, with LM (default) and with Adam (the paper's schedule).
 //!
 //! Instruction counts (deterministic, unlike the shared machine's wall clock): `REFINE_ONLY=lm`
-//! runs just the LM fit `REFINE_REPS` times (default 1) on one workspace and exits, so
-//! `REFINE_ONLY=lm REFINE_REPS=<1|3> valgrind --tool=callgrind --toggle-collect='sharpy_tracking::fit::fit*'
-//! target/release/deps/refine-<hash> --bench` gives a steady-state fit as half the difference.
+//! (or `adam`) runs just that fit `REFINE_REPS` times (default 1) on one workspace and exits, so
+//! the totals of `REFINE_ONLY=lm REFINE_REPS=<1|3> valgrind --tool=callgrind
+//! target/release/deps/refine-<hash> --bench` differ by two steady-state fits (the scene set-up and
+//! the first fit's buffer allocation cancel). Count whole runs: `--toggle-collect` on `fit` stops
+//! counting wherever a nested symbol matches too (it toggles on each entry).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
