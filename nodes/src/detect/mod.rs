@@ -65,7 +65,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
         spaces: vec![(Side::Left, space(&left)?), (Side::Right, space(&right)?)],
         corruption,
         min_pixels: p.usize("min_pixels")? as u32,
-        swap: occlusion::FingerSwap::from_params(p)?,
+        occlusion: occlusion::Occlusion::from_params(p)?,
         detections: 0,
         frames: 0,
     }))
@@ -75,7 +75,7 @@ struct Oracle {
     spaces: Vec<(Side, CorrespondenceSpace)>,
     corruption: Corruption,
     min_pixels: u32,
-    swap: occlusion::FingerSwap,
+    occlusion: occlusion::Occlusion,
     detections: u64,
     frames: u64,
 }
@@ -89,7 +89,7 @@ impl Node for Oracle {
     ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
         let mut hands = oracle::detect(frame, &self.spaces, &self.corruption, self.min_pixels);
-        self.swap.apply(frame.index, &mut hands, &self.spaces);
+        self.occlusion.apply(frame, &mut hands, &self.spaces);
         self.frames += 1;
         self.detections += hands.len() as u64;
         outputs.put(

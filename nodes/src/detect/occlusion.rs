@@ -1,17 +1,31 @@
-//! Whole-finger mistakes for the `oracle` detector: a finger labelled as its neighbour over a range
-//! of frames — the "corrupted oracle mislabelling a finger" the uncertainty test is measured on.
+//! Network-like mistakes for the `oracle` detector that follow what is hidden: a whole finger
+//! labelled as its neighbour, and hidden surfaces bleeding over their occluders.
 //!
+//! **Finger swap** (`swap_finger`, `swap_as`, `swap_first`, `swap_last`) — the "corrupted oracle
+//! mislabelling a finger" the uncertainty test is measured on (issue 6).
 //! A network that confuses two fingers does so for the whole finger and for many frames in a row
 //! (the same pose looks the same), unlike the oracle's per-frame `mislabel` patches. Here every
 //! pixel of finger `swap_finger`'s three segments (its palm region kept) gets the hue of finger
 //! `swap_as`, saturation and value kept, so d(F) gives the same segment of the other finger: the
 //! swapped finger has no correspondences at all although it is in view, and the other one is
-//! "over-saturated with mispredicted correspondences" (paper §5). Applied to the finished
-//! detections, after the oracle's other corruptions.
+//! "over-saturated with mispredicted correspondences" (paper §5).
+//!
+//! **Occlusion bleed** (`occlusion_bleed` px): a network's mask and F do not stop sharply where a
+//! surface disappears behind another; they run on over the occluder, with the F of the hidden side
+//! (extrapolated from its nearest visible pixel). Here a pixel takes the mask and the F of the
+//! nearest hand pixel within that radius whose measured depth is at least 1 cm farther, when the
+//! pixel is not the hand's (the ball, the forearm, another hand in front) or belongs to another
+//! finger (a finger in front of the others). Those pixels pair the hidden finger's vertices with
+//! the occluder's surface, so the fit pulls the hidden finger towards it — the drift of partly
+//! hidden fingers the paper's patient data show.
+//!
+//! Both are applied to the finished detections, after the oracle's other corruptions: bleed first
+//! (it needs the true finger colours), then the swap.
 
+use sharpy_geometry::Image;
 use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, Side};
-use sharpy_messages::DetectedHand;
+use sharpy_messages::{BBox, DetectedHand, Frame};
 use sharpy_runtime::{BuildError, NodeKind, ParamSpec, Params};
 
 /// Values of `swap_finger`.
@@ -19,9 +33,17 @@ pub const SWAP_FINGERS: &[&str] = &["none", "thumb", "index", "middle", "ring", 
 /// Values of `swap_as`.
 pub const SWAP_AS: &[&str] = &["neighbour", "thumb", "index", "middle", "ring", "pinky"];
 
-/// The parameters of the swap, for the oracle kind.
-pub fn params() -> [ParamSpec; 4] {
+/// The parameters of both mistakes, for the oracle kind.
+pub fn params() -> [ParamSpec; 5] {
     [
+        ParamSpec::int(
+            "occlusion_bleed",
+            0,
+            0,
+            32,
+            "px",
+            "mask and F of hidden surfaces run this far over their occluder (ball, forearm, a finger in front); 0 = off",
+        ),
         ParamSpec::choice(
             "swap_finger",
             "none",
@@ -44,6 +66,158 @@ pub fn params() -> [ParamSpec; 4] {
             "last frame of the swap (-1: to the end)",
         ),
     ]
+}
+
+/// Both mistakes, as configured on an oracle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Occlusion {
+    /// The finger swap.
+    pub swap: FingerSwap,
+    /// Radius (px) of the occlusion bleed; 0 = off.
+    pub bleed: u32,
+}
+
+impl Occlusion {
+    /// Both from the oracle's parameters (see [`params`]).
+    pub fn from_params(p: &Params) -> Result<Self, BuildError> {
+        Ok(Occlusion {
+            swap: FingerSwap::from_params(p)?,
+            bleed: p.usize("occlusion_bleed")? as u32,
+        })
+    }
+
+    /// Applies them to a frame's detections (each with its side's space).
+    pub fn apply(&self, frame: &Frame, hands: &mut [DetectedHand], spaces: &[(Side, CorrespondenceSpace)]) {
+        if self.bleed > 0 {
+            for det in hands.iter_mut() {
+                if let Some((_, space)) = spaces.iter().find(|(s, _)| *s == det.side) {
+                    bleed(det, space, &frame.depth, self.bleed, BLEED_DEPTH_GAP_MM);
+                }
+            }
+        }
+        self.swap.apply(frame.index, hands, spaces);
+    }
+}
+
+/// How much farther (mm) the hidden surface must be than the pixel it bleeds onto: a depth step,
+/// not the slope of one surface.
+pub const BLEED_DEPTH_GAP_MM: u16 = 10;
+
+/// The occlusion bleed (see the module doc) on one detection, `depth` the frame's depth (mm, 0 =
+/// none); returns how many pixels changed. The box grows by up to `radius` px.
+pub fn bleed(
+    det: &mut DetectedHand,
+    space: &CorrespondenceSpace,
+    depth: &Image<u16>,
+    radius: u32,
+    gap_mm: u16,
+) -> usize {
+    let (fw, fh) = depth.size();
+    let b = det.bbox.padded(radius, fw, fh);
+    let (w, h) = (b.width() as i64, b.height() as i64);
+    let at = |x: i64, y: i64| (y * w + x) as usize;
+    // The detection on the padded box: hand flag, F, finger (from d(F)) and depth per pixel.
+    let n = (w * h) as usize;
+    let (mut hand, mut f, mut finger, mut z) = (
+        vec![false; n],
+        vec![[0.0f32; 3]; n],
+        vec![0usize; n],
+        vec![0u16; n],
+    );
+    for y in 0..h {
+        for x in 0..w {
+            let (gx, gy) = (b.x0 + x as u32, b.y0 + y as u32);
+            let i = at(x, y);
+            z[i] = depth.get(gx, gy).copied().unwrap_or(0);
+            let (Some(lx), Some(ly)) = (gx.checked_sub(det.bbox.x0), gy.checked_sub(det.bbox.y0)) else {
+                continue;
+            };
+            if let (Some(&m), Some(&c)) = (det.mask.get(lx, ly), det.correspondence.get(lx, ly))
+                && m >= 128
+            {
+                hand[i] = true;
+                f[i] = c;
+                finger[i] = label_finger(space.label_of(c));
+            }
+        }
+    }
+    let r = radius as i64;
+    let mut out: Vec<Option<[f32; 3]>> = vec![None; n];
+    for y in 0..h {
+        for x in 0..w {
+            let i = at(x, y);
+            if z[i] == 0 {
+                continue;
+            }
+            // The nearest hand pixel behind a depth step, of another finger when this one is the
+            // hand's (first in scan order among equals).
+            let mut best: Option<(i64, usize)> = None;
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (qx, qy) = (x + dx, y + dy);
+                    let d2 = dx * dx + dy * dy;
+                    if qx < 0 || qy < 0 || qx >= w || qy >= h || d2 > r * r || d2 == 0 {
+                        continue;
+                    }
+                    let q = at(qx, qy);
+                    if !hand[q] || z[q] == 0 || z[q] < z[i].saturating_add(gap_mm) {
+                        continue;
+                    }
+                    if hand[i] && finger[q] == finger[i] {
+                        continue;
+                    }
+                    if best.is_none_or(|(bd, _)| d2 < bd) {
+                        best = Some((d2, q));
+                    }
+                }
+            }
+            out[i] = best.map(|(_, q)| f[q]);
+        }
+    }
+    let changed = out.iter().filter(|o| o.is_some()).count();
+    if changed == 0 {
+        return 0;
+    }
+    // Bled pixels are full mask with the hidden side's F; the others keep the detection's values
+    // (soft mask values included), zero outside its box.
+    let old = |x: u32, y: u32| {
+        let (lx, ly) = (
+            (b.x0 + x).checked_sub(det.bbox.x0)?,
+            (b.y0 + y).checked_sub(det.bbox.y0)?,
+        );
+        Some((*det.mask.get(lx, ly)?, *det.correspondence.get(lx, ly)?))
+    };
+    let mask = Image::from_fn(b.width(), b.height(), |x, y| match out[at(x as i64, y as i64)] {
+        Some(_) => 255,
+        None => old(x, y).map_or(0, |o| o.0),
+    });
+    let corr = Image::from_fn(b.width(), b.height(), |x, y| match out[at(x as i64, y as i64)] {
+        Some(c) => c,
+        None => old(x, y).map_or([0.0; 3], |o| o.1),
+    });
+    // Cut to the mask again, as the oracle's detections are.
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (x, y, &m) in mask.pixels() {
+        if m > 0 {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x + 1), y1.max(y + 1));
+        }
+    }
+    if x1 <= x0 {
+        return 0;
+    }
+    det.bbox = BBox {
+        x0: b.x0 + x0,
+        y0: b.y0 + y0,
+        x1: b.x0 + x1,
+        y1: b.y0 + y1,
+    };
+    det.mask = Image::from_fn(x1 - x0, y1 - y0, |x, y| {
+        mask.get(x + x0, y + y0).copied().unwrap_or(0)
+    });
+    det.correspondence = Image::from_fn(x1 - x0, y1 - y0, |x, y| {
+        corr.get(x + x0, y + y0).copied().unwrap_or([0.0; 3])
+    });
+    changed
 }
 
 /// Adds the swap's parameters to a kind (the oracle's), in a builder chain.
@@ -220,6 +394,53 @@ mod tests {
             same_segment * 10 >= swapped * 7,
             "{same_segment} of {swapped} keep their segment"
         );
+    }
+
+    #[test]
+    fn hidden_colours_bleed_over_a_nearer_occluder_only() {
+        let space = CorrespondenceSpace::new(&builtin_hand(Side::Right)).expect("space");
+        let colour_of = |finger: usize| {
+            let v = space.vertices_of(label(finger, 2))[0] as usize;
+            space.colors()[v]
+        };
+        let (near, far) = (colour_of(1), colour_of(2));
+        // 20×10 frame: columns 5..10 index finger at 400 mm, 10..15 middle finger behind it at
+        // 430 mm; columns 0..5 an occluder at 380 mm (not hand), 15..20 background at 900 mm.
+        let depth = Image::from_fn(20, 10, |x, _| match x {
+            0..5 => 380,
+            5..10 => 400,
+            10..15 => 430,
+            _ => 900,
+        });
+        let mut det = DetectedHand {
+            side: Side::Right,
+            score: 1.0,
+            bbox: BBox {
+                x0: 5,
+                y0: 0,
+                x1: 15,
+                y1: 10,
+            },
+            mask: Image::new(10, 10, 255u8),
+            correspondence: Image::from_fn(10, 10, |x, _| if x < 5 { near } else { far }),
+        };
+        let changed = bleed(&mut det, &space, &depth, 2, BLEED_DEPTH_GAP_MM);
+        assert!(changed > 0);
+        let at = |gx: u32| {
+            let (m, f) = (
+                det.mask.get(gx - det.bbox.x0, 5).copied(),
+                det.correspondence.get(gx - det.bbox.x0, 5).copied(),
+            );
+            (gx >= det.bbox.x0 && gx < det.bbox.x1).then_some((m, f))
+        };
+        // The middle finger's F runs 2 px over the index finger in front of it.
+        assert_eq!(at(8), Some((Some(255), Some(far))));
+        assert_eq!(at(7), Some((Some(255), Some(near))), "3 px away: kept");
+        // Over the occluder in front of the index finger, the index's F and mask run on 2 px.
+        assert_eq!(det.bbox.x0, 3);
+        assert_eq!(at(3), Some((Some(255), Some(near))));
+        // Nothing runs onto the background behind the hand.
+        assert_eq!(det.bbox.x1, 15);
     }
 
     #[test]
