@@ -143,6 +143,36 @@ fn visible_fractions_do_not_depend_on_the_fit_subsampling() {
     assert_eq!(ratios(4, 1), fine, "re-matched at full resolution");
 }
 
+/// The `hidden_finger` sequence does hide fingers: turned edge-on with the index to the camera,
+/// most segments of the ring and little fingers are below τ_v in the ground truth while the index
+/// is in view, and their splay changes while they are hidden.
+#[test]
+fn hidden_finger_hides_the_fingers_behind_the_index() {
+    let fs = frames(Sequence::HiddenFinger, 40, 320, 240);
+    // Frames are laid out over 40: the +90° hold with the fingers spreading is s ≈ 0.12–0.42.
+    let truth = |i: usize| fs[i].ground_truth.as_ref().expect("truth").hands[0].clone();
+    let t = truth(8);
+    let vis = t.segment_visible.expect("visible fractions");
+    let hidden = [3, 4]
+        .iter()
+        .flat_map(|&f| (1..=3).map(move |s| label(f, s) as usize))
+        .filter(|&l| vis[l] < 0.08)
+        .count();
+    assert!(hidden >= 4, "ring / little finger visible fractions {vis:?}");
+    assert!(
+        (1..=3).all(|s| vis[label(1, s) as usize] > 0.2),
+        "index in view: {vis:?}"
+    );
+    // Ring splay (θ[9]) at the start of the hold vs while spread.
+    let splay = |i: usize| truth(i).pose.pose_anatomical[9];
+    assert!(
+        (splay(10) - splay(5)).abs() > 0.1,
+        "{} vs {}",
+        splay(5),
+        splay(10)
+    );
+}
+
 #[test]
 fn no_states_gives_an_empty_verdict() {
     let dir = tmp("empty");
