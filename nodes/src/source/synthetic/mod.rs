@@ -45,7 +45,7 @@ pub fn kind() -> NodeKind {
         "sequence",
         "tour",
         SEQUENCE_NAMES,
-        "motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, random, or tour = all in turn",
+        "motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, hidden_finger, random, or tour = all in turn",
     ))
     .param(ParamSpec::int(
         "frames",
