@@ -27,6 +27,21 @@ def load_model(checkpoint: str) -> DenseNet:
     return model.eval()
 
 
+def name_output_nodes(m: onnx.ModelProto) -> None:
+    """Gives the node that produces each graph output the output's name.
+
+    tract (and so the `network` node) names a model's outputs after the nodes producing them, not
+    after the graph's output tensors; PyTorch names those nodes ``/Resize_3`` and so on.
+    """
+    for o in m.graph.output:
+        for n in m.graph.node:
+            if o.name in n.output:
+                for other in m.graph.node:
+                    if other is not n and other.name == o.name:
+                        other.name = o.name + "_"
+                n.name = o.name
+
+
 def export(model: DenseNet, out: str) -> None:
     """Writes the ONNX file and checks it."""
     dummy = torch.zeros(1, 3, model.height, model.width)
@@ -34,6 +49,8 @@ def export(model: DenseNet, out: str) -> None:
                       output_names=["logits", "correspondence"], opset_version=13,
                       do_constant_folding=True, dynamo=False)
     m = onnx.load(out)
+    name_output_nodes(m)
+    onnx.save(m, out)
     onnx.checker.check_model(m)
     ops = sorted({n.op_type for n in m.graph.node})
     print(f"wrote {out}: opset 13, ops {ops}")

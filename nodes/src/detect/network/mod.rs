@@ -39,7 +39,13 @@
 //! Outputs are mapped back to full-frame coordinates.
 //!
 //! tract runs one thread here (its multithreaded matrix-multiply executor is not enabled); the
-//! pipeline's worker pool runs other nodes beside it. No model is shipped yet (issue 7).
+//! pipeline's worker pool runs other nodes beside it.
+//!
+//! # The shipped model
+//!
+//! `model: ""` (the default) means the model shipped in the binary, [`SHIPPED_MODEL`]
+//! (`models/detector_dense.onnx`, trained by `training/`; see training/README.md). It is only
+//! shipped once it meets issue 7's targets; until then `model` must name a file.
 
 use sharpy_geometry::Image;
 use sharpy_messages::{DetectedHand, Frame, Hands};
@@ -55,8 +61,17 @@ pub mod model;
 use decode::{DecodeConfig, Roi};
 use model::{NetworkModel, RawOutputs};
 
-/// Default network input size, `WIDTHxHEIGHT`.
-pub const DEFAULT_INPUT_SIZE: &str = "256x192";
+/// Default network input size, `WIDTHxHEIGHT`: the input of the training recipe's model (its
+/// exported shape is fixed to it).
+pub const DEFAULT_INPUT_SIZE: &str = "160x120";
+
+/// The shipped detector (`models/detector_dense.onnx`, `dense` layout, input
+/// [`DEFAULT_INPUT_SIZE`]), embedded in the binary; `None` while no trained model meets issue 7's
+/// targets (training/README.md, "Results").
+pub const SHIPPED_MODEL: Option<&[u8]> = None;
+
+/// How errors name the shipped model.
+pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector_dense.onnx)";
 
 /// The `network` kind.
 pub fn network_kind() -> NodeKind {
@@ -68,7 +83,7 @@ pub fn network_kind() -> NodeKind {
     .input(InputSpec::required::<Frame>("frame", "colour frames"))
     .input(InputSpec::optional::<Hands>("previous", "this node's previous output (wire with delay: 1) for the ROI crop"))
     .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, left first; empty when none"))
-    .param(ParamSpec::path("model", Some(""), "ONNX detector model (README, 'The learned detector'); none is shipped yet, so this must be set"))
+    .param(ParamSpec::path("model", Some(""), "ONNX detector model (README, 'The learned detector'); empty = the model shipped in the binary, when there is one"))
     .param(ParamSpec::string("input_size", DEFAULT_INPUT_SIZE, "network input WIDTHxHEIGHT in px; the model's input shape is fixed to it"))
     .param(ParamSpec::float("score_threshold", 0.5, 0.0, 1.0, "", "minimum class probability of a detection"))
     .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
@@ -90,24 +105,28 @@ pub fn parse_input_size(s: &str) -> Result<(usize, usize), String> {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let path = p.str("model")?;
-    if path.trim().is_empty() {
+    let (width, height) =
+        parse_input_size(p.str("input_size")?).map_err(|m| BuildError::param("input_size", m))?;
+    let shipped = path.trim().is_empty();
+    if shipped && SHIPPED_MODEL.is_none() {
         return Err(BuildError::param(
             "model",
             format!(
-                "node \"{}\": no detector model is shipped yet (issue 7); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
+                "node \"{}\": no detector model is shipped yet (issue 7: none meets the accuracy targets); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
                 ctx.node_id, ctx.node_id
             ),
         ));
     }
-    let (width, height) =
-        parse_input_size(p.str("input_size")?).map_err(|m| BuildError::param("input_size", m))?;
     let cfg = DecodeConfig {
         score_threshold: p.f64("score_threshold")? as f32,
         nms_iou: p.f64("nms_iou")? as f32,
         max_hands: p.usize("max_hands")?,
     };
-    let model = NetworkModel::load(&ctx.resolve_path(path), width, height)
-        .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?;
+    let model = match SHIPPED_MODEL {
+        Some(bytes) if shipped => NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, width, height),
+        _ => NetworkModel::load(&ctx.resolve_path(path), width, height),
+    }
+    .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
         detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32),
         frames: 0,
@@ -140,6 +159,21 @@ impl NetworkDetector {
         roi_pad: u32,
     ) -> Result<Self, String> {
         Ok(Self::new(NetworkModel::load(path, width, height)?, cfg, roi_pad))
+    }
+
+    /// The shipped model ([`SHIPPED_MODEL`]) at [`DEFAULT_INPUT_SIZE`]; `None` when this build has
+    /// none.
+    pub fn shipped(cfg: DecodeConfig, roi_pad: u32) -> Option<Result<Self, String>> {
+        let bytes = SHIPPED_MODEL?;
+        let load = || {
+            let (w, h) = parse_input_size(DEFAULT_INPUT_SIZE)?;
+            Ok(Self::new(
+                NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, w, h)?,
+                cfg,
+                roi_pad,
+            ))
+        };
+        Some(load())
     }
 
     /// The region fed to the network: the full frame without previous hands, else their boxes'

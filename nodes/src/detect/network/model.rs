@@ -61,13 +61,20 @@ impl NetworkModel {
     /// Loads `path`, fixes the input to [1, 3, `height`, `width`] f32, checks the outputs against
     /// the contract and optimises. Errors name the file, the tensor and the expected shape.
     pub fn load(path: &Path, width: usize, height: usize) -> Result<Self, String> {
-        let file = path.display();
+        let file = path.display().to_string();
         if !path.is_file() {
             return Err(format!("model file {file} does not exist"));
         }
+        let bytes = std::fs::read(path).map_err(|err| format!("model file {file}: {err}"))?;
+        Self::from_bytes(&file, &bytes, width, height)
+    }
+
+    /// [`NetworkModel::load`] from the bytes of an ONNX file (the shipped model is embedded in the
+    /// binary); `file` names it in errors.
+    pub fn from_bytes(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, String> {
         let onnx = tract::onnx().map_err(e)?;
         let mut model = onnx
-            .load(path)
+            .load_buffer(bytes)
             .map_err(|err| format!("{file}: not a loadable ONNX model: {err:#}"))?;
         let expected_in =
             format!("[1, 3, {height}, {width}] f32 (RGB in [0, 1], `input_size` {width}x{height})");

@@ -1,0 +1,95 @@
+//! The `network` detector node's cost per 640×480 frame (issue 7: under 20 ms with the ROI crop on
+//! 2 cores): crop + resize, tract inference, decoding and the full-frame masks, full frame and ROI.
+//!
+//! Any model of the `dense` layout at 160×120 works: `SHARPY_NETWORK_MODEL=path.onnx cargo bench -p
+//! sharpy-nodes --bench network`; without it, the shipped model (when this build has one).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sharpy_geometry::Image;
+use sharpy_messages::{BBox, DetectedHand, Hands};
+use sharpy_nodes::detect::network::NetworkDetector;
+use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
+use std::hint::black_box;
+
+const CFG: DecodeConfig = DecodeConfig {
+    score_threshold: 0.5,
+    nms_iou: 0.5,
+    max_hands: 2,
+};
+
+fn detector() -> Option<NetworkDetector> {
+    match std::env::var("SHARPY_NETWORK_MODEL") {
+        Ok(path) => Some(
+            NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, 150)
+                .unwrap_or_else(|e| panic!("SHARPY_NETWORK_MODEL: {e}")),
+        ),
+        Err(_) => NetworkDetector::shipped(CFG, 150).map(|r| r.unwrap_or_else(|e| panic!("{e}"))),
+    }
+}
+
+/// The true box of hand `value` in a hand-index image.
+fn truth_box(index: &Image<u8>, value: u8) -> Option<BBox> {
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (x, y, &v) in index.pixels() {
+        if v == value {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x + 1), y1.max(y + 1));
+        }
+    }
+    (x1 > x0).then_some(BBox { x0, y0, x1, y1 })
+}
+
+fn bench(c: &mut Criterion) {
+    let Some(det) = detector() else {
+        eprintln!("network bench: no model (set SHARPY_NETWORK_MODEL=path.onnx; this build ships none)");
+        return;
+    };
+    // A tracking-sequence frame at 640×480 with both hands (the crop covers both boxes).
+    let cfg = SynthConfig {
+        sequence: Sequence::Tour,
+        frames: 100,
+        hands: SynthHands::Both,
+        width: 640,
+        height: 480,
+        seed: 5,
+        ..SynthConfig::default()
+    };
+    let frame = Generator::new(cfg).expect("generator").frame(40).expect("frame");
+    let gt = frame.ground_truth.as_ref().expect("truth");
+    let index = gt.hand_index.as_ref().expect("hand index");
+    let previous = Hands {
+        frame: 39,
+        hands: gt
+            .hands
+            .iter()
+            .enumerate()
+            .filter_map(|(k, h)| {
+                let bbox = truth_box(index, (k + 1) as u8)?;
+                Some(DetectedHand {
+                    side: h.side,
+                    score: 1.0,
+                    bbox,
+                    mask: Image::new(bbox.width(), bbox.height(), 255),
+                    correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
+                })
+            })
+            .collect(),
+    };
+    let roi = det.roi(640, 480, Some(&previous));
+    eprintln!(
+        "network bench: ROI crop {}×{} of 640×480 (previous boxes ± 150 px)",
+        roi.width, roi.height
+    );
+    c.bench_function("network 640x480 full frame", |b| {
+        b.iter(|| det.detect(black_box(&frame.color), None).expect("detect"))
+    });
+    c.bench_function("network 640x480 ROI crop", |b| {
+        b.iter(|| {
+            det.detect(black_box(&frame.color), Some(&previous))
+                .expect("detect")
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

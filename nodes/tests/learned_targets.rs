@@ -1,0 +1,265 @@
+//! Issue 7's accuracy targets for the shipped learned detector, on frames the synthetic source
+//! renders here with a seed never used in training (training: 1 and 2, training/evaluate.py: 999).
+//!
+//! Measured on the `network` node's own output (full-frame boxes, masks and F), per ground-truth
+//! hand, in the node's two modes: the full frame, and the tracking crop around the true boxes.
+//! Targets: mask IoU ≥ 0.85 (mean over hands), side correct ≥ 95 % of hands, mean |F − F_gt| ≤ 0.05
+//! per channel inside the mask, segment labels d(F) = d(F_gt) for ≥ 85 % of the hands' pixels.
+//!
+//! The tests need the shipped model; while none is shipped they are ignored (not passed). Any
+//! model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
+//! sharpy-nodes --test learned_targets -- --ignored --nocapture` prints the figures.
+
+use sharpy_geometry::Image;
+use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
+use sharpy_nodes::detect::network::NetworkDetector;
+use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
+use std::sync::OnceLock;
+
+/// Held-out seed (never used for training data).
+const SEED: u64 = 4242;
+/// Frames rendered per mode.
+const FRAMES: u64 = 100;
+/// Frame size: the training data's (the network input is 160×120 either way).
+const WIDTH: u32 = 320;
+const HEIGHT: u32 = 240;
+/// Tracking-crop margin: the node's default 150 px at 640×480, scaled to 320×240.
+const ROI_PAD: u32 = 75;
+
+const CFG: DecodeConfig = DecodeConfig {
+    score_threshold: 0.5,
+    nms_iou: 0.5,
+    max_hands: 2,
+};
+
+/// The figures of one mode, pooled over the rendered frames.
+#[derive(Clone, Debug, Default)]
+struct Figures {
+    hands: usize,
+    iou_sum: f64,
+    side_correct: usize,
+    f_abs: [f64; 3],
+    f_pixels: usize,
+    label_correct: usize,
+    hand_pixels: usize,
+}
+
+impl Figures {
+    fn mask_iou(&self) -> f64 {
+        self.iou_sum / self.hands.max(1) as f64
+    }
+    fn side_accuracy(&self) -> f64 {
+        self.side_correct as f64 / self.hands.max(1) as f64
+    }
+    fn f_error(&self) -> [f64; 3] {
+        self.f_abs.map(|s| s / self.f_pixels.max(1) as f64)
+    }
+    fn label_accuracy(&self) -> f64 {
+        self.label_correct as f64 / self.hand_pixels.max(1) as f64
+    }
+}
+
+/// The model under test: `SHARPY_LEARNED_MODEL` when set, else the shipped one.
+fn detector() -> NetworkDetector {
+    match std::env::var("SHARPY_LEARNED_MODEL") {
+        Ok(path) => NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, ROI_PAD)
+            .unwrap_or_else(|e| panic!("SHARPY_LEARNED_MODEL: {e}")),
+        Err(_) => NetworkDetector::shipped(CFG, ROI_PAD)
+            .expect("this build ships no detector model")
+            .unwrap_or_else(|e| panic!("{e}")),
+    }
+}
+
+/// Tight box of the pixels of `index` equal to `value`, if any.
+fn truth_box(index: &Image<u8>, value: u8) -> Option<BBox> {
+    let mut b: Option<BBox> = None;
+    for (x, y, &v) in index.pixels() {
+        if v == value {
+            let e = b.get_or_insert(BBox {
+                x0: x,
+                y0: y,
+                x1: x + 1,
+                y1: y + 1,
+            });
+            e.x0 = e.x0.min(x);
+            e.y0 = e.y0.min(y);
+            e.x1 = e.x1.max(x + 1);
+            e.y1 = e.y1.max(y + 1);
+        }
+    }
+    b
+}
+
+/// The previous-frame detections the tracking crop is built from: the true boxes.
+fn truth_hands(frame: &Frame, index: &Image<u8>) -> Hands {
+    let gt = frame.ground_truth.as_ref().expect("truth");
+    let hands = gt
+        .hands
+        .iter()
+        .enumerate()
+        .filter_map(|(k, h)| {
+            let bbox = truth_box(index, (k + 1) as u8)?;
+            Some(DetectedHand {
+                side: h.side,
+                score: 1.0,
+                bbox,
+                mask: Image::new(bbox.width(), bbox.height(), 255),
+                correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
+            })
+        })
+        .collect();
+    Hands {
+        frame: frame.index,
+        hands,
+    }
+}
+
+/// Whether detection `d` covers frame pixel (x, y); its F there.
+fn at(d: &DetectedHand, x: u32, y: u32) -> Option<[f32; 3]> {
+    if !d.bbox.contains(x, y) {
+        return None;
+    }
+    let (u, v) = (x - d.bbox.x0, y - d.bbox.y0);
+    (d.mask.get(u, v) == Some(&255)).then(|| d.correspondence.get(u, v).copied().unwrap_or([0.0; 3]))
+}
+
+/// Adds one frame's hands to `fig`.
+fn score_frame(
+    frame: &Frame,
+    dets: &[DetectedHand],
+    spaces: &[(Side, CorrespondenceSpace)],
+    fig: &mut Figures,
+) {
+    let gt = frame.ground_truth.as_ref().expect("truth");
+    let index = gt.hand_index.as_ref().expect("hand index");
+    let corr = gt.correspondence.as_ref().expect("correspondence");
+    for (k, truth) in gt.hands.iter().enumerate() {
+        let value = (k + 1) as u8;
+        let pixels: Vec<(u32, u32)> = index
+            .pixels()
+            .filter(|p| *p.2 == value)
+            .map(|p| (p.0, p.1))
+            .collect();
+        if pixels.is_empty() {
+            continue;
+        }
+        fig.hands += 1;
+        let space = &spaces.iter().find(|s| s.0 == truth.side).expect("space").1;
+        // Side: the detection overlapping the hand most (evaluate.py: the majority label inside it).
+        let overlap = |d: &DetectedHand| pixels.iter().filter(|&&(x, y)| at(d, x, y).is_some()).count();
+        let best = dets.iter().max_by_key(|d| overlap(d)).filter(|d| overlap(d) > 0);
+        fig.side_correct += best.is_some_and(|d| d.side == truth.side) as usize;
+        // Mask IoU and F against the detection of the hand's own side.
+        let Some(own) = dets.iter().find(|d| d.side == truth.side) else {
+            fig.hand_pixels += pixels.len();
+            continue;
+        };
+        let mut inter = 0usize;
+        for &(x, y) in &pixels {
+            fig.hand_pixels += 1;
+            let Some(f) = at(own, x, y) else { continue };
+            inter += 1;
+            let g = corr.get(x, y).copied().unwrap_or([0.0; 3]);
+            for c in 0..3 {
+                fig.f_abs[c] += (f[c] - g[c]).abs() as f64;
+            }
+            fig.f_pixels += 1;
+            fig.label_correct += (space.label_of(f) == space.label_of(g)) as usize;
+        }
+        let predicted = own.mask.data().iter().filter(|&&m| m == 255).count();
+        fig.iou_sum += inter as f64 / (predicted + pixels.len() - inter) as f64;
+    }
+}
+
+/// Renders the held-out frames once and scores both modes: (full frame, tracking crop).
+fn figures() -> &'static (Figures, Figures) {
+    static FIGURES: OnceLock<(Figures, Figures)> = OnceLock::new();
+    FIGURES.get_or_init(|| {
+        let det = detector();
+        let spaces: Vec<(Side, CorrespondenceSpace)> = [Side::Left, Side::Right]
+            .into_iter()
+            .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
+            .collect();
+        let cfg = SynthConfig {
+            sequence: Sequence::Random,
+            frames: FRAMES as usize,
+            hands: SynthHands::Both,
+            width: WIDTH,
+            height: HEIGHT,
+            seed: SEED,
+            noise: true,
+            randomize: true,
+            random_shape: true,
+            ..SynthConfig::default()
+        };
+        let mut generator = Generator::new(cfg).expect("generator");
+        let (mut full, mut roi) = (Figures::default(), Figures::default());
+        for i in 0..FRAMES {
+            let frame = generator.frame(i).expect("frame");
+            let index = frame
+                .ground_truth
+                .as_ref()
+                .and_then(|g| g.hand_index.as_ref())
+                .expect("hand index");
+            let (hands, _) = det.detect(&frame.color, None).expect("detect");
+            score_frame(&frame, &hands, &spaces, &mut full);
+            let previous = truth_hands(&frame, index);
+            let (hands, _) = det.detect(&frame.color, Some(&previous)).expect("detect");
+            score_frame(&frame, &hands, &spaces, &mut roi);
+        }
+        for (name, f) in [("full frame", &full), ("tracking crop", &roi)] {
+            let e = f.f_error();
+            eprintln!(
+                "{name}: {} hands, mask IoU {:.3}, side {:.1} %, |F − F_gt| {:.3} {:.3} {:.3}, d(F) {:.1} %",
+                f.hands,
+                f.mask_iou(),
+                100.0 * f.side_accuracy(),
+                e[0],
+                e[1],
+                e[2],
+                100.0 * f.label_accuracy()
+            );
+        }
+        (full, roi)
+    })
+}
+
+#[test]
+#[ignore = "no shipped model: none meets issue 7's targets yet (training/README.md, Results)"]
+fn learned_detector_finds_the_hands_and_their_sides() {
+    let (full, roi) = figures();
+    for (name, f) in [("full frame", full), ("tracking crop", roi)] {
+        assert!(f.hands >= 100, "{name}: only {} visible hands", f.hands);
+        assert!(
+            f.mask_iou() >= 0.85,
+            "{name}: mask IoU {:.3} < 0.85",
+            f.mask_iou()
+        );
+        assert!(
+            f.side_accuracy() >= 0.95,
+            "{name}: side {:.3} < 0.95",
+            f.side_accuracy()
+        );
+    }
+}
+
+#[test]
+#[ignore = "no shipped model: none meets issue 7's targets yet (training/README.md, Results)"]
+fn learned_detector_regresses_the_correspondences() {
+    let (full, roi) = figures();
+    for (name, f) in [("full frame", full), ("tracking crop", roi)] {
+        let e = f.f_error();
+        assert!(
+            e.iter().all(|&c| c <= 0.05),
+            "{name}: mean |F − F_gt| {e:?} > 0.05"
+        );
+        assert!(
+            f.label_accuracy() >= 0.85,
+            "{name}: d(F) correct {:.3} < 0.85",
+            f.label_accuracy()
+        );
+    }
+}
