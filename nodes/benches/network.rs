@@ -44,11 +44,12 @@ fn bench(c: &mut Criterion) {
         eprintln!("network bench: no model (set SHARPY_NETWORK_MODEL=path.onnx; this build ships none)");
         return;
     };
-    // A tracking-sequence frame at 640×480 with both hands (the crop covers both boxes).
+    // A tracking-sequence frame at 640×480 with the right hand (two hands ± 150 px cover the whole
+    // frame, so the ROI crop would be the full frame).
     let cfg = SynthConfig {
         sequence: Sequence::Tour,
         frames: 100,
-        hands: SynthHands::Both,
+        hands: SynthHands::Right,
         width: 640,
         height: 480,
         seed: 5,
