@@ -69,6 +69,9 @@ def main():
     p.add_argument("--save-minutes", type=float, default=3.0)
     p.add_argument("--keep-minutes", type=float, default=15.0)
     p.add_argument("--max-frames", type=int, default=None)
+    p.add_argument("--init", default=None,
+                   help="continue from this checkpoint (weights, optimiser state and step count; "
+                        "the learning-rate schedule restarts over the new --minutes)")
     args = p.parse_args()
 
     random.seed(args.seed)
@@ -94,7 +97,15 @@ def main():
                     "t": round(time.time() - start, 1), "args": vars(args)}, path + ".tmp")
         os.replace(path + ".tmp", path)  # a reader never sees a half-written checkpoint
 
-    start, step, done = time.time(), 0, False
+    step = 0
+    if args.init:
+        ck = torch.load(args.init, map_location="cpu")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        step = int(ck.get("step", 0))
+        print(f"continuing from {args.init} at step {step}", flush=True)
+    first_step = step
+    start, done = time.time(), False
     last_save = last_keep = start
     for epoch in range(args.epochs):
         model.train()
@@ -104,7 +115,7 @@ def main():
                 done = True
                 break
             lr = args.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac)))
-            lr *= min(1.0, (step + 1) / args.warmup)
+            lr *= min(1.0, (step - first_step + 1) / args.warmup)
             for g in opt.param_groups:
                 g["lr"] = lr
             x = torch.from_numpy(img).contiguous(memory_format=torch.channels_last)
