@@ -263,3 +263,101 @@ fn learned_detector_regresses_the_correspondences() {
         );
     }
 }
+
+/// d(F) accuracy of F_gt itself after it passes through a coarse grid: per hand, F_gt averaged
+/// over the hand's pixels in each `cell`×`cell` block, then interpolated back bilinearly (weights
+/// renormalised over cells the hand covers, i.e. with a perfect mask). This bounds what a network
+/// whose finest output is that grid can reach, however well trained.
+fn grid_ceiling(frame: &Frame, space_of: impl Fn(Side) -> CorrespondenceSpace, cell: u32) -> (usize, usize) {
+    let gt = frame.ground_truth.as_ref().expect("truth");
+    let index = gt.hand_index.as_ref().expect("hand index");
+    let corr = gt.correspondence.as_ref().expect("correspondence");
+    let (w, h) = index.size();
+    let (gw, gh) = (w.div_ceil(cell), h.div_ceil(cell));
+    let (mut correct, mut total) = (0, 0);
+    for (k, truth) in gt.hands.iter().enumerate() {
+        let value = (k + 1) as u8;
+        let space = space_of(truth.side);
+        let mut sum = vec![[0.0f64; 4]; (gw * gh) as usize];
+        for (x, y, &v) in index.pixels() {
+            if v == value {
+                let g = corr.get(x, y).copied().unwrap_or([0.0; 3]);
+                let s = &mut sum[((y / cell) * gw + x / cell) as usize];
+                for c in 0..3 {
+                    s[c] += g[c] as f64;
+                }
+                s[3] += 1.0;
+            }
+        }
+        let cellf = cell as f64;
+        for (x, y, &v) in index.pixels() {
+            if v != value {
+                continue;
+            }
+            let gx = ((x as f64 + 0.5) / cellf - 0.5).clamp(0.0, (gw - 1) as f64);
+            let gy = ((y as f64 + 0.5) / cellf - 0.5).clamp(0.0, (gh - 1) as f64);
+            let (x0, y0) = (gx.floor() as u32, gy.floor() as u32);
+            let (fx, fy) = (gx - x0 as f64, gy - y0 as f64);
+            let mut acc = [0.0f64; 3];
+            let mut wsum = 0.0;
+            for (dx, dy, b) in [
+                (0, 0, (1.0 - fx) * (1.0 - fy)),
+                (1, 0, fx * (1.0 - fy)),
+                (0, 1, (1.0 - fx) * fy),
+                (1, 1, fx * fy),
+            ] {
+                let (cx, cy) = ((x0 + dx).min(gw - 1), (y0 + dy).min(gh - 1));
+                let s = sum[(cy * gw + cx) as usize];
+                if s[3] > 0.0 {
+                    for c in 0..3 {
+                        acc[c] += b * s[c] / s[3];
+                    }
+                    wsum += b;
+                }
+            }
+            let f = acc.map(|a| (a / wsum.max(1e-12)) as f32);
+            let g = corr.get(x, y).copied().unwrap_or([0.0; 3]);
+            correct += (space.label_of(f) == space.label_of(g)) as usize;
+            total += 1;
+        }
+    }
+    (correct, total)
+}
+
+#[test]
+#[ignore = "analysis: prints the d(F) ceiling of a network's output grid on the held-out frames"]
+fn segment_label_ceiling_of_the_output_grid() {
+    let spaces: Vec<(Side, CorrespondenceSpace)> = [Side::Left, Side::Right]
+        .into_iter()
+        .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
+        .collect();
+    let space_of = |side: Side| spaces.iter().find(|s| s.0 == side).expect("space").1.clone();
+    let cfg = SynthConfig {
+        sequence: Sequence::Random,
+        frames: FRAMES as usize,
+        hands: SynthHands::Both,
+        width: WIDTH,
+        height: HEIGHT,
+        seed: SEED,
+        noise: true,
+        randomize: true,
+        random_shape: true,
+        ..SynthConfig::default()
+    };
+    let mut generator = Generator::new(cfg).expect("generator");
+    let frames: Vec<Frame> = (0..FRAMES).map(|i| generator.frame(i).expect("frame")).collect();
+    for cell in [1, 2, 4, 8] {
+        let (mut c, mut t) = (0, 0);
+        for f in &frames {
+            let (a, b) = grid_ceiling(f, space_of, cell);
+            c += a;
+            t += b;
+        }
+        eprintln!(
+            "grid cell {cell} px of {WIDTH}x{HEIGHT} (network output {}x{}): d(F) correct at best {:.1} % of {t} hand pixels",
+            WIDTH / cell,
+            HEIGHT / cell,
+            100.0 * c as f64 / t.max(1) as f64
+        );
+    }
+}
