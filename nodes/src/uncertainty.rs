@@ -15,6 +15,11 @@
 //! labelled pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
 //! segment-constrained search and the t_d, t_n gates (paper §3.2); `c3d_stride = 0` reuses the
 //! fit's C3d as given.
+//!
+//! A matched vertex counts as seen only when nothing observed stands in front of it
+//! (`occlusion_margin`, see `sharpy_tracking::uncertainty::occluded_vertices`): without that test
+//! the vertices just behind an occluder's edge, picked by the visible sliver's pixels, make a
+//! mostly hidden segment read visible (ball rotation: recall 85–90 % → 95–96 %).
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::Registry;
@@ -27,7 +32,8 @@ use sharpy_runtime::{
 use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, Matcher};
 pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
-    Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
+    Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, occluded_vertices, render_correspondence,
+    unobserved_hand,
 };
 use std::path::PathBuf;
 
@@ -103,6 +109,14 @@ pub fn register(r: &mut Registry) {
             "",
             "error-prone (3D) above this fraction of bad matched vertices",
         ))
+        .param(ParamSpec::float(
+            "occlusion_margin",
+            d.occlusion_margin,
+            0.0,
+            1.0,
+            "m",
+            "unobserved test: a matched vertex with observed depth nearer than it by more than this is hidden, not seen (0 = count every matched vertex, the paper's test)",
+        ))
         .param(ParamSpec::int(
             "c3d_stride",
             1,
@@ -156,6 +170,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         tau_2d: p.f64("tau_2d")?,
         eps_3d: p.f64("eps_3d")?,
         tau_3d: p.f64("tau_3d")?,
+        occlusion_margin: p.f64("occlusion_margin")?,
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
     let [left, right] = models
@@ -274,8 +289,24 @@ impl Node for UncertaintyNode {
                         &hm.labelled.detection.bbox,
                     )
                     .map_err(err)?;
-                    judge_hand(&self.cfg, model, state.side, hm, &state.vertices, Some(&rendered))
-                        .map_err(err)?
+                    let occluded = (self.cfg.occlusion_margin > 0.0).then(|| {
+                        occluded_vertices(
+                            &state.vertices,
+                            &frame.depth,
+                            &frame.intrinsics,
+                            self.cfg.occlusion_margin,
+                        )
+                    });
+                    judge_hand(
+                        &self.cfg,
+                        model,
+                        state.side,
+                        hm,
+                        &state.vertices,
+                        Some(&rendered),
+                        occluded.as_deref(),
+                    )
+                    .map_err(err)?
                 }
             };
             if let Some(truth) = frame

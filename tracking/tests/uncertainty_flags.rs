@@ -8,8 +8,8 @@ use sharpy_hand::segments::label;
 use sharpy_hand::{CorrespondenceSpace, HandModel};
 use sharpy_messages::{BBox, DetectedHand, HandMatches, LabelledHand, Match3d, Side};
 use sharpy_tracking::uncertainty::{
-    Eps2dUnits, SegmentModel, UncertaintyConfig, global_uncertain, judge_hand, keypoints_of, params_of,
-    ratios_2d, render_correspondence, segment_keypoint,
+    Eps2dUnits, SegmentModel, UncertaintyConfig, global_uncertain, judge_hand, keypoints_of,
+    occluded_vertices, params_of, ratios_2d, render_correspondence, segment_keypoint,
 };
 
 /// The rest mesh turned palm-to-camera (MANO −y → camera −z) at 0.45 m.
@@ -99,7 +99,7 @@ fn segment_without_matches_is_unobserved_and_wrong_depth_is_error_3d() {
     let (bbox, f, labels) = empty_crop();
     let hm = hand_matches(c3d, bbox, f, labels);
     let cfg = UncertaintyConfig::default();
-    let u = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None).expect("judge");
+    let u = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, None).expect("judge");
     for (l, s) in u.segments.iter().enumerate() {
         let l = l as u8;
         assert_eq!(s.unobserved, l == hidden, "label {l}: {s:?}");
@@ -146,6 +146,7 @@ fn few_matches_below_tau_v_and_distinct_vertices_count_once() {
         Side::Right,
         &hand_matches(c3d, bbox, f, labels),
         &verts,
+        None,
         None,
     )
     .expect("judge");
@@ -203,6 +204,7 @@ fn wrong_correspondences_are_error_2d() {
         &hm,
         &verts,
         Some(&fv),
+        None,
     )
     .expect("judge");
     for (l, s) in u.segments.iter().enumerate() {
@@ -215,7 +217,7 @@ fn wrong_correspondences_are_error_2d() {
         eps_2d_units: Eps2dUnits::Byte,
         ..UncertaintyConfig::default()
     };
-    let u2 = judge_hand(&byte, &sm, Side::Right, &hm, &verts, Some(&fv)).expect("judge");
+    let u2 = judge_hand(&byte, &sm, Side::Right, &hm, &verts, Some(&fv), None).expect("judge");
     assert_eq!(u.segments, u2.segments);
 }
 
@@ -244,6 +246,7 @@ fn vertex_count_mismatch_is_an_error() {
             Side::Right,
             &hm,
             &[[0.0; 3]; 3],
+            None,
             None
         )
         .is_err()
@@ -275,4 +278,70 @@ fn maps_to_params_and_keypoints() {
     assert_eq!(segment_keypoint(label(1, 2)), 7);
     assert_eq!(segment_keypoint(label(1, 0)), 5);
     assert_eq!(segment_keypoint(label(0, 3)), 4);
+}
+
+/// Depth (mm) of the fitted mesh's own front surface at each pixel, 0 where it is absent.
+fn depth_of(verts: &[[f32; 3]], intr: &Intrinsics) -> Image<u16> {
+    let mut depth = Image::new(intr.width, intr.height, 0u16);
+    for v in verts {
+        let uv = intr.project(v.map(f64::from)).expect("in front");
+        if let Some((x, y)) = intr.pixel_of(uv)
+            && let Some(d) = depth.get_mut(x, y)
+        {
+            let mm = (v[2] * 1000.0).round() as u16;
+            if *d == 0 || mm < *d {
+                *d = mm;
+            }
+        }
+    }
+    depth
+}
+
+#[test]
+fn matched_vertices_behind_observed_depth_are_hidden_not_seen() {
+    let model = builtin_hand(Side::Right);
+    let sm = SegmentModel::new(&model).expect("tables");
+    let verts = fitted(&model);
+    let intr = Intrinsics::new(600.0, 600.0, 320.0, 240.0, 640, 480).expect("camera");
+    let mut depth = depth_of(&verts, &intr);
+    // Nothing in front of the mesh: only the hand's own back surface (the mesh is ~2–3 cm thick
+    // at most, so a 5 cm margin sees through it) — no vertex is hidden, and a pixel without a
+    // reading hides nothing.
+    assert!(occluded_vertices(&verts, &depth, &intr, 0.05).iter().all(|&o| !o));
+    // An occluder 3 cm in front of the index finger (label 1, all four of its regions).
+    let index: Vec<usize> = (0..verts.len())
+        .filter(|&v| sm.vertex_labels[v] / 4 == 1)
+        .collect();
+    for &v in &index {
+        let (x, y) = intr
+            .pixel_of(intr.project(verts[v].map(f64::from)).expect("front"))
+            .expect("in image");
+        for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            if let Some(d) = depth.get_mut(x + dx, y + dy) {
+                *d = ((verts[v][2] - 0.03) * 1000.0) as u16;
+            }
+        }
+    }
+    let hidden = occluded_vertices(&verts, &depth, &intr, 0.01);
+    for &v in &index {
+        assert!(hidden[v], "index vertex {v} is behind the occluder");
+    }
+    // Every vertex is matched, yet the index reads unobserved once the occlusion is applied;
+    // without it (the paper's plain count) it reads fully visible.
+    let c3d = matches_for(&sm, &verts, |_| true, |_| 0.0);
+    let (bbox, f, labels) = empty_crop();
+    let hm = hand_matches(c3d, bbox, f, labels);
+    let cfg = UncertaintyConfig::default();
+    let plain = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, None).expect("judge");
+    let seen = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, Some(&hidden)).expect("judge");
+    for l in 0..20u8 {
+        let (p, s) = (plain.segments[l as usize], seen.segments[l as usize]);
+        assert!(!p.unobserved, "label {l} plain");
+        assert_eq!(s.unobserved, l / 4 == 1, "label {l}: {s:?}");
+        // The 3D test still judges every matched vertex.
+        assert_eq!(p.error_3d_ratio, s.error_3d_ratio);
+    }
+    // A vertex outside the image is never hidden.
+    let far = [[10.0f32, 0.0, 0.45]];
+    assert_eq!(occluded_vertices(&far, &depth, &intr, 0.01), vec![false]);
 }

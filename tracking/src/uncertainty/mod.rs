@@ -4,7 +4,9 @@
 //! The math, usable without the runtime (the `uncertainty` node calls it per hand and frame):
 //!
 //! - **unobserved**: `|V_vis^i| / |S3d^i| < τ_v`, where `V_vis^i` are the *distinct* vertices of
-//!   segment i (by the model's vertex labels, i.e. S3d membership) that appear in some pair of C3d.
+//!   segment i (by the model's vertex labels, i.e. S3d membership) that appear in some pair of C3d
+//!   and that the camera can see (no observed depth in front of them, [`occluded_vertices`]; an
+//!   addition to the paper, off with `occlusion_margin = 0`).
 //! - **error-prone 3D**: among the matched vertices of segment i, the fraction whose mean depth error
 //!   `E_z(v)` (mean over all pairs of C3d that include v of `|z_point − z_vertex|`, the vertex taken
 //!   from the *fitted* mesh) exceeds ε_3d is `> τ_3d`. The paper writes `|P3d| / |S3d|` (over all
@@ -57,6 +59,10 @@ pub struct UncertaintyConfig {
     pub eps_3d: f64,
     /// τ_3d: a segment is error-prone (3D) when more than this fraction of its matched vertices are.
     pub tau_3d: f64,
+    /// Occlusion margin (m) of the unobserved test: a matched vertex counts as seen only if the
+    /// observed depth at its projection is not nearer than the vertex by more than this (see
+    /// [`occluded_vertices`]); 0 = the paper's plain count of matched vertices.
+    pub occlusion_margin: f64,
 }
 
 impl Default for UncertaintyConfig {
@@ -68,6 +74,7 @@ impl Default for UncertaintyConfig {
             tau_2d: 0.4,
             eps_3d: 0.1,
             tau_3d: 0.5,
+            occlusion_margin: 0.01,
         }
     }
 }
@@ -149,12 +156,15 @@ impl SegmentModel {
 }
 
 /// Per segment: the matched fraction `|V_vis| / |S3d|` and the error-prone fraction of the matched
-/// vertices (E_z(v) > ε_3d), from the pairs of C3d and the fitted mesh (camera frame).
+/// vertices (E_z(v) > ε_3d), from the pairs of C3d and the fitted mesh (camera frame). Vertices
+/// marked in `occluded` (see [`occluded_vertices`]) do not count in V_vis; the 3D test still
+/// judges every matched vertex, as the paper does.
 pub fn ratios_3d(
     model: &SegmentModel,
     matches: &HandMatches,
     fitted: &[[f32; 3]],
     eps_3d: f64,
+    occluded: Option<&[bool]>,
 ) -> Result<([f32; NUM_LABELS], [f32; NUM_LABELS]), UncertaintyError> {
     let nv = model.num_vertices();
     if fitted.len() != nv {
@@ -173,6 +183,7 @@ pub fn ratios_3d(
             *c += 1;
         }
     }
+    let mut seen = [0usize; NUM_LABELS];
     let mut matched = [0usize; NUM_LABELS];
     let mut wrong = [0usize; NUM_LABELS];
     for v in 0..nv {
@@ -181,13 +192,47 @@ pub fn ratios_3d(
             continue;
         }
         matched[l] += 1;
+        if !occluded.and_then(|o| o.get(v)).copied().unwrap_or(false) {
+            seen[l] += 1;
+        }
         if sum[v] / count[v] as f64 > eps_3d {
             wrong[l] += 1;
         }
     }
-    let visible = std::array::from_fn(|l| ratio(matched[l], model.segment_sizes[l]));
+    let visible = std::array::from_fn(|l| ratio(seen[l], model.segment_sizes[l]));
     let error = std::array::from_fn(|l| ratio(wrong[l], matched[l]));
     Ok((visible, error))
+}
+
+/// Per vertex of the fitted mesh: whether something observed lies in front of it, i.e. the depth
+/// image (millimetres, 0 = no reading) at its projection is nearer than the vertex by more than
+/// `margin` (m). Pixels without a reading, and vertices outside the image, count as not occluded.
+///
+/// Why: a pixel's correspondence picks the nearest vertex in F-space, and where a finger vanishes
+/// behind an occluder the visible sliver's nearest vertices lie partly *behind* the occluder's
+/// edge. Counted as matched they inflate |V_vis| by the ring of vertices along the occlusion
+/// boundary, which on a mostly hidden segment is most of its count (measured on `ball_rotation`:
+/// segments truly 4–8 % visible read 8–13 %). The ground truth's visible fraction is the fraction
+/// of vertices the camera sees; this test asks the same of the fitted mesh and the observed depth.
+pub fn occluded_vertices(
+    fitted: &[[f32; 3]],
+    depth: &Image<u16>,
+    intrinsics: &Intrinsics,
+    margin: f64,
+) -> Vec<bool> {
+    fitted
+        .iter()
+        .map(|v| {
+            let p = v.map(f64::from);
+            let Some((px, py)) = intrinsics.project(p).and_then(|uv| intrinsics.pixel_of(uv)) else {
+                return false;
+            };
+            match depth.get(px, py) {
+                Some(&mm) if mm > 0 => (mm as f64 * 1e-3) < p[2] - margin,
+                _ => false,
+            }
+        })
+        .collect()
 }
 
 /// The correspondence image F_v of the fitted mesh over a detection box: c(v) interpolated where
@@ -284,7 +329,8 @@ pub fn classify(
 
 /// Judges one fitted hand against its correspondences: ratios, flags and the mapped verdicts.
 /// `rendered` is F_v over the detection box (see [`render_correspondence`]); `None` skips the 2D
-/// test (all 2D ratios 0).
+/// test (all 2D ratios 0). `occluded` marks vertices hidden behind observed depth
+/// ([`occluded_vertices`]); `None` counts every matched vertex as seen.
 pub fn judge_hand(
     cfg: &UncertaintyConfig,
     model: &SegmentModel,
@@ -292,8 +338,9 @@ pub fn judge_hand(
     matches: &HandMatches,
     fitted: &[[f32; 3]],
     rendered: Option<&Image<[f32; 3]>>,
+    occluded: Option<&[bool]>,
 ) -> Result<HandUncertainty, UncertaintyError> {
-    let (visible, error_3d) = ratios_3d(model, matches, fitted, cfg.eps_3d)?;
+    let (visible, error_3d) = ratios_3d(model, matches, fitted, cfg.eps_3d, occluded)?;
     let error_2d = match rendered {
         Some(fv) => {
             let det = &matches.labelled.detection;
