@@ -5,12 +5,14 @@
 //! sharpy-nodes --bench network`; without it, the shipped model (when this build has one).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_geometry::Image;
-use sharpy_messages::{BBox, DetectedHand, Hands};
 use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::DecodeConfig;
 use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
 use std::hint::black_box;
+
+#[path = "../tests/truth_common/mod.rs"]
+mod truth_common;
+use truth_common::truth_hands;
 
 const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
@@ -26,17 +28,6 @@ fn detector() -> Option<NetworkDetector> {
         ),
         Err(_) => NetworkDetector::shipped(CFG, 150).map(|r| r.unwrap_or_else(|e| panic!("{e}"))),
     }
-}
-
-/// The true box of hand `value` in a hand-index image.
-fn truth_box(index: &Image<u8>, value: u8) -> Option<BBox> {
-    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
-    for (x, y, &v) in index.pixels() {
-        if v == value {
-            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x + 1), y1.max(y + 1));
-        }
-    }
-    (x1 > x0).then_some(BBox { x0, y0, x1, y1 })
 }
 
 fn bench(c: &mut Criterion) {
@@ -56,26 +47,7 @@ fn bench(c: &mut Criterion) {
         ..SynthConfig::default()
     };
     let frame = Generator::new(cfg).expect("generator").frame(40).expect("frame");
-    let gt = frame.ground_truth.as_ref().expect("truth");
-    let index = gt.hand_index.as_ref().expect("hand index");
-    let previous = Hands {
-        frame: 39,
-        hands: gt
-            .hands
-            .iter()
-            .enumerate()
-            .filter_map(|(k, h)| {
-                let bbox = truth_box(index, (k + 1) as u8)?;
-                Some(DetectedHand {
-                    side: h.side,
-                    score: 1.0,
-                    bbox,
-                    mask: Image::new(bbox.width(), bbox.height(), 255),
-                    correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
-                })
-            })
-            .collect(),
-    };
+    let previous = truth_hands(&frame, 39);
     let roi = det.roi(640, 480, Some(&previous));
     eprintln!(
         "network bench: ROI crop {}×{} of 640×480 (previous boxes ± 150 px)",

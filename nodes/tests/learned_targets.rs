@@ -10,14 +10,16 @@
 //! model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
 //! sharpy-nodes --test learned_targets -- --ignored --nocapture` prints the figures.
 
-use sharpy_geometry::Image;
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, Side};
-use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
+use sharpy_messages::{DetectedHand, Frame};
 use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::DecodeConfig;
 use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
 use std::sync::OnceLock;
+
+mod truth_common;
+use truth_common::truth_hands;
 
 /// Held-out seed (never used for training data).
 const SEED: u64 = 4242;
@@ -73,47 +75,19 @@ fn detector() -> NetworkDetector {
     }
 }
 
-/// Tight box of the pixels of `index` equal to `value`, if any.
-fn truth_box(index: &Image<u8>, value: u8) -> Option<BBox> {
-    let mut b: Option<BBox> = None;
-    for (x, y, &v) in index.pixels() {
-        if v == value {
-            let e = b.get_or_insert(BBox {
-                x0: x,
-                y0: y,
-                x1: x + 1,
-                y1: y + 1,
-            });
-            e.x0 = e.x0.min(x);
-            e.y0 = e.y0.min(y);
-            e.x1 = e.x1.max(x + 1);
-            e.y1 = e.y1.max(y + 1);
-        }
-    }
-    b
-}
-
-/// The previous-frame detections the tracking crop is built from: the true boxes.
-fn truth_hands(frame: &Frame, index: &Image<u8>) -> Hands {
-    let gt = frame.ground_truth.as_ref().expect("truth");
-    let hands = gt
-        .hands
-        .iter()
-        .enumerate()
-        .filter_map(|(k, h)| {
-            let bbox = truth_box(index, (k + 1) as u8)?;
-            Some(DetectedHand {
-                side: h.side,
-                score: 1.0,
-                bbox,
-                mask: Image::new(bbox.width(), bbox.height(), 255),
-                correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
-            })
-        })
-        .collect();
-    Hands {
-        frame: frame.index,
-        hands,
+/// The held-out frames: both hands, random poses, shapes and looks, sensor noise.
+fn held_out() -> SynthConfig {
+    SynthConfig {
+        sequence: Sequence::Random,
+        frames: FRAMES as usize,
+        hands: SynthHands::Both,
+        width: WIDTH,
+        height: HEIGHT,
+        seed: SEED,
+        noise: true,
+        randomize: true,
+        random_shape: true,
+        ..SynthConfig::default()
     }
 }
 
@@ -183,30 +157,13 @@ fn figures() -> &'static (Figures, Figures) {
             .into_iter()
             .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
             .collect();
-        let cfg = SynthConfig {
-            sequence: Sequence::Random,
-            frames: FRAMES as usize,
-            hands: SynthHands::Both,
-            width: WIDTH,
-            height: HEIGHT,
-            seed: SEED,
-            noise: true,
-            randomize: true,
-            random_shape: true,
-            ..SynthConfig::default()
-        };
-        let mut generator = Generator::new(cfg).expect("generator");
+        let mut generator = Generator::new(held_out()).expect("generator");
         let (mut full, mut roi) = (Figures::default(), Figures::default());
         for i in 0..FRAMES {
             let frame = generator.frame(i).expect("frame");
-            let index = frame
-                .ground_truth
-                .as_ref()
-                .and_then(|g| g.hand_index.as_ref())
-                .expect("hand index");
             let (hands, _) = det.detect(&frame.color, None).expect("detect");
             score_frame(&frame, &hands, &spaces, &mut full);
-            let previous = truth_hands(&frame, index);
+            let previous = truth_hands(&frame, frame.index);
             let (hands, _) = det.detect(&frame.color, Some(&previous)).expect("detect");
             score_frame(&frame, &hands, &spaces, &mut roi);
         }
@@ -332,19 +289,7 @@ fn segment_label_ceiling_of_the_output_grid() {
         .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
         .collect();
     let space_of = |side: Side| spaces.iter().find(|s| s.0 == side).expect("space").1.clone();
-    let cfg = SynthConfig {
-        sequence: Sequence::Random,
-        frames: FRAMES as usize,
-        hands: SynthHands::Both,
-        width: WIDTH,
-        height: HEIGHT,
-        seed: SEED,
-        noise: true,
-        randomize: true,
-        random_shape: true,
-        ..SynthConfig::default()
-    };
-    let mut generator = Generator::new(cfg).expect("generator");
+    let mut generator = Generator::new(held_out()).expect("generator");
     let frames: Vec<Frame> = (0..FRAMES).map(|i| generator.frame(i).expect("frame")).collect();
     for cell in [1, 2, 4, 8] {
         let (mut c, mut t) = (0, 0);

@@ -31,6 +31,7 @@ pub use shade::{Colors, ShadeOptions, vertex_normals};
 pub use visbuf::{Interpolate, PixelRect, Sample, VisBuffer};
 
 use glam::DVec3;
+use std::ops::RangeInclusive;
 
 use crate::camera::Intrinsics;
 use crate::error::GeometryError;
@@ -438,30 +439,13 @@ impl Rasterizer {
     fn count_covered(&mut self) -> usize {
         let Some(r) = self.touched else { return 0 };
         let vis = &mut self.vis;
-        let width = vis.ids.width() as usize;
-        let (x0, x1) = (r.x0 as usize, r.x1 as usize);
-        let mut count = 0;
-        let mut tight: Option<PixelRect> = None;
-        for y in r.y0..=r.y1 {
-            let base = y as usize * width;
-            let Some(ids) = vis.ids.data().get(base + x0..=base + x1) else {
-                break;
-            };
+        let (count, tight) = scan_rows(r, vis.ids.width() as usize, |_, span| {
+            let ids = vis.ids.data().get(span)?;
             let covered = ids.iter().filter(|&&id| id != NO_TRIANGLE).count();
-            if covered == 0 {
-                continue;
-            }
-            count += covered;
             let first = ids.iter().position(|&id| id != NO_TRIANGLE).unwrap_or(0);
             let last = ids.iter().rposition(|&id| id != NO_TRIANGLE).unwrap_or(0);
-            let p = PixelRect {
-                x0: (x0 + first) as u32,
-                y0: y,
-                x1: (x0 + last) as u32,
-                y1: y,
-            };
-            tight = Some(tight.map_or(p, |t| t.union(p)));
-        }
+            Some((covered, first, last))
+        });
         vis.rect = tight;
         count
     }
@@ -470,22 +454,17 @@ impl Rasterizer {
     fn resolve(&mut self, screen: &Screen) -> usize {
         let Some(r) = self.touched else { return 0 };
         let vis = &mut self.vis;
-        let width = vis.ids.width() as usize;
-        let (x0, x1) = (r.x0 as usize, r.x1 as usize);
-        let mut count = 0;
-        let mut tight: Option<PixelRect> = None;
-        for y in r.y0..=r.y1 {
-            let base = y as usize * width;
-            let span = base + x0..=base + x1;
+        let x0 = r.x0 as usize;
+        let (count, tight) = scan_rows(r, vis.ids.width() as usize, |y, span| {
             let (Some(ids), Some(depth), Some(bary)) = (
                 vis.ids.data().get(span.clone()),
                 vis.depth.data_mut().get_mut(span.clone()),
                 vis.bary.data_mut().get_mut(span),
             ) else {
-                break;
+                return None;
             };
             let dy = (y as f64 - screen.cy64) / screen.fy;
-            let (mut first, mut last) = (usize::MAX, 0);
+            let (mut covered, mut first, mut last) = (0, usize::MAX, 0);
             for (k, ((&id, z), b)) in ids.iter().zip(depth.iter_mut()).zip(bary.iter_mut()).enumerate() {
                 if id == NO_TRIANGLE {
                     continue;
@@ -504,23 +483,48 @@ impl Rasterizer {
                 } else {
                     *b = [1.0 / 3.0; 3];
                 }
-                count += 1;
+                covered += 1;
                 first = first.min(k);
                 last = k;
             }
-            if first <= last {
-                let p = PixelRect {
-                    x0: (x0 + first) as u32,
-                    y0: y,
-                    x1: (x0 + last) as u32,
-                    y1: y,
-                };
-                tight = Some(tight.map_or(p, |t| t.union(p)));
-            }
-        }
+            Some((covered, first, last))
+        });
         vis.rect = tight;
         count
     }
+}
+
+/// The row scan [`Rasterizer::resolve`] and [`Rasterizer::count_covered`] share: for each row `y`
+/// of the touched rectangle `r` (in a buffer `width` pixels wide), `row(y, span)` handles the
+/// row's buffer indices `span` and returns how many pixels it covers and the offsets in the span
+/// of its first and last (ignored when none), or `None` to stop (a buffer shorter than `r`).
+/// Returns the covered count and the tight covered rectangle.
+fn scan_rows(
+    r: PixelRect,
+    width: usize,
+    mut row: impl FnMut(u32, RangeInclusive<usize>) -> Option<(usize, usize, usize)>,
+) -> (usize, Option<PixelRect>) {
+    let (x0, x1) = (r.x0 as usize, r.x1 as usize);
+    let mut count = 0;
+    let mut tight: Option<PixelRect> = None;
+    for y in r.y0..=r.y1 {
+        let base = y as usize * width;
+        let Some((covered, first, last)) = row(y, base + x0..=base + x1) else {
+            break;
+        };
+        if covered == 0 {
+            continue;
+        }
+        count += covered;
+        let p = PixelRect {
+            x0: (x0 + first) as u32,
+            y0: y,
+            x1: (x0 + last) as u32,
+            y1: y,
+        };
+        tight = Some(tight.map_or(p, |t| t.union(p)));
+    }
+    (count, tight)
 }
 
 /// `1/z = a·(u − cx) + b·(v − cy) + c` over a triangle's plane, f32 for the scan loop.

@@ -278,41 +278,8 @@ fn dropout(crop: &mut Crop, frac: f32, blobs: u32, rng: &mut Rng) {
 
 /// Separable box blur of the mask and of F·M, F renormalised by the blurred mask.
 fn blur(crop: &mut Crop, r: u32) {
-    let (w, h) = (crop.w as usize, crop.h as usize);
-    let weighted: Vec<[f32; 4]> = crop
-        .mask
-        .iter()
-        .zip(&crop.f)
-        .map(|(&m, f)| [f[0] * m, f[1] * m, f[2] * m, m])
-        .collect();
-    let r = r as i64;
-    let pass = |src: &[[f32; 4]], horizontal: bool| -> Vec<[f32; 4]> {
-        let mut dst = vec![[0.0; 4]; src.len()];
-        for y in 0..h {
-            for x in 0..w {
-                let mut acc = [0.0f32; 4];
-                let mut n = 0.0f32;
-                for d in -r..=r {
-                    let (xx, yy) = if horizontal {
-                        (x as i64 + d, y as i64)
-                    } else {
-                        (x as i64, y as i64 + d)
-                    };
-                    if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
-                        continue;
-                    }
-                    let s = src[yy as usize * w + xx as usize];
-                    for c in 0..4 {
-                        acc[c] += s[c];
-                    }
-                    n += 1.0;
-                }
-                dst[y * w + x] = acc.map(|a| a / n.max(1.0));
-            }
-        }
-        dst
-    };
-    let out = pass(&pass(&weighted, true), false);
+    let kernel = vec![1.0f32; 2 * r as usize + 1];
+    let out = convolve_separable(&weighted(crop), crop.w as usize, crop.h as usize, &kernel, true);
     for (i, o) in out.iter().enumerate() {
         let m = o[3];
         crop.mask[i] = m;
@@ -331,34 +298,7 @@ fn smooth(crop: &mut Crop, sigma: f32) {
     let kernel: Vec<f32> = (-r..=r)
         .map(|d| (-0.5 * (d as f32 / sigma).powi(2)).exp())
         .collect();
-    let (w, h) = (crop.w as usize, crop.h as usize);
-    let src: Vec<[f32; 4]> = weighted(crop);
-    let pass = |src: &[[f32; 4]], horizontal: bool| -> Vec<[f32; 4]> {
-        let mut dst = vec![[0.0; 4]; src.len()];
-        for y in 0..h {
-            for x in 0..w {
-                let mut acc = [0.0f32; 4];
-                for (k, d) in (-r..=r).enumerate() {
-                    let (xx, yy) = if horizontal {
-                        (x as i64 + d, y as i64)
-                    } else {
-                        (x as i64, y as i64 + d)
-                    };
-                    // Outside the crop the mask is zero: nothing to add.
-                    if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
-                        continue;
-                    }
-                    let s = src[yy as usize * w + xx as usize];
-                    for c in 0..4 {
-                        acc[c] += kernel[k] * s[c];
-                    }
-                }
-                dst[y * w + x] = acc;
-            }
-        }
-        dst
-    };
-    let out = pass(&pass(&src, true), false);
+    let out = convolve_separable(&weighted(crop), crop.w as usize, crop.h as usize, &kernel, false);
     normalise_on_mask(crop, &out);
 }
 
@@ -410,6 +350,41 @@ fn rescale(crop: &mut Crop, s: u32) {
         }
     }
     normalise_on_mask(crop, &out);
+}
+
+/// The separable convolution both blurs share (`edge_blur`'s box, `smooth`'s Gaussian): rows,
+/// then columns, of the `w`×`h` image `src` with the odd-length, centred `kernel`; taps outside
+/// the crop are skipped, and with `per_tap` each sum is divided by its count of in-bounds taps.
+fn convolve_separable(src: &[[f32; 4]], w: usize, h: usize, kernel: &[f32], per_tap: bool) -> Vec<[f32; 4]> {
+    let r = (kernel.len() / 2) as i64;
+    let pass = |src: &[[f32; 4]], horizontal: bool| -> Vec<[f32; 4]> {
+        let mut dst = vec![[0.0; 4]; src.len()];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = [0.0f32; 4];
+                let mut n = 0.0f32;
+                for (k, d) in (-r..=r).enumerate() {
+                    let (xx, yy) = if horizontal {
+                        (x as i64 + d, y as i64)
+                    } else {
+                        (x as i64, y as i64 + d)
+                    };
+                    // Outside the crop the mask is zero: nothing to add.
+                    if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
+                        continue;
+                    }
+                    let s = src[yy as usize * w + xx as usize];
+                    for c in 0..4 {
+                        acc[c] += kernel[k] * s[c];
+                    }
+                    n += 1.0;
+                }
+                dst[y * w + x] = if per_tap { acc.map(|a| a / n.max(1.0)) } else { acc };
+            }
+        }
+        dst
+    };
+    pass(&pass(src, true), false)
 }
 
 /// Per pixel [M·F, M].
