@@ -2,7 +2,8 @@
 //! 2 cores): crop + resize, tract inference, decoding and the full-frame masks, full frame and ROI.
 //!
 //! Any model of the `dense` layout at 160×120 works: `SHARPY_NETWORK_MODEL=path.onnx cargo bench -p
-//! sharpy-nodes --bench network`; without it, the shipped model (when this build has one).
+//! sharpy-nodes --bench network`; without it, the shipped model (when this build has one). Each
+//! case runs with the node's default 1 inference thread and with 2 (`threads: 2`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sharpy_nodes::detect::network::NetworkDetector;
@@ -31,7 +32,7 @@ fn detector() -> Option<NetworkDetector> {
 }
 
 fn bench(c: &mut Criterion) {
-    let Some(det) = detector() else {
+    let Some(det1) = detector() else {
         eprintln!("network bench: no model (set SHARPY_NETWORK_MODEL=path.onnx; this build ships none)");
         return;
     };
@@ -48,20 +49,23 @@ fn bench(c: &mut Criterion) {
     };
     let frame = Generator::new(cfg).expect("generator").frame(40).expect("frame");
     let previous = truth_hands(&frame, 39);
-    let roi = det.roi(640, 480, Some(&previous));
+    let roi = det1.roi(640, 480, Some(&previous));
     eprintln!(
         "network bench: ROI crop {}×{} of 640×480 (previous boxes ± 150 px)",
         roi.width, roi.height
     );
-    c.bench_function("network 640x480 full frame", |b| {
-        b.iter(|| det.detect(black_box(&frame.color), None).expect("detect"))
-    });
-    c.bench_function("network 640x480 ROI crop", |b| {
-        b.iter(|| {
-            det.detect(black_box(&frame.color), Some(&previous))
-                .expect("detect")
-        })
-    });
+    let det2 = detector().expect("model").with_threads(2).expect("2 threads");
+    for (threads, det) in [(1, &det1), (2, &det2)] {
+        c.bench_function(&format!("network 640x480 full frame, {threads} threads"), |b| {
+            b.iter(|| det.detect(black_box(&frame.color), None).expect("detect"))
+        });
+        c.bench_function(&format!("network 640x480 ROI crop, {threads} threads"), |b| {
+            b.iter(|| {
+                det.detect(black_box(&frame.color), Some(&previous))
+                    .expect("detect")
+            })
+        });
+    }
 }
 
 criterion_group!(benches, bench);

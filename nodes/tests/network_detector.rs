@@ -276,3 +276,22 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
         "{err}"
     );
 }
+
+#[test]
+fn inference_is_bit_identical_on_any_thread_count() {
+    // Real convolutions (tools/make_conv_fixture.py); the panel gate off, so even this small
+    // model's matrix products are split across the pool.
+    tract_linalg::multithread::set_threading_panel_threshold(0);
+    let load = || NetworkModel::load(&fixture("detector_conv_64x48.onnx"), 64, 48).expect("load");
+    let image: Vec<f32> = (0..3 * 64 * 48)
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+        .collect();
+    let one = load();
+    assert_eq!(one.threads(), 1);
+    let reference = one.run(&image).expect("run");
+    for threads in [2, 3] {
+        let model = load().with_threads(threads).expect("threads");
+        assert_eq!(model.threads(), threads);
+        assert_eq!(model.run(&image).expect("run"), reference, "{threads} threads");
+    }
+}

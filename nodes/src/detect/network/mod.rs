@@ -38,8 +38,11 @@
 //! `input_size`; the first frame and any frame after one without hands use the full frame.
 //! Outputs are mapped back to full-frame coordinates.
 //!
-//! tract runs one thread here (its multithreaded matrix-multiply executor is not enabled); the
-//! pipeline's worker pool runs other nodes beside it.
+//! tract runs on `threads` threads (its own matrix-multiply pool; outputs are bit-identical for any
+//! count). The default is 1: on 2 cores the pipeline's second worker runs refine beside the
+//! network, and the recipe's small model gains nothing from the pool (measured with
+//! `benches/network.rs`, 640×480 full frame: 10.3 ms on 1 thread, 10.8–11.8 ms on 2, whatever
+//! tract's panel gate); a large model, such as a real Yolact export, does.
 //!
 //! # The shipped model
 //!
@@ -89,6 +92,7 @@ pub fn network_kind() -> NodeKind {
     .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
     .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
     .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
+    .param(ParamSpec::int("threads", 1, 1, 64, "", "threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only"))
 }
 
 /// Parses `WIDTHxHEIGHT` (each 8..=4096).
@@ -126,7 +130,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         Some(bytes) if shipped => NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, width, height),
         _ => NetworkModel::load(&ctx.resolve_path(path), width, height),
     }
-    .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?;
+    .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?
+    .with_threads(p.usize("threads")?)
+    .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
         detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32),
         frames: 0,
@@ -148,6 +154,12 @@ impl NetworkDetector {
     /// A detector from a loaded model.
     pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_pad: u32) -> Self {
         NetworkDetector { model, cfg, roi_pad }
+    }
+
+    /// The same detector running inference on `threads` threads ([`NetworkModel::with_threads`]).
+    pub fn with_threads(mut self, threads: usize) -> Result<Self, String> {
+        self.model = self.model.with_threads(threads)?;
+        Ok(self)
     }
 
     /// Loads `path` for `width × height` input (see [`NetworkModel::load`]).

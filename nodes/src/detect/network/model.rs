@@ -5,6 +5,7 @@
 use super::decode::{Planes, YolactRaw};
 use std::path::Path;
 use tract::prelude::*;
+use tract_linalg::multithread::{Executor, multithread_tract_scope};
 
 /// Which output layout a model follows, chosen from its output names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,6 +44,9 @@ pub struct NetworkModel {
     outputs: Vec<(String, usize, Vec<usize>)>,
     width: usize,
     height: usize,
+    /// tract's matrix-multiply executor: one thread, or a private pool of `threads`.
+    executor: Executor,
+    threads: usize,
 }
 
 fn e(msg: impl std::fmt::Display) -> String {
@@ -198,7 +202,34 @@ impl NetworkModel {
             outputs,
             width,
             height,
+            executor: Executor::SingleThread,
+            threads: 1,
         })
+    }
+
+    /// Runs inference on `threads` threads (a private pool; 1 = the calling thread only). The
+    /// pool splits each matrix product by output panels, so every value is computed by one thread
+    /// in the same order and the outputs are bit-identical for any count. Fails when the system
+    /// refuses the threads.
+    pub fn with_threads(mut self, threads: usize) -> Result<Self, String> {
+        let threads = threads.max(1);
+        self.executor = if threads == 1 {
+            Executor::SingleThread
+        } else {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .thread_name(|i| format!("sharpy-network-{i}"))
+                .num_threads(threads)
+                .build()
+                .map_err(|err| format!("cannot start {threads} inference threads: {err}"))?;
+            Executor::MultiThread(std::sync::Arc::new(pool))
+        };
+        self.threads = threads;
+        Ok(self)
+    }
+
+    /// Threads inference runs on.
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     /// The layout the model follows.
@@ -214,9 +245,7 @@ impl NetworkModel {
     /// Runs the model on `image` ([3, H, W] planes, RGB in [0, 1]).
     pub fn run(&self, image: &[f32]) -> Result<RawOutputs, String> {
         let input = Tensor::from_slice(&[1, 3, self.height, self.width], image).map_err(e)?;
-        let result = self
-            .runnable
-            .run(vec![input])
+        let result = multithread_tract_scope(self.executor.clone(), || self.runnable.run(vec![input]))
             .map_err(|err| format!("inference failed: {err:#}"))?;
         let take = |k: usize| -> Result<(Vec<usize>, Vec<f32>), String> {
             let (name, idx, dims) = self.outputs.get(k).ok_or("internal: output table")?;
