@@ -32,8 +32,7 @@ use sharpy_runtime::{
 use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, Matcher};
 pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
-    Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, occluded_vertices, render_correspondence,
-    unobserved_hand,
+    Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
 };
 use std::path::PathBuf;
 
@@ -289,14 +288,6 @@ impl Node for UncertaintyNode {
                         &hm.labelled.detection.bbox,
                     )
                     .map_err(err)?;
-                    let occluded = (self.cfg.occlusion_margin > 0.0).then(|| {
-                        occluded_vertices(
-                            &state.vertices,
-                            &frame.depth,
-                            &frame.intrinsics,
-                            self.cfg.occlusion_margin,
-                        )
-                    });
                     judge_hand(
                         &self.cfg,
                         model,
@@ -304,7 +295,7 @@ impl Node for UncertaintyNode {
                         hm,
                         &state.vertices,
                         Some(&rendered),
-                        occluded.as_deref(),
+                        Some((&frame.depth, &frame.intrinsics)),
                     )
                     .map_err(err)?
                 }

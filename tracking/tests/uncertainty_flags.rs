@@ -326,14 +326,21 @@ fn matched_vertices_behind_observed_depth_are_hidden_not_seen() {
     for &v in &index {
         assert!(hidden[v], "index vertex {v} is behind the occluder");
     }
-    // Every vertex is matched, yet the index reads unobserved once the occlusion is applied;
-    // without it (the paper's plain count) it reads fully visible.
+    // Every vertex is matched, yet the index reads unobserved once the occlusion test sees the
+    // depth; without the depth, or with margin 0 (the paper's plain count), it reads visible.
     let c3d = matches_for(&sm, &verts, |_| true, |_| 0.0);
     let (bbox, f, labels) = empty_crop();
     let hm = hand_matches(c3d, bbox, f, labels);
     let cfg = UncertaintyConfig::default();
+    let observed = Some((&depth, &intr));
     let plain = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, None).expect("judge");
-    let seen = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, Some(&hidden)).expect("judge");
+    let paper = UncertaintyConfig {
+        occlusion_margin: 0.0,
+        ..cfg
+    };
+    let margin0 = judge_hand(&paper, &sm, Side::Right, &hm, &verts, None, observed).expect("judge");
+    assert_eq!(plain.segments, margin0.segments);
+    let seen = judge_hand(&cfg, &sm, Side::Right, &hm, &verts, None, observed).expect("judge");
     for l in 0..20u8 {
         let (p, s) = (plain.segments[l as usize], seen.segments[l as usize]);
         assert!(!p.unobserved, "label {l} plain");

@@ -329,7 +329,8 @@ pub fn classify(
 
 /// Judges one fitted hand against its correspondences: ratios, flags and the mapped verdicts.
 /// `rendered` is F_v over the detection box (see [`render_correspondence`]); `None` skips the 2D
-/// test (all 2D ratios 0). `occluded` marks vertices hidden behind observed depth
+/// test (all 2D ratios 0). `observed` is the frame's depth image (mm) and camera: with it and
+/// `cfg.occlusion_margin > 0`, matched vertices hidden behind observed depth do not count as seen
 /// ([`occluded_vertices`]); `None` counts every matched vertex as seen.
 pub fn judge_hand(
     cfg: &UncertaintyConfig,
@@ -338,9 +339,12 @@ pub fn judge_hand(
     matches: &HandMatches,
     fitted: &[[f32; 3]],
     rendered: Option<&Image<[f32; 3]>>,
-    occluded: Option<&[bool]>,
+    observed: Option<(&Image<u16>, &Intrinsics)>,
 ) -> Result<HandUncertainty, UncertaintyError> {
-    let (visible, error_3d) = ratios_3d(model, matches, fitted, cfg.eps_3d, occluded)?;
+    let occluded = observed
+        .filter(|_| cfg.occlusion_margin > 0.0)
+        .map(|(depth, k)| occluded_vertices(fitted, depth, k, cfg.occlusion_margin));
+    let (visible, error_3d) = ratios_3d(model, matches, fitted, cfg.eps_3d, occluded.as_deref())?;
     let error_2d = match rendered {
         Some(fv) => {
             let det = &matches.labelled.detection;
