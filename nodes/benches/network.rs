@@ -55,7 +55,8 @@ fn bench(c: &mut Criterion) {
         roi.width, roi.height
     );
     let det2 = detector().expect("model").with_threads(2).expect("2 threads");
-    for (threads, det) in [(1, &det1), (2, &det2)] {
+    for det in [&det1, &det2] {
+        let threads = det.threads();
         c.bench_function(&format!("network 640x480 full frame, {threads} threads"), |b| {
             b.iter(|| det.detect(black_box(&frame.color), None).expect("detect"))
         });

@@ -162,6 +162,11 @@ impl NetworkDetector {
         Ok(self)
     }
 
+    /// Threads inference runs on.
+    pub fn threads(&self) -> usize {
+        self.model.threads()
+    }
+
     /// Loads `path` for `width × height` input (see [`NetworkModel::load`]).
     pub fn load(
         path: &std::path::Path,

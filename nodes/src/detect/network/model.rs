@@ -44,9 +44,8 @@ pub struct NetworkModel {
     outputs: Vec<(String, usize, Vec<usize>)>,
     width: usize,
     height: usize,
-    /// tract's matrix-multiply executor: one thread, or a private pool of `threads`.
+    /// tract's matrix-multiply executor: one thread, or a private pool.
     executor: Executor,
-    threads: usize,
 }
 
 fn e(msg: impl std::fmt::Display) -> String {
@@ -203,7 +202,6 @@ impl NetworkModel {
             width,
             height,
             executor: Executor::SingleThread,
-            threads: 1,
         })
     }
 
@@ -223,13 +221,15 @@ impl NetworkModel {
                 .map_err(|err| format!("cannot start {threads} inference threads: {err}"))?;
             Executor::MultiThread(std::sync::Arc::new(pool))
         };
-        self.threads = threads;
         Ok(self)
     }
 
     /// Threads inference runs on.
     pub fn threads(&self) -> usize {
-        self.threads
+        match &self.executor {
+            Executor::MultiThread(pool) => pool.current_num_threads(),
+            _ => 1,
+        }
     }
 
     /// The layout the model follows.
