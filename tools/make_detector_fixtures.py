@@ -13,6 +13,10 @@ Needs only `onnx` and `numpy` (`pip install onnx numpy`). Writes, under nodes/te
 - `detector_bad_logits.onnx`: the dense layout with 2 logit channels instead of 3 (must be refused).
 - `detector_fixed_64x48.onnx`: the dense model with its input fixed to [1, 3, 48, 64] (refused at any
   other `input_size`).
+- `detector_rgbd.onnx`: the dense layout under the RGB-D contract (inputs `depth` then `image`, the
+  order reversed on purpose): `logits` from the depth plane only — background 0, left = -4 x depth,
+  right -100 — so every pixel nearer than the input's median depth is a left hand;
+  `correspondence` is the image.
 
 Run from the repository root: `python3 tools/make_detector_fixtures.py`. Deterministic (seed 7).
 """
@@ -61,6 +65,24 @@ def dense(name, classes, h="H", w="W"):
         initializer=i1 + i2,
     )
     save(graph, name)
+
+
+def rgbd():
+    both = helper.make_node("Concat", ["image", "depth"], ["rgbd"], axis=1)
+    n1, i1 = conv1x1("logits", "rgbd", "logits",
+                     np.array([[0, 0, 0, 0.0], [0, 0, 0, -4.0], [0, 0, 0, 0.0]]), np.array([0, 0, -100.0]))
+    n2, i2 = conv1x1("corr", "image", "correspondence", np.eye(3), np.zeros(3))
+    graph = helper.make_graph(
+        [both, n1, n2],
+        "rgbd",
+        [helper.make_tensor_value_info("depth", TensorProto.FLOAT, [1, 1, "H", "W"]), image_input()],
+        [
+            helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 3, "H", "W"]),
+            helper.make_tensor_value_info("correspondence", TensorProto.FLOAT, [1, 3, "H", "W"]),
+        ],
+        initializer=i1 + i2,
+    )
+    save(graph, "detector_rgbd.onnx")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -183,5 +205,6 @@ if __name__ == "__main__":
     dense("detector_dense.onnx", 3)
     dense("detector_bad_logits.onnx", 2)
     dense("detector_fixed_64x48.onnx", 3, 48, 64)
+    rgbd()
     yolact()
     print("wrote fixtures to", os.path.normpath(OUT))

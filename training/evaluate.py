@@ -13,9 +13,12 @@ Ground truth is resampled to the network input with nearest neighbour. Figures (
     hands (target ≥ 0.85); also the foreground IoU (any hand vs any hand), pooled over pixels;
   * side accuracy: a hand counts correct when the majority of the hand labels predicted inside its
     mask is its side (target ≥ 95 %);
-  * F error: mean |F − F_gt| per channel over ground-truth hand pixels (target ≤ 0.05).
-Segment-label accuracy d(F) needs the mesh's correspondence colouring and is checked on the Rust
-side, not here.
+  * F error: mean |F − F_gt| per channel over ground-truth hand pixels (target ≤ 0.05);
+  * d(F) correct: the share of ground-truth hand pixels whose predicted F falls in the same segment
+    bin as F_gt (the segment labels d() of the correspondence space, read from the manifest's
+    ``label_bins``; pixels predicted as background count as wrong). Omitted for exports without
+    the bins.
+Models with a ``depth`` input (the RGB-D contract) get ``dataset.depth_plane`` of the crop.
 
 Example:
   python evaluate.py --onnx /tmp/sharpy-run/detector_dense.onnx --data /tmp/sharpy-eval
@@ -25,10 +28,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 
 import numpy as np
 import onnxruntime as ort
-from dataset import load_export, resample
+from dataset import depth_plane, load_export, resample
 
 
 def crop_for(fr, mode: str, pad: float, aspect: float, shape):
@@ -51,22 +55,40 @@ def crop_for(fr, mode: str, pad: float, aspect: float, shape):
     return x0, y0, x0 + cw, y0 + ch
 
 
-def sample(fr, box, width, height):
-    """Network input (1,3,H,W), resampled exactly like the node, and nearest-resampled truth."""
-    img, mask, corr = resample(fr, box, width, height)
-    x = img.transpose(2, 0, 1)[None]
-    return np.ascontiguousarray(x), mask, corr
+def label_bins(folder: str):
+    """The segment bins of d() per side from an export's manifest, or None when it has none.
+
+    Returns {mask value (1 left, 2 right): (hue_bounds, sat_bounds per finger)}.
+    """
+    with open(os.path.join(folder, "manifest.json")) as f:
+        bins = json.load(f).get("label_bins")
+    if not bins:
+        return None
+    return {mask_value: (np.asarray(bins[side]["hue_bounds"]),
+                         [np.asarray(s) for s in bins[side]["sat_bounds"]])
+            for mask_value, side in ((1, "left"), (2, "right"))}
 
 
-def evaluate(sess, frames, mode: str, pad: float):
-    """Returns the figures for one mode."""
-    _, _, height, width = sess.get_inputs()[0].shape
+def segment_of(f: np.ndarray, hue_bounds: np.ndarray, sat_bounds) -> np.ndarray:
+    """d() of correspondence values f [N,3]: finger · 16 + segment (the Rust `label_of` bins)."""
+    finger = (f[:, :1] >= hue_bounds[None]).sum(1)
+    segment = np.zeros(len(f), np.int64)
+    for k, sb in enumerate(sat_bounds):
+        on = finger == k
+        segment[on] = (f[on, 1:2] >= sb[None]).sum(1)
+    return finger * 16 + segment
+
+
+def evaluate(predict, frames, mode: str, pad: float, width: int, height: int, rgbd: bool, bins=None):
+    """Returns the figures for one mode; ``predict(image, depth)`` gives (logits, F) as numpy."""
     ious, sides, fg_inter, fg_union = [], [], 0, 0
-    f_abs, f_n = np.zeros(3), 0
+    f_abs, f_n, label_ok = np.zeros(3), 0, 0
     for fr in frames:
         box = crop_for(fr, mode, pad, width / height, fr["mask"].shape)
-        x, mask, corr = sample(fr, box, width, height)
-        logits, pc = sess.run(["logits", "correspondence"], {"image": x})
+        img, mask, corr, depth = resample(fr, box, width, height)
+        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
+        d = depth_plane(depth)[None, None] if rgbd else None
+        logits, pc = predict(x, d)
         pred = logits[0].argmax(0)
         fg_inter += int(((pred > 0) & (mask > 0)).sum())
         fg_union += int(((pred > 0) | (mask > 0)).sum())
@@ -81,16 +103,27 @@ def evaluate(sess, frames, mode: str, pad: float):
             sides.append((nl > nr) == (side == 1) and nl != nr)
         hand = mask > 0
         if hand.any():
-            f_abs += np.abs(pc[0].transpose(1, 2, 0)[hand] - corr[hand]).sum(0)
+            pf = pc[0].transpose(1, 2, 0)
+            f_abs += np.abs(pf[hand] - corr[hand]).sum(0)
             f_n += int(hand.sum())
-    return {
+            if bins:
+                for side in (1, 2):
+                    on = mask == side
+                    if on.any():
+                        hb, sb = bins[side]
+                        same = segment_of(pf[on], hb, sb) == segment_of(corr[on], hb, sb)
+                        label_ok += int((same & (pred[on] > 0)).sum())
+    r = {
         "mode": mode,
         "hands": len(ious),
-        "mask_iou": float(np.mean(ious)) if ious else None,
-        "foreground_iou": fg_inter / max(fg_union, 1),
-        "side_accuracy": float(np.mean(sides)) if sides else None,
+        "mask_iou": round(float(np.mean(ious)), 4) if ious else None,
+        "foreground_iou": round(fg_inter / max(fg_union, 1), 4),
+        "side_accuracy": round(float(np.mean(sides)), 4) if sides else None,
         "f_error_per_channel": (f_abs / max(f_n, 1)).round(4).tolist(),
     }
+    if bins:
+        r["label_accuracy"] = round(label_ok / max(f_n, 1), 4)
+    return r
 
 
 def main():
@@ -103,7 +136,17 @@ def main():
     args = p.parse_args()
     frames = load_export(args.data)
     sess = ort.InferenceSession(args.onnx, providers=["CPUExecutionProvider"])
-    results = [evaluate(sess, frames, m, args.roi_pad) for m in ("full", "roi")]
+    inputs = sess.get_inputs()
+    _, _, height, width = inputs[0].shape
+    rgbd = any(i.name == "depth" for i in inputs)
+
+    def predict(x, d):
+        feed = {"image": x, **({"depth": d} if rgbd else {})}
+        return sess.run(["logits", "correspondence"], feed)
+
+    bins = label_bins(args.data)
+    results = [evaluate(predict, frames, m, args.roi_pad, width, height, rgbd, bins)
+               for m in ("full", "roi")]
     for r in results:
         r["meets_targets"] = bool(
             r["mask_iou"] is not None and r["mask_iou"] >= 0.85

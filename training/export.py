@@ -1,11 +1,13 @@
 """Exports a trained checkpoint to ONNX in sharpy's `dense` layout.
 
-Opset 13, fixed input shape [1,3,H,W], input ``image``, outputs ``logits`` and ``correspondence``
-(no dynamic axes: tract optimises a fixed shape ~3× faster). The model is put in eval mode so
-BatchNorm uses its running statistics; the file is checked with ``onnx.checker``.
+Opset 13, fixed input shape [1,3,H,W], input ``image`` (and ``depth`` [1,1,H,W] for the RGB-D
+variant), outputs ``logits`` and ``correspondence`` (no dynamic axes: tract optimises a fixed shape
+~3× faster). The exported weights are the moving average (``--weights ema``, the default) or the
+raw ones. The model is put in eval mode so BatchNorm uses its running statistics; the file is
+checked with ``onnx.checker``.
 
 Example:
-  python export.py --checkpoint /tmp/sharpy-run/last.pt --out /tmp/sharpy-run/detector_dense.onnx
+  python export.py --checkpoint state/rgbd/last.pt --out /tmp/detector_rgbd.onnx
 """
 
 from __future__ import annotations
@@ -18,12 +20,12 @@ import torch
 from model import DenseNet
 
 
-def load_model(checkpoint: str) -> DenseNet:
+def load_model(checkpoint: str, weights: str = "ema") -> DenseNet:
     """Builds the model from a checkpoint's arguments and loads its weights (eval mode)."""
     ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
     a = ck["args"]
-    model = DenseNet(a["width"], a["height"])
-    model.load_state_dict(ck["model"])
+    model = DenseNet(a["width"], a["height"], rgbd=a.get("input") == "rgbd")
+    model.load_state_dict(ck[weights] if weights in ck else ck["model"])
     return model.eval()
 
 
@@ -44,8 +46,12 @@ def name_output_nodes(m: onnx.ModelProto) -> None:
 
 def export(model: DenseNet, out: str) -> None:
     """Writes the ONNX file and checks it."""
-    dummy = torch.zeros(1, 3, model.height, model.width)
-    torch.onnx.export(model, (dummy,), out, input_names=["image"],
+    dummy = (torch.zeros(1, 3, model.height, model.width),)
+    names = ["image"]
+    if model.rgbd:
+        dummy += (torch.zeros(1, 1, model.height, model.width),)
+        names.append("depth")
+    torch.onnx.export(model, dummy, out, input_names=names,
                       output_names=["logits", "correspondence"], opset_version=13,
                       do_constant_folding=True, dynamo=False)
     m = onnx.load(out)
@@ -61,8 +67,10 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--out", required=True)
+    p.add_argument("--weights", choices=("ema", "model"), default="ema",
+                   help="the weights' moving average (ema) or the last raw weights (model)")
     args = p.parse_args()
-    export(load_model(args.checkpoint), args.out)
+    export(load_model(args.checkpoint, args.weights), args.out)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """A small encoder–decoder for sharpy's `dense` detector layout, sized for tract on 2 CPU cores.
 
 Contract (see training/README.md): input ``image`` [1,3,H,W] RGB in [0,1] (no mean/std
-normalisation); outputs ``logits`` [1,3,H,W] (background / left / right, before softmax) and
+normalisation) and, for the RGB-D variant, ``depth`` [1,1,H,W] (``dataset.depth_plane``); outputs ``logits`` [1,3,H,W] (background / left / right, before softmax) and
 ``correspondence`` [1,3,H,W] in [0,1] (sigmoid).
 
 Design for tract (see /work/shared/DESIGN.md) and for training on CPU:
@@ -38,14 +38,16 @@ class DenseNet(nn.Module):
     """Encoder (1/2 … 1/16) + global context + FPN decoder back to 1/2, heads resized to the input.
 
     ``width`` and ``height`` are the export size (the network itself is fully convolutional, so it
-    also trains on other crop sizes); ``channels`` are the encoder widths at 1/2 … 1/16.
+    also trains on other crop sizes); ``channels`` are the encoder widths at 1/2 … 1/16; ``rgbd``
+    adds the depth plane as a fourth input channel (concatenated before the first convolution).
     """
 
-    def __init__(self, width: int = 160, height: int = 120, channels=(16, 32, 64, 128)):
+    def __init__(self, width: int = 160, height: int = 120, channels=(16, 32, 64, 128),
+                 rgbd: bool = False):
         super().__init__()
-        self.width, self.height = width, height
+        self.width, self.height, self.rgbd = width, height, rgbd
         c1, c2, c3, c4 = channels
-        self.enc1 = nn.Sequential(conv_bn(3, c1, 2), conv_bn(c1, c1))
+        self.enc1 = nn.Sequential(conv_bn(4 if rgbd else 3, c1, 2), conv_bn(c1, c1))
         self.enc2 = nn.Sequential(conv_bn(c1, c2, 2), conv_bn(c2, c2))
         self.enc3 = nn.Sequential(conv_bn(c2, c3, 2), conv_bn(c3, c3))
         self.enc4 = nn.Sequential(conv_bn(c3, c4, 2), conv_bn(c4, c4), conv_bn(c4, c4))
@@ -64,9 +66,10 @@ class DenseNet(nn.Module):
         """Bilinear resize to ``like``'s spatial size (exported as ONNX Resize, half-pixel)."""
         return F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
 
-    def forward(self, image: torch.Tensor):
-        """Returns (logits [N,3,H,W], correspondence [N,3,H,W] in [0,1])."""
-        e1 = self.enc1(image)
+    def forward(self, image: torch.Tensor, depth: torch.Tensor | None = None):
+        """Returns (logits [N,3,H,W], correspondence [N,3,H,W] in [0,1]); ``depth`` [N,1,H,W] is
+        required by (and only used by) the RGB-D variant."""
+        e1 = self.enc1(torch.cat([image, depth], 1) if self.rgbd else image)
         e2 = self.enc2(e1)
         e3 = self.enc3(e2)
         e4 = self.enc4(e3)

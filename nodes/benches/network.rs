@@ -7,7 +7,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sharpy_nodes::detect::network::NetworkDetector;
-use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
 use std::hint::black_box;
 
@@ -19,6 +19,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
 };
 
 fn detector() -> Option<NetworkDetector> {
@@ -58,11 +59,14 @@ fn bench(c: &mut Criterion) {
     for det in [&det1, &det2] {
         let threads = det.threads();
         c.bench_function(&format!("network 640x480 full frame, {threads} threads"), |b| {
-            b.iter(|| det.detect(black_box(&frame.color), None).expect("detect"))
+            b.iter(|| {
+                det.detect(black_box(&frame.color), &frame.depth, None)
+                    .expect("detect")
+            })
         });
         c.bench_function(&format!("network 640x480 ROI crop, {threads} threads"), |b| {
             b.iter(|| {
-                det.detect(black_box(&frame.color), Some(&previous))
+                det.detect(black_box(&frame.color), &frame.depth, Some(&previous))
                     .expect("detect")
             })
         });

@@ -9,7 +9,8 @@ use crate::sink::overlay::write_rgb8;
 use crate::source::synthetic::{Generator, Hands, Sequence, SynthConfig, SynthError};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
-use sharpy_hand::Side;
+use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::{CorrespondenceSpace, Side};
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 
@@ -85,8 +86,41 @@ pub struct Manifest {
     pub correspondence_scale: u32,
     /// Depth PNG unit.
     pub depth_unit: &'static str,
+    /// The bins of the segment labels d() of the built-in hand's correspondence space, per side,
+    /// so that a trainer can score d(F) without the mesh.
+    pub label_bins: PerSideBins,
     /// One entry per frame.
     pub frames: Vec<FrameEntry>,
+}
+
+/// [`LabelBins`] of the left and the right hand.
+#[derive(Clone, Debug, Serialize)]
+pub struct PerSideBins {
+    /// Left hand.
+    pub left: LabelBins,
+    /// Right hand.
+    pub right: LabelBins,
+}
+
+/// The bins of d() (`CorrespondenceSpace::label_of`): finger = the number of `hue_bounds` ≤ F's
+/// hue, segment = the number of that finger's `sat_bounds` ≤ F's saturation.
+#[derive(Clone, Debug, Serialize)]
+pub struct LabelBins {
+    /// Hue boundaries between neighbouring fingers (increasing).
+    pub hue_bounds: Vec<f64>,
+    /// Per finger: saturation boundaries palm|1, 1|2, 2|3.
+    pub sat_bounds: Vec<[f64; 3]>,
+}
+
+impl LabelBins {
+    fn of(side: Side) -> Result<Self, ExportError> {
+        let space = CorrespondenceSpace::new(&builtin_hand(side))
+            .map_err(|e| ExportError::Write(format!("correspondence space of the built-in hand: {e}")))?;
+        Ok(LabelBins {
+            hue_bounds: space.hue_bounds.to_vec(),
+            sat_bounds: space.sat_bounds.to_vec(),
+        })
+    }
 }
 
 /// One frame of the manifest.
@@ -184,6 +218,10 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",
+        label_bins: PerSideBins {
+            left: LabelBins::of(Side::Left)?,
+            right: LabelBins::of(Side::Right)?,
+        },
         frames,
     };
     let path = opts.out.join("manifest.json");

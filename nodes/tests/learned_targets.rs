@@ -14,7 +14,7 @@ use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, Side};
 use sharpy_messages::{DetectedHand, Frame};
 use sharpy_nodes::detect::network::NetworkDetector;
-use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
 use std::sync::OnceLock;
 
@@ -35,6 +35,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
 };
 
 /// The figures of one mode, pooled over the rendered frames.
@@ -161,10 +162,12 @@ fn figures() -> &'static (Figures, Figures) {
         let (mut full, mut roi) = (Figures::default(), Figures::default());
         for i in 0..FRAMES {
             let frame = generator.frame(i).expect("frame");
-            let (hands, _) = det.detect(&frame.color, None).expect("detect");
+            let (hands, _) = det.detect(&frame.color, &frame.depth, None).expect("detect");
             score_frame(&frame, &hands, &spaces, &mut full);
             let previous = truth_hands(&frame, frame.index);
-            let (hands, _) = det.detect(&frame.color, Some(&previous)).expect("detect");
+            let (hands, _) = det
+                .detect(&frame.color, &frame.depth, Some(&previous))
+                .expect("detect");
             score_frame(&frame, &hands, &spaces, &mut roi);
         }
         for (name, f) in [("full frame", &full), ("tracking crop", &roi)] {

@@ -1,8 +1,8 @@
 //! The tract side of `training/check_onnx.py --tract-bin`: runs an ONNX detector through the
 //! `network` node's own loader ([`NetworkModel`]) on a `.npy` input and writes its outputs as `.npy`.
 //!
-//! Not a test of its own (ignored; it needs files): `training/tract_run.sh MODEL INPUT OUT_DIR`
-//! sets `SHARPY_TRACT_DUMP="MODEL;INPUT;OUT_DIR"` and runs it with `--ignored`, and check_onnx.py
+//! Not a test of its own (ignored; it needs files): `training/tract_run.sh MODEL INPUT OUT_DIR [DEPTH]`
+//! sets `SHARPY_TRACT_DUMP="MODEL;INPUT;OUT_DIR[;DEPTH]"` and runs it with `--ignored`, and check_onnx.py
 //! compares `logits.npy` and `correspondence.npy` with onnxruntime's (≤ 1e-4).
 
 use sharpy_nodes::detect::network::model::{NetworkModel, RawOutputs};
@@ -78,18 +78,29 @@ fn write_npy(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), String>
 #[test]
 #[ignore = "a tool for training/check_onnx.py (training/tract_run.sh): needs SHARPY_TRACT_DUMP"]
 fn dump_outputs() {
-    let spec = std::env::var("SHARPY_TRACT_DUMP").expect("SHARPY_TRACT_DUMP=\"MODEL;INPUT.npy;OUT_DIR\"");
+    let spec = std::env::var("SHARPY_TRACT_DUMP")
+        .expect("SHARPY_TRACT_DUMP=\"MODEL;INPUT.npy;OUT_DIR[;DEPTH.npy]\"");
     let parts: Vec<&str> = spec.split(';').collect();
-    let [model, input, out] = parts[..] else {
-        panic!("SHARPY_TRACT_DUMP={spec:?}: expected \"MODEL;INPUT.npy;OUT_DIR\"");
+    let (model, input, out, depth) = match parts[..] {
+        [m, i, o] => (m, i, o, None),
+        [m, i, o, d] => (m, i, o, Some(d)),
+        _ => panic!("SHARPY_TRACT_DUMP={spec:?}: expected \"MODEL;INPUT.npy;OUT_DIR[;DEPTH.npy]\""),
     };
     let (shape, image) = read_npy(Path::new(input)).unwrap_or_else(|e| panic!("{e}"));
     let [1, 3, height, width] = shape[..] else {
         panic!("{input}: shape {shape:?}; expected [1, 3, H, W]");
     };
     let net = NetworkModel::load(Path::new(model), width, height).unwrap_or_else(|e| panic!("{e}"));
+    let plane = depth.map(|d| {
+        let (shape, plane) = read_npy(Path::new(d)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(shape, [1, 1, height, width], "{d}: shape");
+        plane
+    });
     let out = Path::new(out);
-    match net.run(&image).unwrap_or_else(|e| panic!("{model}: {e}")) {
+    match net
+        .run(&image, plane.as_deref())
+        .unwrap_or_else(|e| panic!("{model}: {e}"))
+    {
         RawOutputs::Dense {
             logits,
             correspondence,

@@ -4,7 +4,9 @@
 
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
-use sharpy_nodes::detect::network::decode::{DecodeConfig, decode_yolact, iou};
+use sharpy_nodes::detect::network::decode::{
+    DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, Instance, Planes, decode_dense, decode_yolact, iou,
+};
 use sharpy_nodes::detect::network::model::{Layout, NetworkModel, RawOutputs};
 use sharpy_nodes::detect::network::{NetworkDetector, crop_resize};
 use std::path::{Path, PathBuf};
@@ -31,16 +33,15 @@ fn yolact_decoding_matches_the_numpy_reference() {
         score_threshold: f(&exp["score_threshold"]),
         nms_iou: f(&exp["nms_iou"]),
         max_hands: exp["max_hands"].as_u64().expect("max_hands") as usize,
+        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
     };
     let model = NetworkModel::load(&fixture("detector_yolact.onnx"), 64, 48).expect("load");
     assert_eq!(model.layout(), Layout::Yolact);
     let out = model
-        .run(&crop_resize(
-            &Image::new(64, 48, [10, 20, 30]),
-            &full(64, 48),
-            64,
-            48,
-        ))
+        .run(
+            &crop_resize(&Image::new(64, 48, [10, 20, 30]), &full(64, 48), 64, 48),
+            None,
+        )
         .expect("run");
     let RawOutputs::Yolact { raw, correspondence } = out else {
         panic!("layout")
@@ -124,10 +125,11 @@ fn yolact_detections_map_to_the_frame() {
         score_threshold: 0.5,
         nms_iou: 0.5,
         max_hands: 2,
+        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
     };
     let det = NetworkDetector::load(&fixture("detector_yolact.onnx"), 64, 48, cfg, 150).expect("load");
     let (hands, _) = det
-        .detect(&Image::new(640, 480, [0, 0, 0]), None)
+        .detect(&Image::new(640, 480, [0, 0, 0]), &Image::new(0, 0, 0), None)
         .expect("detect");
     assert_eq!(hands.len(), 2);
     let left = exp["detections"]
@@ -152,4 +154,99 @@ fn yolact_detections_map_to_the_frame() {
         }
     }
     assert!(h.mask.data().contains(&255));
+}
+
+/// Dense logits over a `w × h` grid: 0 = background, 1 = left, 2 = right at each cell, as
+/// one-hot logits (4 for the class, 0 for the others).
+fn dense_logits(w: usize, h: usize, class_at: impl Fn(usize, usize) -> u8) -> Planes {
+    let mut data = vec![0f32; 3 * w * h];
+    for y in 0..h {
+        for x in 0..w {
+            data[(class_at(x, y) as usize * h + y) * w + x] = 4.0;
+        }
+    }
+    Planes {
+        channels: 3,
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+fn inside(x: usize, y: usize, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> bool {
+    (x0..x1).contains(&x) && (y0..y1).contains(&y)
+}
+
+fn sides(found: &[Instance]) -> Vec<Side> {
+    found.iter().map(|i| i.side).collect()
+}
+
+const DENSE: DecodeConfig = DecodeConfig {
+    score_threshold: 0.5,
+    nms_iou: 0.5,
+    max_hands: 2,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+};
+
+#[test]
+fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
+    let right = (40, 10, 70, 50); // 1200 cells
+    // A stray left patch far from the right hand, 6 % of its size: no second hand.
+    let stray = dense_logits(80, 60, |x, y| {
+        if inside(x, y, right) {
+            2
+        } else if inside(x, y, (5, 5, 17, 11)) {
+            1
+        } else {
+            0
+        }
+    });
+    assert_eq!(sides(&decode_dense(&stray, &DENSE)), [Side::Right]);
+    let keep_all = DecodeConfig {
+        min_relative_size: 0.0,
+        ..DENSE
+    };
+    assert_eq!(sides(&decode_dense(&stray, &keep_all)), [Side::Left, Side::Right]);
+    // A confused patch inside the right hand (its side flipped), 43 % of the rest of the hand and
+    // surrounded by it: no second hand either.
+    let embedded = dense_logits(80, 60, |x, y| {
+        if inside(x, y, (45, 20, 63, 40)) {
+            1
+        } else if inside(x, y, right) {
+            2
+        } else {
+            0
+        }
+    });
+    let found = decode_dense(&embedded, &keep_all);
+    assert_eq!(
+        sides(&found),
+        [Side::Right],
+        "{:?}",
+        found.iter().map(|i| i.bbox).collect::<Vec<_>>()
+    );
+    // Two hands side by side that touch along one edge, the left one 60 % of the right's size:
+    // both are real.
+    let touching = dense_logits(80, 60, |x, y| {
+        if inside(x, y, right) {
+            2
+        } else if inside(x, y, (16, 14, 40, 44)) {
+            1
+        } else {
+            0
+        }
+    });
+    assert_eq!(sides(&decode_dense(&touching, &DENSE)), [Side::Left, Side::Right]);
+    // A smaller hand held over the other's edge (29 % of its size, 39 % of its border on it).
+    let occluded = dense_logits(80, 60, |x, y| {
+        if inside(x, y, (26, 22, 46, 38)) {
+            1
+        } else if inside(x, y, right) {
+            2
+        } else {
+            0
+        }
+    });
+    let found = decode_dense(&occluded, &DENSE);
+    assert_eq!(sides(&found), [Side::Left, Side::Right]);
 }

@@ -5,9 +5,10 @@
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
 use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
-use sharpy_nodes::detect::network::decode::DecodeConfig;
+use sharpy_nodes::detect::network::decode::Roi;
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
-use sharpy_nodes::detect::network::{NetworkDetector, network_kind, roi_for};
+use sharpy_nodes::detect::network::{NetworkDetector, depth_plane, network_kind, roi_for};
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,6 +24,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
 };
 
 /// A grey 320×240 image with filled axis-aligned rectangles of pure colours.
@@ -33,6 +35,11 @@ fn painted(rects: &[(BBox, [u8; 3])]) -> Image<[u8; 3]> {
             .find(|(b, _)| b.contains(x, y))
             .map_or([50, 50, 50], |r| r.1)
     })
+}
+
+/// No depth: the RGB fixtures ignore it.
+fn no_depth() -> Image<u16> {
+    Image::new(0, 0, 0)
 }
 
 fn close(a: BBox, b: BBox, tol: u32) -> bool {
@@ -57,6 +64,67 @@ fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
 }
 
 #[test]
+fn rgbd_model_reads_the_depth_plane() {
+    let det = NetworkDetector::load(&fixture("detector_rgbd.onnx"), 160, 120, CFG, 150).expect("load");
+    assert!(det.takes_depth());
+    // A flat grey scene at 1 m with a box 20 cm in front of it: the fixture calls everything nearer
+    // than the median depth a left hand; colour carries nothing.
+    let near = BBox {
+        x0: 100,
+        y0: 80,
+        x1: 180,
+        y1: 160,
+    };
+    let depth = Image::from_fn(320, 240, |x, y| if near.contains(x, y) { 800u16 } else { 1000 });
+    let (hands, _) = det.detect(&painted(&[]), &depth, None).expect("detect");
+    assert_eq!(hands.len(), 1, "{hands:?}");
+    assert_eq!(hands[0].side, Side::Left);
+    assert!(close(hands[0].bbox, near, 2), "{:?} vs {near:?}", hands[0].bbox);
+    assert!(mask_iou(&hands[0], near) > 0.9);
+    // Without depth registered to colour the RGB-D model cannot run: a clear error, not a guess.
+    let err = det
+        .detect(&painted(&[]), &no_depth(), None)
+        .expect_err("no depth");
+    assert!(
+        err.contains("registered to colour") && err.contains("0x0"),
+        "{err}"
+    );
+}
+
+#[test]
+fn depth_plane_is_relative_to_the_median_and_clipped() {
+    // 4x2 frame (mm): one pixel unmeasured; the 7 measured values sorted are
+    // 500 900 1000 1000 1000 1100 3000, so the upper median (element 3) is 1000 mm.
+    let mm = [[1000u16, 1000, 900, 0], [500, 1100, 3000, 1000]];
+    let depth = Image::from_fn(4, 2, |x, y| mm[y as usize][x as usize]);
+    let full = Roi {
+        x0: 0.0,
+        y0: 0.0,
+        width: 4.0,
+        height: 2.0,
+    };
+    let plane = depth_plane(&depth, &full, 4, 2);
+    let want = [0.0, 0.0, -0.4, 0.0, -2.0, 0.4, 4.0, 0.0];
+    for (k, (p, w)) in plane.iter().zip(want).enumerate() {
+        assert!((p - w).abs() < 1e-5, "cell {k}: {p} vs {w}");
+    }
+    // Half the resolution: nearest samples at the floor of each cell centre (x = 1, 3; y = 1).
+    let half = depth_plane(&depth, &full, 2, 1);
+    assert_eq!(half.len(), 2);
+    // Samples 1100 and 1000 mm; median (element 1 of 2) 1100.
+    assert!(
+        (half[0] - 0.0).abs() < 1e-5 && (half[1] + 0.4).abs() < 1e-5,
+        "{half:?}"
+    );
+    // No measurement at all: zeros.
+    assert!(
+        depth_plane(&Image::new(4, 2, 0), &full, 4, 2)
+            .iter()
+            .all(|&v| v == 0.0)
+    );
+}
+
+#[test]
 fn dense_model_finds_the_painted_hands() {
     let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, 150).expect("load");
     let left = BBox {
@@ -72,7 +140,7 @@ fn dense_model_finds_the_painted_hands() {
         y1: 90,
     };
     let img = painted(&[(left, [255, 0, 0]), (right, [0, 255, 0])]);
-    let (hands, roi) = det.detect(&img, None).expect("detect");
+    let (hands, roi) = det.detect(&img, &no_depth(), None).expect("detect");
     assert_eq!(
         (roi.width, roi.height),
         (320.0, 240.0),
@@ -94,7 +162,7 @@ fn dense_model_finds_the_painted_hands() {
         (hands[0].bbox.width(), hands[0].bbox.height())
     );
     // No hand: nothing.
-    let (none, _) = det.detect(&painted(&[]), None).expect("detect");
+    let (none, _) = det.detect(&painted(&[]), &no_depth(), None).expect("detect");
     assert!(none.is_empty());
 }
 
@@ -123,7 +191,7 @@ fn roi_crop_maps_boxes_back_to_the_frame() {
             correspondence: Image::new(50, 60, [0.0; 3]),
         }],
     };
-    let (hands, roi) = det.detect(&img, Some(&prev)).expect("detect");
+    let (hands, roi) = det.detect(&img, &no_depth(), Some(&prev)).expect("detect");
     // Union ± 20 px: 175..265 × 125..225 (90×100), widened to 4:3 → 134×100 around the centre.
     assert_eq!((roi.width, roi.height), (134.0, 100.0), "{roi:?}");
     assert_eq!((roi.x0, roi.y0), (153.0, 125.0), "{roi:?}");
@@ -132,7 +200,7 @@ fn roi_crop_maps_boxes_back_to_the_frame() {
     assert!(close(hands[0].bbox, hand, 3), "{:?} vs {hand:?}", hands[0].bbox);
     assert!(mask_iou(&hands[0], hand) > 0.85);
     // The same hand at full frame on 64×48 is coarser (5 px per network pixel) but still mapped back.
-    let (full, _) = det.detect(&img, None).expect("detect");
+    let (full, _) = det.detect(&img, &no_depth(), None).expect("detect");
     assert!(close(full[0].bbox, hand, 5), "{:?}", full[0].bbox);
     // Crops near the border stay inside the frame.
     let edge = Hands {
@@ -288,10 +356,14 @@ fn inference_is_bit_identical_on_any_thread_count() {
         .collect();
     let one = load();
     assert_eq!(one.threads(), 1);
-    let reference = one.run(&image).expect("run");
+    let reference = one.run(&image, None).expect("run");
     for threads in [2, 3] {
         let model = load().with_threads(threads).expect("threads");
         assert_eq!(model.threads(), threads);
-        assert_eq!(model.run(&image).expect("run"), reference, "{threads} threads");
+        assert_eq!(
+            model.run(&image, None).expect("run"),
+            reference,
+            "{threads} threads"
+        );
     }
 }

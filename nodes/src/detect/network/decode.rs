@@ -68,7 +68,19 @@ pub struct DecodeConfig {
     pub nms_iou: f32,
     /// At most this many hands, the highest scores.
     pub max_hands: usize,
+    /// `dense` layout: a side's hand is dropped when it has fewer pixels than this fraction of the
+    /// other side's hand (a stray or confused patch, not a second hand).
+    pub min_relative_size: f32,
 }
+
+/// Default of [`DecodeConfig::min_relative_size`] (the `network` node's `min_relative_size`).
+pub const DEFAULT_MIN_RELATIVE_SIZE: f32 = 0.15;
+
+/// `dense` layout: a side's component that is smaller than the other side's by this factor…
+const EMBEDDED_MAX_RELATIVE_SIZE: f32 = 0.5;
+/// …and has more than this fraction of its outer border on the other side's component lies inside
+/// that hand: a patch of it whose side the network confused, dropped.
+const EMBEDDED_MIN_SHARED_BORDER: f32 = 0.5;
 
 fn side_of(class: usize) -> Side {
     if class == 1 { Side::Left } else { Side::Right }
@@ -76,7 +88,11 @@ fn side_of(class: usize) -> Side {
 
 /// `dense` layout: argmax over `logits` (3 planes: background, left, right); per side the largest
 /// 4-connected component of pixels whose argmax is that side; score = mean softmax probability of
-/// the side over the component; box = the component's pixel bounds.
+/// the side over the component; box = the component's pixel bounds. When both sides have one, the
+/// smaller is dropped if it has fewer than `min_relative_size` times the other's pixels, or if it
+/// is under half the other's size and more than half of its outer border touches the other (a
+/// patch of one hand labelled with the wrong side: "largest component per side" alone would turn
+/// it into a false second hand).
 pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
     let (w, h) = (logits.width, logits.height);
     let n = w * h;
@@ -98,18 +114,25 @@ pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
     }
     let mut out = Vec::new();
     let mut label = vec![u32::MAX; n];
+    let mut largest: [Option<(u32, Vec<usize>)>; 2] = [None, None];
     for c in 1..3u8 {
-        let mut best: Option<Vec<usize>> = None;
         for start in 0..n {
             if class[start] != c || label[start] != u32::MAX {
                 continue;
             }
             let comp = flood(&class, &mut label, start, w, h, c, start as u32);
-            if best.as_ref().is_none_or(|b| comp.len() > b.len()) {
-                best = Some(comp);
+            let best = &mut largest[c as usize - 1];
+            if best.as_ref().is_none_or(|b| comp.len() > b.1.len()) {
+                *best = Some((start as u32, comp));
             }
         }
-        let Some(comp) = best else { continue };
+    }
+    if let Some(k) = false_second_hand(&largest, &label, w, h, cfg.min_relative_size) {
+        largest[k] = None;
+    }
+    for (k, best) in largest.into_iter().enumerate() {
+        let c = k as u8 + 1;
+        let Some((_, comp)) = best else { continue };
         let score = comp.iter().map(|&i| prob[i][c as usize]).sum::<f32>() / comp.len() as f32;
         if score < cfg.score_threshold {
             continue;
@@ -142,6 +165,47 @@ pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
         });
     }
     finish(out, cfg.max_hands)
+}
+
+/// Which of the two sides' largest components (`(flood id, pixels)`) is a stray or confused patch
+/// rather than a second hand (see [`decode_dense`]), if one is.
+fn false_second_hand(
+    largest: &[Option<(u32, Vec<usize>)>; 2],
+    label: &[u32],
+    w: usize,
+    h: usize,
+    min_relative_size: f32,
+) -> Option<usize> {
+    let [Some(a), Some(b)] = largest else { return None };
+    let (small, (own, comp), (big_id, big)) = if a.1.len() < b.1.len() {
+        (0, a, b)
+    } else {
+        (1, b, a)
+    };
+    let (size, big_size) = (comp.len() as f32, big.len() as f32);
+    if size < min_relative_size * big_size {
+        return Some(small);
+    }
+    if size >= EMBEDDED_MAX_RELATIVE_SIZE * big_size {
+        return None;
+    }
+    let (mut border, mut shared) = (0usize, 0usize);
+    for &i in comp {
+        let (x, y) = (i % w, i / w);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ];
+        for j in neighbours.into_iter().flatten() {
+            if label[j] != *own {
+                border += 1;
+                shared += (label[j] == *big_id) as usize;
+            }
+        }
+    }
+    (shared as f32 > EMBEDDED_MIN_SHARED_BORDER * border as f32).then_some(small)
 }
 
 fn flood(class: &[u8], label: &mut [u32], start: usize, w: usize, h: usize, c: u8, id: u32) -> Vec<usize> {

@@ -3,11 +3,14 @@
 //!
 //! # The model contract
 //!
-//! - **Input**: exactly one tensor, `image`, `[1, 3, H, W]` f32: RGB planes scaled to [0, 1]
-//!   (`value / 255`), **no mean/std normalisation** (a model trained with ImageNet statistics
-//!   must fold them into its first layer). `W×H` is the node's `input_size`; the model may declare
-//!   symbolic or fixed dimensions (fixed ones must equal `input_size`). The shape is fixed before
-//!   tract optimises the model, once, at build time.
+//! - **Inputs**: an RGB model has one tensor, `image`, `[1, 3, H, W]` f32: RGB planes scaled to
+//!   [0, 1] (`value / 255`), **no mean/std normalisation** (a model trained with ImageNet
+//!   statistics must fold them into its first layer). An RGB-D model has a second one, `depth`,
+//!   `[1, 1, H, W]` f32, the [`depth_plane`]: the registered depth of the same crop sampled at the
+//!   nearest pixel, in metres relative to its median, (z − z̃) / 0.25 m clipped to [−4, 4], 0 where
+//!   the sensor measured nothing. The node tells the two apart by the inputs' names. `W×H` is the
+//!   node's `input_size`; the model may declare symbolic or fixed dimensions (fixed ones must equal
+//!   `input_size`). The shapes are fixed before tract optimises the model, once, at build time.
 //! - **Outputs**, layout chosen from the names (every dimension known once the input is fixed,
 //!   all f32, extra outputs ignored):
 //!   - `dense` (when an output is named `logits`): `logits` `[1, 3, Ho, Wo]` — background, left,
@@ -91,6 +94,7 @@ pub fn network_kind() -> NodeKind {
     .param(ParamSpec::float("score_threshold", 0.5, 0.0, 1.0, "", "minimum class probability of a detection"))
     .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
     .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
+    .param(ParamSpec::float("min_relative_size", decode::DEFAULT_MIN_RELATIVE_SIZE as f64, 0.0, 1.0, "", "dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand"))
     .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
     .param(ParamSpec::int("threads", 1, 1, 64, "", "threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only"))
 }
@@ -125,6 +129,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         score_threshold: p.f64("score_threshold")? as f32,
         nms_iou: p.f64("nms_iou")? as f32,
         max_hands: p.usize("max_hands")?,
+        min_relative_size: p.f64("min_relative_size")? as f32,
     };
     let model = match SHIPPED_MODEL {
         Some(bytes) if shipped => NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, width, height),
@@ -206,18 +211,37 @@ impl NetworkDetector {
         )
     }
 
-    /// Detects the hands in `color`, cropping to the ROI of `previous`. Returns the hands (full-frame
-    /// coordinates, left first) and the region that was used.
+    /// Whether the model takes depth (the RGB-D contract).
+    pub fn takes_depth(&self) -> bool {
+        self.model.takes_depth()
+    }
+
+    /// Detects the hands in `color` (with its registered `depth` in mm, which only an RGB-D model
+    /// reads), cropping to the ROI of `previous`. Returns the hands (full-frame coordinates, left
+    /// first) and the region that was used.
     pub fn detect(
         &self,
         color: &Image<[u8; 3]>,
+        depth: &Image<u16>,
         previous: Option<&Hands>,
     ) -> Result<(Vec<DetectedHand>, Roi), String> {
         let (fw, fh) = color.size();
         let roi = self.roi(fw, fh, previous);
         let (iw, ih) = self.model.input_size();
         let input = crop_resize(color, &roi, iw, ih);
-        let out = self.model.run(&input)?;
+        let plane = if self.model.takes_depth() {
+            if depth.size() != color.size() {
+                return Err(format!(
+                    "the RGB-D detector needs depth registered to colour, but depth is {}x{} and colour {fw}x{fh}",
+                    depth.width(),
+                    depth.height()
+                ));
+            }
+            Some(depth_plane(depth, &roi, iw, ih))
+        } else {
+            None
+        };
+        let out = self.model.run(&input, plane.as_deref())?;
         let (instances, corr) = match &out {
             RawOutputs::Dense {
                 logits,
@@ -303,6 +327,50 @@ pub fn crop_resize(color: &Image<[u8; 3]>, roi: &Roi, width: usize, height: usiz
     out
 }
 
+/// Scale of the RGB-D contract's depth plane: one unit is this many metres.
+pub const DEPTH_PLANE_SCALE_M: f32 = 0.25;
+/// The depth plane is clipped to ± this.
+pub const DEPTH_PLANE_CLIP: f32 = 4.0;
+
+/// The RGB-D contract's `depth` input: `depth` (mm, 0 = no measurement) over `roi`, sampled at
+/// the nearest pixel (floor of the cell centre's position, clamped) to `width × height`, as
+/// (z − z̃) / [`DEPTH_PLANE_SCALE_M`] clipped to ±[`DEPTH_PLANE_CLIP`], z in metres, z̃ the upper
+/// median (element n / 2 of the n sorted values) of the measured samples; 0 where nothing was
+/// measured. Relative depth keeps the input independent of how far away the scene is.
+/// training/dataset.py's `depth_plane` is the same function.
+pub fn depth_plane(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -> Vec<f32> {
+    let (fw, fh) = depth.size();
+    let mut out = vec![0f32; width * height];
+    if fw == 0 || fh == 0 {
+        return out;
+    }
+    let (sx, sy) = (roi.width as f64 / width as f64, roi.height as f64 / height as f64);
+    let xs: Vec<u32> = (0..width)
+        .map(|i| (((i as f64 + 0.5) * sx + roi.x0 as f64).floor().max(0.0) as u32).min(fw - 1))
+        .collect();
+    let mut measured = Vec::with_capacity(width * height);
+    for j in 0..height {
+        let y = (((j as f64 + 0.5) * sy + roi.y0 as f64).floor().max(0.0) as u32).min(fh - 1);
+        for (i, &x) in xs.iter().enumerate() {
+            let mm = depth.get(x, y).copied().unwrap_or(0);
+            if mm > 0 {
+                let z = mm as f32 * 0.001;
+                out[j * width + i] = z;
+                measured.push(z);
+            }
+        }
+    }
+    if measured.is_empty() {
+        return out;
+    }
+    let mid = measured.len() / 2;
+    let median = *measured.select_nth_unstable_by(mid, f32::total_cmp).1;
+    for v in out.iter_mut().filter(|v| **v > 0.0) {
+        *v = ((*v - median) / DEPTH_PLANE_SCALE_M).clamp(-DEPTH_PLANE_CLIP, DEPTH_PLANE_CLIP);
+    }
+    out
+}
+
 struct NetworkNode {
     detector: NetworkDetector,
     frames: u64,
@@ -323,7 +391,7 @@ impl Node for NetworkNode {
         let t = Instant::now();
         let (hands, roi) = self
             .detector
-            .detect(&frame.color, previous)
+            .detect(&frame.color, &frame.depth, previous)
             .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
         self.seconds += t.elapsed().as_secs_f64();
         self.frames += 1;

@@ -1,6 +1,7 @@
 //! Loading an ONNX detector with tract and checking it against the contract (see the module docs
-//! of [`super`]): one input `image` [1, 3, H, W] f32, and the outputs of the `dense` or the
-//! `yolact` layout. The input shape is fixed before tract optimises the model, once.
+//! of [`super`]): the input `image` [1, 3, H, W] f32 (RGB) or the inputs `image` and `depth`
+//! [1, 1, H, W] f32 (RGB-D), and the outputs of the `dense` or the `yolact` layout. The input
+//! shapes are fixed before tract optimises the model, once.
 
 use super::decode::{Planes, YolactRaw};
 use std::path::Path;
@@ -44,6 +45,9 @@ pub struct NetworkModel {
     outputs: Vec<(String, usize, Vec<usize>)>,
     width: usize,
     height: usize,
+    /// Where the model takes the depth plane (the RGB-D contract): `depth`'s input index (`image`
+    /// is the other one); `None` for an RGB model.
+    depth_at: Option<usize>,
     /// tract's matrix-multiply executor: one thread, or a private pool.
     executor: Executor,
 }
@@ -79,36 +83,60 @@ impl NetworkModel {
         let mut model = onnx
             .load_buffer(bytes)
             .map_err(|err| format!("{file}: not a loadable ONNX model: {err:#}"))?;
-        let expected_in =
-            format!("[1, 3, {height}, {width}] f32 (RGB in [0, 1], `input_size` {width}x{height})");
+        let expected_image =
+            format!("`image` [1, 3, {height}, {width}] f32 (RGB in [0, 1], `input_size` {width}x{height})");
+        let expected_depth = format!("`depth` [1, 1, {height}, {width}] f32 (the depth plane)");
         let n_in = model.input_count().map_err(e)?;
-        if n_in != 1 {
-            return Err(format!(
-                "{file}: the model has {n_in} inputs; expected exactly one, `image` {expected_in}"
-            ));
+        let names: Vec<String> = (0..n_in)
+            .map(|i| model.input_name(i).map_err(e))
+            .collect::<Result<_, _>>()?;
+        let (image_at, depth_at) = match names.iter().map(String::as_str).collect::<Vec<_>>()[..] {
+            [_] => (0, None),
+            ["image", "depth"] => (0, Some(1)),
+            ["depth", "image"] => (1, Some(0)),
+            _ => {
+                return Err(format!(
+                    "{file}: the model has inputs [{}]; expected {expected_image} (RGB model) or {expected_image} and {expected_depth} (RGB-D model)",
+                    names.join(", ")
+                ));
+            }
+        };
+        let mut fixed = vec![(image_at, 3usize, expected_image)];
+        if let Some(d) = depth_at {
+            fixed.push((d, 1, expected_depth));
         }
-        let in_name = model.input_name(0).map_err(e)?;
-        let fact = model.input_fact(0).map_err(e)?.to_string();
-        let dims: Vec<&str> = fact.split(',').collect();
-        let want = [1usize, 3, height, width];
-        let parts: Vec<&str> = dims.iter().take(dims.len().saturating_sub(1)).copied().collect();
-        let bad_rank = !parts.is_empty() && parts.len() != 4;
-        let bad_dim = parts
+        for (at, channels, expected) in &fixed {
+            let in_name = &names[*at];
+            let fact = model.input_fact(*at).map_err(e)?.to_string();
+            let dims: Vec<&str> = fact.split(',').collect();
+            let want = [1usize, *channels, height, width];
+            let parts: Vec<&str> = dims.iter().take(dims.len().saturating_sub(1)).copied().collect();
+            let bad_rank = !parts.is_empty() && parts.len() != 4;
+            let bad_dim = parts
+                .iter()
+                .zip(want)
+                .any(|(d, w)| d.trim().parse::<usize>().is_ok_and(|v| v != w));
+            let bad_type = dims.last().is_some_and(|t| {
+                let t = t.trim();
+                !t.is_empty()
+                    && t != "f32"
+                    && t != "?"
+                    && !t.chars().next().is_some_and(|c| c.is_ascii_digit())
+            });
+            if bad_rank || bad_dim || bad_type {
+                return Err(format!(
+                    "{file}: input `{in_name}` is {fact}; expected {expected}"
+                ));
+            }
+            model
+                .set_input_fact(*at, format!("1,{channels},{height},{width},f32").as_str())
+                .map_err(|err| format!("{file}: cannot fix input `{in_name}` to {expected}: {err:#}"))?;
+        }
+        let expected_in = fixed
             .iter()
-            .zip(want)
-            .any(|(d, w)| d.trim().parse::<usize>().is_ok_and(|v| v != w));
-        let bad_type = dims.last().is_some_and(|t| {
-            let t = t.trim();
-            !t.is_empty() && t != "f32" && t != "?" && !t.chars().next().is_some_and(|c| c.is_ascii_digit())
-        });
-        if bad_rank || bad_dim || bad_type {
-            return Err(format!(
-                "{file}: input `{in_name}` is {fact}; expected {expected_in}"
-            ));
-        }
-        model
-            .set_input_fact(0, format!("1,3,{height},{width},f32").as_str())
-            .map_err(|err| format!("{file}: cannot fix input `{in_name}` to {expected_in}: {err:#}"))?;
+            .map(|f| f.2.clone())
+            .collect::<Vec<_>>()
+            .join(" and ");
         // Output names come from the ONNX graph (tract may rename nodes when it simplifies).
         let names = (0..model.output_count().map_err(e)?)
             .map(|i| model.output_name(i).map_err(e))
@@ -201,6 +229,7 @@ impl NetworkModel {
             outputs,
             width,
             height,
+            depth_at,
             executor: Executor::SingleThread,
         })
     }
@@ -242,10 +271,21 @@ impl NetworkModel {
         (self.width, self.height)
     }
 
-    /// Runs the model on `image` ([3, H, W] planes, RGB in [0, 1]).
-    pub fn run(&self, image: &[f32]) -> Result<RawOutputs, String> {
-        let input = Tensor::from_slice(&[1, 3, self.height, self.width], image).map_err(e)?;
-        let result = multithread_tract_scope(self.executor.clone(), || self.runnable.run(vec![input]))
+    /// Whether the model takes a depth plane beside the colour (the RGB-D contract).
+    pub fn takes_depth(&self) -> bool {
+        self.depth_at.is_some()
+    }
+
+    /// Runs the model on `image` ([3, H, W] planes, RGB in [0, 1]) and, for an RGB-D model, `depth`
+    /// (one [H, W] plane, [`super::depth_plane`]); an RGB model ignores `depth`.
+    pub fn run(&self, image: &[f32], depth: Option<&[f32]>) -> Result<RawOutputs, String> {
+        let mut inputs = vec![Tensor::from_slice(&[1, 3, self.height, self.width], image).map_err(e)?];
+        if let Some(at) = self.depth_at {
+            let depth = depth.ok_or("internal: the RGB-D model needs the depth plane")?;
+            let plane = Tensor::from_slice(&[1, 1, self.height, self.width], depth).map_err(e)?;
+            inputs.insert(at, plane);
+        }
+        let result = multithread_tract_scope(self.executor.clone(), || self.runnable.run(inputs))
             .map_err(|err| format!("inference failed: {err:#}"))?;
         let take = |k: usize| -> Result<(Vec<usize>, Vec<f32>), String> {
             let (name, idx, dims) = self.outputs.get(k).ok_or("internal: output table")?;
