@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The accuracy benchmark of issue 5: runs the tracking graphs of examples/ (fixed seeds, 300 frames
+# The accuracy benchmark: runs the tracking graphs of examples/ (fixed seeds, 300 frames
 # of the synthetic `tour` at 640×480) and prints each one's metrics table, recomputed from its
 # results file with `sharpy eval` (the same numbers as the run's own table and metrics.json).
 #   tools/accuracy_bench.sh [GRAPH_NAME...]     # default: all track_*.ron; outputs in out/bench/

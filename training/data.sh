@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Makes what training needs and is not committed: the sharpy binary, the Python venv, the rendered
-# training data (seeds 1, 2, 3: 10,000 frames at 320x240) and the held-out set (seed 999, 200
-# frames), each only if missing, and their memory-mappable caches (dataset.py).
+# training data (seeds 1, 2, 3: 10,000 third-person frames; seed 4: 4000 egocentric frames; all
+# at 320x240) and the held-out set (seed 999, 200 frames), each only if missing, and their
+# memory-mappable caches (dataset.py).
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -14,12 +15,13 @@ sharpy="$TARGET/release/sharpy"
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
 "$VENV/bin/pip" install -q -r "$here/requirements.txt"
 
-render() {  # folder seed frames
+render() {  # folder seed frames [view]
   [ -f "$WORK/$1/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
-    --frames "$3" --seed "$2" --width 320 --height 240 --out "$WORK/$1"
+    --view "${4:-third_person}" --frames "$3" --seed "$2" --width 320 --height 240 --out "$WORK/$1"
   (cd "$here" && "$VENV/bin/python" -c "import dataset, sys; dataset.load_export(sys.argv[1])" "$WORK/$1")
 }
 render sharpy-train 1 2000
 render sharpy-train2 2 4000
 render sharpy-train3 3 4000
+render sharpy-train4 4 4000 egocentric
 render sharpy-eval 999 200

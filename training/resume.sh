@@ -20,5 +20,5 @@ NICE="${NICE:-19}"
 py="$VENV/bin/python"
 cd "$here"
 exec nice -n "$NICE" "$py" train.py --input "$variant" --state "state/$variant" \
-  --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" \
+  --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"

@@ -35,6 +35,7 @@ import json
 import os
 import platform
 import random
+import signal
 import time
 
 import numpy as np
@@ -169,10 +170,12 @@ def main():
            "date": time.strftime("%Y-%m-%d %H:%M")})
 
     def save():
-        opt_state = opt.state_dict()
-        for st in opt_state["state"].values():
-            for k in ("exp_avg", "exp_avg_sq"):
-                st[k] = st[k].to("cpu", torch.bfloat16)
+        opt_state = opt.state_dict()  # holds the live tensors: convert copies, not in place
+        low = ("exp_avg", "exp_avg_sq")
+        opt_state = {"param_groups": opt_state["param_groups"],
+                     "state": {i: {k: v.to("cpu", torch.bfloat16) if k in low else v.cpu()
+                                   for k, v in st.items()}
+                               for i, st in opt_state["state"].items()}}
         state = {"model": {k: v.cpu() for k, v in model.state_dict().items()},
                  "ema": {k: v.cpu() for k, v in ema.state.items()}, "opt": opt_state,
                  "step": step, "train_seconds": round(seconds, 1), "args": a,
@@ -201,6 +204,11 @@ def main():
         write({"event": "eval", "step": step, "train_seconds": round(seconds), "weights": "ema",
                "data": args.eval_data, **{k: v for k, v in r.items() if k != "mode"}})
 
+    # Ctrl-C or a kill ends the sitting as the budget does: the state is saved, nothing is lost.
+    interrupted = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda num, _frame: interrupted.append(num))
+
     start = last_save = last_eval = time.time()
     budget = args.minutes * 60
     tick = time.time()
@@ -208,7 +216,8 @@ def main():
     while not done:
         model.train()
         for img, depth, mask, corr in batches(ds, args.batch, rng):
-            if time.time() - start >= budget or (args.max_steps and step >= args.max_steps):
+            if (interrupted or time.time() - start >= budget
+                    or (args.max_steps and step >= args.max_steps)):
                 done = True
                 break
             lr = args.lr * min(1.0, (step + 1) / args.warmup)
@@ -241,9 +250,10 @@ def main():
                 held_out()
                 last_eval = tick = time.time()
     save()
-    held_out()
-    save()
-    write({"event": "stop", "step": step, "train_seconds": round(seconds)})
+    if not interrupted:
+        held_out()
+    write({"event": "stop", "step": step, "train_seconds": round(seconds),
+           **({"signal": interrupted[0]} if interrupted else {})})
 
 
 if __name__ == "__main__":

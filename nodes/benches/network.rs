@@ -1,4 +1,4 @@
-//! The `network` detector node's cost per 640×480 frame (issue 7: under 20 ms with the ROI crop on
+//! The `network` detector node's cost per 640×480 frame (target: under 20 ms with the ROI crop on
 //! 2 cores): crop + resize, tract inference, decoding and the full-frame masks, full frame and ROI.
 //!
 //! Any model of the `dense` layout at 160×120 works: `SHARPY_NETWORK_MODEL=path.onnx cargo bench -p
@@ -19,7 +19,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
 };
 
 fn detector() -> Option<NetworkDetector> {

@@ -6,7 +6,7 @@
 //! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
 
 use crate::sink::overlay::write_rgb8;
-use crate::source::synthetic::{Generator, Hands, Sequence, SynthConfig, SynthError};
+use crate::source::synthetic::{Generator, Hands, Sequence, SynthConfig, SynthError, View};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
@@ -34,6 +34,8 @@ pub struct ExportOptions {
     /// Per frame a fresh random configuration: poses, shapes, one or two (overlapping) hands,
     /// distance, rotation, skin tone, lighting, background, clutter, noise and blur.
     pub randomize: bool,
+    /// The camera's viewpoint of randomized frames.
+    pub view: View,
     /// Sensor noise on depth and colour.
     pub noise: bool,
 }
@@ -49,6 +51,7 @@ impl Default for ExportOptions {
             width: 640,
             height: 480,
             randomize: false,
+            view: View::ThirdPerson,
             noise: true,
         }
     }
@@ -186,6 +189,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         seed: opts.seed,
         noise: opts.noise,
         randomize: opts.randomize,
+        view: opts.view,
         random_shape: opts.randomize,
         ..SynthConfig::default()
     };

@@ -35,7 +35,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
 };
 
 /// The figures of one mode, pooled over the rendered frames.
@@ -188,7 +188,7 @@ fn figures() -> &'static (Figures, Figures) {
 }
 
 #[test]
-#[ignore = "no shipped model: none meets issue 7's targets yet (training/README.md, Results)"]
+#[ignore = "no shipped model: none passes the gates yet (training/README.md, Results)"]
 fn learned_detector_finds_the_hands_and_their_sides() {
     let (full, roi) = figures();
     for (name, f) in [("full frame", full), ("tracking crop", roi)] {
@@ -207,7 +207,7 @@ fn learned_detector_finds_the_hands_and_their_sides() {
 }
 
 #[test]
-#[ignore = "no shipped model: none meets issue 7's targets yet (training/README.md, Results)"]
+#[ignore = "no shipped model: none passes the gates yet (training/README.md, Results)"]
 fn learned_detector_regresses_the_correspondences() {
     let (full, roi) = figures();
     for (name, f) in [("full frame", full), ("tracking crop", roi)] {

@@ -33,7 +33,7 @@ fn yolact_decoding_matches_the_numpy_reference() {
         score_threshold: f(&exp["score_threshold"]),
         nms_iou: f(&exp["nms_iou"]),
         max_hands: exp["max_hands"].as_u64().expect("max_hands") as usize,
-        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
     };
     let model = NetworkModel::load(&fixture("detector_yolact.onnx"), 64, 48).expect("load");
     assert_eq!(model.layout(), Layout::Yolact);
@@ -125,7 +125,7 @@ fn yolact_detections_map_to_the_frame() {
         score_threshold: 0.5,
         nms_iou: 0.5,
         max_hands: 2,
-        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+        min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
     };
     let det = NetworkDetector::load(&fixture("detector_yolact.onnx"), 64, 48, cfg, 150).expect("load");
     let (hands, _) = det
@@ -185,7 +185,7 @@ const DENSE: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
 };
 
 #[test]

@@ -24,7 +24,7 @@ const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
     nms_iou: 0.5,
     max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE,
+    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
 };
 
 /// A grey 320×240 image with filled axis-aligned rectangles of pure colours.

@@ -17,6 +17,7 @@ fn run(dir: &std::path::Path, randomize: bool) -> sharpy_nodes::synth_export::Ma
         height: 120,
         randomize,
         noise: true,
+        ..ExportOptions::default()
     };
     let mut calls = 0;
     let m = export(&opts, &mut |_, _| calls += 1).expect("export");

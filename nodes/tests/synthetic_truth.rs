@@ -2,7 +2,7 @@
 //! depth of hand pixels on the posed mesh, visible fractions under occlusion (ball rotation).
 
 use sharpy_hand::{ManoParams, Skinner};
-use sharpy_nodes::source::synthetic::{Assets, Generator, Hands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Assets, Generator, Hands, Sequence, SynthConfig, View};
 use std::sync::Arc;
 
 fn config(sequence: Sequence, hands: Hands, noise: bool) -> SynthConfig {
@@ -150,5 +150,51 @@ fn ball_rotation_hides_fingers_in_turn() {
     assert!(
         max_per_finger.iter().filter(|&&m| m > 0.25).count() >= 3,
         "{max_per_finger:?}"
+    );
+}
+
+#[test]
+fn egocentric_view_shows_hands_from_behind_entering_from_below() {
+    let cfg = SynthConfig {
+        sequence: Sequence::Random,
+        frames: 40,
+        width: 320,
+        height: 240,
+        seed: 11,
+        randomize: true,
+        view: View::Egocentric,
+        ..SynthConfig::default()
+    };
+    let mut generator = Generator::new(cfg).expect("generator");
+    let intr = *generator.intrinsics();
+    let (mut hands, mut pairs) = (0, 0);
+    for i in 0..40 {
+        let frame = generator.frame(i).expect("frame");
+        let truth = frame.ground_truth.expect("truth").hands;
+        for h in &truth {
+            let (wrist, middle_mcp) = (h.keypoints[0], h.keypoints[9]);
+            // The wrist in the image's lower half, the palm pointing away from the camera.
+            let v = intr.fy * wrist[1] / wrist[2] + intr.cy;
+            assert!(v > intr.cy, "frame {i}: wrist at v = {v:.0} px, above the centre");
+            assert!(
+                middle_mcp[2] > wrist[2],
+                "frame {i}: knuckles nearer than the wrist"
+            );
+            // The forearm leaves towards the camera: the knuckles lie above the wrist in the image.
+            assert!(middle_mcp[1] / middle_mcp[2] < wrist[1] / wrist[2], "frame {i}");
+            hands += 1;
+        }
+        if let [left, right] = &truth[..] {
+            // Seen from the person's own eyes: the left hand on the image's left.
+            assert!(
+                left.keypoints[0][0] < right.keypoints[0][0],
+                "frame {i}: hands crossed"
+            );
+            pairs += 1;
+        }
+    }
+    assert!(
+        hands >= 50 && pairs >= 10,
+        "{hands} hands, {pairs} two-hand frames"
     );
 }

@@ -27,7 +27,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         );
     }
     println!("{}", report.table());
-    // Uncertainty flags vs truth, when the results carry per-segment verdicts (issue 6).
+    // Uncertainty flags vs truth, when the results carry per-segment verdicts.
     let criteria = sharpy_nodes::uncertainty::TruthCriteria::default();
     if let Some(u) = sharpy_nodes::uncertainty::evaluate_file(&args.results, criteria)
         .with_context(|| format!("uncertainty evaluation of {}", args.results.display()))?

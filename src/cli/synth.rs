@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use sharpy_nodes::source::synthetic::{Hands, SEQUENCE_NAMES, Sequence};
+use sharpy_nodes::source::synthetic::{Hands, SEQUENCE_NAMES, Sequence, View};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 use std::path::PathBuf;
 
@@ -42,6 +42,11 @@ pub struct ExportArgs {
     /// rotation, skin tone, lighting, background, clutter, blur (ignores --sequence and --side).
     #[arg(long)]
     pub randomize: bool,
+    /// Camera viewpoint of randomized frames: third_person (facing the person, hands upright at
+    /// any turn) or egocentric (head-mounted, looking down at the backs of the hands, forearms
+    /// entering from the bottom).
+    #[arg(long, default_value = "third_person")]
+    pub view: String,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
@@ -68,6 +73,9 @@ fn run_export(args: ExportArgs) -> Result<()> {
         "both" => Hands::Both,
         other => bail!("--side {other}: expected left, right or both"),
     };
+    let Some(view) = View::parse(&args.view) else {
+        bail!("--view {}: expected third_person or egocentric", args.view);
+    };
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -83,6 +91,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
         width: args.width,
         height: args.height,
         randomize: args.randomize,
+        view,
         noise: !args.no_noise,
     };
     let start = std::time::Instant::now();

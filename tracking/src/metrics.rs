@@ -11,7 +11,9 @@
 //! - shape error = mean vertex distance (mm) between the rest-pose mesh v_template + shapedirs·β with
 //!   the estimated β and with the true β, averaged over matched frames (and its last value);
 //! - failure rate = among a side's estimated frames after its first, the fraction whose status is
-//!   `initialized` or `lost` (re-initialised, or about to be).
+//!   `initialized` or `lost` (re-initialised, or about to be);
+//! - false hands = estimates of a side in frames whose ground truth has no hand of that side (a
+//!   detector's phantom hand), counted per side and as frames with at least one.
 //!
 //! Estimates are matched to ground truth by side (the first estimate of that side).
 
@@ -136,6 +138,7 @@ struct SideAccum {
     shape: Vec<f64>,
     estimated: u64,
     reinit_after_first: u64,
+    false_hands: u64,
 }
 
 /// Accumulates frames and computes the report.
@@ -144,6 +147,7 @@ pub struct Evaluator {
     shape: Option<ShapeModels>,
     sides: BTreeMap<Side, SideAccum>,
     frames: u64,
+    false_hand_frames: u64,
 }
 
 impl Evaluator {
@@ -158,13 +162,19 @@ impl Evaluator {
     /// Adds one frame: its ground-truth hands and the tracker's estimates.
     pub fn add_frame(&mut self, truth: &[TruthSample], estimates: &[EstimateSample]) {
         self.frames += 1;
+        let mut phantom = false;
         for e in estimates {
             let acc = self.sides.entry(e.side).or_default();
             if acc.estimated > 0 && matches!(e.status, TrackStatus::Initialized | TrackStatus::Lost) {
                 acc.reinit_after_first += 1;
             }
             acc.estimated += 1;
+            if !truth.iter().any(|t| t.side == e.side) {
+                acc.false_hands += 1;
+                phantom = true;
+            }
         }
+        self.false_hand_frames += phantom as u64;
         for t in truth {
             let acc = self.sides.entry(t.side).or_default();
             acc.truth_hands += 1;
@@ -207,6 +217,7 @@ impl Evaluator {
         let all: Vec<SideAccum> = self.sides.values().cloned().collect();
         MetricsReport {
             frames: self.frames,
+            false_hand_frames: self.false_hand_frames,
             sides,
             all: side_report("all", &all),
         }
@@ -242,6 +253,8 @@ pub struct SideReport {
     pub reinitialised: u64,
     /// `reinitialised` / (`estimated` − 1·sides), in [0, 1].
     pub failure_rate: Option<f64>,
+    /// Estimates of this side in frames whose ground truth has no hand of this side.
+    pub false_hands: u64,
     /// MEPE per keypoint (mm, manopth order).
     pub per_keypoint_mepe_mm: Vec<f64>,
 }
@@ -251,6 +264,8 @@ pub struct SideReport {
 pub struct MetricsReport {
     /// Frames evaluated.
     pub frames: u64,
+    /// Frames with at least one false hand (an estimated side the ground truth does not have).
+    pub false_hand_frames: u64,
     /// One entry per side seen, left first.
     pub sides: Vec<SideReport>,
     /// Over all hands.
@@ -301,6 +316,7 @@ fn side_report(name: &str, accs: &[SideAccum]) -> SideReport {
         estimated,
         reinitialised,
         failure_rate: (estimated > firsts).then(|| reinitialised as f64 / (estimated - firsts) as f64),
+        false_hands: accs.iter().map(|a| a.false_hands).sum(),
         per_keypoint_mepe_mm,
     }
 }
@@ -314,11 +330,12 @@ impl MetricsReport {
     pub fn table(&self) -> String {
         let opt = |x: Option<f64>, prec: usize| x.map_or("-".to_string(), |v| format!("{v:.prec$}"));
         let mut s = format!(
-            "accuracy over {} frames (21 keypoints, absolute camera space)\n{:<6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
+            "accuracy over {} frames (21 keypoints, absolute camera space)\n{:<6} {:>6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
             self.frames,
             "hand",
             "hands",
             "missed",
+            "false",
             "MEPE mm",
             "PCK@15 %",
             "PCK@30 %",
@@ -333,10 +350,11 @@ impl MetricsReport {
             .chain((self.sides.len() > 1).then_some(&self.all))
         {
             s += &format!(
-                "{:<6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
+                "{:<6} {:>6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n",
                 r.side,
                 r.truth_hands,
                 r.missed,
+                r.false_hands,
                 opt(r.mepe_mm, 2),
                 opt(r.pck15_pct, 2),
                 opt(r.pck30_pct, 2),
@@ -344,6 +362,12 @@ impl MetricsReport {
                 opt(r.shape_error_mm, 2),
                 opt(r.shape_error_final_mm, 2),
                 opt(r.failure_rate.map(|f| 100.0 * f), 1),
+            );
+        }
+        if self.false_hand_frames > 0 {
+            s += &format!(
+                "false hands (an estimated side the frame does not have) in {} of {} frames\n",
+                self.false_hand_frames, self.frames
             );
         }
         s.trim_end().to_string()

@@ -72,14 +72,17 @@ fn known_mepe_pck_auc() {
     let mut left = estimate(&t, TrackStatus::Tracking);
     left.side = Side::Left;
     ev.add_frame(std::slice::from_ref(&t), &[left]);
-    assert_eq!(
-        ev.report()
-            .sides
-            .iter()
-            .find(|s| s.side == "right")
-            .expect("right")
-            .missed,
-        3
+    let r = ev.report();
+    let side = |name: &str| r.sides.iter().find(|s| s.side == name).expect("side");
+    assert_eq!(side("right").missed, 3);
+    // That left estimate is a false hand: the frame has no left hand. The right ones are not.
+    assert_eq!((side("left").false_hands, side("right").false_hands), (1, 0));
+    assert_eq!(r.false_hand_frames, 1);
+    assert!(
+        r.table()
+            .contains("false hands (an estimated side the frame does not have) in 1 of 4 frames"),
+        "{}",
+        r.table()
     );
 }
 

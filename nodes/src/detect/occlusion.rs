@@ -2,7 +2,7 @@
 //! labelled as its neighbour, and hidden surfaces bleeding over their occluders.
 //!
 //! **Finger swap** (`swap_finger`, `swap_as`, `swap_first`, `swap_last`) — the "corrupted oracle
-//! mislabelling a finger" the uncertainty test is measured on (issue 6).
+//! mislabelling a finger" the uncertainty test is measured on.
 //! A network that confuses two fingers does so for the whole finger and for many frames in a row
 //! (the same pose looks the same), unlike the oracle's per-frame `mislabel` patches. Here every
 //! pixel of finger `swap_finger`'s three segments (its palm region kept) gets the hue of finger

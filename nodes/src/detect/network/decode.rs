@@ -74,7 +74,7 @@ pub struct DecodeConfig {
 }
 
 /// Default of [`DecodeConfig::min_relative_size`] (the `network` node's `min_relative_size`).
-pub const DEFAULT_MIN_RELATIVE_SIZE: f32 = 0.15;
+pub const DEFAULT_MIN_RELATIVE_SIZE: f64 = 0.15;
 
 /// `dense` layout: a side's component that is smaller than the other side's by this factor…
 const EMBEDDED_MAX_RELATIVE_SIZE: f32 = 0.5;

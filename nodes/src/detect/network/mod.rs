@@ -51,7 +51,7 @@
 //!
 //! `model: ""` (the default) means the model shipped in the binary, [`SHIPPED_MODEL`]
 //! (`models/detector_dense.onnx`, trained by `training/`; see training/README.md). It is only
-//! shipped once it meets issue 7's targets; until then `model` must name a file.
+//! shipped once one passes the gates of training/README.md; until then `model` must name a file.
 
 use sharpy_geometry::Image;
 use sharpy_messages::{DetectedHand, Frame, Hands};
@@ -72,7 +72,7 @@ use model::{NetworkModel, RawOutputs};
 pub const DEFAULT_INPUT_SIZE: &str = "160x120";
 
 /// The shipped detector (`models/detector_dense.onnx`, `dense` layout, input
-/// [`DEFAULT_INPUT_SIZE`]), embedded in the binary; `None` while no trained model meets issue 7's
+/// [`DEFAULT_INPUT_SIZE`]), embedded in the binary; `None` while no trained model passes the gates in training/README.md
 /// targets (training/README.md, "Results").
 pub const SHIPPED_MODEL: Option<&[u8]> = None;
 
@@ -94,7 +94,7 @@ pub fn network_kind() -> NodeKind {
     .param(ParamSpec::float("score_threshold", 0.5, 0.0, 1.0, "", "minimum class probability of a detection"))
     .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
     .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
-    .param(ParamSpec::float("min_relative_size", decode::DEFAULT_MIN_RELATIVE_SIZE as f64, 0.0, 1.0, "", "dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand"))
+    .param(ParamSpec::float("min_relative_size", decode::DEFAULT_MIN_RELATIVE_SIZE, 0.0, 1.0, "", "dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand"))
     .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
     .param(ParamSpec::int("threads", 1, 1, 64, "", "threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only"))
 }
@@ -120,7 +120,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         return Err(BuildError::param(
             "model",
             format!(
-                "node \"{}\": no detector model is shipped yet (issue 7: none meets the accuracy targets); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
+                "node \"{}\": no detector model is shipped yet (none passes the accuracy gates yet); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
                 ctx.node_id, ctx.node_id
             ),
         ));

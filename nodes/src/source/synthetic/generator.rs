@@ -10,7 +10,7 @@ use super::scene::{Background, SceneStyle, render_background};
 use super::sequences::{Choreography, Motion, Sequence, random_motion};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::builtin::builtin_hand;
-use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues};
+use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues, transpose};
 use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
 use sharpy_messages::{Frame, GroundTruth, HandPose, HandTruth};
 use std::sync::Arc;
@@ -33,6 +33,29 @@ impl Hands {
             Hands::Left => vec![Side::Left],
             Hands::Right => vec![Side::Right],
             Hands::Both => vec![Side::Left, Side::Right],
+        }
+    }
+}
+
+/// Where the camera sits in randomized frames (training data).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum View {
+    /// Facing the person: hands upright in front of the camera at any turn, forearms below.
+    #[default]
+    ThirdPerson,
+    /// On the person's head, looking down over a table: the backs of the hands, fingers pointing
+    /// away and up the image, wrists in its lower half, forearms leaving it at the bottom; the left
+    /// hand on the image's left.
+    Egocentric,
+}
+
+impl View {
+    /// Parses `third_person` or `egocentric`.
+    pub fn parse(s: &str) -> Option<View> {
+        match s {
+            "third_person" => Some(View::ThirdPerson),
+            "egocentric" => Some(View::Egocentric),
+            _ => None,
         }
     }
 }
@@ -70,6 +93,8 @@ pub struct SynthConfig {
     pub forearm: bool,
     /// Per frame: a fresh random hand configuration and scene (training data), ignoring the script.
     pub randomize: bool,
+    /// The camera's viewpoint in randomized frames.
+    pub view: View,
 }
 
 impl Default for SynthConfig {
@@ -90,6 +115,7 @@ impl Default for SynthConfig {
             skin_tone: 0.3,
             forearm: true,
             randomize: false,
+            view: View::ThirdPerson,
         }
     }
 }
@@ -282,7 +308,10 @@ impl Generator {
                 Side::Right => -spread,
                 Side::Left => spread,
             } + rng.range(-0.12, 0.12) * z;
-            let home = [x, rng.range(-0.02, 0.12), z];
+            let mut home = [x, rng.range(-0.02, 0.12), z];
+            if self.cfg.view == View::Egocentric {
+                (m.turn, home) = egocentric_placement(&mut rng, side, n);
+            }
             m.offset = [0.0; 3];
             let betas = random_betas(&mut rng);
             let skin = skin_albedo(rng.uniform());
@@ -416,6 +445,44 @@ impl Generator {
             }),
         })
     }
+}
+
+/// A random egocentric hand: (turn applied on top of [`base_rotation`], wrist position).
+///
+/// From the upright palm-to-camera base, a half turn about the camera's y axis shows the back of
+/// the hand; a tilt of 30–75° about x points the fingers away from the camera (and up the image)
+/// and the forearm towards it and down; then a yaw of up to ±35° (hands angled inwards), a roll of
+/// the forearm (pronation) up to ±60° and a random jitter of up to 0.3 rad.
+fn egocentric_placement(rng: &mut Rng, side: Side, hands: usize) -> ([f64; 3], [f64; 3]) {
+    use std::f64::consts::PI;
+    let inward = if side == Side::Left { 1.0 } else { -1.0 };
+    let show_back = rodrigues([0.0, PI, 0.0]);
+    let tilt = rodrigues([-rng.range(0.52, 1.31), 0.0, 0.0]);
+    let yaw = rodrigues([0.0, inward * rng.range(-0.2, 0.61), 0.0]);
+    let base = base_rotation();
+    // The forearm is the hand's +x axis; roll about it in the hand frame, before the base.
+    let roll = rodrigues([rng.range(-1.05, 1.05), 0.0, 0.0]);
+    let angle = rng.range(0.0, 0.3);
+    let axis = [rng.normal(), rng.normal(), rng.normal()];
+    let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
+    let jitter = rodrigues(axis.map(|a| a / norm * angle));
+    let hand_to_camera = mat_mul(
+        &jitter,
+        &mat_mul(
+            &yaw,
+            &mat_mul(&tilt, &mat_mul(&show_back, &mat_mul(&base, &roll))),
+        ),
+    );
+    let turn = log_rotation(&mat_mul(&hand_to_camera, &transpose(&base)));
+    let z = rng.range(0.3, 0.65);
+    let x = if hands == 2 {
+        -inward * rng.range(0.04, 0.2) * z / 0.45
+    } else {
+        rng.range(-0.15, 0.15) * z / 0.45
+    };
+    // The lower half of the image (the VGA camera's bottom edge is at y/z ≈ 0.46).
+    let y = rng.range(0.1, 0.4) * z;
+    (turn, [x, y, z])
 }
 
 /// β ~ N(0, 0.8²), clamped to ±2 (a plausible adult hand).

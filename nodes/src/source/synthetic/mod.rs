@@ -13,7 +13,7 @@ pub mod rng;
 pub mod scene;
 pub mod sequences;
 
-pub use generator::{Assets, Generator, Hands, SynthConfig, SynthError};
+pub use generator::{Assets, Generator, Hands, SynthConfig, SynthError, View};
 pub use sequences::{SEQUENCE_NAMES, Sequence};
 
 use sharpy_graph::Registry;
@@ -201,6 +201,7 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         skin_tone: params.f64("skin_tone")?,
         forearm: params.bool("forearm")?,
         randomize: false,
+        view: View::ThirdPerson,
     })
 }
 

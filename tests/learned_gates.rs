@@ -1,0 +1,88 @@
+//! The end-to-end gates of the shipped detector: `examples/track_learned.ron` (the learned
+//! pipeline on the scripted tour, 300 frames at 640×480) on seed 0 and two further seeds never
+//! used for training data (training/README.md: data seeds 1–3, held-out set 999), each measured
+//! by the pipeline's own metrics sink. Gates: MEPE ≤ 8 mm, PCK@15 ≥ 85 %, PCK@30 ≥ 97 %, shape
+//! error ≤ 3 mm, ground-truth hands missed in ≤ 1 % of frames, false hands in ≤ 1 % of frames.
+//!
+//! Needs a model: the shipped one, or any ONNX file named by `SHARPY_LEARNED_MODEL`
+//! (`SHARPY_LEARNED_MODEL=m.onnx cargo test --release --test learned_gates -- --ignored
+//! --nocapture` prints the figures of every seed, then fails on any gate missed).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Seeds of the tour: 0 (the main job's) and two held out from every training set.
+const SEEDS: [u64; 3] = [0, 7001, 7002];
+
+/// One seed's figures from metrics.json.
+#[derive(Debug)]
+struct Figures {
+    mepe: f64,
+    pck15: f64,
+    pck30: f64,
+    shape: f64,
+    missed_pct: f64,
+    false_pct: f64,
+}
+
+fn run_tour(seed: u64) -> Figures {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = root.join(format!("target/learned_gates/seed{seed}"));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sharpy"));
+    cmd.current_dir(&root).args([
+        "run",
+        "examples/track_learned.ron",
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+        "--set",
+        &format!("source.seed={seed}"),
+    ]);
+    if let Ok(model) = std::env::var("SHARPY_LEARNED_MODEL") {
+        cmd.args(["--set", &format!("network.model={model}")]);
+    }
+    let o = cmd.output().expect("the sharpy binary runs");
+    assert!(
+        o.status.success(),
+        "seed {seed}: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json");
+    let m: serde_json::Value = serde_json::from_str(&text).expect("metrics.json is JSON");
+    let all = &m["all"];
+    let f = |k: &str| all[k].as_f64().unwrap_or(f64::NAN);
+    let frames = m["frames"].as_f64().unwrap_or(f64::NAN);
+    Figures {
+        mepe: f("mepe_mm"),
+        pck15: f("pck15_pct"),
+        pck30: f("pck30_pct"),
+        shape: f("shape_error_mm"),
+        missed_pct: 100.0 * f("missed") / f("truth_hands"),
+        false_pct: 100.0 * m["false_hand_frames"].as_f64().unwrap_or(f64::NAN) / frames,
+    }
+}
+
+#[test]
+#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+fn learned_pipeline_meets_the_gates_on_the_tour() {
+    let mut misses = Vec::new();
+    for seed in SEEDS {
+        let r = run_tour(seed);
+        println!("seed {seed}: {r:?}");
+        let checks = [
+            ("MEPE ≤ 8 mm", r.mepe <= 8.0),
+            ("PCK@15 ≥ 85 %", r.pck15 >= 85.0),
+            ("PCK@30 ≥ 97 %", r.pck30 >= 97.0),
+            ("shape error ≤ 3 mm", r.shape <= 3.0),
+            ("missed ≤ 1 %", r.missed_pct <= 1.0),
+            ("false hands ≤ 1 % of frames", r.false_pct <= 1.0),
+        ];
+        for (gate, ok) in checks {
+            if !ok {
+                misses.push(format!("seed {seed}: {gate} missed ({r:?})"));
+            }
+        }
+    }
+    assert!(misses.is_empty(), "{}", misses.join("\n"));
+}
