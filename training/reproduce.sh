@@ -1,31 +1,20 @@
 #!/usr/bin/env bash
-# Reproduces the dense detector: build sharpy, venv, data, train, export, check, evaluate.
-# Usage: training/reproduce.sh   (env: MINUTES=95 VENV=/tmp/venv-train WORK=/tmp TARGET=/tmp/target-train)
+# Trains a detector variant from scratch (not from the committed state) and assesses it: data, a
+# fresh run of MINUTES minutes into $WORK/sharpy-repro/VARIANT, export, contract and tract checks,
+# held-out figures and the tracking gates (assess.sh).
+# Usage: training/reproduce.sh rgb|rgbd [MINUTES] [THREADS]   (env: VENV WORK TARGET, see data.sh)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-MINUTES="${MINUTES:-95}"
+variant="${1:?usage: $0 rgb|rgbd [MINUTES] [THREADS]}"
+minutes="${2:-120}"
+threads="${3:-2}"
 VENV="${VENV:-/tmp/venv-train}"
 WORK="${WORK:-/tmp}"
-TARGET="${TARGET:-/tmp/target-train}"
+state="$WORK/sharpy-repro/$variant"
 
-(cd "$here/.." && CARGO_TARGET_DIR="$TARGET" cargo build --release --bin sharpy)
-sharpy="$TARGET/release/sharpy"
-[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
-"$VENV/bin/pip" install -q -r "$here/requirements.txt"
-py="$VENV/bin/python"
-
-[ -f "$WORK/sharpy-train/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
-  --frames 2000 --seed 1 --width 320 --height 240 --out "$WORK/sharpy-train"
-[ -f "$WORK/sharpy-train2/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
-  --frames 4000 --seed 2 --width 320 --height 240 --out "$WORK/sharpy-train2"
-[ -f "$WORK/sharpy-eval/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
-  --frames 200 --seed 999 --width 320 --height 240 --out "$WORK/sharpy-eval"
-
+"$here/data.sh"
 cd "$here"
-nice -n 5 "$py" train.py --data "$WORK/sharpy-train" "$WORK/sharpy-train2" --out "$WORK/sharpy-run" --minutes "$MINUTES" --seed 0
-"$py" export.py --checkpoint "$WORK/sharpy-run/last.pt" --out "$WORK/sharpy-run/detector_dense.onnx"
-"$py" check_onnx.py --onnx "$WORK/sharpy-run/detector_dense.onnx" --checkpoint "$WORK/sharpy-run/last.pt" \
-  --tract-bin "$here/tract_run.sh"
-"$py" evaluate.py --onnx "$WORK/sharpy-run/detector_dense.onnx" --data "$WORK/sharpy-eval" \
-  --json "$WORK/sharpy-run/eval.json"
-echo "copy $WORK/sharpy-run/detector_dense.onnx to models/ only if meets_targets is true above"
+nice -n 19 "$VENV/bin/python" train.py --fresh --input "$variant" --state "$state" \
+  --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" \
+  --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"
+"$here/assess.sh" "$state" "$WORK/sharpy-repro/$variant-assess"

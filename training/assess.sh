@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Assesses a training state: exports its EMA weights to OUT/detector.onnx, checks the contract,
+# PyTorch vs onnxruntime and the node's tract loader vs onnxruntime (≤ 1e-4), the per-pixel
+# held-out figures (evaluate.py, full frame and tracking crop), and the learned pipeline on the
+# tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002: the gates of
+# tests/learned_gates.rs), writing each step's output under OUT.
+# Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd /tmp/assess-rgbd)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+[ $# -eq 2 ] || { echo "usage: $0 STATE_DIR OUT_DIR" >&2; exit 2; }
+state="$(realpath "$1")"
+mkdir -p "$2"
+out="$(realpath "$2")"
+VENV="${VENV:-/tmp/venv-train}"
+WORK="${WORK:-/tmp}"
+py="$VENV/bin/python"
+cd "$here"
+"$py" export.py --checkpoint "$state/last.pt" --out "$out/detector.onnx"
+"$py" check_onnx.py --onnx "$out/detector.onnx" --checkpoint "$state/last.pt" --tract-bin "$here/tract_run.sh" | tee "$out/check_onnx.txt"
+"$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval" --json "$out/eval.json"
+cd "$here/.."
+cargo build --release --quiet --bin sharpy
+for seed in 0 7001 7002; do
+  ./target/release/sharpy run examples/track_learned.ron --quiet --out "$out/tour$seed" \
+    --set "network.model=$out/detector.onnx" --set "source.seed=$seed" > "$out/tour$seed.txt"
+  echo "== tour, seed $seed"; grep -A4 "^accuracy over" "$out/tour$seed.txt" || tail -n 20 "$out/tour$seed.txt"
+done
