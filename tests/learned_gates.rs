@@ -3,6 +3,10 @@
 //! used for training data (training/README.md: data seeds 1–3, held-out set 999), each measured
 //! by the pipeline's own metrics sink. Gates: MEPE ≤ 8 mm, PCK@15 ≥ 85 %, PCK@30 ≥ 97 %, shape
 //! error ≤ 3 mm, ground-truth hands missed in ≤ 1 % of frames, false hands in ≤ 1 % of frames.
+//! And both hands of the `crossing` sequence (the right hand passes in front of the left):
+//! MEPE ≤ 12 mm each, each missed in ≤ 1 % of frames. And the model-mismatch case: the tour
+//! rendered from the `mismatched` hand (a finer mesh, bone proportions and a skin outside the
+//! tracker's shape space), tracked with the built-in hand: MEPE ≤ 10 mm, PCK@30 ≥ 95 %.
 //!
 //! Needs a model: the shipped one, or any ONNX file named by `SHARPY_LEARNED_MODEL`
 //! (`SHARPY_LEARNED_MODEL=m.onnx cargo test --release --test learned_gates -- --ignored
@@ -25,31 +29,34 @@ struct Figures {
     false_pct: f64,
 }
 
-fn run_tour(seed: u64) -> Figures {
+/// Runs `examples/track_learned.ron` with the `--set` values `sets` (and `SHARPY_LEARNED_MODEL`)
+/// into target/learned_gates/NAME and returns its metrics.json.
+fn run_learned(name: &str, sets: &[String]) -> serde_json::Value {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let out = root.join(format!("target/learned_gates/seed{seed}"));
+    let out = root.join(format!("target/learned_gates/{name}"));
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_sharpy"));
-    cmd.current_dir(&root).args([
-        "run",
-        "examples/track_learned.ron",
-        "--quiet",
-        "--out",
-        &out.to_string_lossy(),
-        "--set",
-        &format!("source.seed={seed}"),
-    ]);
+    cmd.current_dir(&root)
+        .args(["run", "examples/track_learned.ron", "--quiet", "--out"])
+        .arg(&out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
     if let Ok(model) = std::env::var("SHARPY_LEARNED_MODEL") {
         cmd.args(["--set", &format!("network.model={model}")]);
     }
     let o = cmd.output().expect("the sharpy binary runs");
     assert!(
         o.status.success(),
-        "seed {seed}: {}{}",
+        "{name}: {}{}",
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
     let text = std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json");
-    let m: serde_json::Value = serde_json::from_str(&text).expect("metrics.json is JSON");
+    serde_json::from_str(&text).expect("metrics.json is JSON")
+}
+
+fn run_tour(seed: u64) -> Figures {
+    let m = run_learned(&format!("seed{seed}"), &[format!("source.seed={seed}")]);
     let all = &m["all"];
     let f = |k: &str| all[k].as_f64().unwrap_or(f64::NAN);
     let frames = m["frames"].as_f64().unwrap_or(f64::NAN);
@@ -85,4 +92,42 @@ fn learned_pipeline_meets_the_gates_on_the_tour() {
         }
     }
     assert!(misses.is_empty(), "{}", misses.join("\n"));
+}
+
+#[test]
+#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+fn learned_pipeline_tracks_both_crossing_hands() {
+    let m = run_learned(
+        "crossing",
+        &["source.sequence=crossing".into(), "source.side=both".into()],
+    );
+    let sides = m["sides"].as_array().expect("sides");
+    assert_eq!(sides.len(), 2, "both hands in the report: {m}");
+    for s in sides {
+        let mepe = s["mepe_mm"].as_f64().unwrap_or(f64::NAN);
+        let missed =
+            100.0 * s["missed"].as_f64().unwrap_or(f64::NAN) / s["truth_hands"].as_f64().unwrap_or(f64::NAN);
+        println!("crossing, {}: MEPE {mepe:.2} mm, missed {missed:.1} %", s["side"]);
+        assert!(
+            mepe <= 12.0 && missed <= 1.0,
+            "{}: MEPE {mepe:.2} mm, missed {missed:.1} %",
+            s["side"]
+        );
+    }
+}
+
+#[test]
+#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+fn learned_pipeline_tracks_a_hand_outside_its_model() {
+    let m = run_learned("mismatched", &["source.model=mismatched".into()]);
+    let all = &m["all"];
+    let (mepe, pck30) = (
+        all["mepe_mm"].as_f64().unwrap_or(f64::NAN),
+        all["pck30_pct"].as_f64().unwrap_or(f64::NAN),
+    );
+    println!("mismatched hand: MEPE {mepe:.2} mm, PCK@30 {pck30:.1} %");
+    assert!(
+        mepe <= 10.0 && pck30 >= 95.0,
+        "MEPE {mepe:.2} mm, PCK@30 {pck30:.1} %"
+    );
 }

@@ -17,7 +17,7 @@ pub enum SynthCommand {
 /// Arguments of `sharpy synth export`.
 #[derive(Args)]
 pub struct ExportArgs {
-    /// Sequence: tour, abduction, hyperextension, fist, ball_rotation, hidden_finger, random.
+    /// Sequence: tour, abduction, hyperextension, fist, ball_rotation, hidden_finger, crossing, random.
     #[arg(long, default_value = "random")]
     pub sequence: String,
     /// Number of frames.

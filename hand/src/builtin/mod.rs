@@ -45,6 +45,7 @@
 //!   its own module) and `hands_mean` a mildly relaxed curl of the four fingers (flexion only).
 
 pub(crate) mod cage;
+pub mod mismatch;
 pub(crate) mod params;
 pub(crate) mod skin;
 pub(crate) mod subdiv;

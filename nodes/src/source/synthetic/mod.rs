@@ -17,7 +17,8 @@ pub use generator::{Assets, Generator, Hands, SynthConfig, SynthError, View};
 pub use sequences::{SEQUENCE_NAMES, Sequence};
 
 use sharpy_graph::Registry;
-use sharpy_hand::NUM_BETAS;
+use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
+use sharpy_hand::{NUM_BETAS, Side};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
@@ -45,7 +46,7 @@ pub fn kind() -> NodeKind {
         "sequence",
         "tour",
         SEQUENCE_NAMES,
-        "motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, hidden_finger, random, or tour = all in turn",
+        "motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, hidden_finger, crossing (side: both, one hand passes in front of the other), random, or tour = the first four and random in turn",
     ))
     .param(ParamSpec::int(
         "frames",
@@ -148,8 +149,16 @@ pub fn kind() -> NodeKind {
         true,
         "draw a forearm below the wrist (not part of the hand mask)",
     ))
-    .param(crate::model::model_param())
+    .param(ParamSpec::path(
+        "model",
+        Some("builtin"),
+        "hand model to render: `builtin`, `mismatched` (outside the built-in hand's shape space: a finer mesh, other bone proportions, a bumpy skin; for tracking a hand the tracker's model cannot be) or a right-hand MANO-format .npz (the left hand is its mirror)",
+    ))
 }
+
+/// The `model` value that renders the built-in hand changed beyond its shape space
+/// ([`sharpy_hand::builtin::mismatch`]).
+pub const MISMATCHED_MODEL: &str = "mismatched";
 
 /// Reads the node's parameters into a generator configuration.
 pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
@@ -209,6 +218,12 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
 pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError> {
     if model == "builtin" || model.is_empty() {
         return Assets::builtin().map_err(|e| BuildError::Other(e.to_string()));
+    }
+    if model == MISMATCHED_MODEL {
+        let m = Mismatch::default();
+        let (left, right) = (mismatched_hand(Side::Left, &m), mismatched_hand(Side::Right, &m));
+        return Assets::from_models(left, right)
+            .map_err(|e| BuildError::param("model", format!("{model}: {e}")));
     }
     let [left, right] = crate::model::load_models(ctx, model)?;
     Assets::from_models(left, right).map_err(|e| BuildError::param("model", format!("{model}: {e}")))

@@ -17,6 +17,7 @@ pub const SEQUENCE_NAMES: &[&str] = &[
     "ball_rotation",
     "random",
     "hidden_finger",
+    "crossing",
 ];
 
 /// A scripted motion.
@@ -42,6 +43,10 @@ pub enum Sequence {
     /// the fingers behind spread and close again while they are hidden — the truth moves where
     /// the camera cannot see it, for the uncertainty evaluation (not part of `tour`).
     HiddenFinger,
+    /// For both hands (`side: both`): the right hand moves over to the left one and passes in
+    /// front of it (hand–hand occlusion: most of the left hand hidden at the crossing), spreading
+    /// its fingers there, and back; the left hand drifts a little towards it (not part of `tour`).
+    Crossing,
 }
 
 impl Sequence {
@@ -55,6 +60,7 @@ impl Sequence {
             "ball_rotation" => Sequence::BallRotation,
             "random" => Sequence::Random,
             "hidden_finger" => Sequence::HiddenFinger,
+            "crossing" => Sequence::Crossing,
             _ => return None,
         })
     }
@@ -69,6 +75,7 @@ impl Sequence {
             Sequence::BallRotation => "ball_rotation",
             Sequence::Random => "random",
             Sequence::HiddenFinger => "hidden_finger",
+            Sequence::Crossing => "crossing",
         }
     }
 }
@@ -314,6 +321,34 @@ fn hidden_finger_keys() -> Keys {
     ]
 }
 
+/// [`Sequence::Crossing`] for hand `hand` of the pair (0 = the left hand, which stays behind; 1 =
+/// the right hand, which crosses in front). Offsets are in the script's frame: the left hand plays
+/// them mirrored (x → −x), so +x moves either hand towards the other.
+fn crossing_keys(hand: u64) -> Keys {
+    let n = still(neutral_theta());
+    let at = |x: f64, z: f64, theta, yaw: f64| Motion {
+        offset: [x, 0.0, z],
+        turn: [0.0, yaw.to_radians(), 0.0],
+        ..still(theta)
+    };
+    if hand == 0 {
+        vec![
+            (0.0, n),
+            (0.35, at(0.03, 0.02, neutral_theta(), 10.0)),
+            (0.65, at(0.03, 0.02, adducted(), 10.0)),
+            (1.0, n),
+        ]
+    } else {
+        vec![
+            (0.0, n),
+            (0.35, at(0.2, -0.1, neutral_theta(), -15.0)),
+            (0.5, at(0.22, -0.1, spread(), -15.0)),
+            (0.65, at(0.2, -0.1, neutral_theta(), -15.0)),
+            (1.0, n),
+        ]
+    }
+}
+
 /// Random plausible keys: a new pose about every 25 frames, neutral at both ends.
 fn random_keys(frames: usize, rng: &mut Rng) -> Keys {
     let inner = (frames / 25).max(1);
@@ -393,6 +428,7 @@ impl Choreography {
             Sequence::BallRotation => vec![ball_keys()],
             Sequence::Random => vec![random_keys(frames, &mut rng)],
             Sequence::HiddenFinger => vec![hidden_finger_keys()],
+            Sequence::Crossing => vec![crossing_keys(hand)],
             Sequence::Tour => vec![
                 abduction_keys(),
                 hyperextension_keys(),
