@@ -83,6 +83,8 @@ pub struct Manifest {
     pub sequence: String,
     /// Seed.
     pub seed: u64,
+    /// Camera viewpoint of randomized frames: `third_person` or `egocentric`.
+    pub view: &'static str,
     /// Meaning of the mask values.
     pub mask_values: [&'static str; 3],
     /// Scale of the correspondence PNG: F = value / 65535.
@@ -219,6 +221,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
             opts.sequence.name().into()
         },
         seed: opts.seed,
+        view: opts.view.name(),
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

@@ -8,7 +8,9 @@ use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
 use sharpy_nodes::detect::network::decode::Roi;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
-use sharpy_nodes::detect::network::{NetworkDetector, depth_plane, network_kind, roi_for};
+use sharpy_nodes::detect::network::{
+    NetworkDetector, depth_plane, keep_previous_sides, network_kind, roi_for,
+};
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -366,4 +368,58 @@ fn inference_is_bit_identical_on_any_thread_count() {
             "{threads} threads"
         );
     }
+}
+
+/// A detection of `side` whose mask fills `b` (F = 0.5 everywhere).
+fn filled(side: Side, b: BBox) -> DetectedHand {
+    DetectedHand {
+        side,
+        score: 0.9,
+        bbox: b,
+        mask: Image::new(b.width(), b.height(), 255),
+        correspondence: Image::new(b.width(), b.height(), [0.5; 3]),
+    }
+}
+
+fn bbox(x0: u32, y0: u32, x1: u32, y1: u32) -> BBox {
+    BBox { x0, y0, x1, y1 }
+}
+
+#[test]
+fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
+    let prev = |hands: Vec<DetectedHand>| Hands { frame: 0, hands };
+    let right = prev(vec![filled(Side::Right, bbox(100, 100, 200, 220))]);
+    // The whole hand read as a left one as it turns: it stays right.
+    let mut hands = vec![filled(Side::Left, bbox(105, 100, 205, 215))];
+    keep_previous_sides(&mut hands, Some(&right));
+    assert_eq!(hands[0].side, Side::Right);
+    // Split by a confused side into a left and a right part: one right hand over both parts.
+    let mut hands = vec![
+        filled(Side::Left, bbox(100, 100, 150, 210)),
+        filled(Side::Right, bbox(150, 100, 200, 215)),
+    ];
+    keep_previous_sides(&mut hands, Some(&right));
+    assert_eq!(hands.len(), 1, "{hands:?}");
+    assert_eq!(
+        (hands[0].side, hands[0].bbox),
+        (Side::Right, bbox(100, 100, 200, 215))
+    );
+    let covered = hands[0].mask.data().iter().filter(|&&m| m == 255).count();
+    assert_eq!(covered, 50 * 110 + 50 * 115);
+    // Two hands tracked side by side and crossing: nothing changes.
+    let both = prev(vec![
+        filled(Side::Left, bbox(220, 100, 320, 220)),
+        filled(Side::Right, bbox(100, 100, 200, 220)),
+    ]);
+    let crossing = vec![
+        filled(Side::Left, bbox(200, 100, 300, 220)),
+        filled(Side::Right, bbox(120, 100, 220, 220)),
+    ];
+    let mut hands = crossing.clone();
+    keep_previous_sides(&mut hands, Some(&both));
+    assert_eq!(hands, crossing);
+    // A new hand far from the previous one keeps the side the network gave it.
+    let mut hands = vec![filled(Side::Left, bbox(400, 50, 480, 150))];
+    keep_previous_sides(&mut hands, Some(&right));
+    assert_eq!(hands[0].side, Side::Left);
 }

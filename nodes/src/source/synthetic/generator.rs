@@ -58,6 +58,14 @@ impl View {
             _ => None,
         }
     }
+
+    /// The name [`View::parse`] takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            View::ThirdPerson => "third_person",
+            View::Egocentric => "egocentric",
+        }
+    }
 }
 
 /// Everything that defines a synthetic sequence.

@@ -1,0 +1,124 @@
+"""Writes a model card (markdown) for an exported detector from its training state and assessment.
+
+Facts come from the files, not from memory: the training log (sittings, data folders and their
+manifests' seeds and frame counts, steps, cumulative training time, machine, the held-out curve),
+the assessment folder written by ``assess.sh`` (``eval.json``, ``check_onnx.txt``, the tour runs'
+``metrics.json``) and a notes file with what a person saw (the real-frame check, known weaknesses).
+
+Example:
+  python model_card.py --state state/rgbd --assess /tmp/assess-rgbd --notes notes.md \\
+      --onnx ../models/detector_rgbd.onnx --out ../models/detector_rgbd.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+
+
+def read_log(path: str):
+    """The log's records, in order."""
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def data_summary(folders):
+    """(folder, seed, frames, view) per training data folder, from each export's manifest."""
+    out = []
+    for d in folders:
+        try:
+            with open(os.path.join(d, "manifest.json")) as f:
+                m = json.load(f)
+            view = m.get("view", "third_person").replace("_", " ")
+            out.append((os.path.basename(d.rstrip("/")), m.get("seed"), len(m["frames"]), view))
+        except OSError:
+            out.append((os.path.basename(d.rstrip("/")), None, None, None))
+    return out
+
+
+def fmt(x, nd=2):
+    """A number for a table ("–" when missing)."""
+    return "–" if x is None else f"{x:.{nd}f}"
+
+
+def main():
+    """Parses arguments and writes the card."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--state", required=True)
+    p.add_argument("--assess", required=True)
+    p.add_argument("--onnx", required=True, help="the shipped file (its size and SHA-256 go in the card)")
+    p.add_argument("--notes", help="markdown with the real-frame check and known weaknesses")
+    p.add_argument("--out", required=True)
+    a = p.parse_args()
+
+    log = read_log(os.path.join(a.state, "log.jsonl"))
+    sittings = [r for r in log if r.get("event") in ("start", "resume")]
+    evals = [r for r in log if r.get("event") == "eval"]
+    last = [r for r in log if "step" in r][-1]
+    first = sittings[0]
+    data = data_summary(sittings[-1]["data"])
+    with open(a.onnx, "rb") as f:
+        blob = f.read()
+    lines = [
+        f"# Detector model card: `{os.path.basename(a.onnx)}`",
+        "",
+        f"- Contract: dense layout, input `image`{' + `depth`' if first['input'] == 'rgbd' else ''} "
+        f"({first['input'].upper()}), 160×120; {len(blob) / 1e6:.1f} MB, SHA-256 "
+        f"`{hashlib.sha256(blob).hexdigest()[:16]}…`; {first['parameters']:,} parameters "
+        "(training/model.py `DenseNet`), exported from the moving average of the weights.",
+        f"- Training: {last['step']:,} AdamW steps × batch 16 in {last['train_seconds'] / 3600:.1f} h of "
+        f"training time over {len(sittings)} sittings ({sittings[0]['date']} – {sittings[-1]['date']}), "
+        f"{first['machine']}, {first['device']}, {first['threads']} thread(s), torch {first['torch']}.",
+        "- Training data (`sharpy synth export --randomize`, 320×240; randomisations in "
+        "training/README.md):",
+    ]
+    for name, seed, frames, view in data:
+        lines.append(f"  - `{name}`: seed {seed}, {frames} frames, {view}")
+    lines += [
+        "- Held out: seed 999 (per-pixel figures), 4242 (Rust per-pixel test), the tour's 0, 7001 "
+        "and 7002 (tracking gates); none was used for training.",
+        "",
+        "## Held-out per-pixel figures (seed 999, 200 frames, full frame; EMA weights)",
+        "",
+        "| step | IoU | side | \\|F − F_gt\\| R, G, B | d(F) correct |",
+        "|---|---|---|---|---|",
+    ]
+    for r in evals:
+        f = r["f_error_per_channel"]
+        lines.append(f"| {r['step']} | {fmt(r['mask_iou'])} | {fmt(100 * r['side_accuracy'], 1)} % | "
+                     f"{f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f} | {fmt(100 * r.get('label_accuracy', 0), 1)} % |")
+    with open(os.path.join(a.assess, "eval.json")) as fh:
+        ev = json.load(fh)
+    lines += ["", "Final model, both modes (`evaluate.py`):", ""]
+    for r in ev["results"]:
+        lines.append(f"- {r['mode']}: IoU {fmt(r['mask_iou'])}, side {fmt(100 * r['side_accuracy'], 1)} %, "
+                     f"F {r['f_error_per_channel']}, d(F) {fmt(100 * r.get('label_accuracy', 0), 1)} %")
+    lines += ["", "## Tracking (`examples/track_learned.ron`, the tour, 300 frames at 640×480)", "",
+              "| seed | MEPE mm | PCK@15 % | PCK@30 % | AUC | shape mm | missed | false-hand frames |",
+              "|---|---|---|---|---|---|---|---|"]
+    for seed in (0, 7001, 7002):
+        path = os.path.join(a.assess, f"tour{seed}", "metrics.json")
+        if not os.path.exists(path):
+            continue
+        with open(path) as fh:
+            m = json.load(fh)
+        s = m["all"]
+        lines.append(f"| {seed} | {fmt(s['mepe_mm'])} | {fmt(s['pck15_pct'], 1)} | {fmt(s['pck30_pct'], 1)} | "
+                     f"{fmt(s['auc_0_50'], 3)} | {fmt(s['shape_error_mm'])} | {s['missed']} of "
+                     f"{s['truth_hands']} | {m.get('false_hand_frames', 0)} of {m['frames']} |")
+    check = os.path.join(a.assess, "check_onnx.txt")
+    if os.path.exists(check):
+        with open(check) as fh:
+            lines += ["", "## Export checks (`check_onnx.py`)", "", "```", fh.read().strip(), "```"]
+    if a.notes:
+        with open(a.notes) as fh:
+            lines += ["", fh.read().strip()]
+    with open(a.out, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
