@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Assesses a training state: exports its EMA weights to OUT/detector.onnx, checks the contract,
 # PyTorch vs onnxruntime and the node's tract loader vs onnxruntime (≤ 1e-4), the per-pixel
-# held-out figures (evaluate.py, full frame and tracking crop), and the learned pipeline on the
+# held-out figures (evaluate.py, full frame and tracking crop, third-person and egocentric), and the learned pipeline on the
 # tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002: the gates of
 # tests/learned_gates.rs), writing each step's output under OUT.
 # Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd /tmp/assess-rgbd)
@@ -18,6 +18,7 @@ cd "$here"
 "$py" export.py --checkpoint "$state/last.pt" --out "$out/detector.onnx"
 "$py" check_onnx.py --onnx "$out/detector.onnx" --checkpoint "$state/last.pt" --tract-bin "$here/tract_run.sh" | tee "$out/check_onnx.txt"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval" --json "$out/eval.json"
+"$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval-ego" --json "$out/eval_ego.json"
 cd "$here/.."
 cargo build --release --quiet --bin sharpy
 for seed in 0 7001 7002; do

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Makes what training needs and is not committed: the sharpy binary, the Python venv, the rendered
 # training data (seeds 1, 2, 3: 10,000 third-person frames; seed 4: 4000 egocentric frames; all
-# at 320x240) and the held-out set (seed 999, 200 frames), each only if missing, and their
-# memory-mappable caches (dataset.py).
+# at 320x240) and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
+# frames), each only if missing, and their memory-mappable caches (dataset.py).
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -25,3 +25,4 @@ render sharpy-train2 2 4000
 render sharpy-train3 3 4000
 render sharpy-train4 4 4000 egocentric
 render sharpy-eval 999 200
+render sharpy-eval-ego 998 200 egocentric
