@@ -423,3 +423,42 @@ fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
     keep_previous_sides(&mut hands, Some(&right));
     assert_eq!(hands[0].side, Side::Left);
 }
+
+#[test]
+fn depth_plane_matches_the_training_recipe() {
+    // tools/make_depth_plane_fixture.py: training/dataset.py's resample + depth_plane.
+    let text = std::fs::read_to_string(fixture("depth_plane_case.json")).expect("fixture");
+    let case: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let n = |v: &serde_json::Value| v.as_u64().expect("integer") as u32;
+    let (w, h) = (n(&case["width"]), n(&case["height"]));
+    let mm: Vec<u16> = case["depth_mm"]
+        .as_array()
+        .expect("depth")
+        .iter()
+        .map(|v| n(v) as u16)
+        .collect();
+    let depth = Image::from_fn(w, h, |x, y| mm[(y * w + x) as usize]);
+    let r: Vec<f32> = case["roi"]
+        .as_array()
+        .expect("roi")
+        .iter()
+        .map(|v| v.as_f64().expect("number") as f32)
+        .collect();
+    let roi = Roi {
+        x0: r[0],
+        y0: r[1],
+        width: r[2],
+        height: r[3],
+    };
+    let (iw, ih) = (
+        n(&case["input_size"][0]) as usize,
+        n(&case["input_size"][1]) as usize,
+    );
+    let plane = depth_plane(&depth, &roi, iw, ih);
+    let want = case["plane"].as_array().expect("plane");
+    assert_eq!(plane.len(), want.len());
+    for (k, (p, q)) in plane.iter().zip(want).enumerate() {
+        let q = q.as_f64().expect("number") as f32;
+        assert!((p - q).abs() <= 1e-6, "cell {k}: node {p} vs recipe {q}");
+    }
+}
