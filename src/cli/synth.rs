@@ -43,8 +43,8 @@ pub struct ExportArgs {
     #[arg(long)]
     pub randomize: bool,
     /// Camera viewpoint of randomized frames: third_person (facing the person, hands upright at
-    /// any turn) or egocentric (head-mounted, looking down at the backs of the hands, forearms
-    /// entering from the bottom).
+    /// any turn) or egocentric (head-mounted, looking down over a table at the backs of the
+    /// hands, forearms entering from the bottom).
     #[arg(long, default_value = "third_person")]
     pub view: String,
     /// No sensor noise (ideal depth, clean colour).

@@ -43,9 +43,9 @@ pub enum View {
     /// Facing the person: hands upright in front of the camera at any turn, forearms below.
     #[default]
     ThirdPerson,
-    /// On the person's head, looking down over a table: the backs of the hands, fingers pointing
-    /// away and up the image, wrists in its lower half, forearms leaving it at the bottom; the left
-    /// hand on the image's left.
+    /// On the person's head, pitched down 35–65° over a table just below the hands (it fills most
+    /// of the view): the backs of the hands, fingers pointing away and up the image, wrists in its
+    /// lower half, forearms leaving it at the bottom; the left hand on the image's left.
     Egocentric,
 }
 
@@ -187,6 +187,7 @@ const SHAPE: u64 = 1;
 const DEPTH: u64 = 2;
 const COLOR: u64 = 3;
 const RANDOM: u64 = 4;
+const TABLE: u64 = 5;
 
 /// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
 /// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
@@ -412,6 +413,9 @@ impl Generator {
                 segment_visible: None,
             });
         }
+        if self.cfg.randomize && self.cfg.view == View::Egocentric {
+            (self.style, self.background) = table_scene(&self.cfg, &self.intr, index, &posed)?;
+        }
         let light = Light {
             dir: self.style.light,
             ambient: self.style.ambient,
@@ -491,6 +495,33 @@ fn egocentric_placement(rng: &mut Rng, side: Side, hands: usize) -> ([f64; 3], [
     // The lower half of the image (the VGA camera's bottom edge is at y/z ≈ 0.46).
     let y = rng.range(0.1, 0.4) * z;
     (turn, [x, y, z])
+}
+
+/// The egocentric scene of frame `index`: the camera pitched down by 35–65° over a table 1–12 cm
+/// below the lowest point of the hands (so they hover over it, as over a desk).
+fn table_scene(
+    cfg: &SynthConfig,
+    intr: &Intrinsics,
+    index: u64,
+    posed: &[PosedHand],
+) -> Result<(SceneStyle, Background), SynthError> {
+    let mut rng = Rng::stream(cfg.seed, TABLE, index);
+    let pitch = rng.range(0.61, 1.13);
+    let (s, c) = pitch.sin_cos();
+    // Height below the camera in the level (unpitched) frame: y·cos + z·sin of a camera point.
+    let lowest = posed
+        .iter()
+        .flat_map(|h| &h.vertices)
+        .map(|v| v[1] as f64 * c + v[2] as f64 * s)
+        .fold(0.0, f64::max);
+    let table_y = lowest + rng.range(0.01, 0.12);
+    let style = SceneStyle::looking_down(
+        cfg.seed ^ index.wrapping_mul(0x9E37_79B9),
+        pitch as f32,
+        table_y as f32,
+    );
+    let background = render_background(&style, intr)?;
+    Ok((style, background))
 }
 
 /// β ~ N(0, 0.8²), clamped to ±2 (a plausible adult hand).

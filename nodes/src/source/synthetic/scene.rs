@@ -81,8 +81,13 @@ pub struct SceneStyle {
     pub wall_z: f32,
     /// Table material.
     pub table: Material,
-    /// Table height: the plane y = `table_y` (m, camera y points down).
+    /// Table height: the plane y = `table_y` (m, camera y points down), before the pitch.
     pub table_y: f32,
+    /// Where the table's near edge is (m, z before the pitch).
+    pub table_near: f32,
+    /// How far the camera looks down (rad about its x axis; 0 = level): the whole scene is
+    /// rotated by it, so a pitched camera sees the table from above.
+    pub pitch: f32,
     /// Clutter objects: (mesh, material).
     pub clutter: Vec<(TriMesh, Material)>,
     /// Direction towards the light (camera frame, unit).
@@ -97,6 +102,16 @@ impl SceneStyle {
     /// The scene of `seed`; `randomize` varies colours, textures, table height and light much more
     /// (training data), otherwise a calm default room with seed-dependent clutter.
     pub fn new(seed: u64, randomize: bool) -> Self {
+        Self::build(seed, randomize, None)
+    }
+
+    /// A randomized scene seen by a head-mounted camera pitched down by `pitch` (rad) over a
+    /// table `table_y` below it (m): the table, reaching under the camera, fills most of the view.
+    pub fn looking_down(seed: u64, pitch: f32, table_y: f32) -> Self {
+        Self::build(seed, true, Some((pitch, table_y)))
+    }
+
+    fn build(seed: u64, randomize: bool, looking_down: Option<(f32, f32)>) -> Self {
         let mut rng = Rng::stream(seed, 0x0005_CE4E, 0);
         let mut colour = |lo: f64, hi: f64| -> [f32; 3] {
             [
@@ -128,6 +143,10 @@ impl SceneStyle {
                 base: [0.62, 0.42, 0.25],
             };
             (wall, table, 1.6, 0.2)
+        };
+        let (pitch, table_y, table_near) = match looking_down {
+            Some((pitch, y)) => (pitch, y, -0.6),
+            None => (0.0, table_y, 0.3),
         };
         let mut rng = Rng::stream(seed, 0xC1_077E, 0);
         let count = if randomize { 2 + rng.below(5) } else { 3 };
@@ -185,6 +204,8 @@ impl SceneStyle {
             wall_z,
             table,
             table_y,
+            table_near,
+            pitch,
             clutter,
             light,
             ambient: if randomize {
@@ -244,16 +265,24 @@ pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Backgr
     let mut mesh = TriMesh::quad([[-wx, -wy, far], [-wx, wy, far], [wx, wy, far], [wx, -wy, far]]);
     let mut materials = vec![style.wall; 2];
     let ty = style.table_y;
+    let near = style.table_near;
     mesh.append(&TriMesh::quad([
-        [-wx, ty, 0.3],
+        [-wx, ty, near],
         [-wx, ty, far],
         [wx, ty, far],
-        [wx, ty, 0.3],
+        [wx, ty, near],
     ]));
     materials.extend([style.table; 2]);
     for (m, mat) in &style.clutter {
         mesh.append(m);
         materials.extend(std::iter::repeat_n(*mat, m.triangles.len()));
+    }
+    if style.pitch != 0.0 {
+        // The camera looks down by `pitch`: the scene turns up about the camera's x axis.
+        let (s, c) = style.pitch.sin_cos();
+        for v in &mut mesh.vertices {
+            *v = [v[0], v[1] * c - v[2] * s, v[1] * s + v[2] * c];
+        }
     }
     let mut raster = Rasterizer::new(RasterOptions::default());
     let vis = raster.render(&mesh.vertices, &mesh.triangles, intr)?;
