@@ -9,7 +9,7 @@ use sharpy_nodes::detect::network::decode::Roi;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
 use sharpy_nodes::detect::network::{
-    NetworkDetector, depth_plane, keep_previous_sides, network_kind, roi_for,
+    NetworkDetector, SHIPPED_MODEL, depth_plane, keep_previous_sides, network_kind, roi_for,
 };
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
@@ -313,11 +313,20 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
     let summary = node.summary().unwrap_or_default();
     assert!(summary.contains("2 on the ROI crop"), "{summary}");
 
-    let none = build_error(&[]);
-    assert!(
-        none.contains("no detector model is shipped yet") && none.contains("--set detect.model="),
-        "{none}"
-    );
+    // `model: ""` is the shipped model; a build without one says how to pass a model.
+    let p = params(&[]).expect("params");
+    match (SHIPPED_MODEL, (network_kind().factory)(&ctx(), &p)) {
+        (Some(_), Ok(_)) => {}
+        (Some(_), Err(e)) => panic!("the shipped model does not load: {e}"),
+        (None, Ok(_)) => panic!("built without a model"),
+        (None, Err(e)) => {
+            let none = e.to_string();
+            assert!(
+                none.contains("no detector model is shipped yet") && none.contains("--set detect.model="),
+                "{none}"
+            );
+        }
+    }
     let bad = build_error(&[(
         "model",
         ParamValue::Str(fixture("detector_bad_logits.onnx").display().to_string()),

@@ -4,9 +4,9 @@
 //! The `synthetic` node and `sharpy synth export` both drive it; it knows nothing of the runtime.
 
 use super::depth_noise::{DepthNoise, sensor_depth};
-use super::render::{AssetError, HandAsset, Layers, Light, PosedHand, render_layers, skin_albedo};
+use super::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, render_layers, skin_albedo};
 use super::rng::{GaussTable, Rng};
-use super::scene::{Background, SceneStyle, render_background};
+use super::scene::{Background, Material, SceneStyle, cuboid, render_background};
 use super::sequences::{Choreography, Motion, Sequence, random_motion};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::builtin::builtin_hand;
@@ -188,6 +188,7 @@ const DEPTH: u64 = 2;
 const COLOR: u64 = 3;
 const RANDOM: u64 = 4;
 const TABLE: u64 = 5;
+const PROP: u64 = 6;
 
 /// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
 /// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
@@ -330,6 +331,12 @@ impl Generator {
             }
             out.push(self.place(side, &m, home, betas, skin));
         }
+        if self.cfg.view == View::Egocentric
+            && let [first, second] = &mut out[..]
+        {
+            // One person's two hands: one skin.
+            second.skin = first.skin;
+        }
         out
     }
 
@@ -413,14 +420,23 @@ impl Generator {
                 segment_visible: None,
             });
         }
+        let mut props = Vec::new();
         if self.cfg.randomize && self.cfg.view == View::Egocentric {
             (self.style, self.background) = table_scene(&self.cfg, &self.intr, index, &posed)?;
+            props.extend(held_box(&mut Rng::stream(self.cfg.seed, PROP, index), &truths));
         }
         let light = Light {
             dir: self.style.light,
             ambient: self.style.ambient,
         };
-        let layers = render_layers(&mut self.raster, &self.background, &posed, light, &self.intr)?;
+        let layers = render_layers(
+            &mut self.raster,
+            &self.background,
+            &posed,
+            &props,
+            light,
+            &self.intr,
+        )?;
         let Layers {
             depth,
             facing,
@@ -522,6 +538,51 @@ fn table_scene(
     );
     let background = render_background(&style, intr)?;
     Ok((style, background))
+}
+
+/// In 40 % of the frames with two hands 6–30 cm apart, a box held between them: centred between
+/// the palm centres (the mean of the wrist and the four knuckles), as long as the gap less 2 cm
+/// along the line between them, 5–12 cm in its other sizes, striped or checkered; it hides parts
+/// of both hands, as a held object does.
+fn held_box(rng: &mut Rng, truths: &[HandTruth]) -> Option<Prop> {
+    let [a, b] = truths else { return None };
+    let palm = |t: &HandTruth| {
+        let k = [0usize, 5, 9, 13, 17].map(|i| t.keypoints[i]);
+        [0, 1, 2].map(|c| k.iter().map(|p| p[c]).sum::<f64>() / 5.0)
+    };
+    let (pa, pb) = (palm(a), palm(b));
+    let d = [pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]];
+    let gap = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if !(0.06..=0.3).contains(&gap) || rng.uniform() >= 0.4 {
+        return None;
+    }
+    let centre = [0, 1, 2].map(|c| ((pa[c] + pb[c]) / 2.0) as f32);
+    let half = [
+        ((gap - 0.02).max(0.03) / 2.0) as f32,
+        (rng.range(0.05, 0.12) / 2.0) as f32,
+        (rng.range(0.05, 0.12) / 2.0) as f32,
+    ];
+    // The box's x axis along the hands' line, seen from above (a yaw about the camera's y).
+    let yaw = (-d[2]).atan2(d[0]) as f32;
+    let c1 = [0, 1, 2].map(|_| rng.range(0.1, 0.9) as f32);
+    let c2 = c1.map(|c| (1.0 - c) * 0.8 + 0.1);
+    let material = if rng.below(2) == 0 {
+        Material::Striped {
+            a: c1,
+            b: c2,
+            period: 0.03,
+        }
+    } else {
+        Material::Checker {
+            a: c1,
+            b: c2,
+            size: 0.02,
+        }
+    };
+    Some(Prop {
+        mesh: cuboid(centre, half, yaw),
+        material,
+    })
 }
 
 /// β ~ N(0, 0.8²), clamped to ±2 (a plausible adult hand).

@@ -5,7 +5,7 @@
 //! One rasterizer pass (visibility buffer) yields everything, so the ground truth is exactly what
 //! the images show: F is c(v) interpolated with the visible triangle's barycentrics.
 
-use super::scene::{Background, dot3, to_u8, unit3};
+use super::scene::{Background, Material, dot3, to_u8, unit3};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::segments::NUM_LABELS;
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side, Skinner};
@@ -113,6 +113,16 @@ enum Owner {
     Hand(usize),
     Ball(usize),
     Forearm(usize),
+    Prop(usize),
+}
+
+/// A held object other than the ball (rendered with its material, never part of a hand mask).
+#[derive(Clone, Debug)]
+pub struct Prop {
+    /// Camera-frame mesh.
+    pub mesh: TriMesh,
+    /// Its look.
+    pub material: Material,
 }
 
 /// Lighting of the foreground.
@@ -131,6 +141,7 @@ pub fn render_layers(
     raster: &mut Rasterizer,
     bg: &Background,
     hands: &[PosedHand<'_>],
+    props: &[Prop],
     light: Light,
     intr: &Intrinsics,
 ) -> Result<Layers, GeometryError> {
@@ -171,6 +182,15 @@ pub fn render_layers(
                 &mut tris,
             );
         }
+    }
+    for (k, p) in props.iter().enumerate() {
+        push(
+            &p.mesh.vertices,
+            &p.mesh.triangles,
+            Owner::Prop(k),
+            &mut verts,
+            &mut tris,
+        );
     }
     let vis = raster.render(&verts, &tris, intr)?;
     let (w, h) = (intr.width, intr.height);
@@ -223,6 +243,11 @@ pub fn render_layers(
                 hands[k].skin,
                 face_normal(&tris, &verts, s.triangle as usize),
                 0.3,
+            ),
+            Owner::Prop(k) => (
+                props[k].material.albedo(point, k as u32),
+                face_normal(&tris, &verts, s.triangle as usize),
+                0.0,
             ),
         };
         // Two-sided: the lit side faces the camera.
