@@ -273,3 +273,56 @@ fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
     }
     assert!(out.join("stats.json").exists());
 }
+
+/// The graphs for real recordings run end to end on the committed fixtures (with the colour-rule
+/// test detector in place of a trained model) and write every output they promise.
+#[test]
+fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
+    let detector = "nodes/tests/fixtures/detector_dense.onnx";
+    let cases = [
+        ("track_folder", "tests/fixtures/h2o_tiny", "recording.mcap"),
+        (
+            "track_mcap",
+            "tests/fixtures/mcap/foxglove_protobuf.mcap",
+            "tracked.mcap",
+        ),
+        ("track_mcap", "tests/fixtures/mcap/ros2_cdr.mcap", "tracked.mcap"),
+    ];
+    for (k, (graph, input, mcap)) in cases.iter().enumerate() {
+        let out = tmp(&format!("recording{k}"));
+        let o = sharpy(&[
+            "run",
+            &format!("examples/{graph}.ron"),
+            "--quiet",
+            "--out",
+            &out.to_string_lossy(),
+            "--set",
+            &format!("source.path={input}"),
+            "--set",
+            &format!("network.model={detector}"),
+        ]);
+        assert!(o.status.success(), "{graph} on {input}: {}", text(&o));
+        let rows = std::fs::read_to_string(out.join("results.jsonl")).expect("results.jsonl");
+        assert_eq!(rows.lines().count(), 3, "{graph} on {input}: one row per frame");
+        for file in [*mcap, "stats.json"] {
+            assert!(out.join(file).is_file(), "{graph} on {input}: no {file}");
+        }
+        let overlays = std::fs::read_dir(out.join("overlay"))
+            .expect("overlay folder")
+            .count();
+        assert_eq!(overlays, 3, "{graph} on {input}: an overlay per frame");
+    }
+    // A missing recording is refused before anything runs, naming the path.
+    let o = sharpy(&[
+        "run",
+        "examples/track_folder.ron",
+        "--quiet",
+        "--set",
+        "source.path=/nonexistent/rec",
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("/nonexistent/rec"),
+        "{}",
+        text(&o)
+    );
+}
