@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Makes what training needs and is not committed: the sharpy binary, the Python venv, the rendered
-# training data (seeds 1, 2, 3: 10,000 third-person frames; seed 4: 4000 egocentric frames; all
-# at 320x240) and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
+# freely licensed photographs scikit-image ships (tools/export_photos.py), the training data
+# (seeds 1, 2, 3: 10,000 third-person frames; seed 4: 4000 egocentric frames; seed 5: 3000
+# egocentric and seed 6: 3000 third-person frames textured with the photographs; all at 320x240)
+# and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
 # frames), each only if missing, and their memory-mappable caches (dataset.py).
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
 set -euo pipefail
@@ -15,14 +17,18 @@ sharpy="$TARGET/release/sharpy"
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
 "$VENV/bin/pip" install -q -r "$here/requirements.txt"
 
-render() {  # folder seed frames [view]
+[ -f "$WORK/photos/LICENSES.txt" ] || "$VENV/bin/python" "$here/../tools/export_photos.py" "$WORK/photos"
+
+render() {  # folder seed frames [view] [extra synth export arguments]
   [ -f "$WORK/$1/manifest.json" ] || "$sharpy" synth export --sequence random --randomize \
-    --view "${4:-third_person}" --frames "$3" --seed "$2" --width 320 --height 240 --out "$WORK/$1"
+    --view "${4:-third_person}" --frames "$3" --seed "$2" --width 320 --height 240 --out "$WORK/$1" "${@:5}"
   (cd "$here" && "$VENV/bin/python" -c "import dataset, sys; dataset.load_export(sys.argv[1])" "$WORK/$1")
 }
 render sharpy-train 1 2000
 render sharpy-train2 2 4000
 render sharpy-train3 3 4000
 render sharpy-train4 4 4000 egocentric
+render sharpy-train5 5 3000 egocentric --photos "$WORK/photos"
+render sharpy-train6 6 3000 third_person --photos "$WORK/photos"
 render sharpy-eval 999 200
 render sharpy-eval-ego 998 200 egocentric

@@ -16,5 +16,6 @@ state="$WORK/sharpy-repro/$variant"
 cd "$here"
 nice -n 19 "$VENV/bin/python" train.py --fresh --input "$variant" --state "$state" \
   --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" \
+  "$WORK/sharpy-train5" "$WORK/sharpy-train6" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"
 "$here/assess.sh" "$state" "$WORK/sharpy-repro/$variant-assess"

@@ -20,5 +20,6 @@ NICE="${NICE:-19}"
 py="$VENV/bin/python"
 cd "$here"
 exec nice -n "$NICE" "$py" train.py --input "$variant" --state "state/$variant" \
-  --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" \
+  --data "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" "$WORK/sharpy-train5" \
+  "$WORK/sharpy-train6" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"

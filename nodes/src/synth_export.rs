@@ -6,7 +6,7 @@
 //! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
 
 use crate::sink::overlay::write_rgb8;
-use crate::source::synthetic::{Generator, Hands, Sequence, SynthConfig, SynthError, View};
+use crate::source::synthetic::{Generator, Hands, Photos, Sequence, SynthConfig, SynthError, View};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
@@ -36,6 +36,8 @@ pub struct ExportOptions {
     pub randomize: bool,
     /// The camera's viewpoint of randomized frames.
     pub view: View,
+    /// Photographs that texture randomized scenes (`load_photos`); empty = procedural only.
+    pub photos: Photos,
     /// Sensor noise on depth and colour.
     pub noise: bool,
 }
@@ -52,6 +54,7 @@ impl Default for ExportOptions {
             height: 480,
             randomize: false,
             view: View::ThirdPerson,
+            photos: Photos::default(),
             noise: true,
         }
     }
@@ -85,6 +88,8 @@ pub struct Manifest {
     pub seed: u64,
     /// Camera viewpoint of randomized frames: `third_person` or `egocentric`.
     pub view: &'static str,
+    /// Photographs that textured randomized scenes (0 = procedural textures only).
+    pub photos: usize,
     /// Meaning of the mask values.
     pub mask_values: [&'static str; 3],
     /// Scale of the correspondence PNG: F = value / 65535.
@@ -192,6 +197,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         noise: opts.noise,
         randomize: opts.randomize,
         view: opts.view,
+        photos: opts.photos.clone(),
         random_shape: opts.randomize,
         ..SynthConfig::default()
     };
@@ -222,6 +228,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         },
         seed: opts.seed,
         view: opts.view.name(),
+        photos: opts.photos.0.len(),
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

@@ -198,3 +198,42 @@ fn egocentric_view_shows_hands_from_behind_entering_from_below() {
         "{hands} hands, {pairs} two-hand frames"
     );
 }
+
+#[test]
+fn photos_texture_the_scene_and_leave_the_hands_alone() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("photos");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    // A missing or empty folder is an error that names it.
+    let err = sharpy_nodes::source::synthetic::load_photos(&dir.join("none")).expect_err("missing");
+    assert!(err.contains("none"), "{err}");
+    let err = sharpy_nodes::source::synthetic::load_photos(&dir).expect_err("empty");
+    assert!(err.contains("no .png files"), "{err}");
+    let img = image::RgbImage::from_fn(32, 24, |x, y| image::Rgb([(x * 8) as u8, (y * 10) as u8, 200]));
+    img.save(dir.join("a.png")).expect("png");
+    let photos = sharpy_nodes::source::synthetic::load_photos(&dir).expect("photos");
+    let cfg = |photos| SynthConfig {
+        sequence: Sequence::Random,
+        frames: 12,
+        width: 160,
+        height: 120,
+        seed: 21,
+        randomize: true,
+        photos,
+        ..SynthConfig::default()
+    };
+    let mut plain = Generator::new(cfg(Default::default())).expect("generator");
+    let mut textured = Generator::new(cfg(photos)).expect("generator");
+    let mut differs = 0;
+    for i in 0..12 {
+        let (a, b) = (plain.frame(i).expect("frame"), textured.frame(i).expect("frame"));
+        let (ta, tb) = (a.ground_truth.expect("truth"), b.ground_truth.expect("truth"));
+        // The same hands in the same places: the photographs draw from their own stream.
+        assert_eq!(ta.hands.len(), tb.hands.len());
+        for (x, y) in ta.hands.iter().zip(&tb.hands) {
+            assert_eq!(x.keypoints, y.keypoints, "frame {i}");
+        }
+        differs += (a.color != b.color) as usize;
+    }
+    assert!(differs >= 6, "only {differs} of 12 frames textured");
+}

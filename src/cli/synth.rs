@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use sharpy_nodes::source::synthetic::{Hands, SEQUENCE_NAMES, Sequence, View};
+use sharpy_nodes::source::synthetic::{Hands, Photos, SEQUENCE_NAMES, Sequence, View, load_photos};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 use std::path::PathBuf;
 
@@ -47,6 +47,10 @@ pub struct ExportArgs {
     /// hands, forearms entering from the bottom).
     #[arg(long, default_value = "third_person")]
     pub view: String,
+    /// A folder of .png photographs (freely licensed; `training/data.sh` makes one) that texture
+    /// the wall, table and clutter of randomized frames, each with some probability.
+    #[arg(long)]
+    pub photos: Option<PathBuf>,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
@@ -76,6 +80,10 @@ fn run_export(args: ExportArgs) -> Result<()> {
     let Some(view) = View::parse(&args.view) else {
         bail!("--view {}: expected third_person or egocentric", args.view);
     };
+    let photos = match &args.photos {
+        Some(dir) => load_photos(dir).map_err(anyhow::Error::msg)?,
+        None => Photos::default(),
+    };
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -92,6 +100,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
         height: args.height,
         randomize: args.randomize,
         view,
+        photos,
         noise: !args.no_noise,
     };
     let start = std::time::Instant::now();

@@ -68,6 +68,41 @@ impl View {
     }
 }
 
+/// Photographs to texture randomized scenes with (see [`load_photos`]); empty = procedural only.
+#[derive(Clone, Default, PartialEq)]
+pub struct Photos(pub Vec<Arc<Image<[u8; 3]>>>);
+
+impl std::fmt::Debug for Photos {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Photos({} images)", self.0.len())
+    }
+}
+
+/// Loads every `.png` in `dir` (sorted by name, so a folder gives the same scenes every time) as
+/// RGB photographs for [`SynthConfig::photos`]. Errors name the folder or the file.
+pub fn load_photos(dir: &std::path::Path) -> Result<Photos, String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("photo folder {}: {e}", dir.display()))?;
+    let mut paths: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+        .collect();
+    paths.sort();
+    if paths.is_empty() {
+        return Err(format!("photo folder {}: no .png files", dir.display()));
+    }
+    let mut out = Vec::new();
+    for p in paths {
+        let img = image::open(&p)
+            .map_err(|e| format!("photo {}: {e}", p.display()))?
+            .to_rgb8();
+        let (w, h) = img.dimensions();
+        let px: Vec<[u8; 3]> = img.pixels().map(|q| q.0).collect();
+        let image = Image::from_vec(w, h, px).map_err(|e| format!("photo {}: {e}", p.display()))?;
+        out.push(Arc::new(image));
+    }
+    Ok(Photos(out))
+}
+
 /// Everything that defines a synthetic sequence.
 #[derive(Clone, Debug)]
 pub struct SynthConfig {
@@ -103,6 +138,9 @@ pub struct SynthConfig {
     pub randomize: bool,
     /// The camera's viewpoint in randomized frames.
     pub view: View,
+    /// Photographs that texture the wall, table and clutter of randomized frames, each with some
+    /// probability; empty = procedural textures only.
+    pub photos: Photos,
 }
 
 impl Default for SynthConfig {
@@ -124,6 +162,7 @@ impl Default for SynthConfig {
             forearm: true,
             randomize: false,
             view: View::ThirdPerson,
+            photos: Photos::default(),
         }
     }
 }
@@ -377,7 +416,8 @@ impl Generator {
     pub fn frame(&mut self, index: u64) -> Result<Frame, SynthError> {
         let i = index as usize;
         let specs = if self.cfg.randomize {
-            self.style = SceneStyle::new(self.cfg.seed ^ index.wrapping_mul(0x9E37_79B9), true);
+            let scene_seed = self.cfg.seed ^ index.wrapping_mul(0x9E37_79B9);
+            self.style = SceneStyle::with_photos(scene_seed, None, &self.cfg.photos.0);
             self.background = render_background(&self.style, &self.intr)?;
             self.randomized(i)
         } else {
@@ -531,11 +571,8 @@ fn table_scene(
         .map(|v| v[1] as f64 * c + v[2] as f64 * s)
         .fold(0.0, f64::max);
     let table_y = lowest + rng.range(0.01, 0.12);
-    let style = SceneStyle::looking_down(
-        cfg.seed ^ index.wrapping_mul(0x9E37_79B9),
-        pitch as f32,
-        table_y as f32,
-    );
+    let scene_seed = cfg.seed ^ index.wrapping_mul(0x9E37_79B9);
+    let style = SceneStyle::with_photos(scene_seed, Some((pitch as f32, table_y as f32)), &cfg.photos.0);
     let background = render_background(&style, intr)?;
     Ok((style, background))
 }

@@ -13,7 +13,7 @@ pub mod rng;
 pub mod scene;
 pub mod sequences;
 
-pub use generator::{Assets, Generator, Hands, SynthConfig, SynthError, View};
+pub use generator::{Assets, Generator, Hands, Photos, SynthConfig, SynthError, View, load_photos};
 pub use sequences::{SEQUENCE_NAMES, Sequence};
 
 use sharpy_graph::Registry;
@@ -211,6 +211,7 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         forearm: params.bool("forearm")?,
         randomize: false,
         view: View::ThirdPerson,
+        photos: Photos::default(),
     })
 }
 

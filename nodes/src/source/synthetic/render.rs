@@ -244,11 +244,10 @@ pub fn render_layers(
                 face_normal(&tris, &verts, s.triangle as usize),
                 0.3,
             ),
-            Owner::Prop(k) => (
-                props[k].material.albedo(point, k as u32),
-                face_normal(&tris, &verts, s.triangle as usize),
-                0.0,
-            ),
+            Owner::Prop(k) => {
+                let n = face_normal(&tris, &verts, s.triangle as usize);
+                (props[k].material.albedo(point, n, k as u32), n, 0.0)
+            }
         };
         // Two-sided: the lit side faces the camera.
         let normal = if dot3(normal, ray) > 0.0 {

@@ -7,9 +7,10 @@
 
 use super::rng::Rng;
 use sharpy_geometry::{GeometryError, Image, Intrinsics, NO_TRIANGLE, RasterOptions, Rasterizer, TriMesh};
+use std::sync::Arc;
 
 /// The surface look of a scene object: how its albedo varies over its surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Material {
     /// Mottled plaster with a faint tile grid.
     Wall {
@@ -41,11 +42,23 @@ pub enum Material {
         /// Square size (m).
         size: f32,
     },
+    /// A photograph, mapped onto the plane across the surface normal's largest axis and tiled
+    /// (mirrored at the edges so the tiling shows no seams).
+    Photo {
+        /// The image (RGB8).
+        image: Arc<Image<[u8; 3]>>,
+        /// Metres per image width.
+        size: f32,
+        /// Offset of the mapping (m).
+        shift: [f32; 2],
+        /// Colour gain per channel.
+        tint: [f32; 3],
+    },
 }
 
 impl Material {
-    /// Albedo at camera-frame point `p` (m).
-    pub fn albedo(&self, p: [f32; 3], seed: u32) -> [f32; 3] {
+    /// Albedo at camera-frame point `p` (m) of a surface with normal `n`.
+    pub fn albedo(&self, p: [f32; 3], n: [f32; 3], seed: u32) -> [f32; 3] {
         match *self {
             Material::Wall { base, tile } => {
                 let n = 0.85 + 0.15 * fbm(p[0] * 9.0, p[1] * 9.0, seed);
@@ -67,6 +80,34 @@ impl Material {
             Material::Checker { a, b, size } => {
                 let k = (p[0] / size).floor() + (p[1] / size).floor() + (p[2] / size).floor();
                 if (k as i64).rem_euclid(2) == 0 { a } else { b }
+            }
+            Material::Photo {
+                ref image,
+                size,
+                shift,
+                tint,
+            } => {
+                let axis = (0..3)
+                    .max_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
+                    .unwrap_or(2);
+                let (u, v) = match axis {
+                    0 => (p[2], p[1]),
+                    1 => (p[0], p[2]),
+                    _ => (p[0], p[1]),
+                };
+                let (w, h) = image.size();
+                let px = w as f32 / size.max(1e-3);
+                // Mirrored tiling: position t in [0, 2·len) folds back into [0, len).
+                let fold = |t: f32, len: u32| {
+                    let l = len.max(1) as f32;
+                    let t = t.rem_euclid(2.0 * l);
+                    (if t < l { t } else { 2.0 * l - 1.0 - t }).clamp(0.0, l - 1.0) as u32
+                };
+                let c = image
+                    .get(fold((u + shift[0]) * px, w), fold((v + shift[1]) * px, h))
+                    .copied()
+                    .unwrap_or([128; 3]);
+                std::array::from_fn(|k| (c[k] as f32 / 255.0 * tint[k]).min(1.0))
             }
         }
     }
@@ -102,16 +143,24 @@ impl SceneStyle {
     /// The scene of `seed`; `randomize` varies colours, textures, table height and light much more
     /// (training data), otherwise a calm default room with seed-dependent clutter.
     pub fn new(seed: u64, randomize: bool) -> Self {
-        Self::build(seed, randomize, None)
+        Self::build(seed, randomize, None, &[])
     }
 
-    /// A randomized scene seen by a head-mounted camera pitched down by `pitch` (rad) over a
-    /// table `table_y` below it (m): the table, reaching under the camera, fills most of the view.
-    pub fn looking_down(seed: u64, pitch: f32, table_y: f32) -> Self {
-        Self::build(seed, true, Some((pitch, table_y)))
+    /// A randomized scene whose wall, table and clutter are, each with some probability,
+    /// `photos` mapped onto them (real textures beside the procedural ones; none when empty).
+    /// `looking_down` = (pitch, table height): a head-mounted camera pitched down by `pitch`
+    /// (rad) over a table `table_y` below it (m), which, reaching under the camera, fills most of
+    /// the view.
+    pub fn with_photos(seed: u64, looking_down: Option<(f32, f32)>, photos: &[Arc<Image<[u8; 3]>>]) -> Self {
+        Self::build(seed, true, looking_down, photos)
     }
 
-    fn build(seed: u64, randomize: bool, looking_down: Option<(f32, f32)>) -> Self {
+    fn build(
+        seed: u64,
+        randomize: bool,
+        looking_down: Option<(f32, f32)>,
+        photos: &[Arc<Image<[u8; 3]>>],
+    ) -> Self {
         let mut rng = Rng::stream(seed, 0x0005_CE4E, 0);
         let mut colour = |lo: f64, hi: f64| -> [f32; 3] {
             [
@@ -120,7 +169,7 @@ impl SceneStyle {
                 rng.range(lo, hi) as f32,
             ]
         };
-        let (wall, table, wall_z, table_y) = if randomize {
+        let (mut wall, mut table, wall_z, table_y) = if randomize {
             let wall = Material::Wall {
                 base: colour(0.2, 0.95),
                 tile: 0.1 + 0.3 * (seed % 5) as f32 / 5.0,
@@ -193,6 +242,27 @@ impl SceneStyle {
             };
             clutter.push((mesh, material));
         }
+        if !photos.is_empty() {
+            // Its own stream: the procedural draws above stay what they are without photos.
+            let mut rng = Rng::stream(seed, 0x0000_F070, 0);
+            let photo = |rng: &mut Rng, size: (f64, f64)| Material::Photo {
+                image: photos[rng.below(photos.len() as u64) as usize].clone(),
+                size: rng.range(size.0, size.1) as f32,
+                shift: [rng.range(0.0, 3.0) as f32, rng.range(0.0, 3.0) as f32],
+                tint: [0, 1, 2].map(|_| rng.range(0.7, 1.2) as f32),
+            };
+            if rng.uniform() < 0.5 {
+                wall = photo(&mut rng, (0.4, 1.6));
+            }
+            if rng.uniform() < 0.5 {
+                table = photo(&mut rng, (0.3, 1.2));
+            }
+            for (_, m) in clutter.iter_mut() {
+                if rng.uniform() < 0.4 {
+                    *m = photo(&mut rng, (0.1, 0.4));
+                }
+            }
+        }
         let mut rng = Rng::stream(seed, 0x0001_1947, 0);
         let light = if randomize {
             unit3([rng.range(-0.7, 0.7) as f32, rng.range(-1.0, 0.2) as f32, -1.0])
@@ -263,7 +333,7 @@ pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Backgr
         far * (intr.height as f32 / intr.fy as f32 + 0.5),
     );
     let mut mesh = TriMesh::quad([[-wx, -wy, far], [-wx, wy, far], [wx, wy, far], [wx, -wy, far]]);
-    let mut materials = vec![style.wall; 2];
+    let mut materials = vec![style.wall.clone(); 2];
     let ty = style.table_y;
     let near = style.table_near;
     mesh.append(&TriMesh::quad([
@@ -272,10 +342,10 @@ pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Backgr
         [wx, ty, far],
         [wx, ty, near],
     ]));
-    materials.extend([style.table; 2]);
+    materials.extend(std::iter::repeat_n(style.table.clone(), 2));
     for (m, mat) in &style.clutter {
         mesh.append(m);
-        materials.extend(std::iter::repeat_n(*mat, m.triangles.len()));
+        materials.extend(std::iter::repeat_n(mat.clone(), m.triangles.len()));
     }
     if style.pitch != 0.0 {
         // The camera looks down by `pitch`: the scene turns up about the camera's x axis.
@@ -306,8 +376,8 @@ pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Backgr
             let n = face_normal(&mesh, id as usize).unwrap_or([0.0, 0.0, -1.0]);
             let cos_view = -dot3(n, unit3(ray));
             let n = if cos_view < 0.0 { n.map(|v| -v) } else { n };
-            let mat = materials.get(id as usize).copied().unwrap_or(style.wall);
-            let albedo = mat.albedo(p, style.texture_seed);
+            let mat = materials.get(id as usize).unwrap_or(&style.wall);
+            let albedo = mat.albedo(p, n, style.texture_seed);
             let shade = style.ambient + (1.0 - style.ambient) * dot3(n, light).max(0.0);
             depth.set(x, y, zz);
             facing.set(x, y, cos_view.abs());
