@@ -2,8 +2,9 @@
 # Assesses a training state: exports its EMA weights to OUT/detector.onnx, checks the contract,
 # PyTorch vs onnxruntime and the node's tract loader vs onnxruntime (≤ 1e-4), the per-pixel
 # held-out figures (evaluate.py, full frame and tracking crop, third-person and egocentric), and the learned pipeline on the
-# tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002: the gates of
-# tests/learned_gates.rs), writing each step's output under OUT.
+# tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002), on the two-hand
+# `crossing` sequence and on the `mismatched` hand (the gates of tests/learned_gates.rs),
+# writing each step's output under OUT.
 # Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd /tmp/assess-rgbd)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -21,8 +22,14 @@ cd "$here"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval-ego" --json "$out/eval_ego.json"
 cd "$here/.."
 cargo build --release --quiet --bin sharpy
-for seed in 0 7001 7002; do
-  ./target/release/sharpy run examples/track_learned.ron --quiet --out "$out/tour$seed" \
-    --set "network.model=$out/detector.onnx" --set "source.seed=$seed" > "$out/tour$seed.txt"
-  echo "== tour, seed $seed"; grep -A4 "^accuracy over" "$out/tour$seed.txt" || tail -n 20 "$out/tour$seed.txt"
-done
+run() {  # name, then --set values
+  local name="$1"; shift
+  local sets=()
+  for s in "$@"; do sets+=(--set "$s"); done
+  ./target/release/sharpy run examples/track_learned.ron --quiet --out "$out/$name" \
+    --set "network.model=$out/detector.onnx" --set overlay.every=1000000 "${sets[@]}" > "$out/$name.txt"
+  echo "== $name"; grep -A5 "^accuracy over" "$out/$name.txt" || tail -n 20 "$out/$name.txt"
+}
+for seed in 0 7001 7002; do run "tour$seed" "source.seed=$seed"; done
+run crossing source.sequence=crossing source.side=both
+run mismatched source.model=mismatched

@@ -108,6 +108,17 @@ def main():
         lines.append(f"| {seed} | {fmt(s['mepe_mm'])} | {fmt(s['pck15_pct'], 1)} | {fmt(s['pck30_pct'], 1)} | "
                      f"{fmt(s['auc_0_50'], 3)} | {fmt(s['shape_error_mm'])} | {s['missed']} of "
                      f"{s['truth_hands']} | {m.get('false_hand_frames', 0)} of {m['frames']} |")
+    lines.append("")
+    for name, what in (("crossing", "two hands, `crossing` (the right passes in front of the left)"),
+                       ("mismatched", "the tour rendered from the `mismatched` hand")):
+        path = os.path.join(a.assess, name, "metrics.json")
+        if not os.path.exists(path):
+            continue
+        with open(path) as fh:
+            m = json.load(fh)
+        per = "; ".join(f"{s['side']} MEPE {fmt(s['mepe_mm'])} mm, PCK@30 {fmt(s['pck30_pct'], 1)} %, "
+                        f"missed {s['missed']} of {s['truth_hands']}" for s in m["sides"])
+        lines.append(f"- {what}: {per}; false-hand frames {m.get('false_hand_frames', 0)} of {m['frames']}")
     check = os.path.join(a.assess, "check_onnx.txt")
     if os.path.exists(check):
         with open(check) as fh:

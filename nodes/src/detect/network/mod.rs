@@ -50,8 +50,8 @@
 //! # The shipped model
 //!
 //! `model: ""` (the default) means the model shipped in the binary, [`SHIPPED_MODEL`]
-//! (`models/detector_dense.onnx`, trained by `training/`; see training/README.md). It is only
-//! shipped once one passes the gates of training/README.md; until then `model` must name a file.
+//! (`models/detector.onnx`, trained by `training/`, with its model card `models/detector.md`).
+//! Without one, `model` must name a file.
 
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
@@ -72,13 +72,13 @@ use model::{NetworkModel, RawOutputs};
 /// exported shape is fixed to it).
 pub const DEFAULT_INPUT_SIZE: &str = "160x120";
 
-/// The shipped detector (`models/detector_dense.onnx`, `dense` layout, input
-/// [`DEFAULT_INPUT_SIZE`]), embedded in the binary; `None` while no trained model passes the gates in training/README.md
-/// targets (training/README.md, "Results").
+/// The shipped detector (`models/detector.onnx`, `dense` layout, RGB or RGB-D, input
+/// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary;
+/// `None` while no trained model tracks usefully enough to ship (training/README.md).
 pub const SHIPPED_MODEL: Option<&[u8]> = None;
 
 /// How errors name the shipped model.
-pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector_dense.onnx)";
+pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector.onnx)";
 
 /// The `network` kind.
 pub fn network_kind() -> NodeKind {
