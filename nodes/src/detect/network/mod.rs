@@ -353,8 +353,7 @@ const SAME_HAND_IOU: f32 = 0.3;
 /// part of a turning hand to the other side; a hand does not change chirality. With the previous
 /// frame's hands:
 /// - two detections of opposite sides that both lie mostly (≥ half their box) inside the box of
-///   the previous frame's only hand, touch or overlap, and whose union box matches it (IoU ≥ 0.6;
-///   a second hand beside it would make the union much larger) are one hand split by a confused side:
+///   the previous frame's only hand, and touch or overlap, are one hand split by a confused side:
 ///   they are merged into one of the previous side (union box, masks and F; the larger part's F
 ///   where both claim a pixel);
 /// - a detection whose box overlaps a previous hand of the other side (IoU ≥ 0.3) takes that
@@ -368,7 +367,6 @@ pub fn keep_previous_sides(hands: &mut Vec<DetectedHand>, previous: Option<&Hand
         && inside_share(&a.bbox, &p.bbox) >= 0.5
         && inside_share(&b.bbox, &p.bbox) >= 0.5
         && touch(&a.bbox, &b.bbox)
-        && box_iou(&union(&a.bbox, &b.bbox), &p.bbox) >= SAME_HAND_IOU_SPLIT
     {
         let merged = merge(a, b, p.side);
         *hands = vec![merged];
@@ -399,20 +397,6 @@ fn inside_share(a: &BBox, b: &BBox) -> f32 {
     if area > 0.0 { w * h / area } else { 0.0 }
 }
 
-/// Box IoU of two parts' union with the previous hand above which they are taken for that hand
-/// split in two (a second hand beside it makes the union much larger than the hand).
-const SAME_HAND_IOU_SPLIT: f32 = 0.6;
-
-/// The smallest box holding both.
-fn union(a: &BBox, b: &BBox) -> BBox {
-    BBox {
-        x0: a.x0.min(b.x0),
-        y0: a.y0.min(b.y0),
-        x1: a.x1.max(b.x1),
-        y1: a.y1.max(b.y1),
-    }
-}
-
 /// Whether two boxes overlap or share an edge.
 fn touch(a: &BBox, b: &BBox) -> bool {
     a.x0 <= b.x1 && b.x0 <= a.x1 && a.y0 <= b.y1 && b.y0 <= a.y1
@@ -423,7 +407,12 @@ fn touch(a: &BBox, b: &BBox) -> bool {
 fn merge(a: &DetectedHand, b: &DetectedHand, side: Side) -> DetectedHand {
     let count = |h: &DetectedHand| h.mask.data().iter().filter(|&&m| m == 255).count();
     let (big, small) = if count(a) >= count(b) { (a, b) } else { (b, a) };
-    let u = union(&a.bbox, &b.bbox);
+    let u = BBox {
+        x0: a.bbox.x0.min(b.bbox.x0),
+        y0: a.bbox.y0.min(b.bbox.y0),
+        x1: a.bbox.x1.max(b.bbox.x1),
+        y1: a.bbox.y1.max(b.bbox.y1),
+    };
     let mut mask = Image::new(u.width(), u.height(), 0u8);
     let mut corr = Image::new(u.width(), u.height(), [0f32; 3]);
     for part in [small, big] {
