@@ -353,7 +353,8 @@ const SAME_HAND_IOU: f32 = 0.3;
 /// part of a turning hand to the other side; a hand does not change chirality. With the previous
 /// frame's hands:
 /// - two detections of opposite sides that both lie mostly (≥ half their box) inside the box of
-///   the previous frame's only hand, and touch or overlap, are one hand split by a confused side:
+///   the previous frame's only hand are one hand split by a confused side (the parts need not
+///   touch: a held ball or a finger can separate them; a second hand entering lies mostly outside):
 ///   they are merged into one of the previous side (union box, masks and F; the larger part's F
 ///   where both claim a pixel);
 /// - a detection whose box overlaps a previous hand of the other side (IoU ≥ 0.3) takes that
@@ -366,7 +367,6 @@ pub fn keep_previous_sides(hands: &mut Vec<DetectedHand>, previous: Option<&Hand
         && a.side != b.side
         && inside_share(&a.bbox, &p.bbox) >= 0.5
         && inside_share(&b.bbox, &p.bbox) >= 0.5
-        && touch(&a.bbox, &b.bbox)
     {
         let merged = merge(a, b, p.side);
         *hands = vec![merged];
@@ -395,11 +395,6 @@ fn inside_share(a: &BBox, b: &BBox) -> f32 {
     let h = a.y1.min(b.y1).saturating_sub(a.y0.max(b.y0)) as f32;
     let area = (a.width() * a.height()) as f32;
     if area > 0.0 { w * h / area } else { 0.0 }
-}
-
-/// Whether two boxes overlap or share an edge.
-fn touch(a: &BBox, b: &BBox) -> bool {
-    a.x0 <= b.x1 && b.x0 <= a.x1 && a.y0 <= b.y1 && b.y0 <= a.y1
 }
 
 /// One hand of `side` from two parts: the union box, both masks, F of the larger part where both
