@@ -13,9 +13,9 @@ WORK="${WORK:-/tmp}"
 state="$WORK/sharpy-repro/$variant"
 
 "$here/data.sh"
+. "$here/folders.sh"
 cd "$here"
 nice -n 19 "$VENV/bin/python" train.py --fresh --input "$variant" --state "$state" \
-  --data "$WORK/sharpy-train" "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" \
-  "$WORK/sharpy-train5" "$WORK/sharpy-train6" \
+  --data "$WORK/sharpy-train" "${TRAIN_FOLDERS[@]}" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"
 "$here/assess.sh" "$state" "$WORK/sharpy-repro/$variant-assess"

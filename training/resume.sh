@@ -17,9 +17,9 @@ WORK="${WORK:-/tmp}"
 NICE="${NICE:-19}"
 
 "$here/data.sh"
+. "$here/folders.sh"
 py="$VENV/bin/python"
 cd "$here"
 exec nice -n "$NICE" "$py" train.py --input "$variant" --state "state/$variant" \
-  --data "$WORK/sharpy-train2" "$WORK/sharpy-train3" "$WORK/sharpy-train4" "$WORK/sharpy-train5" \
-  "$WORK/sharpy-train6" \
+  --data "${TRAIN_FOLDERS[@]}" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"

@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
-use sharpy_hand::{HandModel, NUM_BETAS, Side};
+use sharpy_hand::{HandModel, NUM_BETAS, Side, Skinner};
 
 /// RMS (m) of `target` − (v_template + shapedirs·β) over the built-in hand's vertices, at the
 /// least-squares best β.
@@ -20,16 +20,12 @@ fn best_shape_residual(model: &HandModel, target: &[[f64; 3]]) -> f64 {
     (r.norm_squared() / n as f64).sqrt()
 }
 
+/// J_regressor · v_template, through the skinner (which also checks the model is well formed).
 fn joints(m: &HandModel) -> Vec<[f64; 3]> {
-    m.j_regressor
-        .iter()
-        .map(|row| {
-            row.iter().fold([0.0; 3], |acc, &(v, w)| {
-                let p = m.v_template[v as usize];
-                [acc[0] + w * p[0], acc[1] + w * p[1], acc[2] + w * p[2]]
-            })
-        })
-        .collect()
+    Skinner::new(m)
+        .expect("skinnable model")
+        .rest_joints(&[0.0; NUM_BETAS])
+        .to_vec()
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -376,7 +376,7 @@ pub fn keep_previous_sides(hands: &mut Vec<DetectedHand>, previous: Option<&Hand
         let best = prev
             .hands
             .iter()
-            .map(|p| (box_iou(&p.bbox, &hands[k].bbox), p.side))
+            .map(|p| (decode::iou(&corners(&p.bbox), &corners(&hands[k].bbox)), p.side))
             .filter(|(iou, _)| *iou >= SAME_HAND_IOU)
             .max_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, side)) = best
@@ -428,13 +428,9 @@ fn merge(a: &DetectedHand, b: &DetectedHand, side: Side) -> DetectedHand {
     }
 }
 
-/// Intersection over union of two pixel boxes (end exclusive); 0 when both are empty.
-pub fn box_iou(a: &BBox, b: &BBox) -> f32 {
-    let w = a.x1.min(b.x1).saturating_sub(a.x0.max(b.x0)) as f32;
-    let h = a.y1.min(b.y1).saturating_sub(a.y0.max(b.y0)) as f32;
-    let inter = w * h;
-    let union = (a.width() * a.height() + b.width() * b.height()) as f32 - inter;
-    if union > 0.0 { inter / union } else { 0.0 }
+/// A pixel box as `[x0, y0, x1, y1]` for [`decode::iou`].
+fn corners(b: &BBox) -> [f32; 4] {
+    [b.x0, b.y0, b.x1, b.y1].map(|v| v as f32)
 }
 
 /// Scale of the RGB-D contract's depth plane: one unit is this many metres.

@@ -346,10 +346,7 @@ impl Generator {
         for &side in &sides {
             let mut m: Motion = random_motion(&mut rng);
             // Larger turns than the tracking sequences: any view a detector may meet.
-            let angle = rng.range(0.0, 1.4);
-            let axis = [rng.normal(), rng.normal(), rng.normal()];
-            let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
-            m.turn = axis.map(|a| a / norm * angle);
+            m.turn = random_turn(&mut rng, 1.4);
             let z = rng.range(0.3, 0.85);
             // Two hands close enough to occlude each other now and then.
             let spread = if n == 2 { rng.range(0.03, 0.14) } else { 0.0 };
@@ -416,9 +413,12 @@ impl Generator {
     pub fn frame(&mut self, index: u64) -> Result<Frame, SynthError> {
         let i = index as usize;
         let specs = if self.cfg.randomize {
-            let scene_seed = self.cfg.seed ^ index.wrapping_mul(0x9E37_79B9);
-            self.style = SceneStyle::with_photos(scene_seed, None, &self.cfg.photos.0);
-            self.background = render_background(&self.style, &self.intr)?;
+            // An egocentric scene depends on where the hands are: it is made once they are posed.
+            if self.cfg.view == View::ThirdPerson {
+                let seed = scene_seed(self.cfg.seed, index);
+                self.style = SceneStyle::with_photos(seed, None, &self.cfg.photos.0);
+                self.background = render_background(&self.style, &self.intr)?;
+            }
             self.randomized(i)
         } else {
             self.scripted(i)
@@ -515,6 +515,19 @@ impl Generator {
     }
 }
 
+/// A turn (axis-angle) of up to `max_angle` rad about a uniformly random axis.
+fn random_turn(rng: &mut Rng, max_angle: f64) -> [f64; 3] {
+    let angle = rng.range(0.0, max_angle);
+    let axis = [rng.normal(), rng.normal(), rng.normal()];
+    let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
+    axis.map(|a| a / norm * angle)
+}
+
+/// Seed of frame `index`'s randomized scene.
+fn scene_seed(seed: u64, index: u64) -> u64 {
+    seed ^ index.wrapping_mul(0x9E37_79B9)
+}
+
 /// A random egocentric hand: (turn applied on top of [`base_rotation`], wrist position).
 ///
 /// From the upright palm-to-camera base, a half turn about the camera's y axis shows the back of
@@ -530,10 +543,7 @@ fn egocentric_placement(rng: &mut Rng, side: Side, hands: usize) -> ([f64; 3], [
     let base = base_rotation();
     // The forearm is the hand's +x axis; roll about it in the hand frame, before the base.
     let roll = rodrigues([rng.range(-1.05, 1.05), 0.0, 0.0]);
-    let angle = rng.range(0.0, 0.3);
-    let axis = [rng.normal(), rng.normal(), rng.normal()];
-    let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
-    let jitter = rodrigues(axis.map(|a| a / norm * angle));
+    let jitter = rodrigues(random_turn(rng, 0.3));
     let hand_to_camera = mat_mul(
         &jitter,
         &mat_mul(
@@ -571,8 +581,8 @@ fn table_scene(
         .map(|v| v[1] as f64 * c + v[2] as f64 * s)
         .fold(0.0, f64::max);
     let table_y = lowest + rng.range(0.01, 0.12);
-    let scene_seed = cfg.seed ^ index.wrapping_mul(0x9E37_79B9);
-    let style = SceneStyle::with_photos(scene_seed, Some((pitch as f32, table_y as f32)), &cfg.photos.0);
+    let looking_down = Some((pitch as f32, table_y as f32));
+    let style = SceneStyle::with_photos(scene_seed(cfg.seed, index), looking_down, &cfg.photos.0);
     let background = render_background(&style, intr)?;
     Ok((style, background))
 }
