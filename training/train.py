@@ -8,9 +8,12 @@ Loss (per batch):
     (mean over hand pixels and channels), weighted by ``--f-weight``.
 
 AdamW with a linear warm-up to a constant learning rate, and an exponential moving average (EMA)
-of the weights, which is what is evaluated and exported: a constant rate keeps training resumable
-without a schedule tied to one sitting's length, and the average gives most of what a final decay
-would. Everything is seeded (numpy, torch, crop/augmentation stream).
+of the weights, which is what is evaluated: a constant rate keeps training resumable without a
+schedule tied to one sitting's length. A model to ship comes from a cooldown branch
+(``--cooldown-from STABLE --cooldown-steps N``, the "warmup-stable-decay" schedule): it starts from
+the stable state's last.pt, decays the rate linearly to zero over N steps and writes its own state
+folder, so the stable run is left as it was and a later sitting resumes it and branches again.
+Everything is seeded (numpy, torch, crop/augmentation stream).
 
 State: ``--state DIR`` holds ``last.pt`` (weights, EMA, optimiser moments in bfloat16, step,
 random-generator states, cumulative training seconds; a few MB, written atomically every
@@ -94,6 +97,10 @@ def parse_args():
     p.add_argument("--eval-data", help="held-out export (a seed never used in training) for the log")
     p.add_argument("--state", required=True, help="state folder: last.pt and log.jsonl")
     p.add_argument("--fresh", action="store_true", help="start over even if the state has a last.pt")
+    p.add_argument("--cooldown-from", metavar="STABLE",
+                   help="branch a cooldown off STABLE/last.pt into --state (left untouched: STABLE)")
+    p.add_argument("--cooldown-steps", type=int, default=2000,
+                   help="steps of the cooldown's linear decay of the rate to zero")
     p.add_argument("--input", choices=("rgb", "rgbd"), default="rgb", help="model contract")
     p.add_argument("--width", type=int, default=160)
     p.add_argument("--height", type=int, default=120)
@@ -123,8 +130,11 @@ def main():
     os.makedirs(args.state, exist_ok=True)
     ck_path = os.path.join(args.state, "last.pt")
     ck = None
-    if os.path.exists(ck_path) and not args.fresh:
-        ck = torch.load(ck_path, map_location="cpu", weights_only=False)
+    source = os.path.join(args.cooldown_from, "last.pt") if args.cooldown_from else ck_path
+    if args.cooldown_from and not os.path.exists(source):
+        raise SystemExit(f"--cooldown-from {args.cooldown_from}: no last.pt there to branch from")
+    if os.path.exists(source) and not args.fresh:
+        ck = torch.load(source, map_location="cpu", weights_only=False)
         for k in PINNED:
             setattr(args, k, ck["args"][k])
     a = vars(args)
@@ -163,7 +173,11 @@ def main():
         log.flush()
         print(rec, flush=True)
 
-    write({"event": "resume" if ck else "start", "step": step, "train_seconds": round(seconds),
+    cooldown_start = step if args.cooldown_from else None
+    write({"event": "cooldown" if args.cooldown_from else ("resume" if ck else "start"),
+           "step": step, "train_seconds": round(seconds),
+           **({"from": args.cooldown_from, "cooldown_steps": args.cooldown_steps}
+              if args.cooldown_from else {}),
            "input": args.input, "parameters": count_parameters(model), "frames": len(frames),
            "data": args.data, "device": str(device), "threads": args.threads,
            "machine": f"{platform.machine()} {os.cpu_count()} cpus", "torch": torch.__version__,
@@ -186,12 +200,13 @@ def main():
 
     evaluated = [-1]
 
-    def held_out():
-        if not eval_frames or evaluated[0] == step:
+    def held_out(weights: str = "ema"):
+        if not eval_frames or evaluated[0] == (step, weights):
             return
-        evaluated[0] = step
+        evaluated[0] = (step, weights)
         net = build_model(a)
-        net.load_state_dict({k: v.cpu() for k, v in ema.state.items()})
+        source = ema.state if weights == "ema" else model.state_dict()
+        net.load_state_dict({k: v.detach().cpu() for k, v in source.items()})
         net.eval()
 
         def predict(x, d):
@@ -201,7 +216,7 @@ def main():
 
         r = evaluate(predict, eval_frames, "full", 0.0, args.width, args.height,
                      args.input == "rgbd", bins)
-        write({"event": "eval", "step": step, "train_seconds": round(seconds), "weights": "ema",
+        write({"event": "eval", "step": step, "train_seconds": round(seconds), "weights": weights,
                "data": args.eval_data, **{k: v for k, v in r.items() if k != "mode"}})
 
     # Ctrl-C or a kill ends the sitting as the budget does: the state is saved, nothing is lost.
@@ -216,11 +231,14 @@ def main():
     while not done:
         model.train()
         for img, depth, mask, corr in batches(ds, args.batch, rng):
-            if (interrupted or time.time() - start >= budget
+            cooled = cooldown_start is not None and step >= cooldown_start + args.cooldown_steps
+            if (interrupted or time.time() - start >= budget or cooled
                     or (args.max_steps and step >= args.max_steps)):
                 done = True
                 break
             lr = args.lr * min(1.0, (step + 1) / args.warmup)
+            if cooldown_start is not None:  # linear decay to zero over the cooldown
+                lr *= 1 - (step - cooldown_start) / args.cooldown_steps
             for g in opt.param_groups:
                 g["lr"] = lr
             x = torch.from_numpy(img).to(device).contiguous(memory_format=torch.channels_last)
@@ -252,6 +270,8 @@ def main():
     save()
     if not interrupted:
         held_out()
+        if cooldown_start is not None:  # at the end of a decay the raw weights may beat their average
+            held_out("model")
     write({"event": "stop", "step": step, "train_seconds": round(seconds),
            **({"signal": interrupted[0]} if interrupted else {})})
 

@@ -9,7 +9,7 @@ use sharpy_nodes::detect::network::decode::Roi;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
 use sharpy_nodes::detect::network::{
-    NetworkDetector, SHIPPED_MODEL, depth_plane, keep_previous_sides, network_kind, roi_for,
+    NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, network_kind, roi_for,
 };
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
@@ -394,43 +394,140 @@ fn bbox(x0: u32, y0: u32, x1: u32, y1: u32) -> BBox {
     BBox { x0, y0, x1, y1 }
 }
 
+/// `filled` with a score.
+fn read(side: Side, b: BBox, score: f32) -> DetectedHand {
+    DetectedHand {
+        score,
+        ..filled(side, b)
+    }
+}
+
+/// The sides `memory` settles for one frame's detections.
+fn sides_after(memory: &mut SideMemory, hands: Vec<DetectedHand>) -> Vec<(Side, BBox)> {
+    let mut hands = hands;
+    memory.apply(&mut hands);
+    hands.iter().map(|h| (h.side, h.bbox)).collect()
+}
+
 #[test]
 fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
-    let prev = |hands: Vec<DetectedHand>| Hands { frame: 0, hands };
-    let right = prev(vec![filled(Side::Right, bbox(100, 100, 200, 220))]);
-    // The whole hand read as a left one as it turns: it stays right.
-    let mut hands = vec![filled(Side::Left, bbox(105, 100, 205, 215))];
-    keep_previous_sides(&mut hands, Some(&right));
-    assert_eq!(hands[0].side, Side::Right);
+    let hand = bbox(100, 100, 200, 220);
+    let mut memory = SideMemory::new();
+    for _ in 0..100 {
+        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
+    }
+    // The whole hand read as a left one for a few frames as it turns: it stays right.
+    for _ in 0..12 {
+        let out = sides_after(
+            &mut memory,
+            vec![read(Side::Left, bbox(105, 100, 205, 215), 0.97)],
+        );
+        assert_eq!(out, vec![(Side::Right, bbox(105, 100, 205, 215))]);
+    }
+    for _ in 0..100 {
+        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
+    }
     // Split by a confused side into a left and a right part: one right hand over both parts.
     let mut hands = vec![
-        filled(Side::Left, bbox(100, 100, 150, 210)),
-        filled(Side::Right, bbox(150, 100, 200, 215)),
+        read(Side::Left, bbox(100, 100, 150, 210), 0.7),
+        read(Side::Right, bbox(150, 100, 200, 215), 0.7),
     ];
-    keep_previous_sides(&mut hands, Some(&right));
-    assert_eq!(hands.len(), 1, "{hands:?}");
+    memory.apply(&mut hands);
+    assert_eq!(
+        hands.len(),
+        1,
+        "{:?}",
+        hands.iter().map(|h| (h.side, h.bbox)).collect::<Vec<_>>()
+    );
     assert_eq!(
         (hands[0].side, hands[0].bbox),
         (Side::Right, bbox(100, 100, 200, 215))
     );
     let covered = hands[0].mask.data().iter().filter(|&&m| m == 255).count();
     assert_eq!(covered, 50 * 110 + 50 * 115);
-    // Two hands tracked side by side and crossing: nothing changes.
-    let both = prev(vec![
+    // Most of it read as left and its fingers, just beyond the previous box, as a right patch:
+    // still one right hand.
+    let out = sides_after(
+        &mut memory,
+        vec![
+            read(Side::Left, bbox(105, 110, 200, 220), 0.8),
+            read(Side::Right, bbox(100, 85, 150, 108), 0.7),
+        ],
+    );
+    assert_eq!(out, vec![(Side::Right, bbox(100, 85, 200, 220))]);
+}
+
+#[test]
+fn a_side_read_consistently_for_several_frames_wins_over_the_memory() {
+    let hand = bbox(100, 100, 200, 220);
+    let mut memory = SideMemory::new();
+    // A first reading that was wrong, held for long enough to saturate the belief…
+    for _ in 0..200 {
+        sides_after(&mut memory, vec![read(Side::Left, hand, 0.99)]);
+    }
+    // …gives way to a confident contrary reading within half a second, not never.
+    let switched = (1..=20)
+        .find(|_| sides_after(&mut memory, vec![read(Side::Right, hand, 0.99)])[0].0 == Side::Right)
+        .expect("the side changes");
+    assert_eq!(switched, 14);
+    // A lost hand is forgotten: the next detection starts from the network's reading.
+    sides_after(&mut memory, vec![]);
+    let out = sides_after(&mut memory, vec![read(Side::Left, hand, 0.6)]);
+    assert_eq!(out[0].0, Side::Left);
+}
+
+#[test]
+fn two_tracked_hands_keep_their_sides_and_a_new_hand_its_own() {
+    let mut memory = SideMemory::new();
+    let both = vec![
         filled(Side::Left, bbox(220, 100, 320, 220)),
         filled(Side::Right, bbox(100, 100, 200, 220)),
-    ]);
+    ];
+    for _ in 0..10 {
+        sides_after(&mut memory, both.clone());
+    }
+    // Crossing: nothing changes.
     let crossing = vec![
         filled(Side::Left, bbox(200, 100, 300, 220)),
         filled(Side::Right, bbox(120, 100, 220, 220)),
     ];
     let mut hands = crossing.clone();
-    keep_previous_sides(&mut hands, Some(&both));
+    memory.apply(&mut hands);
     assert_eq!(hands, crossing);
-    // A new hand far from the previous one keeps the side the network gave it.
-    let mut hands = vec![filled(Side::Left, bbox(400, 50, 480, 150))];
-    keep_previous_sides(&mut hands, Some(&right));
-    assert_eq!(hands[0].side, Side::Left);
+    // One hand tracked; a second one entering far from it keeps the side the network gave it.
+    let mut memory = SideMemory::new();
+    for _ in 0..10 {
+        sides_after(&mut memory, vec![filled(Side::Right, bbox(100, 100, 200, 220))]);
+    }
+    let out = sides_after(
+        &mut memory,
+        vec![
+            filled(Side::Left, bbox(400, 50, 480, 150)),
+            filled(Side::Right, bbox(100, 100, 200, 220)),
+        ],
+    );
+    assert_eq!(
+        out,
+        vec![
+            (Side::Left, bbox(400, 50, 480, 150)),
+            (Side::Right, bbox(100, 100, 200, 220))
+        ]
+    );
+    // Read with the tracked hand's side far from it, it is the other hand.
+    let out = sides_after(
+        &mut memory,
+        vec![
+            read(Side::Right, bbox(100, 100, 200, 220), 0.95),
+            read(Side::Right, bbox(400, 50, 480, 150), 0.6),
+        ],
+    );
+    assert_eq!(
+        out,
+        vec![
+            (Side::Left, bbox(400, 50, 480, 150)),
+            (Side::Right, bbox(100, 100, 200, 220))
+        ]
+    );
 }
 
 #[test]

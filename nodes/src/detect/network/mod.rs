@@ -41,6 +41,12 @@
 //! `input_size`; the first frame and any frame after one without hands use the full frame.
 //! Outputs are mapped back to full-frame coordinates.
 //!
+//! # Sides
+//!
+//! With `keep_sides` (the default) the decoded hands pass through the node's [`SideMemory`]: a
+//! tracked hand keeps its side and stays one hand until the network reads the other side for
+//! long enough to outweigh what it read before.
+//!
 //! tract runs on `threads` threads (its own matrix-multiply pool; outputs are bit-identical for any
 //! count). The default is 1: on 2 cores the pipeline's second worker runs refine beside the
 //! network, and the recipe's small model gains nothing from the pool (measured with
@@ -54,8 +60,7 @@
 //! Without one, `model` must name a file.
 
 use sharpy_geometry::Image;
-use sharpy_hand::Side;
-use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
+use sharpy_messages::{DetectedHand, Frame, Hands};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, ParamSpec, Params,
@@ -64,9 +69,11 @@ use std::time::Instant;
 
 pub mod decode;
 pub mod model;
+pub mod sides;
 
 use decode::{DecodeConfig, Roi};
 use model::{NetworkModel, RawOutputs};
+pub use sides::SideMemory;
 
 /// Default network input size, `WIDTHxHEIGHT`: the input of the training recipe's model (its
 /// exported shape is fixed to it).
@@ -96,7 +103,7 @@ pub fn network_kind() -> NodeKind {
     .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
     .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
     .param(ParamSpec::float("min_relative_size", decode::DEFAULT_MIN_RELATIVE_SIZE, 0.0, 1.0, "", "dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand"))
-    .param(ParamSpec::bool("keep_sides", true, "a detection over a previous hand of the other side takes that side when this frame has none of it (a hand does not change chirality; its back looks like the other hand's palm)"))
+    .param(ParamSpec::bool("keep_sides", true, "a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)"))
     .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
     .param(ParamSpec::int("threads", 1, 1, 64, "", "threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only"))
 }
@@ -141,8 +148,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     .with_threads(p.usize("threads")?)
     .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
-        detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32)
-            .with_keep_sides(p.bool("keep_sides")?),
+        detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32),
+        sides: p.bool("keep_sides")?.then(SideMemory::new),
         frames: 0,
         detections: 0,
         roi_frames: 0,
@@ -156,24 +163,12 @@ pub struct NetworkDetector {
     model: NetworkModel,
     cfg: DecodeConfig,
     roi_pad: u32,
-    keep_sides: bool,
 }
 
 impl NetworkDetector {
     /// A detector from a loaded model.
     pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_pad: u32) -> Self {
-        NetworkDetector {
-            model,
-            cfg,
-            roi_pad,
-            keep_sides: true,
-        }
-    }
-
-    /// The same detector with [`keep_previous_sides`] on (the default) or off.
-    pub fn with_keep_sides(mut self, on: bool) -> Self {
-        self.keep_sides = on;
-        self
+        NetworkDetector { model, cfg, roi_pad }
     }
 
     /// The same detector running inference on `threads` threads ([`NetworkModel::with_threads`]).
@@ -266,13 +261,10 @@ impl NetworkDetector {
                 (decode::decode_yolact(raw, &self.cfg), correspondence)
             }
         };
-        let mut hands: Vec<DetectedHand> = instances
+        let hands: Vec<DetectedHand> = instances
             .iter()
             .filter_map(|i| decode::to_detected(i, corr, &roi, fw, fh))
             .collect();
-        if self.keep_sides {
-            keep_previous_sides(&mut hands, previous);
-        }
         Ok((hands, roi))
     }
 }
@@ -345,94 +337,6 @@ pub fn crop_resize(color: &Image<[u8; 3]>, roi: &Roi, width: usize, height: usiz
     out
 }
 
-/// Box IoU above which a detection is taken for the same hand as a previous one.
-const SAME_HAND_IOU: f32 = 0.3;
-
-/// A hand keeps its side while it is tracked, and stays one hand. The back of a right hand looks
-/// much like the palm of a left one, so a network that reads the side from one frame flips all or
-/// part of a turning hand to the other side; a hand does not change chirality. With the previous
-/// frame's hands:
-/// - two detections of opposite sides that both lie mostly (≥ half their box) inside the box of
-///   the previous frame's only hand are one hand split by a confused side (the parts need not
-///   touch: a held ball or a finger can separate them; a second hand entering lies mostly outside):
-///   they are merged into one of the previous side (union box, masks and F; the larger part's F
-///   where both claim a pixel);
-/// - a detection whose box overlaps a previous hand of the other side (IoU ≥ 0.3) takes that
-///   side, unless this frame has a hand of that side already.
-///
-/// Hands stay listed left first.
-pub fn keep_previous_sides(hands: &mut Vec<DetectedHand>, previous: Option<&Hands>) {
-    let Some(prev) = previous else { return };
-    if let ([p], [a, b]) = (&prev.hands[..], &hands[..])
-        && a.side != b.side
-        && inside_share(&a.bbox, &p.bbox) >= 0.5
-        && inside_share(&b.bbox, &p.bbox) >= 0.5
-    {
-        let merged = merge(a, b, p.side);
-        *hands = vec![merged];
-        return;
-    }
-    for k in 0..hands.len() {
-        let best = prev
-            .hands
-            .iter()
-            .map(|p| (decode::iou(&corners(&p.bbox), &corners(&hands[k].bbox)), p.side))
-            .filter(|(iou, _)| *iou >= SAME_HAND_IOU)
-            .max_by(|a, b| a.0.total_cmp(&b.0));
-        if let Some((_, side)) = best
-            && side != hands[k].side
-            && !hands.iter().any(|h| h.side == side)
-        {
-            hands[k].side = side;
-        }
-    }
-    hands.sort_by_key(|h| h.side != Side::Left);
-}
-
-/// The share of `a`'s area that lies inside `b`.
-fn inside_share(a: &BBox, b: &BBox) -> f32 {
-    let w = a.x1.min(b.x1).saturating_sub(a.x0.max(b.x0)) as f32;
-    let h = a.y1.min(b.y1).saturating_sub(a.y0.max(b.y0)) as f32;
-    let area = (a.width() * a.height()) as f32;
-    if area > 0.0 { w * h / area } else { 0.0 }
-}
-
-/// One hand of `side` from two parts: the union box, both masks, F of the larger part where both
-/// claim a pixel, the larger part's score.
-fn merge(a: &DetectedHand, b: &DetectedHand, side: Side) -> DetectedHand {
-    let count = |h: &DetectedHand| h.mask.data().iter().filter(|&&m| m == 255).count();
-    let (big, small) = if count(a) >= count(b) { (a, b) } else { (b, a) };
-    let u = BBox {
-        x0: a.bbox.x0.min(b.bbox.x0),
-        y0: a.bbox.y0.min(b.bbox.y0),
-        x1: a.bbox.x1.max(b.bbox.x1),
-        y1: a.bbox.y1.max(b.bbox.y1),
-    };
-    let mut mask = Image::new(u.width(), u.height(), 0u8);
-    let mut corr = Image::new(u.width(), u.height(), [0f32; 3]);
-    for part in [small, big] {
-        for (x, y, &m) in part.mask.pixels() {
-            if m == 255 {
-                let (ux, uy) = (part.bbox.x0 + x - u.x0, part.bbox.y0 + y - u.y0);
-                mask.set(ux, uy, 255);
-                corr.set(ux, uy, part.correspondence.get(x, y).copied().unwrap_or([0.0; 3]));
-            }
-        }
-    }
-    DetectedHand {
-        side,
-        score: big.score,
-        bbox: u,
-        mask,
-        correspondence: corr,
-    }
-}
-
-/// A pixel box as `[x0, y0, x1, y1]` for [`decode::iou`].
-fn corners(b: &BBox) -> [f32; 4] {
-    [b.x0, b.y0, b.x1, b.y1].map(|v| v as f32)
-}
-
 /// Scale of the RGB-D contract's depth plane: one unit is this many metres.
 pub const DEPTH_PLANE_SCALE_M: f32 = 0.25;
 /// The depth plane is clipped to ± this.
@@ -479,6 +383,8 @@ pub fn depth_plane(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -
 
 struct NetworkNode {
     detector: NetworkDetector,
+    /// `keep_sides`: the side belief of the hands of the previous frame.
+    sides: Option<SideMemory>,
     frames: u64,
     detections: u64,
     roi_frames: u64,
@@ -495,10 +401,13 @@ impl Node for NetworkNode {
         let frame = inputs.require::<Frame>("frame")?;
         let previous = inputs.get::<Hands>("previous")?;
         let t = Instant::now();
-        let (hands, roi) = self
+        let (mut hands, roi) = self
             .detector
             .detect(&frame.color, &frame.depth, previous)
             .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+        if let Some(sides) = &mut self.sides {
+            sides.apply(&mut hands);
+        }
         self.seconds += t.elapsed().as_secs_f64();
         self.frames += 1;
         self.detections += hands.len() as u64;

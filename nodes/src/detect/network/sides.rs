@@ -1,0 +1,247 @@
+//! The `network` node's side memory: between decoding and the output, a tracked hand keeps its
+//! side and stays one hand unless the network contradicts it for several frames in a row.
+//!
+//! The back of a right hand looks much like the palm of a left one, so a network that reads the
+//! side from one frame flips all or part of a turning hand; a hand does not change chirality. But
+//! a memory that only ever keeps the first side locks a wrong first reading in for good. So each
+//! tracked hand carries a belief, the log-odds of "right" accumulated over frames with forgetting:
+//! b_t = γ·b_{t−1} + e_t, where e_t = ±min(logit(score), E) is this frame's reading (+ right,
+//! − left) and the side is the sign of b_t. With γ = 0.95 and E = 3 a hand read with full
+//! confidence as one side for many frames holds its side through 13 frames of fully confident
+//! contrary readings (the tour's turning hand is read as the other side for up to 11 frames in a
+//! row) and gives way on the 14th, half a second at 30 frames/s.
+
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
+use sharpy_messages::{BBox, DetectedHand};
+
+use super::decode;
+
+/// γ: the share of the previous belief carried into the next frame.
+const BELIEF_DECAY: f32 = 0.95;
+/// E: one frame's reading counts at most this much (the log-odds of a score of 0.95).
+const MAX_EVIDENCE: f32 = 3.0;
+/// Box IoU at or above which a detection continues a previous hand.
+const SAME_HAND_IOU: f32 = 0.3;
+/// A detection with at least this share of its box inside a hand's box is a part of that hand
+/// (when it is not a hand of its own: it continues no previous hand, or shares the other's side).
+const PART_INSIDE_SHARE: f32 = 0.5;
+/// …unless it is read confidently (a score above 0.82): a hand emerging from behind the other one
+/// also starts inside the other's box.
+const PART_MAX_EVIDENCE: f32 = 1.5;
+/// When two detections end up with the same side, the weaker is a part of the stronger if its box
+/// lies mostly inside the stronger's grown by this fraction of the stronger's longer side (the
+/// fingers of a turning hand read as a separate patch just beyond it); else it is the other hand.
+const PART_MARGIN: f32 = 0.25;
+
+/// The side belief of the hands of the previous frame (see the module docs).
+#[derive(Clone, Debug, Default)]
+pub struct SideMemory {
+    tracks: Vec<Track>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Track {
+    bbox: BBox,
+    /// Log-odds of "right": positive right, negative left.
+    belief: f32,
+}
+
+impl SideMemory {
+    /// A memory with no hands in it.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Settles the sides of this frame's `hands` (as decoded) against the previous frame's and
+    /// remembers them for the next:
+    /// - a detection continues the previous hand its box overlaps most (IoU ≥ 0.3, each previous
+    ///   hand continued at most once) and takes the side of the updated belief;
+    /// - a detection that continues no hand but lies mostly (≥ half its box) inside the previous
+    ///   box of a hand another detection continues is a part of that hand, split off by a confused
+    ///   side (a held ball or a finger can separate the parts; a second hand entering lies mostly
+    ///   outside): it is merged into that detection;
+    /// - if two hands then have the same side, the weaker belief is a part of the stronger when its
+    ///   box lies mostly inside the stronger's (grown by a quarter of its longer side) and is
+    ///   merged, and is the other hand, taking the other side, when it does not.
+    ///
+    /// Merged hands have the union box, both masks, and the larger part's F where both claim a
+    /// pixel. A frame without hands empties the memory. Hands stay listed left first.
+    pub fn apply(&mut self, hands: &mut Vec<DetectedHand>) {
+        let parts: Vec<(DetectedHand, f32)> = hands
+            .drain(..)
+            .map(|h| {
+                let e = evidence(&h);
+                (h, e)
+            })
+            .collect();
+        let continued = self.associate(&parts);
+        let mut merged_into = vec![None; parts.len()];
+        for i in 0..parts.len() {
+            if continued[i].is_some() || parts[i].1.abs() >= PART_MAX_EVIDENCE {
+                continue;
+            }
+            merged_into[i] = (0..parts.len()).find(|&j| {
+                continued[j].is_some_and(|t| {
+                    inside_share(&parts[i].0.bbox, &self.tracks[t].bbox) >= PART_INSIDE_SHARE
+                })
+            });
+        }
+        let mut next: Vec<(DetectedHand, f32)> = Vec::new();
+        for j in 0..parts.len() {
+            if merged_into[j].is_some() {
+                continue;
+            }
+            let (mut hand, mut e) = parts[j].clone();
+            for i in (0..parts.len()).filter(|&i| merged_into[i] == Some(j)) {
+                let (n_a, n_b) = (pixels(&hand) as f32, pixels(&parts[i].0) as f32);
+                e = (n_a * e + n_b * parts[i].1) / (n_a + n_b).max(1.0);
+                hand = merge(&hand, &parts[i].0);
+            }
+            let belief = continued[j].map_or(e, |t| BELIEF_DECAY * self.tracks[t].belief + e);
+            next.push((hand, belief));
+        }
+        for (hand, belief) in &mut next {
+            hand.side = side_of(*belief, hand.side);
+        }
+        resolve_same_side(&mut next);
+        next.sort_by_key(|(h, _)| h.side != Side::Left);
+        self.tracks = next
+            .iter()
+            .map(|(h, belief)| Track {
+                bbox: h.bbox,
+                belief: *belief,
+            })
+            .collect();
+        *hands = next.into_iter().map(|(h, _)| h).collect();
+    }
+
+    /// For each detection, the previous hand it continues: greedy by IoU (highest first, ties by
+    /// order), each previous hand at most once.
+    fn associate(&self, parts: &[(DetectedHand, f32)]) -> Vec<Option<usize>> {
+        let mut pairs = Vec::new();
+        for (i, (hand, _)) in parts.iter().enumerate() {
+            for (t, track) in self.tracks.iter().enumerate() {
+                let iou = decode::iou(&corners(&hand.bbox), &corners(&track.bbox));
+                if iou >= SAME_HAND_IOU {
+                    pairs.push((iou, i, t));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut continued = vec![None; parts.len()];
+        let mut taken = vec![false; self.tracks.len()];
+        for (_, i, t) in pairs {
+            if continued[i].is_none() && !taken[t] {
+                continued[i] = Some(t);
+                taken[t] = true;
+            }
+        }
+        continued
+    }
+}
+
+/// This frame's reading of a detection: ± the log-odds of its score, at most [`MAX_EVIDENCE`].
+fn evidence(hand: &DetectedHand) -> f32 {
+    let s = hand.score.clamp(1e-6, 1.0 - 1e-6);
+    let e = (s / (1.0 - s)).ln().clamp(0.0, MAX_EVIDENCE);
+    if hand.side == Side::Right { e } else { -e }
+}
+
+/// The side a belief stands for; `fallback` (the network's reading) when it is exactly undecided.
+fn side_of(belief: f32, fallback: Side) -> Side {
+    if belief > 0.0 {
+        Side::Right
+    } else if belief < 0.0 {
+        Side::Left
+    } else {
+        fallback
+    }
+}
+
+/// Two hands of one side: the weaker belief is merged into the stronger when it lies near it,
+/// else it takes the other side (a person has one hand of each).
+fn resolve_same_side(hands: &mut Vec<(DetectedHand, f32)>) {
+    let mut k = 0;
+    while k < hands.len() {
+        let Some(other) = (k + 1..hands.len()).find(|&m| hands[m].0.side == hands[k].0.side) else {
+            k += 1;
+            continue;
+        };
+        let (strong, weak) = if hands[k].1.abs() >= hands[other].1.abs() {
+            (k, other)
+        } else {
+            (other, k)
+        };
+        let s = &hands[strong].0;
+        let grow = (PART_MARGIN * s.bbox.width().max(s.bbox.height()) as f32) as u32;
+        let near = BBox {
+            x0: s.bbox.x0.saturating_sub(grow),
+            y0: s.bbox.y0.saturating_sub(grow),
+            x1: s.bbox.x1 + grow,
+            y1: s.bbox.y1 + grow,
+        };
+        if inside_share(&hands[weak].0.bbox, &near) >= PART_INSIDE_SHARE {
+            let merged = merge(&hands[strong].0, &hands[weak].0);
+            hands[strong].0 = merged;
+            hands.remove(weak);
+        } else {
+            let flipped = if hands[weak].0.side == Side::Left {
+                Side::Right
+            } else {
+                Side::Left
+            };
+            hands[weak].0.side = flipped;
+            hands[weak].1 = -hands[weak].1;
+            k += 1;
+        }
+    }
+}
+
+/// Mask pixels of a detection.
+fn pixels(h: &DetectedHand) -> usize {
+    h.mask.data().iter().filter(|&&m| m == 255).count()
+}
+
+/// The share of `a`'s area that lies inside `b`.
+fn inside_share(a: &BBox, b: &BBox) -> f32 {
+    let w = a.x1.min(b.x1).saturating_sub(a.x0.max(b.x0)) as f32;
+    let h = a.y1.min(b.y1).saturating_sub(a.y0.max(b.y0)) as f32;
+    let area = (a.width() * a.height()) as f32;
+    if area > 0.0 { w * h / area } else { 0.0 }
+}
+
+/// One hand from two parts, with `a`'s side and score: the union box, both masks, F of the larger
+/// part where both claim a pixel.
+fn merge(a: &DetectedHand, b: &DetectedHand) -> DetectedHand {
+    let (big, small) = if pixels(a) >= pixels(b) { (a, b) } else { (b, a) };
+    let u = BBox {
+        x0: a.bbox.x0.min(b.bbox.x0),
+        y0: a.bbox.y0.min(b.bbox.y0),
+        x1: a.bbox.x1.max(b.bbox.x1),
+        y1: a.bbox.y1.max(b.bbox.y1),
+    };
+    let mut mask = Image::new(u.width(), u.height(), 0u8);
+    let mut corr = Image::new(u.width(), u.height(), [0f32; 3]);
+    for part in [small, big] {
+        for (x, y, &m) in part.mask.pixels() {
+            if m == 255 {
+                let (ux, uy) = (part.bbox.x0 + x - u.x0, part.bbox.y0 + y - u.y0);
+                mask.set(ux, uy, 255);
+                corr.set(ux, uy, part.correspondence.get(x, y).copied().unwrap_or([0.0; 3]));
+            }
+        }
+    }
+    DetectedHand {
+        side: a.side,
+        score: a.score,
+        bbox: u,
+        mask,
+        correspondence: corr,
+    }
+}
+
+/// A pixel box as `[x0, y0, x1, y1]` for [`decode::iou`].
+fn corners(b: &BBox) -> [f32; 4] {
+    [b.x0, b.y0, b.x1, b.y1].map(|v| v as f32)
+}
