@@ -6,6 +6,8 @@
 # `crossing` sequence and on the `mismatched` hand (the gates of tests/learned_gates.rs),
 # writing each step's output under OUT.
 # Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd /tmp/assess-rgbd)
+#   env: WEIGHTS=ema (the moving average, the default) or model (the last raw weights; after a
+#   cooldown they may be the better ones), VENV, WORK
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 [ $# -eq 2 ] || { echo "usage: $0 STATE_DIR OUT_DIR" >&2; exit 2; }
@@ -16,8 +18,8 @@ VENV="${VENV:-/tmp/venv-train}"
 WORK="${WORK:-/tmp}"
 py="$VENV/bin/python"
 cd "$here"
-"$py" export.py --checkpoint "$state/last.pt" --out "$out/detector.onnx"
-"$py" check_onnx.py --onnx "$out/detector.onnx" --checkpoint "$state/last.pt" --tract-bin "$here/tract_run.sh" | tee "$out/check_onnx.txt"
+"$py" export.py --checkpoint "$state/last.pt" --weights "${WEIGHTS:-ema}" --out "$out/detector.onnx"
+"$py" check_onnx.py --onnx "$out/detector.onnx" --checkpoint "$state/last.pt" --weights "${WEIGHTS:-ema}" --tract-bin "$here/tract_run.sh" | tee "$out/check_onnx.txt"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval" --json "$out/eval.json"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval-ego" --json "$out/eval_ego.json"
 cd "$here/.."

@@ -52,6 +52,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--onnx", required=True)
     p.add_argument("--checkpoint", help="compare with PyTorch (needs torch)")
+    p.add_argument("--weights", choices=("ema", "model"), default="ema",
+                   help="the checkpoint's weights that were exported (export.py --weights)")
     p.add_argument("--tract-bin", help="tract-based checker program (optional)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
@@ -75,7 +77,7 @@ def main():
 
         from export import load_model
 
-        model = load_model(args.checkpoint)
+        model = load_model(args.checkpoint, args.weights)
         with torch.no_grad():
             for x, d, (lo, co) in zip(inputs, depths, ort_outs):
                 td = None if d is None else torch.from_numpy(d)

@@ -18,6 +18,9 @@ import json
 import os
 
 
+WEIGHTS = {"ema": "the moving average of the weights", "model": "the last raw weights"}
+
+
 def read_log(path: str):
     """The log's records, in order."""
     with open(path) as f:
@@ -50,11 +53,16 @@ def main():
     p.add_argument("--assess", required=True)
     p.add_argument("--onnx", required=True, help="the shipped file (its size and SHA-256 go in the card)")
     p.add_argument("--notes", help="markdown with the real-frame check and known weaknesses")
+    p.add_argument("--weights", choices=tuple(WEIGHTS), default="ema", help="which weights export.py took")
     p.add_argument("--out", required=True)
     a = p.parse_args()
 
     log = read_log(os.path.join(a.state, "log.jsonl"))
-    sittings = [r for r in log if r.get("event") in ("start", "resume")]
+    cooldown = next((r for r in log if r.get("event") == "cooldown"), None)
+    if cooldown is not None:  # a cooldown branch: the stable run's history up to the branch point
+        stable = os.path.join(os.path.dirname(os.path.abspath(__file__)), cooldown["from"], "log.jsonl")
+        log = [r for r in read_log(stable) if r.get("step", 0) <= cooldown["step"]] + log
+    sittings = [r for r in log if r.get("event") in ("start", "resume", "cooldown")]
     evals = [r for r in log if r.get("event") == "eval"]
     last = [r for r in log if "step" in r][-1]
     first = sittings[0]
@@ -67,10 +75,13 @@ def main():
         f"- Contract: dense layout, input `image`{' + `depth`' if first['input'] == 'rgbd' else ''} "
         f"({first['input'].upper()}), 160×120; {len(blob) / 1e6:.1f} MB, SHA-256 "
         f"`{hashlib.sha256(blob).hexdigest()[:16]}…`; {first['parameters']:,} parameters "
-        "(training/model.py `DenseNet`), exported from the moving average of the weights.",
+        f"(training/model.py `DenseNet`), exported from {WEIGHTS[a.weights]}.",
         f"- Training: {last['step']:,} AdamW steps × batch 16 in {last['train_seconds'] / 3600:.1f} h of "
         f"training time over {len(sittings)} sittings ({sittings[0]['date']} – {sittings[-1]['date']}), "
-        f"{first['machine']}, {first['device']}, {first['threads']} thread(s), torch {first['torch']}.",
+        f"{first['machine']}, {first['device']}, threads {', '.join(sorted({str(r['threads']) for r in sittings}))}, "
+        f"torch {first['torch']}; learning rate 2e-3 after a 300-step warm-up"
+        + (f", then decayed linearly to zero over the last {cooldown['cooldown_steps']:,} steps "
+           f"(a cooldown from step {cooldown['step']:,})." if cooldown else ", constant."),
         "- Training data (`sharpy synth export --randomize`, 320×240; randomisations in "
         "training/README.md):",
     ]
@@ -80,14 +91,15 @@ def main():
         "- Held out: seed 999 (per-pixel figures), 4242 (Rust per-pixel test), the tour's 0, 7001 "
         "and 7002 (tracking gates); none was used for training.",
         "",
-        "## Held-out per-pixel figures (seed 999, 200 frames, full frame; EMA weights)",
+        "## Held-out per-pixel figures (seed 999, 200 frames, full frame)",
         "",
-        "| step | IoU | side | \\|F − F_gt\\| R, G, B | d(F) correct |",
-        "|---|---|---|---|---|",
+        "| step | weights | IoU | side | \\|F − F_gt\\| R, G, B | d(F) correct |",
+        "|---|---|---|---|---|---|",
     ]
     for r in evals:
         f = r["f_error_per_channel"]
-        lines.append(f"| {r['step']} | {fmt(r['mask_iou'])} | {fmt(100 * r['side_accuracy'], 1)} % | "
+        lines.append(f"| {r['step']} | {r.get('weights', 'ema')} | {fmt(r['mask_iou'])} | "
+                     f"{fmt(100 * r['side_accuracy'], 1)} % | "
                      f"{f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f} | {fmt(100 * r.get('label_accuracy', 0), 1)} % |")
     with open(os.path.join(a.assess, "eval.json")) as fh:
         ev = json.load(fh)
