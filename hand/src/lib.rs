@@ -16,13 +16,15 @@ pub mod pose;
 pub mod prior;
 pub mod rotation;
 pub mod segments;
+pub mod side;
 pub mod skinning;
 
 pub use anatomical::{ANATOMICAL_LIMITS, ANATOMICAL_NAMES, AnatomicalAxes};
 pub use correspondence::CorrespondenceSpace;
 pub use error::ModelError;
 pub use jacobian::{JacobianOutput, PointJacobian};
-pub use model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS, Side};
+pub use model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS};
 pub use pose::{HandParams, HandPose, ManoInput, ManoParams, NUM_ANATOMICAL, NUM_PARAMS};
 pub use prior::PosePrior;
+pub use side::{PerSide, Side};
 pub use skinning::{SkinOutput, Skinner};

@@ -1,8 +1,6 @@
 //! The MANO-format hand model as plain arrays: what the loader fills, the built-in hand generates
 //! and every later computation (skinning, Jacobians, correspondence space) reads.
 
-use serde::{Deserialize, Serialize};
-
 /// Number of joints of a MANO hand (wrist + 15 finger joints).
 pub const NUM_JOINTS: usize = 16;
 /// Number of shape coefficients β.
@@ -17,25 +15,7 @@ pub const PARENTS: [i32; NUM_JOINTS] = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11
 /// index, middle, ring, pinky. Used when a MANO file carries no `tip_vertices` array.
 pub const MANO_TIP_VERTICES: [u32; 5] = [745, 317, 444, 556, 673];
 
-/// Which hand a model, a detection or a state belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    /// The left hand.
-    Left,
-    /// The right hand.
-    Right,
-}
-
-impl Side {
-    /// "left" or "right".
-    pub fn name(self) -> &'static str {
-        match self {
-            Side::Left => "left",
-            Side::Right => "right",
-        }
-    }
-}
+pub use crate::side::Side;
 
 /// A hand model in MANO format. All lengths in metres. Arrays are row-major and flattened exactly
 /// as in the MANO `.npz`/`.pkl` files so that conversions are copies.

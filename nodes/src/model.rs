@@ -3,7 +3,7 @@
 
 use sharpy_hand::builtin::{builtin_hand, mirror};
 use sharpy_hand::npz::load_npz;
-use sharpy_hand::{HandModel, Side};
+use sharpy_hand::{HandModel, PerSide, Side};
 use sharpy_runtime::{BuildContext, BuildError, ParamSpec};
 
 /// The `model` parameter, identical on every node that needs the hand model.
@@ -18,20 +18,12 @@ pub fn model_param() -> ParamSpec {
 /// The left and right models named by a `model` parameter, left first: the built-in hands, or a
 /// right-hand `.npz` and its mirror image. One convention for every node, so that the synthetic
 /// source, the tracker and the sinks always agree on a vertex's meaning.
-pub fn load_models(ctx: &BuildContext, model: &str) -> Result<[HandModel; 2], BuildError> {
+pub fn load_models(ctx: &BuildContext, model: &str) -> Result<PerSide<HandModel>, BuildError> {
     if model.is_empty() || model == "builtin" {
-        return Ok([builtin_hand(Side::Left), builtin_hand(Side::Right)]);
+        return Ok(PerSide::from_fn(builtin_hand));
     }
     let path = ctx.resolve_path(model);
     // The loader's errors already name the file and the array.
     let right = load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", e.to_string()))?;
-    Ok([mirror(right.clone()), right])
-}
-
-/// The model of one side from a pair loaded by [`load_models`].
-pub fn of_side(models: &[HandModel; 2], side: Side) -> &HandModel {
-    match side {
-        Side::Left => &models[0],
-        Side::Right => &models[1],
-    }
+    Ok(PerSide::new(mirror(right.clone()), right))
 }

@@ -23,7 +23,7 @@
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::Registry;
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -172,9 +172,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         occlusion_margin: p.f64("occlusion_margin")?,
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
-    let [left, right] = models
-        .each_ref()
-        .map(|m| SegmentModel::new(m).map_err(|e| BuildError::param("model", e.to_string())));
+    let segments = PerSide::try_from_fn(|s| {
+        SegmentModel::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     let stride = p.usize("c3d_stride")? as u32;
     let rematch = if stride == 0 {
         None
@@ -183,9 +183,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             let space = CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()))?;
             Matcher::new(&space, MatchMode::Segment).map_err(|e| BuildError::param("model", e.to_string()))
         };
-        let [l, r] = models.each_ref().map(matcher);
         Some(Rematch {
-            matchers: [l?, r?],
+            matchers: PerSide::try_from_fn(|s| matcher(&models[s]))?,
             cfg: MatchConfig {
                 t_depth: p.f64("t_d")? as f32,
                 t_normal: p.f64("t_n")? as f32,
@@ -198,8 +197,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let eval_file = p.str("eval_file")?;
     Ok(Box::new(UncertaintyNode {
         cfg,
-        left: left?,
-        right: right?,
+        segments,
         rematch,
         raster: Rasterizer::new(RasterOptions::default()),
         eval: UncertaintyEval::new(TruthCriteria {
@@ -212,15 +210,14 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
 
 /// Matching at the image's resolution for the unobserved and 3D tests: per side (left, right).
 struct Rematch {
-    matchers: [Matcher; 2],
+    matchers: PerSide<Matcher>,
     cfg: MatchConfig,
 }
 
 /// The node: per-side model tables, a reusable rasterizer and the running evaluation.
 struct UncertaintyNode {
     cfg: UncertaintyConfig,
-    left: SegmentModel,
-    right: SegmentModel,
+    segments: PerSide<SegmentModel>,
     rematch: Option<Rematch>,
     raster: Rasterizer,
     eval: UncertaintyEval,
@@ -250,10 +247,7 @@ impl Node for UncertaintyNode {
         let matches = inputs.get::<Matches>("matches")?;
         let mut hands = Vec::with_capacity(states.hands.len());
         for state in &states.hands {
-            let model = match state.side {
-                Side::Left => &self.left,
-                Side::Right => &self.right,
-            };
+            let model = &self.segments[state.side];
             let hm = matches.and_then(|m| m.hands.iter().find(|h| h.labelled.detection.side == state.side));
             let verdict = match hm {
                 // A hand kept without correspondences this frame is wholly unobserved.
@@ -266,7 +260,7 @@ impl Node for UncertaintyNode {
                     let hm = match &self.rematch {
                         None => hm,
                         Some(r) => {
-                            let m = &r.matchers[usize::from(state.side == Side::Right)];
+                            let m = &r.matchers[state.side];
                             full = m
                                 .match_hand(&hm.labelled, &frame.depth, &frame.intrinsics, &r.cfg)
                                 .map_err(|e| {

@@ -11,7 +11,7 @@
 //! sharpy-nodes --test learned_targets -- --ignored --nocapture` prints the figures.
 
 use sharpy_hand::builtin::builtin_hand;
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame};
 use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
@@ -105,7 +105,7 @@ fn at(d: &DetectedHand, x: u32, y: u32) -> Option<[f32; 3]> {
 fn score_frame(
     frame: &Frame,
     dets: &[DetectedHand],
-    spaces: &[(Side, CorrespondenceSpace)],
+    spaces: &PerSide<CorrespondenceSpace>,
     fig: &mut Figures,
 ) {
     let gt = frame.ground_truth.as_ref().expect("truth");
@@ -122,7 +122,7 @@ fn score_frame(
             continue;
         }
         fig.hands += 1;
-        let space = &spaces.iter().find(|s| s.0 == truth.side).expect("space").1;
+        let space = &spaces[truth.side];
         // Side: the detection overlapping the hand most (evaluate.py: the majority label inside it).
         let overlap = |d: &DetectedHand| pixels.iter().filter(|&&(x, y)| at(d, x, y).is_some()).count();
         let best = dets.iter().max_by_key(|d| overlap(d)).filter(|d| overlap(d) > 0);
@@ -154,10 +154,7 @@ fn figures() -> &'static (Figures, Figures) {
     static FIGURES: OnceLock<(Figures, Figures)> = OnceLock::new();
     FIGURES.get_or_init(|| {
         let det = detector();
-        let spaces: Vec<(Side, CorrespondenceSpace)> = [Side::Left, Side::Right]
-            .into_iter()
-            .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
-            .collect();
+        let spaces = PerSide::from_fn(|s| CorrespondenceSpace::new(&builtin_hand(s)).expect("space"));
         let mut generator = Generator::new(held_out()).expect("generator");
         let (mut full, mut roi) = (Figures::default(), Figures::default());
         for i in 0..FRAMES {
@@ -287,11 +284,8 @@ fn grid_ceiling(frame: &Frame, space_of: impl Fn(Side) -> CorrespondenceSpace, c
 #[test]
 #[ignore = "analysis: prints the d(F) ceiling of a network's output grid on the held-out frames"]
 fn segment_label_ceiling_of_the_output_grid() {
-    let spaces: Vec<(Side, CorrespondenceSpace)> = [Side::Left, Side::Right]
-        .into_iter()
-        .map(|s| (s, CorrespondenceSpace::new(&builtin_hand(s)).expect("space")))
-        .collect();
-    let space_of = |side: Side| spaces.iter().find(|s| s.0 == side).expect("space").1.clone();
+    let spaces = PerSide::from_fn(|s| CorrespondenceSpace::new(&builtin_hand(s)).expect("space"));
+    let space_of = |side: Side| spaces[side].clone();
     let mut generator = Generator::new(held_out()).expect("generator");
     let frames: Vec<Frame> = (0..FRAMES).map(|i| generator.frame(i).expect("frame")).collect();
     for cell in [1, 2, 4, 8] {

@@ -15,7 +15,7 @@
 use sharpy_geometry::{Image, RasterOptions, Rasterizer};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::segments::{label_finger, label_segment};
-use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, Side, Skinner};
+use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, LabelledHand};
 use sharpy_nodes::detect::oracle::{Corruption, detect};
 use sharpy_nodes::source::synthetic::{Generator, SynthConfig};
@@ -162,7 +162,8 @@ fn score_frame(
     scores: &mut [Score; 3],
     diff: &mut Diff,
 ) {
-    let spaces = [(Side::Right, space.clone())];
+    // The scene has only a right hand: the left space is never read.
+    let spaces = PerSide::new(space.clone(), space.clone());
     let Some(det) = detect(frame, &spaces, c, 50)
         .into_iter()
         .find(|d| d.side == Side::Right)

@@ -7,12 +7,13 @@ mod front_common;
 use front_common::{scene, truth_detection};
 use sharpy_geometry::Image;
 use sharpy_hand::segments::{label_finger, label_segment};
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame, GroundTruth};
 use sharpy_nodes::detect::oracle::{Corruption, detect};
 
-fn spaces(s: &front_common::Scene) -> Vec<(Side, CorrespondenceSpace)> {
-    vec![(Side::Right, s.space.clone())]
+/// The scene has only a right hand: the left space is never read.
+fn spaces(s: &front_common::Scene) -> PerSide<CorrespondenceSpace> {
+    PerSide::new(s.space.clone(), s.space.clone())
 }
 
 fn run(frame: &Frame, s: &front_common::Scene, c: Corruption) -> DetectedHand {
@@ -247,7 +248,10 @@ fn block_frame(x0: u32, x1: u32, y0: u32, y1: u32, f: impl Fn(u32, u32) -> [f32;
 }
 
 fn detect_one(frame: &Frame, c: Corruption) -> DetectedHand {
-    let mut d = detect(frame, &[], &c, 50);
+    let spaces = PerSide::from_fn(|s| {
+        CorrespondenceSpace::new(&sharpy_hand::builtin::builtin_hand(s)).expect("space")
+    });
+    let mut d = detect(frame, &spaces, &c, 50);
     assert_eq!(d.len(), 1);
     d.remove(0)
 }

@@ -7,7 +7,7 @@
 //! β towards it with weight w_β·min(frames, cap): the more frames agree, the stiffer the shape, so
 //! β converges over the sequence while early frames can still move it.
 
-use sharpy_hand::{NUM_BETAS, Side};
+use sharpy_hand::{NUM_BETAS, PerSide};
 
 /// How the shape estimate accumulates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -67,26 +67,4 @@ pub struct TrackState {
 }
 
 /// The states of both hands, indexed by side (no hash map: fixed order, deterministic).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Tracks {
-    left: TrackState,
-    right: TrackState,
-}
-
-impl Tracks {
-    /// The state of one side.
-    pub fn get(&self, side: Side) -> &TrackState {
-        match side {
-            Side::Left => &self.left,
-            Side::Right => &self.right,
-        }
-    }
-
-    /// The state of one side, mutable.
-    pub fn get_mut(&mut self, side: Side) -> &mut TrackState {
-        match side {
-            Side::Left => &mut self.left,
-            Side::Right => &mut self.right,
-        }
-    }
-}
+pub type Tracks = PerSide<TrackState>;

@@ -2,7 +2,7 @@
 //! `oracle` reads them from a synthetic frame's ground truth; the learned network sits beside it.
 
 use sharpy_graph::Registry;
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, Hands};
 use sharpy_runtime::{
     BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
@@ -59,10 +59,12 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
         false_margin: p.usize("false_margin")? as u32,
         seed: p.i64("seed")? as u64,
     };
-    let [left, right] = crate::model::load_models(ctx, p.str("model")?)?;
-    let space = |m| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    let models = crate::model::load_models(ctx, p.str("model")?)?;
+    let spaces = PerSide::try_from_fn(|s| {
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     Ok(Box::new(Oracle {
-        spaces: vec![(Side::Left, space(&left)?), (Side::Right, space(&right)?)],
+        spaces,
         corruption,
         min_pixels: p.usize("min_pixels")? as u32,
         occlusion: occlusion::Occlusion::from_params(p)?,
@@ -72,7 +74,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
 }
 
 struct Oracle {
-    spaces: Vec<(Side, CorrespondenceSpace)>,
+    spaces: PerSide<CorrespondenceSpace>,
     corruption: Corruption,
     min_pixels: u32,
     occlusion: occlusion::Occlusion,

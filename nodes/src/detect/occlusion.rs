@@ -24,7 +24,7 @@
 
 use sharpy_geometry::Image;
 use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label_finger, label_segment};
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{BBox, DetectedHand, Frame};
 use sharpy_runtime::{BuildError, NodeKind, ParamSpec, Params};
 
@@ -87,12 +87,11 @@ impl Occlusion {
     }
 
     /// Applies them to a frame's detections (each with its side's space).
-    pub fn apply(&self, frame: &Frame, hands: &mut [DetectedHand], spaces: &[(Side, CorrespondenceSpace)]) {
+    pub fn apply(&self, frame: &Frame, hands: &mut [DetectedHand], spaces: &PerSide<CorrespondenceSpace>) {
         if self.bleed > 0 {
             for det in hands.iter_mut() {
-                if let Some((_, space)) = spaces.iter().find(|(s, _)| *s == det.side) {
-                    bleed(det, space, &frame.depth, self.bleed, BLEED_DEPTH_GAP_MM);
-                }
+                let space = &spaces[det.side];
+                bleed(det, space, &frame.depth, self.bleed, BLEED_DEPTH_GAP_MM);
             }
         }
         self.swap.apply(frame.index, hands, spaces);
@@ -303,14 +302,12 @@ impl FingerSwap {
     }
 
     /// Applies the swap to a frame's detections (each with its side's space).
-    pub fn apply(&self, index: u64, hands: &mut [DetectedHand], spaces: &[(Side, CorrespondenceSpace)]) {
+    pub fn apply(&self, index: u64, hands: &mut [DetectedHand], spaces: &PerSide<CorrespondenceSpace>) {
         let Some(finger) = self.finger.filter(|_| self.active(index)) else {
             return;
         };
         for det in hands {
-            if let Some((_, space)) = spaces.iter().find(|(s, _)| *s == det.side) {
-                swap_finger(det, space, finger, self.to);
-            }
+            swap_finger(det, &spaces[det.side], finger, self.to);
         }
     }
 }
@@ -347,6 +344,7 @@ pub fn swap_finger(det: &mut DetectedHand, space: &CorrespondenceSpace, from: us
 mod tests {
     use super::*;
     use sharpy_geometry::Image;
+    use sharpy_hand::Side;
     use sharpy_hand::builtin::builtin_hand;
     use sharpy_hand::segments::label;
     use sharpy_messages::BBox;

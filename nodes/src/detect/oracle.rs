@@ -20,7 +20,7 @@
 
 use sharpy_geometry::Image;
 use sharpy_hand::segments::{NUM_FINGERS, label_finger, label_segment};
-use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{BBox, DetectedHand, Frame};
 
 /// The corruption settings.
@@ -100,7 +100,7 @@ struct Crop {
 /// The detections of one frame from its ground truth (no ground truth, or no visible hand: none).
 pub fn detect(
     frame: &Frame,
-    spaces: &[(Side, CorrespondenceSpace)],
+    spaces: &PerSide<CorrespondenceSpace>,
     c: &Corruption,
     min_pixels: u32,
 ) -> Vec<DetectedHand> {
@@ -147,10 +147,8 @@ pub fn detect(
                 });
             }
         }
-        if c.mislabel > 0.0
-            && let Some((_, space)) = spaces.iter().find(|(s, _)| *s == truth.side)
-        {
-            mislabel(&mut crop, space, c.mislabel, &mut rng);
+        if c.mislabel > 0.0 {
+            mislabel(&mut crop, &spaces[truth.side], c.mislabel, &mut rng);
         }
         if c.dropout > 0.0 {
             dropout(&mut crop, c.dropout, c.dropout_blobs.max(1), &mut rng);

@@ -3,7 +3,7 @@
 //! after an error or Ctrl-C too. Format and topics: `sharpy_io::mcap_write`.
 
 use sharpy_graph::Registry;
-use sharpy_hand::Side;
+use sharpy_hand::{PerSide, Side};
 use sharpy_io::{McapRecorder, MeshTopology};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
@@ -35,22 +35,22 @@ pub fn kind() -> NodeKind {
 pub struct McapSink {
     path: PathBuf,
     recorder: Option<McapRecorder>,
-    left: MeshTopology,
-    right: MeshTopology,
+    topology: PerSide<MeshTopology>,
 }
 
 impl McapSink {
     /// Loads the mesh topology of both sides; the file is created in `start`.
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let model = params.str("model")?;
-        let [left, right] = crate::model::load_models(ctx, model)?.map(|m| {
-            MeshTopology::from_model(&m).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
-        });
+        let models = crate::model::load_models(ctx, model)?;
+        let topology = PerSide::try_from_fn(|s| {
+            MeshTopology::from_model(&models[s])
+                .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+        })?;
         Ok(Self {
             path: ctx.out_path(params.str("file")?),
             recorder: None,
-            left: left?,
-            right: right?,
+            topology,
         })
     }
 }
@@ -65,8 +65,8 @@ impl Node for McapSink {
         let frame = inputs.require::<Frame>("frame")?;
         let states = inputs.get::<HandStates>("states")?;
         let unc = inputs.get::<Uncertainties>("uncertainty")?;
-        let (left, right) = (&self.left, &self.right);
-        let topology = |side: Side| Some(if side == Side::Left { left } else { right });
+        let meshes = &self.topology;
+        let topology = |side: Side| Some(&meshes[side]);
         let rec = self.recorder.as_mut().ok_or("recording was not opened")?;
         rec.write_frame(frame, states, unc, &topology)
             .map_err(|e| NodeError::new(e.to_string()))?;

@@ -31,8 +31,9 @@ pub fn kind() -> NodeKind {
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let [l, r] = load_models(ctx, p.str("model")?)?;
-    let shape = ShapeModels::new(&[&l, &r]).map_err(|e| BuildError::param("model", e.to_string()))?;
+    let m = load_models(ctx, p.str("model")?)?;
+    let shape =
+        ShapeModels::new(&[&m.left, &m.right]).map_err(|e| BuildError::param("model", e.to_string()))?;
     let file = p.str("file")?;
     Ok(Box::new(Metrics {
         eval: Evaluator::new(Some(shape)),
@@ -135,8 +136,8 @@ pub fn evaluate_file(
         model: model.to_string(),
         message,
     };
-    let [l, r] = load_models(&ctx, model).map_err(|e| model_err(e.to_string()))?;
-    let shape = ShapeModels::new(&[&l, &r]).map_err(|e| model_err(e.to_string()))?;
+    let m = load_models(&ctx, model).map_err(|e| model_err(e.to_string()))?;
+    let shape = ShapeModels::new(&[&m.left, &m.right]).map_err(|e| model_err(e.to_string()))?;
     let results_err = |source| EvalError::Results {
         path: path.display().to_string(),
         source,

@@ -7,7 +7,7 @@
 use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, ShadeOptions};
 use sharpy_graph::Registry;
 use sharpy_hand::segments::label_color;
-use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, Side, Skinner};
+use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -86,9 +86,8 @@ pub struct Overlay {
     every: u64,
     opacity: f32,
     /// Both hand models, left first (see `crate::model::load_models`).
-    loaded: [HandModel; 2],
-    left: Option<SideModel>,
-    right: Option<SideModel>,
+    loaded: PerSide<HandModel>,
+    models: PerSide<Option<SideModel>>,
     raster: Rasterizer,
     written: u64,
 }
@@ -109,8 +108,7 @@ impl Overlay {
             dir: ctx.out_path(prefix),
             every: params.usize("every")?.max(1) as u64,
             opacity: params.f64("opacity")? as f32,
-            left: None,
-            right: None,
+            models: PerSide::default(),
             raster: Rasterizer::new(RasterOptions::default()),
             written: 0,
         })
@@ -122,12 +120,9 @@ impl Overlay {
     }
 
     fn model(&mut self, side: Side) -> Result<&SideModel, NodeError> {
-        let slot = match side {
-            Side::Left => &mut self.left,
-            Side::Right => &mut self.right,
-        };
+        let slot = &mut self.models[side];
         if slot.is_none() {
-            let model = crate::model::of_side(&self.loaded, side).clone();
+            let model = self.loaded[side].clone();
             *slot = Some(SideModel::new(model).map_err(|e| NodeError::new(format!("hand model: {e}")))?);
         }
         slot.as_ref()

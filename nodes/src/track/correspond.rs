@@ -3,7 +3,7 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
-use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
+use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Hands, Labelled};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -29,11 +29,11 @@ pub fn kind() -> NodeKind {
 }
 
 /// The correspondence spaces of both sides, left first.
-pub fn load_spaces(ctx: &BuildContext, p: &Params) -> Result<[CorrespondenceSpace; 2], BuildError> {
-    let [l, r] = load_models(ctx, p.str("model")?)?;
-    let space =
-        |m: &HandModel| CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()));
-    Ok([space(&l)?, space(&r)?])
+pub fn load_spaces(ctx: &BuildContext, p: &Params) -> Result<PerSide<CorrespondenceSpace>, BuildError> {
+    let models = load_models(ctx, p.str("model")?)?;
+    PerSide::try_from_fn(|s| {
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
@@ -45,7 +45,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
 }
 
 struct Correspond {
-    spaces: [CorrespondenceSpace; 2],
+    spaces: PerSide<CorrespondenceSpace>,
     totals: LabelStats,
     hands: u64,
 }
@@ -73,7 +73,7 @@ impl Node for Correspond {
             hands: Vec::with_capacity(hands.hands.len()),
         };
         for det in &hands.hands {
-            let space = &self.spaces[usize::from(det.side == Side::Right)];
+            let space = &self.spaces[det.side];
             let (lab, st) = label_detection(space, det).map_err(|e| NodeError::new(e.to_string()))?;
             self.totals.mask_pixels += st.mask_pixels;
             self.totals.labelled += st.labelled;

@@ -10,7 +10,7 @@
 use super::refine::{hand_params_of, state_of};
 use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
-use sharpy_hand::{HandParams, PosePrior, Side};
+use sharpy_hand::{HandParams, PerSide, PosePrior};
 use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -90,8 +90,10 @@ pub fn kind() -> NodeKind {
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let [left, right] = load_models(ctx, p.str("model")?)?;
-    let hand = |m| HandContext::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    let models = load_models(ctx, p.str("model")?)?;
+    let hands = PerSide::try_from_fn(|s| {
+        HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     let mut cfg = InitConfig {
         pca_components: p.usize("pca_components")?,
         pca_iterations: p.usize("pca_iterations")?,
@@ -104,7 +106,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         _ => sharpy_tracking::solver::SolverKind::Lm,
     };
     Ok(Box::new(Initialize {
-        hands: [hand(&left)?, hand(&right)?],
+        hands,
         prior: PosePrior::builtin(),
         cfg,
         min_matches: p.usize("min_matches")?,
@@ -113,8 +115,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
 }
 
 struct Initialize {
-    /// Left, right.
-    hands: [HandContext; 2],
+    hands: PerSide<HandContext>,
     prior: PosePrior,
     cfg: InitConfig,
     min_matches: usize,
@@ -145,7 +146,7 @@ impl Node for Initialize {
                 });
                 continue;
             }
-            let hand = &self.hands[usize::from(side == Side::Right)];
+            let hand = &self.hands[side];
             let betas = prev.map_or([0.0; 10], |h| hand_params_of(h).betas);
             let start = HandParams {
                 betas,

@@ -2,7 +2,8 @@
 //! from depth and filtered by t_d and t_n (paper §3.2) — C3d and C2d for `initialize` and `refine`.
 
 use sharpy_graph::Registry;
-use sharpy_messages::{Frame, Labelled, Matches, Side};
+use sharpy_hand::PerSide;
+use sharpy_messages::{Frame, Labelled, Matches};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, ParamSpec, Params,
@@ -53,10 +54,12 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         max_points: p.usize("max_points")?,
         c2d_stride: p.usize("c2d_stride")? as u32,
     };
-    let [l, r] = load_spaces(ctx, p)?;
-    let matcher = |s| Matcher::new(s, mode).map_err(|e| BuildError::param("model", e.to_string()));
+    let spaces = load_spaces(ctx, p)?;
+    let matchers = PerSide::try_from_fn(|s| {
+        Matcher::new(&spaces[s], mode).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     Ok(Box::new(Match {
-        matchers: [matcher(&l)?, matcher(&r)?],
+        matchers,
         cfg,
         totals: MatchStats::default(),
         hands: 0,
@@ -64,7 +67,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
 }
 
 struct Match {
-    matchers: [Matcher; 2],
+    matchers: PerSide<Matcher>,
     cfg: MatchConfig,
     totals: MatchStats,
     hands: u64,
@@ -84,7 +87,7 @@ impl Node for Match {
         };
         if let Some(labelled) = inputs.get::<Labelled>("labelled")? {
             for hand in &labelled.hands {
-                let m = &self.matchers[usize::from(hand.detection.side == Side::Right)];
+                let m = &self.matchers[hand.detection.side];
                 let (hm, st) = m
                     .match_hand(hand, &frame.depth, &frame.intrinsics, &self.cfg)
                     .map_err(|e| NodeError::new(format!("frame {}: {e}", ctx.frame)))?;

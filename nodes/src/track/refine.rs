@@ -7,7 +7,7 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::Registry;
-use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, Side};
+use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
 use sharpy_messages::{Frame, HandPose, HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -129,8 +129,10 @@ pub fn kind() -> NodeKind {
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let [left, right] = load_models(ctx, p.str("model")?)?;
-    let hand = |m| HandContext::new(m).map_err(|e| BuildError::param("model", e.to_string()));
+    let models = load_models(ctx, p.str("model")?)?;
+    let hands = PerSide::try_from_fn(|s| {
+        HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     let lambda = LambdaFormula::parse(p.str("lambda")?)
         .ok_or_else(|| BuildError::param("lambda", "unknown formula"))?;
     let robust = Robust::parse(p.str("robust")?, p.f64("robust_scale")?)
@@ -176,7 +178,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ..FitConfig::default()
     };
     Ok(Box::new(Refine {
-        hands: [hand(&left)?, hand(&right)?],
+        hands,
         cfg,
         temporal,
         shape: ShapePolicy {
@@ -198,8 +200,7 @@ struct Stats {
 }
 
 struct Refine {
-    /// Left, right.
-    hands: [HandContext; 2],
+    hands: PerSide<HandContext>,
     cfg: FitConfig,
     temporal: bool,
     shape: ShapePolicy,
@@ -222,20 +223,20 @@ impl Node for Refine {
             frame: matches.frame,
             hands: Vec::with_capacity(matches.hands.len()),
         };
-        let mut seen = [false; 2];
+        let mut seen = PerSide::new(false, false);
         for hm in &matches.hands {
             let side = hm.labelled.detection.side;
             let Some(start) = init.hands.iter().find(|h| h.side == side) else {
                 continue;
             };
-            seen[usize::from(side == Side::Right)] = true;
-            let track = self.tracks.get_mut(side);
+            seen[side] = true;
+            let track = &mut self.tracks[side];
             if start.status == TrackStatus::Lost {
                 track.frames_tracked = 0;
                 out.hands.push(start.clone());
                 continue;
             }
-            let hand = &self.hands[usize::from(side == Side::Right)];
+            let hand = &self.hands[side];
             let mut x0 = hand_params_of(start);
             let update_shape = hm.c3d.len() >= self.shape.min_matches;
             if !update_shape && track.shape.frames > 0 {
@@ -291,8 +292,8 @@ impl Node for Refine {
             out.hands.push(st);
         }
         for side in [Side::Left, Side::Right] {
-            if !seen[usize::from(side == Side::Right)] {
-                self.tracks.get_mut(side).frames_tracked = 0;
+            if !seen[side] {
+                self.tracks[side].frames_tracked = 0;
             }
         }
         outputs.put("states", out)?;

@@ -100,7 +100,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     }))
 }
 
-type SeriesKey = (u8, Measure, usize);
+type SeriesKey = (Side, Measure, usize);
 
 struct Clinical {
     csv_path: PathBuf,
@@ -114,18 +114,10 @@ struct Clinical {
     last: Option<u64>,
     plots: bool,
     csv: Option<BufWriter<File>>,
-    /// Per side (0 left, 1 right).
-    filters: BTreeMap<u8, ValidityFilter>,
+    filters: BTreeMap<Side, ValidityFilter>,
     summary: Summary,
     /// Per (side, measure, finger): the plotted series.
     series: BTreeMap<SeriesKey, Series>,
-}
-
-fn side_key(s: Side) -> u8 {
-    match s {
-        Side::Left => 0,
-        Side::Right => 1,
-    }
 }
 
 impl Clinical {
@@ -168,7 +160,7 @@ impl Node for Clinical {
         let unc = inputs.get::<Uncertainties>("uncertainty")?;
         let mut rows = Vec::new();
         for state in &states.hands {
-            let key = side_key(state.side);
+            let key = state.side;
             let (window, rule) = (self.window, self.rule);
             let filter = self
                 .filters
@@ -200,7 +192,7 @@ impl Node for Clinical {
             self.summary.add(r);
             if self.plots {
                 self.series
-                    .entry((side_key(r.side), r.measure, r.finger))
+                    .entry((r.side, r.measure, r.finger))
                     .or_default()
                     .push((r.frame, r.degrees, r.valid));
             }
@@ -219,7 +211,7 @@ impl Node for Clinical {
             return Ok(());
         }
         for side in [Side::Left, Side::Right] {
-            let key = side_key(side);
+            let key = side;
             let panels: Vec<Panel> = Measure::ALL
                 .iter()
                 .map(|&m| Panel {

@@ -12,18 +12,7 @@ use std::collections::BTreeMap;
 /// Statistics per (side, finger, measure).
 #[derive(Clone, Debug, Default)]
 pub struct Summary {
-    stats: BTreeMap<(u8, usize, Measure), AngleStats>,
-}
-
-fn side_key(s: Side) -> u8 {
-    match s {
-        Side::Left => 0,
-        Side::Right => 1,
-    }
-}
-
-fn side_of(k: u8) -> &'static str {
-    if k == 0 { "left" } else { "right" }
+    stats: BTreeMap<(Side, usize, Measure), AngleStats>,
 }
 
 /// The CSV header of the summary file.
@@ -38,14 +27,14 @@ impl Summary {
     /// Adds one measurement.
     pub fn add(&mut self, row: &Row) {
         self.stats
-            .entry((side_key(row.side), row.finger, row.measure))
+            .entry((row.side, row.finger, row.measure))
             .or_default()
             .add(row.degrees, row.valid, row.truth);
     }
 
     /// The statistics of one angle, if measured.
     pub fn get(&self, side: Side, finger: usize, measure: Measure) -> Option<&AngleStats> {
-        self.stats.get(&(side_key(side), finger, measure))
+        self.stats.get(&(side, finger, measure))
     }
 
     /// Whether nothing was measured.
@@ -60,7 +49,7 @@ impl Summary {
             let mae = |mo: &sharpy_tracking::clinical::Moments| (mo.n > 0).then_some(mo.mean);
             s += &format!(
                 "{},{},{},{},{:.4},{},{},{},{},{:.4},{},{}\n",
-                side_of(side),
+                side.name(),
                 finger_name(f),
                 m.name(),
                 st.all.n,
@@ -89,7 +78,7 @@ impl Summary {
             let v = |x: Option<f64>| x.map_or("     -".into(), |v| format!("{v:9.2}"));
             s += &format!(
                 "  {:<5} {:<7} {:<12} {} {} {:5.1} % {}\n",
-                side_of(side),
+                side.name(),
                 finger_name(f),
                 m.name(),
                 v(st.all.variance()),

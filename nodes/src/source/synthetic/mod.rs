@@ -226,8 +226,9 @@ pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError
         return Assets::from_models(left, right)
             .map_err(|e| BuildError::param("model", format!("{model}: {e}")));
     }
-    let [left, right] = crate::model::load_models(ctx, model)?;
-    Assets::from_models(left, right).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+    let models = crate::model::load_models(ctx, model)?;
+    Assets::from_models(models.left, models.right)
+        .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
 }
 
 /// The source node.

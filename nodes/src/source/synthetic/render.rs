@@ -8,7 +8,7 @@
 use super::scene::{Background, Material, dot3, to_u8, unit3};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::segments::NUM_LABELS;
-use sharpy_hand::{CorrespondenceSpace, HandModel, Side, Skinner};
+use sharpy_hand::{CorrespondenceSpace, HandModel, Skinner};
 
 /// What the renderer needs of one hand model, prepared once.
 #[derive(Clone, Debug)]
@@ -330,12 +330,4 @@ pub fn skin_albedo(tone: f64) -> [f32; 3] {
     let i = (t.floor() as usize).min(3);
     let f = t - i as f32;
     std::array::from_fn(|c| TONES[i][c] * (1.0 - f) + TONES[i + 1][c] * f)
-}
-
-/// Whether a side is drawn first (left before right, the order of `GroundTruth::hands`).
-pub fn side_order(s: Side) -> u8 {
-    match s {
-        Side::Left => 0,
-        Side::Right => 1,
-    }
 }
