@@ -15,5 +15,5 @@ pub mod schema;
 pub use check::{CheckedEdge, CheckedGraph, CheckedNode, check};
 pub use dot::to_dot;
 pub use error::GraphError;
-pub use registry::Registry;
+pub use registry::{DuplicateKind, Registry};
 pub use schema::{EdgeDecl, GraphFile, NodeDecl, Override, load, parse_graph};

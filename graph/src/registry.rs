@@ -3,6 +3,11 @@
 use sharpy_runtime::NodeKind;
 use std::collections::BTreeMap;
 
+/// A node kind registered under a name that is already taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("node kind \"{0}\" is registered twice: every kind needs a name of its own")]
+pub struct DuplicateKind(pub &'static str);
+
 /// Node kinds by name.
 #[derive(Default, Clone, Debug)]
 pub struct Registry {
@@ -15,10 +20,13 @@ impl Registry {
         Self::default()
     }
 
-    /// Adds a kind (a later kind of the same name replaces the earlier one).
-    pub fn register(&mut self, kind: NodeKind) -> &mut Self {
+    /// Adds a kind; a second kind of a name already registered is refused (the first stays).
+    pub fn register(&mut self, kind: NodeKind) -> Result<&mut Self, DuplicateKind> {
+        if self.kinds.contains_key(kind.name) {
+            return Err(DuplicateKind(kind.name));
+        }
         self.kinds.insert(kind.name, kind);
-        self
+        Ok(self)
     }
 
     /// The kind called `name`.

@@ -44,23 +44,27 @@ fn registry() -> Registry {
             "which motion",
         ))
         .param(ParamSpec::float("distance", 0.5, 0.1, 3.0, "m", "hand distance")),
-    );
+    )
+    .expect("a new kind name");
     r.register(
         NodeKind::new("detect", "test detector", |_, _| Ok(Box::new(Dummy)))
             .input(InputSpec::required::<Frame>("frame", "frames"))
             .input(InputSpec::optional::<Hands>("previous", "feedback"))
             .output(OutputSpec::of::<Hands>("hands", "hands"))
             .output(OutputSpec::of::<Frame>("frame", "frames")),
-    );
+    )
+    .expect("a new kind name");
     r.register(
         NodeKind::new("match", "test matcher", |_, _| Ok(Box::new(Dummy)))
             .input(InputSpec::required::<Hands>("hands", "hands"))
             .output(OutputSpec::of::<Hands>("hands", "hands")),
-    );
+    )
+    .expect("a new kind name");
     r.register(
         NodeKind::new("sink", "test sink", |_, _| Ok(Box::new(Dummy)))
             .input(InputSpec::optional::<Hands>("hands", "hands")),
-    );
+    )
+    .expect("a new kind name");
     r
 }
 
@@ -262,4 +266,18 @@ fn no_input_panics() {
             let _ = check_text(&String::from_utf8_lossy(&m), &[]);
         }
     }
+}
+
+#[test]
+fn a_kind_name_is_registered_once() {
+    let mut r = registry();
+    let again = NodeKind::new("sink", "another sink", |_, _| Ok(Box::new(Dummy)));
+    let err = r.register(again).map(|_| ()).expect_err("refused");
+    assert_eq!(err, sharpy_graph::DuplicateKind("sink"));
+    assert!(err.to_string().contains("\"sink\" is registered twice"), "{err}");
+    assert_eq!(
+        r.get("sink").map(|k| k.doc),
+        Some("test sink"),
+        "the first kind stays"
+    );
 }

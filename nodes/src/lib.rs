@@ -6,7 +6,7 @@
 
 #![warn(missing_docs)]
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 
 pub mod detect;
 pub mod model;
@@ -19,12 +19,26 @@ pub mod util;
 
 /// Every node kind sharpy knows.
 pub fn registry() -> Registry {
+    try_registry().expect("the built-in node kinds have names of their own")
+}
+
+/// [`registry`], or the name that two built-in kinds share.
+pub fn try_registry() -> Result<Registry, DuplicateKind> {
     let mut r = Registry::new();
-    util::register(&mut r);
-    detect::register(&mut r);
-    track::register(&mut r);
-    uncertainty::register(&mut r);
-    sink::register(&mut r);
-    source::register(&mut r);
-    r
+    util::register(&mut r)?;
+    detect::register(&mut r)?;
+    track::register(&mut r)?;
+    uncertainty::register(&mut r)?;
+    sink::register(&mut r)?;
+    source::register(&mut r)?;
+    Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_built_in_kinds_have_names_of_their_own() {
+        let r = super::try_registry().expect("no name registered twice");
+        assert!(r.kinds().count() >= 17);
+    }
 }

@@ -22,7 +22,7 @@
 //! mostly hidden segment read visible (ball rotation: recall 85–90 % → 95–96 %).
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
@@ -37,7 +37,7 @@ use sharpy_tracking::uncertainty::{
 use std::path::PathBuf;
 
 /// Registers the `uncertainty` kind.
-pub fn register(r: &mut Registry) {
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     let d = UncertaintyConfig::default();
     let t = TruthCriteria::default();
     r.register(
@@ -154,13 +154,20 @@ pub fn register(r: &mut Registry) {
             "uncertainty_eval.json",
             "evaluation vs ground truth, written to the output folder when truth exists (empty = none)",
         )),
-    );
+    )?;
+    Ok(())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let units = match p.str("eps_2d_units")? {
         "byte" => Eps2dUnits::Byte,
-        _ => Eps2dUnits::Unit,
+        "unit" => Eps2dUnits::Unit,
+        other => {
+            return Err(BuildError::param(
+                "eps_2d_units",
+                format!("unknown unit {other:?}"),
+            ));
+        }
     };
     let cfg = UncertaintyConfig {
         tau_v: p.f64("tau_v")?,

@@ -1,12 +1,12 @@
 //! Small utility nodes that any pipeline can use: `passthrough` (for wiring and tests) and
 //! `null` (a sink that drops frames, to measure a pipeline without output cost).
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::Frame;
 use sharpy_runtime::{Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs};
 
 /// Registers the utility kinds.
-pub fn register(r: &mut Registry) {
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     r.register(
         NodeKind::new(
             "null",
@@ -14,14 +14,15 @@ pub fn register(r: &mut Registry) {
             |_, _| Ok(Box::new(Null)),
         )
         .input(InputSpec::optional::<Frame>("frame", "frames to drop")),
-    );
+    )?;
     r.register(
         NodeKind::new("passthrough", "Forwards each frame unchanged", |_, _| {
             Ok(Box::new(Passthrough))
         })
         .input(InputSpec::required::<Frame>("frame", "input frames"))
         .output(OutputSpec::of::<Frame>("frame", "the same frames")),
-    );
+    )?;
+    Ok(())
 }
 
 struct Null;

@@ -186,7 +186,8 @@ fn eval_of_the_jsonl_equals_the_metrics_sink() {
         NodeKind::new("fake_track", "truth plus offsets", |_, _| Ok(Box::new(FakeTrack)))
             .input(sharpy_runtime::InputSpec::required::<Frame>("frame", "frames"))
             .output(OutputSpec::of::<HandStates>("states", "states")),
-    );
+    )
+    .expect("a new kind name");
     let text = r#"(
         threads: 2,
         nodes: [

@@ -1,7 +1,7 @@
 //! Detectors: per frame, the hands with box, side, mask M and correspondence image F (paper §3.1).
 //! `oracle` reads them from a synthetic frame's ground truth; the learned network sits beside it.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, Hands};
 use sharpy_runtime::{
@@ -17,9 +17,10 @@ use occlusion::SwapParams;
 use oracle::Corruption;
 
 /// Registers the detector kinds.
-pub fn register(r: &mut Registry) {
-    r.register(oracle_kind());
-    r.register(network::network_kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(oracle_kind())?;
+    r.register(network::network_kind())?;
+    Ok(())
 }
 
 /// The `oracle` kind: ground-truth detections with optional network-like mistakes.

@@ -1,7 +1,7 @@
 //! The `jsonl` sink: one JSON row per frame (estimates, uncertainty, ground truth) in the run's
 //! output folder, flushed per frame; the row format lives in `sharpy_io::jsonl`.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{JsonlWriter, Row};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
@@ -11,8 +11,9 @@ use sharpy_runtime::{
 use std::path::PathBuf;
 
 /// Registers the `jsonl` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `jsonl` node kind: ports and parameters.

@@ -2,7 +2,7 @@
 //! coloured by uncertainty, keypoints, transforms), finished in `finish` so the file is valid
 //! after an error or Ctrl-C too. Format and topics: `sharpy_io::mcap_write`.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
 use sharpy_io::{McapRecorder, MeshTopology};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
@@ -13,8 +13,9 @@ use sharpy_runtime::{
 use std::path::PathBuf;
 
 /// Registers the `mcap_writer` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `mcap_writer` node kind: ports and parameters.

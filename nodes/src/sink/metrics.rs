@@ -1,7 +1,7 @@
 //! The `metrics` sink: accuracy of the tracked hands against the frames' ground truth (MEPE, PCK,
 //! AUC, shape error, failure rate; see `sharpy_tracking::metrics`), printed and saved at the end.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -13,8 +13,9 @@ use std::path::PathBuf;
 use crate::model::{load_models, model_param};
 
 /// Registers `metrics`.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `metrics` kind.

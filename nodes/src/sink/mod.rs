@@ -1,7 +1,7 @@
 //! Sinks: the pipeline's ends, which write results (JSONL, MCAP, overlays, metrics, clinical
 //! angles) to the run's output folder and flush them in `finish`.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 
 pub mod clinical;
 pub mod jsonl;
@@ -10,10 +10,11 @@ pub mod metrics;
 pub mod overlay;
 
 /// Registers every sink kind.
-pub fn register(r: &mut Registry) {
-    clinical::register(r);
-    metrics::register(r);
-    overlay::register(r);
-    jsonl::register(r);
-    mcap_writer::register(r);
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    clinical::register(r)?;
+    metrics::register(r)?;
+    overlay::register(r)?;
+    jsonl::register(r)?;
+    mcap_writer::register(r)?;
+    Ok(())
 }

@@ -5,7 +5,7 @@
 //! sequence can be inspected on its own; ground truth is tinted green to tell it apart.
 
 use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, ShadeOptions};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::segments::label_color;
 use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
@@ -16,8 +16,9 @@ use sharpy_runtime::{
 use std::path::{Path, PathBuf};
 
 /// Registers the `overlay` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `overlay` node kind: ports and parameters.

@@ -1,7 +1,7 @@
 //! The `folder` source: RGB-D frames from an H2O-style recording folder (`rgb/`, `depth/`,
 //! `cam_intrinsics.txt`, optional `hand_pose/` ground truth), read one frame per call.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::H2oFolder;
 use sharpy_messages::Frame;
 use sharpy_runtime::{
@@ -10,8 +10,9 @@ use sharpy_runtime::{
 };
 
 /// Registers the `folder` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `folder` node kind: ports and parameters.

@@ -2,7 +2,7 @@
 //! RawImage + CameraCalibration, or ROS 2 sensor_msgs Image + CameraInfo), colour and depth
 //! paired by timestamp. A damaged file gives its readable frames, then an error.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{McapFrameReader, McapReadOptions};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
@@ -11,8 +11,9 @@ use sharpy_runtime::{
 };
 
 /// Registers the `mcap_reader` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `mcap_reader` node kind: ports and parameters.

@@ -2,7 +2,7 @@
 //! the sets S2d), with invalid pixels marked, between the detector and `match`.
 
 use crate::model::{load_models, model_param};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Hands, Labelled};
 use sharpy_runtime::{
@@ -12,8 +12,9 @@ use sharpy_runtime::{
 use sharpy_tracking::labels::{LabelStats, label_detection};
 
 /// Registers `correspond`.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `correspond` kind.

@@ -9,7 +9,7 @@
 
 use super::refine::{hand_params_of, state_of};
 use crate::model::{load_models, model_param};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, PerSide, PosePrior};
 use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
@@ -20,8 +20,9 @@ use sharpy_tracking::energy::{HandContext, Workspace};
 use sharpy_tracking::init::{InitConfig, initialize};
 
 /// Registers `initialize`.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `initialize` kind.
@@ -101,10 +102,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ..InitConfig::default()
     };
     cfg.energy.w3d = p.f64("w_3d")?;
-    cfg.solver = match p.str("solver")? {
-        "lbfgs" => sharpy_tracking::solver::SolverKind::Lbfgs,
-        _ => sharpy_tracking::solver::SolverKind::Lm,
-    };
+    let solver = p.str("solver")?;
+    cfg.solver = sharpy_tracking::solver::SolverKind::parse(solver)
+        .ok_or_else(|| BuildError::param("solver", format!("unknown solver {solver:?}")))?;
     Ok(Box::new(Initialize {
         hands,
         prior: PosePrior::builtin(),

@@ -1,7 +1,7 @@
 //! The `match` node: segment-constrained nearest neighbours in correspondence space, back-projected
 //! from depth and filtered by t_d and t_n (paper §3.2) — C3d and C2d for `initialize` and `refine`.
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::PerSide;
 use sharpy_messages::{Frame, Labelled, Matches};
 use sharpy_runtime::{
@@ -16,8 +16,9 @@ use super::correspond::load_spaces;
 use crate::model::model_param;
 
 /// Registers `match`.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `match` kind.

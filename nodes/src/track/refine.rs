@@ -6,7 +6,7 @@
 //! sequence's running estimate with a weight that grows with confident frames (`track_state`).
 
 use crate::model::{load_models, model_param};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
 use sharpy_messages::{Frame, HandPose, HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
@@ -22,8 +22,9 @@ use sharpy_tracking::track_state::{ShapePolicy, Tracks};
 use std::time::Duration;
 
 /// Registers `refine`.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 fn float(name: &'static str, default: f64, max: f64, unit: &'static str, doc: &'static str) -> ParamSpec {

@@ -186,12 +186,7 @@ fn resolve_same_side(hands: &mut Vec<(DetectedHand, f32)>) {
             hands[strong].0 = merged;
             hands.remove(weak);
         } else {
-            let flipped = if hands[weak].0.side == Side::Left {
-                Side::Right
-            } else {
-                Side::Left
-            };
-            hands[weak].0.side = flipped;
+            hands[weak].0.side = hands[weak].0.side.other();
             hands[weak].1 = -hands[weak].1;
             k += 1;
         }

@@ -12,7 +12,7 @@ pub mod summary;
 
 use angles::{CSV_HEADER, Row, hand_rows};
 use plot::{Panel, Series, write_plot};
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates, Side, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -26,7 +26,7 @@ use std::path::PathBuf;
 use summary::Summary;
 
 /// Registers the `clinical` kind.
-pub fn register(r: &mut Registry) {
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     r.register(
         NodeKind::new(
             "clinical",
@@ -72,7 +72,8 @@ pub fn register(r: &mut Registry) {
             "frames",
             "last frame analysed; -1 = to the end (e.g. only the phase where the fingers hold still)",
         )),
-    );
+    )?;
+    Ok(())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {

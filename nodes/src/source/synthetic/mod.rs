@@ -16,7 +16,7 @@ pub mod sequences;
 pub use generator::{Assets, Generator, Hands, Photos, SynthConfig, SynthError, View, load_photos};
 pub use sequences::{SEQUENCE_NAMES, Sequence};
 
-use sharpy_graph::Registry;
+use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
 use sharpy_hand::{NUM_BETAS, Side};
 use sharpy_messages::Frame;
@@ -27,8 +27,9 @@ use sharpy_runtime::{
 use std::sync::Arc;
 
 /// Registers the `synthetic` kind.
-pub fn register(r: &mut Registry) {
-    r.register(kind());
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
 }
 
 /// The `synthetic` node kind: ports and parameters.
