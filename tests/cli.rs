@@ -183,11 +183,11 @@ fn model_export_and_pose_agree_between_builtin_and_its_npz() {
     assert!(!o.status.success() && text(&o).contains("missing.json"));
 }
 
-/// A short, small version of the main job, as arguments for `sharpy run`.
-fn small_track_args(out: &Path, threads: &str) -> Vec<String> {
+/// A short, small version of a tracking graph, as arguments for `sharpy run`.
+fn small_track_args(graph: &str, out: &Path, threads: &str) -> Vec<String> {
     [
         "run",
-        "examples/track_synthetic.ron",
+        graph,
         "--quiet",
         "--threads",
         threads,
@@ -209,11 +209,19 @@ fn small_track_args(out: &Path, threads: &str) -> Vec<String> {
 
 #[test]
 fn the_pipeline_is_bit_identical_on_one_and_two_threads() {
-    let dir = tmp("determinism");
+    for graph in ["examples/track_synthetic.ron", "examples/track_learned.ron"] {
+        assert_bit_identical(graph);
+    }
+}
+
+/// `graph`, shortened, gives byte-identical results.jsonl on 1 thread, 2 threads, and 2 again.
+fn assert_bit_identical(graph: &str) {
+    let name = graph.trim_start_matches("examples/").trim_end_matches(".ron");
+    let dir = tmp(&format!("determinism_{name}"));
     let mut results = Vec::new();
     for (i, threads) in ["1", "2", "2"].iter().enumerate() {
         let out = dir.join(format!("run{i}"));
-        let args = small_track_args(&out, threads);
+        let args = small_track_args(graph, &out, threads);
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = sharpy(&args);
         assert!(o.status.success(), "{}", text(&o));
@@ -222,15 +230,15 @@ fn the_pipeline_is_bit_identical_on_one_and_two_threads() {
         assert!(out.join("stats.json").exists());
         results.push(jsonl);
     }
-    assert!(results[0] == results[1], "1 vs 2 threads differ");
-    assert!(results[1] == results[2], "two runs on 2 threads differ");
+    assert!(results[0] == results[1], "{graph}: 1 vs 2 threads differ");
+    assert!(results[1] == results[2], "{graph}: two runs on 2 threads differ");
 }
 
 #[test]
 fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
     let dir = tmp("interrupt");
     let out = dir.join("out");
-    let mut args = small_track_args(&out, "2");
+    let mut args = small_track_args("examples/track_synthetic.ron", &out, "2");
     args.iter_mut().for_each(|a| {
         if a == "source.frames=24" {
             *a = "source.frames=100000".to_string();

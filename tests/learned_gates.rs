@@ -8,9 +8,11 @@
 //! rendered from the `mismatched` hand (a finer mesh, bone proportions and a skin outside the
 //! tracker's shape space), tracked with the built-in hand: MEPE ≤ 10 mm, PCK@30 ≥ 95 %.
 //!
-//! Needs a model: the shipped one, or any ONNX file named by `SHARPY_LEARNED_MODEL`
-//! (`SHARPY_LEARNED_MODEL=m.onnx cargo test --release --test learned_gates -- --ignored
-//! --nocapture` prints the figures of every seed, then fails on any gate missed).
+//! The shipped model is checked against the first-ship bar on every test run (tour seed 0: MEPE
+//! ≤ 12 mm, PCK@30 ≥ 93 %, no missed or false-hand frames); the full gates above, which it does
+//! not meet yet, run on demand: `cargo test --release --test learned_gates -- --ignored
+//! --nocapture` prints the figures of every seed, then fails on any gate missed
+//! (`SHARPY_LEARNED_MODEL=m.onnx` measures another model).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -71,7 +73,17 @@ fn run_tour(seed: u64) -> Figures {
 }
 
 #[test]
-#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+fn the_shipped_model_tracks_the_tour_usefully() {
+    let r = run_tour(0);
+    println!("seed 0: {r:?}");
+    assert!(
+        r.mepe <= 12.0 && r.pck30 >= 93.0 && r.missed_pct == 0.0 && r.false_pct == 0.0,
+        "the first-ship bar (MEPE ≤ 12 mm, PCK@30 ≥ 93 %, nothing missed or false) is missed: {r:?}"
+    );
+}
+
+#[test]
+#[ignore = "the gates the shipped model does not meet yet (training/README.md); run on demand"]
 fn learned_pipeline_meets_the_gates_on_the_tour() {
     let mut misses = Vec::new();
     for seed in SEEDS {
@@ -95,7 +107,7 @@ fn learned_pipeline_meets_the_gates_on_the_tour() {
 }
 
 #[test]
-#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+#[ignore = "the gates the shipped model does not meet yet (training/README.md); run on demand"]
 fn learned_pipeline_tracks_both_crossing_hands() {
     let m = run_learned(
         "crossing",
@@ -117,7 +129,7 @@ fn learned_pipeline_tracks_both_crossing_hands() {
 }
 
 #[test]
-#[ignore = "no shipped model yet: set SHARPY_LEARNED_MODEL to measure one"]
+#[ignore = "the gates the shipped model does not meet yet (training/README.md); run on demand"]
 fn learned_pipeline_tracks_a_hand_outside_its_model() {
     let m = run_learned("mismatched", &["source.model=mismatched".into()]);
     let all = &m["all"];

@@ -101,12 +101,16 @@ def main():
         lines.append(f"| {r['step']} | {r.get('weights', 'ema')} | {fmt(r['mask_iou'])} | "
                      f"{fmt(100 * r['side_accuracy'], 1)} % | "
                      f"{f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f} | {fmt(100 * r.get('label_accuracy', 0), 1)} % |")
-    with open(os.path.join(a.assess, "eval.json")) as fh:
-        ev = json.load(fh)
-    lines += ["", "Final model, both modes (`evaluate.py`):", ""]
-    for r in ev["results"]:
-        lines.append(f"- {r['mode']}: IoU {fmt(r['mask_iou'])}, side {fmt(100 * r['side_accuracy'], 1)} %, "
-                     f"F {r['f_error_per_channel']}, d(F) {fmt(100 * r.get('label_accuracy', 0), 1)} %")
+    lines += ["", "Final model (`evaluate.py`; full frame and the tracking crop):", ""]
+    for name, what in (("eval.json", "seed 999, third person"), ("eval_ego.json", "seed 998, egocentric")):
+        path = os.path.join(a.assess, name)
+        if not os.path.exists(path):
+            continue
+        with open(path) as fh:
+            for r in json.load(fh)["results"]:
+                lines.append(f"- {what}, {r['mode']}: IoU {fmt(r['mask_iou'], 3)}, side "
+                             f"{fmt(100 * r['side_accuracy'], 1)} %, F {r['f_error_per_channel']}, "
+                             f"d(F) {fmt(100 * r.get('label_accuracy', 0), 1)} %")
     lines += ["", "## Tracking (`examples/track_learned.ron`, the tour, 300 frames at 640×480)", "",
               "| seed | MEPE mm | PCK@15 % | PCK@30 % | AUC | shape mm | missed | false-hand frames |",
               "|---|---|---|---|---|---|---|---|"]
@@ -129,7 +133,7 @@ def main():
         with open(path) as fh:
             m = json.load(fh)
         per = "; ".join(f"{s['side']} MEPE {fmt(s['mepe_mm'])} mm, PCK@30 {fmt(s['pck30_pct'], 1)} %, "
-                        f"missed {s['missed']} of {s['truth_hands']}" for s in m["sides"])
+                        f"missed {s['missed']} of {s['truth_hands']}" for s in m["sides"] if s["truth_hands"])
         lines.append(f"- {what}: {per}; false-hand frames {m.get('false_hand_frames', 0)} of {m['frames']}")
     check = os.path.join(a.assess, "check_onnx.txt")
     if os.path.exists(check):

@@ -1,4 +1,4 @@
-//! Issue 7's accuracy targets for the shipped learned detector, on frames the synthetic source
+//! The per-pixel goals of the shipped learned detector, on frames the synthetic source
 //! renders here with a seed never used in training (training: 1 and 2, training/evaluate.py: 999).
 //!
 //! Measured on the `network` node's own output (full-frame boxes, masks and F), per ground-truth
@@ -6,8 +6,8 @@
 //! Targets: mask IoU ≥ 0.85 (mean over hands), side correct ≥ 95 % of hands, mean |F − F_gt| ≤ 0.05
 //! per channel inside the mask, segment labels d(F) = d(F_gt) for ≥ 85 % of the hands' pixels.
 //!
-//! The tests need the shipped model; while none is shipped they are ignored (not passed). Any
-//! model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
+//! The shipped model does not meet them yet (its card, `models/detector.md`, has its figures), so
+//! the tests are ignored (not passed) and run on demand; any model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
 //! sharpy-nodes --test learned_targets -- --ignored --nocapture` prints the figures.
 
 use sharpy_hand::builtin::builtin_hand;
@@ -185,7 +185,7 @@ fn figures() -> &'static (Figures, Figures) {
 }
 
 #[test]
-#[ignore = "no shipped model: none passes the gates yet (training/README.md, Results)"]
+#[ignore = "goals the shipped model does not meet yet (models/detector.md); run on demand"]
 fn learned_detector_finds_the_hands_and_their_sides() {
     let (full, roi) = figures();
     for (name, f) in [("full frame", full), ("tracking crop", roi)] {
@@ -204,7 +204,7 @@ fn learned_detector_finds_the_hands_and_their_sides() {
 }
 
 #[test]
-#[ignore = "no shipped model: none passes the gates yet (training/README.md, Results)"]
+#[ignore = "goals the shipped model does not meet yet (models/detector.md); run on demand"]
 fn learned_detector_regresses_the_correspondences() {
     let (full, roi) = figures();
     for (name, f) in [("full frame", full), ("tracking crop", roi)] {

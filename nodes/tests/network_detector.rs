@@ -322,7 +322,7 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
         (None, Err(e)) => {
             let none = e.to_string();
             assert!(
-                none.contains("no detector model is shipped yet") && none.contains("--set detect.model="),
+                none.contains("this build ships no detector model") && none.contains("--set detect.model="),
                 "{none}"
             );
         }

@@ -13,9 +13,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The default pipeline, run by `sharpy` with no arguments.
-pub const DEFAULT_GRAPH: &str = include_str!("../../examples/track_synthetic.ron");
+pub const DEFAULT_GRAPH: &str = include_str!("../../examples/track_learned.ron");
 /// Name shown for the embedded default graph.
-pub const DEFAULT_GRAPH_NAME: &str = "examples/track_synthetic.ron";
+pub const DEFAULT_GRAPH_NAME: &str = "examples/track_learned.ron";
 
 /// sharpy — hand pose and shape tracking for RGB-D cameras, in pure Rust.
 #[derive(Parser)]

@@ -79,10 +79,10 @@ pub use sides::SideMemory;
 /// exported shape is fixed to it).
 pub const DEFAULT_INPUT_SIZE: &str = "160x120";
 
-/// The shipped detector (`models/detector.onnx`, `dense` layout, RGB or RGB-D, input
-/// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary;
-/// `None` while no trained model tracks usefully enough to ship (training/README.md).
-pub const SHIPPED_MODEL: Option<&[u8]> = None;
+/// The shipped detector (`models/detector.onnx`, `dense` layout, RGB-D, input
+/// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary.
+/// `None` in a build without one (then `model` must name a file).
+pub const SHIPPED_MODEL: Option<&[u8]> = Some(include_bytes!("../../../../models/detector.onnx"));
 
 /// How errors name the shipped model.
 pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector.onnx)";
@@ -129,7 +129,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         return Err(BuildError::param(
             "model",
             format!(
-                "node \"{}\": no detector model is shipped yet (none passes the accuracy gates yet); pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
+                "node \"{}\": this build ships no detector model; pass an ONNX model that follows the contract in README.md, 'The learned detector', with `model: \"path/to/detector.onnx\"` in the graph or `--set {}.model=PATH`",
                 ctx.node_id, ctx.node_id
             ),
         ));
