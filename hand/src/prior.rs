@@ -8,6 +8,7 @@ use crate::anatomical::{ANATOMICAL_LIMITS, clamp_to_limits};
 use crate::pose::NUM_ANATOMICAL;
 use nalgebra::{SMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
+use sharpy_rng::SplitMix64;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -376,35 +377,16 @@ fn archetypes() -> Vec<Pose> {
     ]
 }
 
-/// splitmix64 with a Box–Muller normal: deterministic across platforms.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn normal(&mut self) -> f64 {
-        let u = self.next().max(1e-300);
-        let v = self.next();
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
-
 /// A deterministic corpus of plausible poses: random blends of two archetypes plus Gaussian noise
 /// (σ = 0.05 rad), DIP re-coupled to ≈ 2/3·PIP, clamped to the anatomical limits.
 pub fn builtin_corpus(n: usize, seed: u64) -> Vec<Pose> {
     let arch = archetypes();
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64(seed);
     (0..n)
         .map(|_| {
-            let a = &arch[(rng.next() * arch.len() as f64) as usize % arch.len()];
-            let b = &arch[(rng.next() * arch.len() as f64) as usize % arch.len()];
-            let u = rng.next();
+            let a = &arch[(rng.uniform() * arch.len() as f64) as usize % arch.len()];
+            let b = &arch[(rng.uniform() * arch.len() as f64) as usize % arch.len()];
+            let u = rng.uniform();
             let mut t: Pose = std::array::from_fn(|i| (1.0 - u) * a[i] + u * b[i] + 0.05 * rng.normal());
             for f in 0..4 {
                 t[4 * f + 3] = t[4 * f + 2] * 2.0 / 3.0 + 0.03 * rng.normal();

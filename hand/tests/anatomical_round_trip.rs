@@ -14,7 +14,7 @@ use sharpy_hand::skinning::Skinner;
 fn random_theta(rng: &mut Rng) -> [f64; 23] {
     let mut t = [0.0; 23];
     for (x, (lo, hi)) in t.iter_mut().zip(ANATOMICAL_LIMITS) {
-        *x = rng.uniform(lo, hi);
+        *x = rng.range(lo, hi);
     }
     t
 }
@@ -59,7 +59,7 @@ fn projection_of_arbitrary_poses_is_idempotent_and_keeps_hinge_angles() {
     let mut rng = Rng(3);
     for _ in 0..50 {
         let mut pose = [0.0; 45];
-        pose.iter_mut().for_each(|x| *x = rng.uniform(-0.8, 0.8));
+        pose.iter_mut().for_each(|x| *x = rng.range(-0.8, 0.8));
         let theta = axes.from_axis_angle(&pose);
         let again = axes.from_axis_angle(&axes.to_axis_angle(&theta));
         for i in 0..23 {

@@ -4,23 +4,8 @@
 
 use sharpy_hand::model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_POSE_FEATURES, PARENTS, Side};
 
-/// splitmix64: deterministic, dependency-free.
-pub struct Rng(pub u64);
-
-impl Rng {
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
+/// The tests' seeded generator.
+pub use sharpy_rng::SplitMix64 as Rng;
 
 /// MANO-like rest joints of a right hand (fingers −x, thumb +z, thickness y), metres.
 pub const SKELETON: [[f64; 3]; NUM_JOINTS] = [
@@ -95,17 +80,17 @@ pub fn synthetic_hand(side: Side, per_bone: usize, posedirs: bool, seed: u64) ->
     for j in 0..NUM_JOINTS {
         let (a, b) = (SKELETON[j], child(j));
         for _ in 0..per_bone {
-            let s = rng.uniform(0.0, 1.0);
+            let s = rng.range(0.0, 1.0);
             let p = [
-                a[0] + s * (b[0] - a[0]) + rng.uniform(-0.003, 0.003),
-                a[1] + s * (b[1] - a[1]) + rng.uniform(-0.009, 0.009),
-                a[2] + s * (b[2] - a[2]) + rng.uniform(-0.008, 0.008),
+                a[0] + s * (b[0] - a[0]) + rng.range(-0.003, 0.003),
+                a[1] + s * (b[1] - a[1]) + rng.range(-0.009, 0.009),
+                a[2] + s * (b[2] - a[2]) + rng.range(-0.008, 0.008),
             ];
             v_template.push(p);
             // Smooth blend: parent near the base, the joint itself, its child joint near the end.
             let mut w = [0.0; NUM_JOINTS];
-            let wp = (0.5 - s).max(0.0) * rng.uniform(0.5, 1.0);
-            let wc = (s - 0.6).max(0.0) * rng.uniform(0.5, 1.0);
+            let wp = (0.5 - s).max(0.0) * rng.range(0.5, 1.0);
+            let wc = (s - 0.6).max(0.0) * rng.range(0.5, 1.0);
             w[j] = 1.0;
             if j > 0 {
                 w[PARENTS[j] as usize] += wp;
@@ -119,16 +104,14 @@ pub fn synthetic_hand(side: Side, per_bone: usize, posedirs: bool, seed: u64) ->
         }
     }
     let n = v_template.len();
-    let shapedirs: Vec<f64> = (0..n * 3 * NUM_BETAS)
-        .map(|_| rng.uniform(-0.004, 0.004))
-        .collect();
+    let shapedirs: Vec<f64> = (0..n * 3 * NUM_BETAS).map(|_| rng.range(-0.004, 0.004)).collect();
     let posedirs: Vec<f64> = (0..n * 3 * NUM_POSE_FEATURES)
-        .map(|_| if posedirs { rng.uniform(-0.002, 0.002) } else { 0.0 })
+        .map(|_| if posedirs { rng.range(-0.002, 0.002) } else { 0.0 })
         .collect();
     let faces: Vec<[u32; 3]> = (0..n as u32 - 2).map(|i| [i, i + 1, i + 2]).collect();
-    let hands_components: Vec<f64> = (0..45 * 45).map(|_| rng.uniform(-0.3, 0.3)).collect();
+    let hands_components: Vec<f64> = (0..45 * 45).map(|_| rng.range(-0.3, 0.3)).collect();
     let mut hands_mean = [0.0; 45];
-    hands_mean.iter_mut().for_each(|m| *m = rng.uniform(-0.3, 0.3));
+    hands_mean.iter_mut().for_each(|m| *m = rng.range(-0.3, 0.3));
     let mut model = HandModel {
         side: Side::Right,
         v_template,
@@ -167,6 +150,6 @@ pub fn mirror_z(model: &mut HandModel) {
 /// Random axis-angle components in [−a, a].
 pub fn random_vec<const N: usize>(rng: &mut Rng, a: f64) -> [f64; N] {
     let mut x = [0.0; N];
-    x.iter_mut().for_each(|v| *v = rng.uniform(-a, a));
+    x.iter_mut().for_each(|v| *v = rng.range(-a, a));
     x
 }

@@ -22,6 +22,7 @@ use sharpy_geometry::Image;
 use sharpy_hand::segments::{NUM_FINGERS, label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{BBox, DetectedHand, Frame};
+use sharpy_rng::SplitMix64;
 
 /// The corruption settings.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -48,43 +49,16 @@ pub struct Corruption {
     pub seed: u64,
 }
 
-/// SplitMix64: a tiny, well-mixed generator, enough for test corruptions and fully reproducible.
-pub struct Rng(u64);
-
-impl Rng {
-    /// A stream for (seed, frame, hand).
-    pub fn new(seed: u64, frame: u64, hand: u64) -> Self {
-        let mut r = Rng(seed ^ 0x9E37_79B9_7F4A_7C15);
-        r.0 ^= r
-            .next_u64()
-            .wrapping_add(frame.wrapping_mul(0xD1B5_4A32_D192_ED03));
-        r.0 ^= r
-            .next_u64()
-            .wrapping_add(hand.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7));
-        r
-    }
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    /// Uniform index below `n` (n > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        ((self.next_u64() >> 32) as usize * n) >> 32
-    }
-    /// Standard normal (Box–Muller).
-    pub fn gauss(&mut self) -> f32 {
-        let u1 = self.uniform().max(1e-7);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
-    }
+/// The corruption stream of one hand in one frame: splitmix64 seeded from (seed, frame, hand).
+pub fn corruption_rng(seed: u64, frame: u64, hand: u64) -> SplitMix64 {
+    let mut r = SplitMix64(seed ^ 0x9E37_79B9_7F4A_7C15);
+    r.0 ^= r
+        .next_u64()
+        .wrapping_add(frame.wrapping_mul(0xD1B5_4A32_D192_ED03));
+    r.0 ^= r
+        .next_u64()
+        .wrapping_add(hand.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7));
+    r
 }
 
 /// A hand's working crop: mask weight in [0, 1] and F, at `x0, y0` in the frame.
@@ -124,7 +98,7 @@ pub fn detect(
         if count < min_pixels.max(1) {
             continue;
         }
-        let mut rng = Rng::new(c.seed, frame.index, k as u64);
+        let mut rng = corruption_rng(c.seed, frame.index, k as u64);
         let margin =
             (c.edge_blur.ceil() as u32).max(if c.false_pixels > 0.0 { c.false_margin } else { 0 }) + 2;
         let b = bbox.padded(margin, w, h);
@@ -169,7 +143,7 @@ pub fn detect(
             for (m, f) in crop.mask.iter().zip(crop.f.iter_mut()) {
                 if *m > 0.0 {
                     for ch in f.iter_mut() {
-                        *ch = (*ch + c.f_noise * rng.gauss()).clamp(0.0, 1.0);
+                        *ch = (*ch + c.f_noise * rng.normal_f32()).clamp(0.0, 1.0);
                     }
                 }
             }
@@ -215,7 +189,7 @@ fn nearest_patch(crop: &Crop, pool: &[usize], seed: usize, n: usize) -> Vec<usiz
 }
 
 /// Step 1: per finger, a patch of `frac` of its pixels takes a neighbour finger's hue.
-fn mislabel(crop: &mut Crop, space: &CorrespondenceSpace, frac: f32, rng: &mut Rng) {
+fn mislabel(crop: &mut Crop, space: &CorrespondenceSpace, frac: f32, rng: &mut SplitMix64) {
     let mut by_finger: Vec<Vec<usize>> = vec![Vec::new(); NUM_FINGERS];
     for (i, (m, f)) in crop.mask.iter().zip(&crop.f).enumerate() {
         let l = space.label_of(*f);
@@ -239,10 +213,10 @@ fn mislabel(crop: &mut Crop, space: &CorrespondenceSpace, frac: f32, rng: &mut R
         let to = match finger {
             0 => 1,
             f if f + 1 == NUM_FINGERS => f - 1,
-            f if rng.uniform() < 0.5 => f - 1,
+            f if rng.uniform_f32() < 0.5 => f - 1,
             f => f + 1,
         };
-        let seed = pool[rng.below(pool.len())];
+        let seed = pool[rng.index(pool.len())];
         let shift = space.finger_hues[to] - space.finger_hues[finger];
         // Keep the new hue strictly inside the neighbour's bin, away from its edges.
         let (lo, hi) = (hue_lo(to), hue_hi(to));
@@ -255,7 +229,7 @@ fn mislabel(crop: &mut Crop, space: &CorrespondenceSpace, frac: f32, rng: &mut R
 }
 
 /// Step 2: drop `frac` of the hand's pixels as `blobs` round holes.
-fn dropout(crop: &mut Crop, frac: f32, blobs: u32, rng: &mut Rng) {
+fn dropout(crop: &mut Crop, frac: f32, blobs: u32, rng: &mut SplitMix64) {
     let pool: Vec<usize> = (0..crop.mask.len()).filter(|&i| crop.mask[i] > 0.0).collect();
     let total = (frac * pool.len() as f32).round() as usize;
     let mut removed = 0;
@@ -265,7 +239,7 @@ fn dropout(crop: &mut Crop, frac: f32, blobs: u32, rng: &mut Rng) {
         if left.is_empty() || n == 0 {
             continue;
         }
-        let seed = left[rng.below(left.len())];
+        let seed = left[rng.index(left.len())];
         for i in nearest_patch(crop, &left, seed, n) {
             crop.mask[i] = 0.0;
             crop.f[i] = [0.0; 3];
@@ -405,7 +379,7 @@ fn normalise_on_mask(crop: &mut Crop, filtered: &[[f32; 4]]) {
 }
 
 /// Step 5: spurious blobs within `margin` px outside the hand, with random F.
-fn false_pixels(crop: &mut Crop, frac: f32, margin: u32, rng: &mut Rng) {
+fn false_pixels(crop: &mut Crop, frac: f32, margin: u32, rng: &mut SplitMix64) {
     let hand = crop.mask.iter().filter(|&&m| m > 0.0).count();
     let total = (frac * hand as f32).round() as usize;
     if total == 0 {
@@ -434,10 +408,10 @@ fn false_pixels(crop: &mut Crop, frac: f32, margin: u32, rng: &mut Rng) {
     let blobs = 3usize;
     for b in 0..blobs {
         let n = total * (b + 1) / blobs - total * b / blobs;
-        let seed = band[rng.below(band.len())];
+        let seed = band[rng.index(band.len())];
         for i in nearest_patch(crop, &band, seed, n) {
             crop.mask[i] = 1.0;
-            crop.f[i] = [rng.uniform(), rng.uniform(), rng.uniform()];
+            crop.f[i] = [rng.uniform_f32(), rng.uniform_f32(), rng.uniform_f32()];
         }
     }
 }

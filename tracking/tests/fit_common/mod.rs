@@ -9,25 +9,8 @@ use sharpy_hand::{HandParams, Side};
 use sharpy_messages::{BBox, Match2d, Match3d};
 use sharpy_tracking::energy::{FrameData, HandContext};
 
-/// splitmix64 with Box–Muller normals: deterministic, dependency-free.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform().max(1e-300), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
+/// The tests' seeded generator.
+pub use sharpy_rng::SplitMix64 as Rng;
 
 /// One synthetic observation of the hand.
 pub struct Scene {

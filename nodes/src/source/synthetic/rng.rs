@@ -1,90 +1,11 @@
-//! The synthetic source's own small deterministic random number generator (xoshiro256++ seeded
-//! by splitmix64) and a table-based Gaussian: the same seed gives the same frames everywhere.
+//! The synthetic source's random numbers: sharpy's seeded xoshiro256++ ([`sharpy_rng`]) and a
+//! table-based Gaussian for per-pixel noise: the same seed gives the same frames everywhere.
 //!
 //! A generator per frame (and per purpose) is derived from the seed with [`Rng::stream`], so a
 //! frame's noise does not depend on which frames were rendered before it.
 
-/// One step of splitmix64: a good 64-bit mixer, used to seed and to derive streams.
-pub fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// xoshiro256++: fast, small state, good statistical quality for noise synthesis.
-#[derive(Clone, Debug)]
-pub struct Rng {
-    s: [u64; 4],
-}
-
-impl Rng {
-    /// A generator from a 64-bit seed (expanded with splitmix64, so any seed is fine).
-    pub fn new(seed: u64) -> Self {
-        let mut sm = seed;
-        let s = [
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-        ];
-        Rng { s }
-    }
-
-    /// An independent generator for (`seed`, `purpose`, `index`), e.g. the depth noise of frame 7.
-    pub fn stream(seed: u64, purpose: u64, index: u64) -> Self {
-        let mut sm = seed ^ purpose.wrapping_mul(0xA076_1D64_78BD_642F);
-        let a = splitmix64(&mut sm);
-        let mut sm2 = a ^ index.wrapping_mul(0xE703_7ED1_A0B4_28DB);
-        Rng::new(splitmix64(&mut sm2))
-    }
-
-    /// The next 64 random bits.
-    #[inline]
-    pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
-    }
-
-    /// Uniform in [0, 1).
-    #[inline]
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform in [lo, hi).
-    #[inline]
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// Uniform in [0, 1) as f32 (cheap: 24 bits).
-    #[inline]
-    pub fn uniform_f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 * (1.0 / (1u32 << 24) as f32)
-    }
-
-    /// A standard normal sample (Box–Muller; for the few samples that need full accuracy).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-
-    /// Uniform integer in `0..n` (`n > 0`; 0 gives 0).
-    pub fn below(&mut self, n: u64) -> u64 {
-        if n == 0 { 0 } else { self.next_u64() % n }
-    }
-}
+/// The synthetic world's generator (xoshiro256++; one stream per seed, purpose and index).
+pub use sharpy_rng::Xoshiro256pp as Rng;
 
 /// A standard normal sampled by table look-up: 4 samples from one 64-bit draw. Used for the
 /// per-pixel depth and colour noise, where Box–Muller would cost more than the rendering.
@@ -221,12 +142,5 @@ mod tests {
         let var = s2 / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.02, "var {var}");
-    }
-
-    #[test]
-    fn streams_are_reproducible_and_distinct() {
-        let a: Vec<u64> = (0..4).map(|_| Rng::stream(1, 2, 3).next_u64()).collect();
-        assert!(a.windows(2).all(|w| w[0] == w[1]));
-        assert_ne!(Rng::stream(1, 2, 3).next_u64(), Rng::stream(1, 2, 4).next_u64());
     }
 }
