@@ -9,17 +9,17 @@
 //!
 //! The unobserved and 3D tests count *distinct* matched vertices, so they need C3d at the image's
 //! resolution: the fit's C3d is subsampled (`match.stride`, grown by its `max_points` cap with the
-//! hand's size in the image), and at stride 3 a segment of N visible vertices covered by fewer than
-//! N grid pixels reads as less visible than it is (measured on `ball_rotation`: |V_vis|/|S3d| at
-//! 0.72–0.93 of the true visible fraction, vs 1.0 at stride 1). The node therefore matches the
-//! labelled pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
+//! hand's size in the image), and on a coarse grid a segment of N visible vertices covered by fewer
+//! than N grid pixels reads as less visible than it is. The node therefore matches the labelled
+//! pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
 //! segment-constrained search and the t_d, t_n gates (paper §3.2); `c3d_stride = 0` reuses the
 //! fit's C3d as given.
 //!
 //! A matched vertex counts as seen only when nothing observed stands in front of it
 //! (`occlusion_margin`, see `sharpy_tracking::uncertainty::occluded_vertices`): without that test
 //! the vertices just behind an occluder's edge, picked by the visible sliver's pixels, make a
-//! mostly hidden segment read visible (ball rotation: recall 85–90 % → 95–96 %).
+//! mostly hidden segment read visible. What each choice measured: `examples/RESULTS_clinical.md`,
+//! "Why the node re-matches and tests occlusion".
 
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};

@@ -49,9 +49,8 @@
 //!
 //! tract runs on `threads` threads (its own matrix-multiply pool; outputs are bit-identical for any
 //! count). The default is 1: on 2 cores the pipeline's second worker runs refine beside the
-//! network, and the recipe's small model gains nothing from the pool (measured with
-//! `benches/network.rs`, 640×480 full frame: 10.3 ms on 1 thread, 10.8–11.8 ms on 2, whatever
-//! tract's panel gate); a large model, such as a real Yolact export, does.
+//! network, and the recipe's small model gains nothing from the pool (`benches/network.rs`;
+//! figures in training/README.md); a large model, such as a real Yolact export, does.
 //!
 //! # The shipped model
 //!

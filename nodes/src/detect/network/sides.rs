@@ -8,8 +8,8 @@
 //! b_t = γ·b_{t−1} + e_t, where e_t = ±min(logit(score), E) is this frame's reading (+ right,
 //! − left) and the side is the sign of b_t. With γ = 0.95 and E = 3 a hand read with full
 //! confidence as one side for many frames holds its side through 13 frames of fully confident
-//! contrary readings (the tour's turning hand is read as the other side for up to 11 frames in a
-//! row) and gives way on the 14th, half a second at 30 frames/s.
+//! contrary readings and gives way on the 14th, half a second at 30 frames/s (how long the shipped
+//! model's misreadings last on the tour: training/README.md, "The shipped model").
 
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
