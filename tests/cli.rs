@@ -209,9 +209,9 @@ fn small_track_args(graph: &str, out: &Path, threads: &str) -> Vec<String> {
 
 #[test]
 fn the_pipeline_is_bit_identical_on_one_and_two_threads() {
-    for graph in ["examples/track_synthetic.ron", "examples/track_learned.ron"] {
-        assert_bit_identical(graph);
-    }
+    assert_bit_identical("examples/track_synthetic.ron");
+    #[cfg(feature = "network")]
+    assert_bit_identical("examples/track_learned.ron");
 }
 
 /// `graph`, shortened, gives byte-identical results.jsonl on 1 thread, 2 threads, and 2 again.
@@ -285,6 +285,7 @@ fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
 /// The graphs for real recordings run end to end on the committed fixtures (with the colour-rule
 /// test detector in place of a trained model) and write every output they promise.
 #[test]
+#[cfg(feature = "network")]
 fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
     let detector = "nodes/tests/fixtures/detector_dense.onnx";
     let cases = [

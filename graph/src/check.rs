@@ -117,6 +117,15 @@ pub fn check(
     for n in &graph.nodes {
         let Some(kind) = registry.get(&n.kind) else {
             let near = format!("\"{}\"", n.kind);
+            if let Some(reason) = registry.absent_reason(&n.kind) {
+                return Err(cx.err(
+                    Some(&near),
+                    format!(
+                        "node \"{}\": kind \"{}\" is not in this build: {reason}",
+                        n.id, n.kind
+                    ),
+                ));
+            }
             let hint = match registry.closest(&n.kind).as_slice() {
                 [] => String::from(" (see `sharpy nodes` for the known kinds)"),
                 c => format!("; did you mean {}?", quoted_list(c)),

@@ -12,6 +12,8 @@ pub struct DuplicateKind(pub &'static str);
 #[derive(Default, Clone, Debug)]
 pub struct Registry {
     kinds: BTreeMap<&'static str, NodeKind>,
+    /// Kinds this build leaves out, with why (e.g. a cargo feature that is off).
+    absent: BTreeMap<&'static str, &'static str>,
 }
 
 impl Registry {
@@ -27,6 +29,18 @@ impl Registry {
         }
         self.kinds.insert(kind.name, kind);
         Ok(self)
+    }
+
+    /// Records that kind `name` exists but is not in this build, and why: a graph that uses it is
+    /// refused with `reason` instead of "unknown kind".
+    pub fn note_absent(&mut self, name: &'static str, reason: &'static str) -> &mut Self {
+        self.absent.insert(name, reason);
+        self
+    }
+
+    /// Why kind `name` is not in this build, when it was left out on purpose.
+    pub fn absent_reason(&self, name: &str) -> Option<&'static str> {
+        self.absent.get(name).copied()
     }
 
     /// The kind called `name`.

@@ -281,3 +281,19 @@ fn a_kind_name_is_registered_once() {
         "the first kind stays"
     );
 }
+
+#[test]
+fn a_kind_left_out_of_the_build_says_why() {
+    let mut r = registry();
+    r.note_absent("network", "built without the learned detector");
+    let file = Path::new("g.ron");
+    let g = parse_graph(r#"(nodes: [(id: "net", kind: "network")], edges: [])"#, file).expect("parses");
+    let e = check(&g, file, &r, &[])
+        .map(|_| ())
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        e.contains("node \"net\": kind \"network\" is not in this build: built without the learned detector"),
+        "{e}"
+    );
+}

@@ -12,10 +12,18 @@ use sharpy_graph::Override;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// The default pipeline, run by `sharpy` with no arguments.
+/// The default pipeline, run by `sharpy` with no arguments: the learned pipeline.
+#[cfg(feature = "network")]
 pub const DEFAULT_GRAPH: &str = include_str!("../../examples/track_learned.ron");
 /// Name shown for the embedded default graph.
+#[cfg(feature = "network")]
 pub const DEFAULT_GRAPH_NAME: &str = "examples/track_learned.ron";
+/// The default pipeline of a build without the learned detector: the ground-truth detector.
+#[cfg(not(feature = "network"))]
+pub const DEFAULT_GRAPH: &str = include_str!("../../examples/track_synthetic.ron");
+/// Name shown for the embedded default graph.
+#[cfg(not(feature = "network"))]
+pub const DEFAULT_GRAPH_NAME: &str = "examples/track_synthetic.ron";
 
 /// sharpy — hand pose and shape tracking for RGB-D cameras, in pure Rust.
 #[derive(Parser)]

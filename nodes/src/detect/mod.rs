@@ -9,6 +9,7 @@ use sharpy_runtime::{
     ParamSpec, Params,
 };
 
+#[cfg(feature = "network")]
 pub mod network;
 pub mod occlusion;
 pub mod oracle;
@@ -19,7 +20,13 @@ use oracle::Corruption;
 /// Registers the detector kinds.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     r.register(oracle_kind())?;
+    #[cfg(feature = "network")]
     r.register(network::network_kind())?;
+    #[cfg(not(feature = "network"))]
+    r.note_absent(
+        "network",
+        "sharpy was built without the learned detector (cargo feature \"network\", on by default); rebuild without --no-default-features",
+    );
     Ok(())
 }
 
