@@ -12,38 +12,31 @@
 //! ("joints without correspondences keep their previous value").
 
 use crate::energy::{
-    Derivatives, Energy, EnergyConfig, Evaluation, FrameData, HandContext, Reference, Terms, Workspace,
+    Energy, EnergyConfig, EnergyError, Evaluation, FrameData, HandContext, Reference, Terms, Workspace,
 };
 use crate::procrustes::ProcrustesError;
-use crate::solver::{self, Budget, Objective, Settings, SolverKind, Stop};
+use crate::solver::{self, Budget, Derivatives, DimensionMismatch, Objective, Settings, SolverKind, Stop};
 use sharpy_hand::anatomical::ANATOMICAL_JOINT;
-use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA};
+use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA, PoseError};
 use sharpy_hand::segments::label_joint;
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_JOINTS, NUM_PARAMS, PARENTS};
 use sharpy_messages::Match2d;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
-/// Why a fit could not be computed (as opposed to a fit that is judged lost).
+/// Why a fit could not be computed (as opposed to a fit that is judged lost). Each variant keeps
+/// the error of the stage that raised it.
 #[derive(Debug, Error, PartialEq)]
 pub enum FitError {
-    /// The hand model is unusable (arrays, anatomical axes).
-    #[error("hand model: {0}")]
-    Model(String),
-    /// Rendering the model for E2d failed (bad intrinsics).
-    #[error("rendering the model for E2d: {0}")]
-    Render(String),
-    /// The energy became NaN or infinite.
-    #[error("the energy is not finite")]
-    NonFinite,
+    /// Evaluating the energy failed (the hand model, rendering for E2d, a non-finite energy).
+    #[error(transparent)]
+    Energy(#[from] EnergyError),
+    /// A point the solver produced is not a valid Ω (wrong size, not finite).
+    #[error(transparent)]
+    Pose(#[from] PoseError),
     /// A solver got a start point of the wrong size.
-    #[error("solver: start point has {got} values, the objective {expected}")]
-    Dimension {
-        /// The objective's dimension.
-        expected: usize,
-        /// Values given.
-        got: usize,
-    },
+    #[error(transparent)]
+    Dimension(#[from] DimensionMismatch),
     /// The rigid initialisation failed.
     #[error(transparent)]
     Procrustes(#[from] ProcrustesError),
@@ -190,12 +183,14 @@ pub(crate) struct Evaluated {
 }
 
 impl Objective for OmegaObjective<'_, '_> {
+    type Error = FitError;
+
     fn dim(&self) -> usize {
         NUM_PARAMS
     }
 
     fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<solver::Eval, FitError> {
-        let p = HandParams::from_vector(x).map_err(|_| FitError::NonFinite)?;
+        let p = HandParams::from_vector(x)?;
         let ev: Evaluation = self.energy.evaluate(&p, want, self.ws)?;
         if self.best.as_ref().is_none_or(|(_, b)| ev.energy < b.energy) {
             let at = Evaluated {
@@ -381,14 +376,14 @@ pub fn fit(
     }
     iterations += report.iterations;
     evaluations += report.evaluations;
-    x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
+    x = HandParams::from_vector(&report.x)?;
 
     // Stage 2: the t_3d filter on the current model, λ again, the remaining iterations.
     let filtered;
     if two_stages {
         ctx.skinner
             .forward_hand_without_normals(&x, &mut ws.skin)
-            .map_err(|e| FitError::Model(e.to_string()))?;
+            .map_err(EnergyError::from)?;
         filtered = filter_depth(&data, &ws.skin.vertices, cfg.t_3d);
         data.active = &filtered;
         // λ at the same x: the model is already posed.
@@ -398,7 +393,7 @@ pub fn fit(
             (report, evaluated) = run(energy(ctx, full, input, data, lambda), &x, total, ws)?;
             iterations += report.iterations;
             evaluations += report.evaluations;
-            x = HandParams::from_vector(&report.x).map_err(|_| FitError::NonFinite)?;
+            x = HandParams::from_vector(&report.x)?;
         }
     }
 
@@ -409,7 +404,7 @@ pub fn fit(
         Some((at, ev)) if at == report.x => {
             ctx.skinner
                 .forward_hand_without_normals(&x, &mut ws.skin)
-                .map_err(|e| FitError::Model(e.to_string()))?;
+                .map_err(EnergyError::from)?;
             ev
         }
         _ => {

@@ -10,10 +10,10 @@
 //!    on ω3d·E3d + limits + w_pca·Σ c_j²/σ_j² (a Mahalanobis prior that keeps the pose plausible);
 //!    β is held. The reference code runs 25 L-BFGS iterations here; LM (default) needs far fewer.
 
-use crate::energy::{Derivatives, Energy, EnergyConfig, FrameData, HandContext, Reference, Workspace};
+use crate::energy::{Energy, EnergyConfig, EnergyError, FrameData, HandContext, Reference, Workspace};
 use crate::fit::FitError;
 use crate::procrustes::kabsch;
-use crate::solver::{self, Budget, Eval, Objective, Settings, SolverKind};
+use crate::solver::{self, Budget, Derivatives, Eval, Objective, Settings, SolverKind};
 use sharpy_hand::pose::PARAM_THETA;
 use sharpy_hand::rotation::log_rotation;
 use sharpy_hand::segments::label_segment;
@@ -80,7 +80,7 @@ pub fn rigid_start(
     };
     ctx.skinner
         .forward_hand(&p, &mut ws.skin)
-        .map_err(|e| FitError::Model(e.to_string()))?;
+        .map_err(EnergyError::from)?;
     let rest = &ws.skin.vertices;
     let valid: Vec<&Match3d> = c3d.iter().filter(|m| (m.vertex as usize) < rest.len()).collect();
     let palm: Vec<&Match3d> = valid
@@ -154,6 +154,8 @@ impl PcaObjective<'_, '_> {
 }
 
 impl Objective for PcaObjective<'_, '_> {
+    type Error = FitError;
+
     fn dim(&self) -> usize {
         6 + self.k
     }

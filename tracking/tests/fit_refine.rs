@@ -6,8 +6,9 @@ mod fit_common;
 
 use fit_common::{Rng, bent_pose, keypoint_error, perturbed, scene};
 use sharpy_messages::Match3d;
-use sharpy_tracking::energy::{Derivatives, Energy, Reference, Workspace};
+use sharpy_tracking::energy::{Energy, Reference, Workspace};
 use sharpy_tracking::fit::{FitConfig, FitInput, fit};
+use sharpy_tracking::solver::Derivatives;
 use sharpy_tracking::solver::SolverKind;
 
 fn input<'a>(s: &'a fit_common::Scene, start: sharpy_hand::HandParams) -> FitInput<'a> {

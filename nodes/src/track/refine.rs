@@ -341,7 +341,7 @@ pub fn state_of(
     let mano = hand
         .skinner
         .hand_to_mano(p)
-        .map_err(|e| FitError::Model(e.to_string()))?;
+        .map_err(sharpy_tracking::energy::EnergyError::from)?;
     let mut skin = hand.skinner.output();
     hand.skinner.forward(&mano, &mut skin);
     Ok(HandState {

@@ -8,8 +8,7 @@
 //! residual: the term pulls the covered part into agreement and λ (Jaccard) rewards coverage; there
 //! is no separate silhouette term.
 
-use super::{Energy, Workspace};
-use crate::fit::FitError;
+use super::{Energy, EnergyError, Workspace};
 use sharpy_geometry::{CullMode, Intrinsics, NO_TRIANGLE, RasterOptions, barycentric_gradients};
 use sharpy_hand::{HandParams, NUM_PARAMS};
 
@@ -23,7 +22,7 @@ pub struct Covered {
 }
 
 /// Renders the posed model (`ws.skin.vertices`) into the workspace's visibility buffer.
-pub(crate) fn render(e: &Energy<'_>, intr: &Intrinsics, ws: &mut Workspace) -> Result<(), FitError> {
+pub(crate) fn render(e: &Energy<'_>, intr: &Intrinsics, ws: &mut Workspace) -> Result<(), EnergyError> {
     // The hand is a closed mesh with outward winding: back faces are never visible, skip them.
     ws.raster.set_options(RasterOptions {
         cull: CullMode::Back,
@@ -33,9 +32,7 @@ pub(crate) fn render(e: &Energy<'_>, intr: &Intrinsics, ws: &mut Workspace) -> R
     ws.verts32
         .extend(ws.skin.vertices.iter().map(|v| v.map(|x| x as f32)));
     // Only the visible triangle per pixel is used (E2d recomputes barycentrics analytically).
-    ws.raster
-        .render_ids(&ws.verts32, &e.ctx.faces, intr)
-        .map_err(|err| FitError::Render(err.to_string()))?;
+    ws.raster.render_ids(&ws.verts32, &e.ctx.faces, intr)?;
     Ok(())
 }
 
@@ -82,19 +79,16 @@ pub(crate) fn jaccard_of_render(e: &Energy<'_>, ws: &Workspace) -> Option<f64> {
 impl Energy<'_> {
     /// The Jaccard index of the predicted mask and the model rendered at Ω (for λ); `None` without
     /// intrinsics or a mask.
-    pub fn jaccard(&self, x: &HandParams, ws: &mut Workspace) -> Result<Option<f64>, FitError> {
+    pub fn jaccard(&self, x: &HandParams, ws: &mut Workspace) -> Result<Option<f64>, EnergyError> {
         if self.data.intrinsics.is_none() || self.data.mask.is_none() {
             return Ok(None);
         }
-        self.ctx
-            .skinner
-            .forward_hand_without_normals(x, &mut ws.skin)
-            .map_err(|err| FitError::Model(err.to_string()))?;
+        self.ctx.skinner.forward_hand_without_normals(x, &mut ws.skin)?;
         self.jaccard_of_posed(ws)
     }
 
     /// [`Self::jaccard`] of the model already posed in `ws.skin` (no second forward pass).
-    pub(crate) fn jaccard_of_posed(&self, ws: &mut Workspace) -> Result<Option<f64>, FitError> {
+    pub(crate) fn jaccard_of_posed(&self, ws: &mut Workspace) -> Result<Option<f64>, EnergyError> {
         let (Some(intr), Some(_)) = (self.data.intrinsics, self.data.mask) else {
             return Ok(None);
         };
@@ -112,17 +106,15 @@ impl Energy<'_> {
         x: &HandParams,
         visibility: &HandParams,
         ws: &mut Workspace,
-    ) -> Result<Option<(f64, [f64; NUM_PARAMS])>, FitError> {
+    ) -> Result<Option<(f64, [f64; NUM_PARAMS])>, EnergyError> {
         let Some(intr) = self.data.intrinsics else {
             return Ok(None);
         };
         let s = &self.ctx.skinner;
-        s.forward_hand(visibility, &mut ws.skin)
-            .map_err(|err| FitError::Model(err.to_string()))?;
+        s.forward_hand(visibility, &mut ws.skin)?;
         render(self, intr, ws)?;
         coverage(self, ws);
-        s.forward_with_jacobian(x, &mut ws.skin, &mut ws.jac)
-            .map_err(|err| FitError::Model(err.to_string()))?;
+        s.forward_with_jacobian(x, &mut ws.skin, &mut ws.jac)?;
         ws.slot.clear();
         ws.slot.extend(0..s.num_vertices() as u32);
         ws.normal.reset(false);

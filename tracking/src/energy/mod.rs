@@ -12,7 +12,7 @@ pub mod data3d;
 pub mod normal;
 pub mod regularizers;
 
-use crate::fit::FitError;
+use crate::solver::Derivatives;
 use normal::NormalEquations;
 use sharpy_geometry::{Image, Intrinsics, Rasterizer};
 use sharpy_hand::jacobian::JacobianOutput;
@@ -185,9 +185,9 @@ pub struct HandContext {
 
 impl HandContext {
     /// Prepares a model; fails if its arrays do not fit or its correspondence space is degenerate.
-    pub fn new(model: &HandModel) -> Result<Self, FitError> {
-        let skinner = Skinner::new(model).map_err(|e| FitError::Model(e.to_string()))?;
-        let space = CorrespondenceSpace::new(model).map_err(|e| FitError::Model(e.to_string()))?;
+    pub fn new(model: &HandModel) -> Result<Self, EnergyError> {
+        let skinner = Skinner::new(model)?;
+        let space = CorrespondenceSpace::new(model)?;
         Ok(Self {
             skinner,
             faces: model.faces.clone(),
@@ -217,15 +217,27 @@ pub struct FrameData<'a> {
     pub mask: Option<(&'a Image<u8>, BBox)>,
 }
 
-/// What `evaluate` computes besides E.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Derivatives {
-    /// E only.
-    None,
-    /// E and ∇E.
-    Gradient,
-    /// E, ∇E and the Gauss–Newton Hessian.
-    GaussNewton,
+/// What can go wrong evaluating E: the hand model's own errors, kept as they are.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum EnergyError {
+    /// The model's arrays do not fit together.
+    #[error(transparent)]
+    Skin(#[from] sharpy_hand::skinning::SkinError),
+    /// The model's geometry allows no correspondence space.
+    #[error(transparent)]
+    Correspondence(#[from] sharpy_hand::correspondence::CorrespondenceError),
+    /// A joint's anatomical axes could not be built.
+    #[error(transparent)]
+    Anatomical(#[from] sharpy_hand::anatomical::AnatomicalError),
+    /// The model's Jacobians could not be computed.
+    #[error(transparent)]
+    Jacobian(#[from] sharpy_hand::jacobian::JacobianError),
+    /// Rendering the model for E2d failed (bad intrinsics).
+    #[error(transparent)]
+    Render(#[from] sharpy_geometry::GeometryError),
+    /// The energy became NaN or infinite.
+    #[error("the energy is not finite")]
+    NonFinite,
 }
 
 /// The parts of E at one Ω (each already weighted as it enters E).
@@ -307,7 +319,7 @@ impl Energy<'_> {
         x: &HandParams,
         want: Derivatives,
         ws: &mut Workspace,
-    ) -> Result<Evaluation, FitError> {
+    ) -> Result<Evaluation, EnergyError> {
         let e2d = self.uses_e2d();
         let derivs = want != Derivatives::None;
         self.pose(x, derivs, e2d, ws)?;
@@ -348,7 +360,7 @@ impl Energy<'_> {
             ev.hessian = ws.normal.hessian();
         }
         if !ev.energy.is_finite() {
-            return Err(FitError::NonFinite);
+            return Err(EnergyError::NonFinite);
         }
         Ok(ev)
     }
@@ -356,19 +368,15 @@ impl Energy<'_> {
     /// Poses the model at Ω; for E2d renders it and finds the covered C2d pixels; with
     /// derivatives, also the Jacobians of the vertices the terms use (matched vertices and the
     /// corners of covered triangles).
-    fn pose(&self, x: &HandParams, derivs: bool, e2d: bool, ws: &mut Workspace) -> Result<(), FitError> {
+    fn pose(&self, x: &HandParams, derivs: bool, e2d: bool, ws: &mut Workspace) -> Result<(), EnergyError> {
         let s = &self.ctx.skinner;
         let n = s.num_vertices();
         // One forward pass (no model normals: the terms use the observed ones); with derivatives
         // it also keeps the per-pose chain quantities, so the Jacobians below need no second pass.
         let chain = if derivs {
-            Some(
-                s.forward_for_jacobians(x, &mut ws.skin, false)
-                    .map_err(|e| FitError::Model(e.to_string()))?,
-            )
+            Some(s.forward_for_jacobians(x, &mut ws.skin, false)?)
         } else {
-            s.forward_hand_without_normals(x, &mut ws.skin)
-                .map_err(|e| FitError::Model(e.to_string()))?;
+            s.forward_hand_without_normals(x, &mut ws.skin)?;
             None
         };
         if let (true, Some(intr)) = (e2d, self.data.intrinsics) {
@@ -397,8 +405,7 @@ impl Energy<'_> {
                 }
             }
         }
-        s.vertex_jacobians(&chain, &ws.ids, &ws.skin, &mut ws.jac)
-            .map_err(|e| FitError::Model(e.to_string()))?;
+        s.vertex_jacobians(&chain, &ws.ids, &ws.skin, &mut ws.jac)?;
         ws.vertex_mask.clear();
         ws.vertex_mask
             .extend(ws.jac.vertex_jac.iter().map(|j| normal::theta_mask(j)));

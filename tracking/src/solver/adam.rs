@@ -3,21 +3,19 @@
 //!
 //! Only ∇E is used; the best evaluated point is returned (Adam's energy is not monotone).
 
-use super::{Best, Budget, Objective, Report, Settings, Stop};
-use crate::energy::Derivatives;
-use crate::fit::FitError;
+use super::{Best, Budget, Derivatives, Objective, Report, Settings, Stop};
 
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.999;
 const EPS: f64 = 1e-8;
 
 /// Minimises `obj` from `x0` (see the module doc).
-pub fn minimize(
-    obj: &mut dyn Objective,
+pub fn minimize<E>(
+    obj: &mut dyn Objective<Error = E>,
     x0: &[f64],
     budget: Budget,
     s: &Settings,
-) -> Result<Report, FitError> {
+) -> Result<Report, E> {
     let n = obj.dim();
     let mut x = x0.to_vec();
     let (mut m, mut v) = (vec![0.0; n], vec![0.0; n]);

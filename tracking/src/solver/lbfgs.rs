@@ -5,9 +5,7 @@
 //! than `relative_decrease`·E, when the line search finds no decrease, at the iteration limit or
 //! at the deadline; returns the best point evaluated.
 
-use super::{Best, Budget, Objective, Report, Settings, Stop};
-use crate::energy::Derivatives;
-use crate::fit::FitError;
+use super::{Best, Budget, Derivatives, Objective, Report, Settings, Stop};
 use std::collections::VecDeque;
 
 const ARMIJO: f64 = 1e-4;
@@ -18,12 +16,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Minimises `obj` from `x0` (see the module doc).
-pub fn minimize(
-    obj: &mut dyn Objective,
+pub fn minimize<E>(
+    obj: &mut dyn Objective<Error = E>,
     x0: &[f64],
     budget: Budget,
     s: &Settings,
-) -> Result<Report, FitError> {
+) -> Result<Report, E> {
     let mut x = x0.to_vec();
     let mut cur = obj.evaluate(&x, Derivatives::Gradient)?;
     let mut evaluations = 1;

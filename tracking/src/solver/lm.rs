@@ -14,18 +14,16 @@
 //! fail the decrease test): it is evaluated for E only (no Jacobians, no H), kept if it lowers E,
 //! and the solver stops.
 
-use super::{Best, Budget, Objective, Report, Settings, Stop};
-use crate::energy::Derivatives;
-use crate::fit::FitError;
+use super::{Best, Budget, Derivatives, Objective, Report, Settings, Stop};
 use nalgebra::{DMatrix, DVector};
 
 /// Minimises `obj` from `x0` (see the module doc).
-pub fn minimize(
-    obj: &mut dyn Objective,
+pub fn minimize<E>(
+    obj: &mut dyn Objective<Error = E>,
     x0: &[f64],
     budget: Budget,
     s: &Settings,
-) -> Result<Report, FitError> {
+) -> Result<Report, E> {
     let n = obj.dim();
     let mut x = x0.to_vec();
     let mut cur = obj.evaluate(&x, Derivatives::GaussNewton)?;
@@ -127,10 +125,11 @@ mod tests {
     }
 
     impl Objective for Quadratic {
+        type Error = std::convert::Infallible;
         fn dim(&self) -> usize {
             3
         }
-        fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, FitError> {
+        fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, Self::Error> {
             let r = [x[0], x[1] - 1.0, x[2] - 2.0, x[0] + x[1] - 1.0, x[0] - 1.0];
             let j = [
                 [1.0, 0.0, 0.0],

@@ -9,16 +9,37 @@ pub mod adam;
 pub mod lbfgs;
 pub mod lm;
 
-use crate::energy::Derivatives;
-use crate::fit::FitError;
 use std::time::Instant;
 
 /// A function to minimise: E(x), with ∇E and the Gauss–Newton Hessian on request.
 pub trait Objective {
+    /// What can go wrong evaluating it; it ends the solve and is passed on as it is.
+    type Error;
     /// Number of variables.
     fn dim(&self) -> usize;
     /// E at x and what `want` asks for.
-    fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, FitError>;
+    fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, Self::Error>;
+}
+
+/// What [`Objective::evaluate`] computes besides E.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Derivatives {
+    /// E only.
+    None,
+    /// E and ∇E.
+    Gradient,
+    /// E, ∇E and the Gauss–Newton Hessian.
+    GaussNewton,
+}
+
+/// A start point whose size is not the objective's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("solver: start point has {got} values, the objective {expected}")]
+pub struct DimensionMismatch {
+    /// The objective's dimension.
+    pub expected: usize,
+    /// Values given.
+    pub got: usize,
 }
 
 /// One evaluation of an [`Objective`].
@@ -149,18 +170,19 @@ pub struct Report {
 }
 
 /// Minimises `obj` from `x0` with the chosen solver.
-pub fn solve(
+pub fn solve<E: From<DimensionMismatch>>(
     kind: SolverKind,
-    obj: &mut dyn Objective,
+    obj: &mut dyn Objective<Error = E>,
     x0: &[f64],
     budget: Budget,
     settings: &Settings,
-) -> Result<Report, FitError> {
+) -> Result<Report, E> {
     if x0.len() != obj.dim() {
-        return Err(FitError::Dimension {
+        return Err(DimensionMismatch {
             expected: obj.dim(),
             got: x0.len(),
-        });
+        }
+        .into());
     }
     match kind {
         SolverKind::Lm => lm::minimize(obj, x0, budget, settings),

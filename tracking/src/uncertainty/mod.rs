@@ -116,8 +116,8 @@ pub enum UncertaintyError {
     #[error("rendering the fitted hand: {0}")]
     Render(#[from] GeometryError),
     /// The model's correspondence space could not be built.
-    #[error("correspondence space of the model: {0}")]
-    Space(String),
+    #[error(transparent)]
+    Space(#[from] sharpy_hand::correspondence::CorrespondenceError),
 }
 
 /// The per-model tables the test needs: vertex labels (S3d), segment sizes, c(v) and the faces.
@@ -136,7 +136,7 @@ pub struct SegmentModel {
 impl SegmentModel {
     /// The tables of a model (builds its correspondence space once).
     pub fn new(model: &HandModel) -> Result<Self, UncertaintyError> {
-        let space = CorrespondenceSpace::new(model).map_err(|e| UncertaintyError::Space(e.to_string()))?;
+        let space = CorrespondenceSpace::new(model)?;
         let mut segment_sizes = [0; NUM_LABELS];
         for (l, size) in segment_sizes.iter_mut().enumerate() {
             *size = space.vertices_of(l as u8).len();
