@@ -6,8 +6,12 @@
 //! estimate takes the running mean of the per-frame β, and the temporal term pulls the next frame's
 //! β towards it with weight w_β·min(frames, cap): the more frames agree, the stiffer the shape, so
 //! β converges over the sequence while early frames can still move it.
+//!
+//! Also the two conversions between Ω and the [`HandState`] message.
 
-use sharpy_hand::{NUM_BETAS, PerSide};
+use crate::energy::{EnergyError, HandContext};
+use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
+use sharpy_messages::{HandPose, HandState, TrackStatus};
 
 /// How the shape estimate accumulates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,3 +72,47 @@ pub struct TrackState {
 
 /// The states of both hands, indexed by side (no hash map: fixed order, deterministic).
 pub type Tracks = PerSide<TrackState>;
+
+/// Ω of a state (missing or short vectors read as zeros).
+pub fn hand_params_of(s: &HandState) -> HandParams {
+    let mut p = HandParams {
+        rot: s.pose.global_rot,
+        trans: s.pose.trans,
+        ..HandParams::default()
+    };
+    for (d, v) in p.theta.iter_mut().zip(&s.pose.pose_anatomical) {
+        *d = *v;
+    }
+    for (d, v) in p.betas.iter_mut().zip(&s.pose.betas) {
+        *d = *v;
+    }
+    p
+}
+
+/// The state of Ω: both pose parameterisations, keypoints and the posed mesh.
+pub fn hand_state_of(
+    hand: &HandContext,
+    p: &HandParams,
+    status: TrackStatus,
+    side: Side,
+) -> Result<HandState, EnergyError> {
+    let mano = hand.skinner.hand_to_mano(p)?;
+    let mut skin = hand.skinner.output();
+    hand.skinner.forward(&mano, &mut skin);
+    Ok(HandState {
+        side,
+        status,
+        pose: HandPose {
+            pose_axis_angle: mano.pose.to_vec(),
+            pose_anatomical: p.theta[..NUM_ANATOMICAL].to_vec(),
+            global_rot: p.rot,
+            trans: p.trans,
+            betas: p.betas[..NUM_BETAS].to_vec(),
+        },
+        keypoints: skin.keypoints,
+        vertices: skin.vertices.iter().map(|v| v.map(|x| x as f32)).collect(),
+        energy: 0.0,
+        iterations: 0,
+        num_matches: 0,
+    })
+}

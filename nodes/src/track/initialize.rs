@@ -7,7 +7,6 @@
 //! loss). With fewer than `min_matches` matches the hand is passed on as `Lost` at the
 //! initialisation it would have had from nothing, and `refine` does not fit it.
 
-use super::refine::{hand_params_of, state_of};
 use crate::model::{load_models, model_param};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, PerSide, PosePrior};
@@ -18,6 +17,7 @@ use sharpy_runtime::{
 };
 use sharpy_tracking::energy::{HandContext, Workspace};
 use sharpy_tracking::init::{InitConfig, initialize};
+use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
 
 /// Registers `initialize`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -154,7 +154,7 @@ impl Node for Initialize {
                 ..HandParams::default()
             };
             if hm.c3d.len() < self.min_matches {
-                let mut st = state_of(hand, &start, TrackStatus::Lost, side)
+                let mut st = hand_state_of(hand, &start, TrackStatus::Lost, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
                 st.num_matches = hm.c3d.len() as u32;
                 out.hands.push(st);
@@ -163,7 +163,7 @@ impl Node for Initialize {
             let init = initialize(hand, &self.prior, &hm.c3d, &betas, &self.cfg, &mut self.ws);
             let mut st = match init {
                 Ok(r) => {
-                    let mut st = state_of(hand, &r.params, TrackStatus::Initialized, side)
+                    let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
                         .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
                     st.energy = r.energy;
                     st.iterations = r.iterations as u32;
@@ -171,7 +171,7 @@ impl Node for Initialize {
                 }
                 // Degenerate matches (collinear points, non-finite values) are a lost hand, not
                 // a failed graph.
-                Err(_) => state_of(hand, &start, TrackStatus::Lost, side)
+                Err(_) => hand_state_of(hand, &start, TrackStatus::Lost, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?,
             };
             st.num_matches = hm.c3d.len() as u32;

@@ -7,8 +7,8 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
-use sharpy_messages::{Frame, HandPose, HandState, HandStates, Matches, TrackStatus};
+use sharpy_hand::{PerSide, Side};
+use sharpy_messages::{Frame, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, ParamSpec, Params,
@@ -18,7 +18,7 @@ use sharpy_tracking::energy::{
 };
 use sharpy_tracking::fit::{FitConfig, FitError, FitInput, LostConfig, fit};
 use sharpy_tracking::solver::{Settings, SolverKind};
-use sharpy_tracking::track_state::{ShapePolicy, Tracks};
+use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
 use std::time::Duration;
 
 /// Registers `refine`.
@@ -286,7 +286,7 @@ impl Node for Refine {
             self.stats.fits += 1;
             self.stats.iterations += r.iterations as u64;
             self.stats.rms += r.rms.min(1.0);
-            let mut st = state_of(hand, &r.params, status, side).map_err(err)?;
+            let mut st = hand_state_of(hand, &r.params, status, side).map_err(|e| err(e.into()))?;
             st.energy = r.energy;
             st.iterations = r.iterations as u32;
             st.num_matches = r.num_matches as u32;
@@ -313,51 +313,4 @@ impl Node for Refine {
             )
         })
     }
-}
-
-/// Ω of a state (missing or short vectors read as zeros).
-pub fn hand_params_of(s: &HandState) -> HandParams {
-    let mut p = HandParams {
-        rot: s.pose.global_rot,
-        trans: s.pose.trans,
-        ..HandParams::default()
-    };
-    for (d, v) in p.theta.iter_mut().zip(&s.pose.pose_anatomical) {
-        *d = *v;
-    }
-    for (d, v) in p.betas.iter_mut().zip(&s.pose.betas) {
-        *d = *v;
-    }
-    p
-}
-
-/// The state of Ω: both pose parameterisations, keypoints and the posed mesh.
-pub fn state_of(
-    hand: &HandContext,
-    p: &HandParams,
-    status: TrackStatus,
-    side: Side,
-) -> Result<HandState, FitError> {
-    let mano = hand
-        .skinner
-        .hand_to_mano(p)
-        .map_err(sharpy_tracking::energy::EnergyError::from)?;
-    let mut skin = hand.skinner.output();
-    hand.skinner.forward(&mano, &mut skin);
-    Ok(HandState {
-        side,
-        status,
-        pose: HandPose {
-            pose_axis_angle: mano.pose.to_vec(),
-            pose_anatomical: p.theta[..NUM_ANATOMICAL].to_vec(),
-            global_rot: p.rot,
-            trans: p.trans,
-            betas: p.betas[..NUM_BETAS].to_vec(),
-        },
-        keypoints: skin.keypoints,
-        vertices: skin.vertices.iter().map(|v| v.map(|x| x as f32)).collect(),
-        energy: 0.0,
-        iterations: 0,
-        num_matches: 0,
-    })
 }
