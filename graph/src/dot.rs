@@ -25,7 +25,7 @@ pub fn to_dot(g: &CheckedGraph) -> String {
             "{} → {}\\n{}",
             escape(out.name),
             escape(inp.name),
-            escape(out.ty.name)
+            escape(&out.ty.name())
         );
         let style = if e.delay > 0 {
             format!(", style=dashed, constraint=false, xlabel=\"delay {}\"", e.delay)

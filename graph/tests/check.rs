@@ -3,20 +3,13 @@
 
 use sharpy_graph::{GraphError, Override, Registry, check, parse_graph, to_dot};
 use sharpy_runtime::{
-    Flow, FrameContext, InputSpec, Inputs, Message, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, RunOptions, run,
+    Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamSpec,
+    RunOptions, run,
 };
 use std::path::Path;
 
 struct Frame;
-impl Message for Frame {
-    const NAME: &'static str = "Frame";
-}
 struct Hands;
-impl Message for Hands {
-    const NAME: &'static str = "Hands";
-}
-
 struct Dummy;
 impl Node for Dummy {
     fn process(&mut self, ctx: &FrameContext, _: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {

@@ -16,7 +16,6 @@ pub mod pose;
 pub mod prior;
 pub mod rotation;
 pub mod segments;
-pub mod side;
 pub mod skinning;
 
 pub use anatomical::{ANATOMICAL_LIMITS, ANATOMICAL_NAMES, AnatomicalAxes};
@@ -26,5 +25,5 @@ pub use jacobian::{JacobianOutput, PointJacobian};
 pub use model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, PARENTS};
 pub use pose::{HandParams, HandPose, ManoInput, ManoParams, NUM_ANATOMICAL, NUM_PARAMS};
 pub use prior::PosePrior;
-pub use side::{PerSide, Side};
+pub use sharpy_core::{PerSide, Side};
 pub use skinning::{SkinOutput, Skinner};

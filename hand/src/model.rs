@@ -1,21 +1,16 @@
 //! The MANO-format hand model as plain arrays: what the loader fills, the built-in hand generates
 //! and every later computation (skinning, Jacobians, correspondence space) reads.
 
-/// Number of joints of a MANO hand (wrist + 15 finger joints).
-pub const NUM_JOINTS: usize = 16;
-/// Number of shape coefficients β.
-pub const NUM_BETAS: usize = 10;
+pub use sharpy_core::counts::{NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS};
 /// Length of the pose-corrective feature: vec(R_k − I) for joints 1..15.
 pub const NUM_POSE_FEATURES: usize = 135;
-/// Number of keypoints: 16 joints + 5 fingertips.
-pub const NUM_KEYPOINTS: usize = 21;
 /// MANO's kinematic tree: parent of each joint (−1 for the wrist).
 pub const PARENTS: [i32; NUM_JOINTS] = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14];
 /// Fingertip vertices of the original MANO right/left mesh (778 vertices), in the order thumb,
 /// index, middle, ring, pinky. Used when a MANO file carries no `tip_vertices` array.
 pub const MANO_TIP_VERTICES: [u32; 5] = [745, 317, 444, 556, 673];
 
-pub use crate::side::Side;
+pub use sharpy_core::Side;
 
 /// A hand model in MANO format. All lengths in metres. Arrays are row-major and flattened exactly
 /// as in the MANO `.npz`/`.pkl` files so that conversions are copies.

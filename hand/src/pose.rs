@@ -4,8 +4,7 @@
 use crate::model::{HandModel, NUM_BETAS};
 use thiserror::Error;
 
-/// Number of anatomical pose parameters θ (paper §2, "Hand Model").
-pub const NUM_ANATOMICAL: usize = 23;
+pub use sharpy_core::counts::NUM_ANATOMICAL;
 /// Length of MANO's full axis-angle pose: global rotation (3) + 15 joints × 3.
 pub const NUM_FULL_POSE: usize = 48;
 /// Length of MANO's hand pose without the global rotation.

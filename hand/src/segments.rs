@@ -9,10 +9,7 @@ use crate::anatomical::JOINT_PARAMS;
 use crate::model::NUM_JOINTS;
 use crate::skinning::JOINT_TO_KEYPOINT;
 
-/// Number of segment labels.
-pub const NUM_LABELS: usize = 20;
-/// Number of fingers (thumb first).
-pub const NUM_FINGERS: usize = 5;
+pub use sharpy_core::counts::{NUM_FINGERS, NUM_LABELS};
 
 /// Finger names in label order.
 pub const FINGER_NAMES: [&str; NUM_FINGERS] = ["thumb", "index", "middle", "ring", "pinky"];

@@ -3,8 +3,9 @@
 
 use crate::state::HandPose;
 use serde::Serialize;
+use sharpy_core::Side;
+use sharpy_core::counts::NUM_KEYPOINTS;
 use sharpy_geometry::{Image, Intrinsics};
-use sharpy_hand::Side;
 
 /// One RGB-D frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,7 +44,7 @@ pub struct HandTruth {
     #[serde(flatten)]
     pub pose: HandPose,
     /// The 21 keypoints (manopth order), metres, camera frame.
-    pub keypoints: [[f64; 3]; 21],
+    pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Per segment (20): fraction of its vertices visible in the depth image, when known.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub segment_visible: Option<Vec<f32>>,

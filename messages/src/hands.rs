@@ -2,8 +2,9 @@
 //! mask and correspondence image F; per-pixel segment labels; the 3D and 2D correspondences.
 
 use serde::Serialize;
+use sharpy_core::Side;
+use sharpy_core::counts::NUM_LABELS;
 use sharpy_geometry::Image;
-use sharpy_hand::Side;
 
 /// An axis-aligned pixel box: columns `x0..x1`, rows `y0..y1` (end exclusive).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
@@ -83,7 +84,7 @@ pub struct LabelledHand {
     /// Per pixel of the box: segment label 0..20, or [`LabelledHand::INVALID`].
     pub labels: Image<u8>,
     /// Pixels per label (the sizes of the sets S2d).
-    pub pixels_per_label: [u32; 20],
+    pub pixels_per_label: [u32; NUM_LABELS],
 }
 
 impl LabelledHand {

@@ -2,7 +2,8 @@
 //! stage's verdict on each of its segments, parameters and keypoints.
 
 use serde::{Deserialize, Serialize};
-use sharpy_hand::Side;
+use sharpy_core::Side;
+use sharpy_core::counts::NUM_KEYPOINTS;
 
 /// Pose and shape of a hand in both parameterisations.
 #[derive(Clone, Debug, PartialEq, Serialize, Default)]
@@ -42,7 +43,7 @@ pub struct HandState {
     #[serde(flatten)]
     pub pose: HandPose,
     /// The 21 keypoints (manopth order), metres, camera frame.
-    pub keypoints: [[f64; 3]; 21],
+    pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Posed mesh vertices (m, camera frame), for sinks that draw the hand.
     #[serde(skip)]
     pub vertices: Vec<[f32; 3]>,

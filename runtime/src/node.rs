@@ -253,8 +253,8 @@ impl Inputs {
                 .ok_or_else(|| {
                     NodeError::new(format!(
                         "input \"{name}\" carries {} but the node reads it as {}",
-                        self.types[i].name,
-                        T::NAME
+                        self.types[i],
+                        crate::message::message_name::<T>()
                     ))
                 }),
         }
@@ -268,8 +268,8 @@ impl Inputs {
             Some(p) => p.clone().downcast::<T>().map(Some).map_err(|_| {
                 NodeError::new(format!(
                     "input \"{name}\" carries {} but the node reads it as {}",
-                    self.types[i].name,
-                    T::NAME
+                    self.types[i],
+                    crate::message::message_name::<T>()
                 ))
             }),
         }
@@ -314,8 +314,8 @@ impl Outputs {
         if self.types[i] != PortType::of::<T>() {
             return Err(NodeError::new(format!(
                 "output \"{name}\" is declared as {} but the node wrote {}",
-                self.types[i].name,
-                T::NAME
+                self.types[i],
+                crate::message::message_name::<T>()
             )));
         }
         self.packets[i] = Some(value);

@@ -58,13 +58,13 @@ pub fn describe(k: &NodeKind) -> String {
         s += "  inputs:\n";
         for p in &k.inputs {
             let req = if p.required { "" } else { " (optional)" };
-            let _ = writeln!(s, "    {:<14} {:<14} {}{req}", p.name, p.ty.name, p.doc);
+            let _ = writeln!(s, "    {:<14} {:<14} {}{req}", p.name, p.ty.name(), p.doc);
         }
     }
     if !k.outputs.is_empty() {
         s += "  outputs:\n";
         for p in &k.outputs {
-            let _ = writeln!(s, "    {:<14} {:<14} {}", p.name, p.ty.name, p.doc);
+            let _ = writeln!(s, "    {:<14} {:<14} {}", p.name, p.ty.name(), p.doc);
         }
     }
     if !k.params.is_empty() {

@@ -7,7 +7,7 @@
 
 use sharpy_geometry::Image;
 use sharpy_hand::CorrespondenceSpace;
-use sharpy_messages::{DetectedHand, LabelledHand, NUM_SEGMENTS};
+use sharpy_messages::{DetectedHand, LabelledHand, NUM_LABELS};
 use thiserror::Error;
 
 /// How far outside [0, 1] a channel of F may lie and still count as valid (rounding of a
@@ -100,7 +100,7 @@ pub fn label_detection(
     }
     let (w, h) = det.mask.size();
     let mut stats = LabelStats::default();
-    let mut pixels_per_label = [0u32; NUM_SEGMENTS];
+    let mut pixels_per_label = [0u32; NUM_LABELS];
     let mut labels = vec![LabelledHand::INVALID; det.mask.len()];
     for ((out, &m), &f) in labels
         .iter_mut()

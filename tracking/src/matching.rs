@@ -10,7 +10,7 @@ use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::CorrespondenceSpace;
-use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, NUM_SEGMENTS};
+use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, NUM_LABELS};
 use thiserror::Error;
 
 /// Reference default of t_d: pixels farther than this from the hand's median depth are dropped (m).
@@ -172,7 +172,7 @@ impl Matcher {
         if colors.is_empty() {
             return Err(MatchError::EmptyModel);
         }
-        let segments = (0..NUM_SEGMENTS as u8)
+        let segments = (0..NUM_LABELS as u8)
             .map(|l| {
                 let ids = space.vertices_of(l);
                 if ids.is_empty() {

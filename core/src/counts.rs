@@ -1,0 +1,15 @@
+//! The sizes every layer agrees on: of the hand model, its pose and shape, its keypoints and its
+//! segment labels. Messages use them for fixed-size data, the model and the tracker for loops.
+
+/// Number of joints of a MANO hand (wrist + 15 finger joints).
+pub const NUM_JOINTS: usize = 16;
+/// Number of shape coefficients β.
+pub const NUM_BETAS: usize = 10;
+/// Number of keypoints: 16 joints + 5 fingertips.
+pub const NUM_KEYPOINTS: usize = 21;
+/// Number of anatomical pose parameters θ (paper §2, "Hand Model").
+pub const NUM_ANATOMICAL: usize = 23;
+/// Number of segment labels: per finger its palm region and three segments.
+pub const NUM_LABELS: usize = 20;
+/// Number of fingers (thumb first).
+pub const NUM_FINGERS: usize = 5;
