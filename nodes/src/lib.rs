@@ -17,6 +17,12 @@ pub mod track;
 pub mod uncertainty;
 pub mod util;
 
+/// The README's Rust examples (the node template), compiled with the doctests so they keep
+/// compiling.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+pub struct ReadmeExamples;
+
 /// Every node kind sharpy knows.
 pub fn registry() -> Registry {
     try_registry().expect("the built-in node kinds have names of their own")

@@ -27,19 +27,48 @@ use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
-use sharpy_tracking::matching::{DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, Matcher};
+use sharpy_tracking::matching::{MatchConfig, MatchMode, Matcher};
 pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
     Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
 };
 use std::path::PathBuf;
 
+sharpy_runtime::node_config! {
+    /// The `uncertainty` node's parameters; their defaults are the tracking crate's
+    /// `UncertaintyConfig`, `MatchConfig` and `TruthCriteria`.
+    pub struct UncertaintyNodeConfig {
+        /// unobserved below this matched-vertex fraction
+        tau_v: f64 = UncertaintyConfig::default().tau_v => float(0.0, 1.0, ""),
+        /// L1 correspondence error (3 channels summed) above which a pixel is error-prone, in eps_2d_units
+        eps_2d: f64 = UncertaintyConfig::default().eps_2d => float(0.0, 765.0, ""),
+        /// unit: F in [0,1]^3; byte: 8-bit colours as the reference code (threshold / 255)
+        eps_2d_units: String = UncertaintyConfig::default().eps_2d_units.name().to_string() => choice(Eps2dUnits::NAMES),
+        /// error-prone (2D) at this fraction of bad pixels
+        tau_2d: f64 = UncertaintyConfig::default().tau_2d => float(0.0, 1.0, ""),
+        /// mean |z| error above which a matched vertex is error-prone
+        eps_3d: f64 = UncertaintyConfig::default().eps_3d => float(0.0, 10.0, "m"),
+        /// error-prone (3D) above this fraction of bad matched vertices
+        tau_3d: f64 = UncertaintyConfig::default().tau_3d => float(0.0, 1.0, ""),
+        /// unobserved test: a matched vertex with observed depth nearer than it by more than this is hidden, not seen (0 = count every matched vertex, the paper's test)
+        occlusion_margin: f64 = UncertaintyConfig::default().occlusion_margin => float(0.0, 1.0, "m"),
+        /// grid step of the pixels matched again for the unobserved and 3D tests (1 = every labelled pixel); 0 = reuse the fit's (subsampled) C3d
+        c3d_stride: usize = 1 => count(0, 64, "px"),
+        /// re-matching: drop pixels farther than this from the hand's median depth (keep equal to match.t_d)
+        t_d: f64 = MatchConfig::default().t_depth as f64 => float(0.0, 10.0, "m"),
+        /// re-matching: drop pixels whose depth normal has |n_z| below this (keep equal to match.t_n)
+        t_n: f64 = MatchConfig::default().t_normal as f64 => float(0.0, 1.0, ""),
+        /// evaluation: a segment whose keypoint is off by more is truly unreliable
+        truth_keypoint_error: f64 = TruthCriteria::default().keypoint_error => float(0.0, 1.0, "m"),
+        /// evaluation vs ground truth, written to the output folder when truth exists (empty = none)
+        eval_file: String = "uncertainty_eval.json".to_string() => text(),
+    }
+}
+
 /// Registers the `uncertainty` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
-    let d = UncertaintyConfig::default();
-    let t = TruthCriteria::default();
     r.register(
         NodeKind::new(
             "uncertainty",
@@ -62,127 +91,30 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
             "uncertainty",
             "verdicts, one per fitted hand",
         ))
-        .param(ParamSpec::float(
-            "tau_v",
-            d.tau_v,
-            0.0,
-            1.0,
-            "",
-            "unobserved below this matched-vertex fraction",
-        ))
-        .param(ParamSpec::float(
-            "eps_2d",
-            d.eps_2d,
-            0.0,
-            765.0,
-            "",
-            "L1 correspondence error (3 channels summed) above which a pixel is error-prone, in eps_2d_units",
-        ))
-        .param(ParamSpec::choice(
-            "eps_2d_units",
-            "unit",
-            &["unit", "byte"],
-            "unit: F in [0,1]^3; byte: 8-bit colours as the reference code (threshold / 255)",
-        ))
-        .param(ParamSpec::float(
-            "tau_2d",
-            d.tau_2d,
-            0.0,
-            1.0,
-            "",
-            "error-prone (2D) at this fraction of bad pixels",
-        ))
-        .param(ParamSpec::float(
-            "eps_3d",
-            d.eps_3d,
-            0.0,
-            10.0,
-            "m",
-            "mean |z| error above which a matched vertex is error-prone",
-        ))
-        .param(ParamSpec::float(
-            "tau_3d",
-            d.tau_3d,
-            0.0,
-            1.0,
-            "",
-            "error-prone (3D) above this fraction of bad matched vertices",
-        ))
-        .param(ParamSpec::float(
-            "occlusion_margin",
-            d.occlusion_margin,
-            0.0,
-            1.0,
-            "m",
-            "unobserved test: a matched vertex with observed depth nearer than it by more than this is hidden, not seen (0 = count every matched vertex, the paper's test)",
-        ))
-        .param(ParamSpec::int(
-            "c3d_stride",
-            1,
-            0,
-            64,
-            "px",
-            "grid step of the pixels matched again for the unobserved and 3D tests (1 = every labelled pixel); 0 = reuse the fit's (subsampled) C3d",
-        ))
-        .param(ParamSpec::float(
-            "t_d",
-            DEFAULT_T_DEPTH as f64,
-            0.0,
-            10.0,
-            "m",
-            "re-matching: drop pixels farther than this from the hand's median depth (keep equal to match.t_d)",
-        ))
-        .param(ParamSpec::float(
-            "t_n",
-            DEFAULT_T_NORMAL as f64,
-            0.0,
-            1.0,
-            "",
-            "re-matching: drop pixels whose depth normal has |n_z| below this (keep equal to match.t_n)",
-        ))
-        .param(crate::model::model_param())
-        .param(ParamSpec::float(
-            "truth_keypoint_error",
-            t.keypoint_error,
-            0.0,
-            1.0,
-            "m",
-            "evaluation: a segment whose keypoint is off by more is truly unreliable",
-        ))
-        .param(ParamSpec::string(
-            "eval_file",
-            "uncertainty_eval.json",
-            "evaluation vs ground truth, written to the output folder when truth exists (empty = none)",
-        )),
+        .params(UncertaintyNodeConfig::specs())
+        .param(crate::model::model_param()),
     )?;
     Ok(())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let units = match p.str("eps_2d_units")? {
-        "byte" => Eps2dUnits::Byte,
-        "unit" => Eps2dUnits::Unit,
-        other => {
-            return Err(BuildError::param(
-                "eps_2d_units",
-                format!("unknown unit {other:?}"),
-            ));
-        }
-    };
+    let c = UncertaintyNodeConfig::from_params(p)?;
+    let units = Eps2dUnits::from_name(&c.eps_2d_units)
+        .ok_or_else(|| BuildError::param("eps_2d_units", format!("unknown unit {:?}", c.eps_2d_units)))?;
     let cfg = UncertaintyConfig {
-        tau_v: p.f64("tau_v")?,
-        eps_2d: p.f64("eps_2d")?,
+        tau_v: c.tau_v,
+        eps_2d: c.eps_2d,
         eps_2d_units: units,
-        tau_2d: p.f64("tau_2d")?,
-        eps_3d: p.f64("eps_3d")?,
-        tau_3d: p.f64("tau_3d")?,
-        occlusion_margin: p.f64("occlusion_margin")?,
+        tau_2d: c.tau_2d,
+        eps_3d: c.eps_3d,
+        tau_3d: c.tau_3d,
+        occlusion_margin: c.occlusion_margin,
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
     let segments = PerSide::try_from_fn(|s| {
         SegmentModel::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
-    let stride = p.usize("c3d_stride")? as u32;
+    let stride = c.c3d_stride as u32;
     let rematch = if stride == 0 {
         None
     } else {
@@ -193,22 +125,22 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         Some(Rematch {
             matchers: PerSide::try_from_fn(|s| matcher(&models[s]))?,
             cfg: MatchConfig {
-                t_depth: p.f64("t_d")? as f32,
-                t_normal: p.f64("t_n")? as f32,
+                t_depth: c.t_d as f32,
+                t_normal: c.t_n as f32,
                 stride,
                 max_points: 0,
                 ..MatchConfig::default()
             },
         })
     };
-    let eval_file = p.str("eval_file")?;
+    let eval_file = c.eval_file.as_str();
     Ok(Box::new(UncertaintyNode {
         cfg,
         segments,
         rematch,
         raster: Rasterizer::new(RasterOptions::default()),
         eval: UncertaintyEval::new(TruthCriteria {
-            keypoint_error: p.f64("truth_keypoint_error")?,
+            keypoint_error: c.truth_keypoint_error,
             visible: cfg.tau_v,
         }),
         eval_path: (!eval_file.is_empty()).then(|| ctx.out_path(eval_file)),

@@ -211,6 +211,11 @@ impl NodeKind {
         self.params.push(spec);
         self
     }
+    /// Declares parameters, in order (a [`node_config!`](crate::node_config) struct's `specs()`).
+    pub fn params(mut self, specs: impl IntoIterator<Item = ParamSpec>) -> Self {
+        self.params.extend(specs);
+        self
+    }
     /// Whether this kind is a source (has no inputs).
     pub fn is_source(&self) -> bool {
         self.inputs.is_empty()

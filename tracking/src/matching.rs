@@ -35,6 +35,14 @@ impl MatchMode {
     /// The names the `mode` parameter takes.
     pub const NAMES: &'static [&'static str] = &["segment", "unconstrained"];
 
+    /// The mode's name (what [`Self::from_name`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            MatchMode::Segment => "segment",
+            MatchMode::Unconstrained => "unconstrained",
+        }
+    }
+
     /// Parses `segment` or `unconstrained`.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {

@@ -13,7 +13,7 @@ use sharpy_hand::{HandParams, PerSide, PosePrior};
 use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
 use sharpy_tracking::energy::{HandContext, Workspace};
 use sharpy_tracking::init::{InitConfig, initialize};
@@ -23,6 +23,24 @@ use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     r.register(kind())?;
     Ok(())
+}
+
+sharpy_runtime::node_config! {
+    /// The `initialize` node's parameters; their defaults are the tracking crate's `InitConfig`.
+    pub struct InitializeConfig {
+        /// fewer 3D matches than this: no initialisation, the hand is passed on as lost
+        min_matches: usize = 50 => count(3, 1_000_000, "matches"),
+        /// PCA pose components optimised during initialisation
+        pca_components: usize = InitConfig::default().pca_components => count(1, 23, ""),
+        /// solver iterations in PCA space (0: rigid only, pose = prior mean)
+        pca_iterations: usize = InitConfig::default().pca_iterations => count(0, 1000, "iterations"),
+        /// weight of the Mahalanobis prior Σ c²/σ² on the PCA coefficients
+        pca_prior: f64 = InitConfig::default().pca_prior => float(0.0, 1e6, ""),
+        /// optimiser of the PCA-space fit (the reference code uses L-BFGS)
+        solver: String = InitConfig::default().solver.name().to_string() => choice(&["lm", "lbfgs"]),
+        /// ω3d of E3d during initialisation
+        w_3d: f64 = InitConfig::default().energy.w3d => float(0.0, 1e6, ""),
+    }
 }
 
 /// The `initialize` kind.
@@ -42,52 +60,7 @@ pub fn kind() -> NodeKind {
         "per matched hand: start point, status Tracking / Initialized / Lost",
     ))
     .param(model_param())
-    .param(ParamSpec::int(
-        "min_matches",
-        50,
-        3,
-        1_000_000,
-        "matches",
-        "fewer 3D matches than this: no initialisation, the hand is passed on as lost",
-    ))
-    .param(ParamSpec::int(
-        "pca_components",
-        10,
-        1,
-        23,
-        "",
-        "PCA pose components optimised during initialisation",
-    ))
-    .param(ParamSpec::int(
-        "pca_iterations",
-        10,
-        0,
-        1000,
-        "iterations",
-        "solver iterations in PCA space (0: rigid only, pose = prior mean)",
-    ))
-    .param(ParamSpec::float(
-        "pca_prior",
-        0.01,
-        0.0,
-        1e6,
-        "",
-        "weight of the Mahalanobis prior Σ c²/σ² on the PCA coefficients",
-    ))
-    .param(ParamSpec::choice(
-        "solver",
-        "lm",
-        &["lm", "lbfgs"],
-        "optimiser of the PCA-space fit (the reference code uses L-BFGS)",
-    ))
-    .param(ParamSpec::float(
-        "w_3d",
-        7.5,
-        0.0,
-        1e6,
-        "",
-        "ω3d of E3d during initialisation",
-    ))
+    .params(InitializeConfig::specs())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
@@ -95,21 +68,21 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let hands = PerSide::try_from_fn(|s| {
         HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
+    let c = InitializeConfig::from_params(p)?;
     let mut cfg = InitConfig {
-        pca_components: p.usize("pca_components")?,
-        pca_iterations: p.usize("pca_iterations")?,
-        pca_prior: p.f64("pca_prior")?,
+        pca_components: c.pca_components,
+        pca_iterations: c.pca_iterations,
+        pca_prior: c.pca_prior,
         ..InitConfig::default()
     };
-    cfg.energy.w3d = p.f64("w_3d")?;
-    let solver = p.str("solver")?;
-    cfg.solver = sharpy_tracking::solver::SolverKind::parse(solver)
-        .ok_or_else(|| BuildError::param("solver", format!("unknown solver {solver:?}")))?;
+    cfg.energy.w3d = c.w_3d;
+    cfg.solver = sharpy_tracking::solver::SolverKind::parse(&c.solver)
+        .ok_or_else(|| BuildError::param("solver", format!("unknown solver {:?}", c.solver)))?;
     Ok(Box::new(Initialize {
         hands,
         prior: PosePrior::builtin(),
         cfg,
-        min_matches: p.usize("min_matches")?,
+        min_matches: c.min_matches,
         ws: Workspace::default(),
     }))
 }

@@ -6,11 +6,9 @@ use sharpy_hand::PerSide;
 use sharpy_messages::{Frame, Labelled, Matches};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
-use sharpy_tracking::matching::{
-    DEFAULT_T_DEPTH, DEFAULT_T_NORMAL, MatchConfig, MatchMode, MatchStats, Matcher,
-};
+use sharpy_tracking::matching::{MatchConfig, MatchMode, MatchStats, Matcher};
 
 use super::correspond::load_spaces;
 use crate::model::model_param;
@@ -21,9 +19,28 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     Ok(())
 }
 
+sharpy_runtime::node_config! {
+    /// The `match` node's parameters; their defaults are the tracking crate's `MatchConfig`.
+    pub struct MatchNodeConfig {
+        /// segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)
+        mode: String = MatchConfig::default().mode.name().to_string() => choice(MatchMode::NAMES),
+        /// drop pixels farther than this from the hand's median depth
+        t_d: f64 = MatchConfig::default().t_depth as f64 => float(0.0, 10.0, "m"),
+        /// drop pixels whose depth normal has |n_z| below this
+        t_n: f64 = MatchConfig::default().t_normal as f64 => float(0.0, 1.0, ""),
+        /// drop matches farther than this in correspondence space; 0 = no limit
+        max_distance: f64 = MatchConfig::default().max_distance as f64 => float(0.0, 2.0, ""),
+        /// grid step of the C3d pixels (anchored at the frame origin)
+        stride: usize = MatchConfig::default().stride as usize => count(1, 64, "px"),
+        /// cap on C3d candidates per hand: the stride grows until they fit; 0 = no cap
+        max_points: usize = MatchConfig::default().max_points => count(0, 1_000_000, ""),
+        /// grid step of the C2d pixels
+        c2d_stride: usize = MatchConfig::default().c2d_stride as usize => count(1, 64, "px"),
+    }
+}
+
 /// The `match` kind.
 pub fn kind() -> NodeKind {
-    let d = MatchConfig::default();
     NodeKind::new(
         "match",
         "Nearest vertex in correspondence space per labelled pixel (same segment only, or unconstrained), back-projected, filtered by t_d and t_n",
@@ -32,28 +49,22 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::required::<Labelled>("labelled", "labelled hands from `correspond`"))
     .input(InputSpec::required::<Frame>("frame", "the frame: depth (mm) and intrinsics"))
     .output(OutputSpec::of::<Matches>("matches", "per hand: C3d (point, normal, vertex), C2d, median depth"))
-    .param(ParamSpec::choice("mode", "segment", MatchMode::NAMES, "segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)"))
-    .param(ParamSpec::float("t_d", DEFAULT_T_DEPTH as f64, 0.0, 10.0, "m", "drop pixels farther than this from the hand's median depth"))
-    .param(ParamSpec::float("t_n", DEFAULT_T_NORMAL as f64, 0.0, 1.0, "", "drop pixels whose depth normal has |n_z| below this"))
-    .param(ParamSpec::float("max_distance", 0.0, 0.0, 2.0, "", "drop matches farther than this in correspondence space; 0 = no limit"))
-    .param(ParamSpec::int("stride", d.stride as i64, 1, 64, "px", "grid step of the C3d pixels (anchored at the frame origin)"))
-    .param(ParamSpec::int("max_points", d.max_points as i64, 0, 1_000_000, "", "cap on C3d candidates per hand: the stride grows until they fit; 0 = no cap"))
-    .param(ParamSpec::int("c2d_stride", d.c2d_stride as i64, 1, 64, "px", "grid step of the C2d pixels"))
+    .params(MatchNodeConfig::specs())
     .param(model_param())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let mode_name = p.str("mode")?;
-    let mode = MatchMode::from_name(mode_name)
-        .ok_or_else(|| BuildError::param("mode", format!("unknown mode {mode_name:?}")))?;
+    let c = MatchNodeConfig::from_params(p)?;
+    let mode = MatchMode::from_name(&c.mode)
+        .ok_or_else(|| BuildError::param("mode", format!("unknown mode {:?}", c.mode)))?;
     let cfg = MatchConfig {
         mode,
-        t_depth: p.f64("t_d")? as f32,
-        t_normal: p.f64("t_n")? as f32,
-        max_distance: p.f64("max_distance")? as f32,
-        stride: p.usize("stride")? as u32,
-        max_points: p.usize("max_points")?,
-        c2d_stride: p.usize("c2d_stride")? as u32,
+        t_depth: c.t_d as f32,
+        t_normal: c.t_n as f32,
+        max_distance: c.max_distance as f32,
+        stride: c.stride as u32,
+        max_points: c.max_points,
+        c2d_stride: c.c2d_stride as u32,
     };
     let spaces = load_spaces(ctx, p)?;
     let matchers = PerSide::try_from_fn(|s| {

@@ -11,7 +11,7 @@ use sharpy_hand::{PerSide, Side};
 use sharpy_messages::{Frame, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
 use sharpy_tracking::energy::{
     EnergyConfig, FrameData, HandContext, LambdaFormula, Reference, Robust, TemporalWeights, Workspace,
@@ -27,9 +27,65 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     Ok(())
 }
 
-fn float(name: &'static str, default: f64, max: f64, unit: &'static str, doc: &'static str) -> ParamSpec {
-    ParamSpec::float(name, default, 0.0, max, unit, doc)
+sharpy_runtime::node_config! {
+    /// The `refine` node's parameters; their defaults are the tracking crate's configurations.
+    pub struct RefineConfig {
+        /// ω3d, weight of E3d
+        w_3d: f64 = EnergyConfig::default().w3d => float(0.0, 1e6, ""),
+        /// ω2d, weight of E2d (0 switches E2d off)
+        w_2d: f64 = EnergyConfig::default().w2d => float(0.0, 1e6, ""),
+        /// λ from the Jaccard index J: exp(1 − J) (reference code), exp(J + 1) (paper) or 1
+        lambda: String = EnergyConfig::default().lambda.name().to_string() => choice(&LAMBDA_CHOICES),
+        /// E3d mix: 0 point-to-point only, 1 point-to-plane only
+        point_to_plane: f64 = EnergyConfig::default().point_to_plane => float(0.0, 1.0, ""),
+        /// robust loss on each 3D match
+        robust: String = EnergyConfig::default().robust.name().to_string() => choice(&["huber", "geman_mcclure", "none"]),
+        /// scale of the robust loss (Huber δ, Geman–McClure σ)
+        robust_scale: f64 = EnergyConfig::default().robust.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
+        /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
+        t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
+        /// optimiser
+        solver: String = FitConfig::default().solver.name().to_string() => choice(&["lm", "adam", "lbfgs"]),
+        /// iterations per stage (two stages); 0 = solver default (LM 20/10, Adam 100/25, L-BFGS 25/10 first/later)
+        max_iterations: usize = FitConfig::default().max_iterations => count(0, 100_000, "iterations"),
+        /// at most this many C2d pixels enter E2d (a regular subsample; 0 = all)
+        max_c2d: usize = FitConfig::default().max_c2d => count(0, 10_000_000, "pixels"),
+        /// Adam learning rate
+        lr: f64 = Settings::default().adam_lr => float(0.0, 10.0, ""),
+        /// wall-clock budget per hand (0 = none; a budget makes results timing-dependent)
+        budget_ms: f64 = FitConfig::default().budget.map_or(0.0, |b| b.as_secs_f64() * 1e3) => float(0.0, 1e6, "ms"),
+        /// temporal smoothness term (false: ablation)
+        temporal: bool = true => flag(),
+        /// the 2D correspondence term E2d (false: ablation)
+        e2d: bool = EnergyConfig::default().e2d => flag(),
+        /// weight of ‖β‖²
+        shape_prior: f64 = EnergyConfig::default().shape_prior => float(0.0, 1e6, ""),
+        /// weight of the quadratic penalty outside the anatomical limits
+        limits: f64 = EnergyConfig::default().limits => float(0.0, 1e9, "1/rad²"),
+        /// temporal weight on t
+        w_temporal_trans: f64 = TemporalWeights::default().trans => float(0.0, 1e6, "1/m²"),
+        /// temporal weight on R (axis-angle)
+        w_temporal_rot: f64 = TemporalWeights::default().rot => float(0.0, 1e6, "1/rad²"),
+        /// temporal weight on θ
+        w_temporal_pose: f64 = TemporalWeights::default().pose => float(0.0, 1e6, "1/rad²"),
+        /// weight on ‖β − β_seq‖², times the confident frames so far
+        w_temporal_shape: f64 = TemporalWeights::default().shape => float(0.0, 1e6, ""),
+        /// θ of a joint whose segments have fewer matches keeps its start value
+        min_segment_matches: usize = FitConfig::default().min_segment_matches => count(0, 1_000_000, "matches"),
+        /// β is optimised (and folded into the sequence's estimate) only with at least this many matches
+        shape_min_matches: usize = ShapePolicy::default().min_matches => count(0, 1_000_000, "matches"),
+        /// cap on the confidence multiplier of the β term
+        shape_max_confidence: f64 = ShapePolicy::default().max_confidence => float(0.0, 1e9, "frames"),
+        /// lost when fewer 3D matches survive the t_3d filter
+        lost_min_matches: usize = LostConfig::default().min_matches => count(0, 1_000_000, "matches"),
+        /// lost when the RMS 3D residual exceeds this
+        lost_max_rms: f64 = LostConfig::default().max_rms => float(0.0, 10.0, "m"),
+        /// lost when the t_3d filter keeps less than this fraction
+        lost_min_inlier_ratio: f64 = LostConfig::default().min_inlier_ratio => float(0.0, 1.0, ""),
+    }
 }
+
+const LAMBDA_CHOICES: [&str; 3] = ["exp_1_minus_j", "exp_j_plus_1", "one"];
 
 /// The `refine` kind.
 pub fn kind() -> NodeKind {
@@ -38,95 +94,24 @@ pub fn kind() -> NodeKind {
         "Fits pose and shape per hand (ω3d·λ·E3d + ω2d·E2d + Ereg; LM, Adam or L-BFGS) and flags lost tracks",
         build,
     )
-    .input(InputSpec::required::<HandStates>("init", "start points from initialize"))
-    .input(InputSpec::required::<Matches>("matches", "C3d, C2d and the predicted mask per hand"))
-    .input(InputSpec::optional::<Frame>("frame", "the frame (intrinsics for E2d and λ; without it E2d is off)"))
-    .output(OutputSpec::of::<HandStates>("states", "per hand: pose, shape, keypoints, mesh, status"))
+    .input(InputSpec::required::<HandStates>(
+        "init",
+        "start points from initialize",
+    ))
+    .input(InputSpec::required::<Matches>(
+        "matches",
+        "C3d, C2d and the predicted mask per hand",
+    ))
+    .input(InputSpec::optional::<Frame>(
+        "frame",
+        "the frame (intrinsics for E2d and λ; without it E2d is off)",
+    ))
+    .output(OutputSpec::of::<HandStates>(
+        "states",
+        "per hand: pose, shape, keypoints, mesh, status",
+    ))
     .param(model_param())
-    .param(float("w_3d", 7.5, 1e6, "", "ω3d, weight of E3d"))
-    .param(float("w_2d", 0.01, 1e6, "", "ω2d, weight of E2d (0 switches E2d off)"))
-    .param(ParamSpec::choice(
-        "lambda",
-        "exp_1_minus_j",
-        &["exp_1_minus_j", "exp_j_plus_1", "one"],
-        "λ from the Jaccard index J: exp(1 − J) (reference code), exp(J + 1) (paper) or 1",
-    ))
-    .param(float("point_to_plane", 0.5, 1.0, "", "E3d mix: 0 point-to-point only, 1 point-to-plane only"))
-    .param(ParamSpec::choice(
-        "robust",
-        "huber",
-        &["huber", "geman_mcclure", "none"],
-        "robust loss on each 3D match",
-    ))
-    .param(ParamSpec::float(
-        "robust_scale",
-        0.01,
-        1e-6,
-        1.0,
-        "m",
-        "scale of the robust loss (Huber δ, Geman–McClure σ)",
-    ))
-    .param(float("t_3d", 0.1, 10.0, "m", "after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)"))
-    .param(ParamSpec::choice("solver", "lm", &["lm", "adam", "lbfgs"], "optimiser"))
-    .param(ParamSpec::int(
-        "max_iterations",
-        0,
-        0,
-        100_000,
-        "iterations",
-        "iterations per stage (two stages); 0 = solver default (LM 20/10, Adam 100/25, L-BFGS 25/10 first/later)",
-    ))
-    .param(ParamSpec::int(
-        "max_c2d",
-        2000,
-        0,
-        10_000_000,
-        "pixels",
-        "at most this many C2d pixels enter E2d (a regular subsample; 0 = all)",
-    ))
-    .param(float("lr", 0.01, 10.0, "", "Adam learning rate"))
-    .param(float(
-        "budget_ms",
-        0.0,
-        1e6,
-        "ms",
-        "wall-clock budget per hand (0 = none; a budget makes results timing-dependent)",
-    ))
-    .param(ParamSpec::bool("temporal", true, "temporal smoothness term (false: ablation)"))
-    .param(ParamSpec::bool("e2d", true, "the 2D correspondence term E2d (false: ablation)"))
-    .param(float("shape_prior", 0.01, 1e6, "", "weight of ‖β‖²"))
-    .param(float("limits", 10.0, 1e9, "1/rad²", "weight of the quadratic penalty outside the anatomical limits"))
-    .param(float("w_temporal_trans", 1e-4, 1e6, "1/m²", "temporal weight on t"))
-    .param(float("w_temporal_rot", 1e-4, 1e6, "1/rad²", "temporal weight on R (axis-angle)"))
-    .param(float("w_temporal_pose", 1e-3, 1e6, "1/rad²", "temporal weight on θ"))
-    .param(float("w_temporal_shape", 0.01, 1e6, "", "weight on ‖β − β_seq‖², times the confident frames so far"))
-    .param(ParamSpec::int(
-        "min_segment_matches",
-        5,
-        0,
-        1_000_000,
-        "matches",
-        "θ of a joint whose segments have fewer matches keeps its start value",
-    ))
-    .param(ParamSpec::int(
-        "shape_min_matches",
-        200,
-        0,
-        1_000_000,
-        "matches",
-        "β is optimised (and folded into the sequence's estimate) only with at least this many matches",
-    ))
-    .param(float("shape_max_confidence", 50.0, 1e9, "frames", "cap on the confidence multiplier of the β term"))
-    .param(ParamSpec::int(
-        "lost_min_matches",
-        30,
-        0,
-        1_000_000,
-        "matches",
-        "lost when fewer 3D matches survive the t_3d filter",
-    ))
-    .param(float("lost_max_rms", 0.02, 10.0, "m", "lost when the RMS 3D residual exceeds this"))
-    .param(float("lost_min_inlier_ratio", 0.3, 1.0, "", "lost when the t_3d filter keeps less than this fraction"))
+    .params(RefineConfig::specs())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
@@ -134,46 +119,45 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let hands = PerSide::try_from_fn(|s| {
         HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
-    let lambda = LambdaFormula::parse(p.str("lambda")?)
-        .ok_or_else(|| BuildError::param("lambda", "unknown formula"))?;
-    let robust = Robust::parse(p.str("robust")?, p.f64("robust_scale")?)
-        .ok_or_else(|| BuildError::param("robust", "unknown loss"))?;
-    let solver =
-        SolverKind::parse(p.str("solver")?).ok_or_else(|| BuildError::param("solver", "unknown solver"))?;
-    let temporal = p.bool("temporal")?;
+    let c = RefineConfig::from_params(p)?;
+    let lambda = LambdaFormula::parse(&c.lambda)
+        .ok_or_else(|| BuildError::param("lambda", format!("unknown formula {:?}", c.lambda)))?;
+    let robust = Robust::parse(&c.robust, c.robust_scale)
+        .ok_or_else(|| BuildError::param("robust", format!("unknown loss {:?}", c.robust)))?;
+    let solver = SolverKind::parse(&c.solver)
+        .ok_or_else(|| BuildError::param("solver", format!("unknown solver {:?}", c.solver)))?;
     let energy = EnergyConfig {
-        w3d: p.f64("w_3d")?,
-        w2d: p.f64("w_2d")?,
+        w3d: c.w_3d,
+        w2d: c.w_2d,
         lambda,
-        point_to_plane: p.f64("point_to_plane")?,
+        point_to_plane: c.point_to_plane,
         robust,
-        shape_prior: p.f64("shape_prior")?,
-        limits: p.f64("limits")?,
+        shape_prior: c.shape_prior,
+        limits: c.limits,
         temporal: TemporalWeights {
-            trans: p.f64("w_temporal_trans")?,
-            rot: p.f64("w_temporal_rot")?,
-            pose: p.f64("w_temporal_pose")?,
-            shape: p.f64("w_temporal_shape")?,
+            trans: c.w_temporal_trans,
+            rot: c.w_temporal_rot,
+            pose: c.w_temporal_pose,
+            shape: c.w_temporal_shape,
         },
-        e2d: p.bool("e2d")?,
+        e2d: c.e2d,
     };
-    let budget_ms = p.f64("budget_ms")?;
     let cfg = FitConfig {
         energy,
         solver,
         settings: Settings {
-            adam_lr: p.f64("lr")?,
+            adam_lr: c.lr,
             ..Settings::default()
         },
-        max_iterations: p.usize("max_iterations")?,
-        max_c2d: p.usize("max_c2d")?,
-        t_3d: p.f64("t_3d")?,
-        min_segment_matches: p.usize("min_segment_matches")?,
-        budget: (budget_ms > 0.0).then(|| Duration::from_secs_f64(budget_ms / 1e3)),
+        max_iterations: c.max_iterations,
+        max_c2d: c.max_c2d,
+        t_3d: c.t_3d,
+        min_segment_matches: c.min_segment_matches,
+        budget: (c.budget_ms > 0.0).then(|| Duration::from_secs_f64(c.budget_ms / 1e3)),
         lost: LostConfig {
-            min_matches: p.usize("lost_min_matches")?,
-            max_rms: p.f64("lost_max_rms")?,
-            min_inlier_ratio: p.f64("lost_min_inlier_ratio")?,
+            min_matches: c.lost_min_matches,
+            max_rms: c.lost_max_rms,
+            min_inlier_ratio: c.lost_min_inlier_ratio,
             ..LostConfig::default()
         },
         ..FitConfig::default()
@@ -181,10 +165,10 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     Ok(Box::new(Refine {
         hands,
         cfg,
-        temporal,
+        temporal: c.temporal,
         shape: ShapePolicy {
-            min_matches: p.usize("shape_min_matches")?,
-            max_confidence: p.f64("shape_max_confidence")?,
+            min_matches: c.shape_min_matches,
+            max_confidence: c.shape_max_confidence,
         },
         tracks: Tracks::default(),
         ws: Workspace::default(),

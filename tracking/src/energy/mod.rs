@@ -31,6 +31,15 @@ pub enum LambdaFormula {
 }
 
 impl LambdaFormula {
+    /// The formula's name (what [`Self::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ExpJPlus1 => "exp_j_plus_1",
+            Self::Exp1MinusJ => "exp_1_minus_j",
+            Self::One => "one",
+        }
+    }
+
     /// Parses `exp_j_plus_1`, `exp_1_minus_j` or `one`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {
@@ -63,6 +72,23 @@ pub enum Robust {
 }
 
 impl Robust {
+    /// The loss's name (what [`Self::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Huber(_) => "huber",
+            Self::GemanMcClure(_) => "geman_mcclure",
+        }
+    }
+
+    /// The loss's scale (m); `None` for plain least squares.
+    pub fn scale(self) -> Option<f64> {
+        match self {
+            Self::None => None,
+            Self::Huber(c) | Self::GemanMcClure(c) => Some(c),
+        }
+    }
+
     /// Parses `none`, `huber` or `geman_mcclure` with the scale `c` (m).
     pub fn parse(s: &str, c: f64) -> Option<Self> {
         match s {

@@ -65,6 +65,15 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// The solver's name (what [`Self::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lm => "lm",
+            Self::Adam => "adam",
+            Self::Lbfgs => "lbfgs",
+        }
+    }
+
     /// Parses `lm`, `adam` or `lbfgs`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {

@@ -1,0 +1,221 @@
+//! Typed node configurations: [`node_config!`] declares a node's parameters once, as a struct whose
+//! `Default` is the only source of their defaults, and derives the parameter specs (name, kind,
+//! range, unit, doc) and the reading of resolved [`Params`] from it.
+
+use crate::error::BuildError;
+use crate::params::{ParamKind, ParamSpec, ParamValue, Params};
+
+/// A value a config field can hold, and how its resolved parameter reads into it.
+pub trait ConfigValue: Sized {
+    /// Reads parameter `name` from resolved parameters.
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError>;
+}
+
+impl ConfigValue for f64 {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.f64(name)
+    }
+}
+
+impl ConfigValue for usize {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.usize(name)
+    }
+}
+
+impl ConfigValue for i64 {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.i64(name)
+    }
+}
+
+impl ConfigValue for bool {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.bool(name)
+    }
+}
+
+impl ConfigValue for String {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.str(name).map(str::to_string)
+    }
+}
+
+impl ConfigValue for Vec<f64> {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        p.floats(name).map(<[f64]>::to_vec)
+    }
+}
+
+/// The spec builders [`node_config!`] calls, one per kind of parameter: each takes the field's
+/// name, its default (from the config's `Default`) and doc, then the kind's own arguments.
+pub mod spec {
+    use super::*;
+
+    /// A real in `min..=max`.
+    pub fn float(
+        name: &'static str,
+        default: &f64,
+        doc: &'static str,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    ) -> ParamSpec {
+        ParamSpec::float(name, *default, min, max, unit, doc)
+    }
+
+    /// An integer in `min..=max` (a `usize` field).
+    pub fn count(
+        name: &'static str,
+        default: &usize,
+        doc: &'static str,
+        min: i64,
+        max: i64,
+        unit: &'static str,
+    ) -> ParamSpec {
+        ParamSpec::int(name, *default as i64, min, max, unit, doc)
+    }
+
+    /// An integer in `min..=max` (an `i64` field).
+    pub fn int(
+        name: &'static str,
+        default: &i64,
+        doc: &'static str,
+        min: i64,
+        max: i64,
+        unit: &'static str,
+    ) -> ParamSpec {
+        ParamSpec::int(name, *default, min, max, unit, doc)
+    }
+
+    /// `true` or `false`.
+    pub fn flag(name: &'static str, default: &bool, doc: &'static str) -> ParamSpec {
+        ParamSpec::bool(name, *default, doc)
+    }
+
+    /// One of `choices`.
+    pub fn choice(
+        name: &'static str,
+        default: &str,
+        doc: &'static str,
+        choices: &'static [&'static str],
+    ) -> ParamSpec {
+        ParamSpec::new(
+            name,
+            ParamKind::Choice(choices),
+            Some(ParamValue::Str(default.to_string())),
+            "",
+            doc,
+        )
+    }
+
+    /// Free text.
+    pub fn text(name: &'static str, default: &str, doc: &'static str) -> ParamSpec {
+        ParamSpec::string(name, default, doc)
+    }
+
+    /// A file path, resolved against the graph file's folder by the node.
+    pub fn path(name: &'static str, default: &str, doc: &'static str) -> ParamSpec {
+        ParamSpec::path(name, Some(default), doc)
+    }
+
+    /// A list of reals, of length `len` when given.
+    pub fn floats(
+        name: &'static str,
+        default: &[f64],
+        doc: &'static str,
+        len: Option<usize>,
+        unit: &'static str,
+    ) -> ParamSpec {
+        ParamSpec::floats(name, default, len, unit, doc)
+    }
+}
+
+/// Declares a node's configuration: a struct of typed fields, each with its doc (the parameter's
+/// one-line doc), its default (the struct's `Default`, the only place it is written) and the kind
+/// of parameter it is, one of the [`spec`] builders with that builder's arguments:
+///
+/// ```
+/// sharpy_runtime::node_config! {
+///     /// The `blur` node's parameters.
+///     pub struct BlurConfig {
+///         /// blur radius
+///         radius: f64 = 2.0 => float(0.0, 50.0, "px"),
+///         /// the kernel's shape
+///         kernel: String = "box".to_string() => choice(&["box", "gauss"]),
+///     }
+/// }
+/// let specs = BlurConfig::specs();
+/// assert_eq!((specs[0].name, specs[0].doc, specs[0].unit), ("radius", "blur radius", "px"));
+/// assert_eq!(BlurConfig::default().kernel, "box");
+/// ```
+///
+/// It defines `specs()` (for `NodeKind::params`, in field order) and `from_params(&Params)`, which
+/// reads every field of a resolved parameter set (the graph checked kinds and ranges already).
+#[macro_export]
+macro_rules! node_config {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(#[doc = $doc:literal])+
+                $field:ident : $ty:ty = $default:expr => $spec:ident ( $($arg:expr),* $(,)? )
+            ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq)]
+        $vis struct $name {
+            $( $(#[doc = $doc])+ pub $field: $ty, )*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $( $field: $default, )* }
+            }
+        }
+
+        impl $name {
+            /// The parameter specs (name, kind, range, unit, doc), defaults from `Default`.
+            pub fn specs() -> Vec<$crate::ParamSpec> {
+                let d = Self::default();
+                vec![ $( $crate::config::spec::$spec(
+                    stringify!($field), &d.$field, concat!($($doc),+).trim() $(, $arg)*
+                ), )* ]
+            }
+
+            /// Reads a resolved parameter set (every field's parameter must be in it).
+            pub fn from_params(p: &$crate::Params) -> Result<Self, $crate::BuildError> {
+                Ok(Self { $( $field: <$ty as $crate::config::ConfigValue>::read(p, stringify!($field))?, )* })
+            }
+        }
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    crate::node_config! {
+        /// Test parameters.
+        struct Demo {
+            /// a real
+            /// over two lines
+            x: f64 = 0.5 => float(0.0, 1.0, "m"),
+            /// a count
+            n: usize = 3 => count(0, 10, ""),
+            /// a switch
+            on: bool = true => flag(),
+            /// a mode
+            mode: String = "a".to_string() => choice(&["a", "b"]),
+        }
+    }
+
+    #[test]
+    fn specs_and_reading_follow_the_fields() {
+        let specs = Demo::specs();
+        let names: Vec<_> = specs.iter().map(|s| s.name).collect();
+        assert_eq!(names, ["x", "n", "on", "mode"]);
+        assert_eq!(specs[0].doc, "a real over two lines");
+        let resolved = crate::Params::resolve(&specs, Default::default()).expect("defaults resolve");
+        assert_eq!(Demo::from_params(&resolved).expect("reads"), Demo::default());
+    }
+}
