@@ -76,6 +76,17 @@ pub struct DecodeConfig {
 /// Default of [`DecodeConfig::min_relative_size`] (the `network` node's `min_relative_size`).
 pub const DEFAULT_MIN_RELATIVE_SIZE: f64 = 0.15;
 
+impl Default for DecodeConfig {
+    fn default() -> Self {
+        DecodeConfig {
+            score_threshold: 0.5,
+            nms_iou: 0.5,
+            max_hands: 2,
+            min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+        }
+    }
+}
+
 /// `dense` layout: a side's component that is smaller than the other side's by this factor…
 const EMBEDDED_MAX_RELATIVE_SIZE: f32 = 0.5;
 /// …and has more than this fraction of its outer border on the other side's component lies inside

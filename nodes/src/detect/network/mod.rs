@@ -62,7 +62,7 @@ use sharpy_geometry::Image;
 use sharpy_messages::{DetectedHand, Frame, Hands};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, ParamSpec, Params,
+    Outputs, Params,
 };
 use std::time::Instant;
 
@@ -86,6 +86,30 @@ pub const SHIPPED_MODEL: Option<&[u8]> = Some(include_bytes!("../../../../models
 /// How errors name the shipped model.
 pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector.onnx)";
 
+sharpy_runtime::node_config! {
+    /// The `network` node's parameters.
+    pub struct NetworkConfig {
+        /// ONNX detector model (README, 'The learned detector'); empty = the model shipped in the binary, when there is one
+        model: String = String::new() => path(),
+        /// network input WIDTHxHEIGHT in px; the model's input shape is fixed to it
+        input_size: String = DEFAULT_INPUT_SIZE.to_string() => text(),
+        /// minimum class probability of a detection
+        score_threshold: f64 = DecodeConfig::default().score_threshold as f64 => float(0.0, 1.0, ""),
+        /// yolact layout: boxes of one side overlapping more than this IoU are suppressed
+        nms_iou: f64 = DecodeConfig::default().nms_iou as f64 => float(0.0, 1.0, ""),
+        /// at most this many hands per frame (highest scores)
+        max_hands: usize = DecodeConfig::default().max_hands => count(1, 16, ""),
+        /// dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand
+        min_relative_size: f64 = decode::DEFAULT_MIN_RELATIVE_SIZE => float(0.0, 1.0, ""),
+        /// a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)
+        keep_sides: bool = true => flag(),
+        /// margin around the previous frame's boxes for the tracking crop
+        roi_pad: usize = 150 => count(0, 10_000, "px"),
+        /// threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only
+        threads: usize = 1 => count(1, 64, ""),
+    }
+}
+
 /// The `network` kind.
 pub fn network_kind() -> NodeKind {
     NodeKind::new(
@@ -96,15 +120,7 @@ pub fn network_kind() -> NodeKind {
     .input(InputSpec::required::<Frame>("frame", "colour frames"))
     .input(InputSpec::optional::<Hands>("previous", "this node's previous output (wire with delay: 1) for the ROI crop"))
     .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, left first; empty when none"))
-    .param(ParamSpec::path("model", Some(""), "ONNX detector model (README, 'The learned detector'); empty = the model shipped in the binary, when there is one"))
-    .param(ParamSpec::string("input_size", DEFAULT_INPUT_SIZE, "network input WIDTHxHEIGHT in px; the model's input shape is fixed to it"))
-    .param(ParamSpec::float("score_threshold", 0.5, 0.0, 1.0, "", "minimum class probability of a detection"))
-    .param(ParamSpec::float("nms_iou", 0.5, 0.0, 1.0, "", "yolact layout: boxes of one side overlapping more than this IoU are suppressed"))
-    .param(ParamSpec::int("max_hands", 2, 1, 16, "", "at most this many hands per frame (highest scores)"))
-    .param(ParamSpec::float("min_relative_size", decode::DEFAULT_MIN_RELATIVE_SIZE, 0.0, 1.0, "", "dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand"))
-    .param(ParamSpec::bool("keep_sides", true, "a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)"))
-    .param(ParamSpec::int("roi_pad", 150, 0, 10_000, "px", "margin around the previous frame's boxes for the tracking crop"))
-    .param(ParamSpec::int("threads", 1, 1, 64, "", "threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only"))
+    .params(NetworkConfig::specs())
 }
 
 /// Parses `WIDTHxHEIGHT` (each 8..=4096).
@@ -120,9 +136,9 @@ pub fn parse_input_size(s: &str) -> Result<(usize, usize), String> {
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let path = p.str("model")?;
-    let (width, height) =
-        parse_input_size(p.str("input_size")?).map_err(|m| BuildError::param("input_size", m))?;
+    let c = NetworkConfig::from_params(p)?;
+    let path = c.model.as_str();
+    let (width, height) = parse_input_size(&c.input_size).map_err(|m| BuildError::param("input_size", m))?;
     let shipped = path.trim().is_empty();
     if shipped && SHIPPED_MODEL.is_none() {
         return Err(BuildError::param(
@@ -134,21 +150,21 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ));
     }
     let cfg = DecodeConfig {
-        score_threshold: p.f64("score_threshold")? as f32,
-        nms_iou: p.f64("nms_iou")? as f32,
-        max_hands: p.usize("max_hands")?,
-        min_relative_size: p.f64("min_relative_size")? as f32,
+        score_threshold: c.score_threshold as f32,
+        nms_iou: c.nms_iou as f32,
+        max_hands: c.max_hands,
+        min_relative_size: c.min_relative_size as f32,
     };
     let model = match SHIPPED_MODEL {
         Some(bytes) if shipped => NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, width, height),
         _ => NetworkModel::load(&ctx.resolve_path(path), width, height),
     }
     .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?
-    .with_threads(p.usize("threads")?)
+    .with_threads(c.threads)
     .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
-        detector: NetworkDetector::new(model, cfg, p.usize("roi_pad")? as u32),
-        sides: p.bool("keep_sides")?.then(SideMemory::new),
+        detector: NetworkDetector::new(model, cfg, c.roi_pad as u32),
+        sides: c.keep_sides.then(SideMemory::new),
         frames: 0,
         detections: 0,
         roi_frames: 0,
