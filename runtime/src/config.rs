@@ -119,6 +119,11 @@ pub mod spec {
         ParamSpec::path(name, Some(default), doc)
     }
 
+    /// A file path the graph must give (no default; the field's default is never read).
+    pub fn required_path(name: &'static str, _unused: &str, doc: &'static str) -> ParamSpec {
+        ParamSpec::path(name, None, doc)
+    }
+
     /// A list of reals, of length `len` when given.
     pub fn floats(
         name: &'static str,

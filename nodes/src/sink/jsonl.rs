@@ -6,7 +6,7 @@ use sharpy_io::{JsonlWriter, Row};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use std::path::PathBuf;
 
@@ -32,11 +32,15 @@ pub fn kind() -> NodeKind {
         "uncertainty",
         "per-segment and per-parameter verdicts",
     ))
-    .param(ParamSpec::path(
-        "file",
-        Some("results.jsonl"),
-        "output file, relative to the run's output folder",
-    ))
+    .params(JsonlConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `jsonl` node's parameters.
+    pub struct JsonlConfig {
+        /// output file, relative to the run's output folder
+        file: String = "results.jsonl".to_string() => path(),
+    }
 }
 
 /// Writes the results file.
@@ -49,7 +53,7 @@ impl JsonlSink {
     /// Resolves the output path; the file is created in `start`.
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         Ok(Self {
-            path: ctx.out_path(params.str("file")?),
+            path: ctx.out_path(&JsonlConfig::from_params(params)?.file),
             writer: None,
         })
     }

@@ -8,7 +8,7 @@ use sharpy_io::{McapRecorder, MeshTopology};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use std::path::PathBuf;
 
@@ -28,8 +28,16 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::required::<Frame>("frame", "the frame (images, intrinsics, ground truth)"))
     .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh vertices)"))
     .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
-    .param(ParamSpec::path("file", Some("recording.mcap"), "output file, relative to the run's output folder"))
+    .params(McapWriterConfig::specs())
     .param(crate::model::model_param())
+}
+
+sharpy_runtime::node_config! {
+    /// The `mcap_writer` node's parameters (and the shared `model`).
+    pub struct McapWriterConfig {
+        /// output file, relative to the run's output folder
+        file: String = "recording.mcap".to_string() => path(),
+    }
 }
 
 /// Writes the recording.
@@ -49,7 +57,7 @@ impl McapSink {
                 .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
         })?;
         Ok(Self {
-            path: ctx.out_path(params.str("file")?),
+            path: ctx.out_path(&McapWriterConfig::from_params(params)?.file),
             recorder: None,
             topology,
         })

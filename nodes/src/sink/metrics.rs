@@ -5,7 +5,7 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use sharpy_tracking::metrics::{EstimateSample, Evaluator, ShapeModels, TruthSample};
 use std::path::PathBuf;
@@ -27,15 +27,24 @@ pub fn kind() -> NodeKind {
     )
     .input(InputSpec::required::<Frame>("frame", "frames with ground truth (frames without are skipped)"))
     .input(InputSpec::optional::<HandStates>("states", "the tracker's estimates (nothing = no hand estimated)"))
-    .param(ParamSpec::string("file", "metrics.json", "report file in the output folder; empty = none"))
+    .params(MetricsConfig::specs())
     .param(model_param())
+}
+
+sharpy_runtime::node_config! {
+    /// The `metrics` node's parameters (and the shared `model`).
+    pub struct MetricsConfig {
+        /// report file in the output folder; empty = none
+        file: String = "metrics.json".to_string() => text(),
+    }
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let m = load_models(ctx, p.str("model")?)?;
     let shape =
         ShapeModels::new(&[&m.left, &m.right]).map_err(|e| BuildError::param("model", e.to_string()))?;
-    let file = p.str("file")?;
+    let file = MetricsConfig::from_params(p)?.file;
+    let file = file.as_str();
     Ok(Box::new(Metrics {
         eval: Evaluator::new(Some(shape)),
         path: (!file.is_empty()).then(|| ctx.out_path(file)),

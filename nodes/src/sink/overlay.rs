@@ -11,7 +11,7 @@ use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, PerSide, Side, Ski
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use std::path::{Path, PathBuf};
 
@@ -31,10 +31,20 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::required::<Frame>("frame", "the frame to draw on"))
     .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh); without it the ground truth is drawn"))
     .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
-    .param(ParamSpec::int("every", 1, 1, 1_000_000, "frames", "write every N-th frame"))
-    .param(ParamSpec::string("prefix", "overlay", "sub-folder of the output folder for the PNGs"))
-    .param(ParamSpec::float("opacity", 0.55, 0.0, 1.0, "", "opacity of the mesh over the image"))
+    .params(OverlayConfig::specs())
     .param(crate::model::model_param())
+}
+
+sharpy_runtime::node_config! {
+    /// The `overlay` node's parameters (and the shared `model`).
+    pub struct OverlayConfig {
+        /// write every N-th frame
+        every: usize = 1 => count(1, 1_000_000, "frames"),
+        /// sub-folder of the output folder for the PNGs
+        prefix: String = "overlay".to_string() => text(),
+        /// opacity of the mesh over the image
+        opacity: f64 = 0.55 => float(0.0, 1.0, ""),
+    }
 }
 
 /// Skin-ish colour of a trusted segment (linear 0–1).
@@ -96,7 +106,8 @@ pub struct Overlay {
 impl Overlay {
     /// Builds the sink; the folder is `<out>/<prefix>`.
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
-        let prefix = params.str("prefix")?;
+        let c = OverlayConfig::from_params(params)?;
+        let prefix = c.prefix.as_str();
         if prefix.contains("..") {
             return Err(BuildError::param(
                 "prefix",
@@ -107,8 +118,8 @@ impl Overlay {
         Ok(Overlay {
             loaded,
             dir: ctx.out_path(prefix),
-            every: params.usize("every")?.max(1) as u64,
-            opacity: params.f64("opacity")? as f32,
+            every: c.every.max(1) as u64,
+            opacity: c.opacity as f32,
             models: PerSide::default(),
             raster: Rasterizer::new(RasterOptions::default()),
             written: 0,

@@ -6,7 +6,7 @@ use sharpy_io::H2oFolder;
 use sharpy_messages::Frame;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 
 /// Registers the `folder` kind.
@@ -26,17 +26,21 @@ pub fn kind() -> NodeKind {
         "frame",
         "colour, depth (mm), intrinsics; ground-truth keypoints when hand_pose/ has the frame",
     ))
-    .param(ParamSpec::path("path", None, "the recording folder"))
-    .param(ParamSpec::int("start", 0, 0, i64::MAX, "frame number", "first frame number (file name) to read"))
-    .param(ParamSpec::int(
-        "stop",
-        -1,
-        -1,
-        i64::MAX,
-        "frame number",
-        "stop before this frame number; -1 reads to the end",
-    ))
-    .param(ParamSpec::int("step", 1, 1, 1_000_000, "frames", "read every step-th of the selected frames"))
+    .params(FolderConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `folder` node's parameters.
+    pub struct FolderConfig {
+        /// the recording folder
+        path: String = String::new() => required_path(),
+        /// first frame number (file name) to read
+        start: usize = 0 => count(0, i64::MAX, "frame number"),
+        /// stop before this frame number; -1 reads to the end
+        stop: i64 = -1 => int(-1, i64::MAX, "frame number"),
+        /// read every step-th of the selected frames
+        step: usize = 1 => count(1, 1_000_000, "frames"),
+    }
 }
 
 /// Reads the selected frames of one folder in order.
@@ -48,14 +52,12 @@ pub struct FolderSource {
 impl FolderSource {
     /// Opens the folder (intrinsics and frame list are checked here, before the run starts).
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
-        let path = ctx.resolve_path(params.str("path")?);
+        let c = FolderConfig::from_params(params)?;
+        let path = ctx.resolve_path(&c.path);
         let folder = H2oFolder::open(&path).map_err(|e| BuildError::param("path", e.to_string()))?;
-        let start = params.usize("start")? as u64;
-        let stop = match params.i64("stop")? {
-            s if s < 0 => None,
-            s => Some(s as u64),
-        };
-        let numbers = folder.select(start, stop, params.usize("step")?);
+        let start = c.start as u64;
+        let stop = (c.stop >= 0).then_some(c.stop as u64);
+        let numbers = folder.select(start, stop, c.step);
         if numbers.is_empty() {
             return Err(BuildError::param(
                 "start",

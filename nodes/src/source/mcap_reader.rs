@@ -7,7 +7,7 @@ use sharpy_io::{McapFrameReader, McapReadOptions};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 
 /// Registers the `mcap_reader` kind.
@@ -24,22 +24,23 @@ pub fn kind() -> NodeKind {
         |ctx, params| Ok(Box::new(McapSource::build(ctx, params)?)),
     )
     .output(OutputSpec::of::<Frame>("frame", "colour paired with the nearest depth image, intrinsics from the calibration"))
-    .param(ParamSpec::path("path", None, "the MCAP file"))
-    .param(ParamSpec::string("color_topic", "", "colour image topic; empty: the first channel with a colour encoding"))
-    .param(ParamSpec::string("depth_topic", "", "depth image topic; empty: the first channel with 16UC1/mono16/32FC1"))
-    .param(ParamSpec::string(
-        "calibration_topic",
-        "",
-        "calibration topic; empty: the first CameraCalibration/CameraInfo channel",
-    ))
-    .param(ParamSpec::float(
-        "tolerance",
-        20.0,
-        0.0,
-        10_000.0,
-        "ms",
-        "largest colour–depth time difference of a pair; colour images without a partner are skipped",
-    ))
+    .params(McapReaderConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `mcap_reader` node's parameters.
+    pub struct McapReaderConfig {
+        /// the MCAP file
+        path: String = String::new() => required_path(),
+        /// colour image topic; empty: the first channel with a colour encoding
+        color_topic: String = String::new() => text(),
+        /// depth image topic; empty: the first channel with 16UC1/mono16/32FC1
+        depth_topic: String = String::new() => text(),
+        /// calibration topic; empty: the first CameraCalibration/CameraInfo channel
+        calibration_topic: String = String::new() => text(),
+        /// largest colour–depth time difference of a pair; colour images without a partner are skipped
+        tolerance: f64 = 20.0 => float(0.0, 10_000.0, "ms"),
+    }
 }
 
 /// Streams frames from one MCAP file.
@@ -50,16 +51,14 @@ pub struct McapSource {
 impl McapSource {
     /// Opens the file (its content is checked as frames are read).
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
-        let path = ctx.resolve_path(params.str("path")?);
-        let topic = |name: &str| -> Result<Option<String>, BuildError> {
-            let t = params.str(name)?;
-            Ok((!t.is_empty()).then(|| t.to_string()))
-        };
+        let c = McapReaderConfig::from_params(params)?;
+        let path = ctx.resolve_path(&c.path);
+        let topic = |t: String| (!t.is_empty()).then_some(t);
         let opts = McapReadOptions {
-            color_topic: topic("color_topic")?,
-            depth_topic: topic("depth_topic")?,
-            calibration_topic: topic("calibration_topic")?,
-            tolerance_ns: (params.f64("tolerance")? * 1e6).round() as u64,
+            color_topic: topic(c.color_topic),
+            depth_topic: topic(c.depth_topic),
+            calibration_topic: topic(c.calibration_topic),
+            tolerance_ns: (c.tolerance * 1e6).round() as u64,
         };
         let reader =
             McapFrameReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;

@@ -16,7 +16,7 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates, Side, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use sharpy_tracking::clinical::{FilterRule, Measure, ValidityFilter, finger_name};
 use std::collections::BTreeMap;
@@ -39,45 +39,33 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
             "uncertainty",
             "verdicts of the uncertainty stage; unconnected = every measurement valid",
         ))
-        .param(ParamSpec::string("prefix", "clinical", "file name prefix in the output folder"))
-        .param(ParamSpec::int(
-            "window",
-            3,
-            1,
-            1000,
-            "frames",
-            "discard a measurement when one of its segments was uncertain within this many frames",
-        ))
-        .param(ParamSpec::choice(
-            "filter",
-            "any_in_window",
-            &["any_in_window", "all_in_window"],
-            "any_in_window: discard when a segment was uncertain in any of the last `window` frames (the \
-             paper's figure: every flagged pose is a grey dot); all_in_window: only when uncertain in all of them",
-        ))
-        .param(ParamSpec::bool("plots", true, "write the PNG figure per hand side"))
-        .param(ParamSpec::int(
-            "first_frame",
-            0,
-            0,
-            i64::MAX,
-            "frames",
-            "first frame analysed (CSV, summary, plots); earlier frames only feed the filter",
-        ))
-        .param(ParamSpec::int(
-            "last_frame",
-            -1,
-            -1,
-            i64::MAX,
-            "frames",
-            "last frame analysed; -1 = to the end (e.g. only the phase where the fingers hold still)",
-        )),
+        .params(ClinicalConfig::specs()),
     )?;
     Ok(())
 }
 
+sharpy_runtime::node_config! {
+    /// The `clinical` node's parameters.
+    pub struct ClinicalConfig {
+        /// file name prefix in the output folder
+        prefix: String = "clinical".to_string() => text(),
+        /// discard a measurement when one of its segments was uncertain within this many frames
+        window: usize = 3 => count(1, 1000, "frames"),
+        /// any_in_window: discard when a segment was uncertain in any of the last `window` frames (the
+        /// paper's figure: every flagged pose is a grey dot); all_in_window: only when uncertain in all of them
+        filter: String = FilterRule::default().name().to_string() => choice(&["any_in_window", "all_in_window"]),
+        /// write the PNG figure per hand side
+        plots: bool = true => flag(),
+        /// first frame analysed (CSV, summary, plots); earlier frames only feed the filter
+        first_frame: i64 = 0 => int(0, i64::MAX, "frames"),
+        /// last frame analysed; -1 = to the end (e.g. only the phase where the fingers hold still)
+        last_frame: i64 = -1 => int(-1, i64::MAX, "frames"),
+    }
+}
+
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
-    let prefix = p.str("prefix")?.to_string();
+    let c = ClinicalConfig::from_params(p)?;
+    let prefix = c.prefix.clone();
     if prefix.is_empty() || prefix.contains(['/', '\\']) {
         return Err(BuildError::param(
             "prefix",
@@ -88,12 +76,12 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         csv_path: ctx.out_path(&format!("{prefix}.csv")),
         summary_path: ctx.out_path(&format!("{prefix}_summary.csv")),
         plot_base: ctx.out_path(&prefix),
-        window: p.usize("window")?,
-        rule: FilterRule::from_name(p.str("filter")?)
+        window: c.window,
+        rule: FilterRule::from_name(&c.filter)
             .ok_or_else(|| BuildError::param("filter", "any_in_window or all_in_window"))?,
-        first: p.i64("first_frame")?.max(0) as u64,
-        last: u64::try_from(p.i64("last_frame")?).ok(),
-        plots: p.bool("plots")?,
+        first: c.first_frame.max(0) as u64,
+        last: u64::try_from(c.last_frame).ok(),
+        plots: c.plots,
         csv: None,
         filters: BTreeMap::new(),
         summary: Summary::default(),
