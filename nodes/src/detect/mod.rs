@@ -5,8 +5,7 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, Hands};
 use sharpy_runtime::{
-    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, Params,
 };
 
 #[cfg(feature = "network")]
@@ -14,7 +13,6 @@ pub mod network;
 pub mod occlusion;
 pub mod oracle;
 
-use occlusion::SwapParams;
 use oracle::Corruption;
 
 /// Registers the detector kinds.
@@ -39,33 +37,53 @@ pub fn oracle_kind() -> NodeKind {
     )
     .input(InputSpec::required::<Frame>("frame", "frames with ground truth (hand index and F)"))
     .output(OutputSpec::of::<Hands>("hands", "one detection per visible hand, left first; empty when none"))
-    .param(ParamSpec::float("f_noise", 0.0, 0.0, 1.0, "", "σ of Gaussian noise on each channel of F (clamped to [0, 1])"))
-    .param(ParamSpec::float("edge_blur", 0.0, 0.0, 20.0, "px", "box-blur radius of mask and F at silhouettes"))
-    .param(ParamSpec::float("smooth", 0.0, 0.0, 20.0, "px", "σ of a mask-normalised Gaussian low-pass of F inside the mask (adjacent fingers' colours blend); 0 = off"))
-    .param(ParamSpec::int("smooth_scale", 1, 1, 16, "", "F average-pooled to 1/this resolution inside the mask and bilinearly upsampled, as a low-resolution network head; 1 = off"))
-    .param(ParamSpec::float("mislabel", 0.0, 0.0, 1.0, "", "fraction of each finger's pixels given a neighbour finger's hue, as one patch"))
-    .param(ParamSpec::float("dropout", 0.0, 0.0, 0.9, "", "fraction of the hand's pixels dropped from the mask"))
-    .param(ParamSpec::int("dropout_blobs", 3, 1, 100, "", "number of round holes the dropped pixels form"))
-    .param(ParamSpec::float("false_pixels", 0.0, 0.0, 1.0, "", "spurious mask pixels near the hand, as a fraction of its pixels, random F"))
-    .param(ParamSpec::int("false_margin", 12, 1, 100, "px", "how far outside the hand spurious pixels may lie"))
-    .param(ParamSpec::int("min_pixels", 50, 1, 1_000_000, "px", "a hand with fewer visible pixels is not detected"))
-    .param(ParamSpec::int("seed", 0, 0, i64::MAX, "", "seed of the corruptions (per frame and hand)"))
+    .params(OracleConfig::specs())
     .param(crate::model::model_param())
-    .swap_params()
+    .params(occlusion::OcclusionConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `oracle` node's own parameters (its corruptions; the occlusion mistakes are
+    /// [`occlusion::OcclusionConfig`]).
+    pub struct OracleConfig {
+        /// σ of Gaussian noise on each channel of F (clamped to [0, 1])
+        f_noise: f64 = Corruption::default().f_noise as f64 => float(0.0, 1.0, ""),
+        /// box-blur radius of mask and F at silhouettes
+        edge_blur: f64 = Corruption::default().edge_blur as f64 => float(0.0, 20.0, "px"),
+        /// σ of a mask-normalised Gaussian low-pass of F inside the mask (adjacent fingers' colours blend); 0 = off
+        smooth: f64 = Corruption::default().smooth as f64 => float(0.0, 20.0, "px"),
+        /// F average-pooled to 1/this resolution inside the mask and bilinearly upsampled, as a low-resolution network head; 1 = off
+        smooth_scale: usize = Corruption::default().smooth_scale as usize => count(1, 16, ""),
+        /// fraction of each finger's pixels given a neighbour finger's hue, as one patch
+        mislabel: f64 = Corruption::default().mislabel as f64 => float(0.0, 1.0, ""),
+        /// fraction of the hand's pixels dropped from the mask
+        dropout: f64 = Corruption::default().dropout as f64 => float(0.0, 0.9, ""),
+        /// number of round holes the dropped pixels form
+        dropout_blobs: usize = Corruption::default().dropout_blobs as usize => count(1, 100, ""),
+        /// spurious mask pixels near the hand, as a fraction of its pixels, random F
+        false_pixels: f64 = Corruption::default().false_pixels as f64 => float(0.0, 1.0, ""),
+        /// how far outside the hand spurious pixels may lie
+        false_margin: usize = Corruption::default().false_margin as usize => count(1, 100, "px"),
+        /// a hand with fewer visible pixels is not detected
+        min_pixels: usize = 50 => count(1, 1_000_000, "px"),
+        /// seed of the corruptions (per frame and hand)
+        seed: i64 = Corruption::default().seed as i64 => int(0, i64::MAX, ""),
+    }
 }
 
 fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
+    let c = OracleConfig::from_params(p)?;
     let corruption = Corruption {
-        f_noise: p.f64("f_noise")? as f32,
-        edge_blur: p.f64("edge_blur")? as f32,
-        smooth: p.f64("smooth")? as f32,
-        smooth_scale: p.usize("smooth_scale")? as u32,
-        mislabel: p.f64("mislabel")? as f32,
-        dropout: p.f64("dropout")? as f32,
-        dropout_blobs: p.usize("dropout_blobs")? as u32,
-        false_pixels: p.f64("false_pixels")? as f32,
-        false_margin: p.usize("false_margin")? as u32,
-        seed: p.i64("seed")? as u64,
+        f_noise: c.f_noise as f32,
+        edge_blur: c.edge_blur as f32,
+        smooth: c.smooth as f32,
+        smooth_scale: c.smooth_scale as u32,
+        mislabel: c.mislabel as f32,
+        dropout: c.dropout as f32,
+        dropout_blobs: c.dropout_blobs as u32,
+        false_pixels: c.false_pixels as f32,
+        false_margin: c.false_margin as u32,
+        seed: c.seed as u64,
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
     let spaces = PerSide::try_from_fn(|s| {
@@ -74,7 +92,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
     Ok(Box::new(Oracle {
         spaces,
         corruption,
-        min_pixels: p.usize("min_pixels")? as u32,
+        min_pixels: c.min_pixels as u32,
         occlusion: occlusion::Occlusion::from_params(p)?,
         detections: 0,
         frames: 0,

@@ -26,46 +26,27 @@ use sharpy_geometry::Image;
 use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{BBox, DetectedHand, Frame};
-use sharpy_runtime::{BuildError, NodeKind, ParamSpec, Params};
+use sharpy_runtime::{BuildError, Params};
 
 /// Values of `swap_finger`.
 pub const SWAP_FINGERS: &[&str] = &["none", "thumb", "index", "middle", "ring", "pinky"];
 /// Values of `swap_as`.
 pub const SWAP_AS: &[&str] = &["neighbour", "thumb", "index", "middle", "ring", "pinky"];
 
-/// The parameters of both mistakes, for the oracle kind.
-pub fn params() -> [ParamSpec; 5] {
-    [
-        ParamSpec::int(
-            "occlusion_bleed",
-            0,
-            0,
-            32,
-            "px",
-            "mask and F of hidden surfaces run this far over their occluder (ball, forearm, a finger in front); 0 = off",
-        ),
-        ParamSpec::choice(
-            "swap_finger",
-            "none",
-            SWAP_FINGERS,
-            "finger whose pixels (segments 1-3) are all labelled as finger swap_as, in frames swap_first..=swap_last",
-        ),
-        ParamSpec::choice(
-            "swap_as",
-            "neighbour",
-            SWAP_AS,
-            "the finger it is taken for; neighbour: thumb→index, index→middle, middle→ring, ring→pinky, pinky→ring",
-        ),
-        ParamSpec::int("swap_first", 0, 0, i64::MAX, "", "first frame of the swap"),
-        ParamSpec::int(
-            "swap_last",
-            -1,
-            -1,
-            i64::MAX,
-            "",
-            "last frame of the swap (-1: to the end)",
-        ),
-    ]
+sharpy_runtime::node_config! {
+    /// The parameters of both mistakes, for the oracle kind.
+    pub struct OcclusionConfig {
+        /// mask and F of hidden surfaces run this far over their occluder (ball, forearm, a finger in front); 0 = off
+        occlusion_bleed: usize = 0 => count(0, 32, "px"),
+        /// finger whose pixels (segments 1-3) are all labelled as finger swap_as, in frames swap_first..=swap_last
+        swap_finger: String = "none".to_string() => choice(SWAP_FINGERS),
+        /// the finger it is taken for; neighbour: thumb→index, index→middle, middle→ring, ring→pinky, pinky→ring
+        swap_as: String = "neighbour".to_string() => choice(SWAP_AS),
+        /// first frame of the swap
+        swap_first: i64 = 0 => int(0, i64::MAX, ""),
+        /// last frame of the swap (-1: to the end)
+        swap_last: i64 = -1 => int(-1, i64::MAX, ""),
+    }
 }
 
 /// Both mistakes, as configured on an oracle.
@@ -78,11 +59,12 @@ pub struct Occlusion {
 }
 
 impl Occlusion {
-    /// Both from the oracle's parameters (see [`params`]).
+    /// Both from the oracle's parameters ([`OcclusionConfig`]).
     pub fn from_params(p: &Params) -> Result<Self, BuildError> {
+        let c = OcclusionConfig::from_params(p)?;
         Ok(Occlusion {
-            swap: FingerSwap::from_params(p)?,
-            bleed: p.usize("occlusion_bleed")? as u32,
+            swap: FingerSwap::from_config(&c)?,
+            bleed: c.occlusion_bleed as u32,
         })
     }
 
@@ -219,18 +201,6 @@ pub fn bleed(
     changed
 }
 
-/// Adds the swap's parameters to a kind (the oracle's), in a builder chain.
-pub trait SwapParams {
-    /// The kind with [`params`] added.
-    fn swap_params(self) -> Self;
-}
-
-impl SwapParams for NodeKind {
-    fn swap_params(self) -> Self {
-        params().into_iter().fold(self, NodeKind::param)
-    }
-}
-
 /// A finger taken for another over a range of frames.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct FingerSwap {
@@ -259,16 +229,16 @@ fn finger_index(name: &str) -> Option<usize> {
 }
 
 impl FingerSwap {
-    /// The swap from the oracle's parameters (see [`params`]).
-    pub fn from_params(p: &Params) -> Result<Self, BuildError> {
-        let finger = match p.str("swap_finger")? {
+    /// The swap from the oracle's parameters.
+    pub fn from_config(c: &OcclusionConfig) -> Result<Self, BuildError> {
+        let finger = match c.swap_finger.as_str() {
             "none" => None,
             name => Some(
                 finger_index(name)
                     .ok_or_else(|| BuildError::param("swap_finger", format!("unknown finger {name:?}")))?,
             ),
         };
-        let to = match (finger, p.str("swap_as")?) {
+        let to = match (finger, c.swap_as.as_str()) {
             (None, _) => 0,
             (Some(f), "neighbour") => neighbour(f),
             (Some(f), name) => {
@@ -283,8 +253,8 @@ impl FingerSwap {
                 t
             }
         };
-        let first = p.i64("swap_first")?.max(0) as u64;
-        let last = match p.i64("swap_last")? {
+        let first = c.swap_first.max(0) as u64;
+        let last = match c.swap_last {
             l if l < 0 => u64::MAX,
             l => l as u64,
         };

@@ -24,8 +24,8 @@ use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{BBox, DetectedHand, Frame};
 use sharpy_rng::SplitMix64;
 
-/// The corruption settings.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+/// The corruption settings (the default corrupts nothing).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Corruption {
     /// σ of the Gaussian noise on each channel of F.
     pub f_noise: f32,
@@ -47,6 +47,23 @@ pub struct Corruption {
     pub false_margin: u32,
     /// Seed of the random stream.
     pub seed: u64,
+}
+
+impl Default for Corruption {
+    fn default() -> Self {
+        Corruption {
+            f_noise: 0.0,
+            edge_blur: 0.0,
+            smooth: 0.0,
+            smooth_scale: 1,
+            mislabel: 0.0,
+            dropout: 0.0,
+            dropout_blobs: 3,
+            false_pixels: 0.0,
+            false_margin: 12,
+            seed: 0,
+        }
+    }
 }
 
 /// The corruption stream of one hand in one frame: splitmix64 seeded from (seed, frame, hand).
