@@ -25,6 +25,7 @@ use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
+use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -57,9 +58,9 @@ sharpy_runtime::node_config! {
         /// grid step of the pixels matched again for the unobserved and 3D tests (1 = every labelled pixel); 0 = reuse the fit's (subsampled) C3d
         c3d_stride: usize = 1 => count(0, 64, "px"),
         /// re-matching: drop pixels farther than this from the hand's median depth (keep equal to match.t_d)
-        t_d: f64 = MatchConfig::default().t_depth as f64 => float(0.0, 10.0, "m"),
+        t_d: f64 = decimal(MatchConfig::default().t_depth) => float(0.0, 10.0, "m"),
         /// re-matching: drop pixels whose depth normal has |n_z| below this (keep equal to match.t_n)
-        t_n: f64 = MatchConfig::default().t_normal as f64 => float(0.0, 1.0, ""),
+        t_n: f64 = decimal(MatchConfig::default().t_normal) => float(0.0, 1.0, ""),
         /// evaluation: a segment whose keypoint is off by more is truly unreliable
         truth_keypoint_error: f64 = TruthCriteria::default().keypoint_error => float(0.0, 1.0, "m"),
         /// evaluation vs ground truth, written to the output folder when truth exists (empty = none)

@@ -5,6 +5,13 @@
 use crate::error::BuildError;
 use crate::params::{ParamKind, ParamSpec, ParamValue, Params};
 
+/// An `f32` default as the real number it was written as: the `f64` of its shortest decimal form
+/// (`0.15f32` → `0.15`, not `0.15000000596046448`), so a parameter shows and round-trips the
+/// value the library states; converting back with `as f32` gives the same `f32`.
+pub fn decimal(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x as f64)
+}
+
 /// A value a config field can hold, and how its resolved parameter reads into it.
 pub trait ConfigValue: Sized {
     /// Reads parameter `name` from resolved parameters.
@@ -212,6 +219,13 @@ mod tests {
             /// a mode
             mode: String = "a".to_string() => choice(&["a", "b"]),
         }
+    }
+
+    #[test]
+    fn f32_defaults_keep_their_decimal_value() {
+        assert_eq!(super::decimal(0.15), 0.15);
+        assert_eq!(super::decimal(0.005) as f32, 0.005f32);
+        assert_eq!(super::decimal(0.5), 0.5);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, Hands};
+use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, Params,
 };
@@ -47,21 +48,21 @@ sharpy_runtime::node_config! {
     /// [`occlusion::OcclusionConfig`]).
     pub struct OracleConfig {
         /// σ of Gaussian noise on each channel of F (clamped to [0, 1])
-        f_noise: f64 = Corruption::default().f_noise as f64 => float(0.0, 1.0, ""),
+        f_noise: f64 = decimal(Corruption::default().f_noise) => float(0.0, 1.0, ""),
         /// box-blur radius of mask and F at silhouettes
-        edge_blur: f64 = Corruption::default().edge_blur as f64 => float(0.0, 20.0, "px"),
+        edge_blur: f64 = decimal(Corruption::default().edge_blur) => float(0.0, 20.0, "px"),
         /// σ of a mask-normalised Gaussian low-pass of F inside the mask (adjacent fingers' colours blend); 0 = off
-        smooth: f64 = Corruption::default().smooth as f64 => float(0.0, 20.0, "px"),
+        smooth: f64 = decimal(Corruption::default().smooth) => float(0.0, 20.0, "px"),
         /// F average-pooled to 1/this resolution inside the mask and bilinearly upsampled, as a low-resolution network head; 1 = off
         smooth_scale: usize = Corruption::default().smooth_scale as usize => count(1, 16, ""),
         /// fraction of each finger's pixels given a neighbour finger's hue, as one patch
-        mislabel: f64 = Corruption::default().mislabel as f64 => float(0.0, 1.0, ""),
+        mislabel: f64 = decimal(Corruption::default().mislabel) => float(0.0, 1.0, ""),
         /// fraction of the hand's pixels dropped from the mask
-        dropout: f64 = Corruption::default().dropout as f64 => float(0.0, 0.9, ""),
+        dropout: f64 = decimal(Corruption::default().dropout) => float(0.0, 0.9, ""),
         /// number of round holes the dropped pixels form
         dropout_blobs: usize = Corruption::default().dropout_blobs as usize => count(1, 100, ""),
         /// spurious mask pixels near the hand, as a fraction of its pixels, random F
-        false_pixels: f64 = Corruption::default().false_pixels as f64 => float(0.0, 1.0, ""),
+        false_pixels: f64 = decimal(Corruption::default().false_pixels) => float(0.0, 1.0, ""),
         /// how far outside the hand spurious pixels may lie
         false_margin: usize = Corruption::default().false_margin as usize => count(1, 100, "px"),
         /// a hand with fewer visible pixels is not detected

@@ -4,6 +4,7 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::PerSide;
 use sharpy_messages::{Frame, Labelled, Matches};
+use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -25,11 +26,11 @@ sharpy_runtime::node_config! {
         /// segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)
         mode: String = MatchConfig::default().mode.name().to_string() => choice(MatchMode::NAMES),
         /// drop pixels farther than this from the hand's median depth
-        t_d: f64 = MatchConfig::default().t_depth as f64 => float(0.0, 10.0, "m"),
+        t_d: f64 = decimal(MatchConfig::default().t_depth) => float(0.0, 10.0, "m"),
         /// drop pixels whose depth normal has |n_z| below this
-        t_n: f64 = MatchConfig::default().t_normal as f64 => float(0.0, 1.0, ""),
+        t_n: f64 = decimal(MatchConfig::default().t_normal) => float(0.0, 1.0, ""),
         /// drop matches farther than this in correspondence space; 0 = no limit
-        max_distance: f64 = MatchConfig::default().max_distance as f64 => float(0.0, 2.0, ""),
+        max_distance: f64 = decimal(MatchConfig::default().max_distance) => float(0.0, 2.0, ""),
         /// grid step of the C3d pixels (anchored at the frame origin)
         stride: usize = MatchConfig::default().stride as usize => count(1, 64, "px"),
         /// cap on C3d candidates per hand: the stride grows until they fit; 0 = no cap

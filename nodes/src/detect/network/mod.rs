@@ -60,6 +60,7 @@
 
 use sharpy_geometry::Image;
 use sharpy_messages::{DetectedHand, Frame, Hands};
+use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -94,9 +95,9 @@ sharpy_runtime::node_config! {
         /// network input WIDTHxHEIGHT in px; the model's input shape is fixed to it
         input_size: String = DEFAULT_INPUT_SIZE.to_string() => text(),
         /// minimum class probability of a detection
-        score_threshold: f64 = DecodeConfig::default().score_threshold as f64 => float(0.0, 1.0, ""),
+        score_threshold: f64 = decimal(DecodeConfig::default().score_threshold) => float(0.0, 1.0, ""),
         /// yolact layout: boxes of one side overlapping more than this IoU are suppressed
-        nms_iou: f64 = DecodeConfig::default().nms_iou as f64 => float(0.0, 1.0, ""),
+        nms_iou: f64 = decimal(DecodeConfig::default().nms_iou) => float(0.0, 1.0, ""),
         /// at most this many hands per frame (highest scores)
         max_hands: usize = DecodeConfig::default().max_hands => count(1, 16, ""),
         /// dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand

@@ -27,6 +27,28 @@ pub enum Hands {
 }
 
 impl Hands {
+    /// The names [`Hands::from_name`] reads.
+    pub const NAMES: &'static [&'static str] = &["right", "left", "both"];
+
+    /// The value's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Hands::Left => "left",
+            Hands::Right => "right",
+            Hands::Both => "both",
+        }
+    }
+
+    /// Parses `left`, `right` or `both`.
+    pub fn from_name(name: &str) -> Option<Hands> {
+        match name {
+            "left" => Some(Hands::Left),
+            "right" => Some(Hands::Right),
+            "both" => Some(Hands::Both),
+            _ => None,
+        }
+    }
+
     /// The sides, left first (the order of the ground truth).
     pub fn sides(self) -> Vec<Side> {
         match self {

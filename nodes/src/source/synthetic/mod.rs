@@ -16,13 +16,15 @@ pub mod sequences;
 pub use generator::{Assets, Generator, Hands, Photos, SynthConfig, SynthError, View, load_photos};
 pub use sequences::{SEQUENCE_NAMES, Sequence};
 
+use depth_noise::DepthNoise;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
 use sharpy_hand::{NUM_BETAS, Side};
 use sharpy_messages::Frame;
+use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    ParamSpec, Params,
+    Params,
 };
 use std::sync::Arc;
 
@@ -43,118 +45,47 @@ pub fn kind() -> NodeKind {
         "frame",
         "colour, depth (mm), intrinsics and ground truth",
     ))
-    .param(ParamSpec::choice(
-        "sequence",
-        "tour",
-        SEQUENCE_NAMES,
-        "motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, hidden_finger, crossing (side: both, one hand passes in front of the other), random, or tour = the first four and random in turn",
-    ))
-    .param(ParamSpec::int(
-        "frames",
-        120,
-        1,
-        1_000_000,
-        "frames",
-        "length; the whole script plays over it",
-    ))
-    .param(ParamSpec::choice(
-        "side",
-        "right",
-        &["right", "left", "both"],
-        "which hand(s); both = side by side",
-    ))
-    .param(ParamSpec::float(
-        "distance",
-        0.5,
-        0.2,
-        3.0,
-        "m",
-        "distance of the wrist from the camera",
-    ))
-    .param(ParamSpec::int(
-        "width",
-        640,
-        16,
-        4096,
-        "px",
-        "image width (intrinsics: VGA camera scaled)",
-    ))
-    .param(ParamSpec::int("height", 480, 16, 4096, "px", "image height"))
-    .param(ParamSpec::int(
-        "seed",
-        0,
-        0,
-        i64::MAX,
-        "",
-        "seed of shape, random motion, scene and noise",
-    ))
-    .param(ParamSpec::floats(
-        "shape",
-        &[0.0; NUM_BETAS],
-        Some(NUM_BETAS),
-        "",
-        "shape coefficients β (10)",
-    ))
-    .param(ParamSpec::bool(
-        "random_shape",
-        false,
-        "draw β from N(0, 0.8²) by seed instead of `shape`",
-    ))
-    .param(ParamSpec::bool(
-        "noise",
-        true,
-        "sensor model: depth noise σ = 1.5 mm·(z/0.5 m)², edge loss, flying pixels, dropout; colour noise",
-    ))
-    .param(ParamSpec::float(
-        "dropout",
-        0.005,
-        0.0,
-        1.0,
-        "",
-        "probability of a missing depth pixel anywhere (with noise)",
-    ))
-    .param(ParamSpec::float(
-        "edge_missing",
-        0.4,
-        0.0,
-        1.0,
-        "",
-        "probability of a missing pixel on a depth edge (with noise)",
-    ))
-    .param(ParamSpec::float(
-        "edge_flying",
-        0.25,
-        0.0,
-        1.0,
-        "",
-        "probability of a flying pixel on a depth edge (with noise)",
-    ))
-    .param(ParamSpec::float(
-        "fps",
-        30.0,
-        1.0,
-        1000.0,
-        "Hz",
-        "frame rate (timestamps)",
-    ))
-    .param(ParamSpec::float(
-        "skin_tone",
-        0.3,
-        0.0,
-        1.0,
-        "",
-        "skin colour, 0 light … 1 dark",
-    ))
-    .param(ParamSpec::bool(
-        "forearm",
-        true,
-        "draw a forearm below the wrist (not part of the hand mask)",
-    ))
-    .param(ParamSpec::path(
-        "model",
-        Some("builtin"),
-        "hand model to render: `builtin`, `mismatched` (outside the built-in hand's shape space: a finer mesh, other bone proportions, a bumpy skin; for tracking a hand the tracker's model cannot be) or a right-hand MANO-format .npz (the left hand is its mirror)",
-    ))
+    .params(SyntheticConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `synthetic` node's parameters; their defaults are `SynthConfig`'s and `DepthNoise`'s.
+    pub struct SyntheticConfig {
+        /// motion: abduction ×3, hyperextension ×3, fist ×2, ball_rotation, hidden_finger, crossing (side: both, one hand passes in front of the other), random, or tour = the first four and random in turn
+        sequence: String = SynthConfig::default().sequence.name().to_string() => choice(SEQUENCE_NAMES),
+        /// length; the whole script plays over it
+        frames: usize = SynthConfig::default().frames => count(1, 1_000_000, "frames"),
+        /// which hand(s); both = side by side
+        side: String = SynthConfig::default().hands.name().to_string() => choice(Hands::NAMES),
+        /// distance of the wrist from the camera
+        distance: f64 = SynthConfig::default().distance => float(0.2, 3.0, "m"),
+        /// image width (intrinsics: VGA camera scaled)
+        width: usize = SynthConfig::default().width as usize => count(16, 4096, "px"),
+        /// image height
+        height: usize = SynthConfig::default().height as usize => count(16, 4096, "px"),
+        /// seed of shape, random motion, scene and noise
+        seed: i64 = SynthConfig::default().seed as i64 => int(0, i64::MAX, ""),
+        /// shape coefficients β (10)
+        shape: Vec<f64> = SynthConfig::default().betas.to_vec() => floats(Some(NUM_BETAS), ""),
+        /// draw β from N(0, 0.8²) by seed instead of `shape`
+        random_shape: bool = SynthConfig::default().random_shape => flag(),
+        /// sensor model: depth noise σ = 1.5 mm·(z/0.5 m)², edge loss, flying pixels, dropout; colour noise
+        noise: bool = SynthConfig::default().noise => flag(),
+        /// probability of a missing depth pixel anywhere (with noise)
+        dropout: f64 = decimal(DepthNoise::default().dropout) => float(0.0, 1.0, ""),
+        /// probability of a missing pixel on a depth edge (with noise)
+        edge_missing: f64 = decimal(DepthNoise::default().edge_missing) => float(0.0, 1.0, ""),
+        /// probability of a flying pixel on a depth edge (with noise)
+        edge_flying: f64 = decimal(DepthNoise::default().edge_flying) => float(0.0, 1.0, ""),
+        /// frame rate (timestamps)
+        fps: f64 = SynthConfig::default().fps => float(1.0, 1000.0, "Hz"),
+        /// skin colour, 0 light … 1 dark
+        skin_tone: f64 = SynthConfig::default().skin_tone => float(0.0, 1.0, ""),
+        /// draw a forearm below the wrist (not part of the hand mask)
+        forearm: bool = SynthConfig::default().forearm => flag(),
+        /// hand model to render: `builtin`, `mismatched` (outside the built-in hand's shape space: a finer mesh, other bone proportions, a bumpy skin; for tracking a hand the tracker's model cannot be) or a right-hand MANO-format .npz (the left hand is its mirror)
+        model: String = "builtin".to_string() => path(),
+    }
 }
 
 /// The `model` value that renders the built-in hand changed beyond its shape space
@@ -163,53 +94,44 @@ pub const MISMATCHED_MODEL: &str = "mismatched";
 
 /// Reads the node's parameters into a generator configuration.
 pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
-    let sequence = Sequence::from_name(params.str("sequence")?)
+    let c = SyntheticConfig::from_params(params)?;
+    let sequence = Sequence::from_name(&c.sequence)
         .ok_or_else(|| BuildError::param("sequence", format!("not one of {}", SEQUENCE_NAMES.join(", "))))?;
-    let hands = match params.str("side")? {
-        "left" => Hands::Left,
-        "right" => Hands::Right,
-        "both" => Hands::Both,
-        other => {
-            return Err(BuildError::param(
-                "side",
-                format!("\"{other}\" is not left, right or both"),
-            ));
-        }
-    };
-    let shape = params.floats("shape")?;
-    let betas: [f64; NUM_BETAS] = shape.try_into().map_err(|_| {
+    let hands = Hands::from_name(&c.side)
+        .ok_or_else(|| BuildError::param("side", format!("\"{}\" is not left, right or both", c.side)))?;
+    let betas: [f64; NUM_BETAS] = c.shape.as_slice().try_into().map_err(|_| {
         BuildError::param(
             "shape",
-            format!("expected {NUM_BETAS} values, got {}", shape.len()),
+            format!("expected {NUM_BETAS} values, got {}", c.shape.len()),
         )
     })?;
     if betas.iter().any(|b| !b.is_finite()) {
         return Err(BuildError::param("shape", "values must be finite"));
     }
-    let dim = |name: &str| -> Result<u32, BuildError> {
-        u32::try_from(params.i64(name)?).map_err(|_| BuildError::param(name, "out of range"))
+    let dim = |name: &str, v: usize| -> Result<u32, BuildError> {
+        u32::try_from(v).map_err(|_| BuildError::param(name, "out of range"))
     };
-    let depth_noise = depth_noise::DepthNoise {
-        dropout: params.f64("dropout")? as f32,
-        edge_missing: params.f64("edge_missing")? as f32,
-        edge_flying: params.f64("edge_flying")? as f32,
+    let depth_noise = DepthNoise {
+        dropout: c.dropout as f32,
+        edge_missing: c.edge_missing as f32,
+        edge_flying: c.edge_flying as f32,
         ..Default::default()
     };
     Ok(SynthConfig {
         sequence,
-        frames: params.usize("frames")?,
+        frames: c.frames,
         hands,
-        distance: params.f64("distance")?,
-        width: dim("width")?,
-        height: dim("height")?,
-        seed: params.i64("seed")?.max(0) as u64,
+        distance: c.distance,
+        width: dim("width", c.width)?,
+        height: dim("height", c.height)?,
+        seed: c.seed.max(0) as u64,
         betas,
-        random_shape: params.bool("random_shape")?,
-        noise: params.bool("noise")?,
+        random_shape: c.random_shape,
+        noise: c.noise,
         depth_noise,
-        fps: params.f64("fps")?,
-        skin_tone: params.f64("skin_tone")?,
-        forearm: params.bool("forearm")?,
+        fps: c.fps,
+        skin_tone: c.skin_tone,
+        forearm: c.forearm,
         randomize: false,
         view: View::ThirdPerson,
         photos: Photos::default(),
