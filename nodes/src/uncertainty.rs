@@ -70,32 +70,35 @@ sharpy_runtime::node_config! {
 
 /// Registers the `uncertainty` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
-    r.register(
-        NodeKind::new(
-            "uncertainty",
-            "Per segment: unobserved / error-prone (2D, 3D) → uncertain parameters and keypoints (paper §5)",
-            build,
-        )
-        .input(InputSpec::required::<HandStates>(
-            "states",
-            "fitted hands (from refine)",
-        ))
-        .input(InputSpec::required::<Matches>(
-            "matches",
-            "the correspondences they were fitted to",
-        ))
-        .input(InputSpec::required::<Frame>(
-            "frame",
-            "the frame: intrinsics, and ground truth for the evaluation",
-        ))
-        .output(OutputSpec::of::<Uncertainties>(
-            "uncertainty",
-            "verdicts, one per fitted hand",
-        ))
-        .params(UncertaintyNodeConfig::specs())
-        .param(crate::model::model_param()),
-    )?;
+    r.register(kind())?;
     Ok(())
+}
+
+/// The `uncertainty` kind.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "uncertainty",
+        "Per segment: unobserved / error-prone (2D, 3D) → uncertain parameters and keypoints (paper §5)",
+        build,
+    )
+    .input(InputSpec::required::<HandStates>(
+        "states",
+        "fitted hands (from refine)",
+    ))
+    .input(InputSpec::required::<Matches>(
+        "matches",
+        "the correspondences they were fitted to",
+    ))
+    .input(InputSpec::required::<Frame>(
+        "frame",
+        "the frame: intrinsics, and ground truth for the evaluation",
+    ))
+    .output(OutputSpec::of::<Uncertainties>(
+        "uncertainty",
+        "verdicts, one per fitted hand",
+    ))
+    .params(UncertaintyNodeConfig::specs())
+    .param(crate::model::model_param())
 }
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {

@@ -7,22 +7,28 @@ use sharpy_runtime::{Flow, FrameContext, InputSpec, Inputs, Node, NodeError, Nod
 
 /// Registers the utility kinds.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
-    r.register(
-        NodeKind::new(
-            "null",
-            "Drops every frame (a sink for timing a pipeline)",
-            |_, _| Ok(Box::new(Null)),
-        )
-        .input(InputSpec::optional::<Frame>("frame", "frames to drop")),
-    )?;
-    r.register(
-        NodeKind::new("passthrough", "Forwards each frame unchanged", |_, _| {
-            Ok(Box::new(Passthrough))
-        })
-        .input(InputSpec::required::<Frame>("frame", "input frames"))
-        .output(OutputSpec::of::<Frame>("frame", "the same frames")),
-    )?;
+    r.register(null_kind())?;
+    r.register(passthrough_kind())?;
     Ok(())
+}
+
+/// The `null` kind.
+pub fn null_kind() -> NodeKind {
+    NodeKind::new(
+        "null",
+        "Drops every frame (a sink for timing a pipeline)",
+        |_, _| Ok(Box::new(Null)),
+    )
+    .input(InputSpec::optional::<Frame>("frame", "frames to drop"))
+}
+
+/// The `passthrough` kind.
+pub fn passthrough_kind() -> NodeKind {
+    NodeKind::new("passthrough", "Forwards each frame unchanged", |_, _| {
+        Ok(Box::new(Passthrough))
+    })
+    .input(InputSpec::required::<Frame>("frame", "input frames"))
+    .output(OutputSpec::of::<Frame>("frame", "the same frames"))
 }
 
 struct Null;

@@ -9,7 +9,7 @@ use sharpy_nodes::detect::network::decode::Roi;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
 use sharpy_nodes::detect::network::{
-    NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, network_kind, roi_for,
+    NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, kind as network_kind, roi_for,
 };
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;

@@ -112,7 +112,7 @@ sharpy_runtime::node_config! {
 }
 
 /// The `network` kind.
-pub fn network_kind() -> NodeKind {
+pub fn kind() -> NodeKind {
     NodeKind::new(
         "network",
         "Learned detector: an ONNX model (dense or yolact layout, run with tract) gives box, side, mask and F per hand; crops to the previous hands' ROI",

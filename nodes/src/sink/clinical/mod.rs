@@ -27,21 +27,24 @@ use summary::Summary;
 
 /// Registers the `clinical` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
-    r.register(
-        NodeKind::new(
-            "clinical",
-            "Hand-function angles (abduction, MCP/PIP/DIP flexion) per finger, filtered by uncertainty: CSV, summary, plots",
-            build,
-        )
-        .input(InputSpec::required::<Frame>("frame", "frames (timestamps, ground truth)"))
-        .input(InputSpec::required::<HandStates>("states", "fitted hands"))
-        .input(InputSpec::optional::<Uncertainties>(
-            "uncertainty",
-            "verdicts of the uncertainty stage; unconnected = every measurement valid",
-        ))
-        .params(ClinicalConfig::specs()),
-    )?;
+    r.register(kind())?;
     Ok(())
+}
+
+/// The `clinical` kind.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "clinical",
+        "Hand-function angles (abduction, MCP/PIP/DIP flexion) per finger, filtered by uncertainty: CSV, summary, plots",
+        build,
+    )
+    .input(InputSpec::required::<Frame>("frame", "frames (timestamps, ground truth)"))
+    .input(InputSpec::required::<HandStates>("states", "fitted hands"))
+    .input(InputSpec::optional::<Uncertainties>(
+        "uncertainty",
+        "verdicts of the uncertainty stage; unconnected = every measurement valid",
+    ))
+    .params(ClinicalConfig::specs())
 }
 
 sharpy_runtime::node_config! {
