@@ -14,7 +14,7 @@ use crate::error::{IoError, IoResult};
 use serde::{Deserialize, Serialize};
 use sharpy_hand::Side;
 use sharpy_messages::{
-    Frame, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty, TrackStatus,
+    Frame, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty, TrackStatus,
     Uncertainties,
 };
 use std::fs::File;
@@ -90,7 +90,7 @@ pub struct HandRow {
 }
 
 impl HandRow {
-    fn from_pose(side: Side, pose: &HandPose, keypoints: &[[f64; 3]; 21]) -> Self {
+    fn from_pose(side: Side, pose: &PoseAndShape, keypoints: &[[f64; 3]; 21]) -> Self {
         HandRow {
             side,
             status: None,

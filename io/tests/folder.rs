@@ -7,7 +7,7 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::folder::{FolderFrame, write_h2o_folder};
 use sharpy_io::{H2oFolder, IoError};
-use sharpy_messages::{GroundTruth, HandPose, HandTruth};
+use sharpy_messages::{GroundTruth, HandTruth, PoseAndShape};
 use std::path::PathBuf;
 
 fn keypoints(i: u64, side: Side) -> [[f64; 3]; 21] {
@@ -34,7 +34,7 @@ fn fixture_frames() -> Vec<FolderFrame> {
                     .iter()
                     .map(|&side| HandTruth {
                         side,
-                        pose: HandPose::default(),
+                        pose: PoseAndShape::default(),
                         keypoints: keypoints(i, side),
                         segment_visible: None,
                     })

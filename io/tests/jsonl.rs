@@ -7,12 +7,12 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::{JsonlWriter, Row, read_rows};
 use sharpy_messages::{
-    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty,
+    Frame, GroundTruth, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty,
     TrackStatus, Uncertainties,
 };
 
-fn pose(k: f64) -> HandPose {
-    HandPose {
+fn pose(k: f64) -> PoseAndShape {
+    PoseAndShape {
         pose_axis_angle: (0..48).map(|i| k * i as f64 * 0.01).collect(),
         pose_anatomical: (0..23).map(|i| -k * i as f64 * 0.02).collect(),
         global_rot: [0.1 * k, 0.2, 1.0 / 3.0],

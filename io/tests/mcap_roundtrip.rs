@@ -8,7 +8,7 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::{McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
 use sharpy_messages::{
-    Frame, GroundTruth, HandPose, HandState, HandStates, HandTruth, HandUncertainty, SegmentUncertainty,
+    Frame, GroundTruth, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty,
     TrackStatus, Uncertainties,
 };
 
@@ -28,7 +28,7 @@ fn frame(i: u64) -> Frame {
         ground_truth: Some(GroundTruth {
             hands: vec![HandTruth {
                 side: Side::Right,
-                pose: HandPose::default(),
+                pose: PoseAndShape::default(),
                 keypoints: [[0.01, 0.02, 0.5]; 21],
                 segment_visible: None,
             }],
@@ -41,10 +41,10 @@ fn states(topo: &MeshTopology, n: usize) -> (HandStates, Uncertainties) {
     let state = HandState {
         side: Side::Right,
         status: TrackStatus::Tracking,
-        pose: HandPose {
+        pose: PoseAndShape {
             global_rot: [0.1, 0.2, 0.3],
             trans: [0.0, 0.0, 0.5],
-            ..HandPose::default()
+            ..PoseAndShape::default()
         },
         keypoints: [[0.0, 0.0, 0.5]; 21],
         vertices: (0..n).map(|v| [v as f32 * 1e-4, 0.0, 0.5]).collect(),

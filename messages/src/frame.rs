@@ -1,7 +1,7 @@
 //! What a source emits per frame: colour, depth, intrinsics, index and time, and the ground truth
 //! when the source knows it (synthetic sequences, annotated recordings).
 
-use crate::state::HandPose;
+use crate::state::PoseAndShape;
 use serde::Serialize;
 use sharpy_core::Side;
 use sharpy_core::counts::NUM_KEYPOINTS;
@@ -42,7 +42,7 @@ pub struct HandTruth {
     pub side: Side,
     /// Pose and shape parameters.
     #[serde(flatten)]
-    pub pose: HandPose,
+    pub pose: PoseAndShape,
     /// The 21 keypoints (manopth order), metres, camera frame.
     pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Per segment (20): fraction of its vertices visible in the depth image, when known.

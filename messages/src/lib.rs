@@ -17,5 +17,5 @@ pub use sharpy_core::Side;
 pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_KEYPOINTS, NUM_LABELS};
 pub use sharpy_geometry::{Image, Intrinsics};
 pub use state::{
-    HandPose, HandState, HandStates, HandUncertainty, SegmentUncertainty, TrackStatus, Uncertainties,
+    HandState, HandStates, HandUncertainty, PoseAndShape, SegmentUncertainty, TrackStatus, Uncertainties,
 };

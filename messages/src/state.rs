@@ -7,7 +7,7 @@ use sharpy_core::counts::NUM_KEYPOINTS;
 
 /// Pose and shape of a hand in both parameterisations.
 #[derive(Clone, Debug, PartialEq, Serialize, Default)]
-pub struct HandPose {
+pub struct PoseAndShape {
     /// MANO axis-angle pose: global rotation (3) + 15 joints (45), flat hand mean.
     pub pose_axis_angle: Vec<f64>,
     /// The paper's 23 anatomical joint angles (rad).
@@ -41,7 +41,7 @@ pub struct HandState {
     pub status: TrackStatus,
     /// Pose and shape.
     #[serde(flatten)]
-    pub pose: HandPose,
+    pub pose: PoseAndShape,
     /// The 21 keypoints (manopth order), metres, camera frame.
     pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Posed mesh vertices (m, camera frame), for sinks that draw the hand.

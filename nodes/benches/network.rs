@@ -8,7 +8,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
-use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::hint::black_box;
 
 #[path = "../tests/truth_common/mod.rs"]
@@ -42,7 +42,7 @@ fn bench(c: &mut Criterion) {
     let cfg = SynthConfig {
         sequence: Sequence::Tour,
         frames: 100,
-        hands: SynthHands::Right,
+        hands: HandSet::Right,
         width: 640,
         height: 480,
         seed: 5,

@@ -6,7 +6,7 @@
 //! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
 
 use crate::sink::overlay::write_rgb8;
-use crate::source::synthetic::{Generator, Hands, Photos, Sequence, SynthConfig, SynthError, View};
+use crate::source::synthetic::{Generator, HandSet, Photos, Sequence, SynthConfig, SynthError, View};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
@@ -26,7 +26,7 @@ pub struct ExportOptions {
     /// Seed.
     pub seed: u64,
     /// Which hands (ignored with `randomize`, which draws one or two per frame).
-    pub hands: Hands,
+    pub hands: HandSet,
     /// Image size.
     pub width: u32,
     /// Image height.
@@ -49,7 +49,7 @@ impl Default for ExportOptions {
             sequence: Sequence::Random,
             frames: 100,
             seed: 0,
-            hands: Hands::Right,
+            hands: HandSet::Right,
             width: 640,
             height: 480,
             randomize: false,

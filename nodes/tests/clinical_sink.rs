@@ -5,7 +5,7 @@
 mod uncertainty_common;
 
 use sharpy_messages::{Frame, HandStates, SegmentUncertainty, Uncertainties};
-use sharpy_nodes::source::synthetic::{Generator, Hands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use sharpy_runtime::{ParamValue, Params};
 use sharpy_tracking::uncertainty::hand_uncertainty;
 use std::sync::Arc;
@@ -15,7 +15,7 @@ fn frames(n: usize) -> Vec<Arc<Frame>> {
     let mut g = Generator::new(SynthConfig {
         sequence: Sequence::Abduction,
         frames: n,
-        hands: Hands::Both,
+        hands: HandSet::Both,
         width: 160,
         height: 120,
         ..SynthConfig::default()

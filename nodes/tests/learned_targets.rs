@@ -15,7 +15,7 @@ use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame};
 use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
-use sharpy_nodes::source::synthetic::{Generator, Hands as SynthHands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::sync::OnceLock;
 
 mod truth_common;
@@ -81,7 +81,7 @@ fn held_out() -> SynthConfig {
     SynthConfig {
         sequence: Sequence::Random,
         frames: FRAMES as usize,
-        hands: SynthHands::Both,
+        hands: HandSet::Both,
         width: WIDTH,
         height: HEIGHT,
         seed: SEED,

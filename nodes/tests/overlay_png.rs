@@ -4,7 +4,7 @@
 use sharpy_messages::{
     Frame, HandState, HandStates, HandUncertainty, SegmentUncertainty, TrackStatus, Uncertainties,
 };
-use sharpy_nodes::source::synthetic::{Generator, Hands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use sharpy_runtime::{BuildContext, FrameContext, Inputs, Node, Outputs, ParamValue, Params};
 use std::sync::Arc;
 
@@ -12,7 +12,7 @@ fn frames(n: u64) -> Vec<Frame> {
     let mut g = Generator::new(SynthConfig {
         sequence: Sequence::Fist,
         frames: n as usize,
-        hands: Hands::Both,
+        hands: HandSet::Both,
         width: 160,
         height: 120,
         ..SynthConfig::default()

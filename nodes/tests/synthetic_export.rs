@@ -2,7 +2,7 @@
 //! hands and boxes, 16-bit PNGs round-trip depth and F exactly, and the same seed gives the same
 //! files.
 
-use sharpy_nodes::source::synthetic::{Hands, Sequence};
+use sharpy_nodes::source::synthetic::{HandSet, Sequence};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 
 fn run(dir: &std::path::Path, randomize: bool) -> sharpy_nodes::synth_export::Manifest {
@@ -12,7 +12,7 @@ fn run(dir: &std::path::Path, randomize: bool) -> sharpy_nodes::synth_export::Ma
         sequence: Sequence::Random,
         frames: 4,
         seed: 3,
-        hands: Hands::Both,
+        hands: HandSet::Both,
         width: 160,
         height: 120,
         randomize,

@@ -2,10 +2,10 @@
 //! depth of hand pixels on the posed mesh, visible fractions under occlusion (ball rotation).
 
 use sharpy_hand::{ManoParams, Skinner};
-use sharpy_nodes::source::synthetic::{Assets, Generator, Hands, Sequence, SynthConfig, View};
+use sharpy_nodes::source::synthetic::{Assets, Generator, HandSet, Sequence, SynthConfig, View};
 use std::sync::Arc;
 
-fn config(sequence: Sequence, hands: Hands, noise: bool) -> SynthConfig {
+fn config(sequence: Sequence, hands: HandSet, noise: bool) -> SynthConfig {
     SynthConfig {
         sequence,
         frames: 40,
@@ -21,14 +21,16 @@ fn config(sequence: Sequence, hands: Hands, noise: bool) -> SynthConfig {
 #[test]
 fn same_seed_gives_identical_frames_and_other_seeds_differ() {
     let assets = Arc::new(Assets::builtin().expect("builtin hands"));
-    let mut a = Generator::with_assets(config(Sequence::Tour, Hands::Both, true), assets.clone()).expect("a");
-    let mut b = Generator::with_assets(config(Sequence::Tour, Hands::Both, true), assets.clone()).expect("b");
+    let mut a =
+        Generator::with_assets(config(Sequence::Tour, HandSet::Both, true), assets.clone()).expect("a");
+    let mut b =
+        Generator::with_assets(config(Sequence::Tour, HandSet::Both, true), assets.clone()).expect("b");
     // Frames do not depend on what was rendered before: b renders 25 first, then 7.
     let b25 = b.frame(25).expect("b25");
     let b7 = b.frame(7).expect("b7");
     assert_eq!(a.frame(7).expect("a7"), b7);
     assert_eq!(a.frame(25).expect("a25"), b25);
-    let mut other = config(Sequence::Tour, Hands::Both, true);
+    let mut other = config(Sequence::Tour, HandSet::Both, true);
     other.seed = 12;
     let mut c = Generator::with_assets(other, assets).expect("c");
     assert_ne!(c.frame(7).expect("c7").depth, b7.depth);
@@ -37,7 +39,7 @@ fn same_seed_gives_identical_frames_and_other_seeds_differ() {
 #[test]
 fn keypoints_project_inside_the_hand_mask() {
     for seq in [Sequence::Abduction, Sequence::Fist, Sequence::Random] {
-        let mut g = Generator::new(config(seq, Hands::Both, false)).expect("generator");
+        let mut g = Generator::new(config(seq, HandSet::Both, false)).expect("generator");
         for i in [0, 13, 27] {
             let f = g.frame(i).expect("frame");
             let gt = f.ground_truth.as_ref().expect("truth");
@@ -67,7 +69,7 @@ fn keypoints_project_inside_the_hand_mask() {
 
 #[test]
 fn hand_depth_lies_on_the_posed_mesh() {
-    let mut g = Generator::new(config(Sequence::Abduction, Hands::Right, true)).expect("generator");
+    let mut g = Generator::new(config(Sequence::Abduction, HandSet::Right, true)).expect("generator");
     let f = g.frame(5).expect("frame");
     let gt = f.ground_truth.as_ref().expect("truth");
     let hand = &gt.hands[0];
@@ -114,7 +116,7 @@ fn hand_depth_lies_on_the_posed_mesh() {
 fn ball_rotation_hides_fingers_in_turn() {
     let mut g = Generator::new(SynthConfig {
         frames: 120,
-        ..config(Sequence::BallRotation, Hands::Right, false)
+        ..config(Sequence::BallRotation, HandSet::Right, false)
     })
     .expect("generator");
     let open = g.frame(0).expect("open");

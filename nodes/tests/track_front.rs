@@ -4,7 +4,7 @@
 use sharpy_graph::Registry;
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{ManoParams, Side, Skinner};
-use sharpy_messages::{Frame, HandPose, HandState, HandStates, Hands, Labelled, Matches, TrackStatus};
+use sharpy_messages::{Frame, HandState, HandStates, Hands, Labelled, Matches, PoseAndShape, TrackStatus};
 use sharpy_runtime::{
     BuildContext, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, ParamValue,
     Params, RunOptions,
@@ -44,7 +44,7 @@ fn arc<T: Send + Sync + 'static>(x: T) -> sharpy_runtime::Packet {
     Some(Arc::new(x))
 }
 
-fn posed_vertices(skinner: &Skinner, pose: &HandPose) -> Vec<[f64; 3]> {
+fn posed_vertices(skinner: &Skinner, pose: &PoseAndShape) -> Vec<[f64; 3]> {
     let p = ManoParams::from_slices(&pose.pose_axis_angle, &pose.betas, &pose.trans).expect("truth pose");
     let mut out = skinner.output();
     skinner.forward(&p, &mut out);

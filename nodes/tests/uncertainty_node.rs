@@ -7,7 +7,7 @@ mod uncertainty_common;
 
 use sharpy_hand::segments::label;
 use sharpy_messages::{Frame, Matches, Uncertainties};
-use sharpy_nodes::source::synthetic::{Generator, Hands, Sequence, SynthConfig};
+use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use sharpy_runtime::ParamValue;
 use std::sync::Arc;
 use uncertainty_common::{Front, node, pk, step, truth_states};
@@ -16,7 +16,7 @@ fn frames(sequence: Sequence, n: usize, w: u32, h: u32) -> Vec<Arc<Frame>> {
     let mut g = Generator::new(SynthConfig {
         sequence,
         frames: n,
-        hands: Hands::Right,
+        hands: HandSet::Right,
         width: w,
         height: h,
         ..SynthConfig::default()

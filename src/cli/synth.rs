@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use sharpy_nodes::source::synthetic::{Hands, Photos, SEQUENCE_NAMES, Sequence, View, load_photos};
+use sharpy_nodes::source::synthetic::{HandSet, Photos, SEQUENCE_NAMES, Sequence, View, load_photos};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 use std::path::PathBuf;
 
@@ -71,11 +71,8 @@ fn run_export(args: ExportArgs) -> Result<()> {
             SEQUENCE_NAMES.join(", ")
         );
     };
-    let hands = match args.side.as_str() {
-        "left" => Hands::Left,
-        "right" => Hands::Right,
-        "both" => Hands::Both,
-        other => bail!("--side {other}: expected left, right or both"),
+    let Some(hands) = HandSet::from_name(&args.side) else {
+        bail!("--side {}: expected left, right or both", args.side);
     };
     let Some(view) = View::parse(&args.view) else {
         bail!("--view {}: expected third_person or egocentric", args.view);

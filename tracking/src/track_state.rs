@@ -11,7 +11,7 @@
 
 use crate::energy::{EnergyError, HandContext};
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
-use sharpy_messages::{HandPose, HandState, TrackStatus};
+use sharpy_messages::{HandState, PoseAndShape, TrackStatus};
 
 /// How the shape estimate accumulates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,7 +102,7 @@ pub fn hand_state_of(
     Ok(HandState {
         side,
         status,
-        pose: HandPose {
+        pose: PoseAndShape {
             pose_axis_angle: mano.pose.to_vec(),
             pose_anatomical: p.theta[..NUM_ANATOMICAL].to_vec(),
             global_rot: p.rot,

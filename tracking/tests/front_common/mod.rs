@@ -5,7 +5,7 @@
 use sharpy_geometry::{Image, Intrinsics, NO_TRIANGLE, RasterOptions, Rasterizer};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, Side, Skinner};
-use sharpy_messages::{Frame, GroundTruth, HandPose, HandTruth};
+use sharpy_messages::{Frame, GroundTruth, HandTruth, PoseAndShape};
 
 /// A frame and what is exactly true about it.
 pub struct Scene {
@@ -86,7 +86,7 @@ pub fn scene_with(side: Side, p: HandParams) -> Scene {
     let mano = skinner.hand_to_mano(&p).expect("mano");
     let truth = HandTruth {
         side,
-        pose: HandPose {
+        pose: PoseAndShape {
             pose_axis_angle: mano.pose.to_vec(),
             pose_anatomical: p.theta.to_vec(),
             global_rot: p.rot,

@@ -12,12 +12,12 @@ use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues, transpose};
 use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
-use sharpy_messages::{Frame, GroundTruth, HandPose, HandTruth};
+use sharpy_messages::{Frame, GroundTruth, HandTruth, PoseAndShape};
 use std::sync::Arc;
 
 /// Which hands are in the picture.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Hands {
+pub enum HandSet {
     /// The left hand only.
     Left,
     /// The right hand only.
@@ -26,25 +26,25 @@ pub enum Hands {
     Both,
 }
 
-impl Hands {
-    /// The names [`Hands::from_name`] reads.
+impl HandSet {
+    /// The names [`HandSet::from_name`] reads.
     pub const NAMES: &'static [&'static str] = &["right", "left", "both"];
 
     /// The value's name.
     pub fn name(self) -> &'static str {
         match self {
-            Hands::Left => "left",
-            Hands::Right => "right",
-            Hands::Both => "both",
+            HandSet::Left => "left",
+            HandSet::Right => "right",
+            HandSet::Both => "both",
         }
     }
 
     /// Parses `left`, `right` or `both`.
-    pub fn from_name(name: &str) -> Option<Hands> {
+    pub fn from_name(name: &str) -> Option<HandSet> {
         match name {
-            "left" => Some(Hands::Left),
-            "right" => Some(Hands::Right),
-            "both" => Some(Hands::Both),
+            "left" => Some(HandSet::Left),
+            "right" => Some(HandSet::Right),
+            "both" => Some(HandSet::Both),
             _ => None,
         }
     }
@@ -52,9 +52,9 @@ impl Hands {
     /// The sides, left first (the order of the ground truth).
     pub fn sides(self) -> Vec<Side> {
         match self {
-            Hands::Left => vec![Side::Left],
-            Hands::Right => vec![Side::Right],
-            Hands::Both => vec![Side::Left, Side::Right],
+            HandSet::Left => vec![Side::Left],
+            HandSet::Right => vec![Side::Right],
+            HandSet::Both => vec![Side::Left, Side::Right],
         }
     }
 }
@@ -133,7 +133,7 @@ pub struct SynthConfig {
     /// Number of frames (the script plays over all of them).
     pub frames: usize,
     /// Which hands.
-    pub hands: Hands,
+    pub hands: HandSet,
     /// Distance of the wrist from the camera (m).
     pub distance: f64,
     /// Image width (px); intrinsics are the VGA camera scaled to it.
@@ -170,7 +170,7 @@ impl Default for SynthConfig {
         SynthConfig {
             sequence: Sequence::Tour,
             frames: 120,
-            hands: Hands::Right,
+            hands: HandSet::Right,
             distance: 0.5,
             width: 640,
             height: 480,
@@ -471,7 +471,7 @@ impl Generator {
             });
             truths.push(HandTruth {
                 side: spec.side,
-                pose: HandPose {
+                pose: PoseAndShape {
                     pose_axis_angle: mano.pose.to_vec(),
                     pose_anatomical: spec.params.theta.to_vec(),
                     global_rot: spec.params.rot,
