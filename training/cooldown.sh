@@ -8,19 +8,9 @@
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's) NICE=19
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-[ $# -ge 2 ] || { echo "usage: $0 rgb|rgbd STEPS [THREADS]" >&2; exit 2; }
-variant="$1"
+USAGE="rgb|rgbd STEPS [THREADS]"
+. "$here/sitting.sh"
 steps="$2"
-threads="${3:-2}"
-case "$variant" in rgb|rgbd) ;; *) echo "variant must be rgb or rgbd, not $variant" >&2; exit 2 ;; esac
-VENV="${VENV:-/tmp/venv-train}"
-WORK="${WORK:-/tmp}"
-NICE="${NICE:-19}"
-
-"$here/data.sh"
-. "$here/folders.sh"
-py="$VENV/bin/python"
-cd "$here"
 rm -rf "state/$variant-cooldown"  # a new branch replaces the old one (the stable log keeps the history)
 exec nice -n "$NICE" "$py" train.py --input "$variant" --cooldown-from "state/$variant" \
   --state "state/$variant-cooldown" --cooldown-steps "$steps" --data "${TRAIN_FOLDERS[@]}" \

@@ -7,19 +7,9 @@
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's) NICE=19
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-[ $# -ge 2 ] || { echo "usage: $0 rgb|rgbd MINUTES [THREADS]" >&2; exit 2; }
-variant="$1"
+USAGE="rgb|rgbd MINUTES [THREADS]"
+. "$here/sitting.sh"
 minutes="$2"
-threads="${3:-2}"
-case "$variant" in rgb|rgbd) ;; *) echo "variant must be rgb or rgbd, not $variant" >&2; exit 2 ;; esac
-VENV="${VENV:-/tmp/venv-train}"
-WORK="${WORK:-/tmp}"
-NICE="${NICE:-19}"
-
-"$here/data.sh"
-. "$here/folders.sh"
-py="$VENV/bin/python"
-cd "$here"
 exec nice -n "$NICE" "$py" train.py --input "$variant" --state "state/$variant" \
   --data "${TRAIN_FOLDERS[@]}" \
   --eval-data "$WORK/sharpy-eval" --minutes "$minutes" --threads "$threads"
