@@ -172,14 +172,7 @@ pub(crate) struct OmegaObjective<'e, 'w> {
     pub free: [bool; NUM_PARAMS],
     /// The lowest-energy point evaluated so far with its terms (ties keep the earlier point, as
     /// the solvers' own best point does), so the fit need not evaluate it again.
-    pub best: Option<(Vec<f64>, Evaluated)>,
-}
-
-/// E and its terms at one point.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Evaluated {
-    pub energy: f64,
-    pub terms: Terms,
+    pub best: Option<(Vec<f64>, Evaluation)>,
 }
 
 impl Objective for OmegaObjective<'_, '_> {
@@ -193,9 +186,11 @@ impl Objective for OmegaObjective<'_, '_> {
         let p = HandParams::from_vector(x)?;
         let ev: Evaluation = self.energy.evaluate(&p, want, self.ws)?;
         if self.best.as_ref().is_none_or(|(_, b)| ev.energy < b.energy) {
-            let at = Evaluated {
-                energy: ev.energy,
-                terms: ev.terms,
+            // The best point keeps E and its terms; its derivatives go to the solver.
+            let at = Evaluation {
+                gradient: [0.0; NUM_PARAMS],
+                hessian: Vec::new(),
+                ..ev
             };
             match &mut self.best {
                 Some((bx, b)) => {
@@ -407,13 +402,7 @@ pub fn fit(
                 .map_err(EnergyError::from)?;
             ev
         }
-        _ => {
-            let ev = energy(ctx, full, input, data, lambda).evaluate(&x, Derivatives::None, ws)?;
-            Evaluated {
-                energy: ev.energy,
-                terms: ev.terms,
-            }
-        }
+        _ => energy(ctx, full, input, data, lambda).evaluate(&x, Derivatives::None, ws)?,
     };
     let kept = data.active.iter().filter(|a| **a).count();
     let residual = rms(&data, data.active, &ws.skin.vertices);
