@@ -74,3 +74,19 @@ pub fn write_depth_png(path: &Path, img: &Image<u16>) -> IoResult<()> {
         source,
     })
 }
+
+/// Writes an RGB image as an 8-bit PNG (fast compression: overlays are for looking at).
+pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> Result<(), String> {
+    let (w, h) = image.size();
+    let bytes: Vec<u8> = image.data().iter().flatten().copied().collect();
+    let buf = image::RgbImage::from_raw(w, h, bytes)
+        .ok_or_else(|| format!("{}: bad image size", path.display()))?;
+    let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(file),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    buf.write_with_encoder(encoder)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}

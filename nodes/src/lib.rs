@@ -12,7 +12,8 @@ pub mod detect;
 pub mod model;
 pub mod sink;
 pub mod source;
-pub mod synth_export;
+/// Writing synthetic frames as training data (`sharpy synth export`).
+pub use sharpy_synth::export as synth_export;
 pub mod track;
 pub mod uncertainty;
 pub mod util;

@@ -13,7 +13,7 @@ use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
     Params,
 };
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Registers the `overlay` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -191,7 +191,7 @@ impl Node for Overlay {
         }
         let image = self.draw(frame, &hands)?;
         let path = self.dir.join(format!("{:06}.png", frame.index));
-        write_rgb8(&path, &image).map_err(NodeError::new)?;
+        sharpy_io::png::write_rgb8(&path, &image).map_err(NodeError::new)?;
         self.written += 1;
         Ok(Flow::Continue)
     }
@@ -310,20 +310,4 @@ fn draw_dot(image: &mut Image<[u8; 3]>, c: [f64; 2], r: i64, color: [u8; 3]) {
             image.set(x as u32, y as u32, col);
         }
     }
-}
-
-/// Writes an RGB image as an 8-bit PNG (fast compression: overlays are for looking at).
-pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> Result<(), String> {
-    let (w, h) = image.size();
-    let bytes: Vec<u8> = image.data().iter().flatten().copied().collect();
-    let buf = image::RgbImage::from_raw(w, h, bytes)
-        .ok_or_else(|| format!("{}: bad image size", path.display()))?;
-    let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-    let encoder = image::codecs::png::PngEncoder::new_with_quality(
-        std::io::BufWriter::new(file),
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    buf.write_with_encoder(encoder)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

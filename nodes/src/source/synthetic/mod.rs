@@ -1,20 +1,11 @@
-//! The `synthetic` source: scripted sequences of the built-in (or a loaded) hand in front of an
-//! RGB-D camera, with realistic depth and full ground truth — the embedded default input.
-//!
-//! Modules, in the order a frame is made: [`sequences`] (scripted motions in the anatomical
-//! space), [`generator`] (placement, skinning, per-frame driver), [`scene`] (static background),
-//! [`render`] (hands, ball, forearm; ground-truth images), [`depth_noise`] (sensor model),
-//! [`rng`] (deterministic randomness).
+//! The `synthetic` source node: scripted sequences of the built-in (or a loaded) hand in front of
+//! an RGB-D camera, with realistic depth and full ground truth — the embedded default input. The
+//! world itself is the `sharpy-synth` crate, re-exported here.
 
-pub mod depth_noise;
-pub mod generator;
-pub mod render;
-pub mod rng;
-pub mod scene;
-pub mod sequences;
-
-pub use generator::{Assets, Generator, HandSet, Photos, SynthConfig, SynthError, View, load_photos};
-pub use sequences::{SEQUENCE_NAMES, Sequence};
+pub use sharpy_synth::{
+    Assets, Generator, HandSet, Photos, SEQUENCE_NAMES, Sequence, SynthConfig, SynthError, View, depth_noise,
+    generator, load_photos, render, rng, scene, sequences,
+};
 
 use depth_noise::DepthNoise;
 use sharpy_graph::{DuplicateKind, Registry};

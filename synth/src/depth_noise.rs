@@ -5,7 +5,7 @@
 //! Why each effect: the tracker's filters (t_d, t_n, t_3d) and the uncertainty stage exist for
 //! exactly these artefacts, so the benchmark must contain them.
 
-use super::rng::{GaussTable, Rng};
+use crate::rng::{GaussTable, Rng};
 use sharpy_geometry::Image;
 
 /// Parameters of the sensor model.

@@ -3,11 +3,11 @@
 //!
 //! The `synthetic` node and `sharpy synth export` both drive it; it knows nothing of the runtime.
 
-use super::depth_noise::{DepthNoise, sensor_depth};
-use super::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, render_layers, skin_albedo};
-use super::rng::{GaussTable, Rng};
-use super::scene::{Background, Material, SceneStyle, cuboid, render_background};
-use super::sequences::{Choreography, Motion, Sequence, random_motion};
+use crate::depth_noise::{DepthNoise, sensor_depth};
+use crate::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, render_layers, skin_albedo};
+use crate::rng::{GaussTable, Rng};
+use crate::scene::{Background, Material, SceneStyle, cuboid, render_background};
+use crate::sequences::{Choreography, Motion, Sequence, random_motion};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues, transpose};
@@ -384,7 +384,7 @@ impl Generator {
             let betas = random_betas(&mut rng);
             let skin = skin_albedo(rng.uniform());
             if rng.below(5) == 0 {
-                m.theta = super::sequences::grasp();
+                m.theta = crate::sequences::grasp();
                 m.ball = 1.0;
             }
             out.push(self.place(side, &m, home, betas, skin));

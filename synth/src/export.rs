@@ -5,12 +5,12 @@
 //! File formats: `color/N.png` RGB8; `mask/N.png` 8-bit, 0 background, 1 left hand, 2 right hand;
 //! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
 
-use crate::sink::overlay::write_rgb8;
-use crate::source::synthetic::{Generator, HandSet, Photos, Sequence, SynthConfig, SynthError, View};
+use crate::{Generator, HandSet, Photos, Sequence, SynthConfig, SynthError, View};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, Side};
+use sharpy_io::png::write_rgb8;
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 

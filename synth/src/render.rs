@@ -5,7 +5,7 @@
 //! One rasterizer pass (visibility buffer) yields everything, so the ground truth is exactly what
 //! the images show: F is c(v) interpolated with the visible triangle's barycentrics.
 
-use super::scene::{Background, Material, dot3, to_u8, unit3};
+use crate::scene::{Background, Material, dot3, to_u8, unit3};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::segments::NUM_LABELS;
 use sharpy_hand::{CorrespondenceSpace, HandModel, Skinner};
@@ -60,7 +60,7 @@ impl HandAsset {
             .iter()
             .map(|p| {
                 let q = p.map(|v| v as f32 * 140.0);
-                0.93 + 0.07 * super::scene::fbm(q[0] + q[2] * 0.7, q[1] * 1.3 + q[2], 99)
+                0.93 + 0.07 * crate::scene::fbm(q[0] + q[2] * 0.7, q[1] * 1.3 + q[2], 99)
             })
             .collect();
         Ok(HandAsset {

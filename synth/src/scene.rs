@@ -5,7 +5,7 @@
 //! deterministic and costs nothing per frame; the hands, the ball and the forearm are rendered on
 //! top of it each frame (`render.rs`).
 
-use super::rng::Rng;
+use crate::rng::Rng;
 use sharpy_geometry::{GeometryError, Image, Intrinsics, NO_TRIANGLE, RasterOptions, Rasterizer, TriMesh};
 use std::sync::Arc;
 

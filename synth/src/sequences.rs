@@ -5,7 +5,7 @@
 //! 150-frame one) and starts and ends in the same open, palm-to-camera pose, so `tour` can chain
 //! them without jumps.
 
-use super::rng::Rng;
+use crate::rng::Rng;
 use sharpy_hand::{ANATOMICAL_LIMITS, NUM_ANATOMICAL};
 
 /// Names of the sequences, as the `sequence` parameter takes them (the default first).

@@ -1,0 +1,20 @@
+//! The synthetic world: scripted and randomised RGB-D frames of a parametric hand with full ground
+//! truth — the tracker's test bench and the detector's training data (`sharpy synth export`).
+//!
+//! Modules, in the order a frame is made: [`sequences`] (scripted motions in the anatomical
+//! space), [`generator`] (placement, skinning, per-frame driver), [`scene`] (static background),
+//! [`render`] (hands, ball, forearm; ground-truth images), [`depth_noise`] (sensor model),
+//! [`rng`] (deterministic randomness); [`export`] writes frames as training data.
+
+#![warn(missing_docs)]
+
+pub mod depth_noise;
+pub mod export;
+pub mod generator;
+pub mod render;
+pub mod rng;
+pub mod scene;
+pub mod sequences;
+
+pub use generator::{Assets, Generator, HandSet, Photos, SynthConfig, SynthError, View, load_photos};
+pub use sequences::{SEQUENCE_NAMES, Sequence};
