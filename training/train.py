@@ -205,8 +205,8 @@ def main():
             return
         evaluated[0] = (step, weights)
         net = build_model(a)
-        source = ema.state if weights == "ema" else model.state_dict()
-        net.load_state_dict({k: v.detach().cpu() for k, v in source.items()})
+        state = ema.state if weights == "ema" else model.state_dict()
+        net.load_state_dict({k: v.detach().cpu() for k, v in state.items()})
         net.eval()
 
         def predict(x, d):

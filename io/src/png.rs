@@ -79,8 +79,24 @@ pub fn write_depth_png(path: &Path, img: &Image<u16>) -> IoResult<()> {
 pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> Result<(), String> {
     let (w, h) = image.size();
     let bytes: Vec<u8> = image.data().iter().flatten().copied().collect();
-    let buf = image::RgbImage::from_raw(w, h, bytes)
-        .ok_or_else(|| format!("{}: bad image size", path.display()))?;
+    write_png(path, w, h, bytes, image::RgbImage::from_raw)
+}
+
+/// Encodes a pixel buffer as PNG with fast compression (lossless; 16-bit samples are written
+/// big-endian by the encoder): `make` builds the image from `w × h` and the samples.
+pub fn write_png<P, C>(
+    path: &Path,
+    w: u32,
+    h: u32,
+    data: Vec<P::Subpixel>,
+    make: impl FnOnce(u32, u32, Vec<P::Subpixel>) -> Option<image::ImageBuffer<P, C>>,
+) -> Result<(), String>
+where
+    P: image::Pixel + image::PixelWithColorType,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    let buf = make(w, h, data).ok_or_else(|| format!("{}: bad image size", path.display()))?;
     let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
     let encoder = image::codecs::png::PngEncoder::new_with_quality(
         std::io::BufWriter::new(file),

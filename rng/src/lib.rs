@@ -33,6 +33,34 @@ pub fn unit_f32(bits: u64) -> f32 {
     (bits >> 40) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 
+/// The uniform draws both generators offer, from their `next_u64`: one definition for both.
+macro_rules! uniform_draws {
+    ($t:ty) => {
+        impl $t {
+            /// Uniform in [0, 1) (53 bits).
+            #[inline]
+            pub fn uniform(&mut self) -> f64 {
+                unit_f64(self.next_u64())
+            }
+
+            /// Uniform in [lo, hi).
+            #[inline]
+            pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+                lo + (hi - lo) * self.uniform()
+            }
+
+            /// Uniform in [0, 1) as f32 (24 bits).
+            #[inline]
+            pub fn uniform_f32(&mut self) -> f32 {
+                unit_f32(self.next_u64())
+            }
+        }
+    };
+}
+
+uniform_draws!(SplitMix64);
+uniform_draws!(Xoshiro256pp);
+
 /// splitmix64 as a generator: one u64 of state. Small and fast; the corrupted oracle, the pose
 /// corpus and the tests use it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,24 +71,6 @@ impl SplitMix64 {
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
         splitmix64(&mut self.0)
-    }
-
-    /// Uniform in [0, 1) (53 bits).
-    #[inline]
-    pub fn uniform(&mut self) -> f64 {
-        unit_f64(self.next_u64())
-    }
-
-    /// Uniform in [lo, hi).
-    #[inline]
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// Uniform in [0, 1) as f32 (24 bits).
-    #[inline]
-    pub fn uniform_f32(&mut self) -> f32 {
-        unit_f32(self.next_u64())
     }
 
     /// A standard normal sample (Box–Muller, u₁ clamped away from 0).
@@ -128,24 +138,6 @@ impl Xoshiro256pp {
         s[2] ^= t;
         s[3] = s[3].rotate_left(45);
         result
-    }
-
-    /// Uniform in [0, 1) (53 bits).
-    #[inline]
-    pub fn uniform(&mut self) -> f64 {
-        unit_f64(self.next_u64())
-    }
-
-    /// Uniform in [lo, hi).
-    #[inline]
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// Uniform in [0, 1) as f32 (24 bits).
-    #[inline]
-    pub fn uniform_f32(&mut self) -> f32 {
-        unit_f32(self.next_u64())
     }
 
     /// A standard normal sample (Box–Muller with u₁ = 1 − uniform ∈ (0, 1]).

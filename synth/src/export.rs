@@ -10,7 +10,7 @@ use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, Side};
-use sharpy_io::png::write_rgb8;
+use sharpy_io::png::{write_png, write_rgb8};
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 
@@ -317,30 +317,6 @@ fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
         intrinsics: frame.intrinsics,
         hands,
     })
-}
-
-/// Encodes a buffer as PNG (lossless; 16-bit samples are written big-endian by the encoder).
-fn write_png<P, C>(
-    path: &Path,
-    w: u32,
-    h: u32,
-    data: Vec<P::Subpixel>,
-    make: impl FnOnce(u32, u32, Vec<P::Subpixel>) -> Option<image::ImageBuffer<P, C>>,
-) -> Result<(), String>
-where
-    P: image::Pixel + image::PixelWithColorType,
-    C: std::ops::Deref<Target = [P::Subpixel]>,
-    [P::Subpixel]: image::EncodableLayout,
-{
-    let buf = make(w, h, data).ok_or_else(|| format!("{}: bad image size", path.display()))?;
-    let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-    let encoder = image::codecs::png::PngEncoder::new_with_quality(
-        std::io::BufWriter::new(file),
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    buf.write_with_encoder(encoder)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// Tight box and pixel count of the pixels equal to `k`.

@@ -35,17 +35,17 @@ sharpy_runtime::node_config! {
         /// ω2d, weight of E2d (0 switches E2d off)
         w_2d: f64 = EnergyConfig::default().w2d => float(0.0, 1e6, ""),
         /// λ from the Jaccard index J: exp(1 − J) (reference code), exp(J + 1) (paper) or 1
-        lambda: String = EnergyConfig::default().lambda.name().to_string() => choice(&LAMBDA_CHOICES),
+        lambda: String = EnergyConfig::default().lambda.name().to_string() => choice(LambdaFormula::NAMES),
         /// E3d mix: 0 point-to-point only, 1 point-to-plane only
         point_to_plane: f64 = EnergyConfig::default().point_to_plane => float(0.0, 1.0, ""),
         /// robust loss on each 3D match
-        robust: String = EnergyConfig::default().robust.name().to_string() => choice(&["huber", "geman_mcclure", "none"]),
+        robust: String = EnergyConfig::default().robust.name().to_string() => choice(Robust::NAMES),
         /// scale of the robust loss (Huber δ, Geman–McClure σ)
         robust_scale: f64 = EnergyConfig::default().robust.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
         /// optimiser
-        solver: String = FitConfig::default().solver.name().to_string() => choice(&["lm", "adam", "lbfgs"]),
+        solver: String = FitConfig::default().solver.name().to_string() => choice(SolverKind::NAMES),
         /// iterations per stage (two stages); 0 = solver default (LM 20/10, Adam 100/25, L-BFGS 25/10 first/later)
         max_iterations: usize = FitConfig::default().max_iterations => count(0, 100_000, "iterations"),
         /// at most this many C2d pixels enter E2d (a regular subsample; 0 = all)
@@ -84,8 +84,6 @@ sharpy_runtime::node_config! {
         lost_min_inlier_ratio: f64 = LostConfig::default().min_inlier_ratio => float(0.0, 1.0, ""),
     }
 }
-
-const LAMBDA_CHOICES: [&str; 3] = ["exp_1_minus_j", "exp_j_plus_1", "one"];
 
 /// The `refine` kind.
 pub fn kind() -> NodeKind {

@@ -31,6 +31,9 @@ pub enum LambdaFormula {
 }
 
 impl LambdaFormula {
+    /// The names [`Self::parse`] reads (the default first).
+    pub const NAMES: &'static [&'static str] = &["exp_1_minus_j", "exp_j_plus_1", "one"];
+
     /// The formula's name (what [`Self::parse`] reads).
     pub fn name(self) -> &'static str {
         match self {
@@ -72,6 +75,9 @@ pub enum Robust {
 }
 
 impl Robust {
+    /// The names [`Self::parse`] reads (the default first).
+    pub const NAMES: &'static [&'static str] = &["huber", "geman_mcclure", "none"];
+
     /// The loss's name (what [`Self::parse`] reads).
     pub fn name(self) -> &'static str {
         match self {

@@ -65,6 +65,9 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// The names [`Self::parse`] reads (the default first).
+    pub const NAMES: &'static [&'static str] = &["lm", "adam", "lbfgs"];
+
     /// The solver's name (what [`Self::parse`] reads).
     pub fn name(self) -> &'static str {
         match self {

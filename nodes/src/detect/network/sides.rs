@@ -87,16 +87,24 @@ impl SideMemory {
                 })
             });
         }
+        let n = parts.len();
+        let mut parts: Vec<Option<(DetectedHand, f32)>> = parts.into_iter().map(Some).collect();
         let mut next: Vec<(DetectedHand, f32)> = Vec::new();
-        for j in 0..parts.len() {
+        for j in 0..n {
             if merged_into[j].is_some() {
                 continue;
             }
-            let (mut hand, mut e) = parts[j].clone();
-            for i in (0..parts.len()).filter(|&i| merged_into[i] == Some(j)) {
-                let (n_a, n_b) = (pixels(&hand) as f32, pixels(&parts[i].0) as f32);
-                e = (n_a * e + n_b * parts[i].1) / (n_a + n_b).max(1.0);
-                hand = merge(&hand, &parts[i].0);
+            // A hand that continues is taken, not copied; its merged parts are only read.
+            let Some((mut hand, mut e)) = parts[j].take() else {
+                continue;
+            };
+            for i in (0..n).filter(|&i| merged_into[i] == Some(j)) {
+                let Some((part, part_e)) = &parts[i] else {
+                    continue;
+                };
+                let (n_a, n_b) = (pixels(&hand) as f32, pixels(part) as f32);
+                e = (n_a * e + n_b * part_e) / (n_a + n_b).max(1.0);
+                hand = merge(&hand, part);
             }
             let belief = continued[j].map_or(e, |t| BELIEF_DECAY * self.tracks[t].belief + e);
             next.push((hand, belief));
