@@ -7,6 +7,8 @@ pub const NUM_JOINTS: usize = 16;
 pub const NUM_BETAS: usize = 10;
 /// Number of keypoints: 16 joints + 5 fingertips.
 pub const NUM_KEYPOINTS: usize = 21;
+/// Length of MANO's full axis-angle pose: the global rotation (3) and 15 joints (3 each).
+pub const NUM_FULL_POSE: usize = 48;
 /// Number of anatomical pose parameters θ (paper §2, "Hand Model").
 pub const NUM_ANATOMICAL: usize = 23;
 /// Number of segment labels: per finger its palm region and three segments.

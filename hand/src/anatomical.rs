@@ -31,9 +31,8 @@
 
 use crate::model::{HandModel, NUM_BETAS, NUM_JOINTS, Side};
 use crate::pose::{NUM_ANATOMICAL, NUM_HAND_POSE};
-use crate::rotation::{
-    Vec3, cross, dot, log_rotation, mat_mul, norm, rodrigues, scale, sub, transpose, twist_angle,
-};
+use crate::rotation::{log_rotation, rodrigues, twist_angle};
+use sharpy_core::vec3::{Vec3, cross, dot, mat_mul, norm, scale, sub, transpose};
 use thiserror::Error;
 
 /// Names of the 23 anatomical parameters, in θ order.

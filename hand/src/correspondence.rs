@@ -18,9 +18,9 @@
 //! and its labels follow the joints that move each vertex (what §5 needs: segment → pose parameter).
 
 use crate::model::{HandModel, NUM_JOINTS};
-use crate::rotation::{Vec3, cross, dot, norm, normalize, scale, sub};
 use crate::segments::{FINGER_JOINTS, FINGER_TIP, NUM_FINGERS, NUM_LABELS, label};
 use crate::skinning::vertex_normals;
+use sharpy_core::vec3::{Vec3, cross, dot, norm, normalize, scale, sub};
 use thiserror::Error;
 
 /// Distance of the hue cylinder's centre behind the wrist (metres, paper reference code).

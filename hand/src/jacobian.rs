@@ -23,8 +23,9 @@ use crate::pose::{
     HandParams, ManoParams, NUM_ANATOMICAL, NUM_FULL_POSE, NUM_PARAMS, PARAM_BETA, PARAM_ROT, PARAM_THETA,
     PARAM_TRANS,
 };
-use crate::rotation::{Vec3, cross, left_jacobian, mat_vec, scale, sub};
+use crate::rotation::left_jacobian;
 use crate::skinning::{JointState, KEYPOINT_SOURCES, KeypointSource, SkinOutput, Skinner};
+use sharpy_core::vec3::{Vec3, cross, mat_vec, scale, sub};
 use thiserror::Error;
 
 /// The Jacobian of one 3-D point: `rows[axis][param]`, params in Ω order.

@@ -4,9 +4,7 @@
 use crate::model::{HandModel, NUM_BETAS};
 use thiserror::Error;
 
-pub use sharpy_core::counts::NUM_ANATOMICAL;
-/// Length of MANO's full axis-angle pose: global rotation (3) + 15 joints × 3.
-pub const NUM_FULL_POSE: usize = 48;
+pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_FULL_POSE};
 /// Length of MANO's hand pose without the global rotation.
 pub const NUM_HAND_POSE: usize = 45;
 /// Number of parameters in Ω = (R 3, t 3, θ 23, β 10), the columns of every Jacobian.

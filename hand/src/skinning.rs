@@ -4,7 +4,8 @@
 use crate::anatomical::{AnatomicalAxes, AnatomicalError};
 use crate::model::{HandModel, NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS, NUM_POSE_FEATURES, PARENTS, Side};
 use crate::pose::{HandParams, ManoParams, NUM_FULL_POSE};
-use crate::rotation::{IDENTITY, Mat3, Vec3, cross, mat_mul, mat_vec, rodrigues, sub};
+use crate::rotation::rodrigues;
+use sharpy_core::vec3::{IDENTITY, Mat3, Vec3, cross, mat_mul, mat_vec, norm, sub};
 use thiserror::Error;
 
 /// Where a keypoint comes from.
@@ -539,7 +540,7 @@ pub(crate) fn vertex_normals(faces: &[[u32; 3]], vertices: &[Vec3], normals: &mu
         }
     }
     for n in normals.iter_mut() {
-        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let l = norm(*n);
         if l > 0.0 {
             let s = 1.0 / l;
             *n = [n[0] * s, n[1] * s, n[2] * s];

@@ -2,42 +2,13 @@
 //! so that a person can look at it (rest pose in four views, a half curl and a fist).
 #![allow(clippy::needless_range_loop)]
 
+use sharpy_core::vec3::{cross, dot, mat_mul, mat_vec, normalize_or_zero};
 use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::rotation::rodrigues;
 use sharpy_hand::{HandModel, PARENTS, Side};
 use std::io::Write;
 
 type V3 = [f64; 3];
-
-fn rodrigues(w: V3) -> [[f64; 3]; 3] {
-    let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-    if th < 1e-12 {
-        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    }
-    let k = [w[0] / th, w[1] / th, w[2] / th];
-    let (s, c) = th.sin_cos();
-    let mut r = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            let kx = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]][i][j];
-            r[i][j] = if i == j { c } else { 0.0 } + s * kx + (1.0 - c) * k[i] * k[j];
-        }
-    }
-    r
-}
-
-fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut r = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    r
-}
-
-fn mv(a: &[[f64; 3]; 3], v: V3) -> V3 {
-    [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
-}
 
 /// Plain linear blend skinning with pose correctives (smplx convention), test-only.
 pub fn pose(m: &HandModel, axis_angles: &[V3; 16]) -> Vec<V3> {
@@ -68,9 +39,9 @@ pub fn pose(m: &HandModel, axis_angles: &[V3; 16]) -> Vec<V3> {
     let mut g_t = vec![joints[0]; 16];
     for k in 1..16 {
         let p = PARENTS[k] as usize;
-        g_r[k] = matmul(&g_r[p], &rots[k]);
+        g_r[k] = mat_mul(&g_r[p], &rots[k]);
         let off = [0, 1, 2].map(|a| joints[k][a] - joints[p][a]);
-        let t = mv(&g_r[p], off);
+        let t = mat_vec(&g_r[p], off);
         g_t[k] = [0, 1, 2].map(|a| g_t[p][a] + t[a]);
     }
     (0..nv)
@@ -87,7 +58,7 @@ pub fn pose(m: &HandModel, axis_angles: &[V3; 16]) -> Vec<V3> {
                     continue;
                 }
                 let local = [0, 1, 2].map(|a| p[a] - joints[k][a]);
-                let q = mv(&g_r[k], local);
+                let q = mat_vec(&g_r[k], local);
                 for a in 0..3 {
                     out[a] += w * (q[a] + g_t[k][a]);
                 }
@@ -155,18 +126,7 @@ fn write_png(path: &std::path::Path, w: usize, h: usize, pix: &[u8]) {
 
 /// Orthographic z-buffer render looking along `-view_dir` (camera at +view_dir), `up` on screen.
 fn render(verts: &[V3], faces: &[[u32; 3]], view: V3, up: V3, size: usize) -> Vec<u8> {
-    let n = {
-        let l = (view[0] * view[0] + view[1] * view[1] + view[2] * view[2]).sqrt();
-        view.map(|x| x / l)
-    };
-    let cross = |a: V3, b: V3| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let dot = |a: V3, b: V3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let n = normalize_or_zero(view);
     let right = cross(up, n);
     let proj: Vec<[f64; 3]> = verts
         .iter()

@@ -16,7 +16,7 @@ use crate::error::{IoError, IoResult};
 use crate::png::{read_color_png, read_depth_png};
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::Side;
-use sharpy_messages::{GroundTruth, HandTruth, PoseAndShape};
+use sharpy_messages::{GroundTruth, HandTruth};
 use std::path::{Path, PathBuf};
 
 /// Frame period assumed when a folder has no `timestamps.txt` (30 Hz, H2O's rate).
@@ -269,7 +269,7 @@ pub fn read_h2o_hand_pose(path: &Path) -> IoResult<GroundTruth> {
         }
         hands.push(HandTruth {
             side,
-            pose: PoseAndShape::default(),
+            pose: None,
             keypoints,
             segment_visible: None,
         });

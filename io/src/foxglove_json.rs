@@ -6,6 +6,7 @@
 
 use base64::Engine;
 use serde_json::{Value, json};
+use sharpy_core::vec3::norm;
 use sharpy_geometry::Intrinsics;
 
 fn time_schema() -> Value {
@@ -212,7 +213,7 @@ pub fn frame_transform(stamp_ns: u64, parent: &str, child: &str, t: [f64; 3], q:
 
 /// Unit quaternion `[x, y, z, w]` of an axis-angle rotation vector (rad).
 pub fn quat_from_axis_angle(r: [f64; 3]) -> [f64; 4] {
-    let angle = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    let angle = norm(r);
     if angle < 1e-12 {
         return [0.0, 0.0, 0.0, 1.0];
     }

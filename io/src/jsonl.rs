@@ -90,16 +90,18 @@ pub struct HandRow {
 }
 
 impl HandRow {
-    fn from_pose(side: Side, pose: &PoseAndShape, keypoints: &[[f64; 3]; 21]) -> Self {
+    /// A hand's row; the pose fields stay empty (zero for the rotation and translation) when the
+    /// pose is unknown.
+    fn from_pose(side: Side, pose: Option<&PoseAndShape>, keypoints: &[[f64; 3]; 21]) -> Self {
         HandRow {
             side,
             status: None,
             keypoints: keypoints.to_vec(),
-            pose_axis_angle: pose.pose_axis_angle.clone(),
-            pose_anatomical: pose.pose_anatomical.clone(),
-            global_rot: pose.global_rot,
-            betas: pose.betas.clone(),
-            trans: pose.trans,
+            pose_axis_angle: pose.map(|p| p.pose_axis_angle.to_vec()).unwrap_or_default(),
+            pose_anatomical: pose.map(|p| p.pose_anatomical.to_vec()).unwrap_or_default(),
+            global_rot: pose.map(|p| p.global_rot).unwrap_or_default(),
+            betas: pose.map(|p| p.betas.to_vec()).unwrap_or_default(),
+            trans: pose.map(|p| p.trans).unwrap_or_default(),
             energy: None,
             iterations: None,
             num_matches: None,
@@ -120,7 +122,7 @@ impl HandRow {
             segments: unc.map(|u| u.segments.clone()),
             uncertain_params: unc.map(|u| u.uncertain_params.clone()),
             uncertain_keypoints: unc.map(|u| u.uncertain_keypoints.clone()),
-            ..Self::from_pose(s.side, &s.pose, &s.keypoints)
+            ..Self::from_pose(s.side, Some(&s.pose), &s.keypoints)
         }
     }
 
@@ -128,7 +130,7 @@ impl HandRow {
     pub fn from_truth(t: &HandTruth) -> Self {
         HandRow {
             segment_visible: t.segment_visible.clone(),
-            ..Self::from_pose(t.side, &t.pose, &t.keypoints)
+            ..Self::from_pose(t.side, t.pose.as_ref(), &t.keypoints)
         }
     }
 

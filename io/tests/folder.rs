@@ -7,7 +7,7 @@ use common::*;
 use sharpy_hand::Side;
 use sharpy_io::folder::{FolderFrame, write_h2o_folder};
 use sharpy_io::{H2oFolder, IoError};
-use sharpy_messages::{GroundTruth, HandTruth, PoseAndShape};
+use sharpy_messages::{GroundTruth, HandTruth};
 use std::path::PathBuf;
 
 fn keypoints(i: u64, side: Side) -> [[f64; 3]; 21] {
@@ -34,7 +34,7 @@ fn fixture_frames() -> Vec<FolderFrame> {
                     .iter()
                     .map(|&side| HandTruth {
                         side,
-                        pose: PoseAndShape::default(),
+                        pose: None,
                         keypoints: keypoints(i, side),
                         segment_visible: None,
                     })

@@ -13,11 +13,11 @@ use sharpy_messages::{
 
 fn pose(k: f64) -> PoseAndShape {
     PoseAndShape {
-        pose_axis_angle: (0..48).map(|i| k * i as f64 * 0.01).collect(),
-        pose_anatomical: (0..23).map(|i| -k * i as f64 * 0.02).collect(),
+        pose_axis_angle: std::array::from_fn(|i| k * i as f64 * 0.01),
+        pose_anatomical: std::array::from_fn(|i| -k * i as f64 * 0.02),
         global_rot: [0.1 * k, 0.2, 1.0 / 3.0],
         trans: [0.01, -0.02, 0.5 + k],
-        betas: (0..10).map(|i| i as f64 / 7.0).collect(),
+        betas: std::array::from_fn(|i| i as f64 / 7.0),
     }
 }
 
@@ -31,7 +31,7 @@ fn frame(i: u64) -> Frame {
         ground_truth: (i != 1).then(|| GroundTruth {
             hands: vec![HandTruth {
                 side: Side::Left,
-                pose: pose(0.5),
+                pose: Some(pose(0.5)),
                 keypoints: std::array::from_fn(|j| [j as f64 * 0.001, 0.1, 0.6]),
                 segment_visible: Some(vec![0.25; 20]),
             }],

@@ -28,7 +28,7 @@ fn frame(i: u64) -> Frame {
         ground_truth: Some(GroundTruth {
             hands: vec![HandTruth {
                 side: Side::Right,
-                pose: PoseAndShape::default(),
+                pose: None,
                 keypoints: [[0.01, 0.02, 0.5]; 21],
                 segment_visible: None,
             }],

@@ -40,9 +40,10 @@ pub struct GroundTruth {
 pub struct HandTruth {
     /// Left or right.
     pub side: Side,
-    /// Pose and shape parameters.
+    /// Pose and shape parameters, when the source knows them (a synthetic world does; keypoint
+    /// annotations of a recording do not).
     #[serde(flatten)]
-    pub pose: PoseAndShape,
+    pub pose: Option<PoseAndShape>,
     /// The 21 keypoints (manopth order), metres, camera frame.
     pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Per segment (20): fraction of its vertices visible in the depth image, when known.

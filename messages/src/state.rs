@@ -3,21 +3,40 @@
 
 use serde::{Deserialize, Serialize};
 use sharpy_core::Side;
-use sharpy_core::counts::NUM_KEYPOINTS;
+use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_FULL_POSE, NUM_KEYPOINTS};
 
 /// Pose and shape of a hand in both parameterisations.
-#[derive(Clone, Debug, PartialEq, Serialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PoseAndShape {
     /// MANO axis-angle pose: global rotation (3) + 15 joints (45), flat hand mean.
-    pub pose_axis_angle: Vec<f64>,
+    #[serde(serialize_with = "serialize_slice")]
+    pub pose_axis_angle: [f64; NUM_FULL_POSE],
     /// The paper's 23 anatomical joint angles (rad).
-    pub pose_anatomical: Vec<f64>,
+    pub pose_anatomical: [f64; NUM_ANATOMICAL],
     /// Global rotation, axis-angle (rad), about joint 0.
     pub global_rot: [f64; 3],
     /// Translation (m), camera frame.
     pub trans: [f64; 3],
     /// Shape coefficients β (10).
-    pub betas: Vec<f64>,
+    pub betas: [f64; NUM_BETAS],
+}
+
+impl Default for PoseAndShape {
+    /// The flat hand of mean shape at the camera's origin.
+    fn default() -> Self {
+        PoseAndShape {
+            pose_axis_angle: [0.0; NUM_FULL_POSE],
+            pose_anatomical: [0.0; NUM_ANATOMICAL],
+            global_rot: [0.0; 3],
+            trans: [0.0; 3],
+            betas: [0.0; NUM_BETAS],
+        }
+    }
+}
+
+/// Writes a fixed-size array longer than serde's built-in 32 as a plain sequence.
+fn serialize_slice<S: serde::Serializer>(values: &[f64; NUM_FULL_POSE], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(values)
 }
 
 /// How a hand's estimate came about this frame.

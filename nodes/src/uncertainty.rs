@@ -280,7 +280,7 @@ pub fn evaluate_file(
     path: &std::path::Path,
     criteria: TruthCriteria,
 ) -> Result<Option<UncertaintyEval>, sharpy_io::IoError> {
-    use sharpy_messages::{HandTruth, PoseAndShape};
+    use sharpy_messages::HandTruth;
     let to_kp = |v: &[[f64; 3]]| -> Option<[[f64; 3]; 21]> { v.try_into().ok() };
     let mut eval = UncertaintyEval::new(criteria);
     for row in sharpy_io::read_rows(path)? {
@@ -299,7 +299,7 @@ pub fn evaluate_file(
             }
             let truth = HandTruth {
                 side: t.side,
-                pose: PoseAndShape::default(),
+                pose: None,
                 keypoints: tkp,
                 segment_visible: t.segment_visible.clone(),
             };

@@ -35,12 +35,12 @@ struct Truth {
 fn truth(frame: &Frame, model: &HandModel, skinner: &Skinner, space: &CorrespondenceSpace) -> Option<Truth> {
     let gt = frame.ground_truth.as_ref()?;
     let k = gt.hands.iter().position(|h| h.side == Side::Right)?;
-    let pose = &gt.hands[k].pose;
+    let pose = gt.hands[k].pose.as_ref()?;
     let params = HandParams {
         rot: pose.global_rot,
         trans: pose.trans,
-        theta: pose.pose_anatomical.clone().try_into().ok()?,
-        betas: pose.betas.clone().try_into().ok()?,
+        theta: pose.pose_anatomical,
+        betas: pose.betas,
     };
     let mut out = skinner.output();
     skinner.forward_hand(&params, &mut out).ok()?;

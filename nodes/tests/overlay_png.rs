@@ -101,15 +101,15 @@ fn colours_uncertain_segments_of_tracked_hands() {
     for t in &gt.hands {
         let model = sharpy_hand::builtin::builtin_hand(t.side);
         let skinner = sharpy_hand::Skinner::new(&model).expect("skinner");
+        let pose = t.pose.clone().expect("synthetic truth has a pose");
         let params =
-            sharpy_hand::ManoParams::from_slices(&t.pose.pose_axis_angle, &t.pose.betas, &t.pose.trans)
-                .expect("p");
+            sharpy_hand::ManoParams::from_slices(&pose.pose_axis_angle, &pose.betas, &pose.trans).expect("p");
         let mut out = skinner.output();
         skinner.forward(&params, &mut out);
         states.hands.push(HandState {
             side: t.side,
             status: TrackStatus::Tracking,
-            pose: t.pose.clone(),
+            pose,
             keypoints: t.keypoints,
             vertices: out.vertices.iter().map(|v| v.map(|c| c as f32)).collect(),
             energy: 0.0,

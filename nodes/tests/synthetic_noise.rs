@@ -78,9 +78,8 @@ fn ground_truth_poses_stay_within_anatomical_limits() {
         for i in (0..60).step_by(3) {
             let f = g.frame(i).expect("frame");
             for h in &f.ground_truth.as_ref().expect("truth").hands {
-                assert_eq!(h.pose.pose_axis_angle.len(), 48);
-                assert_eq!(h.pose.betas.len(), 10);
-                for (k, (&t, (lo, hi))) in h.pose.pose_anatomical.iter().zip(ANATOMICAL_LIMITS).enumerate() {
+                let pose = h.pose.as_ref().expect("synthetic truth has a pose");
+                for (k, (&t, (lo, hi))) in pose.pose_anatomical.iter().zip(ANATOMICAL_LIMITS).enumerate() {
                     assert!(t >= lo - 1e-9 && t <= hi + 1e-9, "{name} frame {i}: θ{k} = {t}");
                 }
             }

@@ -77,8 +77,8 @@ fn hand_depth_lies_on_the_posed_mesh() {
     // Re-skin the hand from its ground-truth MANO parameters.
     let model = sharpy_hand::builtin::builtin_hand(hand.side);
     let skinner = Skinner::new(&model).expect("skinner");
-    let params = ManoParams::from_slices(&hand.pose.pose_axis_angle, &hand.pose.betas, &hand.pose.trans)
-        .expect("params");
+    let pose = hand.pose.as_ref().expect("synthetic truth has a pose");
+    let params = ManoParams::from_slices(&pose.pose_axis_angle, &pose.betas, &pose.trans).expect("params");
     let mut out = skinner.output();
     skinner.forward(&params, &mut out);
     let verts: Vec<[f32; 3]> = out.vertices.iter().map(|v| v.map(|c| c as f32)).collect();

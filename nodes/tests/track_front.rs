@@ -91,7 +91,7 @@ fn synthetic_frames_give_good_matches_within_budget() {
             .expect("labelled")
             .clone();
         let truth = &frame.ground_truth.as_ref().expect("truth").hands[0];
-        let verts = posed_vertices(&skinner, &truth.pose);
+        let verts = posed_vertices(&skinner, truth.pose.as_ref().expect("synthetic truth has a pose"));
         for (name, node) in [("segment", &mut seg), ("unconstrained", &mut unc)] {
             let m = step(node, &km, i, vec![arc(lab.clone()), arc(frame.clone())]);
             let hm = &m.get::<Matches>("matches").expect("matches").hands[0];
@@ -150,7 +150,7 @@ impl Node for FakeTrack {
                 for (k, p) in kp.iter_mut().enumerate() {
                     p[k % 3] += 0.001 * (k as f64 + ctx.frame as f64) / 3.0;
                 }
-                let mut pose = t.pose.clone();
+                let mut pose = t.pose.clone().expect("synthetic truth has a pose");
                 pose.betas[0] += 0.3 / (1.0 + ctx.frame as f64);
                 HandState {
                     side: t.side,

@@ -164,7 +164,7 @@ fn hidden_finger_hides_the_fingers_behind_the_index() {
         "index in view: {vis:?}"
     );
     // Ring splay (θ[9]) at the start of the hold vs while spread.
-    let splay = |i: usize| truth(i).pose.pose_anatomical[9];
+    let splay = |i: usize| truth(i).pose.expect("synthetic truth has a pose").pose_anatomical[9];
     assert!(
         (splay(10) - splay(5)).abs() > 0.1,
         "{} vs {}",

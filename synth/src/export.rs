@@ -302,9 +302,13 @@ fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
                     .map(|&p| frame.intrinsics.project(p).unwrap_or([f64::NAN; 2]))
                     .collect(),
                 segment_visible: t.segment_visible.clone().unwrap_or_default(),
-                betas: t.pose.betas.clone(),
-                pose_axis_angle: t.pose.pose_axis_angle.clone(),
-                trans: t.pose.trans,
+                betas: t.pose.as_ref().map(|p| p.betas.to_vec()).unwrap_or_default(),
+                pose_axis_angle: t
+                    .pose
+                    .as_ref()
+                    .map(|p| p.pose_axis_angle.to_vec())
+                    .unwrap_or_default(),
+                trans: t.pose.as_ref().map(|p| p.trans).unwrap_or_default(),
             }
         })
         .collect();

@@ -8,9 +8,10 @@ use crate::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, rende
 use crate::rng::{GaussTable, Rng};
 use crate::scene::{Background, Material, SceneStyle, cuboid, render_background};
 use crate::sequences::{Choreography, Motion, Sequence, random_motion};
+use sharpy_core::vec3::{mat_mul, mat_vec, norm, sub, transpose};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
 use sharpy_hand::builtin::builtin_hand;
-use sharpy_hand::rotation::{log_rotation, mat_mul, mat_vec, rodrigues, transpose};
+use sharpy_hand::rotation::{log_rotation, rodrigues};
 use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
 use sharpy_messages::{Frame, GroundTruth, HandTruth, PoseAndShape};
 use std::sync::Arc;
@@ -471,13 +472,13 @@ impl Generator {
             });
             truths.push(HandTruth {
                 side: spec.side,
-                pose: PoseAndShape {
-                    pose_axis_angle: mano.pose.to_vec(),
-                    pose_anatomical: spec.params.theta.to_vec(),
+                pose: Some(PoseAndShape {
+                    pose_axis_angle: mano.pose,
+                    pose_anatomical: spec.params.theta,
                     global_rot: spec.params.rot,
                     trans: spec.params.trans,
-                    betas: spec.params.betas.to_vec(),
-                },
+                    betas: spec.params.betas,
+                }),
                 keypoints: out.keypoints,
                 segment_visible: None,
             });
@@ -620,8 +621,8 @@ fn held_box(rng: &mut Rng, truths: &[HandTruth]) -> Option<Prop> {
         [0, 1, 2].map(|c| k.iter().map(|p| p[c]).sum::<f64>() / 5.0)
     };
     let (pa, pb) = (palm(a), palm(b));
-    let d = [pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]];
-    let gap = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let d = sub(pb, pa);
+    let gap = norm(d);
     if !(0.06..=0.3).contains(&gap) || rng.uniform() >= 0.4 {
         return None;
     }

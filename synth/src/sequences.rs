@@ -6,6 +6,7 @@
 //! them without jumps.
 
 use crate::rng::Rng;
+use sharpy_core::vec3::normalize_divided;
 use sharpy_hand::{ANATOMICAL_LIMITS, NUM_ANATOMICAL};
 
 /// Names of the sequences, as the `sequence` parameter takes them (the default first).
@@ -384,7 +385,7 @@ pub fn random_motion(rng: &mut Rng) -> Motion {
         theta[i] = mid + 0.3 * (hi - lo) * rng.range(-1.0, 1.0);
     }
     let angle = rng.range(0.0, 0.6);
-    let axis = unit([rng.normal(), rng.normal(), rng.normal()]);
+    let axis = normalize_divided([rng.normal(), rng.normal(), rng.normal()]).unwrap_or([0.0, 1.0, 0.0]);
     Motion {
         theta: clamp(theta),
         turn: axis.map(|a| a * angle),
@@ -394,15 +395,6 @@ pub fn random_motion(rng: &mut Rng) -> Motion {
             rng.range(-0.05, 0.05),
         ],
         ball: 0.0,
-    }
-}
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if n > 1e-12 {
-        v.map(|x| x / n)
-    } else {
-        [0.0, 1.0, 0.0]
     }
 }
 

@@ -14,12 +14,13 @@
 //!   little-finger side). The middle finger's own abduction is measured against the palm's axis
 //!   (wrist → middle MCP), positive towards the thumb side (radial deviation).
 //! - **Flexion** at a joint: the signed angle from the proximal bone to the distal bone about the
-//!   finger's bend axis `k = unit(n × d)`, `d` the finger's MCP→PIP direction projected onto the
+//!   finger's bend axis `k = normalize(n × d)`, `d` the finger's MCP→PIP direction projected onto the
 //!   palm plane; positive = towards the palm. MCP: wrist→MCP vs MCP→PIP (thumb: CMC→MCP vs MCP→IP);
 //!   PIP: MCP→PIP vs PIP→DIP (thumb: the IP joint, MCP→IP vs IP→tip); DIP: PIP→DIP vs DIP→tip (no
 //!   thumb DIP). **Hyperextension** is negative MCP flexion (reported as `mcp_flexion < 0`).
 
 use serde::Serialize;
+use sharpy_core::vec3::{cross, dot, normalize_divided, sub};
 use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label};
 use sharpy_messages::Side;
 
@@ -68,23 +69,6 @@ const CHAIN: [[usize; 4]; NUM_FINGERS] = [
 
 type V3 = [f64; 3];
 
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn unit(a: V3) -> Option<V3> {
-    let n = dot(a, a).sqrt();
-    (n > 1e-12 && n.is_finite()).then(|| [a[0] / n, a[1] / n, a[2] / n])
-}
 fn project(a: V3, n: V3) -> V3 {
     let d = dot(a, n);
     [a[0] - d * n[0], a[1] - d * n[1], a[2] - d * n[2]]
@@ -113,8 +97,8 @@ impl PalmFrame {
             Side::Right => -1.0,
             Side::Left => 1.0,
         };
-        let normal = unit([sign * c[0], sign * c[1], sign * c[2]])?;
-        let radial = unit(project(sub(i, p), normal))?;
+        let normal = normalize_divided([sign * c[0], sign * c[1], sign * c[2]])?;
+        let radial = normalize_divided(project(sub(i, p), normal))?;
         Some(PalmFrame { normal, radial })
     }
 }
@@ -122,7 +106,10 @@ impl PalmFrame {
 /// Signed angle (degrees) from `a` to `b`, both projected onto the plane ⊥ `axis`, positive
 /// counter-clockwise about `axis`.
 fn signed_angle(a: V3, b: V3, axis: V3) -> Option<f64> {
-    let (a, b) = (unit(project(a, axis))?, unit(project(b, axis))?);
+    let (a, b) = (
+        normalize_divided(project(a, axis))?,
+        normalize_divided(project(b, axis))?,
+    );
     Some(dot(cross(a, b), axis).atan2(dot(a, b)).to_degrees())
 }
 
@@ -182,10 +169,11 @@ pub fn flexion(kp: &[V3; 21], side: Side, finger: usize) -> [Option<f64>; 3] {
     let bones: [V3; 4] = std::array::from_fn(|b| sub(pts[b + 1], pts[b]));
     // Bend axis from the finger's proximal phalanx in the palm plane; positive rotation about
     // k = n × d turns d towards −n (the palm), i.e. flexion is positive.
-    let Some(d) = unit(project(bones[1], n)).or_else(|| unit(project(bones[0], n))) else {
+    let Some(d) = normalize_divided(project(bones[1], n)).or_else(|| normalize_divided(project(bones[0], n)))
+    else {
         return [None; 3];
     };
-    let Some(k) = unit(cross(n, d)) else {
+    let Some(k) = normalize_divided(cross(n, d)) else {
         return [None; 3];
     };
     std::array::from_fn(|j| {

@@ -10,7 +10,7 @@
 //! Also the two conversions between Ω and the [`HandState`] message.
 
 use crate::energy::{EnergyError, HandContext};
-use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, Side};
+use sharpy_hand::{HandParams, NUM_BETAS, PerSide, Side};
 use sharpy_messages::{HandState, PoseAndShape, TrackStatus};
 
 /// How the shape estimate accumulates.
@@ -103,11 +103,11 @@ pub fn hand_state_of(
         side,
         status,
         pose: PoseAndShape {
-            pose_axis_angle: mano.pose.to_vec(),
-            pose_anatomical: p.theta[..NUM_ANATOMICAL].to_vec(),
+            pose_axis_angle: mano.pose,
+            pose_anatomical: p.theta,
             global_rot: p.rot,
             trans: p.trans,
-            betas: p.betas[..NUM_BETAS].to_vec(),
+            betas: p.betas,
         },
         keypoints: skin.keypoints,
         vertices: skin.vertices.iter().map(|v| v.map(|x| x as f32)).collect(),

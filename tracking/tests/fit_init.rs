@@ -4,8 +4,9 @@
 mod fit_common;
 
 use fit_common::{bent_pose, keypoint_error, scene};
+use sharpy_core::vec3::{mat_mul, transpose};
 use sharpy_hand::PosePrior;
-use sharpy_hand::rotation::{log_rotation, mat_mul, rodrigues, transpose};
+use sharpy_hand::rotation::{log_rotation, rodrigues};
 use sharpy_tracking::energy::Workspace;
 use sharpy_tracking::init::{InitConfig, initialize, rigid_start};
 

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub use sharpy_core::vec3::dot;
+use sharpy_core::vec3::{cross, sub};
 use sharpy_geometry::Intrinsics;
 
 /// Nearest hit of the ray through pixel centre (u, v) over all triangles (both sides), with
@@ -27,20 +29,6 @@ pub fn ray_cast(
         }
     }
     best
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Ray from the origin along d against triangle (a, b, c): the ray parameter of the hit.

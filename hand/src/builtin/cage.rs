@@ -2,6 +2,7 @@
 //! ports at its distal face and one on its radial side, each extruded into a finger tube.
 
 use super::params::{FINGERS, INDEX, Proportions};
+use sharpy_core::vec3::{add, cross, dot, normalize_or_zero, scale, sub};
 
 /// Number of cage vertices around a finger (hexagonal cross-sections).
 const RING: usize = 6;
@@ -37,30 +38,6 @@ fn mano(d: f64, z: f64, y: f64) -> [f64; 3] {
     [-d, y, z]
 }
 
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn unit(a: [f64; 3]) -> [f64; 3] {
-    let n = dot(a, a).sqrt();
-    if n > 0.0 { scale(a, 1.0 / n) } else { a }
-}
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
 /// One cross-section ring of a digit: centre, axis, dorsal ("nail") direction, half-sizes.
 struct Section {
     centre: [f64; 3],
@@ -77,7 +54,7 @@ impl Section {
     /// The six cage vertices at angles −150°, −90°, …, 150° from the lateral axis toward `up`;
     /// `lateral = up × axis` makes this order counter-clockwise seen from the tip.
     fn vertices(&self) -> [[f64; 3]; RING] {
-        let up = unit(sub(self.up, scale(self.axis, dot(self.up, self.axis))));
+        let up = normalize_or_zero(sub(self.up, scale(self.axis, dot(self.up, self.axis))));
         let lat = cross(up, self.axis);
         std::array::from_fn(|i| {
             let th = (-150.0 + 60.0 * i as f64).to_radians();
@@ -119,8 +96,9 @@ impl Builder {
                 let score = |s: usize| -> f64 {
                     (0..RING)
                         .map(|i| {
-                            let pv = unit(sub(self.verts[port[(i + s) % RING] as usize], centre));
-                            let rv = unit(sub(first[i], ring_centre));
+                            let pv =
+                                normalize_or_zero(sub(self.verts[port[(i + s) % RING] as usize], centre));
+                            let rv = normalize_or_zero(sub(first[i], ring_centre));
                             dot(pv, rv)
                         })
                         .sum()
@@ -369,9 +347,9 @@ pub(crate) fn build_cage(p: &Proportions) -> Cage {
     let tl = p.thumb_length;
     let cmc = mano(0.022 * pl, 0.026 * pw, -0.008 * pt);
     let dirs = [
-        unit(mano(0.62, 0.74, -0.26)),
-        unit(mano(0.75, 0.62, -0.20)),
-        unit(mano(0.82, 0.54, -0.16)),
+        normalize_or_zero(mano(0.62, 0.74, -0.26)),
+        normalize_or_zero(mano(0.75, 0.62, -0.20)),
+        normalize_or_zero(mano(0.82, 0.54, -0.16)),
     ];
     let (lm, lp, lt) = (0.046 * tl, 0.032 * tl, 0.028 * tl);
     let tmcp = add(cmc, scale(dirs[0], lm));
@@ -384,7 +362,7 @@ pub(crate) fn build_cage(p: &Proportions) -> Cage {
     bone_dirs[15] = dirs[2];
     let nail = mano(0.0, 0.65, 0.76);
     let rt = p.finger_thickness;
-    let bis = |a: [f64; 3], c: [f64; 3]| unit(add(a, c));
+    let bis = |a: [f64; 3], c: [f64; 3]| normalize_or_zero(add(a, c));
     let thumb_rings = [
         (add(cmc, scale(dirs[0], 0.45 * lm)), dirs[0], 0.0190, 0.0150),
         (add(cmc, scale(dirs[0], 0.78 * lm)), dirs[0], 0.0135, 0.0120),

@@ -5,6 +5,7 @@ use super::cage::THUMB;
 use super::params::{FINGER_JOINTS, THUMB_JOINTS};
 use crate::model::{NUM_JOINTS, NUM_POSE_FEATURES, PARENTS};
 use nalgebra::{Matrix4, Vector4};
+use sharpy_core::vec3::{add, dot, normalize_divided, sub};
 
 /// Width (m) over which the weights blend from parent to child across each joint of a chain
 /// (MCP/CMC, PIP/MCP, DIP/IP).
@@ -13,21 +14,6 @@ const THUMB_BLEND: [f64; 3] = [0.022, 0.014, 0.011];
 
 /// Peak outward displacement (m) of the pose correctives at 1 − cos θ = 1.
 const BULGE: f64 = 0.0012;
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn unit(a: [f64; 3]) -> [f64; 3] {
-    let n = dot(a, a).sqrt();
-    if n > 0.0 {
-        [a[0] / n, a[1] / n, a[2] / n]
-    } else {
-        a
-    }
-}
 
 /// The three joints of chain `c` (PINKY..INDEX, THUMB).
 pub(crate) fn chain_joints(c: usize) -> [usize; 3] {
@@ -44,12 +30,12 @@ pub(crate) fn blend_normals(joints: &[[f64; 3]; 16], bone_dirs: &[[f64; 3]; 16])
     for j in 1..NUM_JOINTS {
         let parent = PARENTS[j] as usize;
         let incoming = if parent == 0 {
-            unit(sub(joints[j], joints[0]))
+            normalize_divided(sub(joints[j], joints[0])).unwrap_or([0.0; 3])
         } else {
             bone_dirs[parent]
         };
         let b = bone_dirs[j];
-        n[j] = unit([incoming[0] + b[0], incoming[1] + b[1], incoming[2] + b[2]]);
+        n[j] = normalize_divided(add(incoming, b)).unwrap_or([0.0; 3]);
     }
     n
 }
@@ -221,11 +207,12 @@ pub(crate) fn pose_correctives(
             }
             let d = sub(p, joints[k]);
             let along = dot(d, normals[k]);
-            let radial = unit([
+            let radial = normalize_divided([
                 d[0] - along * normals[k][0],
                 d[1] - along * normals[k][1],
                 d[2] - along * normals[k][2],
-            ]);
+            ])
+            .unwrap_or([0.0; 3]);
             // Dorsal knuckles stretch more than the palmar crease.
             let amp = BULGE * bump * (1.0 + 0.3 * radial[1]);
             for axis in 0..3 {

@@ -68,7 +68,7 @@ pub fn samples(
         .map(|h| TruthSample {
             side: h.side,
             keypoints: h.keypoints,
-            betas: h.pose.betas.clone(),
+            betas: h.pose.as_ref().map(|p| p.betas.to_vec()).unwrap_or_default(),
         })
         .collect();
     let est = states
@@ -79,7 +79,7 @@ pub fn samples(
                     side: h.side,
                     status: h.status,
                     keypoints: h.keypoints,
-                    betas: h.pose.betas.clone(),
+                    betas: h.pose.betas.to_vec(),
                 })
                 .collect()
         })

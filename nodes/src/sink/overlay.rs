@@ -174,15 +174,23 @@ impl Node for Overlay {
             }
         } else if let Some(gt) = &frame.ground_truth {
             for h in &gt.hands {
-                let params =
-                    ManoParams::from_slices(&h.pose.pose_axis_angle, &h.pose.betas, &h.pose.trans)
-                        .map_err(|e| NodeError::new(format!("ground truth of frame {}: {e}", frame.index)))?;
-                let skinner = &self.model(h.side)?.skinner;
-                let mut out = skinner.output();
-                skinner.forward(&params, &mut out);
+                // Keypoint annotations without a pose draw as keypoints alone.
+                let vertices = match &h.pose {
+                    Some(pose) => {
+                        let params = ManoParams::from_slices(&pose.pose_axis_angle, &pose.betas, &pose.trans)
+                            .map_err(|e| {
+                                NodeError::new(format!("ground truth of frame {}: {e}", frame.index))
+                            })?;
+                        let skinner = &self.model(h.side)?.skinner;
+                        let mut out = skinner.output();
+                        skinner.forward(&params, &mut out);
+                        out.vertices.iter().map(|v| v.map(|c| c as f32)).collect()
+                    }
+                    None => Vec::new(),
+                };
                 hands.push(DrawHand {
                     side: h.side,
-                    vertices: out.vertices.iter().map(|v| v.map(|c| c as f32)).collect(),
+                    vertices,
                     keypoints: h.keypoints,
                     base: TRUTH,
                     verdict: None,
@@ -211,7 +219,8 @@ impl Overlay {
         let mut image = frame.color.clone();
         let intr = frame.intrinsics;
         let (mut verts, mut tris, mut colors) = (Vec::new(), Vec::new(), Vec::new());
-        for hand in hands {
+        for hand in hands.iter().filter(|h| !h.vertices.is_empty()) {
+            // A hand without a mesh (keypoint annotations) gets its skeleton only.
             let model = self.model(hand.side)?;
             if hand.vertices.len() != model.skinner.num_vertices() {
                 return Err(NodeError::new(format!(

@@ -60,12 +60,12 @@ pub fn step(kind: &NodeKind, node: &mut dyn Node, frame: u64, given: Vec<(&str, 
 /// The ground truth of a hand as a fitted state: its pose skinned on the built-in hand.
 pub fn truth_state(truth: &HandTruth) -> HandState {
     let skinner = Skinner::new(&builtin_hand(truth.side)).expect("skinner");
-    let p = &truth.pose;
+    let p = truth.pose.as_ref().expect("synthetic truth has a pose");
     let params = HandParams {
         rot: p.global_rot,
         trans: p.trans,
-        theta: std::array::from_fn(|i| p.pose_anatomical.get(i).copied().unwrap_or(0.0)),
-        betas: std::array::from_fn(|i| p.betas.get(i).copied().unwrap_or(0.0)),
+        theta: p.pose_anatomical,
+        betas: p.betas,
     };
     let mut out = skinner.output();
     skinner.forward_hand(&params, &mut out).expect("skin");

@@ -9,6 +9,7 @@
 //! is no separate silhouette term.
 
 use super::{Energy, EnergyError, Workspace};
+use sharpy_core::vec3::{dot, sub};
 use sharpy_geometry::{CullMode, Intrinsics, NO_TRIANGLE, RasterOptions, barycentric_gradients};
 use sharpy_hand::{HandParams, NUM_PARAMS};
 
@@ -190,7 +191,7 @@ pub(crate) fn accumulate_covered(
         for (ch, rc) in r.iter_mut().enumerate() {
             *rc = bj.bary[0] * c[0][ch] + bj.bary[1] * c[1][ch] + bj.bary[2] * c[2][ch] - m.target[ch] as f64;
         }
-        energy += r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        energy += dot(r, r);
         count += 1;
         if !derivs {
             continue;
@@ -199,9 +200,7 @@ pub(crate) fn accumulate_covered(
         // to 1, so Σ_i ∂b_i/∂v = 0 and G = Σ_{i=1,2} e_i ⊗ ∂b_i/∂v with e_i = c(v_i) − c(v_0):
         // rank 2. With K_ij = e_i·e_j = (Q Qᵀ)_ij (Cholesky, 2×2), Σ_ch G_ch G_chᵀ = E_1 E_1ᵀ + E_2 E_2ᵀ
         // for E_1 = q11·∂b_1 + q21·∂b_2, E_2 = q22·∂b_2: two rank-1 updates instead of three.
-        let e1 = [c[1][0] - c[0][0], c[1][1] - c[0][1], c[1][2] - c[0][2]];
-        let e2 = [c[2][0] - c[0][0], c[2][1] - c[0][1], c[2][2] - c[0][2]];
-        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let (e1, e2) = (sub(c[1], c[0]), sub(c[2], c[0]));
         let (k11, k12, k22) = (dot(e1, e1), dot(e1, e2), dot(e2, e2));
         let (q11, q21) = if k11 > 0.0 {
             let q = k11.sqrt();

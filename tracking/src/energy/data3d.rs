@@ -10,6 +10,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{Energy, Workspace};
+use sharpy_core::vec3::{dot, sub};
 use sharpy_hand::NUM_PARAMS;
 
 /// Per-vertex sums M_v = Σ ρ'_i A_i and g_v = Σ ρ'_i A_i d_i, and the vertices touched in order.
@@ -39,15 +40,15 @@ impl PerVertex {
 /// The squared residual s = dᵀA d of one match and A (point-to-point/point-to-plane mix α).
 #[inline]
 pub fn match_residual(v: [f64; 3], p: [f64; 3], n: [f64; 3], alpha: f64) -> (f64, [f64; 3], [[f64; 3]; 3]) {
-    let d = [v[0] - p[0], v[1] - p[1], v[2] - p[2]];
+    let d = sub(v, p);
     let mut a = [[0.0; 3]; 3];
     for (r, row) in a.iter_mut().enumerate() {
         for (c, x) in row.iter_mut().enumerate() {
             *x = alpha * n[r] * n[c] + if r == c { 1.0 - alpha } else { 0.0 };
         }
     }
-    let nd = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
-    let s = (1.0 - alpha) * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + alpha * nd * nd;
+    let nd = dot(n, d);
+    let s = (1.0 - alpha) * dot(d, d) + alpha * nd * nd;
     (s, d, a)
 }
 
@@ -77,7 +78,7 @@ pub(crate) fn accumulate(e: &Energy<'_>, w: f64, derivs: bool, ws: &mut Workspac
         }
         // A d = (1 − α)·d + α·n·(n·d): no 3×3 product needed for g.
         let n = m.normal.map(f64::from);
-        let nd = alpha * (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]);
+        let nd = alpha * dot(n, d);
         let (mv, gv) = (&mut pv.m[vi], &mut pv.g[vi]);
         for r in 0..3 {
             for c in 0..3 {

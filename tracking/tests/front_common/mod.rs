@@ -86,13 +86,13 @@ pub fn scene_with(side: Side, p: HandParams) -> Scene {
     let mano = skinner.hand_to_mano(&p).expect("mano");
     let truth = HandTruth {
         side,
-        pose: PoseAndShape {
-            pose_axis_angle: mano.pose.to_vec(),
-            pose_anatomical: p.theta.to_vec(),
+        pose: Some(PoseAndShape {
+            pose_axis_angle: mano.pose,
+            pose_anatomical: p.theta,
             global_rot: p.rot,
             trans: p.trans,
-            betas: p.betas.to_vec(),
-        },
+            betas: p.betas,
+        }),
         keypoints: out.keypoints,
         segment_visible: None,
     };
