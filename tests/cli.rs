@@ -335,3 +335,73 @@ fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
         text(&o)
     );
 }
+
+#[cfg(feature = "network")]
+#[test]
+fn the_calibration_graph_writes_a_calibration_the_network_node_accepts() {
+    let dir = tmp("calibration");
+    let out = dir.join("run");
+    let args = [
+        "run",
+        "examples/calibrate_detector.ron",
+        "--quiet",
+        "--set",
+        "source.frames=12",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = sharpy(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let file = out.join("detector.calibration.json");
+    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let eps = c["eps_2d"].as_f64().unwrap();
+    assert!(eps > 0.0 && eps < 3.0, "{c}");
+    assert!(c["measurement"]["segments"].as_u64().unwrap() > 12, "{c}");
+    // It was measured for the shipped model, so the network node takes it as its calibration.
+    let graph = std::fs::read_to_string("examples/track_learned.ron").unwrap();
+    let body = graph.replace(
+        r#"(id: "network", kind: "network"),"#,
+        &format!(
+            r#"(id: "network", kind: "network", params: {{"calibration": {:?}}}),"#,
+            file.to_str().unwrap()
+        ),
+    );
+    let track = write_graph(&dir, &body);
+    let o = sharpy(&[
+        "run",
+        &track,
+        "--set",
+        "source.frames=3",
+        "--out",
+        dir.join("track").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!("calibrated: eps_2d {eps:.4}")),
+        "{}",
+        text(&o)
+    );
+    // The oracle has no model to calibrate.
+    let graph = std::fs::read_to_string("examples/calibrate_detector.ron").unwrap();
+    let body = graph
+        .replace(
+            r#"(id: "network", kind: "network", params: {"calibration": "none"}),"#,
+            r#"(id: "network", kind: "oracle"),"#,
+        )
+        .replace(
+            r#"        (from: "network.hands", to: "network.previous", delay: 1),"#,
+            "",
+        );
+    let oracle = write_graph(&dir, &body);
+    let o = sharpy(&[
+        "run",
+        &oracle,
+        "--quiet",
+        "--set",
+        "source.frames=2",
+        "--out",
+        dir.join("oracle").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("calibrate a learned detector"), "{}", text(&o));
+}

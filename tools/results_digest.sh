@@ -24,7 +24,7 @@ for graph in examples/*.ron; do
         echo "skipped $name: $(grep -m1 -i error "$out.log" || tail -n1 "$out.log")" >&2
         continue
     fi
-    (cd out/digest && find "$name" -name '*.jsonl' | sort | xargs sha256sum) >>"$digests"
+    (cd out/digest && find "$name" -name '*.jsonl' | sort | xargs -r sha256sum) >>"$digests"
 done
 if $write; then
     cp "$digests" examples/results.sha256

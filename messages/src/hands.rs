@@ -5,6 +5,7 @@ use serde::Serialize;
 use sharpy_core::Side;
 use sharpy_core::counts::NUM_LABELS;
 use sharpy_geometry::Image;
+use std::sync::Arc;
 
 /// An axis-aligned pixel box: columns `x0..x1`, rows `y0..y1` (end exclusive).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
@@ -65,6 +66,21 @@ pub struct DetectedHand {
     pub mask: Image<u8>,
     /// Predicted correspondence image F in [0, 1]^3 (meaningful where the mask is set).
     pub correspondence: Image<[f32; 3]>,
+    /// The learned model that made this detection and its calibration; `None` for detectors
+    /// without one (the oracle).
+    pub detector: Option<Arc<DetectorInfo>>,
+}
+
+/// A learned detector's identity and calibration, shared by all of its detections.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectorInfo {
+    /// How the model is named (its file, or the shipped model).
+    pub model: String,
+    /// CRC-32 of the model file's bytes: which model a calibration belongs to.
+    pub model_crc32: u32,
+    /// The calibrated ε_2d (L1 correspondence error in [0, 1]^3 units above which this model's
+    /// pixel counts as error-prone), when the model comes with a calibration.
+    pub eps_2d: Option<f64>,
 }
 
 /// The correspondence stage's output for a frame.

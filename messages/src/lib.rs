@@ -12,7 +12,9 @@ pub mod hands;
 pub mod state;
 
 pub use frame::{Frame, GroundTruth, HandTruth};
-pub use hands::{BBox, DetectedHand, HandMatches, Hands, Labelled, LabelledHand, Match2d, Match3d, Matches};
+pub use hands::{
+    BBox, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand, Match2d, Match3d, Matches,
+};
 pub use sharpy_core::Side;
 pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_KEYPOINTS, NUM_LABELS};
 pub use sharpy_geometry::{Image, Intrinsics};

@@ -45,6 +45,8 @@ sharpy_runtime::node_config! {
         tau_v: f64 = UncertaintyConfig::default().tau_v => float(0.0, 1.0, ""),
         /// L1 correspondence error (3 channels summed) above which a pixel is error-prone, in eps_2d_units
         eps_2d: f64 = UncertaintyConfig::default().eps_2d => float(0.0, 765.0, ""),
+        /// a detection of a calibrated learned model is judged with the model's own ε_2d (its calibration) instead of eps_2d
+        eps_2d_from_detector: bool = true => flag(),
         /// unit: F in [0,1]^3; byte: 8-bit colours as the reference code (threshold / 255)
         eps_2d_units: String = UncertaintyConfig::default().eps_2d_units.name().to_string() => choice(Eps2dUnits::NAMES),
         /// error-prone (2D) at this fraction of bad pixels
@@ -140,6 +142,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let eval_file = c.eval_file.as_str();
     Ok(Box::new(UncertaintyNode {
         cfg,
+        eps_2d_from_detector: c.eps_2d_from_detector,
+        calibrated: None,
         segments,
         rematch,
         raster: Rasterizer::new(RasterOptions::default()),
@@ -160,6 +164,10 @@ struct Rematch {
 /// The node: per-side model tables, a reusable rasterizer and the running evaluation.
 struct UncertaintyNode {
     cfg: UncertaintyConfig,
+    /// `eps_2d_from_detector`.
+    eps_2d_from_detector: bool,
+    /// The detector's calibrated ε_2d last used and the hands judged with it, for the summary.
+    calibrated: Option<(f64, u64)>,
     segments: PerSide<SegmentModel>,
     rematch: Option<Rematch>,
     raster: Rasterizer,
@@ -225,8 +233,21 @@ impl Node for UncertaintyNode {
                         &hm.labelled.detection.bbox,
                     )
                     .map_err(err)?;
+                    let calibrated = hm.labelled.detection.detector.as_ref().and_then(|d| d.eps_2d);
+                    let cfg = match calibrated {
+                        Some(eps_2d) if self.eps_2d_from_detector => {
+                            let n = self.calibrated.map_or(0, |(_, n)| n);
+                            self.calibrated = Some((eps_2d, n + 1));
+                            UncertaintyConfig {
+                                eps_2d,
+                                eps_2d_units: Eps2dUnits::Unit,
+                                ..self.cfg
+                            }
+                        }
+                        _ => self.cfg,
+                    };
                     judge_hand(
-                        &self.cfg,
+                        &cfg,
                         model,
                         state.side,
                         hm,
@@ -269,7 +290,14 @@ impl Node for UncertaintyNode {
     }
 
     fn summary(&self) -> Option<String> {
-        (self.eval.hand_frames > 0).then(|| self.eval.table())
+        let calibrated = self
+            .calibrated
+            .map(|(eps, n)| format!("{n} hands judged with the detector's calibrated eps_2d {eps:.4}"));
+        let eval = (self.eval.hand_frames > 0).then(|| self.eval.table());
+        match (calibrated, eval) {
+            (Some(c), Some(e)) => Some(format!("{c}\n{e}")),
+            (c, e) => c.or(e),
+        }
     }
 }
 

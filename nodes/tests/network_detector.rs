@@ -191,6 +191,7 @@ fn roi_crop_maps_boxes_back_to_the_frame() {
             },
             mask: Image::new(50, 60, 255),
             correspondence: Image::new(50, 60, [0.0; 3]),
+            detector: None,
         }],
     };
     let (hands, roi) = det.detect(&img, &no_depth(), Some(&prev)).expect("detect");
@@ -387,6 +388,7 @@ fn filled(side: Side, b: BBox) -> DetectedHand {
         bbox: b,
         mask: Image::new(b.width(), b.height(), 255),
         correspondence: Image::new(b.width(), b.height(), [0.5; 3]),
+        detector: None,
     }
 }
 
@@ -567,4 +569,98 @@ fn depth_plane_matches_the_training_recipe() {
         let q = q.as_f64().expect("number") as f32;
         assert!((p - q).abs() <= 1e-6, "cell {k}: node {p} vs recipe {q}");
     }
+}
+
+/// One frame of a painted hand through a network node built from `values`: its detections.
+fn detect_once(values: &[(&str, ParamValue)]) -> Result<Vec<DetectedHand>, String> {
+    let kind = network_kind();
+    let p = params(values).map_err(|(n, m)| format!("{n}: {m}"))?;
+    let mut node = (kind.factory)(&ctx(), &p).map_err(|e| e.to_string())?;
+    let hand = bbox(100, 100, 150, 160);
+    let frame = Frame {
+        index: 0,
+        timestamp_ns: 0,
+        intrinsics: sharpy_geometry::Intrinsics::default_vga(),
+        color: painted(&[(hand, [0, 255, 0])]),
+        depth: Image::new(320, 240, 0),
+        ground_truth: None,
+    };
+    let packets = vec![
+        Some(Arc::new(frame) as Arc<dyn std::any::Any + Send + Sync>),
+        None,
+    ];
+    let ins = Inputs::from_parts(&kind.inputs, packets);
+    let mut outs = Outputs::for_specs(&kind.outputs);
+    let fc = FrameContext {
+        frame: 0,
+        node_id: "detect",
+    };
+    node.process(&fc, &ins, &mut outs).map_err(|e| e.to_string())?;
+    Ok(outs.get::<Hands>("hands").expect("hands").hands.clone())
+}
+
+#[test]
+fn a_calibration_beside_the_model_is_used_and_one_of_another_model_refused() {
+    let dir = std::env::temp_dir().join(format!("sharpy-calibration-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let model = dir.join("m.onnx");
+    std::fs::copy(fixture("detector_dense.onnx"), &model).expect("copy");
+    let with = |calibration: &str| {
+        detect_once(&[
+            ("model", ParamValue::Str(model.display().to_string())),
+            ("input_size", ParamValue::Str("80x60".into())),
+            ("calibration", ParamValue::Str(calibration.into())),
+        ])
+    };
+    // No file beside the model: uncalibrated, but the detections name their model.
+    let hands = with("").expect("uncalibrated");
+    let info = hands[0].detector.clone().expect("detector info");
+    assert_eq!(info.eps_2d, None);
+    assert_eq!(
+        info.model_crc32,
+        crc32fast::hash(&std::fs::read(&model).expect("read"))
+    );
+    let write = |crc: u32| {
+        let json = format!(
+            r#"{{"model": "m.onnx", "model_crc32": {crc}, "eps_2d": 0.3, "measurement": {{"frames": 1, "segments": 1, "pixels": 1, "tau_2d": 0.4, "coverage": 0.95, "min_pixels": 30, "pixel_l1_p50_p90_p99": [0.1, 0.2, 0.3]}}}}"#
+        );
+        std::fs::write(dir.join("m.calibration.json"), json).expect("write");
+    };
+    write(info.model_crc32);
+    let hands = with("").expect("calibrated");
+    assert_eq!(hands[0].detector.as_ref().and_then(|d| d.eps_2d), Some(0.3));
+    // `none` ignores it.
+    assert_eq!(
+        with("none").expect("none")[0]
+            .detector
+            .as_ref()
+            .and_then(|d| d.eps_2d),
+        None
+    );
+    // A calibration of another model stops the build, naming both.
+    write(info.model_crc32 ^ 1);
+    let err = with("").unwrap_err();
+    assert!(
+        err.contains("m.calibration.json") && err.contains("another model") && err.contains("m.onnx"),
+        "{err}"
+    );
+    // An explicit file that does not exist is an error, not "uncalibrated".
+    let err = with("/nonexistent/m.calibration.json").unwrap_err();
+    assert!(err.contains("/nonexistent/m.calibration.json"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_shipped_calibration_belongs_to_the_shipped_model() {
+    use sharpy_nodes::detect::calibration::Calibration;
+    use sharpy_nodes::detect::network::SHIPPED_CALIBRATION;
+    let (Some(model), Some(text)) = (SHIPPED_MODEL, SHIPPED_CALIBRATION) else {
+        return;
+    };
+    let c = Calibration::parse("shipped", text).expect("parses");
+    assert_eq!(
+        c.model_crc32,
+        crc32fast::hash(model),
+        "models/detector.calibration.json was measured for another model: rerun examples/calibrate_detector.ron"
+    );
 }

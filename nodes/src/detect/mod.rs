@@ -3,6 +3,7 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 
+pub mod calibration;
 #[cfg(feature = "network")]
 pub mod network;
 pub mod occlusion;

@@ -471,6 +471,7 @@ fn finish(crop: &Crop, side: Side) -> Option<DetectedHand> {
         bbox: full,
         mask: cut_mask,
         correspondence: cut_f,
+        detector: None,
     })
 }
 

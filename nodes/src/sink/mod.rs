@@ -4,6 +4,7 @@
 use sharpy_graph::{DuplicateKind, Registry};
 
 pub mod clinical;
+pub mod detector_calibration;
 pub mod jsonl;
 pub mod mcap_writer;
 pub mod metrics;
@@ -13,6 +14,7 @@ pub mod overlay;
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     clinical::register(r)?;
     metrics::register(r)?;
+    detector_calibration::register(r)?;
     overlay::register(r)?;
     jsonl::register(r)?;
     mcap_writer::register(r)?;

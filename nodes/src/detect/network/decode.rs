@@ -428,5 +428,6 @@ pub fn to_detected(
         bbox,
         mask,
         correspondence: corr,
+        detector: None,
     })
 }

@@ -58,8 +58,9 @@
 //! (`models/detector.onnx`, trained by `training/`, with its model card `models/detector.md`).
 //! Without one, `model` must name a file.
 
+use crate::detect::calibration::Calibration;
 use sharpy_geometry::Image;
-use sharpy_messages::{DetectedHand, Frame, Hands};
+use sharpy_messages::{DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -87,11 +88,18 @@ pub const SHIPPED_MODEL: Option<&[u8]> = Some(include_bytes!("../../../../models
 /// How errors name the shipped model.
 pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector.onnx)";
 
+/// The shipped model's calibration (`models/detector.calibration.json`, written by
+/// `examples/calibrate_detector.ron`), embedded beside it.
+pub const SHIPPED_CALIBRATION: Option<&str> =
+    Some(include_str!("../../../../models/detector.calibration.json"));
+
 sharpy_runtime::node_config! {
     /// The `network` node's parameters.
     pub struct NetworkConfig {
         /// ONNX detector model (README, 'The learned detector'); empty = the model shipped in the binary, when there is one
         model: String = String::new() => path(),
+        /// the model's calibration (from the detector_calibration sink); empty = NAME.calibration.json beside NAME.onnx when it exists (the shipped model: its shipped calibration); none = uncalibrated
+        calibration: String = String::new() => path(),
         /// network input WIDTHxHEIGHT in px; the model's input shape is fixed to it
         input_size: String = DEFAULT_INPUT_SIZE.to_string() => text(),
         /// minimum class probability of a detection
@@ -156,21 +164,82 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         max_hands: c.max_hands,
         min_relative_size: c.min_relative_size as f32,
     };
-    let model = match SHIPPED_MODEL {
-        Some(bytes) if shipped => NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, width, height),
-        _ => NetworkModel::load(&ctx.resolve_path(path), width, height),
-    }
-    .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?
-    .with_threads(c.threads)
-    .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
+    let model_path = ctx.resolve_path(path);
+    let (name, bytes) = match SHIPPED_MODEL {
+        Some(bytes) if shipped => (SHIPPED_MODEL_NAME.to_string(), std::borrow::Cow::Borrowed(bytes)),
+        _ => {
+            let name = model_path.display().to_string();
+            let bytes = std::fs::read(&model_path).map_err(|err| {
+                let why = if model_path.is_file() {
+                    err.to_string()
+                } else {
+                    "does not exist".to_string()
+                };
+                BuildError::param(
+                    "model",
+                    format!("node \"{}\": model file {name}: {why}", ctx.node_id),
+                )
+            })?;
+            (name, std::borrow::Cow::Owned(bytes))
+        }
+    };
+    let info = detector_info(ctx, &c.calibration, shipped, &model_path, &name, &bytes)
+        .map_err(|m| BuildError::param("calibration", format!("node \"{}\": {m}", ctx.node_id)))?;
+    let model = NetworkModel::from_bytes(&name, &bytes, width, height)
+        .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?
+        .with_threads(c.threads)
+        .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
         detector: NetworkDetector::new(model, cfg, c.roi_pad as u32),
+        info: std::sync::Arc::new(info),
         sides: c.keep_sides.then(SideMemory::new),
         frames: 0,
         detections: 0,
         roi_frames: 0,
         seconds: 0.0,
     }))
+}
+
+/// The model's identity and its calibration: `calibration` as the parameter gives it (module
+/// docs of [`Calibration`]), checked against the model's bytes.
+fn detector_info(
+    ctx: &BuildContext,
+    calibration: &str,
+    shipped: bool,
+    model_path: &std::path::Path,
+    name: &str,
+    bytes: &[u8],
+) -> Result<DetectorInfo, String> {
+    let crc = crc32fast::hash(bytes);
+    let calibration = calibration.trim();
+    let found = match calibration {
+        "none" => None,
+        "" if shipped => SHIPPED_CALIBRATION
+            .map(|text| {
+                Calibration::parse("models/detector.calibration.json", text)
+                    .map(|c| ("the shipped calibration".to_string(), c))
+            })
+            .transpose()?,
+        "" => {
+            let beside = Calibration::beside(model_path);
+            beside
+                .is_file()
+                .then(|| Calibration::load(&beside).map(|c| (beside.display().to_string(), c)))
+                .transpose()?
+        }
+        path => {
+            let path = ctx.resolve_path(path);
+            Some((path.display().to_string(), Calibration::load(&path)?))
+        }
+    };
+    if let Some((file, c)) = &found {
+        c.check_model(file, name, crc)?;
+    }
+    Ok(DetectorInfo {
+        model: name.to_string(),
+        model_crc32: crc,
+        eps_2d: found.map(|(_, c)| c.eps_2d),
+    })
 }
 
 /// The detector without the runtime: model, decoding settings and the ROI rule.
@@ -399,6 +468,8 @@ pub fn depth_plane(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -
 
 struct NetworkNode {
     detector: NetworkDetector,
+    /// The model and its calibration, shared by every detection.
+    info: std::sync::Arc<DetectorInfo>,
     /// `keep_sides`: the side belief of the hands of the previous frame.
     sides: Option<SideMemory>,
     frames: u64,
@@ -424,6 +495,9 @@ impl Node for NetworkNode {
         if let Some(sides) = &mut self.sides {
             sides.apply(&mut hands);
         }
+        for h in &mut hands {
+            h.detector = Some(self.info.clone());
+        }
         self.seconds += t.elapsed().as_secs_f64();
         self.frames += 1;
         self.detections += hands.len() as u64;
@@ -446,8 +520,12 @@ impl Node for NetworkNode {
         } else {
             0.0
         };
+        let calibration = match self.info.eps_2d {
+            Some(eps) => format!("calibrated: eps_2d {eps:.4}"),
+            None => "uncalibrated".to_string(),
+        };
         Some(format!(
-            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame",
+            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame; {calibration}",
             self.detections, self.frames, self.roi_frames
         ))
     }

@@ -241,6 +241,7 @@ fn merge(a: &DetectedHand, b: &DetectedHand) -> DetectedHand {
         bbox: u,
         mask,
         correspondence: corr,
+        detector: a.detector.clone(),
     }
 }
 
