@@ -6,7 +6,8 @@
 //! order), `pose_axis_angle` (48), `pose_anatomical` (23), `global_rot` (3), `betas` (10),
 //! `trans` (3), `energy`, `iterations`, `num_matches`, and with an uncertainty verdict
 //! `segments` (20 × {unobserved, error_2d, error_3d, visible_ratio, error_2d_ratio,
-//! error_3d_ratio}), `uncertain_params` (23) and `uncertain_keypoints` (21). Ground-truth hands
+//! error_3d_ratio}), `uncertain_params` (23), `uncertain_keypoints` (21) and, where the frame had
+//! ground truth, `wrong_observations` (20, the evaluation's observation truth). Ground-truth hands
 //! have the same pose fields (empty when the source does not know them) and `segment_visible`.
 //! Absent optional fields are left out; a non-finite energy is written as absent.
 
@@ -84,6 +85,10 @@ pub struct HandRow {
     /// Per keypoint: uncertain (21).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub uncertain_keypoints: Option<Vec<bool>>,
+    /// Per segment (20), where the frame had ground truth: the detector's observations of it are
+    /// mostly wrong (the observation truth of the uncertainty evaluation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wrong_observations: Option<Vec<bool>>,
     /// Ground truth only: visible fraction per segment (20), when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segment_visible: Option<Vec<f32>>,
@@ -108,6 +113,7 @@ impl HandRow {
             segments: None,
             uncertain_params: None,
             uncertain_keypoints: None,
+            wrong_observations: None,
             segment_visible: None,
         }
     }
@@ -122,6 +128,7 @@ impl HandRow {
             segments: unc.map(|u| u.segments.clone()),
             uncertain_params: unc.map(|u| u.uncertain_params.clone()),
             uncertain_keypoints: unc.map(|u| u.uncertain_keypoints.clone()),
+            wrong_observations: unc.and_then(|u| u.wrong_observations.clone()),
             ..Self::from_pose(s.side, Some(&s.pose), &s.keypoints)
         }
     }

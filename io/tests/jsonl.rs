@@ -77,6 +77,7 @@ fn uncertainty(i: u64) -> Uncertainties {
             segments,
             uncertain_params: (0..23).map(|p| p % 5 == 0).collect(),
             uncertain_keypoints: vec![false; 21],
+            wrong_observations: None,
         }],
     }
 }

@@ -60,6 +60,7 @@ fn states(topo: &MeshTopology, n: usize) -> (HandStates, Uncertainties) {
         segments,
         uncertain_params: vec![false; 23],
         uncertain_keypoints: vec![false; 21],
+        wrong_observations: None,
     };
     assert_eq!(topo.labels.len(), n);
     (

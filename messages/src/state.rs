@@ -118,6 +118,10 @@ pub struct HandUncertainty {
     pub uncertain_params: Vec<bool>,
     /// Per keypoint (21, manopth order).
     pub uncertain_keypoints: Vec<bool>,
+    /// Evaluation only, where the frame has ground truth: per segment (20), whether the detector's
+    /// observations of it are wrong (more than half of the pixels it labels with the segment
+    /// show, in the truth, another segment or no hand).
+    pub wrong_observations: Option<Vec<bool>>,
 }
 
 /// The uncertainty verdicts of a frame, one per tracked hand.

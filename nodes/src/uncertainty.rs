@@ -31,6 +31,7 @@ use sharpy_runtime::{
     Outputs, Params,
 };
 use sharpy_tracking::matching::{MatchConfig, MatchMode, Matcher};
+use sharpy_tracking::uncertainty::eval::wrong_observations;
 pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
     Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
@@ -120,6 +121,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let segments = PerSide::try_from_fn(|s| {
         SegmentModel::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
+    let spaces = PerSide::try_from_fn(|s| {
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+    })?;
     let stride = c.c3d_stride as u32;
     let rematch = if stride == 0 {
         None
@@ -141,6 +145,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     };
     let eval_file = c.eval_file.as_str();
     Ok(Box::new(UncertaintyNode {
+        spaces,
         cfg,
         eps_2d_from_detector: c.eps_2d_from_detector,
         calibrated: None,
@@ -163,6 +168,8 @@ struct Rematch {
 
 /// The node: per-side model tables, a reusable rasterizer and the running evaluation.
 struct UncertaintyNode {
+    /// Per side: decodes the true labels of the observation truth.
+    spaces: PerSide<CorrespondenceSpace>,
     cfg: UncertaintyConfig,
     /// `eps_2d_from_detector`.
     eps_2d_from_detector: bool,
@@ -258,12 +265,21 @@ impl Node for UncertaintyNode {
                     .map_err(err)?
                 }
             };
-            if let Some(truth) = frame
-                .ground_truth
-                .as_ref()
-                .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side))
+            let mut verdict = verdict;
+            if let Some(gt) = &frame.ground_truth
+                && let Some(k) = gt.hands.iter().position(|h| h.side == state.side)
             {
-                self.eval.add(&verdict, &state.keypoints, truth);
+                if let (Some(hm), Some(index), Some(truth_f)) = (hm, &gt.hand_index, &gt.correspondence) {
+                    verdict.wrong_observations = Some(wrong_observations(
+                        &hm.labelled.labels,
+                        &hm.labelled.detection.bbox,
+                        index,
+                        (k + 1) as u8,
+                        truth_f,
+                        &self.spaces[state.side],
+                    ));
+                }
+                self.eval.add(&verdict, &state.keypoints, &gt.hands[k]);
             }
             hands.push(verdict);
         }
@@ -325,6 +341,7 @@ pub fn evaluate_file(
             if let Some(k) = &est.uncertain_keypoints {
                 verdict.uncertain_keypoints = k.clone();
             }
+            verdict.wrong_observations = est.wrong_observations.clone();
             let truth = HandTruth {
                 side: t.side,
                 pose: None,

@@ -126,6 +126,7 @@ fn colours_uncertain_segments_of_tracked_hands() {
             segments: vec![seg; 20],
             uncertain_params: vec![true; 23],
             uncertain_keypoints: vec![true; 21],
+            wrong_observations: None,
         });
     }
     let inputs = Inputs::from_parts(

@@ -6,6 +6,13 @@ use std::path::{Path, PathBuf};
 
 /// Arguments of `sharpy eval`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Uncertainty flags (when the results carry per-segment verdicts) are scored per segment and \
+frame against the truth: a segment is truly unreliable when its keypoint is more than 15 mm from the truth, \
+when its true visible fraction is below tau_v (0.08), or when its observations are wrong: more than half of \
+the pixels the detector labels with the segment show, in the ground-truth correspondence image, another \
+segment or no hand (recorded per segment as `wrong_observations` where the run had ground truth)."
+)]
 pub struct EvalArgs {
     /// The `jsonl` sink's results file (one row per frame, with `ground_truth`).
     pub results: PathBuf,

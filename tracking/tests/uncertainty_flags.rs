@@ -60,6 +60,7 @@ fn hand_matches(c3d: Vec<Match3d>, bbox: BBox, f: Image<[f32; 3]>, labels: Image
                 bbox,
                 mask: labels.map(|&l| if l < 20 { 255 } else { 0 }),
                 correspondence: f,
+                detector: None,
             },
             labels,
             pixels_per_label,
@@ -351,4 +352,39 @@ fn matched_vertices_behind_observed_depth_are_hidden_not_seen() {
     // A vertex outside the image is never hidden.
     let far = [[10.0f32, 0.0, 0.45]];
     assert_eq!(occluded_vertices(&far, &depth, &intr, 0.01), vec![false]);
+}
+
+#[test]
+fn observations_mostly_of_another_segment_or_no_hand_are_wrong() {
+    use sharpy_tracking::uncertainty::eval::wrong_observations;
+    let model = builtin_hand(Side::Right);
+    let space = CorrespondenceSpace::new(&model).expect("space");
+    let colour_of = |l: u8| {
+        *space
+            .colors()
+            .iter()
+            .find(|&&c| space.label_of(c) == l)
+            .expect("a colour of the label")
+    };
+    let (a, b) = (colour_of(0), colour_of(5));
+    // Crop at x = 2..8 of an 8×1 frame; hand 1 everywhere except x = 7.
+    let bbox = BBox {
+        x0: 2,
+        y0: 0,
+        x1: 8,
+        y1: 1,
+    };
+    let index = Image::from_fn(8, 1, |x, _| if x == 7 { 0 } else { 1 });
+    // True labels: 0, 0, 5, 5, 5 at x = 2..7.
+    let truth = Image::from_fn(8, 1, |x, _| if x < 4 { a } else { b });
+    // Predicted: 0, 0, 0 (one of three wrong), 1, 1 (both truly 5), 2 (off the hand).
+    let labels = Image::from_vec(6, 1, vec![0, 0, 0, 1, 1, 2]).expect("labels");
+    let wrong = wrong_observations(&labels, &bbox, &index, 1, &truth, &space);
+    assert_eq!(wrong.len(), 20);
+    assert!(!wrong[0], "one wrong pixel of three is not most");
+    assert!(wrong[1], "both pixels show another segment");
+    assert!(wrong[2], "its pixel shows no hand");
+    assert!(!wrong[3], "a segment without pixels has no wrong observations");
+    // Another hand's pixels are no more this hand's than the background.
+    assert!(wrong_observations(&labels, &bbox, &index, 2, &truth, &space)[0]);
 }

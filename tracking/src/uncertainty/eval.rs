@@ -1,6 +1,9 @@
 //! Does the uncertainty test work? Per segment and frame, its flags against the ground truth of a
 //! synthetic sequence: a segment is truly unreliable when its keypoint is off by more than a
-//! threshold (15 mm) or when too little of it is visible (ground-truth visible fraction < τ_v).
+//! threshold (15 mm), when too little of it is visible (ground-truth visible fraction < τ_v), or
+//! when its observations are wrong: more than half of the pixels the detector labels with the
+//! segment show, in the ground truth, another segment or no hand ([`wrong_observations`]; a
+//! finger mistaken for its neighbour is scored with this).
 //!
 //! Two readings of "flagged" are counted side by side: the segment's own flag (paper §5) and the
 //! chain flag of its keypoint (`uncertain_keypoints`: the segment or a more proximal one of its
@@ -10,8 +13,41 @@
 
 use super::segment_keypoint;
 use serde::Serialize;
+use sharpy_geometry::Image;
+use sharpy_hand::CorrespondenceSpace;
 use sharpy_hand::segments::NUM_LABELS;
-use sharpy_messages::{HandTruth, HandUncertainty};
+use sharpy_messages::{BBox, HandTruth, HandUncertainty};
+
+/// The observation truth of one detection: per segment, whether more than half of the pixels
+/// that `labels` (the detector's d(F) over `bbox`) gives the segment show, in the ground truth,
+/// another segment or no hand. `hand_index` and `truth_f` are the frame's ground-truth hand index
+/// (`hand` = this hand's value) and correspondence image; `space` decodes the true labels.
+pub fn wrong_observations(
+    labels: &Image<u8>,
+    bbox: &BBox,
+    hand_index: &Image<u8>,
+    hand: u8,
+    truth_f: &Image<[f32; 3]>,
+    space: &CorrespondenceSpace,
+) -> Vec<bool> {
+    let mut total = [0usize; NUM_LABELS];
+    let mut wrong = [0usize; NUM_LABELS];
+    for (x, y, &l) in labels.pixels() {
+        let l = l as usize;
+        if l >= NUM_LABELS {
+            continue;
+        }
+        total[l] += 1;
+        let (fx, fy) = (bbox.x0 + x, bbox.y0 + y);
+        let truth = (hand_index.get(fx, fy) == Some(&hand))
+            .then(|| truth_f.get(fx, fy).map(|&c| space.label_of(c)))
+            .flatten();
+        if truth != Some(l as u8) {
+            wrong[l] += 1;
+        }
+    }
+    (0..NUM_LABELS).map(|l| 2 * wrong[l] > total[l]).collect()
+}
 
 /// A 2×2 table of flagged vs truly unreliable.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -101,8 +137,15 @@ impl UncertaintyEval {
         }
     }
 
-    /// Whether segment `seg` of an estimate with keypoints `est` is truly unreliable.
-    pub fn unreliable(&self, seg: u8, est: &[[f64; 3]; 21], truth: &HandTruth) -> bool {
+    /// Whether segment `seg` of an estimate with keypoints `est` is truly unreliable; `wrong`
+    /// is the observation truth ([`wrong_observations`]) where known.
+    pub fn unreliable(
+        &self,
+        seg: u8,
+        est: &[[f64; 3]; 21],
+        truth: &HandTruth,
+        wrong: Option<&[bool]>,
+    ) -> bool {
         let hidden = truth
             .segment_visible
             .as_ref()
@@ -113,7 +156,8 @@ impl UncertaintyEval {
             .map(|a| (est[k][a] - truth.keypoints[k][a]).powi(2))
             .sum::<f64>()
             .sqrt();
-        hidden || d > self.criteria.keypoint_error
+        let observed_wrong = wrong.and_then(|w| w.get(seg as usize)).copied().unwrap_or(false);
+        hidden || d > self.criteria.keypoint_error || observed_wrong
     }
 
     /// Adds one hand-frame: the verdict, the estimate's keypoints and the matching truth.
@@ -123,7 +167,7 @@ impl UncertaintyEval {
             self.per_label.resize(NUM_LABELS, (0, 0));
         }
         for (l, seg) in verdict.segments.iter().enumerate().take(NUM_LABELS) {
-            let bad = self.unreliable(l as u8, est, truth);
+            let bad = self.unreliable(l as u8, est, truth, verdict.wrong_observations.as_deref());
             let own = seg.uncertain();
             let chain = verdict
                 .uncertain_keypoints
@@ -167,7 +211,7 @@ impl UncertaintyEval {
             )
         };
         let mut s = format!(
-            "uncertainty vs truth: {} hand-frames × 20 segments (unreliable: keypoint error > {:.0} mm or visible < {:.2})\n",
+            "uncertainty vs truth: {} hand-frames × 20 segments (unreliable: keypoint error > {:.0} mm, visible < {:.2}, or its observations mostly wrong)\n",
             self.hand_frames,
             1000.0 * self.criteria.keypoint_error,
             self.criteria.visible

@@ -391,6 +391,7 @@ pub fn hand_uncertainty(side: Side, segments: Vec<SegmentUncertainty>) -> HandUn
         uncertain_params: params_of(&flags).to_vec(),
         uncertain_keypoints: keypoints_of(&flags).to_vec(),
         segments,
+        wrong_observations: None,
     }
 }
 
