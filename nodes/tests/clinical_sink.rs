@@ -74,13 +74,15 @@ fn csv_filter_summary_and_plot() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next(),
-        Some("frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees")
+        Some("frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees,ideal_valid")
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     // 12 frames × 2 hands × (5 fingers × 4 measures − thumb DIP).
     assert_eq!(rows.len(), 12 * 2 * 19);
     for r in &rows {
-        assert_eq!(r.len(), 8, "{r:?}");
+        assert_eq!(r.len(), 9, "{r:?}");
+        // The synthetic truth knows what is visible: the ideal filter judges every row.
+        assert!(["true", "false"].contains(&r[8]), "{r:?}");
         let (deg, truth): (f64, f64) = (r[5].parse().expect("degrees"), r[7].parse().expect("truth"));
         // The states are the truth skinned again: the same angles.
         assert!((deg - truth).abs() < 0.01, "{r:?}");
@@ -194,7 +196,7 @@ fn without_uncertainty_everything_is_valid_and_no_truth_leaves_the_column_empty(
     n.finish().expect("finish");
     let csv = std::fs::read_to_string(dir.join("clinical.csv")).expect("csv");
     for l in csv.lines().skip(1) {
-        assert!(l.ends_with(",true,"), "{l}");
+        assert!(l.ends_with(",true,,"), "{l}");
     }
     assert!(!dir.join("clinical_right.png").exists());
 }

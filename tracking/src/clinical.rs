@@ -350,6 +350,10 @@ pub struct AngleStats {
     pub abs_error_all: Moments,
     /// |estimate − truth| over the valid ones.
     pub abs_error_valid: Moments,
+    /// (estimate − truth)² over the valid ones (for the RMS error).
+    pub sq_error_valid: Moments,
+    /// (estimate − truth)² over the measurements the ideal filter keeps ([`AngleStats::add_ideal`]).
+    pub sq_error_ideal: Moments,
 }
 
 impl AngleStats {
@@ -364,8 +368,34 @@ impl AngleStats {
             self.valid.add(degrees);
             if let Some(e) = err {
                 self.abs_error_valid.add(e);
+                self.sq_error_valid.add(e * e);
             }
         }
+    }
+
+    /// Counts a measurement that the ideal filter (ground-truth visibility, same window rule)
+    /// keeps, with its truth.
+    pub fn add_ideal(&mut self, degrees: f64, truth: f64) {
+        self.sq_error_ideal.add((degrees - truth).powi(2));
+    }
+
+    /// RMS error (degrees) of the kept measurements against the truth.
+    pub fn rms_valid(&self) -> Option<f64> {
+        (self.sq_error_valid.n > 0).then(|| self.sq_error_valid.mean.sqrt())
+    }
+
+    /// RMS error (degrees) of the ideal filter's kept measurements against the truth.
+    pub fn rms_ideal(&self) -> Option<f64> {
+        (self.sq_error_ideal.n > 0).then(|| self.sq_error_ideal.mean.sqrt())
+    }
+
+    /// The filter target against the ideal filter: the kept measurements' RMS error at most
+    /// 1.5× the ideal filter's plus 0.5°, keeping at least 80 % as many measurements (with a
+    /// truth) as it keeps. `None` when the ideal filter kept nothing.
+    pub fn meets_ideal_target(&self) -> Option<bool> {
+        let ideal = self.rms_ideal()?;
+        let kept_enough = self.sq_error_valid.n as f64 >= 0.8 * self.sq_error_ideal.n as f64;
+        Some(kept_enough && self.rms_valid().is_some_and(|r| r <= 1.5 * ideal + 0.5))
     }
     /// Fraction of measurements kept.
     pub fn kept(&self) -> f64 {
@@ -374,5 +404,36 @@ impl AngleStats {
         } else {
             self.valid.n as f64 / self.all.n as f64
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AngleStats;
+
+    #[test]
+    fn the_ideal_target_bounds_error_and_count() {
+        let mut s = AngleStats::default();
+        // Ideal keeps 10 measurements with 1° error; ours 8 with 2° error: 2 ≤ 1.5·1 + 0.5.
+        for _ in 0..10 {
+            s.add_ideal(11.0, 10.0);
+        }
+        for _ in 0..8 {
+            s.add(12.0, true, Some(10.0));
+        }
+        assert_eq!(s.meets_ideal_target(), Some(true));
+        // One more kept with a large error breaks the RMS bound.
+        s.add(20.0, true, Some(10.0));
+        assert_eq!(s.meets_ideal_target(), Some(false));
+        // Keeping fewer than 80 % as many fails even with no error.
+        let mut few = AngleStats::default();
+        for _ in 0..10 {
+            few.add_ideal(11.0, 10.0);
+        }
+        for _ in 0..7 {
+            few.add(10.0, true, Some(10.0));
+        }
+        assert_eq!(few.meets_ideal_target(), Some(false));
+        assert_eq!(AngleStats::default().meets_ideal_target(), None);
     }
 }

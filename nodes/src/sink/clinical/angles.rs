@@ -1,14 +1,16 @@
 //! The clinical sink's rows: per frame, hand, finger and measure, the angle of the fitted hand, its
-//! validity after the 3-frame uncertainty filter and the same angle of the ground truth.
+//! validity after the 3-frame uncertainty filter, the same angle of the ground truth and, where the
+//! truth knows what is visible, the verdict of the ideal filter.
 //!
 //! CSV in long (tidy) form, one measurement per line:
-//! `frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees` (truth empty when unknown).
+//! `frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees,ideal_valid` (the last two
+//! empty when unknown).
 
 use sharpy_messages::{HandState, Side, TrackStatus};
 use sharpy_tracking::clinical::{Measure, ValidityFilter, dependent_segments, finger_name, measures};
 
 /// The CSV header line.
-pub const CSV_HEADER: &str = "frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees";
+pub const CSV_HEADER: &str = "frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees,ideal_valid";
 
 /// One measurement.
 #[derive(Clone, Debug, PartialEq)]
@@ -29,14 +31,18 @@ pub struct Row {
     pub valid: bool,
     /// The ground truth's angle, computed the same way, when known.
     pub truth: Option<f64>,
+    /// Kept by the ideal filter (the same window rule over the truly hidden segments: true
+    /// visible fraction below τ_v), when the truth knows what is visible.
+    pub ideal_valid: Option<bool>,
 }
 
 impl Row {
     /// The row as a CSV line (no newline).
     pub fn csv(&self) -> String {
         let truth = self.truth.map(|t| format!("{t:.4}")).unwrap_or_default();
+        let ideal = self.ideal_valid.map(|v| v.to_string()).unwrap_or_default();
         format!(
-            "{},{},{},{},{},{:.4},{},{}",
+            "{},{},{},{},{},{:.4},{},{},{}",
             self.frame,
             self.timestamp_ns,
             self.side.name(),
@@ -44,20 +50,22 @@ impl Row {
             self.measure.name(),
             self.degrees,
             self.valid,
-            truth
+            truth,
+            ideal
         )
     }
 }
 
-/// The rows of one fitted hand. `filter` has already been advanced with this frame's verdict. A
-/// hand whose fit was marked lost gives invalid rows. Undefined angles (degenerate keypoints) are
-/// left out.
+/// The rows of one fitted hand. `filter` (and `ideal`, the ideal filter, when the truth knows
+/// what is visible) has already been advanced with this frame's verdict. A hand whose fit was
+/// marked lost gives invalid rows for both. Undefined angles (degenerate keypoints) are left out.
 pub fn hand_rows(
     frame: u64,
     timestamp_ns: u64,
     state: &HandState,
     truth: Option<&[[f64; 3]; 21]>,
     filter: &ValidityFilter,
+    ideal: Option<&ValidityFilter>,
 ) -> Vec<Row> {
     let truth_measures = truth.map(|kp| measures(kp, state.side));
     let lost = state.status == TrackStatus::Lost;
@@ -70,7 +78,9 @@ pub fn hand_rows(
                     .find(|(f, m, _)| *f == finger && *m == measure)
                     .and_then(|t| t.2)
             });
-            let valid = !lost && filter.valid(&dependent_segments(finger, measure));
+            let segments = dependent_segments(finger, measure);
+            let valid = !lost && filter.valid(&segments);
+            let ideal_valid = ideal.map(|f| !lost && f.valid(&segments));
             Some(Row {
                 frame,
                 timestamp_ns,
@@ -80,6 +90,7 @@ pub fn hand_rows(
                 degrees,
                 valid,
                 truth,
+                ideal_valid,
             })
         })
         .collect()

@@ -19,6 +19,7 @@ use sharpy_runtime::{
     Params,
 };
 use sharpy_tracking::clinical::{FilterRule, Measure, ValidityFilter, finger_name};
+use sharpy_tracking::uncertainty::eval::TruthCriteria;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -87,6 +88,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         plots: c.plots,
         csv: None,
         filters: BTreeMap::new(),
+        ideal_filters: BTreeMap::new(),
         summary: Summary::default(),
         series: BTreeMap::new(),
     }))
@@ -107,6 +109,8 @@ struct Clinical {
     plots: bool,
     csv: Option<BufWriter<File>>,
     filters: BTreeMap<Side, ValidityFilter>,
+    /// Per side: the ideal filter, fed with the truly hidden segments.
+    ideal_filters: BTreeMap<Side, ValidityFilter>,
     summary: Summary,
     /// Per (side, measure, finger): the plotted series.
     series: BTreeMap<SeriesKey, Series>,
@@ -172,9 +176,33 @@ impl Node for Clinical {
             let truth = frame
                 .ground_truth
                 .as_ref()
-                .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side))
-                .map(|h| &h.keypoints);
-            rows.extend(hand_rows(ctx.frame, frame.timestamp_ns, state, truth, filter));
+                .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side));
+            // The ideal filter: the same rule over what the truth says is hidden.
+            let hidden: Option<Vec<bool>> = truth.and_then(|t| t.segment_visible.as_ref()).map(|v| {
+                v.iter()
+                    .map(|&f| (f as f64) < TruthCriteria::default().visible)
+                    .collect()
+            });
+            let ideal = match hidden {
+                Some(hidden) => {
+                    let f = self
+                        .ideal_filters
+                        .entry(key)
+                        .or_insert_with(|| ValidityFilter::with_rule(window, rule));
+                    f.push(Some(&hidden));
+                    Some(&*f)
+                }
+                None => None,
+            };
+            let filter = &self.filters[&key];
+            rows.extend(hand_rows(
+                ctx.frame,
+                frame.timestamp_ns,
+                state,
+                truth.map(|h| &h.keypoints),
+                filter,
+                ideal,
+            ));
         }
         // The filter has seen every frame; only the analysed range is written and counted.
         if ctx.frame < self.first || self.last.is_some_and(|l| ctx.frame > l) {
