@@ -125,10 +125,10 @@ impl HandRow {
             energy: s.energy.is_finite().then_some(s.energy),
             iterations: Some(s.iterations),
             num_matches: Some(s.num_matches),
-            segments: unc.map(|u| u.segments.clone()),
-            uncertain_params: unc.map(|u| u.uncertain_params.clone()),
-            uncertain_keypoints: unc.map(|u| u.uncertain_keypoints.clone()),
-            wrong_observations: unc.and_then(|u| u.wrong_observations.clone()),
+            segments: unc.map(|u| u.segments.to_vec()),
+            uncertain_params: unc.map(|u| u.uncertain_params.to_vec()),
+            uncertain_keypoints: unc.map(|u| u.uncertain_keypoints.to_vec()),
+            wrong_observations: unc.and_then(|u| u.wrong_observations.map(|w| w.to_vec())),
             ..Self::from_pose(s.side, Some(&s.pose), &s.keypoints)
         }
     }
@@ -136,7 +136,7 @@ impl HandRow {
     /// A true hand.
     pub fn from_truth(t: &HandTruth) -> Self {
         HandRow {
-            segment_visible: t.segment_visible.clone(),
+            segment_visible: t.segment_visible.map(|v| v.to_vec()),
             ..Self::from_pose(t.side, t.pose.as_ref(), &t.keypoints)
         }
     }

@@ -33,7 +33,7 @@ fn frame(i: u64) -> Frame {
                 side: Side::Left,
                 pose: Some(pose(0.5)),
                 keypoints: std::array::from_fn(|j| [j as f64 * 0.001, 0.1, 0.6]),
-                segment_visible: Some(vec![0.25; 20]),
+                segment_visible: Some([0.25; 20]),
             }],
             ..GroundTruth::default()
         }),
@@ -61,7 +61,7 @@ fn states(i: u64) -> HandStates {
 }
 
 fn uncertainty(i: u64) -> Uncertainties {
-    let mut segments = vec![SegmentUncertainty::default(); 20];
+    let mut segments = [SegmentUncertainty::default(); 20];
     segments[5] = SegmentUncertainty {
         unobserved: true,
         error_2d: false,
@@ -75,8 +75,8 @@ fn uncertainty(i: u64) -> Uncertainties {
         hands: vec![HandUncertainty {
             side: Side::Left,
             segments,
-            uncertain_params: (0..23).map(|p| p % 5 == 0).collect(),
-            uncertain_keypoints: vec![false; 21],
+            uncertain_params: std::array::from_fn(|p| p % 5 == 0),
+            uncertain_keypoints: [false; 21],
             wrong_observations: None,
         }],
     }

@@ -52,14 +52,14 @@ fn states(topo: &MeshTopology, n: usize) -> (HandStates, Uncertainties) {
         iterations: 3,
         num_matches: 10,
     };
-    let mut segments = vec![SegmentUncertainty::default(); 20];
+    let mut segments = [SegmentUncertainty::default(); 20];
     segments[3].unobserved = true;
     segments[7].error_3d = true;
     let unc = HandUncertainty {
         side: Side::Right,
         segments,
-        uncertain_params: vec![false; 23],
-        uncertain_keypoints: vec![false; 21],
+        uncertain_params: [false; 23],
+        uncertain_keypoints: [false; 21],
         wrong_observations: None,
     };
     assert_eq!(topo.labels.len(), n);

@@ -4,7 +4,7 @@
 use crate::state::PoseAndShape;
 use serde::Serialize;
 use sharpy_core::Side;
-use sharpy_core::counts::NUM_KEYPOINTS;
+use sharpy_core::counts::{NUM_KEYPOINTS, NUM_LABELS};
 use sharpy_geometry::{Image, Intrinsics};
 
 /// One RGB-D frame.
@@ -48,5 +48,5 @@ pub struct HandTruth {
     pub keypoints: [[f64; 3]; NUM_KEYPOINTS],
     /// Per segment (20): fraction of its vertices visible in the depth image, when known.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub segment_visible: Option<Vec<f32>>,
+    pub segment_visible: Option<[f32; NUM_LABELS]>,
 }

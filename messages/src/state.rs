@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use sharpy_core::Side;
-use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_FULL_POSE, NUM_KEYPOINTS};
+use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_FULL_POSE, NUM_KEYPOINTS, NUM_LABELS};
 
 /// Pose and shape of a hand in both parameterisations.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -112,16 +112,16 @@ impl SegmentUncertainty {
 pub struct HandUncertainty {
     /// Left or right.
     pub side: Side,
-    /// Per segment (20, label order).
-    pub segments: Vec<SegmentUncertainty>,
-    /// Per anatomical parameter (23).
-    pub uncertain_params: Vec<bool>,
-    /// Per keypoint (21, manopth order).
-    pub uncertain_keypoints: Vec<bool>,
+    /// Per segment (label order).
+    pub segments: [SegmentUncertainty; NUM_LABELS],
+    /// Per anatomical parameter.
+    pub uncertain_params: [bool; NUM_ANATOMICAL],
+    /// Per keypoint (manopth order).
+    pub uncertain_keypoints: [bool; NUM_KEYPOINTS],
     /// Evaluation only, where the frame has ground truth: per segment (20), whether the detector's
     /// observations of it are wrong (more than half of the pixels it labels with the segment
     /// show, in the truth, another segment or no hand).
-    pub wrong_observations: Option<Vec<bool>>,
+    pub wrong_observations: Option<[bool; NUM_LABELS]>,
 }
 
 /// The uncertainty verdicts of a frame, one per tracked hand.

@@ -337,16 +337,47 @@ pub fn evaluate_file(
                 continue;
             };
             let Some(tkp) = to_kp(&t.keypoints) else { continue };
-            let mut verdict = sharpy_tracking::uncertainty::hand_uncertainty(est.side, segments.clone());
+            let sized = |field: &str, len: usize| sharpy_io::IoError::Format {
+                path: path.to_path_buf(),
+                what: format!(
+                    "frame {}, {} hand: `{field}` has {len} entries, not one per segment (20) or keypoint (21)",
+                    row.frame,
+                    est.side.name()
+                ),
+            };
+            let segments = segments
+                .clone()
+                .try_into()
+                .map_err(|s: Vec<_>| sized("segments", s.len()))?;
+            let mut verdict = sharpy_tracking::uncertainty::hand_uncertainty(est.side, segments);
             if let Some(k) = &est.uncertain_keypoints {
-                verdict.uncertain_keypoints = k.clone();
+                verdict.uncertain_keypoints = k
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| sized("uncertain_keypoints", k.len()))?;
             }
-            verdict.wrong_observations = est.wrong_observations.clone();
+            verdict.wrong_observations = est
+                .wrong_observations
+                .as_ref()
+                .map(|w| {
+                    w.as_slice()
+                        .try_into()
+                        .map_err(|_| sized("wrong_observations", w.len()))
+                })
+                .transpose()?;
             let truth = HandTruth {
                 side: t.side,
                 pose: None,
                 keypoints: tkp,
-                segment_visible: t.segment_visible.clone(),
+                segment_visible: t
+                    .segment_visible
+                    .as_ref()
+                    .map(|v| {
+                        v.as_slice()
+                            .try_into()
+                            .map_err(|_| sized("segment_visible", v.len()))
+                    })
+                    .transpose()?,
             };
             eval.add(&verdict, &kp, &truth);
         }

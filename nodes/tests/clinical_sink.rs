@@ -34,7 +34,7 @@ fn verdicts(states: &HandStates, bad: bool) -> Uncertainties {
             .hands
             .iter()
             .map(|h| {
-                let mut segs = vec![SegmentUncertainty::default(); 20];
+                let mut segs = [SegmentUncertainty::default(); 20];
                 if bad && h.side == sharpy_messages::Side::Right {
                     segs[6].unobserved = true;
                 }

@@ -123,9 +123,9 @@ fn colours_uncertain_segments_of_tracked_hands() {
         };
         verdicts.hands.push(HandUncertainty {
             side: t.side,
-            segments: vec![seg; 20],
-            uncertain_params: vec![true; 23],
-            uncertain_keypoints: vec![true; 21],
+            segments: [seg; 20],
+            uncertain_params: [true; 23],
+            uncertain_keypoints: [true; 21],
             wrong_observations: None,
         });
     }

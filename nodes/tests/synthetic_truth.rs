@@ -122,7 +122,6 @@ fn ball_rotation_hides_fingers_in_turn() {
     let open = g.frame(0).expect("open");
     let open_vis = open.ground_truth.as_ref().expect("truth").hands[0]
         .segment_visible
-        .clone()
         .expect("vis");
     // Per finger (labels 4f+1..4f+3), the visible fraction over the rotation.
     let finger = |v: &[f32], f: usize| (1..4).map(|s| v[4 * f + s]).sum::<f32>() / 3.0;
@@ -132,7 +131,6 @@ fn ball_rotation_hides_fingers_in_turn() {
         let f = g.frame(i).expect("frame");
         let v = f.ground_truth.as_ref().expect("truth").hands[0]
             .segment_visible
-            .clone()
             .expect("vis");
         for (k, (lo, hi)) in min_per_finger
             .iter_mut()

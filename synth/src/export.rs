@@ -301,7 +301,7 @@ fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
                     .iter()
                     .map(|&p| frame.intrinsics.project(p).unwrap_or([f64::NAN; 2]))
                     .collect(),
-                segment_visible: t.segment_visible.clone().unwrap_or_default(),
+                segment_visible: t.segment_visible.map(|v| v.to_vec()).unwrap_or_default(),
                 betas: t.pose.as_ref().map(|p| p.betas.to_vec()).unwrap_or_default(),
                 pose_axis_angle: t
                     .pose

@@ -105,7 +105,7 @@ pub struct Layers {
     /// c(v) of the visible hand surface (zero elsewhere).
     pub correspondence: Image<[f32; 3]>,
     /// Per hand: visible fraction of each segment's vertices.
-    pub visible: Vec<Vec<f32>>,
+    pub visible: Vec<[f32; NUM_LABELS]>,
 }
 
 #[derive(Clone, Copy)]
@@ -277,7 +277,7 @@ pub fn render_layers(
 
 /// Per segment: the fraction of its vertices that are front-facing and not occluded (vertex
 /// depth within 5 mm of the rendered depth at its pixel).
-fn visible_fractions(hand: &PosedHand<'_>, depth: &Image<f32>, intr: &Intrinsics) -> Vec<f32> {
+fn visible_fractions(hand: &PosedHand<'_>, depth: &Image<f32>, intr: &Intrinsics) -> [f32; NUM_LABELS] {
     let mut seen = [0u32; NUM_LABELS];
     for ((v, n), &label) in hand.vertices.iter().zip(&hand.normals).zip(&hand.asset.labels) {
         if dot3(*v, *n) >= 0.0 {
@@ -296,10 +296,10 @@ fn visible_fractions(hand: &PosedHand<'_>, depth: &Image<f32>, intr: &Intrinsics
             *c += 1;
         }
     }
-    seen.iter()
-        .zip(&hand.asset.label_counts)
-        .map(|(&s, &n)| if n > 0 { s as f32 / n as f32 } else { 0.0 })
-        .collect()
+    std::array::from_fn(|l| {
+        let n = hand.asset.label_counts[l];
+        if n > 0 { seen[l] as f32 / n as f32 } else { 0.0 }
+    })
 }
 
 fn face_normal(tris: &[[u32; 3]], verts: &[[f32; 3]], t: usize) -> [f32; 3] {

@@ -29,7 +29,7 @@ pub fn wrong_observations(
     hand: u8,
     truth_f: &Image<[f32; 3]>,
     space: &CorrespondenceSpace,
-) -> Vec<bool> {
+) -> [bool; NUM_LABELS] {
     let mut total = [0usize; NUM_LABELS];
     let mut wrong = [0usize; NUM_LABELS];
     for (x, y, &l) in labels.pixels() {
@@ -46,7 +46,7 @@ pub fn wrong_observations(
             wrong[l] += 1;
         }
     }
-    (0..NUM_LABELS).map(|l| 2 * wrong[l] > total[l]).collect()
+    std::array::from_fn(|l| 2 * wrong[l] > total[l])
 }
 
 /// A 2×2 table of flagged vs truly unreliable.
@@ -167,7 +167,12 @@ impl UncertaintyEval {
             self.per_label.resize(NUM_LABELS, (0, 0));
         }
         for (l, seg) in verdict.segments.iter().enumerate().take(NUM_LABELS) {
-            let bad = self.unreliable(l as u8, est, truth, verdict.wrong_observations.as_deref());
+            let bad = self.unreliable(
+                l as u8,
+                est,
+                truth,
+                verdict.wrong_observations.as_ref().map(|w| w.as_slice()),
+            );
             let own = seg.uncertain();
             let chain = verdict
                 .uncertain_keypoints

@@ -336,17 +336,15 @@ pub fn classify(
     visible: &[f32; NUM_LABELS],
     error_2d: &[f32; NUM_LABELS],
     error_3d: &[f32; NUM_LABELS],
-) -> Vec<SegmentUncertainty> {
-    (0..NUM_LABELS)
-        .map(|l| SegmentUncertainty {
-            unobserved: (visible[l] as f64) < cfg.tau_v,
-            error_2d: error_2d[l] as f64 >= cfg.tau_2d,
-            error_3d: error_3d[l] as f64 > cfg.tau_3d,
-            visible_ratio: visible[l],
-            error_2d_ratio: error_2d[l],
-            error_3d_ratio: error_3d[l],
-        })
-        .collect()
+) -> [SegmentUncertainty; NUM_LABELS] {
+    std::array::from_fn(|l| SegmentUncertainty {
+        unobserved: (visible[l] as f64) < cfg.tau_v,
+        error_2d: error_2d[l] as f64 >= cfg.tau_2d,
+        error_3d: error_3d[l] as f64 > cfg.tau_3d,
+        visible_ratio: visible[l],
+        error_2d_ratio: error_2d[l],
+        error_3d_ratio: error_3d[l],
+    })
 }
 
 /// Judges one fitted hand against its correspondences: ratios, flags and the mapped verdicts.
@@ -384,12 +382,12 @@ pub fn judge_hand(
 }
 
 /// Wraps per-segment verdicts with their parameter and keypoint maps.
-pub fn hand_uncertainty(side: Side, segments: Vec<SegmentUncertainty>) -> HandUncertainty {
-    let flags: Vec<bool> = segments.iter().map(|s| s.uncertain()).collect();
+pub fn hand_uncertainty(side: Side, segments: [SegmentUncertainty; NUM_LABELS]) -> HandUncertainty {
+    let flags = segments.map(|s| s.uncertain());
     HandUncertainty {
         side,
-        uncertain_params: params_of(&flags).to_vec(),
-        uncertain_keypoints: keypoints_of(&flags).to_vec(),
+        uncertain_params: params_of(&flags),
+        uncertain_keypoints: keypoints_of(&flags),
         segments,
         wrong_observations: None,
     }
@@ -401,7 +399,7 @@ pub fn unobserved_hand(side: Side) -> HandUncertainty {
         unobserved: true,
         ..SegmentUncertainty::default()
     };
-    hand_uncertainty(side, vec![seg; NUM_LABELS])
+    hand_uncertainty(side, [seg; NUM_LABELS])
 }
 
 /// Segment → anatomical parameters (paper §5): each finger segment flags the parameters of the
