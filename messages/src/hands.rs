@@ -78,9 +78,18 @@ pub struct DetectorInfo {
     pub model: String,
     /// CRC-32 of the model file's bytes: which model a calibration belongs to.
     pub model_crc32: u32,
-    /// The calibrated ε_2d (L1 correspondence error in [0, 1]^3 units above which this model's
-    /// pixel counts as error-prone), when the model comes with a calibration.
-    pub eps_2d: Option<f64>,
+    /// The 2D test's threshold calibrated for this model, when it comes with a calibration.
+    pub calibration: Option<Calibrated2d>,
+}
+
+/// What a detector's calibration says about the uncertainty's 2D test.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Calibrated2d {
+    /// ε_2d: L1 correspondence error in [0, 1]^3 units above which this model's pixel counts as
+    /// error-prone.
+    pub eps_2d: f64,
+    /// The τ_2d it was chosen for (the test must use the same).
+    pub tau_2d: f64,
 }
 
 /// The correspondence stage's output for a frame.

@@ -240,13 +240,24 @@ impl Node for UncertaintyNode {
                         &hm.labelled.detection.bbox,
                     )
                     .map_err(err)?;
-                    let calibrated = hm.labelled.detection.detector.as_ref().and_then(|d| d.eps_2d);
+                    let calibrated = hm
+                        .labelled
+                        .detection
+                        .detector
+                        .as_ref()
+                        .and_then(|d| d.calibration);
                     let cfg = match calibrated {
-                        Some(eps_2d) if self.eps_2d_from_detector => {
+                        Some(c) if self.eps_2d_from_detector => {
+                            if c.tau_2d != self.cfg.tau_2d {
+                                return Err(NodeError::new(format!(
+                                    "frame {}: the detector's calibration chose eps_2d {:.4} for tau_2d {}, but this node's tau_2d is {}; recalibrate with examples/calibrate_detector.ron --set calibration.tau_2d={}, or set eps_2d_from_detector: false",
+                                    ctx.frame, c.eps_2d, c.tau_2d, self.cfg.tau_2d, self.cfg.tau_2d
+                                )));
+                            }
                             let n = self.calibrated.map_or(0, |(_, n)| n);
-                            self.calibrated = Some((eps_2d, n + 1));
+                            self.calibrated = Some((c.eps_2d, n + 1));
                             UncertaintyConfig {
-                                eps_2d,
+                                eps_2d: c.eps_2d,
                                 eps_2d_units: Eps2dUnits::Unit,
                                 ..self.cfg
                             }
@@ -325,45 +336,48 @@ pub fn evaluate_file(
     criteria: TruthCriteria,
 ) -> Result<Option<UncertaintyEval>, sharpy_io::IoError> {
     use sharpy_messages::HandTruth;
-    let to_kp = |v: &[[f64; 3]]| -> Option<[[f64; 3]; 21]> { v.try_into().ok() };
+    /// A per-segment or per-keypoint list of a row as its fixed-size array, or the error naming
+    /// the file, frame, hand and field.
+    fn sized<T: Clone, const N: usize>(
+        path: &std::path::Path,
+        frame: u64,
+        hand: &str,
+        field: &str,
+        v: &[T],
+    ) -> Result<[T; N], sharpy_io::IoError> {
+        v.to_vec().try_into().map_err(|_| sharpy_io::IoError::Format {
+            path: path.to_path_buf(),
+            what: format!(
+                "frame {frame}, {hand}: `{field}` has {} entries, expected {N}",
+                v.len()
+            ),
+        })
+    }
     let mut eval = UncertaintyEval::new(criteria);
     for row in sharpy_io::read_rows(path)? {
         let Some(gt) = &row.ground_truth else { continue };
         for est in &row.hands {
-            let (Some(segments), Some(kp)) = (&est.segments, to_kp(&est.keypoints)) else {
-                continue;
-            };
+            let Some(segments) = &est.segments else { continue };
             let Some(t) = gt.hands.iter().find(|t| t.side == est.side) else {
                 continue;
             };
-            let Some(tkp) = to_kp(&t.keypoints) else { continue };
-            let sized = |field: &str, len: usize| sharpy_io::IoError::Format {
-                path: path.to_path_buf(),
-                what: format!(
-                    "frame {}, {} hand: `{field}` has {len} entries, not one per segment (20) or keypoint (21)",
-                    row.frame,
-                    est.side.name()
-                ),
-            };
-            let segments = segments
-                .clone()
-                .try_into()
-                .map_err(|s: Vec<_>| sized("segments", s.len()))?;
-            let mut verdict = sharpy_tracking::uncertainty::hand_uncertainty(est.side, segments);
+            let (estimate, truth) = (
+                format!("{} hand", est.side.name()),
+                format!("true {} hand", t.side.name()),
+            );
+            let kp = sized(path, row.frame, &estimate, "keypoints", &est.keypoints)?;
+            let tkp = sized(path, row.frame, &truth, "keypoints", &t.keypoints)?;
+            let mut verdict = sharpy_tracking::uncertainty::hand_uncertainty(
+                est.side,
+                sized(path, row.frame, &estimate, "segments", segments)?,
+            );
             if let Some(k) = &est.uncertain_keypoints {
-                verdict.uncertain_keypoints = k
-                    .as_slice()
-                    .try_into()
-                    .map_err(|_| sized("uncertain_keypoints", k.len()))?;
+                verdict.uncertain_keypoints = sized(path, row.frame, &estimate, "uncertain_keypoints", k)?;
             }
             verdict.wrong_observations = est
                 .wrong_observations
                 .as_ref()
-                .map(|w| {
-                    w.as_slice()
-                        .try_into()
-                        .map_err(|_| sized("wrong_observations", w.len()))
-                })
+                .map(|w| sized(path, row.frame, &estimate, "wrong_observations", w))
                 .transpose()?;
             let truth = HandTruth {
                 side: t.side,
@@ -372,11 +386,7 @@ pub fn evaluate_file(
                 segment_visible: t
                     .segment_visible
                     .as_ref()
-                    .map(|v| {
-                        v.as_slice()
-                            .try_into()
-                            .map_err(|_| sized("segment_visible", v.len()))
-                    })
+                    .map(|v| sized(path, row.frame, &truth, "segment_visible", v))
                     .transpose()?,
             };
             eval.add(&verdict, &kp, &truth);

@@ -615,7 +615,7 @@ fn a_calibration_beside_the_model_is_used_and_one_of_another_model_refused() {
     // No file beside the model: uncalibrated, but the detections name their model.
     let hands = with("").expect("uncalibrated");
     let info = hands[0].detector.clone().expect("detector info");
-    assert_eq!(info.eps_2d, None);
+    assert_eq!(info.calibration, None);
     assert_eq!(
         info.model_crc32,
         crc32fast::hash(&std::fs::read(&model).expect("read"))
@@ -628,13 +628,14 @@ fn a_calibration_beside_the_model_is_used_and_one_of_another_model_refused() {
     };
     write(info.model_crc32);
     let hands = with("").expect("calibrated");
-    assert_eq!(hands[0].detector.as_ref().and_then(|d| d.eps_2d), Some(0.3));
+    let calibration = hands[0].detector.as_ref().and_then(|d| d.calibration);
+    assert_eq!(calibration.map(|c| (c.eps_2d, c.tau_2d)), Some((0.3, 0.4)));
     // `none` ignores it.
     assert_eq!(
         with("none").expect("none")[0]
             .detector
             .as_ref()
-            .and_then(|d| d.eps_2d),
+            .and_then(|d| d.calibration),
         None
     );
     // A calibration of another model stops the build, naming both.

@@ -6,6 +6,7 @@
 //! model. How ε_2d is chosen: [`choose_eps_2d`].
 
 use serde::{Deserialize, Serialize};
+use sharpy_tracking::uncertainty::{is_error_2d, ratio};
 use std::path::{Path, PathBuf};
 
 /// The calibration of one detector model.
@@ -80,18 +81,21 @@ impl Calibration {
     }
 }
 
-/// The error statistic of one segment in one frame: `k`-th largest pixel error, `k = ⌈τ_2d·n⌉` of
-/// its `n` predicted pixels, where pixels off the true hand count in `n` only (the uncertainty
-/// test counts pixels outside the rendered fit in its denominator only). The segment passes the
-/// 2D test at threshold ε exactly when ε ≥ this value; `None` when no pixel can reach the
-/// fraction.
-pub fn segment_statistic(errors: &mut [f64], n: usize, tau_2d: f64) -> Option<f64> {
-    let k = ((tau_2d * n as f64).ceil() as usize).max(1);
+/// The error statistic of one segment in one frame: the `k`-th largest of its pixel `errors`,
+/// where `k` is the smallest count of error-prone pixels among its `n` predicted ones that the 2D
+/// test flags (`is_error_2d`, the test's own rule); pixels off the true hand count in `n` only
+/// (the uncertainty test counts pixels outside the rendered fit in its denominator only). The
+/// segment passes the 2D test at threshold ε exactly when ε ≥ this value; 0 when too few pixels
+/// are on the hand to be flagged at any ε.
+pub fn segment_statistic(errors: &mut [f64], n: usize, tau_2d: f64) -> f64 {
+    let Some(k) = (1..=n).find(|&w| is_error_2d(ratio(w, n), tau_2d)) else {
+        return 0.0;
+    };
     if k > errors.len() {
-        return Some(0.0);
+        return 0.0;
     }
     errors.sort_unstable_by(|a, b| b.total_cmp(a));
-    errors.get(k - 1).copied()
+    errors[k - 1]
 }
 
 /// ε_2d such that a fraction `coverage` of the judged segments pass the 2D test when placed
@@ -114,7 +118,7 @@ mod tests {
     fn a_segment_passes_exactly_at_its_statistic() {
         // 10 pixels, τ = 0.4: flagged when ≥ 4 exceed ε; errors of 6 on the hand, 4 off it.
         let mut e = vec![0.5, 0.1, 0.3, 0.2, 0.4, 0.05];
-        let s = segment_statistic(&mut e, 10, 0.4).expect("statistic");
+        let s = segment_statistic(&mut e, 10, 0.4);
         assert_eq!(s, 0.2);
         let exceed = |eps: f64| {
             [0.5, 0.1, 0.3, 0.2, 0.4, 0.05]
@@ -124,7 +128,19 @@ mod tests {
         };
         assert!(exceed(s) < 4 && exceed(s - 1e-9) >= 4);
         // Too few pixels on the hand to reach 4: always passes.
-        assert_eq!(segment_statistic(&mut [0.9, 0.9], 10, 0.4), Some(0.0));
+        assert_eq!(segment_statistic(&mut [0.9, 0.9], 10, 0.4), 0.0);
+        // At any τ the statistic is where the test's own rule flips (f32 fractions included:
+        // 7 of 10 do not reach 0.7).
+        for t in 1..20 {
+            let tau = t as f64 * 0.05;
+            let errors: Vec<f64> = (1..=10).map(|i| i as f64).collect();
+            let s = segment_statistic(&mut errors.clone(), 12, tau);
+            let flagged = |eps: f64| is_error_2d(ratio(errors.iter().filter(|&&x| x > eps).count(), 12), tau);
+            assert!(!flagged(s), "τ {tau}: passes at its statistic {s}");
+            if s > 0.0 {
+                assert!(flagged(s - 0.5), "τ {tau}: flagged just below {s}");
+            }
+        }
     }
 
     #[test]

@@ -4,7 +4,9 @@
 //! Per detection, frame and predicted segment (the pixels whose label d(F) is that segment), each
 //! pixel on the true hand gives the L1 error Σ_c |F_c − F_gt,c| against the ground-truth
 //! correspondence image; pixels off the true hand count in the segment's size only, as pixels
-//! outside the rendered fit do in the uncertainty test. Segments that are truly visible (true
+//! outside the rendered fit do in the uncertainty test (true where nothing covers the hand, as in
+//! the calibration graph's scenes: an occluder's pixels would lie inside an exact fit's render and
+//! be compared there). Segments that are truly visible (true
 //! visible fraction ≥ τ_v) and have at least `min_pixels` pixels are judged; ε_2d is the smallest
 //! threshold under which a fraction `coverage` of them would pass the 2D test had the fit been
 //! exact ([`choose_eps_2d`]). Frames without ground truth are skipped.
@@ -46,8 +48,10 @@ sharpy_runtime::node_config! {
         file: String = "detector.calibration.json".to_string() => text(),
         /// fraction of truly visible, exactly placed segments that must pass the 2D test
         coverage: f64 = 0.95 => float(0.5, 1.0, ""),
-        /// τ_2d the threshold is chosen for (keep equal to uncertainty.tau_2d)
-        tau_2d: f64 = UncertaintyConfig::default().tau_2d => float(0.0, 1.0, ""),
+        /// τ_2d the threshold is chosen for (the uncertainty node refuses a calibration for another τ_2d than its own)
+        tau_2d: f64 = UncertaintyConfig::default().tau_2d => float(0.01, 1.0, ""),
+        /// a segment is judged only when its true visible fraction reaches this (the truth's τ_v)
+        tau_v: f64 = TruthCriteria::default().visible => float(0.0, 1.0, ""),
         /// segments with fewer predicted pixels in a frame are not judged
         min_pixels: usize = 30 => count(1, 100_000, "px"),
     }
@@ -148,18 +152,16 @@ impl DetectorCalibration {
             errors[l].push(l1);
             self.errors.push(l1 as f32);
         }
-        let tau_v = TruthCriteria::default().visible;
+        let tau_v = self.cfg.tau_v;
         for (l, e) in errors.iter_mut().enumerate() {
             let visible = truth
                 .segment_visible
                 .as_ref()
                 .and_then(|v| v.get(l))
                 .is_some_and(|&v| v as f64 >= tau_v);
-            if visible
-                && size[l] >= self.cfg.min_pixels
-                && let Some(s) = segment_statistic(e, size[l], self.cfg.tau_2d)
-            {
-                self.statistics.push(s);
+            if visible && size[l] >= self.cfg.min_pixels {
+                self.statistics
+                    .push(segment_statistic(e, size[l], self.cfg.tau_2d));
             }
         }
         Ok(())
@@ -181,7 +183,10 @@ impl Node for DetectorCalibration {
 
     fn finish(&mut self) -> Result<(), NodeError> {
         let Some((model, crc)) = self.model.clone() else {
-            return Err(NodeError::new("no detections with ground truth to calibrate on"));
+            return Err(NodeError::new(format!(
+                "{} frames with ground truth, but no detection of a learned model in them: nothing to calibrate on",
+                self.frames
+            )));
         };
         let segments = self.statistics.len() as u64;
         let eps = choose_eps_2d(&mut self.statistics, self.cfg.coverage).ok_or_else(|| {

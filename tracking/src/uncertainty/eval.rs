@@ -103,7 +103,7 @@ impl Default for TruthCriteria {
     fn default() -> Self {
         Self {
             keypoint_error: 0.015,
-            visible: 0.08,
+            visible: super::UncertaintyConfig::default().tau_v,
         }
     }
 }

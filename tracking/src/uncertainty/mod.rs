@@ -322,7 +322,8 @@ pub fn ratios_2d(
     Ok(std::array::from_fn(|l| ratio(wrong[l], total[l])))
 }
 
-fn ratio(num: usize, den: usize) -> f32 {
+/// The fraction `num / den` as the tests compare it (0 for an empty denominator).
+pub fn ratio(num: usize, den: usize) -> f32 {
     if den == 0 {
         0.0
     } else {
@@ -339,12 +340,17 @@ pub fn classify(
 ) -> [SegmentUncertainty; NUM_LABELS] {
     std::array::from_fn(|l| SegmentUncertainty {
         unobserved: (visible[l] as f64) < cfg.tau_v,
-        error_2d: error_2d[l] as f64 >= cfg.tau_2d,
+        error_2d: is_error_2d(error_2d[l], cfg.tau_2d),
         error_3d: error_3d[l] as f64 > cfg.tau_3d,
         visible_ratio: visible[l],
         error_2d_ratio: error_2d[l],
         error_3d_ratio: error_3d[l],
     })
+}
+
+/// The 2D test on a segment's fraction of error-prone pixels: error-prone when it reaches τ_2d.
+pub fn is_error_2d(fraction: f32, tau_2d: f64) -> bool {
+    fraction as f64 >= tau_2d
 }
 
 /// Judges one fitted hand against its correspondences: ratios, flags and the mapped verdicts.

@@ -60,7 +60,7 @@
 
 use crate::detect::calibration::Calibration;
 use sharpy_geometry::Image;
-use sharpy_messages::{DetectedHand, DetectorInfo, Frame, Hands};
+use sharpy_messages::{Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -238,7 +238,10 @@ fn detector_info(
     Ok(DetectorInfo {
         model: name.to_string(),
         model_crc32: crc,
-        eps_2d: found.map(|(_, c)| c.eps_2d),
+        calibration: found.map(|(_, c)| Calibrated2d {
+            eps_2d: c.eps_2d,
+            tau_2d: c.measurement.tau_2d,
+        }),
     })
 }
 
@@ -520,8 +523,8 @@ impl Node for NetworkNode {
         } else {
             0.0
         };
-        let calibration = match self.info.eps_2d {
-            Some(eps) => format!("calibrated: eps_2d {eps:.4}"),
+        let calibration = match self.info.calibration {
+            Some(c) => format!("calibrated: eps_2d {:.4}", c.eps_2d),
             None => "uncalibrated".to_string(),
         };
         Some(format!(

@@ -62,6 +62,8 @@ sharpy_runtime::node_config! {
         plots: bool = true => flag(),
         /// first frame analysed (CSV, summary, plots); earlier frames only feed the filter
         first_frame: i64 = 0 => int(0, i64::MAX, "frames"),
+        /// the ideal filter (ground truth) counts a segment as hidden below this true visible fraction
+        ideal_tau_v: f64 = TruthCriteria::default().visible => float(0.0, 1.0, ""),
         /// last frame analysed; -1 = to the end (e.g. only the phase where the fingers hold still)
         last_frame: i64 = -1 => int(-1, i64::MAX, "frames"),
     }
@@ -86,6 +88,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         first: c.first_frame.max(0) as u64,
         last: u64::try_from(c.last_frame).ok(),
         plots: c.plots,
+        ideal_tau_v: c.ideal_tau_v,
         csv: None,
         filters: BTreeMap::new(),
         ideal_filters: BTreeMap::new(),
@@ -107,6 +110,8 @@ struct Clinical {
     first: u64,
     last: Option<u64>,
     plots: bool,
+    /// τ_v of the ideal filter.
+    ideal_tau_v: f64,
     csv: Option<BufWriter<File>>,
     filters: BTreeMap<Side, ValidityFilter>,
     /// Per side: the ideal filter, fed with the truly hidden segments.
@@ -178,11 +183,10 @@ impl Node for Clinical {
                 .as_ref()
                 .and_then(|gt| gt.hands.iter().find(|h| h.side == state.side));
             // The ideal filter: the same rule over what the truth says is hidden.
-            let hidden: Option<Vec<bool>> = truth.and_then(|t| t.segment_visible.as_ref()).map(|v| {
-                v.iter()
-                    .map(|&f| (f as f64) < TruthCriteria::default().visible)
-                    .collect()
-            });
+            let tau_v = self.ideal_tau_v;
+            let hidden = truth
+                .and_then(|t| t.segment_visible)
+                .map(|v| v.map(|f| (f as f64) < tau_v));
             let ideal = match hidden {
                 Some(hidden) => {
                     let f = self
