@@ -53,6 +53,7 @@ def main():
     p.add_argument("--assess", required=True)
     p.add_argument("--onnx", required=True, help="the shipped file (its size and SHA-256 go in the card)")
     p.add_argument("--notes", help="markdown with the real-frame check and known weaknesses")
+    p.add_argument("--calibration", help="the model's calibration (NAME.calibration.json from examples/calibrate_detector.ron)")
     p.add_argument("--weights", choices=tuple(WEIGHTS), default="ema", help="which weights export.py took")
     p.add_argument("--out", required=True)
     a = p.parse_args()
@@ -139,6 +140,19 @@ def main():
     if os.path.exists(check):
         with open(check) as fh:
             lines += ["", "## Export checks (`check_onnx.py`)", "", "```", fh.read().strip(), "```"]
+    if a.calibration:
+        with open(a.calibration) as fh:
+            c = json.load(fh)
+        m = c["measurement"]
+        p50, p90, p99 = m["pixel_l1_p50_p90_p99"]
+        lines += ["", "## Calibration (`models/detector.calibration.json`)", "",
+                  f"- ε_2d = {c['eps_2d']:.4f} (L1 error of F in [0, 1]³ units) for τ_2d = {m['tau_2d']}: "
+                  f"{100 * m['coverage']:.0f} % of {m['segments']} truly visible segments would pass the "
+                  f"uncertainty's 2D test were the fit exact (segments of ≥ {m['min_pixels']} px).",
+                  f"- Per-pixel L1 error of F on the true hand: median {p50:.3f}, 90th percentile {p90:.3f}, "
+                  f"99th {p99:.3f} over {m['pixels']:,} pixels of {m['frames']} frames.",
+                  "- Measured by `examples/calibrate_detector.ron` (tour seed 31, random shape; no test "
+                  f"uses it) for the model with CRC-32 {c['model_crc32']:08x}; rerun after any retraining."]
     if a.notes:
         with open(a.notes) as fh:
             lines += ["", fh.read().strip()]
