@@ -460,6 +460,30 @@ fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
 }
 
 #[test]
+fn a_hand_fallen_apart_into_small_pieces_keeps_its_side() {
+    // As on tour seed 7001 in the ball rotation: a tracked right hand is seen as two small
+    // pieces, neither overlapping its box by IoU 0.3, then whole again, read as left.
+    let hand = bbox(289, 180, 391, 327);
+    let mut memory = SideMemory::new();
+    for _ in 0..100 {
+        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
+    }
+    let out = sides_after(
+        &mut memory,
+        vec![
+            read(Side::Left, bbox(291, 197, 344, 276), 0.59),
+            read(Side::Right, bbox(317, 182, 389, 209), 0.72),
+        ],
+    );
+    assert_eq!(out, vec![(Side::Right, bbox(291, 182, 389, 276))]);
+    let out = sides_after(
+        &mut memory,
+        vec![read(Side::Left, bbox(287, 183, 387, 367), 0.87)],
+    );
+    assert_eq!(out, vec![(Side::Right, bbox(287, 183, 387, 367))]);
+}
+
+#[test]
 fn a_side_read_consistently_for_several_frames_wins_over_the_memory() {
     let hand = bbox(100, 100, 200, 220);
     let mut memory = SideMemory::new();

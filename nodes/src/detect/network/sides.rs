@@ -56,7 +56,10 @@ impl SideMemory {
     /// Settles the sides of this frame's `hands` (as decoded) against the previous frame's and
     /// remembers them for the next:
     /// - a detection continues the previous hand its box overlaps most (IoU ≥ 0.3, each previous
-    ///   hand continued at most once) and takes the side of the updated belief;
+    ///   hand continued at most once) and takes the side of the updated belief; a previous hand
+    ///   that no detection overlaps so is continued by the largest detection lying mostly inside
+    ///   its box (a hand fallen apart into pieces), unless that detection lies mostly inside the
+    ///   box of a hand continued already;
     /// - a detection that continues no hand but lies mostly (≥ half its box) inside the previous
     ///   box of a hand another detection continues is a part of that hand, split off by a confused
     ///   side (a held ball or a finger can separate the parts; a second hand entering lies mostly
@@ -141,6 +144,28 @@ impl SideMemory {
         let mut taken = vec![false; self.tracks.len()];
         for (_, i, t) in pairs {
             if continued[i].is_none() && !taken[t] {
+                continued[i] = Some(t);
+                taken[t] = true;
+            }
+        }
+        // A hand that fell apart into pieces, none overlapping its previous box enough (a held
+        // ball or its own turn hides the middle), is continued by its largest piece inside that
+        // box; the other pieces are then merged into it as parts. Pieces of a hand that another
+        // detection continues are left to that hand.
+        for t in 0..self.tracks.len() {
+            if taken[t] {
+                continue;
+            }
+            let piece = (0..parts.len())
+                .filter(|&i| continued[i].is_none())
+                .filter(|&i| inside_share(&parts[i].0.bbox, &self.tracks[t].bbox) >= PART_INSIDE_SHARE)
+                .filter(|&i| {
+                    !(0..self.tracks.len()).any(|u| {
+                        taken[u] && inside_share(&parts[i].0.bbox, &self.tracks[u].bbox) >= PART_INSIDE_SHARE
+                    })
+                })
+                .max_by_key(|&i| (pixels(&parts[i].0), std::cmp::Reverse(i)));
+            if let Some(i) = piece {
                 continued[i] = Some(t);
                 taken[t] = true;
             }
