@@ -338,14 +338,14 @@ pub fn evaluate_file(
     use sharpy_messages::HandTruth;
     /// A per-segment or per-keypoint list of a row as its fixed-size array, or the error naming
     /// the file, frame, hand and field.
-    fn sized<T: Clone, const N: usize>(
+    fn sized<T: Copy, const N: usize>(
         path: &std::path::Path,
         frame: u64,
         hand: &str,
         field: &str,
         v: &[T],
     ) -> Result<[T; N], sharpy_io::IoError> {
-        v.to_vec().try_into().map_err(|_| sharpy_io::IoError::Format {
+        <[T; N]>::try_from(v).map_err(|_| sharpy_io::IoError::Format {
             path: path.to_path_buf(),
             what: format!(
                 "frame {frame}, {hand}: `{field}` has {} entries, expected {N}",

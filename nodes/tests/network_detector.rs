@@ -404,6 +404,13 @@ fn read(side: Side, b: BBox, score: f32) -> DetectedHand {
     }
 }
 
+/// 100 frames of `hand` read confidently as right: a settled belief.
+fn confident_right(memory: &mut SideMemory, hand: BBox) {
+    for _ in 0..100 {
+        sides_after(memory, vec![read(Side::Right, hand, 0.97)]);
+    }
+}
+
 /// The sides `memory` settles for one frame's detections.
 fn sides_after(memory: &mut SideMemory, hands: Vec<DetectedHand>) -> Vec<(Side, BBox)> {
     let mut hands = hands;
@@ -415,9 +422,7 @@ fn sides_after(memory: &mut SideMemory, hands: Vec<DetectedHand>) -> Vec<(Side, 
 fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
     let hand = bbox(100, 100, 200, 220);
     let mut memory = SideMemory::new();
-    for _ in 0..100 {
-        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
-    }
+    confident_right(&mut memory, hand);
     // The whole hand read as a left one for a few frames as it turns: it stays right.
     for _ in 0..12 {
         let out = sides_after(
@@ -426,9 +431,7 @@ fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
         );
         assert_eq!(out, vec![(Side::Right, bbox(105, 100, 205, 215))]);
     }
-    for _ in 0..100 {
-        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
-    }
+    confident_right(&mut memory, hand);
     // Split by a confused side into a left and a right part: one right hand over both parts.
     let mut hands = vec![
         read(Side::Left, bbox(100, 100, 150, 210), 0.7),
@@ -465,9 +468,7 @@ fn a_hand_fallen_apart_into_small_pieces_keeps_its_side() {
     // pieces, neither overlapping its box by IoU 0.3, then whole again, read as left.
     let hand = bbox(289, 180, 391, 327);
     let mut memory = SideMemory::new();
-    for _ in 0..100 {
-        sides_after(&mut memory, vec![read(Side::Right, hand, 0.97)]);
-    }
+    confident_right(&mut memory, hand);
     let out = sides_after(
         &mut memory,
         vec![

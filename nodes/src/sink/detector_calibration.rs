@@ -19,8 +19,8 @@ use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
     Params,
 };
-use sharpy_tracking::uncertainty::UncertaintyConfig;
 use sharpy_tracking::uncertainty::eval::TruthCriteria;
+use sharpy_tracking::uncertainty::{UncertaintyConfig, l1_error};
 use std::path::PathBuf;
 
 /// Registers `detector_calibration`.
@@ -148,7 +148,7 @@ impl DetectorCalibration {
             let (Some(f), Some(t)) = (det.correspondence.get(x, y), truth_f.get(fx, fy)) else {
                 continue;
             };
-            let l1: f64 = (0..3).map(|c| (f[c] as f64 - t[c] as f64).abs()).sum();
+            let l1 = l1_error(f, t);
             errors[l].push(l1);
             self.errors.push(l1 as f32);
         }

@@ -144,7 +144,7 @@ impl UncertaintyEval {
         seg: u8,
         est: &[[f64; 3]; 21],
         truth: &HandTruth,
-        wrong: Option<&[bool]>,
+        wrong: Option<&[bool; NUM_LABELS]>,
     ) -> bool {
         let hidden = truth
             .segment_visible
@@ -166,13 +166,8 @@ impl UncertaintyEval {
         if self.per_label.len() < NUM_LABELS {
             self.per_label.resize(NUM_LABELS, (0, 0));
         }
-        for (l, seg) in verdict.segments.iter().enumerate().take(NUM_LABELS) {
-            let bad = self.unreliable(
-                l as u8,
-                est,
-                truth,
-                verdict.wrong_observations.as_ref().map(|w| w.as_slice()),
-            );
+        for (l, seg) in verdict.segments.iter().enumerate() {
+            let bad = self.unreliable(l as u8, est, truth, verdict.wrong_observations.as_ref());
             let own = seg.uncertain();
             let chain = verdict
                 .uncertain_keypoints

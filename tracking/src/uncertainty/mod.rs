@@ -314,12 +314,16 @@ pub fn ratios_2d(
         if fv[0].is_nan() {
             continue;
         }
-        let l1: f64 = (0..3).map(|c| (f[c] as f64 - fv[c] as f64).abs()).sum();
-        if l1 > eps {
+        if l1_error(f, fv) > eps {
             wrong[l] += 1;
         }
     }
     Ok(std::array::from_fn(|l| ratio(wrong[l], total[l])))
+}
+
+/// The 2D test's error of a pixel: the L1 distance Σ_c |F_c − F_v,c| of two correspondence values.
+pub fn l1_error(f: &[f32; 3], g: &[f32; 3]) -> f64 {
+    (0..3).map(|c| (f[c] as f64 - g[c] as f64).abs()).sum()
 }
 
 /// The fraction `num / den` as the tests compare it (0 for an empty denominator).

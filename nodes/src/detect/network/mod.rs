@@ -168,19 +168,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let (name, bytes) = match SHIPPED_MODEL {
         Some(bytes) if shipped => (SHIPPED_MODEL_NAME.to_string(), std::borrow::Cow::Borrowed(bytes)),
         _ => {
-            let name = model_path.display().to_string();
-            let bytes = std::fs::read(&model_path).map_err(|err| {
-                let why = if model_path.is_file() {
-                    err.to_string()
-                } else {
-                    "does not exist".to_string()
-                };
-                BuildError::param(
-                    "model",
-                    format!("node \"{}\": model file {name}: {why}", ctx.node_id),
-                )
-            })?;
-            (name, std::borrow::Cow::Owned(bytes))
+            let bytes = model::read_model_file(&model_path)
+                .map_err(|m| BuildError::param("model", format!("node \"{}\": {m}", ctx.node_id)))?;
+            (model_path.display().to_string(), std::borrow::Cow::Owned(bytes))
         }
     };
     let info = detector_info(ctx, &c.calibration, shipped, &model_path, &name, &bytes)

@@ -64,16 +64,25 @@ fn show(shape: &[Option<i64>]) -> String {
     format!("[{}]", dims.join(", "))
 }
 
+/// The bytes of a model file; the error names the file (and says when it does not exist).
+pub fn read_model_file(path: &Path) -> Result<Vec<u8>, String> {
+    let file = path.display().to_string();
+    if !path.is_file() {
+        return Err(format!("model file {file} does not exist"));
+    }
+    std::fs::read(path).map_err(|err| format!("model file {file}: {err}"))
+}
+
 impl NetworkModel {
     /// Loads `path`, fixes the input to [1, 3, `height`, `width`] f32, checks the outputs against
     /// the contract and optimises. Errors name the file, the tensor and the expected shape.
     pub fn load(path: &Path, width: usize, height: usize) -> Result<Self, String> {
-        let file = path.display().to_string();
-        if !path.is_file() {
-            return Err(format!("model file {file} does not exist"));
-        }
-        let bytes = std::fs::read(path).map_err(|err| format!("model file {file}: {err}"))?;
-        Self::from_bytes(&file, &bytes, width, height)
+        Self::from_bytes(
+            &path.display().to_string(),
+            &read_model_file(path)?,
+            width,
+            height,
+        )
     }
 
     /// [`NetworkModel::load`] from the bytes of an ONNX file (the shipped model is embedded in the

@@ -13,7 +13,7 @@ pub mod summary;
 use angles::{CSV_HEADER, Row, hand_rows};
 use plot::{Panel, Series, write_plot};
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_messages::{Frame, HandStates, Side, Uncertainties};
+use sharpy_messages::{Frame, HandStates, NUM_LABELS, Side, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
     Params,
@@ -169,15 +169,13 @@ impl Node for Clinical {
                 .or_insert_with(|| ValidityFilter::with_rule(window, rule));
             // A verdict message without this hand counts as fully uncertain; no message at all (an
             // unconnected input) as certain.
-            let flags: Option<Vec<bool>> = unc.map(|u| {
+            let flags = unc.map(|u| {
                 u.hands
                     .iter()
                     .find(|h| h.side == state.side)
-                    .map_or(vec![true; 20], |h| {
-                        h.segments.iter().map(|s| s.uncertain()).collect()
-                    })
+                    .map_or([true; NUM_LABELS], |h| h.segments.map(|s| s.uncertain()))
             });
-            filter.push(flags.as_deref());
+            filter.push(flags.as_ref().map(|f| f.as_slice()));
             let truth = frame
                 .ground_truth
                 .as_ref()
@@ -187,17 +185,14 @@ impl Node for Clinical {
             let hidden = truth
                 .and_then(|t| t.segment_visible)
                 .map(|v| v.map(|f| (f as f64) < tau_v));
-            let ideal = match hidden {
-                Some(hidden) => {
-                    let f = self
-                        .ideal_filters
-                        .entry(key)
-                        .or_insert_with(|| ValidityFilter::with_rule(window, rule));
-                    f.push(Some(&hidden));
-                    Some(&*f)
-                }
-                None => None,
-            };
+            let ideal = hidden.map(|hidden| {
+                let f = self
+                    .ideal_filters
+                    .entry(key)
+                    .or_insert_with(|| ValidityFilter::with_rule(window, rule));
+                f.push(Some(&hidden));
+                &*f
+            });
             let filter = &self.filters[&key];
             rows.extend(hand_rows(
                 ctx.frame,
