@@ -209,19 +209,32 @@ fn small_track_args(graph: &str, out: &Path, threads: &str) -> Vec<String> {
 
 #[test]
 fn the_pipeline_is_bit_identical_on_one_and_two_threads() {
-    assert_bit_identical("examples/track_synthetic.ron");
+    assert_bit_identical("examples/track_synthetic.ron", &[], &[]);
     #[cfg(feature = "network")]
-    assert_bit_identical("examples/track_learned.ron");
+    assert_bit_identical("examples/track_learned.ron", &[], &[]);
 }
 
-/// `graph`, shortened, gives byte-identical results.jsonl on 1 thread, 2 threads, and 2 again.
-fn assert_bit_identical(graph: &str) {
+#[test]
+fn two_hands_fitted_at_once_give_the_results_of_fitting_them_in_turn() {
+    // Both hands side by side, one passing in front of the other: the refine node fits them on
+    // two threads unless told not to, which must change nothing.
+    let both = ["source.side=both", "source.sequence=crossing"];
+    assert_bit_identical("examples/track_synthetic.ron", &both, &["refine.parallel_hands=false"]);
+}
+
+/// `graph`, shortened and with the `--set` assignments `set`, gives byte-identical results.jsonl
+/// on 1 thread (with `serial` set too), 2 threads, and 2 again.
+fn assert_bit_identical(graph: &str, set: &[&str], serial: &[&str]) {
     let name = graph.trim_start_matches("examples/").trim_end_matches(".ron");
-    let dir = tmp(&format!("determinism_{name}"));
+    let dir = tmp(&format!("determinism_{name}_{}", set.len()));
     let mut results = Vec::new();
     for (i, threads) in ["1", "2", "2"].iter().enumerate() {
         let out = dir.join(format!("run{i}"));
-        let args = small_track_args(graph, &out, threads);
+        let mut args = small_track_args(graph, &out, threads);
+        let only_first: &[&str] = if i == 0 { serial } else { &[] };
+        for a in set.iter().chain(only_first) {
+            args.extend(["--set".to_string(), a.to_string()]);
+        }
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = sharpy(&args);
         assert!(o.status.success(), "{}", text(&o));
@@ -230,8 +243,13 @@ fn assert_bit_identical(graph: &str) {
         assert!(out.join("stats.json").exists());
         results.push(jsonl);
     }
-    assert!(results[0] == results[1], "{graph}: 1 vs 2 threads differ");
-    assert!(results[1] == results[2], "{graph}: two runs on 2 threads differ");
+    if set.contains(&"source.side=both") {
+        let text = String::from_utf8_lossy(&results[0]);
+        let fitted = |side: &str| text.matches(&format!("\"side\":\"{side}\",\"status\":\"tracking\"")).count();
+        assert!(fitted("left") > 12 && fitted("right") > 12, "both hands should be tracked");
+    }
+    assert!(results[0] == results[1], "{graph} {set:?}: 1 vs 2 threads differ");
+    assert!(results[1] == results[2], "{graph} {set:?}: two runs on 2 threads differ");
 }
 
 #[test]

@@ -291,10 +291,7 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
         let mut outs = Outputs::for_specs(&kind.outputs);
         let flow = node
             .process(
-                &FrameContext {
-                    frame: f,
-                    node_id: "detect",
-                },
+                &FrameContext::new(f, "detect"),
                 &ins,
                 &mut outs,
             )
@@ -616,10 +613,7 @@ fn detect_once(values: &[(&str, ParamValue)]) -> Result<Vec<DetectedHand>, Strin
     ];
     let ins = Inputs::from_parts(&kind.inputs, packets);
     let mut outs = Outputs::for_specs(&kind.outputs);
-    let fc = FrameContext {
-        frame: 0,
-        node_id: "detect",
-    };
+    let fc = FrameContext::new(0, "detect");
     node.process(&fc, &ins, &mut outs).map_err(|e| e.to_string())?;
     Ok(outs.get::<Hands>("hands").expect("hands").hands.clone())
 }

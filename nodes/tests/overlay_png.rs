@@ -48,10 +48,7 @@ fn writes_every_nth_frame_with_the_ground_truth_hand() {
     for f in &fs {
         let inputs = Inputs::from_parts(&kind.inputs, vec![Some(Arc::new(f.clone())), None, None]);
         node.process(
-            &FrameContext {
-                frame: f.index,
-                node_id: "overlay",
-            },
+            &FrameContext::new(f.index, "overlay"),
             &inputs,
             &mut Outputs::for_specs(&[]),
         )
@@ -138,10 +135,7 @@ fn colours_uncertain_segments_of_tracked_hands() {
         ],
     );
     node.process(
-        &FrameContext {
-            frame: 0,
-            node_id: "overlay",
-        },
+        &FrameContext::new(0, "overlay"),
         &inputs,
         &mut Outputs::for_specs(&[]),
     )

@@ -111,10 +111,7 @@ fn node_kind_runs_as_a_source_and_ends() {
         let mut out = Outputs::for_specs(&kind.outputs);
         let flow = node
             .process(
-                &FrameContext {
-                    frame,
-                    node_id: "src",
-                },
+                &FrameContext::new(frame, "src"),
                 &Inputs::from_parts(&[], vec![]),
                 &mut out,
             )
@@ -152,10 +149,7 @@ fn node_kind_runs_as_a_source_and_ends() {
     let mut node = (kind.factory)(&ctx, &params).expect("build with a model file");
     let mut out = Outputs::for_specs(&kind.outputs);
     node.process(
-        &FrameContext {
-            frame: 0,
-            node_id: "src",
-        },
+        &FrameContext::new(0, "src"),
         &Inputs::from_parts(&[], vec![]),
         &mut out,
     )

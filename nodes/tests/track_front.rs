@@ -29,10 +29,7 @@ fn build(reg: &Registry, kind: &str, params: &[(&str, ParamValue)], out: &Path) 
 fn step(node: &mut Box<dyn Node>, k: &NodeKind, frame: u64, inputs: Vec<sharpy_runtime::Packet>) -> Outputs {
     let ins = Inputs::from_parts(&k.inputs, inputs);
     let mut outs = Outputs::for_specs(&k.outputs);
-    let ctx = FrameContext {
-        frame,
-        node_id: k.name,
-    };
+    let ctx = FrameContext::new(frame, k.name);
     assert_eq!(
         node.process(&ctx, &ins, &mut outs).expect("process"),
         Flow::Continue

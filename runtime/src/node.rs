@@ -7,6 +7,7 @@ use crate::params::{ParamSpec, Params};
 use std::any::Any;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What a node tells the runtime after `process`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,6 +65,34 @@ pub struct FrameContext<'a> {
     pub frame: u64,
     /// The node's id in the graph.
     pub node_id: &'a str,
+    idle: Option<&'a AtomicUsize>,
+}
+
+impl<'a> FrameContext<'a> {
+    /// The context of frame `frame` of node `node_id`, outside a pool (no idle workers).
+    pub fn new(frame: u64, node_id: &'a str) -> Self {
+        Self {
+            frame,
+            node_id,
+            idle: None,
+        }
+    }
+
+    /// The same context, reading the pool's count of idle workers from `idle`.
+    pub fn with_idle_workers(self, idle: &'a AtomicUsize) -> Self {
+        Self {
+            idle: Some(idle),
+            ..self
+        }
+    }
+
+    /// How many of the pool's workers are waiting for work at this moment (0 outside a pool).
+    /// A hint for a node that can split its frame's work over threads: while a worker idles, its
+    /// core is free, so a helper thread takes time from no other node; when none idles, a helper
+    /// would only compete with them. What a node computes must never depend on it.
+    pub fn idle_workers(&self) -> usize {
+        self.idle.map_or(0, |n| n.load(Ordering::Relaxed))
+    }
 }
 
 /// An input port declaration.

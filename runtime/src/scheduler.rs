@@ -12,7 +12,7 @@ use crate::node::{Flow, FrameContext, InputSpec, Inputs, Node, OutputSpec, Outpu
 use crate::stats::{DurationHistogram, NodeStats, RunStats};
 use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -155,6 +155,8 @@ struct Shared {
     /// Node indices to run; `None` tells a worker to exit.
     tasks: Sender<Option<usize>>,
     task_rx: Receiver<Option<usize>>,
+    /// Workers waiting for a task right now ([`FrameContext::idle_workers`]).
+    idle: AtomicUsize,
     max_in_flight: u64,
     stop: Arc<AtomicBool>,
     progress: Option<ProgressFn>,
@@ -192,7 +194,11 @@ pub fn run(spec: PipelineSpec, options: RunOptions) -> RunReport {
         .map(|_| {
             let shared = Arc::clone(&shared);
             std::thread::spawn(move || {
-                while let Ok(Some(i)) = shared.task_rx.recv() {
+                loop {
+                    shared.idle.fetch_add(1, Ordering::Relaxed);
+                    let task = shared.task_rx.recv();
+                    shared.idle.fetch_sub(1, Ordering::Relaxed);
+                    let Ok(Some(i)) = task else { break };
                     shared.run_task(i);
                 }
             })
@@ -435,6 +441,7 @@ impl Shared {
             output_specs,
             tasks,
             task_rx,
+            idle: AtomicUsize::new(0),
             max_in_flight: options.max_in_flight.max(1) as u64,
             stop: options.stop,
             progress: options.progress,
@@ -594,7 +601,7 @@ impl Shared {
         }
         let inputs = Inputs::from_parts(&self.input_specs[i], packets);
         let mut outputs = Outputs::for_specs(&self.output_specs[i]);
-        let ctx = FrameContext { frame, node_id: id };
+        let ctx = FrameContext::new(frame, id).with_idle_workers(&self.idle);
         let flow = match catch_unwind(AssertUnwindSafe(|| node.process(&ctx, &inputs, &mut outputs))) {
             Ok(Ok(flow)) => flow,
             Ok(Err(e)) => {

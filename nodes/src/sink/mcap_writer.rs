@@ -135,10 +135,7 @@ mod tests {
         }
         let mut frames = Vec::new();
         for i in 0.. {
-            let fctx = FrameContext {
-                frame: i,
-                node_id: "src",
-            };
+            let fctx = FrameContext::new(i, "src");
             let mut outs = Outputs::for_specs(&fk.outputs);
             let none = Inputs::from_parts(&[], vec![]);
             if src.process(&fctx, &none, &mut outs).expect("read") == Flow::EndOfStream {
@@ -166,10 +163,7 @@ mod tests {
         let path = ParamValue::Str(out.join("recording.mcap").display().to_string());
         let mut reader = build(&rk, &ctx, &[("path", path)]);
         for (i, f) in frames.iter().enumerate() {
-            let fctx = FrameContext {
-                frame: i as u64,
-                node_id: "rd",
-            };
+            let fctx = FrameContext::new(i as u64, "rd");
             let mut outs = Outputs::for_specs(&rk.outputs);
             let flow = reader
                 .process(&fctx, &Inputs::from_parts(&[], vec![]), &mut outs)
@@ -181,10 +175,7 @@ mod tests {
                 (&f.color, &f.depth, f.intrinsics)
             );
         }
-        let fctx = FrameContext {
-            frame: 3,
-            node_id: "rd",
-        };
+        let fctx = FrameContext::new(3, "rd");
         let mut outs = Outputs::for_specs(&rk.outputs);
         assert_eq!(
             reader

@@ -1,14 +1,15 @@
 //! The `refine` node (paper §4): per hand, minimise ω3d·λ·E3d + ω2d·E2d + Ereg over Ω from the
 //! initialise stage's start, decide whether tracking is lost, and keep the sequence's shape.
 //!
-//! Hands are fitted independently, in the order of `matches`. The temporal term pulls towards the
+//! Hands are fitted independently (a frame's left and right hand on two threads at once, each with
+//! its own workspace; `parallel_hands`), their states go out in the order of `matches`. The temporal term pulls towards the
 //! start point when it is the previous frame's estimate (status `Tracking`); β is pulled towards the
 //! sequence's running estimate with a weight that grows with confident frames (`track_state`).
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{Frame, HandStates, Matches, TrackStatus};
+use sharpy_messages::{Frame, HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -16,7 +17,7 @@ use sharpy_runtime::{
 use sharpy_tracking::energy::{
     EnergyConfig, FrameData, HandContext, LambdaFormula, Reference, Robust, TemporalWeights, Workspace,
 };
-use sharpy_tracking::fit::{FitConfig, FitError, FitInput, LostConfig, fit};
+use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, fit};
 use sharpy_tracking::solver::{Settings, SolverKind};
 use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
 use std::time::Duration;
@@ -82,6 +83,8 @@ sharpy_runtime::node_config! {
         lost_max_rms: f64 = LostConfig::default().max_rms => float(0.0, 10.0, "m"),
         /// lost when the t_3d filter keeps less than this fraction
         lost_min_inlier_ratio: f64 = LostConfig::default().min_inlier_ratio => float(0.0, 1.0, ""),
+        /// fit a frame's left and right hand on two threads at once while a pool worker is idle (the results are the same either way)
+        parallel_hands: bool = true => flag(),
     }
 }
 
@@ -169,7 +172,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             max_confidence: c.shape_max_confidence,
         },
         tracks: Tracks::default(),
-        ws: Workspace::default(),
+        ws: PerSide::default(),
+        parallel_hands: c.parallel_hands,
         stats: Stats::default(),
     }))
 }
@@ -188,38 +192,43 @@ struct Refine {
     temporal: bool,
     shape: ShapePolicy,
     tracks: Tracks,
-    ws: Workspace,
+    /// One workspace per side, so that the two fits of a frame can run at once.
+    ws: PerSide<Workspace>,
+    parallel_hands: bool,
     stats: Stats,
 }
 
-impl Node for Refine {
-    fn process(
-        &mut self,
-        ctx: &FrameContext,
-        inputs: &Inputs,
-        outputs: &mut Outputs,
-    ) -> Result<Flow, NodeError> {
-        let init = inputs.require::<HandStates>("init")?;
-        let matches = inputs.require::<Matches>("matches")?;
-        let frame = inputs.get::<Frame>("frame")?;
-        let mut out = HandStates {
-            frame: matches.frame,
-            hands: Vec::with_capacity(matches.hands.len()),
-        };
-        let mut seen = PerSide::new(false, false);
+/// One hand's fit of this frame, prepared in the order of `matches` (the track is read here and
+/// updated only after every fit of the frame has run).
+struct Job<'a> {
+    side: Side,
+    status: TrackStatus,
+    input: FitInput<'a>,
+    cfg: FitConfig,
+}
+
+/// What becomes of one hand of `matches` this frame.
+enum Step<'a> {
+    /// A start already judged lost goes out as it is.
+    Keep(HandState),
+    /// A fit.
+    Fit(Job<'a>),
+}
+
+impl Refine {
+    /// The steps of one frame: per hand of `matches` with a start point, its fit or its lost state.
+    fn plan<'a>(&self, init: &'a HandStates, matches: &'a Matches, frame: Option<&'a Frame>) -> Vec<Step<'a>> {
+        let mut steps = Vec::with_capacity(matches.hands.len());
         for hm in &matches.hands {
             let side = hm.labelled.detection.side;
             let Some(start) = init.hands.iter().find(|h| h.side == side) else {
                 continue;
             };
-            seen[side] = true;
-            let track = &mut self.tracks[side];
             if start.status == TrackStatus::Lost {
-                track.frames_tracked = 0;
-                out.hands.push(start.clone());
+                steps.push(Step::Keep(start.clone()));
                 continue;
             }
-            let hand = &self.hands[side];
+            let track = &self.tracks[side];
             let mut x0 = hand_params_of(start);
             let update_shape = hm.c3d.len() >= self.shape.min_matches;
             if !update_shape && track.shape.frames > 0 {
@@ -233,41 +242,130 @@ impl Node for Refine {
                     None
                 },
             };
-            let input = FitInput {
-                data: FrameData {
-                    c3d: &hm.c3d,
-                    active: &[],
-                    c2d: &hm.c2d,
-                    intrinsics: frame.map(|f| &f.intrinsics),
-                    mask: Some((&hm.labelled.detection.mask, hm.labelled.detection.bbox)),
+            steps.push(Step::Fit(Job {
+                side,
+                status: start.status,
+                input: FitInput {
+                    data: FrameData {
+                        c3d: &hm.c3d,
+                        active: &[],
+                        c2d: &hm.c2d,
+                        intrinsics: frame.map(|f| &f.intrinsics),
+                        mask: Some((&hm.labelled.detection.mask, hm.labelled.detection.bbox)),
+                    },
+                    start: x0,
+                    reference,
+                    first_frame: start.status == TrackStatus::Initialized,
                 },
-                start: x0,
-                reference,
-                first_frame: start.status == TrackStatus::Initialized,
+                cfg: FitConfig {
+                    update_shape,
+                    ..self.cfg
+                },
+            }));
+        }
+        steps
+    }
+}
+
+/// Runs the fits of `steps` (each side on its own workspace); with `parallel`, a frame's left and
+/// right fit run on two threads. A fit reads nothing the other writes, so the results are the
+/// same either way, bit for bit.
+fn run_fits(
+    steps: &[Step<'_>],
+    hands: &PerSide<HandContext>,
+    ws: &mut PerSide<Workspace>,
+    parallel: bool,
+) -> Vec<Option<Result<FitResult, FitError>>> {
+    let jobs: Vec<(usize, &Job<'_>)> = steps
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| match s {
+            Step::Fit(j) => Some((i, j)),
+            Step::Keep(_) => None,
+        })
+        .collect();
+    let mut results: Vec<Option<Result<FitResult, FitError>>> = steps.iter().map(|_| None).collect();
+    let one = |j: &Job<'_>, ws: &mut Workspace| fit(&hands[j.side], &j.input, &j.cfg, ws);
+    match jobs.as_slice() {
+        [(a, ja), (b, jb)] if parallel && ja.side != jb.side => {
+            let PerSide { left, right } = ws;
+            let (wa, wb) = if ja.side == Side::Left {
+                (left, right)
+            } else {
+                (right, left)
             };
-            let cfg = FitConfig {
-                update_shape,
-                ..self.cfg
+            let (ra, rb) = std::thread::scope(|scope| {
+                let other = scope.spawn(|| one(jb, wb));
+                let ra = one(ja, wa);
+                // A panic in the other fit is passed on as it is (there is no result to keep).
+                let rb = other.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+                (ra, rb)
+            });
+            results[*a] = Some(ra);
+            results[*b] = Some(rb);
+        }
+        _ => {
+            for &(i, j) in &jobs {
+                results[i] = Some(one(j, &mut ws[j.side]));
+            }
+        }
+    }
+    results
+}
+
+impl Node for Refine {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        let init = inputs.require::<HandStates>("init")?;
+        let matches = inputs.require::<Matches>("matches")?;
+        let frame = inputs.get::<Frame>("frame")?;
+        let steps = self.plan(init, matches, frame);
+        // A second thread only while a pool worker idles: otherwise it would take a core from another node.
+        let parallel = self.parallel_hands && ctx.idle_workers() > 0;
+        let results = run_fits(&steps, &self.hands, &mut self.ws, parallel);
+        let mut out = HandStates {
+            frame: matches.frame,
+            hands: Vec::with_capacity(steps.len()),
+        };
+        let mut seen = PerSide::new(false, false);
+        for (step, result) in steps.into_iter().zip(results) {
+            let (job, result) = match (step, result) {
+                (Step::Keep(state), _) => {
+                    seen[state.side] = true;
+                    self.tracks[state.side].frames_tracked = 0;
+                    out.hands.push(state);
+                    continue;
+                }
+                (Step::Fit(job), Some(result)) => (job, result),
+                (Step::Fit(_), None) => continue,
             };
+            let side = job.side;
+            seen[side] = true;
             let err = |e: FitError| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame));
-            let r = fit(hand, &input, &cfg, &mut self.ws).map_err(err)?;
+            let r = result.map_err(err)?;
+            let track = &mut self.tracks[side];
             let status = if r.lost.is_some() {
                 TrackStatus::Lost
             } else {
-                start.status
+                job.status
             };
             if r.lost.is_some() {
                 track.frames_tracked = 0;
                 self.stats.lost += 1;
             } else {
                 track.frames_tracked += 1;
-                if update_shape {
+                if job.cfg.update_shape {
                     track.shape.update(&r.params.betas);
                 }
             }
             self.stats.fits += 1;
             self.stats.iterations += r.iterations as u64;
             self.stats.rms += r.rms.min(1.0);
+            let hand = &self.hands[side];
             let mut st = hand_state_of(hand, &r.params, status, side).map_err(|e| err(e.into()))?;
             st.energy = r.energy;
             st.iterations = r.iterations as u32;

@@ -46,10 +46,7 @@ pub fn step(kind: &NodeKind, node: &mut dyn Node, frame: u64, given: Vec<(&str, 
     let inputs = Inputs::from_parts(&kind.inputs, packets);
     let mut out = Outputs::for_specs(&kind.outputs);
     node.process(
-        &FrameContext {
-            frame,
-            node_id: kind.name,
-        },
+        &FrameContext::new(frame, kind.name),
         &inputs,
         &mut out,
     )

@@ -1,5 +1,9 @@
 //! Levenberg–Marquardt on the Gauss–Newton normal equations: (H + μ·diag(H))·δ = −∇E, solved
-//! by a dense Cholesky (39×39 for the refine stage), with Nielsen's damping update.
+//! by a dense Cholesky (39×39 for the refine stage), with Nielsen's damping update; μ is
+//! dimensionless (it scales each variable's own curvature). After a rejected step μ is raised
+//! until the scaled step ‖D·δ‖ (D² = diag H) is at most half the rejected one before E is
+//! evaluated again: near μ ≈ 0 Nielsen's doubling alone would spend several evaluations on
+//! almost the same step.
 //!
 //! Stops when the step's largest component is below `step_tolerance`, when an accepted step
 //! lowers E by less than `relative_decrease`·E, when the next step's predicted decrease is below
@@ -14,7 +18,7 @@
 //! fail the decrease test): it is evaluated for E only (no Jacobians, no H), kept if it lowers E,
 //! and the solver stops.
 
-use super::{Best, Budget, Derivatives, Objective, Report, Settings, Stop};
+use super::{Best, Budget, Derivatives, Eval, Objective, Report, Settings, Stop};
 use nalgebra::{DMatrix, DVector};
 
 /// Minimises `obj` from `x0` (see the module doc).
@@ -30,38 +34,45 @@ pub fn minimize<E>(
     let mut evaluations = 1;
     let mut best = Best::new(&x, cur.energy);
     let max_diag = (0..n).map(|i| cur.hessian[i * n + i]).fold(0.0f64, f64::max);
-    let mut mu = s.lm_damping * max_diag.max(1e-12);
+    // μ is dimensionless: it scales each variable's own curvature (Marquardt), so it must not
+    // also carry E's scale (that would damp every step by a factor set by the energy's units).
+    let mut mu = s.lm_damping;
     let mut nu = 2.0;
     let mut stop = Stop::MaxIterations;
     let mut iterations = 0;
     // Whether the model was confirmed by an accepted step since μ last grew (the first step
     // counts as confirmed: μ starts small). Gates the predicted-decrease test (module doc).
     let mut confirmed = true;
+    // After a rejected step: the scaled length the next step must not exceed (half the rejected
+    // one's), reached by raising μ without evaluating E (a 39×39 solve costs far less than an
+    // evaluation, and near μ ≈ 0 doubling μ barely shortens the step).
+    let mut limit: Option<f64> = None;
+    // Marquardt's scaling: damp each variable by its own curvature (floored so that a variable
+    // the data does not see still gets a finite, small step).
+    let floor = 1e-9 * max_diag.max(1e-12);
     while iterations < budget.max_iterations {
         if budget.expired() {
             stop = Stop::Deadline;
             break;
         }
         iterations += 1;
-        // Marquardt's scaling: damp each variable by its own curvature (floored so that a
-        // variable the data does not see still gets a finite, small step).
-        let floor = 1e-9 * max_diag.max(1e-12);
-        let h = DMatrix::from_fn(n, n, |r, c| {
-            let d = if r == c {
-                mu * cur.hessian[r * n + r].max(floor)
-            } else {
-                0.0
-            };
-            cur.hessian[r * n + c] + d
-        });
         let g = DVector::from_column_slice(&cur.gradient);
-        let Some(chol) = h.cholesky() else {
-            confirmed = false;
-            mu *= nu;
-            nu *= 2.0;
-            continue;
+        let mut delta = None;
+        for _ in 0..MAX_DAMPING_RAISES {
+            match damped_step(&cur, &g, n, mu, floor) {
+                Some(d) if limit.is_none_or(|l| scaled_norm(&cur, &d, n, floor) <= l) => {
+                    delta = Some(d);
+                    break;
+                }
+                // Not positive definite, or still too long: more damping.
+                _ => mu *= 4.0,
+            }
+        }
+        limit = None;
+        let Some(delta) = delta.filter(|_| mu <= MAX_DAMPING) else {
+            stop = Stop::Stalled;
+            break;
         };
-        let delta = -chol.solve(&g);
         let step = delta.amax();
         if !step.is_finite() {
             stop = Stop::Stalled;
@@ -101,21 +112,47 @@ pub fn minimize<E>(
             }
         } else {
             confirmed = false;
+            limit = Some(0.5 * scaled_norm(&cur, &delta, n, floor));
             mu *= nu;
             nu *= 2.0;
-            if mu > 1e12 * max_diag.max(1e-12) {
-                stop = Stop::Stalled;
-                break;
-            }
         }
     }
     Ok(best.report(iterations, evaluations, stop))
 }
 
+/// How often one iteration may raise μ (×4) looking for a usable step before it gives up.
+const MAX_DAMPING_RAISES: usize = 40;
+
+/// Damping past which no step is left worth taking (μ multiplies each variable's curvature).
+const MAX_DAMPING: f64 = 1e12;
+
+/// The damped Gauss–Newton step: (H + μ·diag(H))·δ = −g, with diag(H) floored at `floor`;
+/// `None` when the damped matrix is not positive definite.
+fn damped_step(cur: &Eval, g: &DVector<f64>, n: usize, mu: f64, floor: f64) -> Option<DVector<f64>> {
+    let h = DMatrix::from_fn(n, n, |r, c| {
+        let d = if r == c {
+            mu * cur.hessian[r * n + r].max(floor)
+        } else {
+            0.0
+        };
+        cur.hessian[r * n + c] + d
+    });
+    Some(-h.cholesky()?.solve(g))
+}
+
+/// ‖D·δ‖ with D² = diag(H) (floored): the step's length in the metric Marquardt's damping uses.
+fn scaled_norm(cur: &Eval, delta: &DVector<f64>, n: usize, floor: f64) -> f64 {
+    delta
+        .iter()
+        .enumerate()
+        .map(|(i, d)| cur.hessian[i * n + i].max(floor) * d * d)
+        .sum::<f64>()
+        .sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solver::Eval;
 
     /// E(x) = x_0² + (x_1 − 1)² + (x_2 − 2)² + (x_0 + x_1 − 1)² + (x_0 − 1)²: linear least squares
     /// (Gauss–Newton is exact) with a non-zero minimum, E = 0.6 at x = (0.4, 0.8, 2).
@@ -182,5 +219,66 @@ mod tests {
         // an E-only evaluation, and there is exactly one of those.
         assert_eq!(obj.energy_only, 1);
         assert_eq!(r.evaluations, obj.gauss_newton + obj.energy_only);
+    }
+
+    /// Rosenbrock's function as least squares, E = scale·(100·(x_1 − x_0²)² + (1 − x_0)²): curved
+    /// enough that Gauss–Newton steps from (−1.2, 1) get rejected.
+    struct Rosenbrock {
+        scale: f64,
+    }
+
+    impl Objective for Rosenbrock {
+        type Error = std::convert::Infallible;
+        fn dim(&self) -> usize {
+            2
+        }
+        fn evaluate(&mut self, x: &[f64], want: Derivatives) -> Result<Eval, Self::Error> {
+            let k = self.scale.sqrt();
+            let r = [k * 10.0 * (x[1] - x[0] * x[0]), k * (1.0 - x[0])];
+            let j = [[-k * 20.0 * x[0], k * 10.0], [-k, 0.0]];
+            let energy = r[0] * r[0] + r[1] * r[1];
+            if want == Derivatives::None {
+                return Ok(Eval {
+                    energy,
+                    gradient: Vec::new(),
+                    hessian: Vec::new(),
+                });
+            }
+            let gradient = (0..2).map(|c| 2.0 * (j[0][c] * r[0] + j[1][c] * r[1])).collect();
+            let hessian = (0..4)
+                .map(|e| 2.0 * (j[0][e / 2] * j[0][e % 2] + j[1][e / 2] * j[1][e % 2]))
+                .collect();
+            Ok(Eval {
+                energy,
+                gradient,
+                hessian,
+            })
+        }
+    }
+
+    #[test]
+    fn the_path_does_not_depend_on_the_energy_scale() {
+        // μ multiplies each variable's own curvature, so E's units must not change the steps: a
+        // damping that carried E's scale took 3× shorter steps on the refine energy.
+        let settings = Settings {
+            relative_decrease: 1e-12,
+            ..Settings::default()
+        };
+        let run = |scale| {
+            minimize(&mut Rosenbrock { scale }, &[-1.2, 1.0], Budget::iterations(100), &settings)
+                .expect("solves")
+        };
+        let (a, b) = (run(1.0), run(1e6));
+        assert_eq!(a.iterations, b.iterations);
+        assert_eq!(a.evaluations, b.evaluations);
+        for (p, q) in a.x.iter().zip(&b.x) {
+            assert!((p - q).abs() < 1e-9, "{:?} vs {:?}", a.x, b.x);
+        }
+        for v in &a.x {
+            assert!((v - 1.0).abs() < 1e-6, "{:?}", a.x);
+        }
+        // Rejected steps are shortened by raising μ without evaluating E: the curved valley costs
+        // a few dozen evaluations, not hundreds.
+        assert!(a.evaluations < 40, "{} evaluations", a.evaluations);
     }
 }

@@ -126,11 +126,13 @@ impl Budget {
 /// Tolerances and step sizes of the three solvers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
-    /// LM initial damping μ, relative to the largest diagonal entry of H.
+    /// LM initial damping μ: dimensionless, it multiplies each variable's own curvature diag(H)
+    /// (Marquardt's scaling), so 1e-4 starts at nearly the Gauss–Newton step.
     pub lm_damping: f64,
     /// LM/L-BFGS: stop when the step's largest component is below this.
     pub step_tolerance: f64,
-    /// LM/L-BFGS: stop when E decreases by less than this fraction of itself.
+    /// LM/L-BFGS: stop when E decreases by less than this fraction of itself (1e-3: E holds the
+    /// sensor noise's residuals, so a step that gains less moves the keypoints by microns).
     pub relative_decrease: f64,
     /// Adam learning rate (paper: 0.01).
     pub adam_lr: f64,
@@ -145,7 +147,7 @@ impl Default for Settings {
         Self {
             lm_damping: 1e-4,
             step_tolerance: 1e-7,
-            relative_decrease: 1e-4,
+            relative_decrease: 1e-3,
             adam_lr: 0.01,
             adam_change: 1e-3,
             lbfgs_history: 10,
