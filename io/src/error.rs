@@ -16,7 +16,15 @@ pub enum IoError {
         /// What the OS said.
         source: std::io::Error,
     },
-    /// A PNG could not be decoded or encoded.
+    /// A PNG could not be decoded.
+    #[error("{}: {source}", path.display())]
+    Png {
+        /// The image file.
+        path: PathBuf,
+        /// What the decoder said.
+        source: png::DecodingError,
+    },
+    /// A PNG could not be encoded.
     #[error("{}: {source}", path.display())]
     Image {
         /// The image file.

@@ -120,10 +120,25 @@ impl H2oFolder {
     /// Reads frame `number`: both images, checked against each other and the intrinsics, and
     /// the hand poses when `hand_pose/` has this frame.
     pub fn read(&self, number: u64) -> IoResult<FolderFrame> {
+        self.read_with(number, false)
+    }
+
+    /// [`Self::read`], with the colour and the depth PNG decoded on two threads when `parallel`
+    /// (the same frame either way; an error names the colour file first, as in turn).
+    pub fn read_with(&self, number: u64, parallel: bool) -> IoResult<FolderFrame> {
         let rgb_path = self.frame_path("rgb", number, "png");
         let depth_path = self.frame_path("depth", number, "png");
-        let color = read_color_png(&rgb_path)?;
-        let depth = read_depth_png(&depth_path)?;
+        let (color, depth) = if parallel {
+            std::thread::scope(|scope| {
+                let depth = scope.spawn(|| read_depth_png(&depth_path));
+                let color = read_color_png(&rgb_path);
+                // A panic while decoding is passed on as it is (there is no frame to keep).
+                (color, depth.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            })
+        } else {
+            (read_color_png(&rgb_path), read_depth_png(&depth_path))
+        };
+        let (color, depth) = (color?, depth?);
         let k = self.intrinsics;
         if color.size() != (k.width, k.height) {
             return Err(IoError::format(

@@ -2,33 +2,76 @@
 //! read exactly (no scaling, no colour conversion) and written losslessly.
 
 use crate::error::{IoError, IoResult};
-use image::{DynamicImage, ImageBuffer, ImageReader, Luma, Rgb};
+use image::{ImageBuffer, Luma, Rgb};
 use sharpy_geometry::Image;
+use std::fs::File;
+use std::io::BufReader;
 use std::path::Path;
 
-fn open(path: &Path) -> IoResult<DynamicImage> {
-    let reader = ImageReader::open(path)
-        .map_err(|e| IoError::io(path, e))?
-        .with_guessed_format()
-        .map_err(|e| IoError::io(path, e))?;
-    reader.decode().map_err(|source| IoError::Image {
+/// The largest decoded image accepted (bytes): a header may claim any size, and the buffer is
+/// allocated before the data is read.
+const MAX_DECODED_BYTES: usize = 512 << 20;
+
+/// Opens a PNG for decoding with the `png` crate directly (the pixels go straight into the
+/// frame's buffer): palette and low-bit images are expanded, as viewers show them; 16-bit
+/// samples stay 16-bit.
+fn open(path: &Path) -> IoResult<png::Reader<BufReader<File>>> {
+    let file = File::open(path).map_err(|e| IoError::io(path, e))?;
+    let mut decoder = png::Decoder::new(BufReader::new(file));
+    decoder.set_transformations(png::Transformations::EXPAND);
+    let reader = decoder.read_info().map_err(|e| decode_error(path, e))?;
+    match reader.output_buffer_size() {
+        Some(n) if n <= MAX_DECODED_BYTES => Ok(reader),
+        _ => Err(IoError::format(
+            path,
+            format!(
+                "a {}×{} image is larger than the {} MiB accepted",
+                reader.info().width,
+                reader.info().height,
+                MAX_DECODED_BYTES >> 20
+            ),
+        )),
+    }
+}
+
+fn decode_error(path: &Path, source: png::DecodingError) -> IoError {
+    IoError::Png {
         path: path.to_path_buf(),
         source,
-    })
+    }
+}
+
+/// The decoded layout, in words ("16-bit Grayscale").
+fn layout(reader: &png::Reader<BufReader<File>>) -> String {
+    let (color, bits) = reader.output_color_type();
+    format!("{}-bit {color:?}", bits as u8)
 }
 
 /// Reads an 8-bit colour PNG (RGB; an alpha channel is dropped). Grey, 16-bit or other layouts
 /// are errors naming the file: a depth image in the colour folder is a common mix-up.
 pub fn read_color_png(path: &Path) -> IoResult<Image<[u8; 3]>> {
-    let img = open(path)?;
-    let (w, h) = (img.width(), img.height());
-    let data: Vec<[u8; 3]> = match img {
-        DynamicImage::ImageRgb8(buf) => buf.pixels().map(|p| p.0).collect(),
-        DynamicImage::ImageRgba8(buf) => buf.pixels().map(|p| [p.0[0], p.0[1], p.0[2]]).collect(),
-        other => {
+    let mut reader = open(path)?;
+    let (w, h) = (reader.info().width, reader.info().height);
+    let pixels = w as usize * h as usize;
+    let data: Vec<[u8; 3]> = match reader.output_color_type() {
+        (png::ColorType::Rgb, png::BitDepth::Eight) => {
+            let mut data = vec![[0u8; 3]; pixels];
+            reader
+                .next_frame(data.as_flattened_mut())
+                .map_err(|e| decode_error(path, e))?;
+            data
+        }
+        (png::ColorType::Rgba, png::BitDepth::Eight) => {
+            let mut rgba = vec![[0u8; 4]; pixels];
+            reader
+                .next_frame(rgba.as_flattened_mut())
+                .map_err(|e| decode_error(path, e))?;
+            rgba.iter().map(|p| [p[0], p[1], p[2]]).collect()
+        }
+        _ => {
             return Err(IoError::format(
                 path,
-                format!("colour PNG must be 8-bit RGB or RGBA, found {:?}", other.color()),
+                format!("colour PNG must be 8-bit RGB or RGBA, found {}", layout(&reader)),
             ));
         }
     };
@@ -38,20 +81,21 @@ pub fn read_color_png(path: &Path) -> IoResult<Image<[u8; 3]>> {
 /// Reads a 16-bit single-channel depth PNG (millimetres, 0 = no measurement). Any other layout,
 /// 8-bit grey in particular (which would silently lose range), is an error naming the file.
 pub fn read_depth_png(path: &Path) -> IoResult<Image<u16>> {
-    let img = open(path)?;
-    let (w, h) = (img.width(), img.height());
-    match img {
-        DynamicImage::ImageLuma16(buf) => {
-            Image::from_vec(w, h, buf.into_raw()).map_err(|e| IoError::format(path, e.to_string()))
-        }
-        other => Err(IoError::format(
+    let mut reader = open(path)?;
+    let (w, h) = (reader.info().width, reader.info().height);
+    if reader.output_color_type() != (png::ColorType::Grayscale, png::BitDepth::Sixteen) {
+        return Err(IoError::format(
             path,
-            format!(
-                "depth PNG must be 16-bit grey (millimetres), found {:?}",
-                other.color()
-            ),
-        )),
+            format!("depth PNG must be 16-bit grey (millimetres), found {}", layout(&reader)),
+        ));
     }
+    let mut bytes = vec![[0u8; 2]; w as usize * h as usize];
+    reader
+        .next_frame(bytes.as_flattened_mut())
+        .map_err(|e| decode_error(path, e))?;
+    // PNG stores 16-bit samples big-endian.
+    let data = bytes.iter().map(|&b| u16::from_be_bytes(b)).collect();
+    Image::from_vec(w, h, data).map_err(|e| IoError::format(path, e.to_string()))
 }
 
 /// Writes an 8-bit RGB PNG.

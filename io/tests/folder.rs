@@ -73,6 +73,9 @@ fn reads_the_fixture() {
     for expected in fixture_frames() {
         let got = folder.read(expected.number).expect("read");
         assert_eq!(got, expected, "frame {}", expected.number);
+        // The two PNGs decoded on two threads give the same frame.
+        let both = folder.read_with(expected.number, true).expect("read on two threads");
+        assert_eq!(both, expected, "frame {} on two threads", expected.number);
     }
     assert_eq!(folder.select(1, None, 1), vec![1, 2]);
     assert_eq!(folder.select(0, Some(2), 1), vec![0, 1]);
@@ -127,6 +130,64 @@ fn eight_bit_depth_is_rejected() {
         msg.contains("depth/000000.png") && msg.contains("16-bit"),
         "{msg}"
     );
+}
+
+#[test]
+fn rgba_colour_reads_as_its_rgb() {
+    let dir = scratch("rgba");
+    copy_tree(&fixture(), &dir);
+    let rgb = H2oFolder::open(&dir).expect("open").read(1).expect("read").color;
+    let rgba = image::RgbaImage::from_fn(W, H, |x, y| {
+        let [r, g, b] = *rgb.get(x, y).expect("inside");
+        image::Rgba([r, g, b, 7])
+    });
+    rgba.save(dir.join("rgb/000001.png")).expect("save");
+    assert_eq!(H2oFolder::open(&dir).expect("open").read(1).expect("read").color, rgb);
+}
+
+#[test]
+fn truncated_png_names_the_file_on_either_thread() {
+    for (i, sub) in ["rgb", "depth"].iter().enumerate() {
+        let dir = scratch(&format!("truncated{i}"));
+        copy_tree(&fixture(), &dir);
+        let path = dir.join(sub).join("000001.png");
+        let bytes = std::fs::read(&path).expect("read");
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).expect("write");
+        let folder = H2oFolder::open(&dir).expect("open");
+        for parallel in [false, true] {
+            let e = folder.read_with(1, parallel).expect_err("truncated");
+            assert!(e.to_string().contains(&format!("{sub}/000001.png")), "{e}");
+        }
+    }
+}
+
+/// CRC-32 (ISO-HDLC, PNG's chunk checksum), bit by bit.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+#[test]
+fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
+    let e = broken("huge", |d| {
+        let path = d.join("rgb/000000.png");
+        let mut bytes = std::fs::read(&path).expect("read");
+        // IHDR follows the 8-byte signature: length (4), "IHDR" (4), width (4), height (4), …,
+        // its CRC over type and data after the 13 data bytes.
+        bytes[16..20].copy_from_slice(&60_000u32.to_be_bytes());
+        bytes[20..24].copy_from_slice(&60_000u32.to_be_bytes());
+        let crc = crc32(&bytes[12..29]);
+        bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+        std::fs::write(&path, bytes).expect("write");
+    });
+    let msg = e.to_string();
+    assert!(msg.contains("rgb/000000.png") && msg.contains("larger than"), "{msg}");
 }
 
 #[test]

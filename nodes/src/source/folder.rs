@@ -78,9 +78,10 @@ impl Node for FolderSource {
         let Some(&number) = usize::try_from(ctx.frame).ok().and_then(|i| self.numbers.get(i)) else {
             return Ok(Flow::EndOfStream);
         };
+        // The two PNGs decode on two threads while a pool worker idles (a core no node uses).
         let f = self
             .folder
-            .read(number)
+            .read_with(number, ctx.idle_workers() > 0)
             .map_err(|e| NodeError::new(e.to_string()))?;
         outputs.put(
             "frame",
