@@ -26,6 +26,7 @@ def load_model(checkpoint: str, weights: str = "ema") -> DenseNet:
     a = ck["args"]
     model = DenseNet(a["width"], a["height"], rgbd=a.get("input") == "rgbd")
     model.load_state_dict(ck[weights] if weights in ck else ck["model"])
+    model.exact_doubling = True
     return model.eval()
 
 

@@ -61,10 +61,16 @@ class DenseNet(nn.Module):
         self.head_logits = nn.Conv2d(c1, 3, 1)
         self.head_corr = nn.Conv2d(c1, 3, 1)
 
-    @staticmethod
-    def _up(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
-        """Bilinear resize to ``like``'s spatial size (exported as ONNX Resize, half-pixel)."""
-        return F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
+    #: Whether an exact doubling is written as shifts and weighted sums (export.py sets it): the
+    #: same bilinear values, but tract runs ONNX Resize element by element, several times slower.
+    exact_doubling = False
+
+    def _up(self, x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+        """Bilinear resize to ``like``'s spatial size (half-pixel centres, edges clamped)."""
+        h, w = like.shape[-2:]
+        if self.exact_doubling and (h, w) == (2 * x.shape[-2], 2 * x.shape[-1]):
+            return double(double(x, -1), -2)
+        return F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False)
 
     def forward(self, image: torch.Tensor, depth: torch.Tensor | None = None):
         """Returns (logits [N,3,H,W], correspondence [N,3,H,W] in [0,1]); ``depth`` [N,1,H,W] is
@@ -80,6 +86,21 @@ class DenseNet(nn.Module):
         logits = self._up(self.head_logits(d1), image)
         corr = torch.sigmoid(self._up(self.head_corr(d1), image))
         return logits, corr
+
+
+def double(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """Bilinear ×2 along ``dim`` with half-pixel centres and clamped edges, as F.interpolate
+    (align_corners=False): out[2k] = ¾·x[k] + ¼·x[k−1], out[2k+1] = ¾·x[k] + ¼·x[k+1], with x[−1]
+    and x[n] read as x[0] and x[n−1]."""
+    n = x.shape[dim]
+    first, last = x.narrow(dim, 0, 1), x.narrow(dim, n - 1, 1)
+    before = torch.cat([first, x.narrow(dim, 0, n - 1)], dim)
+    after = torch.cat([x.narrow(dim, 1, n - 1), last], dim)
+    even, odd = 0.75 * x + 0.25 * before, 0.75 * x + 0.25 * after
+    d = dim % x.dim()
+    shape = list(x.shape)
+    shape[d] = 2 * n
+    return torch.stack([even, odd], d + 1).reshape(shape)
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -62,7 +62,10 @@ def main():
     cooldown = next((r for r in log if r.get("event") == "cooldown"), None)
     if cooldown is not None:  # a cooldown branch: the stable run's history up to the branch point
         stable = os.path.join(os.path.dirname(os.path.abspath(__file__)), cooldown["from"], "log.jsonl")
-        log = [r for r in read_log(stable) if r.get("step", 0) <= cooldown["step"]] + log
+        # (a sitting that resumed at the branch step came after the branch)
+        at = cooldown["step"]
+        log = [r for r in read_log(stable)
+               if r.get("step", 0) < at or (r.get("step", 0) == at and r.get("event") != "resume")] + log
     sittings = [r for r in log if r.get("event") in ("start", "resume", "cooldown")]
     evals = [r for r in log if r.get("event") == "eval"]
     last = [r for r in log if "step" in r][-1]
