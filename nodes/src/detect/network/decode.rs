@@ -32,17 +32,50 @@ impl Planes {
 
     /// Bilinear sample of plane `c` at normalised (u, v) ∈ [0, 1]² (pixel centres at (i + ½)/n).
     pub fn sample(&self, c: usize, u: f32, v: f32) -> f32 {
-        if self.width == 0 || self.height == 0 {
-            return 0.0;
+        Bilinear::new(self.width, self.height, u, v).map_or(0.0, |b| self.sample_at(c, &b))
+    }
+
+    /// Plane `c` at the sample point `b` (made for planes of this size).
+    pub fn sample_at(&self, c: usize, b: &Bilinear) -> f32 {
+        let at = |i: usize| self.data.get(c * self.width * self.height + i).copied().unwrap_or(0.0);
+        let top = at(b.i00) * (1.0 - b.ax) + at(b.i00 + b.dx) * b.ax;
+        let bottom = at(b.i00 + b.dy) * (1.0 - b.ax) + at(b.i00 + b.dy + b.dx) * b.ax;
+        top * (1.0 - b.ay) + bottom * b.ay
+    }
+}
+
+/// Where a bilinear sample of a `width × height` plane reads, and with what weights: computed
+/// once per point for all the planes sampled there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bilinear {
+    /// Index of the top-left neighbour within a plane.
+    i00: usize,
+    /// Offsets to the right and the lower neighbour (0 at the last column or row: clamped).
+    dx: usize,
+    dy: usize,
+    /// Weights of the right and the lower neighbour.
+    ax: f32,
+    ay: f32,
+}
+
+impl Bilinear {
+    /// The sample point at normalised (u, v) ∈ [0, 1]² (pixel centres at (i + ½)/n, clamped to
+    /// the plane); `None` for an empty plane.
+    pub fn new(width: usize, height: usize, u: f32, v: f32) -> Option<Self> {
+        if width == 0 || height == 0 {
+            return None;
         }
-        let fx = (u * self.width as f32 - 0.5).clamp(0.0, (self.width - 1) as f32);
-        let fy = (v * self.height as f32 - 0.5).clamp(0.0, (self.height - 1) as f32);
-        let (x0, y0) = (fx.floor() as usize, fy.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
-        let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
-        let top = self.at(c, x0, y0) * (1.0 - ax) + self.at(c, x1, y0) * ax;
-        let bottom = self.at(c, x0, y1) * (1.0 - ax) + self.at(c, x1, y1) * ax;
-        top * (1.0 - ay) + bottom * ay
+        let fx = (u * width as f32 - 0.5).clamp(0.0, (width - 1) as f32);
+        let fy = (v * height as f32 - 0.5).clamp(0.0, (height - 1) as f32);
+        // Truncation is the floor here (both are ≥ 0), and needs no libm call.
+        let (x0, y0) = (fx as usize, fy as usize);
+        Some(Self {
+            i00: y0 * width + x0,
+            dx: usize::from(x0 + 1 < width),
+            dy: if y0 + 1 < height { width } else { 0 },
+            ax: fx - x0 as f32,
+            ay: fy - y0 as f32,
+        })
     }
 }
 
@@ -414,10 +447,24 @@ pub fn to_detected(
         for x in bbox.x0..bbox.x1 {
             let u = (x as f32 + 0.5 - roi.x0) / roi.width;
             let inside = u >= inst.bbox[0] && u < inst.bbox[2] && v >= inst.bbox[1] && v < inst.bbox[3];
-            if !inside || inst.mask.sample(0, u, v) < 0.5 {
+            if !inside {
                 continue;
             }
-            let f = [0, 1, 2].map(|c| correspondence.sample(c, u, v).clamp(0.0, 1.0));
+            // The mask and F are planes of the network's input size: one sample point for all.
+            let Some(b) = Bilinear::new(inst.mask.width, inst.mask.height, u, v) else {
+                continue;
+            };
+            if inst.mask.sample_at(0, &b) < 0.5 {
+                continue;
+            }
+            let f = [0, 1, 2].map(|c| {
+                let p = if (correspondence.width, correspondence.height) == (inst.mask.width, inst.mask.height) {
+                    correspondence.sample_at(c, &b)
+                } else {
+                    correspondence.sample(c, u, v)
+                };
+                p.clamp(0.0, 1.0)
+            });
             mask.set(x - bbox.x0, y - bbox.y0, 255);
             corr.set(x - bbox.x0, y - bbox.y0, f);
         }

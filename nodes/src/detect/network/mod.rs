@@ -398,11 +398,14 @@ pub fn crop_resize(color: &Image<[u8; 3]>, roi: &Roi, width: usize, height: usiz
     let px = |x: u32, y: u32| color.get(x, y).copied().unwrap_or([0; 3]);
     for j in 0..height {
         let sy = (roi.y0 + (j as f32 + 0.5) * roi.height / height as f32 - 0.5).clamp(0.0, (fh - 1) as f32);
-        let (y0, ay) = (sy.floor() as u32, sy - sy.floor());
+        // sy, sx ≥ 0: truncation is the floor (no libm call).
+        let y0 = sy as u32;
+        let ay = sy - y0 as f32;
         let y1 = (y0 + 1).min(fh - 1);
         for i in 0..width {
             let sx = (roi.x0 + (i as f32 + 0.5) * roi.width / width as f32 - 0.5).clamp(0.0, (fw - 1) as f32);
-            let (x0, ax) = (sx.floor() as u32, sx - sx.floor());
+            let x0 = sx as u32;
+            let ax = sx - x0 as f32;
             let x1 = (x0 + 1).min(fw - 1);
             let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
             for k in 0..3 {
