@@ -131,7 +131,8 @@ impl<'a> CdrReader<'a> {
     }
 }
 
-/// Writes plain little-endian CDR (for tests that need a message from a second encoder).
+/// Writes plain little-endian CDR: the MCAP writer's ROS 2 camera messages, and tests that need a
+/// message from a second encoder.
 #[derive(Default)]
 pub struct CdrWriter {
     body: Vec<u8>,
@@ -152,6 +153,16 @@ impl CdrWriter {
         self.align(4);
         self.body.extend_from_slice(&v.to_le_bytes());
     }
+    /// Appends an i32.
+    pub fn i32(&mut self, v: i32) {
+        self.align(4);
+        self.body.extend_from_slice(&v.to_le_bytes());
+    }
+    /// Appends a `builtin_interfaces/Time` (sec, nanosec) for a time in ns.
+    pub fn time_ns(&mut self, ns: u64) {
+        self.i32(i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX));
+        self.u32((ns % 1_000_000_000) as u32);
+    }
     /// Appends a float64.
     pub fn f64(&mut self, v: f64) {
         self.align(8);
@@ -167,6 +178,24 @@ impl CdrWriter {
     pub fn bytes(&mut self, b: &[u8]) {
         self.u32(b.len() as u32);
         self.body.extend_from_slice(b);
+    }
+    /// Appends a byte sequence of `n` bytes that `fill` writes (no intermediate copy).
+    pub fn bytes_with(&mut self, n: usize, fill: impl FnOnce(&mut [u8])) {
+        self.u32(n as u32);
+        let start = self.body.len();
+        self.body.resize(start + n, 0);
+        fill(&mut self.body[start..]);
+    }
+    /// Appends a float64 sequence.
+    pub fn f64_seq(&mut self, v: &[f64]) {
+        self.u32(v.len() as u32);
+        self.f64_array(v);
+    }
+    /// Appends a fixed-size float64 array (no count).
+    pub fn f64_array(&mut self, v: &[f64]) {
+        for &x in v {
+            self.f64(x);
+        }
     }
     /// The message with its encapsulation header.
     pub fn finish(self) -> Vec<u8> {

@@ -17,9 +17,10 @@ pub mod mcap_read;
 pub mod mcap_write;
 pub mod png;
 pub mod proto;
+pub mod ros2_msgs;
 
 pub use error::{IoError, IoResult};
 pub use folder::{FolderFrame, H2oFolder};
 pub use jsonl::{GroundTruthRow, HandRow, JsonlWriter, Row, read_rows, write_row};
 pub use mcap_read::{McapFrameReader, McapReadOptions};
-pub use mcap_write::{McapRecorder, MeshTopology};
+pub use mcap_write::{CameraEncoding, ChunkCompression, McapRecorder, MeshTopology};

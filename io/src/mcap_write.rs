@@ -1,17 +1,22 @@
 //! Records a run for Foxglove — the `mcap_writer` sink: per frame the colour and depth images,
 //! the calibration, the hand meshes (segments coloured by uncertainty), the keypoints and the
-//! frame transforms, as JSON-encoded foxglove messages (see [`crate::foxglove_json`]).
+//! frame transforms. The camera streams are ROS 2 sensor_msgs in CDR by default (the image bytes
+//! as they are; [`crate::ros2_msgs`]) or foxglove JSON with base64 bytes ([`CameraEncoding`]);
+//! the rest are JSON-encoded foxglove messages (see [`crate::foxglove_json`]).
 //!
-//! Topics: `/camera/color` and `/camera/depth` (foxglove.RawImage, rgb8 and 16UC1 mm),
-//! `/camera/calibration` (foxglove.CameraCalibration), `/hands/mesh` and `/hands/keypoints`
+//! Topics: `/camera/color` and `/camera/depth` (sensor_msgs/Image or foxglove.RawImage, rgb8 and
+//! 16UC1 mm), `/camera/calibration` (sensor_msgs/CameraInfo or foxglove.CameraCalibration),
+//! `/hands/mesh` and `/hands/keypoints`
 //! (foxglove.SceneUpdate in frame `camera`), `/ground_truth/keypoints` (when the frame has ground
 //! truth) and `/tf` (foxglove.FrameTransform: `world` → `camera`, rotated so that the camera
 //! looks along world +x with world +z up; `camera` → `hand_left` / `hand_right` at the wrist with
-//! the hand's global rotation). The file is chunked (zstd) and indexed; [`McapRecorder::finish`]
+//! the hand's global rotation). The file is chunked (zstd level 1 by default, [`ChunkCompression`])
+//! and indexed; [`McapRecorder::finish`]
 //! writes the summary and is also run on drop, so an interrupted run leaves a valid file.
 
 use crate::error::{IoError, IoResult};
 use crate::foxglove_json as fx;
+use crate::ros2_msgs;
 use serde_json::{Value, json};
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
 use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
@@ -63,6 +68,91 @@ impl MeshTopology {
     }
 }
 
+/// How the recorder writes the camera streams (images and calibration).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CameraEncoding {
+    /// ROS 2 `sensor_msgs/msg/Image` and `CameraInfo` in CDR: the image bytes as they are.
+    #[default]
+    Ros2,
+    /// foxglove.RawImage and CameraCalibration in JSON, the image bytes as base64 (a third
+    /// larger, and several times slower to write and to read).
+    FoxgloveJson,
+}
+
+impl CameraEncoding {
+    /// The names [`Self::parse`] reads (the default first).
+    pub const NAMES: &'static [&'static str] = &["ros2", "json"];
+
+    /// The encoding's name (what [`Self::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ros2 => "ros2",
+            Self::FoxgloveJson => "json",
+        }
+    }
+
+    /// Parses `ros2` or `json`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "ros2" => Some(Self::Ros2),
+            "json" => Some(Self::FoxgloveJson),
+            _ => None,
+        }
+    }
+}
+
+/// How the recorder compresses its chunks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ChunkCompression {
+    /// zstd at level 1: about twice as fast to write as zstd's default level, files ~10 % larger.
+    #[default]
+    Zstd,
+    /// LZ4.
+    Lz4,
+    /// None: the fastest to write and read, the largest files.
+    None,
+}
+
+impl ChunkCompression {
+    /// The names [`Self::parse`] reads (the default first).
+    pub const NAMES: &'static [&'static str] = &["zstd", "lz4", "none"];
+
+    /// The compression's name (what [`Self::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Zstd => "zstd",
+            Self::Lz4 => "lz4",
+            Self::None => "none",
+        }
+    }
+
+    /// Parses `zstd`, `lz4` or `none`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "zstd" => Some(Self::Zstd),
+            "lz4" => Some(Self::Lz4),
+            "none" => Some(Self::None),
+            _ => None,
+        }
+    }
+
+    fn codec(self) -> Option<mcap::Compression> {
+        match self {
+            Self::Zstd => Some(mcap::Compression::Zstd),
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+            Self::None => None,
+        }
+    }
+
+    /// The codec's level (0: the library's default).
+    fn level(self) -> u32 {
+        match self {
+            Self::Zstd => 1,
+            Self::Lz4 | Self::None => 0,
+        }
+    }
+}
+
 struct Channels {
     color: u16,
     depth: u16,
@@ -78,13 +168,25 @@ pub struct McapRecorder {
     path: PathBuf,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     ch: Channels,
+    camera: CameraEncoding,
     /// Hands whose vertex count did not match the topology (mesh not drawn).
     pub meshes_skipped: u64,
 }
 
 impl McapRecorder {
-    /// Creates (truncates) `path` and registers the schemas and channels.
+    /// Creates (truncates) `path` and registers the schemas and channels, the camera streams in
+    /// the default [`CameraEncoding`].
     pub fn create(path: impl AsRef<Path>) -> IoResult<Self> {
+        Self::create_with(path, CameraEncoding::default(), ChunkCompression::default())
+    }
+
+    /// [`Self::create`] with the camera streams in `camera` and the chunks compressed by
+    /// `compression`.
+    pub fn create_with(
+        path: impl AsRef<Path>,
+        camera: CameraEncoding,
+        compression: ChunkCompression,
+    ) -> IoResult<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::create(&path).map_err(|e| IoError::io(&path, e))?;
         let werr = |source| IoError::McapWrite {
@@ -94,34 +196,56 @@ impl McapRecorder {
         // One compression thread: the pipeline's worker pool owns the CPU budget.
         let mut w = mcap::WriteOptions::new()
             .compression_threads(0)
+            .compression(compression.codec())
+            .compression_level(compression.level())
             .library("sharpy")
             .create(BufWriter::new(file))
             .map_err(werr)?;
+        let none = BTreeMap::new();
+        let (image, calib, camera_wire) = match camera {
+            CameraEncoding::Ros2 => (
+                w.add_schema(ros2_msgs::IMAGE, "ros2msg", ros2_msgs::image_schema().as_bytes()),
+                w.add_schema(ros2_msgs::CAMERA_INFO, "ros2msg", ros2_msgs::camera_info_schema().as_bytes()),
+                "cdr",
+            ),
+            CameraEncoding::FoxgloveJson => (
+                w.add_schema("foxglove.RawImage", "jsonschema", fx::raw_image_schema().to_string().as_bytes()),
+                w.add_schema(
+                    "foxglove.CameraCalibration",
+                    "jsonschema",
+                    fx::camera_calibration_schema().to_string().as_bytes(),
+                ),
+                "json",
+            ),
+        };
+        let (image, calib) = (image.map_err(werr)?, calib.map_err(werr)?);
         let mut schema = |name: &str, s: Value| w.add_schema(name, "jsonschema", s.to_string().as_bytes());
-        let image = schema("foxglove.RawImage", fx::raw_image_schema()).map_err(werr)?;
-        let calib = schema("foxglove.CameraCalibration", fx::camera_calibration_schema()).map_err(werr)?;
         let scene = schema("foxglove.SceneUpdate", fx::scene_update_schema()).map_err(werr)?;
         let tf = schema("foxglove.FrameTransform", fx::frame_transform_schema()).map_err(werr)?;
-        let none = BTreeMap::new();
-        let mut channel = |s: u16, topic: &str| w.add_channel(s, topic, "json", &none);
+        let mut channel = |s: u16, topic: &str, encoding: &str| w.add_channel(s, topic, encoding, &none);
         let ch = Channels {
-            color: channel(image, "/camera/color").map_err(werr)?,
-            depth: channel(image, "/camera/depth").map_err(werr)?,
-            calibration: channel(calib, "/camera/calibration").map_err(werr)?,
-            mesh: channel(scene, "/hands/mesh").map_err(werr)?,
-            keypoints: channel(scene, "/hands/keypoints").map_err(werr)?,
-            gt_keypoints: channel(scene, "/ground_truth/keypoints").map_err(werr)?,
-            tf: channel(tf, "/tf").map_err(werr)?,
+            color: channel(image, "/camera/color", camera_wire).map_err(werr)?,
+            depth: channel(image, "/camera/depth", camera_wire).map_err(werr)?,
+            calibration: channel(calib, "/camera/calibration", camera_wire).map_err(werr)?,
+            mesh: channel(scene, "/hands/mesh", "json").map_err(werr)?,
+            keypoints: channel(scene, "/hands/keypoints", "json").map_err(werr)?,
+            gt_keypoints: channel(scene, "/ground_truth/keypoints", "json").map_err(werr)?,
+            tf: channel(tf, "/tf", "json").map_err(werr)?,
         };
         Ok(Self {
             path,
             writer: Some(w),
             ch,
+            camera,
             meshes_skipped: 0,
         })
     }
 
     fn put(&mut self, channel: u16, frame: &Frame, v: &Value) -> IoResult<()> {
+        self.put_bytes(channel, frame, v.to_string().as_bytes())
+    }
+
+    fn put_bytes(&mut self, channel: u16, frame: &Frame, bytes: &[u8]) -> IoResult<()> {
         let Some(w) = self.writer.as_mut() else {
             return Err(IoError::format(&self.path, "recording already finished"));
         };
@@ -131,7 +255,7 @@ impl McapRecorder {
             log_time: frame.timestamp_ns,
             publish_time: frame.timestamp_ns,
         };
-        w.write_to_known_channel(&header, v.to_string().as_bytes())
+        w.write_to_known_channel(&header, bytes)
             .map_err(|source| IoError::McapWrite {
                 path: self.path.clone(),
                 source,
@@ -148,25 +272,7 @@ impl McapRecorder {
         topology: &dyn Fn(Side) -> Option<&'t MeshTopology>,
     ) -> IoResult<()> {
         let t = frame.timestamp_ns;
-        let (w, h) = frame.color.size();
-        let rgb: Vec<u8> = frame.color.data().iter().flatten().copied().collect();
-        self.put(
-            self.ch.color,
-            frame,
-            &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, &rgb),
-        )?;
-        let (dw, dh) = frame.depth.size();
-        let depth: Vec<u8> = frame.depth.data().iter().flat_map(|d| d.to_le_bytes()).collect();
-        self.put(
-            self.ch.depth,
-            frame,
-            &fx::raw_image(t, "camera", dw, dh, "16UC1", dw * 2, &depth),
-        )?;
-        self.put(
-            self.ch.calibration,
-            frame,
-            &fx::camera_calibration(t, "camera", &frame.intrinsics),
-        )?;
+        self.write_camera(frame)?;
         self.put(
             self.ch.tf,
             frame,
@@ -222,6 +328,45 @@ impl McapRecorder {
             self.put(self.ch.gt_keypoints, frame, &scene_update(t, ents))?;
         }
         Ok(())
+    }
+
+    /// The colour and depth image and the calibration of `frame`, in the recorder's encoding.
+    fn write_camera(&mut self, frame: &Frame) -> IoResult<()> {
+        let t = frame.timestamp_ns;
+        let (w, h) = frame.color.size();
+        let (dw, dh) = frame.depth.size();
+        let rgb = frame.color.data().as_flattened();
+        // 16UC1 little-endian, as both encodings declare.
+        let depth_bytes = |dst: &mut [u8]| {
+            for (d, v) in dst.chunks_exact_mut(2).zip(frame.depth.data()) {
+                d.copy_from_slice(&v.to_le_bytes());
+            }
+        };
+        match self.camera {
+            CameraEncoding::Ros2 => {
+                let color = ros2_msgs::image(t, "camera", (w, h), "rgb8", w * 3, |d| d.copy_from_slice(rgb));
+                self.put_bytes(self.ch.color, frame, &color)?;
+                let depth = ros2_msgs::image(t, "camera", (dw, dh), "16UC1", dw * 2, depth_bytes);
+                self.put_bytes(self.ch.depth, frame, &depth)?;
+                let info = ros2_msgs::camera_info(t, "camera", &frame.intrinsics);
+                self.put_bytes(self.ch.calibration, frame, &info)
+            }
+            CameraEncoding::FoxgloveJson => {
+                self.put(self.ch.color, frame, &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, rgb))?;
+                let mut depth = vec![0u8; 2 * frame.depth.data().len()];
+                depth_bytes(&mut depth);
+                self.put(
+                    self.ch.depth,
+                    frame,
+                    &fx::raw_image(t, "camera", dw, dh, "16UC1", dw * 2, &depth),
+                )?;
+                self.put(
+                    self.ch.calibration,
+                    frame,
+                    &fx::camera_calibration(t, "camera", &frame.intrinsics),
+                )
+            }
+        }
     }
 
     /// Writes the summary and index and closes the file. Safe to call twice; later writes fail.

@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use sharpy_hand::Side;
-use sharpy_io::{McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
+use sharpy_io::{CameraEncoding, ChunkCompression, McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
 use sharpy_messages::{
     Frame, GroundTruth, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty,
     TrackStatus, Uncertainties,
@@ -84,11 +84,24 @@ fn summary(path: &std::path::Path) -> mcap::Summary {
 
 #[test]
 fn images_and_intrinsics_survive_the_round_trip() {
+    // Every camera encoding and chunk compression gives the frames back exactly.
+    let cases = [
+        (CameraEncoding::Ros2, ChunkCompression::Zstd),
+        (CameraEncoding::Ros2, ChunkCompression::Lz4),
+        (CameraEncoding::Ros2, ChunkCompression::None),
+        (CameraEncoding::FoxgloveJson, ChunkCompression::Zstd),
+    ];
+    for (camera, compression) in cases {
+        round_trip(camera, compression);
+    }
+}
+
+fn round_trip(camera: CameraEncoding, compression: ChunkCompression) {
     let topo = MeshTopology::builtin(Side::Right).expect("built-in topology");
     let (st, unc) = states(&topo, topo.labels.len());
-    let dir = scratch("roundtrip");
+    let dir = scratch(&format!("roundtrip-{}-{}", camera.name(), compression.name()));
     let path = dir.join("run.mcap");
-    let mut rec = McapRecorder::create(&path).expect("create");
+    let mut rec = McapRecorder::create_with(&path, camera, compression).expect("create");
     let frames: Vec<Frame> = (0..3).map(frame).collect();
     for f in &frames {
         rec.write_frame(f, Some(&st), Some(&unc), &|_| Some(&topo))
@@ -101,9 +114,9 @@ fn images_and_intrinsics_survive_the_round_trip() {
     let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
     for f in &frames {
         let got = r.next_frame().expect("read").expect("a frame");
-        assert_eq!(got.color, f.color);
-        assert_eq!(got.depth, f.depth);
-        assert_eq!(got.intrinsics, f.intrinsics);
+        assert_eq!(got.color, f.color, "{camera:?} {compression:?}");
+        assert_eq!(got.depth, f.depth, "{camera:?} {compression:?}");
+        assert_eq!(got.intrinsics, f.intrinsics, "{camera:?} {compression:?}");
         assert_eq!(got.timestamp_ns, f.timestamp_ns);
     }
     assert!(r.next_frame().expect("clean end").is_none());
@@ -120,10 +133,30 @@ fn images_and_intrinsics_survive_the_round_trip() {
     ] {
         assert!(topics.iter().any(|x| x == t), "{t} in {topics:?}");
     }
+    // The camera channels carry what the encoding says (ROS 2: CDR with ros2msg schemas).
+    let color = s.channels.values().find(|c| c.topic == "/camera/color").expect("colour channel");
+    let schema = color.schema.as_ref().expect("colour schema");
+    match camera {
+        CameraEncoding::Ros2 => {
+            assert_eq!((color.message_encoding.as_str(), schema.name.as_str()), ("cdr", "sensor_msgs/msg/Image"));
+            assert_eq!(schema.encoding, "ros2msg");
+            assert!(String::from_utf8_lossy(&schema.data).contains("MSG: std_msgs/Header"));
+        }
+        CameraEncoding::FoxgloveJson => {
+            assert_eq!((color.message_encoding.as_str(), schema.name.as_str()), ("json", "foxglove.RawImage"));
+        }
+    }
     let stats = s.stats.expect("statistics");
     // Per frame: colour, depth, calibration, 2 transforms, mesh, keypoints, ground truth.
     assert_eq!(stats.message_count, 3 * 8);
     assert!(!s.chunk_indexes.is_empty(), "chunk index written");
+    let codec = &s.chunk_indexes[0].compression;
+    let want = match compression {
+        ChunkCompression::Zstd => "zstd",
+        ChunkCompression::Lz4 => "lz4",
+        ChunkCompression::None => "",
+    };
+    assert_eq!(codec, want);
 }
 
 #[test]

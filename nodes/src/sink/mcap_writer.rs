@@ -4,7 +4,7 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
-use sharpy_io::{McapRecorder, MeshTopology};
+use sharpy_io::{CameraEncoding, ChunkCompression, McapRecorder, MeshTopology};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -37,12 +37,18 @@ sharpy_runtime::node_config! {
     pub struct McapWriterConfig {
         /// output file, relative to the run's output folder
         file: String = "recording.mcap".to_string() => path(),
+        /// camera streams: ROS 2 sensor_msgs Image/CameraInfo in CDR (image bytes as they are) or foxglove RawImage/CameraCalibration JSON (base64)
+        camera_encoding: String = CameraEncoding::default().name().to_string() => choice(CameraEncoding::NAMES),
+        /// chunk compression: zstd (level 1), lz4, or none (fastest to write, largest files)
+        compression: String = ChunkCompression::default().name().to_string() => choice(ChunkCompression::NAMES),
     }
 }
 
 /// Writes the recording.
 pub struct McapSink {
     path: PathBuf,
+    camera: CameraEncoding,
+    compression: ChunkCompression,
     recorder: Option<McapRecorder>,
     topology: PerSide<MeshTopology>,
 }
@@ -56,8 +62,17 @@ impl McapSink {
             MeshTopology::from_model(&models[s])
                 .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
         })?;
+        let c = McapWriterConfig::from_params(params)?;
+        let camera = CameraEncoding::parse(&c.camera_encoding).ok_or_else(|| {
+            BuildError::param("camera_encoding", format!("unknown encoding {:?}", c.camera_encoding))
+        })?;
+        let compression = ChunkCompression::parse(&c.compression).ok_or_else(|| {
+            BuildError::param("compression", format!("unknown compression {:?}", c.compression))
+        })?;
         Ok(Self {
-            path: ctx.out_path(&McapWriterConfig::from_params(params)?.file),
+            path: ctx.out_path(&c.file),
+            camera,
+            compression,
             recorder: None,
             topology,
         })
@@ -66,7 +81,7 @@ impl McapSink {
 
 impl Node for McapSink {
     fn start(&mut self) -> Result<(), NodeError> {
-        self.recorder = Some(McapRecorder::create(&self.path).map_err(|e| NodeError::new(e.to_string()))?);
+        self.recorder = Some(McapRecorder::create_with(&self.path, self.camera, self.compression).map_err(|e| NodeError::new(e.to_string()))?);
         Ok(())
     }
 
