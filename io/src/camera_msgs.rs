@@ -274,7 +274,12 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
         "mono8" => (1, |p| [p[0], p[0], p[0]]),
         e => return Err(format!("unsupported colour encoding {e:?}")),
     };
-    let data: Vec<[u8; 3]> = rows(m, bpp)?.flat_map(|r| r.chunks_exact(bpp).map(f)).collect();
+    // Row by row into a buffer of the final size (a flattened iterator has no size hint, and
+    // collecting it would regrow the buffer many times per frame).
+    let mut data: Vec<[u8; 3]> = Vec::with_capacity(m.width as usize * m.height as usize);
+    for r in rows(m, bpp)? {
+        data.extend(r.chunks_exact(bpp).map(f));
+    }
     Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
 }
 
@@ -283,19 +288,12 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
 pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
     let data: Vec<u16> = match m.encoding.as_str() {
         "16UC1" | "mono16" => {
-            let be = m.big_endian;
-            rows(m, 2)?
-                .flat_map(|r| {
-                    r.chunks_exact(2).map(move |p| {
-                        let b = [p[0], p[1]];
-                        if be {
-                            u16::from_be_bytes(b)
-                        } else {
-                            u16::from_le_bytes(b)
-                        }
-                    })
-                })
-                .collect()
+            let read: fn([u8; 2]) -> u16 = if m.big_endian { u16::from_be_bytes } else { u16::from_le_bytes };
+            let mut data = Vec::with_capacity(m.width as usize * m.height as usize);
+            for r in rows(m, 2)? {
+                data.extend(r.chunks_exact(2).map(|p| read([p[0], p[1]])));
+            }
+            data
         }
         "32FC1" => {
             let be = m.big_endian;
