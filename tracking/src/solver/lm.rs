@@ -175,25 +175,34 @@ mod tests {
                 [1.0, 1.0, 0.0],
                 [1.0, 0.0, 0.0],
             ];
-            let energy = r.iter().map(|v| v * v).sum();
-            let (mut gradient, mut hessian) = (Vec::new(), Vec::new());
             match want {
                 Derivatives::None => self.energy_only += 1,
-                _ => {
-                    self.gauss_newton += 1;
-                    gradient = (0..3)
-                        .map(|c| 2.0 * (0..5).map(|k| j[k][c] * r[k]).sum::<f64>())
-                        .collect();
-                    hessian = (0..9)
-                        .map(|e| 2.0 * (0..5).map(|k| j[k][e / 3] * j[k][e % 3]).sum::<f64>())
-                        .collect();
-                }
+                _ => self.gauss_newton += 1,
             }
-            Ok(Eval {
+            Ok(least_squares(&r, &j, want))
+        }
+    }
+
+    /// E = Σ r_k², with ∇E = 2·Jᵀr and H = 2·JᵀJ when asked for (J row k = ∂r_k/∂x).
+    fn least_squares<const N: usize>(r: &[f64], j: &[[f64; N]], want: Derivatives) -> Eval {
+        let energy = r.iter().map(|v| v * v).sum();
+        if want == Derivatives::None {
+            return Eval {
                 energy,
-                gradient,
-                hessian,
-            })
+                gradient: Vec::new(),
+                hessian: Vec::new(),
+            };
+        }
+        let gradient = (0..N)
+            .map(|c| 2.0 * j.iter().zip(r).map(|(row, rk)| row[c] * rk).sum::<f64>())
+            .collect();
+        let hessian = (0..N * N)
+            .map(|e| 2.0 * j.iter().map(|row| row[e / N] * row[e % N]).sum::<f64>())
+            .collect();
+        Eval {
+            energy,
+            gradient,
+            hessian,
         }
     }
 
@@ -236,23 +245,7 @@ mod tests {
             let k = self.scale.sqrt();
             let r = [k * 10.0 * (x[1] - x[0] * x[0]), k * (1.0 - x[0])];
             let j = [[-k * 20.0 * x[0], k * 10.0], [-k, 0.0]];
-            let energy = r[0] * r[0] + r[1] * r[1];
-            if want == Derivatives::None {
-                return Ok(Eval {
-                    energy,
-                    gradient: Vec::new(),
-                    hessian: Vec::new(),
-                });
-            }
-            let gradient = (0..2).map(|c| 2.0 * (j[0][c] * r[0] + j[1][c] * r[1])).collect();
-            let hessian = (0..4)
-                .map(|e| 2.0 * (j[0][e / 2] * j[0][e % 2] + j[1][e / 2] * j[1][e % 2]))
-                .collect();
-            Ok(Eval {
-                energy,
-                gradient,
-                hessian,
-            })
+            Ok(least_squares(&r, &j, want))
         }
     }
 
