@@ -237,7 +237,10 @@ pub fn is_depth_encoding(e: &str) -> bool {
 
 /// The rows of an image, each `row_bytes` long, checking `step` and the data length.
 fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = &[u8]>, String> {
-    let row_bytes = m.width as usize * bytes_per_pixel;
+    if m.width == 0 || m.height == 0 {
+        return Err(format!("{} image is empty ({}×{})", m.encoding, m.width, m.height));
+    }
+    let row_bytes = (m.width as usize).saturating_mul(bytes_per_pixel);
     let step = if m.step == 0 { row_bytes } else { m.step as usize };
     if step < row_bytes {
         return Err(format!(
@@ -249,7 +252,7 @@ fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = 
     let need = step
         .saturating_mul((m.height as usize).saturating_sub(1))
         .saturating_add(row_bytes);
-    if m.height > 0 && m.data.len() < need {
+    if m.data.len() < need {
         return Err(format!(
             "{} image {}×{}: data has {} bytes, needs {need}",
             m.encoding,
@@ -276,8 +279,10 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
     };
     // Row by row into a buffer of the final size (a flattened iterator has no size hint, and
     // collecting it would regrow the buffer many times per frame).
+    // (rows() checks the sizes against the data first, so the capacity is bounded by the file.)
+    let rows = rows(m, bpp)?;
     let mut data: Vec<[u8; 3]> = Vec::with_capacity(m.width as usize * m.height as usize);
-    for r in rows(m, bpp)? {
+    for r in rows {
         data.extend(r.chunks_exact(bpp).map(f));
     }
     Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
@@ -289,8 +294,9 @@ pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
     let data: Vec<u16> = match m.encoding.as_str() {
         "16UC1" | "mono16" => {
             let read: fn([u8; 2]) -> u16 = if m.big_endian { u16::from_be_bytes } else { u16::from_le_bytes };
+            let rows = rows(m, 2)?;
             let mut data = Vec::with_capacity(m.width as usize * m.height as usize);
-            for r in rows(m, 2)? {
+            for r in rows {
                 data.extend(r.chunks_exact(2).map(|p| read([p[0], p[1]])));
             }
             data
@@ -344,9 +350,25 @@ mod tests {
         assert_eq!(c.data(), &[[3, 2, 1], [6, 5, 4], [9, 8, 7], [12, 11, 10]]);
         let short = RawImageMsg {
             data: vec![0; 3],
-            ..m
+            ..m.clone()
         };
         assert!(to_color(&short).unwrap_err().contains("needs"));
+        // Sizes from a hostile file are checked against the data before anything is allocated.
+        let huge = RawImageMsg {
+            width: 100_000,
+            height: 100_000,
+            step: 0,
+            data: vec![0; 3],
+            ..m
+        };
+        assert!(to_color(&huge).unwrap_err().contains("needs"));
+        let huge_depth = RawImageMsg {
+            encoding: "16UC1".into(),
+            ..huge.clone()
+        };
+        assert!(to_depth_mm(&huge_depth).unwrap_err().contains("needs"));
+        let empty = RawImageMsg { width: 0, height: u32::MAX, ..huge };
+        assert!(to_color(&empty).unwrap_err().contains("empty"));
         let f = RawImageMsg {
             width: 3,
             height: 1,

@@ -179,8 +179,10 @@ impl CdrWriter {
         self.u32(b.len() as u32);
         self.body.extend_from_slice(b);
     }
-    /// Appends a byte sequence of `n` bytes that `fill` writes (no intermediate copy).
+    /// Appends a byte sequence of `n` bytes that `fill` writes (no intermediate copy). CDR counts
+    /// in u32: callers keep `n` below 4 GiB (frames are far smaller: the decoders cap them).
     pub fn bytes_with(&mut self, n: usize, fill: impl FnOnce(&mut [u8])) {
+        debug_assert!(u32::try_from(n).is_ok(), "CDR sequence of {n} bytes");
         self.u32(n as u32);
         let start = self.body.len();
         self.body.resize(start + n, 0);

@@ -1,8 +1,10 @@
 //! The `refine` node (paper §4): per hand, minimise ω3d·λ·E3d + ω2d·E2d + Ereg over Ω from the
 //! initialise stage's start, decide whether tracking is lost, and keep the sequence's shape.
 //!
-//! Hands are fitted independently (a frame's left and right hand on two threads at once, each with
-//! its own workspace; `parallel_hands`), their states go out in the order of `matches`. The temporal term pulls towards the
+//! Hands are fitted independently (a frame's left and right hand on two threads at once while a
+//! pool worker idles, each with its own workspace; `parallel_hands`), their states go out in the
+//! order of `matches`. Every fit of a frame starts from the tracks as the previous frame left
+//! them (two detections of one side, never expected, both see the same shape estimate). The temporal term pulls towards the
 //! start point when it is the previous frame's estimate (status `Tracking`); β is pulled towards the
 //! sequence's running estimate with a weight that grows with confident frames (`track_state`).
 

@@ -58,18 +58,22 @@ pub fn minimize<E>(
         iterations += 1;
         let g = DVector::from_column_slice(&cur.gradient);
         let mut delta = None;
-        for _ in 0..MAX_DAMPING_RAISES {
+        while mu <= MAX_DAMPING {
             match damped_step(&cur, &g, n, mu, floor) {
                 Some(d) if limit.is_none_or(|l| scaled_norm(&cur, &d, n, floor) <= l) => {
                     delta = Some(d);
                     break;
                 }
-                // Not positive definite, or still too long: more damping.
-                _ => mu *= 4.0,
+                // Not positive definite, or still too long: more damping (which the next
+                // predicted-decrease test must not trust as confirmed).
+                _ => {
+                    mu *= 4.0;
+                    confirmed = false;
+                }
             }
         }
         limit = None;
-        let Some(delta) = delta.filter(|_| mu <= MAX_DAMPING) else {
+        let Some(delta) = delta else {
             stop = Stop::Stalled;
             break;
         };
@@ -100,7 +104,8 @@ pub fn minimize<E>(
         let actual = cur.energy - next.energy;
         if actual > 0.0 && next.energy.is_finite() {
             let rho = if predicted > 0.0 { actual / predicted } else { 1.0 };
-            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+            // (Floored: a μ that underflowed could not be raised again by multiplying.)
+            mu = (mu * (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3))).max(MIN_DAMPING);
             nu = 2.0;
             let small = actual < s.relative_decrease * cur.energy.abs();
             x = trial;
@@ -120,11 +125,11 @@ pub fn minimize<E>(
     Ok(best.report(iterations, evaluations, stop))
 }
 
-/// How often one iteration may raise μ (×4) looking for a usable step before it gives up.
-const MAX_DAMPING_RAISES: usize = 40;
-
 /// Damping past which no step is left worth taking (μ multiplies each variable's curvature).
 const MAX_DAMPING: f64 = 1e12;
+
+/// The least damping: far below any that changes a step, far above underflow.
+const MIN_DAMPING: f64 = 1e-20;
 
 /// The damped Gauss–Newton step: (H + μ·diag(H))·δ = −g, with diag(H) floored at `floor`;
 /// `None` when the damped matrix is not positive definite.

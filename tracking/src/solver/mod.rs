@@ -131,8 +131,9 @@ pub struct Settings {
     pub lm_damping: f64,
     /// LM/L-BFGS: stop when the step's largest component is below this.
     pub step_tolerance: f64,
-    /// LM/L-BFGS: stop when E decreases by less than this fraction of itself (1e-3: E holds the
-    /// sensor noise's residuals, so a step that gains less moves the keypoints by microns).
+    /// LM/L-BFGS: stop when E decreases by less than this fraction of itself (1e-3, for both: E
+    /// holds the sensor noise's residuals, so a step that gains less moves the keypoints by
+    /// microns).
     pub relative_decrease: f64,
     /// Adam learning rate (paper: 0.01).
     pub adam_lr: f64,
