@@ -219,7 +219,11 @@ fn two_hands_fitted_at_once_give_the_results_of_fitting_them_in_turn() {
     // Both hands side by side, one passing in front of the other: the refine node fits them on
     // two threads unless told not to, which must change nothing.
     let both = ["source.side=both", "source.sequence=crossing"];
-    assert_bit_identical("examples/track_synthetic.ron", &both, &["refine.parallel_hands=false"]);
+    assert_bit_identical(
+        "examples/track_synthetic.ron",
+        &both,
+        &["refine.parallel_hands=false"],
+    );
 }
 
 /// `graph`, shortened and with the `--set` assignments `set`, gives byte-identical results.jsonl
@@ -245,11 +249,20 @@ fn assert_bit_identical(graph: &str, set: &[&str], serial: &[&str]) {
     }
     if set.contains(&"source.side=both") {
         let text = String::from_utf8_lossy(&results[0]);
-        let fitted = |side: &str| text.matches(&format!("\"side\":\"{side}\",\"status\":\"tracking\"")).count();
-        assert!(fitted("left") > 12 && fitted("right") > 12, "both hands should be tracked");
+        let fitted = |side: &str| {
+            text.matches(&format!("\"side\":\"{side}\",\"status\":\"tracking\""))
+                .count()
+        };
+        assert!(
+            fitted("left") > 12 && fitted("right") > 12,
+            "both hands should be tracked"
+        );
     }
     assert!(results[0] == results[1], "{graph} {set:?}: 1 vs 2 threads differ");
-    assert!(results[1] == results[2], "{graph} {set:?}: two runs on 2 threads differ");
+    assert!(
+        results[1] == results[2],
+        "{graph} {set:?}: two runs on 2 threads differ"
+    );
 }
 
 #[test]

@@ -15,7 +15,9 @@ use std::hint::black_box;
 fn frame(number: u64, w: u32, h: u32) -> FolderFrame {
     let mut s = 0x9E37_79B9_7F4A_7C15u64 ^ number;
     let mut noise = move |amplitude: i32| {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((s >> 33) % (2 * amplitude as u64 + 1)) as i32 - amplitude
     };
     let mut color = Vec::with_capacity((w * h) as usize);
@@ -26,7 +28,11 @@ fn frame(number: u64, w: u32, h: u32) -> FolderFrame {
             color.push([shade(180), shade(120), shade(60)].map(|c| (c + noise(3)).clamp(0, 255) as u8));
             // A floor sloping away, a hole every so often (dropout), ±2 mm noise.
             let hole = (x / 40 + y / 30) % 11 == 0;
-            depth.push(if hole { 0 } else { (700 + y / 2 + x / 8) as u16 + noise(1) as u16 });
+            depth.push(if hole {
+                0
+            } else {
+                (700 + y / 2 + x / 8) as u16 + noise(1) as u16
+            });
         }
     }
     FolderFrame {

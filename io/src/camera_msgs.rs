@@ -238,7 +238,10 @@ pub fn is_depth_encoding(e: &str) -> bool {
 /// The rows of an image, each `row_bytes` long, checking `step` and the data length.
 fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = &[u8]>, String> {
     if m.width == 0 || m.height == 0 {
-        return Err(format!("{} image is empty ({}×{})", m.encoding, m.width, m.height));
+        return Err(format!(
+            "{} image is empty ({}×{})",
+            m.encoding, m.width, m.height
+        ));
     }
     let row_bytes = (m.width as usize).saturating_mul(bytes_per_pixel);
     let step = if m.step == 0 { row_bytes } else { m.step as usize };
@@ -293,7 +296,11 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
 pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
     let data: Vec<u16> = match m.encoding.as_str() {
         "16UC1" | "mono16" => {
-            let read: fn([u8; 2]) -> u16 = if m.big_endian { u16::from_be_bytes } else { u16::from_le_bytes };
+            let read: fn([u8; 2]) -> u16 = if m.big_endian {
+                u16::from_be_bytes
+            } else {
+                u16::from_le_bytes
+            };
             let rows = rows(m, 2)?;
             let mut data = Vec::with_capacity(m.width as usize * m.height as usize);
             for r in rows {
@@ -367,7 +374,11 @@ mod tests {
             ..huge.clone()
         };
         assert!(to_depth_mm(&huge_depth).unwrap_err().contains("needs"));
-        let empty = RawImageMsg { width: 0, height: u32::MAX, ..huge };
+        let empty = RawImageMsg {
+            width: 0,
+            height: u32::MAX,
+            ..huge
+        };
         assert!(to_color(&empty).unwrap_err().contains("empty"));
         let f = RawImageMsg {
             width: 3,

@@ -133,7 +133,10 @@ impl H2oFolder {
                 let depth = scope.spawn(|| read_depth_png(&depth_path));
                 let color = read_color_png(&rgb_path);
                 // A panic while decoding is passed on as it is (there is no frame to keep).
-                (color, depth.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                (
+                    color,
+                    depth.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                )
             })
         } else {
             (read_color_png(&rgb_path), read_depth_png(&depth_path))

@@ -205,11 +205,19 @@ impl McapRecorder {
         let (image, calib, camera_wire) = match camera {
             CameraEncoding::Ros2 => (
                 w.add_schema(ros2_msgs::IMAGE, "ros2msg", ros2_msgs::image_schema().as_bytes()),
-                w.add_schema(ros2_msgs::CAMERA_INFO, "ros2msg", ros2_msgs::camera_info_schema().as_bytes()),
+                w.add_schema(
+                    ros2_msgs::CAMERA_INFO,
+                    "ros2msg",
+                    ros2_msgs::camera_info_schema().as_bytes(),
+                ),
                 "cdr",
             ),
             CameraEncoding::FoxgloveJson => (
-                w.add_schema("foxglove.RawImage", "jsonschema", fx::raw_image_schema().to_string().as_bytes()),
+                w.add_schema(
+                    "foxglove.RawImage",
+                    "jsonschema",
+                    fx::raw_image_schema().to_string().as_bytes(),
+                ),
                 w.add_schema(
                     "foxglove.CameraCalibration",
                     "jsonschema",
@@ -352,7 +360,11 @@ impl McapRecorder {
                 self.put_bytes(self.ch.calibration, frame, &info)
             }
             CameraEncoding::FoxgloveJson => {
-                self.put(self.ch.color, frame, &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, rgb))?;
+                self.put(
+                    self.ch.color,
+                    frame,
+                    &fx::raw_image(t, "camera", w, h, "rgb8", w * 3, rgb),
+                )?;
                 let mut depth = vec![0u8; 2 * frame.depth.data().len()];
                 depth_bytes(&mut depth);
                 self.put(

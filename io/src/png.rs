@@ -86,7 +86,10 @@ pub fn read_depth_png(path: &Path) -> IoResult<Image<u16>> {
     if reader.output_color_type() != (png::ColorType::Grayscale, png::BitDepth::Sixteen) {
         return Err(IoError::format(
             path,
-            format!("depth PNG must be 16-bit grey (millimetres), found {}", layout(&reader)),
+            format!(
+                "depth PNG must be 16-bit grey (millimetres), found {}",
+                layout(&reader)
+            ),
         ));
     }
     let mut bytes = vec![[0u8; 2]; w as usize * h as usize];

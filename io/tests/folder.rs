@@ -74,7 +74,9 @@ fn reads_the_fixture() {
         let got = folder.read(expected.number).expect("read");
         assert_eq!(got, expected, "frame {}", expected.number);
         // The two PNGs decoded on two threads give the same frame.
-        let both = folder.read_with(expected.number, true).expect("read on two threads");
+        let both = folder
+            .read_with(expected.number, true)
+            .expect("read on two threads");
         assert_eq!(both, expected, "frame {} on two threads", expected.number);
     }
     assert_eq!(folder.select(1, None, 1), vec![1, 2]);
@@ -142,7 +144,10 @@ fn rgba_colour_reads_as_its_rgb() {
         image::Rgba([r, g, b, 7])
     });
     rgba.save(dir.join("rgb/000001.png")).expect("save");
-    assert_eq!(H2oFolder::open(&dir).expect("open").read(1).expect("read").color, rgb);
+    assert_eq!(
+        H2oFolder::open(&dir).expect("open").read(1).expect("read").color,
+        rgb
+    );
 }
 
 #[test]
@@ -167,7 +172,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for &b in bytes {
         c ^= b as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xEDB8_8320
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -187,7 +196,10 @@ fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
         std::fs::write(&path, bytes).expect("write");
     });
     let msg = e.to_string();
-    assert!(msg.contains("rgb/000000.png") && msg.contains("larger than"), "{msg}");
+    assert!(
+        msg.contains("rgb/000000.png") && msg.contains("larger than"),
+        "{msg}"
+    );
 }
 
 #[test]

@@ -6,7 +6,9 @@ mod common;
 
 use common::*;
 use sharpy_hand::Side;
-use sharpy_io::{CameraEncoding, ChunkCompression, McapFrameReader, McapReadOptions, McapRecorder, MeshTopology};
+use sharpy_io::{
+    CameraEncoding, ChunkCompression, McapFrameReader, McapReadOptions, McapRecorder, MeshTopology,
+};
 use sharpy_messages::{
     Frame, GroundTruth, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty,
     TrackStatus, Uncertainties,
@@ -134,16 +136,26 @@ fn round_trip(camera: CameraEncoding, compression: ChunkCompression) {
         assert!(topics.iter().any(|x| x == t), "{t} in {topics:?}");
     }
     // The camera channels carry what the encoding says (ROS 2: CDR with ros2msg schemas).
-    let color = s.channels.values().find(|c| c.topic == "/camera/color").expect("colour channel");
+    let color = s
+        .channels
+        .values()
+        .find(|c| c.topic == "/camera/color")
+        .expect("colour channel");
     let schema = color.schema.as_ref().expect("colour schema");
     match camera {
         CameraEncoding::Ros2 => {
-            assert_eq!((color.message_encoding.as_str(), schema.name.as_str()), ("cdr", "sensor_msgs/msg/Image"));
+            assert_eq!(
+                (color.message_encoding.as_str(), schema.name.as_str()),
+                ("cdr", "sensor_msgs/msg/Image")
+            );
             assert_eq!(schema.encoding, "ros2msg");
             assert!(String::from_utf8_lossy(&schema.data).contains("MSG: std_msgs/Header"));
         }
         CameraEncoding::FoxgloveJson => {
-            assert_eq!((color.message_encoding.as_str(), schema.name.as_str()), ("json", "foxglove.RawImage"));
+            assert_eq!(
+                (color.message_encoding.as_str(), schema.name.as_str()),
+                ("json", "foxglove.RawImage")
+            );
         }
     }
     let stats = s.stats.expect("statistics");

@@ -290,11 +290,7 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
         let ins = Inputs::from_parts(&kind.inputs, packets);
         let mut outs = Outputs::for_specs(&kind.outputs);
         let flow = node
-            .process(
-                &FrameContext::new(f, "detect"),
-                &ins,
-                &mut outs,
-            )
+            .process(&FrameContext::new(f, "detect"), &ins, &mut outs)
             .expect("process");
         assert_eq!(flow, Flow::Continue);
         let hands = outs.get::<Hands>("hands").expect("hands").clone();

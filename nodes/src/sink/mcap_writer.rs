@@ -64,7 +64,10 @@ impl McapSink {
         })?;
         let c = McapWriterConfig::from_params(params)?;
         let camera = CameraEncoding::parse(&c.camera_encoding).ok_or_else(|| {
-            BuildError::param("camera_encoding", format!("unknown encoding {:?}", c.camera_encoding))
+            BuildError::param(
+                "camera_encoding",
+                format!("unknown encoding {:?}", c.camera_encoding),
+            )
         })?;
         let compression = ChunkCompression::parse(&c.compression).ok_or_else(|| {
             BuildError::param("compression", format!("unknown compression {:?}", c.compression))
@@ -81,7 +84,10 @@ impl McapSink {
 
 impl Node for McapSink {
     fn start(&mut self) -> Result<(), NodeError> {
-        self.recorder = Some(McapRecorder::create_with(&self.path, self.camera, self.compression).map_err(|e| NodeError::new(e.to_string()))?);
+        self.recorder = Some(
+            McapRecorder::create_with(&self.path, self.camera, self.compression)
+                .map_err(|e| NodeError::new(e.to_string()))?,
+        );
         Ok(())
     }
 

@@ -219,7 +219,12 @@ enum Step<'a> {
 
 impl Refine {
     /// The steps of one frame: per hand of `matches` with a start point, its fit or its lost state.
-    fn plan<'a>(&self, init: &'a HandStates, matches: &'a Matches, frame: Option<&'a Frame>) -> Vec<Step<'a>> {
+    fn plan<'a>(
+        &self,
+        init: &'a HandStates,
+        matches: &'a Matches,
+        frame: Option<&'a Frame>,
+    ) -> Vec<Step<'a>> {
         let mut steps = Vec::with_capacity(matches.hands.len());
         for hm in &matches.hands {
             let side = hm.labelled.detection.side;

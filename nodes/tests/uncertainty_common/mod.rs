@@ -45,12 +45,8 @@ pub fn step(kind: &NodeKind, node: &mut dyn Node, frame: u64, given: Vec<(&str, 
         .collect();
     let inputs = Inputs::from_parts(&kind.inputs, packets);
     let mut out = Outputs::for_specs(&kind.outputs);
-    node.process(
-        &FrameContext::new(frame, kind.name),
-        &inputs,
-        &mut out,
-    )
-    .expect("process");
+    node.process(&FrameContext::new(frame, kind.name), &inputs, &mut out)
+        .expect("process");
     out
 }
 

@@ -263,8 +263,13 @@ mod tests {
             ..Settings::default()
         };
         let run = |scale| {
-            minimize(&mut Rosenbrock { scale }, &[-1.2, 1.0], Budget::iterations(100), &settings)
-                .expect("solves")
+            minimize(
+                &mut Rosenbrock { scale },
+                &[-1.2, 1.0],
+                Budget::iterations(100),
+                &settings,
+            )
+            .expect("solves")
         };
         let (a, b) = (run(1.0), run(1e6));
         assert_eq!(a.iterations, b.iterations);

@@ -37,7 +37,12 @@ impl Planes {
 
     /// Plane `c` at the sample point `b` (made for planes of this size).
     pub fn sample_at(&self, c: usize, b: &Bilinear) -> f32 {
-        let at = |i: usize| self.data.get(c * self.width * self.height + i).copied().unwrap_or(0.0);
+        let at = |i: usize| {
+            self.data
+                .get(c * self.width * self.height + i)
+                .copied()
+                .unwrap_or(0.0)
+        };
         let top = at(b.i00) * (1.0 - b.ax) + at(b.i00 + b.dx) * b.ax;
         let bottom = at(b.i00 + b.dy) * (1.0 - b.ax) + at(b.i00 + b.dy + b.dx) * b.ax;
         top * (1.0 - b.ay) + bottom * b.ay
@@ -458,11 +463,12 @@ pub fn to_detected(
                 continue;
             }
             let f = [0, 1, 2].map(|c| {
-                let p = if (correspondence.width, correspondence.height) == (inst.mask.width, inst.mask.height) {
-                    correspondence.sample_at(c, &b)
-                } else {
-                    correspondence.sample(c, u, v)
-                };
+                let p =
+                    if (correspondence.width, correspondence.height) == (inst.mask.width, inst.mask.height) {
+                        correspondence.sample_at(c, &b)
+                    } else {
+                        correspondence.sample(c, u, v)
+                    };
                 p.clamp(0.0, 1.0)
             });
             mask.set(x - bbox.x0, y - bbox.y0, 255);
