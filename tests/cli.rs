@@ -35,18 +35,21 @@ fn write_graph(dir: &Path, body: &str) -> String {
 
 #[test]
 fn every_example_graph_passes_check() {
-    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-    let mut n = 0;
-    for entry in std::fs::read_dir(&examples).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "ron") {
-            let o = sharpy(&["check", &path.to_string_lossy()]);
-            assert!(o.status.success(), "{}: {}", path.display(), text(&o));
-            assert!(text(&o).contains("ok"), "{}", text(&o));
-            n += 1;
+    // The example graphs, and the measurement graphs the tools/ scripts run.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (dir, at_least) in [(root.join("examples"), 10), (root.join("tools/graphs"), 1)] {
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "ron") {
+                let o = sharpy(&["check", &path.to_string_lossy()]);
+                assert!(o.status.success(), "{}: {}", path.display(), text(&o));
+                assert!(text(&o).contains("ok"), "{}", text(&o));
+                n += 1;
+            }
         }
+        assert!(n >= at_least, "{}: {n} graphs", dir.display());
     }
-    assert!(n >= 1);
 }
 
 #[test]
