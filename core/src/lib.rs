@@ -1,10 +1,12 @@
 //! sharpy's shared vocabulary, used by the hand model, the messages and the tracker alike: which
 //! hand ([`Side`]), one value per hand ([`PerSide`]), the sizes of the hand's data ([`counts`])
-//! and the small vector algebra on `[f64; 3]` ([`vec3`]). It depends on nothing of sharpy's.
+//! the small vector algebra on `[f64; 3]` ([`vec3`]) and two jobs run at once or in turn
+//! ([`join`]). It depends on nothing of sharpy's.
 
 #![warn(missing_docs)]
 
 pub mod counts;
+pub mod join;
 pub mod side;
 pub mod vec3;
 

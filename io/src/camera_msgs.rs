@@ -4,6 +4,7 @@
 
 use crate::cdr::CdrReader;
 use crate::proto::{self, WireValue};
+use crate::ros2_msgs;
 use base64::Engine;
 use serde::Deserialize;
 use sharpy_geometry::{Image, Intrinsics};
@@ -37,8 +38,8 @@ pub fn classify(schema_name: &str, message_encoding: &str) -> Option<ChannelKind
         _ => return None,
     };
     match schema_name {
-        "foxglove.RawImage" | "sensor_msgs/msg/Image" => Some(ChannelKind::Image(wire)),
-        "foxglove.CameraCalibration" | "sensor_msgs/msg/CameraInfo" => Some(ChannelKind::Calibration(wire)),
+        "foxglove.RawImage" | ros2_msgs::IMAGE => Some(ChannelKind::Image(wire)),
+        "foxglove.CameraCalibration" | ros2_msgs::CAMERA_INFO => Some(ChannelKind::Calibration(wire)),
         _ => None,
     }
 }
@@ -281,8 +282,8 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
         e => return Err(format!("unsupported colour encoding {e:?}")),
     };
     // Row by row into a buffer of the final size (a flattened iterator has no size hint, and
-    // collecting it would regrow the buffer many times per frame).
-    // (rows() checks the sizes against the data first, so the capacity is bounded by the file.)
+    // collecting it would regrow the buffer many times per frame); rows() has checked the sizes
+    // against the data, so the capacity is bounded by the file.
     let rows = rows(m, bpp)?;
     let mut data: Vec<[u8; 3]> = Vec::with_capacity(m.width as usize * m.height as usize);
     for r in rows {

@@ -128,19 +128,11 @@ impl H2oFolder {
     pub fn read_with(&self, number: u64, parallel: bool) -> IoResult<FolderFrame> {
         let rgb_path = self.frame_path("rgb", number, "png");
         let depth_path = self.frame_path("depth", number, "png");
-        let (color, depth) = if parallel {
-            std::thread::scope(|scope| {
-                let depth = scope.spawn(|| read_depth_png(&depth_path));
-                let color = read_color_png(&rgb_path);
-                // A panic while decoding is passed on as it is (there is no frame to keep).
-                (
-                    color,
-                    depth.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-                )
-            })
-        } else {
-            (read_color_png(&rgb_path), read_depth_png(&depth_path))
-        };
+        let (color, depth) = sharpy_core::join::join(
+            parallel,
+            || read_color_png(&rgb_path),
+            || read_depth_png(&depth_path),
+        );
         let (color, depth) = (color?, depth?);
         let k = self.intrinsics;
         if color.size() != (k.width, k.height) {

@@ -6,13 +6,12 @@
 //!
 //! Topics: `/camera/color` and `/camera/depth` (sensor_msgs/Image or foxglove.RawImage, rgb8 and
 //! 16UC1 mm), `/camera/calibration` (sensor_msgs/CameraInfo or foxglove.CameraCalibration),
-//! `/hands/mesh` and `/hands/keypoints`
-//! (foxglove.SceneUpdate in frame `camera`), `/ground_truth/keypoints` (when the frame has ground
-//! truth) and `/tf` (foxglove.FrameTransform: `world` → `camera`, rotated so that the camera
-//! looks along world +x with world +z up; `camera` → `hand_left` / `hand_right` at the wrist with
-//! the hand's global rotation). The file is chunked (zstd level 1 by default, [`ChunkCompression`])
-//! and indexed; [`McapRecorder::finish`]
-//! writes the summary and is also run on drop, so an interrupted run leaves a valid file.
+//! `/hands/mesh` and `/hands/keypoints` (foxglove.SceneUpdate in frame `camera`),
+//! `/ground_truth/keypoints` (when the frame has ground truth) and `/tf` (foxglove.FrameTransform:
+//! `world` → `camera`, rotated so that the camera looks along world +x with world +z up; `camera`
+//! → `hand_left` / `hand_right` at the wrist with the hand's global rotation). The file is chunked
+//! (zstd level 1 by default, [`ChunkCompression`]) and indexed; [`McapRecorder::finish`] writes
+//! the summary and is also run on drop, so an interrupted run leaves a valid file.
 
 use crate::error::{IoError, IoResult};
 use crate::foxglove_json as fx;

@@ -4,11 +4,13 @@
 //! Hands are fitted independently (a frame's left and right hand on two threads at once while a
 //! pool worker idles, each with its own workspace; `parallel_hands`), their states go out in the
 //! order of `matches`. Every fit of a frame starts from the tracks as the previous frame left
-//! them (two detections of one side, never expected, both see the same shape estimate). The temporal term pulls towards the
-//! start point when it is the previous frame's estimate (status `Tracking`); β is pulled towards the
-//! sequence's running estimate with a weight that grows with confident frames (`track_state`).
+//! them (two detections of one side, never expected, both see the same shape estimate). The
+//! temporal term pulls towards the start point when it is the previous frame's estimate (status
+//! `Tracking`); β is pulled towards the sequence's running estimate with a weight that grows with
+//! confident frames (`track_state`).
 
 use crate::model::{load_models, model_param};
+use sharpy_core::join::join;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
 use sharpy_messages::{Frame, HandState, HandStates, Matches, TrackStatus};
@@ -294,20 +296,14 @@ fn run_fits(
     let mut results: Vec<Option<Result<FitResult, FitError>>> = steps.iter().map(|_| None).collect();
     let one = |j: &Job<'_>, ws: &mut Workspace| fit(&hands[j.side], &j.input, &j.cfg, ws);
     match jobs.as_slice() {
-        [(a, ja), (b, jb)] if parallel && ja.side != jb.side => {
+        [(a, ja), (b, jb)] if ja.side != jb.side => {
             let PerSide { left, right } = ws;
             let (wa, wb) = if ja.side == Side::Left {
                 (left, right)
             } else {
                 (right, left)
             };
-            let (ra, rb) = std::thread::scope(|scope| {
-                let other = scope.spawn(|| one(jb, wb));
-                let ra = one(ja, wa);
-                // A panic in the other fit is passed on as it is (there is no result to keep).
-                let rb = other.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-                (ra, rb)
-            });
+            let (ra, rb) = join(parallel, || one(ja, wa), || one(jb, wb));
             results[*a] = Some(ra);
             results[*b] = Some(rb);
         }

@@ -50,6 +50,7 @@ pub fn minimize<E>(
     // Marquardt's scaling: damp each variable by its own curvature (floored so that a variable
     // the data does not see still gets a finite, small step).
     let floor = 1e-9 * max_diag.max(1e-12);
+    let mut diag = damping_diagonal(&cur, n, floor);
     while iterations < budget.max_iterations {
         if budget.expired() {
             stop = Stop::Deadline;
@@ -59,8 +60,8 @@ pub fn minimize<E>(
         let g = DVector::from_column_slice(&cur.gradient);
         let mut delta = None;
         while mu <= MAX_DAMPING {
-            match damped_step(&cur, &g, n, mu, floor) {
-                Some(d) if limit.is_none_or(|l| scaled_norm(&cur, &d, n, floor) <= l) => {
+            match damped_step(&cur, &diag, &g, mu) {
+                Some(d) if limit.is_none_or(|l| scaled_norm(&diag, &d) <= l) => {
                     delta = Some(d);
                     break;
                 }
@@ -110,6 +111,7 @@ pub fn minimize<E>(
             let small = actual < s.relative_decrease * cur.energy.abs();
             x = trial;
             cur = next;
+            diag = damping_diagonal(&cur, n, floor);
             confirmed = true;
             if small {
                 stop = Stop::Converged;
@@ -117,7 +119,7 @@ pub fn minimize<E>(
             }
         } else {
             confirmed = false;
-            limit = Some(0.5 * scaled_norm(&cur, &delta, n, floor));
+            limit = Some(0.5 * scaled_norm(&diag, &delta));
             mu *= nu;
             nu *= 2.0;
         }
@@ -131,26 +133,27 @@ const MAX_DAMPING: f64 = 1e12;
 /// The least damping: far below any that changes a step, far above underflow.
 const MIN_DAMPING: f64 = 1e-20;
 
-/// The damped Gauss–Newton step: (H + μ·diag(H))·δ = −g, with diag(H) floored at `floor`;
-/// `None` when the damped matrix is not positive definite.
-fn damped_step(cur: &Eval, g: &DVector<f64>, n: usize, mu: f64, floor: f64) -> Option<DVector<f64>> {
+/// D² = diag(H) floored at `floor`: what μ scales, and the metric of the step's length.
+fn damping_diagonal(cur: &Eval, n: usize, floor: f64) -> Vec<f64> {
+    (0..n).map(|i| cur.hessian[i * n + i].max(floor)).collect()
+}
+
+/// The damped Gauss–Newton step: (H + μ·D²)·δ = −g; `None` when the damped matrix is not
+/// positive definite.
+fn damped_step(cur: &Eval, diag: &[f64], g: &DVector<f64>, mu: f64) -> Option<DVector<f64>> {
+    let n = diag.len();
     let h = DMatrix::from_fn(n, n, |r, c| {
-        let d = if r == c {
-            mu * cur.hessian[r * n + r].max(floor)
-        } else {
-            0.0
-        };
+        let d = if r == c { mu * diag[r] } else { 0.0 };
         cur.hessian[r * n + c] + d
     });
     Some(-h.cholesky()?.solve(g))
 }
 
-/// ‖D·δ‖ with D² = diag(H) (floored): the step's length in the metric Marquardt's damping uses.
-fn scaled_norm(cur: &Eval, delta: &DVector<f64>, n: usize, floor: f64) -> f64 {
-    delta
-        .iter()
-        .enumerate()
-        .map(|(i, d)| cur.hessian[i * n + i].max(floor) * d * d)
+/// ‖D·δ‖: the step's length in the metric Marquardt's damping uses.
+fn scaled_norm(diag: &[f64], delta: &DVector<f64>) -> f64 {
+    diag.iter()
+        .zip(delta.iter())
+        .map(|(w, d)| w * d * d)
         .sum::<f64>()
         .sqrt()
 }
