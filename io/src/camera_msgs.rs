@@ -3,9 +3,10 @@
 //! form, then converted to sharpy's colour (RGB8) and depth (u16 mm) images.
 
 use crate::cdr::CdrReader;
-use crate::proto::{self, WireValue};
 use crate::ros2_msgs;
 use base64::Engine;
+use foxglove::Decode;
+use foxglove::schemas::{CameraCalibration, RawImage, Timestamp};
 use serde::Deserialize;
 use sharpy_geometry::{Image, Intrinsics};
 
@@ -121,25 +122,25 @@ struct JsonCalibration {
     k: Vec<f64>,
 }
 
+/// A protobuf timestamp in ns, 0 when the message has none.
+fn stamp_ns(t: Option<Timestamp>) -> u64 {
+    t.map_or(0, |t| t.total_nanos())
+}
+
 /// Decodes a raw image message.
 pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
     match wire {
         Wire::FoxgloveProto => {
-            let mut m = RawImageMsg::default();
-            for f in proto::fields(data) {
-                let (n, v) = f?;
-                let int = || v.as_u64().and_then(|x| u32::try_from(x).ok()).unwrap_or(0);
-                match (n, v) {
-                    (1, WireValue::Bytes(b)) => m.stamp_ns = proto::timestamp_ns(b)?,
-                    (2, _) => m.width = int(),
-                    (3, _) => m.height = int(),
-                    (4, WireValue::Bytes(b)) => m.encoding = String::from_utf8_lossy(b).into_owned(),
-                    (5, _) => m.step = int(),
-                    (6, WireValue::Bytes(b)) => m.data = b.to_vec(),
-                    _ => {}
-                }
-            }
-            Ok(m)
+            let m = RawImage::decode(data).map_err(|e| format!("protobuf RawImage: {e}"))?;
+            Ok(RawImageMsg {
+                stamp_ns: stamp_ns(m.timestamp),
+                width: m.width,
+                height: m.height,
+                encoding: m.encoding,
+                step: m.step,
+                big_endian: false,
+                data: m.data.into(),
+            })
         }
         Wire::FoxgloveJson => {
             let j: JsonRawImage = serde_json::from_slice(data).map_err(|e| format!("JSON RawImage: {e}"))?;
@@ -183,19 +184,14 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
 pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, String> {
     match wire {
         Wire::FoxgloveProto => {
-            let mut m = CalibrationMsg::default();
-            for f in proto::fields(data) {
-                let (n, v) = f?;
-                let int = || v.as_u64().and_then(|x| u32::try_from(x).ok()).unwrap_or(0);
-                match (n, v) {
-                    (1, WireValue::Bytes(b)) => m.stamp_ns = proto::timestamp_ns(b)?,
-                    (2, _) => m.width = int(),
-                    (3, _) => m.height = int(),
-                    (6, v) => proto::push_doubles(&mut m.k, v)?,
-                    _ => {}
-                }
-            }
-            Ok(m)
+            let m =
+                CameraCalibration::decode(data).map_err(|e| format!("protobuf CameraCalibration: {e}"))?;
+            Ok(CalibrationMsg {
+                stamp_ns: stamp_ns(m.timestamp),
+                width: m.width,
+                height: m.height,
+                k: m.k,
+            })
         }
         Wire::FoxgloveJson => {
             let j: JsonCalibration =

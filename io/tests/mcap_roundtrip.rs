@@ -5,6 +5,8 @@
 mod common;
 
 use common::*;
+use foxglove::Decode;
+use foxglove::schemas::SceneUpdate;
 use sharpy_hand::Side;
 use sharpy_io::{
     CameraEncoding, ChunkCompression, McapFrameReader, McapReadOptions, McapRecorder, MeshTopology,
@@ -88,10 +90,10 @@ fn summary(path: &std::path::Path) -> mcap::Summary {
 fn images_and_intrinsics_survive_the_round_trip() {
     // Every camera encoding and chunk compression gives the frames back exactly.
     let cases = [
+        (CameraEncoding::Foxglove, ChunkCompression::Zstd),
+        (CameraEncoding::Foxglove, ChunkCompression::Lz4),
+        (CameraEncoding::Foxglove, ChunkCompression::None),
         (CameraEncoding::Ros2, ChunkCompression::Zstd),
-        (CameraEncoding::Ros2, ChunkCompression::Lz4),
-        (CameraEncoding::Ros2, ChunkCompression::None),
-        (CameraEncoding::FoxgloveJson, ChunkCompression::Zstd),
     ];
     for (camera, compression) in cases {
         round_trip(camera, compression);
@@ -136,6 +138,7 @@ fn round_trip(camera: CameraEncoding, compression: ChunkCompression) {
         assert!(topics.iter().any(|x| x == t), "{t} in {topics:?}");
     }
     // The camera channels carry what the encoding says (ROS 2: CDR with ros2msg schemas).
+    // Every other channel is the SDK's protobuf with its schema.
     let color = s
         .channels
         .values()
@@ -151,16 +154,24 @@ fn round_trip(camera: CameraEncoding, compression: ChunkCompression) {
             assert_eq!(schema.encoding, "ros2msg");
             assert!(String::from_utf8_lossy(&schema.data).contains("MSG: std_msgs/Header"));
         }
-        CameraEncoding::FoxgloveJson => {
+        CameraEncoding::Foxglove => {
             assert_eq!(
                 (color.message_encoding.as_str(), schema.name.as_str()),
-                ("json", "foxglove.RawImage")
+                ("protobuf", "foxglove.RawImage")
             );
+            assert_eq!(schema.encoding, "protobuf");
         }
     }
     let stats = s.stats.expect("statistics");
-    // Per frame: colour, depth, calibration, 2 transforms, mesh, keypoints, ground truth.
-    assert_eq!(stats.message_count, 3 * 8);
+    for c in s.channels.values().filter(|c| !c.topic.starts_with("/camera/")) {
+        let schema = c.schema.as_ref().expect("schema");
+        assert_eq!(
+            (c.message_encoding.as_str(), schema.encoding.as_str()),
+            ("protobuf", "protobuf")
+        );
+    }
+    // Per frame: colour, depth, calibration, transforms, mesh, keypoints, ground truth.
+    assert_eq!(stats.message_count, 3 * 7);
     assert!(!s.chunk_indexes.is_empty(), "chunk index written");
     let codec = &s.chunk_indexes[0].compression;
     let want = match compression {
@@ -188,32 +199,32 @@ fn mesh_is_coloured_by_segment_and_skipped_when_it_does_not_fit() {
     rec.finish().expect("finish");
 
     let bytes = std::fs::read(&path).expect("read");
-    let mesh: Vec<serde_json::Value> = mcap::MessageStream::new(&bytes)
+    let mesh: Vec<SceneUpdate> = mcap::MessageStream::new(&bytes)
         .expect("stream")
         .map(|m| m.expect("message"))
         .filter(|m| m.channel.topic == "/hands/mesh")
-        .map(|m| serde_json::from_slice(&m.data).expect("json"))
+        .map(|m| SceneUpdate::decode(&m.data[..]).expect("protobuf SceneUpdate"))
         .collect();
     assert_eq!(mesh.len(), 2);
-    let tri = &mesh[0]["entities"][0]["triangles"][0];
-    let colors = tri["colors"].as_array().expect("colors");
+    let tri = &mesh[0].entities[0].triangles[0];
+    let colors = &tri.colors;
     assert_eq!(colors.len(), topo.labels.len());
-    assert_eq!(
-        tri["indices"].as_array().expect("indices").len(),
-        3 * topo.faces.len()
-    );
+    assert_eq!(tri.points.len(), topo.labels.len());
+    assert_eq!(tri.indices.len(), 3 * topo.faces.len());
     let color_of = |label: u8| {
         let v = topo
             .labels
             .iter()
             .position(|&l| l == label)
             .expect("label has vertices");
-        colors[v]["r"].as_f64().expect("r") as f32
+        colors[v].r as f32
     };
-    assert_eq!(color_of(3), sharpy_io::mcap_write::UNOBSERVED[0]);
-    assert_eq!(color_of(7), sharpy_io::mcap_write::ERROR_PRONE[0]);
-    assert_eq!(color_of(0), sharpy_io::mcap_write::SKIN[0]);
-    assert!(mesh[1]["entities"].as_array().expect("entities").is_empty());
+    assert_eq!(color_of(3), sharpy_io::foxglove_msgs::UNOBSERVED[0]);
+    assert_eq!(color_of(7), sharpy_io::foxglove_msgs::ERROR_PRONE[0]);
+    assert_eq!(color_of(0), sharpy_io::foxglove_msgs::SKIN[0]);
+    assert!(mesh[1].entities.is_empty());
+    // Every update first clears the topic, so a lost hand leaves the screen.
+    assert!(mesh.iter().all(|u| u.deletions.len() == 1));
 }
 
 #[test]
@@ -226,7 +237,7 @@ fn dropped_recorder_still_leaves_a_valid_file() {
         // No finish: the run was interrupted and the node dropped.
     }
     let s = summary(&path);
-    // Colour, depth, calibration, world→camera, empty mesh and keypoint updates, ground truth.
+    // Colour, depth, calibration, transforms, empty mesh and keypoint updates, ground truth.
     assert_eq!(s.stats.expect("statistics").message_count, 7);
     let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
     assert_eq!(
@@ -238,7 +249,7 @@ fn dropped_recorder_still_leaves_a_valid_file() {
 #[test]
 fn world_from_camera_maps_the_optical_axis_forward() {
     // Rotating camera z (0,0,1) by WORLD_FROM_CAMERA gives world x; camera y (down) gives −z.
-    let [x, y, z, w] = sharpy_io::mcap_write::WORLD_FROM_CAMERA;
+    let [x, y, z, w] = sharpy_io::foxglove_msgs::WORLD_FROM_CAMERA;
     let rot = |v: [f64; 3]| {
         // v' = v + 2w(q×v) + 2 q×(q×v)
         let q = [x, y, z];
@@ -265,7 +276,15 @@ fn world_from_camera_maps_the_optical_axis_forward() {
 
 #[test]
 fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
-    use sharpy_io::foxglove_json as fx;
+    // foxglove JSON (base64 bytes), as other tools write it: the reader takes it too.
+    use serde_json::json;
+    let time = |t: u64| json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+    let raw_image = |t: u64, w: u32, h: u32, encoding: &str, step: u32, data: &[u8]| {
+        use base64::Engine;
+        let data = base64::engine::general_purpose::STANDARD.encode(data);
+        json!({"timestamp": time(t), "frame_id": "cam", "width": w, "height": h,
+               "encoding": encoding, "step": step, "data": data})
+    };
     let dir = scratch("badmsg");
     let path = dir.join("bad.mcap");
     let file = std::io::BufWriter::new(std::fs::File::create(&path).expect("create"));
@@ -274,11 +293,7 @@ fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
         .create(file)
         .expect("writer");
     let image = w
-        .add_schema(
-            "foxglove.RawImage",
-            "jsonschema",
-            fx::raw_image_schema().to_string().as_bytes(),
-        )
+        .add_schema("foxglove.RawImage", "jsonschema", b"{}")
         .expect("schema");
     let calib = w
         .add_schema("foxglove.CameraCalibration", "jsonschema", b"{}")
@@ -304,16 +319,18 @@ fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
         put(
             k,
             t,
-            fx::camera_calibration(t, "cam", &f.intrinsics)
-                .to_string()
-                .into_bytes(),
+            json!({"timestamp": time(t), "frame_id": "cam", "width": f.intrinsics.width,
+                   "height": f.intrinsics.height, "K": [f.intrinsics.fx, 0.0, f.intrinsics.cx,
+                   0.0, f.intrinsics.fy, f.intrinsics.cy, 0.0, 0.0, 1.0]})
+            .to_string()
+            .into_bytes(),
         );
         let rgb: Vec<u8> = f.color.data().iter().flatten().copied().collect();
         let (wd, ht) = f.color.size();
         let color = if i == 2 {
             b"{not json".to_vec()
         } else {
-            fx::raw_image(t, "cam", wd, ht, "rgb8", wd * 3, &rgb)
+            raw_image(t, wd, ht, "rgb8", wd * 3, &rgb)
                 .to_string()
                 .into_bytes()
         };
@@ -322,7 +339,7 @@ fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
         put(
             d,
             t,
-            fx::raw_image(t, "cam", wd, ht, "16UC1", wd * 2, &dep)
+            raw_image(t, wd, ht, "16UC1", wd * 2, &dep)
                 .to_string()
                 .into_bytes(),
         );

@@ -1,6 +1,7 @@
 //! The `mcap_writer` sink: a Foxglove-ready MCAP of the run (images, calibration, hand meshes
-//! coloured by uncertainty, keypoints, transforms), finished in `finish` so the file is valid
-//! after an error or Ctrl-C too. Format and topics: `sharpy_io::mcap_write`.
+//! coloured by uncertainty, keypoints, transforms, as the Foxglove SDK's protobuf messages),
+//! finished in `finish` so the file is valid after an error or Ctrl-C too. Format and topics:
+//! `sharpy_io::mcap_write`.
 
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
@@ -37,7 +38,7 @@ sharpy_runtime::node_config! {
     pub struct McapWriterConfig {
         /// output file, relative to the run's output folder
         file: String = "recording.mcap".to_string() => path(),
-        /// camera streams: ROS 2 sensor_msgs Image/CameraInfo in CDR (image bytes as they are) or foxglove RawImage/CameraCalibration JSON (base64)
+        /// camera streams: foxglove RawImage/CameraCalibration (protobuf, the Foxglove SDK's schemas) or ROS 2 sensor_msgs Image/CameraInfo (CDR)
         camera_encoding: String = CameraEncoding::default().name().to_string() => choice(CameraEncoding::NAMES),
         /// chunk compression: zstd (level 1), lz4, or none (fastest to write, largest files)
         compression: String = ChunkCompression::default().name().to_string() => choice(ChunkCompression::NAMES),
