@@ -250,3 +250,21 @@ fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
     let found = decode_dense(&occluded, &DENSE);
     assert_eq!(sides(&found), [Side::Left, Side::Right]);
 }
+
+#[test]
+fn a_confident_hand_scores_its_exact_softmax_even_with_logit_gaps_beyond_f32_range() {
+    // Gaps of 30 (e^−30 is a normal f32), 95 and 300 (e^−95 would be subnormal and e^−300 is 0):
+    // the score is the mean softmax probability of the side either way.
+    for gap in [30.0f32, 95.0, 300.0] {
+        let mut logits = dense_logits(20, 10, |x, _| if x < 10 { 2 } else { 0 });
+        for v in &mut logits.data {
+            *v = if *v == 4.0 { 0.0 } else { -gap };
+        }
+        // The background plane of the hand's half stays one gap below: p(right) = 1 / (1 + 2e^−gap).
+        let found = decode_dense(&logits, &DENSE);
+        assert_eq!(sides(&found), [Side::Right], "gap {gap}");
+        let want = 1.0 / (1.0 + 2.0 * (-gap).exp());
+        assert_eq!(found[0].score, want, "gap {gap}");
+        assert_eq!(found[0].bbox, [0.0, 0.0, 0.5, 1.0]);
+    }
+}

@@ -146,20 +146,16 @@ pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
     let (w, h) = (logits.width, logits.height);
     let n = w * h;
     let mut class = vec![0u8; n];
-    let mut prob = vec![[0f32; 3]; n];
-    for y in 0..h {
-        for x in 0..w {
-            let l = [logits.at(0, x, y), logits.at(1, x, y), logits.at(2, x, y)];
-            let p = softmax3(l);
-            let mut best = 0;
-            for c in [1usize, 2] {
-                if l[c] > l[best] {
-                    best = c;
-                }
+    let logits_at = |i: usize| [0, 1, 2].map(|c| logits.at(c, i % w, i / w));
+    for (i, cl) in class.iter_mut().enumerate() {
+        let l = logits_at(i);
+        let mut best = 0;
+        for c in [1usize, 2] {
+            if l[c] > l[best] {
+                best = c;
             }
-            class[y * w + x] = best as u8;
-            prob[y * w + x] = p;
         }
+        *cl = best as u8;
     }
     let mut out = Vec::new();
     let mut label = vec![u32::MAX; n];
@@ -182,7 +178,12 @@ pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
     for (k, best) in largest.into_iter().enumerate() {
         let c = k as u8 + 1;
         let Some((_, comp)) = best else { continue };
-        let score = comp.iter().map(|&i| prob[i][c as usize]).sum::<f32>() / comp.len() as f32;
+        // Softmax only where it is read: the component's own pixels.
+        let score = comp
+            .iter()
+            .map(|&i| softmax3(logits_at(i))[c as usize])
+            .sum::<f32>()
+            / comp.len() as f32;
         if score < cfg.score_threshold {
             continue;
         }
@@ -288,7 +289,10 @@ fn flood(class: &[u8], label: &mut [u32], start: usize, w: usize, h: usize, c: u
 
 fn softmax3(l: [f32; 3]) -> [f32; 3] {
     let m = l[0].max(l[1]).max(l[2]);
-    let e = [(l[0] - m).exp(), (l[1] - m).exp(), (l[2] - m).exp()];
+    // exp of a logit gap beyond −80 would be subnormal (e^−87 is f32's smallest normal): libm's
+    // underflow path and subnormal division cost ~100× a plain exp, and the sum, ≥ 1 from the
+    // maximum's own term, cannot tell e^−80 from e^−100.
+    let e = [0, 1, 2].map(|c| (l[c] - m).max(-80.0).exp());
     let s = e[0] + e[1] + e[2];
     [e[0] / s, e[1] / s, e[2] / s]
 }
