@@ -9,7 +9,7 @@ use foxglove::schemas::{
     SceneEntity, SceneEntityDeletion, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive,
     Vector3, scene_entity_deletion,
 };
-use sharpy_geometry::Intrinsics;
+use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
 use sharpy_messages::{Frame, HandState, HandUncertainty};
 
@@ -96,32 +96,55 @@ pub fn quat_from_axis_angle(r: [f64; 3]) -> [f64; 4] {
     [r[0] * s, r[1] * s, r[2] * s, (angle / 2.0).cos()]
 }
 
-/// The colour image as a RawImage (`rgb8`).
-pub fn color_image(frame: &Frame) -> RawImage {
-    let (width, height) = frame.color.size();
+/// A RawImage of `size` pixels from the camera without its pixel bytes (`data` empty), for a
+/// writer that appends them itself.
+pub fn image_header(stamp_ns: u64, (width, height): (u32, u32), encoding: &str, step: u32) -> RawImage {
     RawImage {
-        timestamp: Some(timestamp(frame.timestamp_ns)),
+        timestamp: Some(timestamp(stamp_ns)),
         frame_id: CAMERA_FRAME.to_string(),
         width,
         height,
-        encoding: "rgb8".to_string(),
-        step: width * 3,
-        data: foxglove::bytes::Bytes::copy_from_slice(frame.color.data().as_flattened()),
+        encoding: encoding.to_string(),
+        step,
+        data: Default::default(),
     }
 }
 
-/// The depth image as a RawImage (`16UC1`, millimetres, little-endian as Foxglove reads it).
-pub fn depth_image(frame: &Frame) -> RawImage {
-    let (width, height) = frame.depth.size();
-    let bytes: Vec<u8> = frame.depth.data().iter().flat_map(|v| v.to_le_bytes()).collect();
+/// The colour image's header (`rgb8`); its bytes are `frame.color.data().as_flattened()`.
+pub fn color_header(frame: &Frame) -> RawImage {
+    let (w, h) = frame.color.size();
+    image_header(frame.timestamp_ns, (w, h), "rgb8", w * 3)
+}
+
+/// The depth image's header (`16UC1`, millimetres); its bytes are [`write_depth_le`]'s.
+pub fn depth_header(frame: &Frame) -> RawImage {
+    let (w, h) = frame.depth.size();
+    image_header(frame.timestamp_ns, (w, h), "16UC1", w * 2)
+}
+
+/// Writes the depth samples into `dst` (2 bytes each) little-endian, as Foxglove and ROS 2
+/// (`is_bigendian` 0) read `16UC1`.
+pub fn write_depth_le(depth: &Image<u16>, dst: &mut [u8]) {
+    for (d, v) in dst.chunks_exact_mut(2).zip(depth.data()) {
+        d.copy_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// The colour image as a RawImage (`rgb8`).
+pub fn color_image(frame: &Frame) -> RawImage {
     RawImage {
-        timestamp: Some(timestamp(frame.timestamp_ns)),
-        frame_id: CAMERA_FRAME.to_string(),
-        width,
-        height,
-        encoding: "16UC1".to_string(),
-        step: width * 2,
+        data: foxglove::bytes::Bytes::copy_from_slice(frame.color.data().as_flattened()),
+        ..color_header(frame)
+    }
+}
+
+/// The depth image as a RawImage (`16UC1`, millimetres).
+pub fn depth_image(frame: &Frame) -> RawImage {
+    let mut bytes = vec![0u8; 2 * frame.depth.data().len()];
+    write_depth_le(&frame.depth, &mut bytes);
+    RawImage {
         data: bytes.into(),
+        ..depth_header(frame)
     }
 }
 

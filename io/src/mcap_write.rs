@@ -9,7 +9,7 @@
 //! `/ground_truth/keypoints` (when the frame has ground truth) and `/tf` (foxglove.FrameTransforms:
 //! `world` → `camera`, rotated so that the camera looks along world +x with world +z up; `camera`
 //! → `hand_left` / `hand_right` at the wrist with the hand's global rotation). The file is chunked
-//! (zstd level 1 by default, [`ChunkCompression`]) and indexed; [`McapRecorder::finish`] writes
+//! (LZ4 by default, [`ChunkCompression`]) and indexed; [`McapRecorder::finish`] writes
 //! the summary and is also run on drop, so an interrupted run leaves a valid file. The SDK's own
 //! MCAP sink is not used: it logs a failed write (a full disk) and carries on, where a recording
 //! must stop the run with an error naming the file.
@@ -62,18 +62,19 @@ impl CameraEncoding {
 /// How the recorder compresses its chunks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ChunkCompression {
-    /// zstd at level 1: about twice as fast to write as zstd's default level, files ~10 % larger.
+    /// LZ4: the cheapest compression to write and to read (a 1280×720 frame in about 9 ms of
+    /// one core, against zstd's 11), files ~20 % larger than zstd's.
     #[default]
-    Zstd,
-    /// LZ4.
     Lz4,
+    /// zstd at level 1 (about twice as fast to write as zstd's default level).
+    Zstd,
     /// None: the fastest to write and read, the largest files.
     None,
 }
 
 impl ChunkCompression {
     /// The names [`Self::parse`] reads (the default first).
-    pub const NAMES: &'static [&'static str] = &["zstd", "lz4", "none"];
+    pub const NAMES: &'static [&'static str] = &["lz4", "zstd", "none"];
 
     /// The compression's name (what [`Self::parse`] reads).
     pub fn name(self) -> &'static str {
@@ -84,7 +85,7 @@ impl ChunkCompression {
         }
     }
 
-    /// Parses `zstd`, `lz4` or `none`.
+    /// Parses `lz4`, `zstd` or `none`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {
             "zstd" => Some(Self::Zstd),
@@ -132,6 +133,9 @@ pub struct McapRecorder {
     /// Hands whose vertex count did not match the topology (mesh not drawn).
     pub meshes_skipped: u64,
 }
+
+/// The field number of `foxglove.RawImage.data`.
+const RAW_IMAGE_DATA_FIELD: u32 = 6;
 
 /// Registers the schema of the SDK message type `T`; its id.
 fn add_sdk_schema<T: Encode>(w: &mut mcap::Writer<BufWriter<File>>) -> Result<u16, mcap::McapError> {
@@ -280,8 +284,14 @@ impl McapRecorder {
         let t = frame.timestamp_ns;
         match self.camera {
             CameraEncoding::Foxglove => {
-                self.put(self.ch.color, frame, &fx::color_image(frame))?;
-                self.put(self.ch.depth, frame, &fx::depth_image(frame))?;
+                let rgb = frame.color.data().as_flattened();
+                self.put_raw_image(self.ch.color, frame, &fx::color_header(frame), rgb.len(), |d| {
+                    d.copy_from_slice(rgb)
+                })?;
+                let depth_len = 2 * frame.depth.data().len();
+                self.put_raw_image(self.ch.depth, frame, &fx::depth_header(frame), depth_len, |d| {
+                    fx::write_depth_le(&frame.depth, d)
+                })?;
                 self.put(self.ch.calibration, frame, &fx::calibration(t, &frame.intrinsics))
             }
             CameraEncoding::Ros2 => {
@@ -292,17 +302,43 @@ impl McapRecorder {
                     d.copy_from_slice(rgb)
                 });
                 self.put_bytes(self.ch.color, frame, &color)?;
-                // 16UC1 little-endian, as the message declares (is_bigendian 0).
-                let depth = ros2_msgs::image(t, fx::CAMERA_FRAME, (dw, dh), "16UC1", dw * 2, |dst| {
-                    for (d, v) in dst.chunks_exact_mut(2).zip(frame.depth.data()) {
-                        d.copy_from_slice(&v.to_le_bytes());
-                    }
+                let depth = ros2_msgs::image(t, fx::CAMERA_FRAME, (dw, dh), "16UC1", dw * 2, |d| {
+                    fx::write_depth_le(&frame.depth, d)
                 });
                 self.put_bytes(self.ch.depth, frame, &depth)?;
                 let info = ros2_msgs::camera_info(t, fx::CAMERA_FRAME, &frame.intrinsics);
                 self.put_bytes(self.ch.calibration, frame, &info)
             }
         }
+    }
+
+    /// Writes a RawImage whose `data` is the `len` bytes `fill` writes: `header` (data empty, so
+    /// absent from its encoding) and then field 6 appended by hand. Protobuf readers take fields
+    /// in any order, and this way the pixels are copied once, from the frame into the message.
+    fn put_raw_image(
+        &mut self,
+        channel: u16,
+        frame: &Frame,
+        header: &RawImage,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> IoResult<()> {
+        use prost::encoding::{WireType, encode_key, encode_varint};
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        let done = header
+            .encode(&mut buf)
+            .map_err(|e| IoError::format(&self.path, format!("encoding a message: {e}")))
+            .and_then(|()| {
+                encode_key(RAW_IMAGE_DATA_FIELD, WireType::LengthDelimited, &mut buf);
+                encode_varint(len as u64, &mut buf);
+                let start = buf.len();
+                buf.resize(start + len, 0);
+                fill(&mut buf[start..]);
+                self.put_bytes(channel, frame, &buf)
+            });
+        self.buf = buf;
+        done
     }
 
     /// Writes the summary and index and closes the file. Safe to call twice; later writes fail.

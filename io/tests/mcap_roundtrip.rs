@@ -359,3 +359,28 @@ fn a_bad_message_comes_after_the_good_frames_and_names_its_topic() {
     );
     assert!(r.next_frame().expect("nothing after the error").is_none());
 }
+
+#[test]
+fn recorded_images_decode_to_the_sdk_messages_of_the_frame() {
+    // The writer appends the pixel bytes to the RawImage by hand: what a protobuf reader gets
+    // back must be the SDK message built from the frame, field for field.
+    use foxglove::schemas::RawImage;
+    use sharpy_io::foxglove_msgs as fx;
+    let dir = scratch("sdk-images");
+    let path = dir.join("images.mcap");
+    let mut rec = McapRecorder::create(&path).expect("create");
+    let f = frame(4);
+    rec.write_frame(&f, None, None, &|_| None).expect("write");
+    rec.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("read");
+    let image = |topic: &str| {
+        let m = mcap::MessageStream::new(&bytes)
+            .expect("stream")
+            .map(|m| m.expect("message"))
+            .find(|m| m.channel.topic == topic)
+            .expect("message on the topic");
+        RawImage::decode(&m.data[..]).expect("protobuf RawImage")
+    };
+    assert_eq!(image("/camera/color"), fx::color_image(&f));
+    assert_eq!(image("/camera/depth"), fx::depth_image(&f));
+}

@@ -40,7 +40,7 @@ sharpy_runtime::node_config! {
         file: String = "recording.mcap".to_string() => path(),
         /// camera streams: foxglove RawImage/CameraCalibration (protobuf, the Foxglove SDK's schemas) or ROS 2 sensor_msgs Image/CameraInfo (CDR)
         camera_encoding: String = CameraEncoding::default().name().to_string() => choice(CameraEncoding::NAMES),
-        /// chunk compression: zstd (level 1), lz4, or none (fastest to write, largest files)
+        /// chunk compression: lz4 (cheapest to write and read), zstd (level 1, files ~20 % smaller), or none (largest files)
         compression: String = ChunkCompression::default().name().to_string() => choice(ChunkCompression::NAMES),
     }
 }
