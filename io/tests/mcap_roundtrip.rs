@@ -384,3 +384,47 @@ fn recorded_images_decode_to_the_sdk_messages_of_the_frame() {
     assert_eq!(image("/camera/color"), fx::color_image(&f));
     assert_eq!(image("/camera/depth"), fx::depth_image(&f));
 }
+
+#[test]
+fn the_shipped_foxglove_layout_names_only_topics_the_recorder_writes() {
+    let layout = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/foxglove_layout.json");
+    let text = std::fs::read_to_string(&layout).expect("examples/foxglove_layout.json");
+    let json: serde_json::Value = serde_json::from_str(&text).expect("the layout is JSON");
+    fn topics(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::String(s) if s.starts_with('/') => out.push(s.clone()),
+            serde_json::Value::Object(m) => {
+                for (k, v) in m {
+                    if k.starts_with('/') {
+                        out.push(k.clone());
+                    }
+                    topics(v, out);
+                }
+            }
+            serde_json::Value::Array(a) => a.iter().for_each(|v| topics(v, out)),
+            _ => {}
+        }
+    }
+    let mut named = Vec::new();
+    topics(&json, &mut named);
+    assert!(named.len() >= 5, "{named:?}");
+
+    let topo = MeshTopology::builtin(Side::Right).expect("built-in topology");
+    let (st, unc) = states(&topo, topo.labels.len());
+    let path = scratch("layout").join("layout.mcap");
+    let mut rec = McapRecorder::create(&path).expect("create");
+    rec.write_frame(&frame(0), Some(&st), Some(&unc), &|_| Some(&topo))
+        .expect("write");
+    rec.finish().expect("finish");
+    let written: Vec<String> = summary(&path)
+        .channels
+        .values()
+        .map(|c| c.topic.clone())
+        .collect();
+    for t in &named {
+        assert!(
+            written.contains(t),
+            "the layout names {t}, the recorder writes {written:?}"
+        );
+    }
+}
