@@ -11,7 +11,7 @@ use foxglove::schemas::{
 };
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
-use sharpy_messages::{Frame, HandState, HandUncertainty};
+use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
 
 /// Mesh colour of a segment that is neither unobserved nor error-prone (skin).
 pub const SKIN: [f32; 4] = [0.93, 0.74, 0.62, 0.9];
@@ -312,4 +312,44 @@ pub fn hand_mesh(
         triangles,
         ..entity(stamp_ns, format!("{}_mesh", hand_frame(hand.side)))
     })
+}
+
+/// What a frame's hand estimates draw: the transforms, the meshes and the keypoints.
+pub struct HandScene {
+    /// `/tf`: `world` → `camera` → each hand.
+    pub transforms: FrameTransforms,
+    /// `/hands/mesh`: one mesh entity per hand whose vertices fit its topology.
+    pub meshes: SceneUpdate,
+    /// `/hands/keypoints`: the keypoints of every hand.
+    pub keypoints: SceneUpdate,
+    /// Hands with vertices whose mesh was not drawn (vertex count differs from the topology).
+    pub meshes_skipped: u64,
+}
+
+/// The [`HandScene`] of `states` at `stamp_ns`, meshes coloured by `uncertainty`;
+/// `topology(side)` gives the mesh topology for a hand.
+pub fn hand_scene<'t>(
+    stamp_ns: u64,
+    states: Option<&HandStates>,
+    uncertainty: Option<&Uncertainties>,
+    topology: &dyn Fn(Side) -> Option<&'t MeshTopology>,
+) -> HandScene {
+    let hands: &[HandState] = states.map_or(&[], |s| &s.hands);
+    let mut meshes = Vec::new();
+    let mut keypoints = Vec::new();
+    let mut meshes_skipped = 0;
+    for hand in hands {
+        let unc = uncertainty.and_then(|u| u.hands.iter().find(|x| x.side == hand.side));
+        match topology(hand.side).and_then(|topo| hand_mesh(stamp_ns, hand, unc, topo)) {
+            Some(e) => meshes.push(e),
+            None => meshes_skipped += u64::from(!hand.vertices.is_empty()),
+        }
+        keypoints.push(hand_keypoints(stamp_ns, hand, unc));
+    }
+    HandScene {
+        transforms: transforms(stamp_ns, hands),
+        meshes: scene_update(stamp_ns, meshes),
+        keypoints: scene_update(stamp_ns, keypoints),
+        meshes_skipped,
+    }
 }

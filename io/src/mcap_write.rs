@@ -21,7 +21,7 @@ use crate::ros2_msgs;
 use foxglove::Encode;
 use foxglove::schemas::{CameraCalibration, FrameTransforms, RawImage, SceneUpdate};
 use sharpy_hand::Side;
-use sharpy_messages::{Frame, HandState, HandStates, Uncertainties};
+use sharpy_messages::{Frame, HandStates, Uncertainties};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -253,26 +253,12 @@ impl McapRecorder {
         uncertainty: Option<&Uncertainties>,
         topology: &dyn Fn(Side) -> Option<&'t MeshTopology>,
     ) -> IoResult<()> {
-        let t = frame.timestamp_ns;
         self.write_camera(frame)?;
-        let hands: &[HandState] = states.map_or(&[], |s| &s.hands);
-        self.put(self.ch.tf, frame, &fx::transforms(t, hands))?;
-        let mut meshes = Vec::new();
-        let mut keypoints = Vec::new();
-        for hand in hands {
-            let unc = uncertainty.and_then(|u| u.hands.iter().find(|x| x.side == hand.side));
-            match topology(hand.side).and_then(|topo| fx::hand_mesh(t, hand, unc, topo)) {
-                Some(e) => meshes.push(e),
-                None => {
-                    if !hand.vertices.is_empty() {
-                        self.meshes_skipped += 1;
-                    }
-                }
-            }
-            keypoints.push(fx::hand_keypoints(t, hand, unc));
-        }
-        self.put(self.ch.mesh, frame, &fx::scene_update(t, meshes))?;
-        self.put(self.ch.keypoints, frame, &fx::scene_update(t, keypoints))?;
+        let scene = fx::hand_scene(frame.timestamp_ns, states, uncertainty, topology);
+        self.meshes_skipped += scene.meshes_skipped;
+        self.put(self.ch.tf, frame, &scene.transforms)?;
+        self.put(self.ch.mesh, frame, &scene.meshes)?;
+        self.put(self.ch.keypoints, frame, &scene.keypoints)?;
         if let Some(gt) = fx::ground_truth_keypoints(frame) {
             self.put(self.ch.gt_keypoints, frame, &gt)?;
         }

@@ -4,7 +4,8 @@
 use sharpy_hand::builtin::{builtin_hand, mirror};
 use sharpy_hand::npz::load_npz;
 use sharpy_hand::{HandModel, PerSide, Side};
-use sharpy_runtime::{BuildContext, BuildError, ParamSpec};
+use sharpy_io::MeshTopology;
+use sharpy_runtime::{BuildContext, BuildError, ParamSpec, Params};
 
 /// The `model` parameter, identical on every node that needs the hand model.
 pub fn model_param() -> ParamSpec {
@@ -26,4 +27,14 @@ pub fn load_models(ctx: &BuildContext, model: &str) -> Result<PerSide<HandModel>
     // The loader's errors already name the file and the array.
     let right = load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", e.to_string()))?;
     Ok(PerSide::new(mirror(right.clone()), right))
+}
+
+/// The mesh topology (faces and segment labels) of both sides of the hand the `model`
+/// parameter names: what the Foxglove sinks draw the tracked vertices with.
+pub fn load_topology(ctx: &BuildContext, params: &Params) -> Result<PerSide<MeshTopology>, BuildError> {
+    let model = params.str("model")?;
+    let models = load_models(ctx, model)?;
+    PerSide::try_from_fn(|s| {
+        MeshTopology::from_model(&models[s]).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+    })
 }

@@ -57,12 +57,7 @@ pub struct McapSink {
 impl McapSink {
     /// Loads the mesh topology of both sides; the file is created in `start`.
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
-        let model = params.str("model")?;
-        let models = crate::model::load_models(ctx, model)?;
-        let topology = PerSide::try_from_fn(|s| {
-            MeshTopology::from_model(&models[s])
-                .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
-        })?;
+        let topology = crate::model::load_topology(ctx, params)?;
         let c = McapWriterConfig::from_params(params)?;
         let camera = CameraEncoding::parse(&c.camera_encoding).ok_or_else(|| {
             BuildError::param(

@@ -5,6 +5,8 @@ use sharpy_graph::{DuplicateKind, Registry};
 
 pub mod clinical;
 pub mod detector_calibration;
+#[cfg(feature = "live")]
+pub mod foxglove_live;
 pub mod jsonl;
 pub mod mcap_writer;
 pub mod metrics;
@@ -18,5 +20,7 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     overlay::register(r)?;
     jsonl::register(r)?;
     mcap_writer::register(r)?;
+    #[cfg(feature = "live")]
+    foxglove_live::register(r)?;
     Ok(())
 }
