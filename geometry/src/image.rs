@@ -29,6 +29,15 @@ impl<T: Clone> Image<T> {
     pub fn fill(&mut self, value: T) {
         self.data.fill(value);
     }
+
+    /// Makes this a `width × height` image with every pixel `fill`, reusing the allocation: a
+    /// buffer re-shaped every frame (a crop that follows the hand) allocates only when it grows
+    /// past the largest size it has had.
+    pub fn reset(&mut self, width: u32, height: u32, fill: T) {
+        self.data.clear();
+        self.data.resize(width as usize * height as usize, fill);
+        (self.width, self.height) = (width, height);
+    }
 }
 
 impl<T> Image<T> {

@@ -305,7 +305,7 @@ impl Rasterizer {
     fn prepare(&mut self, vertices: &[[f32; 3]], triangles: &[[u32; 3]], intr: &Intrinsics, resolve: bool) {
         let vis = &mut self.vis;
         if vis.ids.size() != (intr.width, intr.height) {
-            *vis = VisBuffer::with_size(intr.width, intr.height);
+            vis.reset_size(intr.width, intr.height);
             self.touched = None;
         } else if let Some(r) = self.touched.take() {
             // An ids-only frame wrote no barycentrics: they are still zero.
@@ -639,10 +639,24 @@ mod tests {
             .expect("renders")
             .clone();
         assert!(reference.is_resolved());
-        // One rasterizer alternating full and ids-only frames of a moving mesh: each frame's ids,
+        // One rasterizer alternating full and ids-only frames of a moving mesh, at a size that
+        // changes from frame to frame (its buffers are re-shaped in place): each frame's ids,
         // stats and rectangle must equal a fresh full render's, and the full frames' buffers too.
         let mut r = Rasterizer::new(opts);
-        for (i, dx) in [0.0f32, 0.01, -0.02, 0.0].iter().enumerate() {
+        let sizes = [
+            (160, 120),
+            (160, 120),
+            (200, 90),
+            (120, 160),
+            (160, 120),
+            (200, 90),
+        ];
+        for (i, (dx, (w, h))) in [0.0f32, 0.01, -0.02, 0.0, 0.01, -0.01]
+            .iter()
+            .zip(sizes)
+            .enumerate()
+        {
+            let k = Intrinsics::default_vga().scaled(w, h).expect("valid size");
             let moved: Vec<[f32; 3]> = m.vertices.iter().map(|v| [v[0] + dx, v[1], v[2]]).collect();
             let fresh = Rasterizer::new(opts)
                 .render(&moved, &m.triangles, &k)

@@ -81,13 +81,11 @@ pub struct VisBuffer {
 }
 
 impl VisBuffer {
-    pub(super) fn with_size(width: u32, height: u32) -> Self {
-        Self {
-            ids: Image::new(width, height, NO_TRIANGLE),
-            depth: Image::new(width, height, 0.0),
-            bary: Image::new(width, height, [0.0; 3]),
-            ..Self::default()
-        }
+    /// Re-shapes the buffer to `width × height`, every pixel empty, keeping its allocations.
+    pub(super) fn reset_size(&mut self, width: u32, height: u32) {
+        self.ids.reset(width, height, NO_TRIANGLE);
+        self.depth.reset(width, height, 0.0);
+        self.bary.reset(width, height, [0.0; 3]);
     }
 
     /// Resets the pixels of `r` to "no triangle" (barycentrics too when `bary`).
