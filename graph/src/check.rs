@@ -164,18 +164,34 @@ pub fn check(
                 ),
             ));
         };
-        let spec_kind = kinds[i]
-            .params
-            .iter()
-            .find(|p| p.name == o.param)
-            .map(|p| &p.kind);
-        let value = override_value(&o.value, spec_kind).map_err(|m| {
-            GraphError::new(
+        let Some(spec) = kinds[i].params.iter().find(|p| p.name == o.param) else {
+            // Before the value is read: a misspelt name must not surface as a bad value.
+            return Err(GraphError::new(
                 file,
                 None,
-                format!("--set {}.{}={}: {m}", o.node, o.param, o.value),
-            )
-        })?;
+                format!(
+                    "--set {}.{}={}: node \"{}\" ({}) has no parameter \"{}\"{}",
+                    o.node,
+                    o.param,
+                    o.value,
+                    o.node,
+                    kinds[i].name,
+                    o.param,
+                    unknown_param_hint(&o.param, &kinds[i].params)
+                ),
+            ));
+        };
+        // Checked against the kind's range or choices here, so that the error names the --set
+        // and not the node's line in the file.
+        let value = override_value(&o.value, Some(&spec.kind))
+            .and_then(|v| spec.check(v))
+            .map_err(|m| {
+                GraphError::new(
+                    file,
+                    None,
+                    format!("--set {}.{}={}: {m}", o.node, o.param, o.value),
+                )
+            })?;
         given[i].insert(o.param.clone(), value);
     }
 
@@ -187,9 +203,14 @@ pub fn check(
             } else {
                 format!("\"{}\"", n.id)
             };
+            let hint = if kind.params.iter().any(|p| p.name == param) {
+                String::new()
+            } else {
+                did_you_mean(&closest(&param, kind.params.iter().map(|p| p.name)))
+            };
             cx.err(
                 Some(&near),
-                format!("node \"{}\": parameter \"{param}\": {message}", n.id),
+                format!("node \"{}\": parameter \"{param}\": {message}{hint}", n.id),
             )
         })?;
         nodes.push(CheckedNode {
@@ -343,6 +364,19 @@ fn quoted_list(items: &[&str]) -> String {
         .join(", ")
 }
 
+/// "; did you mean …? (known: …)" for a parameter name a kind does not have.
+fn unknown_param_hint(name: &str, params: &[sharpy_runtime::ParamSpec]) -> String {
+    let known: Vec<&str> = params.iter().map(|p| p.name).collect();
+    if known.is_empty() {
+        return ": this node kind takes no parameters".to_string();
+    }
+    format!(
+        "{} (known: {})",
+        did_you_mean(&closest(name, known.iter().copied())),
+        known.join(", ")
+    )
+}
+
 fn did_you_mean(c: &[&str]) -> String {
     if c.is_empty() {
         String::new()
@@ -362,7 +396,15 @@ fn override_value(raw: &str, kind: Option<&ParamKind>) -> Result<ParamValue, Str
     }
     let expected = kind.map_or(String::new(), |k| format!(": expected {k}"));
     let value: ron::Value =
-        ron::from_str(raw).map_err(|e| format!("not a valid value ({}){expected}", e.code))?;
+        ron::from_str(raw).map_err(|e| format!("{raw:?} is not a valid value ({}){expected}", e.code))?;
+    // RON reads a bare word as a unit value: say what was typed, not "no value".
+    if matches!(value, ron::Value::Unit | ron::Value::Option(None))
+        && !raw.trim().is_empty()
+        && raw.trim() != "None"
+        && raw.trim() != "()"
+    {
+        return Err(format!("{raw:?} is not a valid value{expected}"));
+    }
     param_value(&value).map_err(|m| format!("{raw:?} is not a valid value ({m}){expected}"))
 }
 

@@ -233,7 +233,7 @@ fn overrides_are_checked_like_the_file() {
     let e = check_text(GOOD, &set("source.frames=-1"))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("\"frames\": -1 is out of range"), "{e}");
+    assert!(e.contains("--set source.frames=-1: -1 is out of range"), "{e}");
     let e = check_text(GOOD, &set("source.sequence=ball"))
         .unwrap_err()
         .to_string();
@@ -287,6 +287,70 @@ fn a_kind_left_out_of_the_build_says_why() {
         .to_string();
     assert!(
         e.contains("node \"net\": kind \"network\" is not in this build: built without the learned detector"),
+        "{e}"
+    );
+}
+
+#[test]
+fn every_set_error_names_the_set_and_what_is_wrong() {
+    let set = |s: &str| vec![s.parse::<Override>().expect("NODE.PARAM=VALUE")];
+    let err = |s: &str| check_text(GOOD, &set(s)).map(|_| ()).expect_err(s).to_string();
+    // A misspelt parameter, bare or quoted value: the name is the problem, not the value.
+    for s in ["source.frams=5", "source.frams=\"5\"", "source.frams=lm"] {
+        let e = err(s);
+        assert!(
+            e.contains(&format!("--set {s}"))
+                && e.contains("has no parameter \"frams\"")
+                && e.contains("did you mean \"frames\""),
+            "{e}"
+        );
+        assert!(!e.contains("not a valid value"), "{e}");
+    }
+    // A value that is not one: the word typed, and what the parameter takes.
+    let e = err("source.frames=abc");
+    assert!(
+        e.contains("\"abc\" is not a valid value") && e.contains("expected int"),
+        "{e}"
+    );
+    assert!(!e.contains("no value given"), "{e}");
+    let e = err("source.frames=");
+    assert!(
+        e.contains("--set source.frames=") && e.contains("expected int"),
+        "{e}"
+    );
+    // Out of range and not a choice: named as the --set, not as the node's line in the file.
+    let e = err("source.frames=0");
+    assert!(
+        e.contains("--set source.frames=0") && e.contains("out of range"),
+        "{e}"
+    );
+    let e = err("source.sequence=ball");
+    assert!(
+        e.contains("--set source.sequence=ball") && e.contains("not one of"),
+        "{e}"
+    );
+    // An unknown node.
+    let e = err("sorce.frames=1");
+    assert!(
+        e.contains("no node \"sorce\"") && e.contains("did you mean \"source\""),
+        "{e}"
+    );
+    // Malformed: no '=', no '.', empty names.
+    for s in ["source.frames", "frames=1", ".frames=1", "source.=1"] {
+        let e = s.parse::<Override>().expect_err(s);
+        assert!(
+            e.contains(&format!("--set {s:?}")) && e.contains("NODE.PARAM=VALUE")
+                || e.contains("must not be empty"),
+            "{e}"
+        );
+    }
+    // The file's own misspelt parameter gets the same suggestion.
+    let e = check_text(&GOOD.replace("\"frames\": 3", "\"frams\": 3"), &[])
+        .map(|_| ())
+        .expect_err("misspelt in the file")
+        .to_string();
+    assert!(
+        e.contains("\"frams\"") && e.contains("did you mean \"frames\""),
         "{e}"
     );
 }
