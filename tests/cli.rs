@@ -42,7 +42,20 @@ fn every_example_graph_passes_check() {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "ron") {
-                let o = sharpy(&["check", &path.to_string_lossy()]);
+                // `check` opens the recordings a graph names: those that read one get a fixture.
+                let graph = std::fs::read_to_string(&path).unwrap();
+                let fixture = if graph.contains("kind: \"folder\"") {
+                    Some(root.join("tests/fixtures/h2o_tiny"))
+                } else if graph.contains("kind: \"mcap_reader\"") {
+                    Some(root.join("tests/fixtures/mcap/ros2_cdr.mcap"))
+                } else {
+                    None
+                };
+                let set = fixture.map(|f| format!("source.path={}", f.display()));
+                let mut args = vec!["check".to_string(), path.to_string_lossy().into_owned()];
+                args.extend(set.into_iter().flat_map(|s| ["--set".to_string(), s]));
+                let args: Vec<&str> = args.iter().map(String::as_str).collect();
+                let o = sharpy(&args);
                 assert!(o.status.success(), "{}: {}", path.display(), text(&o));
                 assert!(text(&o).contains("ok"), "{}", text(&o));
                 n += 1;
@@ -84,6 +97,30 @@ fn check_reports_problems_with_place_and_exit_code() {
             text(&o)
         );
     }
+    // The files a graph's parameters name are opened by `check` as by `run`: a missing
+    // recording or model is reported with its node and path, before anything runs.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let folder_graph = root.join("examples/track_folder.ron");
+    let o = sharpy(&["check", &folder_graph.to_string_lossy()]);
+    assert!(
+        !o.status.success()
+            && text(&o).contains("node \"source\" (folder)")
+            && text(&o).contains("recording"),
+        "{}",
+        text(&o)
+    );
+    let missing_model = format!("network.model={}", dir.join("no-such-model.onnx").display());
+    let o = sharpy(&[
+        "check",
+        &root.join("examples/track_learned.ron").to_string_lossy(),
+        "--set",
+        &missing_model,
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("no-such-model.onnx") && text(&o).contains("\"network\""),
+        "{}",
+        text(&o)
+    );
     let o = sharpy(&["check", "does/not/exist.ron"]);
     assert!(
         !o.status.success() && text(&o).contains("does/not/exist.ron"),

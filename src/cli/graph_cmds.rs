@@ -13,9 +13,12 @@ pub fn load_checked(path: &Path, set: &[Override], registry: &Registry) -> Resul
     Ok(sharpy_graph::check(&graph, path, registry, set)?)
 }
 
-/// `sharpy check GRAPH`.
+/// `sharpy check GRAPH`: the graph's structure, then every node built as `run` builds it, so
+/// that the models, recordings and other files its parameters name are opened and read (a
+/// missing or malformed one is an error here too). Nothing is started and no file is written.
 pub fn check(path: &Path, set: &[Override]) -> Result<()> {
     let checked = load_checked(path, set, &sharpy_nodes::registry())?;
+    checked.instantiate(&super::run::default_out_dir(path))?;
     println!("{}", checked.summary());
     Ok(())
 }

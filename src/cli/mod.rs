@@ -37,7 +37,7 @@ struct Cli {
 enum Command {
     /// Run a pipeline graph (the built-in default when GRAPH is omitted).
     Run(RunArgs),
-    /// Check a graph without running it.
+    /// Check a graph and the files its parameters name (models, recordings) without running it.
     Check {
         /// The graph file (RON).
         graph: PathBuf,

@@ -108,7 +108,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     }
 }
 
-fn default_out_dir(graph: &Path) -> PathBuf {
+/// Where `run` writes when `--out` is not given: `out/GRAPH-STEM`.
+pub(super) fn default_out_dir(graph: &Path) -> PathBuf {
     let stem = graph
         .file_stem()
         .map_or("graph".into(), |s| s.to_string_lossy().into_owned());
