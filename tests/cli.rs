@@ -476,3 +476,143 @@ fn the_calibration_graph_writes_a_calibration_the_network_node_accepts() {
     assert!(!o.status.success());
     assert!(text(&o).contains("calibrate a learned detector"), "{}", text(&o));
 }
+
+/// Runs `sharpy ARGS` with its address space capped at 1 GiB (`ulimit -v`): an input that made
+/// it allocate past that would abort it instead of giving the clean error the caller expects.
+fn sharpy_within_a_gibibyte(args: &[&str]) -> Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 1048576 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_sharpy"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("sh runs")
+}
+
+/// CRC-32 (IEEE), for patching a PNG header.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+#[test]
+fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
+    let dir = tmp("bombs");
+    let expect = |args: &[&str], want: &str| {
+        let o = sharpy_within_a_gibibyte(args);
+        let t = text(&o);
+        assert!(
+            !o.status.success() && t.contains(want),
+            "{args:?}: expected {want:?} in {t}"
+        );
+        assert!(!t.contains("panicked") && !t.contains("memory allocation"), "{t}");
+    };
+    // A graph nested 10^5 deep, one of 10^6 nodes (a 30 MB file), one of 5000 nodes.
+    let deep = dir.join("deep.ron");
+    let nest = 100_000;
+    std::fs::write(
+        &deep,
+        format!(
+            "(nodes: [(id: \"a\", kind: \"null\", params: {{\"x\": {}{}}})])",
+            "[".repeat(nest),
+            "]".repeat(nest)
+        ),
+    )
+    .unwrap();
+    expect(&["check", &deep.to_string_lossy()], "nested deeper than");
+    let nodes = |n: usize| {
+        let list: Vec<String> = (0..n)
+            .map(|i| format!("(id: \"n{i}\", kind: \"null\")"))
+            .collect();
+        format!("(nodes: [{}])", list.join(","))
+    };
+    let huge = dir.join("huge.ron");
+    std::fs::write(&huge, nodes(1_000_000)).unwrap();
+    expect(
+        &["check", &huge.to_string_lossy()],
+        "larger than the 1024 KiB accepted",
+    );
+    let many = dir.join("many.ron");
+    std::fs::write(&many, nodes(5000)).unwrap();
+    expect(&["check", &many.to_string_lossy()], "more than the 4096 accepted");
+
+    // An .npz entry that inflates to 100 MB of zeros, and an .npy shape of 10^12 elements.
+    let npz = |name: &str, entries: &[(&str, Vec<u8>)]| {
+        let path = dir.join(name);
+        let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+        let deflated =
+            zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        for (entry, data) in entries {
+            zip.start_file(*entry, deflated).unwrap();
+            std::io::Write::write_all(&mut zip, data).unwrap();
+        }
+        zip.finish().unwrap();
+        path.to_string_lossy().into_owned()
+    };
+    let npy = |shape: &str, body: usize| {
+        let header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        b.extend_from_slice(header.as_bytes());
+        b.resize(b.len() + body, 0);
+        b
+    };
+    let bomb = npz("bomb.npz", &[("posedirs.npy", npy("(13107200,)", 100 << 20))]);
+    expect(
+        &["model", "info", "--model", &bomb],
+        "larger than the 64 MiB accepted",
+    );
+    let shape = npz("shape.npz", &[("v_template.npy", npy("(1000000, 1000000)", 64))]);
+    expect(&["model", "info", "--model", &shape], "v_template");
+
+    // A colour PNG whose header claims 100000 × 100000 pixels (30 GB decoded).
+    let folder = dir.join("h2o");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/h2o_tiny");
+    for sub in ["", "rgb", "depth", "hand_pose"] {
+        std::fs::create_dir_all(folder.join(sub)).unwrap();
+        for e in std::fs::read_dir(fixture.join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_file() {
+                std::fs::copy(&p, folder.join(sub).join(p.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    let png = folder.join("rgb/000000.png");
+    let mut bytes = std::fs::read(&png).unwrap();
+    bytes[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    bytes[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    let crc = crc32(&bytes[12..29]);
+    bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+    std::fs::write(&png, bytes).unwrap();
+    let graph = dir.join("folder.ron");
+    std::fs::write(
+        &graph,
+        format!(
+            "(nodes: [(id: \"source\", kind: \"folder\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\")], edges: [(from: \"source.frame\", to: \"jsonl.frame\")])",
+            folder.to_string_lossy()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    expect(
+        &[
+            "run",
+            &graph.to_string_lossy(),
+            "--quiet",
+            "--out",
+            &out.to_string_lossy(),
+        ],
+        "rgb/000000.png",
+    );
+}

@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 
 /// Most worker threads a graph may ask for.
 pub const MAX_THREADS: usize = 256;
+/// The most nodes a graph may have (a pipeline has tens; the limit keeps a generated or damaged
+/// file from costing a build of millions of nodes).
+pub const MAX_NODES: usize = 4096;
 /// Longest delay an edge may have (frames).
 pub const MAX_DELAY: u32 = 64;
 
@@ -93,6 +96,15 @@ pub fn check(
     }
     if graph.nodes.is_empty() {
         return Err(cx.err(None, "the graph has no nodes"));
+    }
+    if graph.nodes.len() > MAX_NODES {
+        return Err(cx.err(
+            None,
+            format!(
+                "the graph has {} nodes, more than the {MAX_NODES} accepted",
+                graph.nodes.len()
+            ),
+        ));
     }
 
     let mut index: HashMap<&str, usize> = HashMap::new();

@@ -101,26 +101,56 @@ impl std::str::FromStr for Override {
     }
 }
 
+/// How deeply brackets may nest in a graph file (a graph needs 4 or 5 levels).
+pub const RECURSION_LIMIT: usize = 64;
+
 /// Parses graph text; `file` is used in error messages.
 pub fn parse_graph(text: &str, file: &Path) -> Result<GraphFile, GraphError> {
-    let options = ron::Options::default();
+    let options = ron::Options::default().with_recursion_limit(RECURSION_LIMIT);
     match options.from_str::<GraphFile>(text) {
         Ok(mut g) => {
             g.text = text.to_string();
             Ok(g)
         }
-        Err(e) => Err(GraphError::new(
-            file,
-            Some((e.span.start.line, e.span.start.col)),
-            format!("syntax error: {}", e.code),
-        )),
+        Err(e) => {
+            let what = match e.code {
+                // ron's own text advises its API; a user needs the limit.
+                ron::Error::ExceededRecursionLimit => {
+                    format!("nested deeper than the {RECURSION_LIMIT} levels accepted")
+                }
+                code => code.to_string(),
+            };
+            Err(GraphError::new(
+                file,
+                Some((e.span.start.line, e.span.start.col)),
+                format!("syntax error: {what}"),
+            ))
+        }
     }
 }
 
-/// Reads and parses a graph file.
+/// The largest graph file read, bytes: a pipeline's graph is a few kilobytes, and the parser
+/// holds several times the text in memory.
+pub const MAX_GRAPH_BYTES: u64 = 1 << 20;
+
+/// Reads and parses a graph file (at most [`MAX_GRAPH_BYTES`]).
 pub fn load(path: &Path) -> Result<GraphFile, GraphError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| GraphError::new(path, None, format!("cannot read the graph file: {e}")))?;
+    let cannot = |e: std::io::Error| GraphError::new(path, None, format!("cannot read the graph file: {e}"));
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let mut text = String::new();
+    // Read one byte past the limit: a longer file is refused without reading it all.
+    std::io::Read::read_to_string(&mut std::io::Read::take(file, MAX_GRAPH_BYTES + 1), &mut text)
+        .map_err(cannot)?;
+    if text.len() as u64 > MAX_GRAPH_BYTES {
+        return Err(GraphError::new(
+            path,
+            None,
+            format!(
+                "the graph file is larger than the {} KiB accepted",
+                MAX_GRAPH_BYTES >> 10
+            ),
+        ));
+    }
     parse_graph(&text, path)
 }
 

@@ -29,8 +29,11 @@ use std::collections::BTreeMap;
 use std::io::{Cursor, Read, Write};
 use std::path::Path;
 
-/// The largest decompressed array accepted (guards against zip bombs).
-const MAX_ENTRY_BYTES: u64 = 1 << 30;
+/// The largest decompressed array accepted, bytes (guards against zip bombs: MANO's largest
+/// array, `posedirs`, is 2.5 MB).
+pub const MAX_ENTRY_BYTES: u64 = 64 << 20;
+/// The most decompressed bytes accepted from one archive.
+pub const MAX_ARCHIVE_BYTES: u64 = 256 << 20;
 
 /// Arrays of an archive by name (without the `.npy` suffix).
 pub(crate) type Arrays = BTreeMap<String, NpyArray>;
@@ -38,7 +41,22 @@ pub(crate) type Arrays = BTreeMap<String, NpyArray>;
 /// Loads a MANO-format `.npz` for `side`.
 pub fn load_npz(path: impl AsRef<Path>, side: Side) -> Result<HandModel, ModelError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| ModelError::io(path, e))?;
+    let file = std::fs::File::open(path).map_err(|e| ModelError::io(path, e))?;
+    let mut bytes = Vec::new();
+    // One byte past the limit: a larger file is refused without reading it all.
+    file.take(MAX_ARCHIVE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| ModelError::io(path, e))?;
+    if bytes.len() as u64 > MAX_ARCHIVE_BYTES {
+        return Err(ModelError::Format {
+            path: path.to_path_buf(),
+            format: "npz",
+            message: format!(
+                "the file is larger than the {} MiB accepted",
+                MAX_ARCHIVE_BYTES >> 20
+            ),
+        });
+    }
     load_npz_bytes(&bytes, path, side)
 }
 
@@ -116,6 +134,7 @@ pub(crate) fn read_archive(bytes: &[u8], path: &Path) -> Result<Arrays, ModelErr
     };
     let mut archive = zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| format_err(e.to_string()))?;
     let mut arrays = Arrays::new();
+    let mut total = 0u64;
     for i in 0..archive.len() {
         let mut file = archive.by_index(i).map_err(|e| format_err(e.to_string()))?;
         if file.is_dir() {
@@ -123,14 +142,32 @@ pub(crate) fn read_archive(bytes: &[u8], path: &Path) -> Result<Arrays, ModelErr
         }
         let name = file.name().to_string();
         let key = name.strip_suffix(".npy").unwrap_or(&name).to_string();
+        let too_large = || {
+            ModelError::bad(
+                path,
+                &key,
+                format!("entry larger than the {} MiB accepted", MAX_ENTRY_BYTES >> 20),
+            )
+        };
+        // The declared size can lie: the inflated stream is cut one byte past the limit too.
         if file.size() > MAX_ENTRY_BYTES {
-            return Err(ModelError::bad(path, &key, "entry larger than 1 GiB"));
+            return Err(too_large());
         }
-        let mut data = Vec::new();
+        let mut data = Vec::with_capacity(file.size() as usize);
         (&mut file)
-            .take(MAX_ENTRY_BYTES)
+            .take(MAX_ENTRY_BYTES + 1)
             .read_to_end(&mut data)
             .map_err(|e| ModelError::bad(path, &key, format!("cannot decompress: {e}")))?;
+        if data.len() as u64 > MAX_ENTRY_BYTES {
+            return Err(too_large());
+        }
+        total += data.len() as u64;
+        if total > MAX_ARCHIVE_BYTES {
+            return Err(format_err(format!(
+                "the arrays decompress to more than the {} MiB accepted",
+                MAX_ARCHIVE_BYTES >> 20
+            )));
+        }
         let array = parse_npy(&data).map_err(|m| ModelError::bad(path, &key, m))?;
         arrays.insert(key, array);
     }
