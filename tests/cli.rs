@@ -616,3 +616,11 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
         "rgb/000000.png",
     );
 }
+
+#[test]
+fn an_error_names_its_cause_once() {
+    let o = sharpy(&["model", "info", "--model", "no/such/model.npz"]);
+    let t = text(&o);
+    assert!(!o.status.success() && t.contains("no/such/model.npz"), "{t}");
+    assert_eq!(t.matches("No such file or directory").count(), 1, "{t}");
+}
