@@ -22,5 +22,10 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     mcap_writer::register(r)?;
     #[cfg(feature = "live")]
     foxglove_live::register(r)?;
+    #[cfg(not(feature = "live"))]
+    r.note_absent(
+        "foxglove_live",
+        "sharpy was built without the live view (cargo feature \"live\", on by default); rebuild without --no-default-features",
+    );
     Ok(())
 }
