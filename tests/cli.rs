@@ -624,3 +624,132 @@ fn an_error_names_its_cause_once() {
     assert!(!o.status.success() && t.contains("no/such/model.npz"), "{t}");
     assert_eq!(t.matches("No such file or directory").count(), 1, "{t}");
 }
+
+/// A graph: folder source → results.jsonl and recording.mcap.
+fn folder_to_files_graph(dir: &Path, folder: &Path) -> String {
+    let graph = dir.join("folder_to_files.ron");
+    std::fs::write(
+        &graph,
+        format!(
+            "(nodes: [(id: \"source\", kind: \"folder\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\"), (id: \"mcap\", kind: \"mcap_writer\")],
+              edges: [(from: \"source.frame\", to: \"jsonl.frame\"), (from: \"source.frame\", to: \"mcap.frame\")])",
+            folder.to_string_lossy()
+        ),
+    )
+    .unwrap();
+    graph.to_string_lossy().into_owned()
+}
+
+/// The frames an MCAP file gives back, read by `sharpy` itself (mcap_reader → jsonl).
+fn frames_in_mcap(dir: &Path, mcap: &Path) -> usize {
+    let graph = dir.join("read_back.ron");
+    std::fs::write(
+        &graph,
+        format!(
+            "(nodes: [(id: \"source\", kind: \"mcap_reader\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\")],
+              edges: [(from: \"source.frame\", to: \"jsonl.frame\")])",
+            mcap.to_string_lossy()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("read_back");
+    let o = sharpy(&[
+        "run",
+        &graph.to_string_lossy(),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    assert!(o.status.success(), "the MCAP reads back: {}", text(&o));
+    std::fs::read_to_string(out.join("results.jsonl"))
+        .unwrap()
+        .lines()
+        .count()
+}
+
+/// A copy of the 3-frame H2O fixture in `dir/h2o`.
+fn fixture_copy(dir: &Path) -> PathBuf {
+    let folder = dir.join("h2o");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/h2o_tiny");
+    for sub in ["", "rgb", "depth", "hand_pose"] {
+        std::fs::create_dir_all(folder.join(sub)).unwrap();
+        for e in std::fs::read_dir(fixture.join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_file() {
+                std::fs::copy(&p, folder.join(sub).join(p.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    folder
+}
+
+#[test]
+fn a_node_failing_at_frame_k_leaves_frames_before_it_complete_in_every_sink() {
+    let dir = tmp("fail_at_k");
+    let folder = fixture_copy(&dir);
+    // Frame 2's colour PNG cut in half: the source fails there.
+    let png = folder.join("rgb/000002.png");
+    let bytes = std::fs::read(&png).unwrap();
+    std::fs::write(&png, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.join("out");
+    let o = sharpy(&[
+        "run",
+        &folder_to_files_graph(&dir, &folder),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains("node \"source\" failed on frame 2") && t.contains("000002.png"),
+        "{t}"
+    );
+    let rows = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    assert_eq!(rows.lines().count(), 2, "frames 0 and 1 complete");
+    assert!(
+        rows.lines()
+            .all(|l| serde_json::from_str::<serde_json::Value>(l).is_ok())
+    );
+    assert_eq!(
+        frames_in_mcap(&dir, &out.join("recording.mcap")),
+        2,
+        "the MCAP is finalised"
+    );
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["frames"], 2, "{stats}");
+}
+
+#[test]
+fn a_full_disk_stops_the_run_naming_the_file_and_the_other_sinks_stay_valid() {
+    if !Path::new("/dev/full").exists() {
+        eprintln!("no /dev/full on this machine: nothing to test");
+        return;
+    }
+    let dir = tmp("disk_full");
+    let folder = fixture_copy(&dir);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("results.jsonl")).unwrap();
+    let o = sharpy(&[
+        "run",
+        &folder_to_files_graph(&dir, &folder),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains("results.jsonl") && t.contains("No space left on device"),
+        "{t}"
+    );
+    assert!(!t.contains("panicked"), "{t}");
+    // The recording the run made meanwhile is complete and readable, and so is stats.json.
+    let frames = frames_in_mcap(&dir, &out.join("recording.mcap"));
+    assert!(frames <= 3, "{frames}");
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    assert!(stats["frames"].is_u64(), "{stats}");
+}

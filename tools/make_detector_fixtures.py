@@ -13,6 +13,8 @@ Needs only `onnx` and `numpy` (`pip install onnx numpy`). Writes, under nodes/te
 - `detector_bad_logits.onnx`: the dense layout with 2 logit channels instead of 3 (must be refused).
 - `detector_fixed_64x48.onnx`: the dense model with its input fixed to [1, 3, 48, 64] (refused at any
   other `input_size`).
+- `detector_log_corr.onnx`: the dense model with `correspondence` = log(image): -inf wherever a
+  channel is 0, so a frame with one black pixel makes the model's output non-finite.
 - `detector_rgbd.onnx`: the dense layout under the RGB-D contract (inputs `depth` then `image`, the
   order reversed on purpose): `logits` from the depth plane only — background 0, left = -4 x depth,
   right -100 — so every pixel nearer than the input's median depth is a left hand;
@@ -65,6 +67,22 @@ def dense(name, classes, h="H", w="W"):
         initializer=i1 + i2,
     )
     save(graph, name)
+
+
+def log_corr():
+    n1, i1 = conv1x1("logits", "image", "logits", np.array([[0.0, 0.0, 0.0], [2.0, -1.0, -1.0], [-1.0, 2.0, -1.0]]), np.array([0.5, 0.0, 0.0]))
+    n2 = helper.make_node("Log", ["image"], ["correspondence"])
+    graph = helper.make_graph(
+        [n1, n2],
+        "dense_log_corr",
+        [image_input()],
+        [
+            helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 3, "H", "W"]),
+            helper.make_tensor_value_info("correspondence", TensorProto.FLOAT, [1, 3, "H", "W"]),
+        ],
+        initializer=i1,
+    )
+    save(graph, "detector_log_corr.onnx")
 
 
 def rgbd():
@@ -205,6 +223,7 @@ if __name__ == "__main__":
     dense("detector_dense.onnx", 3)
     dense("detector_bad_logits.onnx", 2)
     dense("detector_fixed_64x48.onnx", 3, 48, 64)
+    log_corr()
     rgbd()
     yolact()
     print("wrote fixtures to", os.path.normpath(OUT))

@@ -680,3 +680,38 @@ fn the_shipped_calibration_belongs_to_the_shipped_model() {
         "models/detector.calibration.json was measured for another model: rerun examples/calibrate_detector.ron"
     );
 }
+
+#[test]
+fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
+    // correspondence = log(image): finite on this frame, −∞ once one pixel is black.
+    let det = NetworkDetector::load(&fixture("detector_log_corr.onnx"), 160, 120, CFG, 150).expect("load");
+    let blob = BBox {
+        x0: 40,
+        y0: 40,
+        x1: 120,
+        y1: 120,
+    };
+    let img = painted(&[(blob, [200, 30, 30])]);
+    let (hands, _) = det.detect(&img, &no_depth(), None).expect("detect");
+    assert_eq!(hands.len(), 1, "{hands:?}");
+    assert!(
+        hands[0]
+            .correspondence
+            .data()
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite())
+    );
+    assert_eq!(det.non_finite_frames(), 0);
+    // A 4×4 black patch: black still after the resize to the model's input.
+    let mut dark = img.clone();
+    for (x, y) in (296..300).flat_map(|x| (200..204).map(move |y| (x, y))) {
+        dark.set(x, y, [0, 0, 0]);
+    }
+    let (hands, _) = det.detect(&dark, &no_depth(), None).expect("no error, no hands");
+    assert!(hands.is_empty(), "{hands:?}");
+    assert_eq!(det.non_finite_frames(), 1);
+    // The next good frame is detected again.
+    let (hands, _) = det.detect(&img, &no_depth(), None).expect("detect");
+    assert_eq!((hands.len(), det.non_finite_frames()), (1, 1));
+}

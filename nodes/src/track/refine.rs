@@ -12,6 +12,7 @@
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
 use sharpy_graph::{DuplicateKind, Registry};
+use sharpy_hand::pose::PoseError;
 use sharpy_hand::{PerSide, Side};
 use sharpy_messages::{Frame, HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
@@ -19,7 +20,8 @@ use sharpy_runtime::{
     Outputs, Params,
 };
 use sharpy_tracking::energy::{
-    EnergyConfig, FrameData, HandContext, LambdaFormula, Reference, Robust, TemporalWeights, Workspace,
+    EnergyConfig, EnergyError, FrameData, HandContext, LambdaFormula, Reference, Robust, TemporalWeights,
+    Workspace,
 };
 use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, fit};
 use sharpy_tracking::solver::{Settings, SolverKind};
@@ -188,6 +190,8 @@ struct Stats {
     iterations: u64,
     lost: u64,
     rms: f64,
+    /// Fits whose energy or parameters went NaN or infinite (reported lost).
+    non_finite: u64,
 }
 
 struct Refine {
@@ -349,7 +353,23 @@ impl Node for Refine {
             let side = job.side;
             seen[side] = true;
             let err = |e: FitError| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame));
-            let r = result.map_err(err)?;
+            let r = match result {
+                Ok(r) => r,
+                Err(
+                    FitError::Energy(EnergyError::NonFinite) | FitError::Pose(PoseError::NonFinite { .. }),
+                ) => {
+                    // The fit diverged on this frame's data: the hand is lost (at its start point,
+                    // which is finite) and the next frame initialises it afresh.
+                    self.tracks[side].frames_tracked = 0;
+                    self.stats.lost += 1;
+                    self.stats.non_finite += 1;
+                    let st = hand_state_of(&self.hands[side], &job.input.start, TrackStatus::Lost, side)
+                        .map_err(|e| err(e.into()))?;
+                    out.hands.push(st);
+                    continue;
+                }
+                Err(e) => return Err(err(e)),
+            };
             let track = &mut self.tracks[side];
             let status = if r.lost.is_some() {
                 TrackStatus::Lost
@@ -386,12 +406,16 @@ impl Node for Refine {
 
     fn summary(&self) -> Option<String> {
         let s = &self.stats;
-        (s.fits > 0).then(|| {
+        (s.fits > 0 || s.non_finite > 0).then(|| {
+            let non_finite = match s.non_finite {
+                0 => String::new(),
+                n => format!("\nwarning: {n} fit(s) went NaN or infinite: those hands were reported lost"),
+            };
             format!(
-                "{} fits: {:.1} iterations each, RMS 3D residual {:.1} mm, {} lost",
+                "{} fits: {:.1} iterations each, RMS 3D residual {:.1} mm, {} lost{non_finite}",
                 s.fits,
-                s.iterations as f64 / s.fits as f64,
-                1e3 * s.rms / s.fits as f64,
+                s.iterations as f64 / s.fits.max(1) as f64,
+                1e3 * s.rms / s.fits.max(1) as f64,
                 s.lost
             )
         })

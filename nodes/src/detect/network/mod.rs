@@ -241,12 +241,25 @@ pub struct NetworkDetector {
     model: NetworkModel,
     cfg: DecodeConfig,
     roi_pad: u32,
+    /// Frames whose model outputs held NaN or ±∞ (reported with no hands).
+    non_finite: std::sync::atomic::AtomicU64,
 }
 
 impl NetworkDetector {
     /// A detector from a loaded model.
     pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_pad: u32) -> Self {
-        NetworkDetector { model, cfg, roi_pad }
+        NetworkDetector {
+            model,
+            cfg,
+            roi_pad,
+            non_finite: Default::default(),
+        }
+    }
+
+    /// Frames so far whose model outputs were not all finite: [`Self::detect`] found no hands in
+    /// them rather than decode NaN into masks and correspondences.
+    pub fn non_finite_frames(&self) -> u64 {
+        self.non_finite.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// The same detector running inference on `threads` threads ([`NetworkModel::with_threads`]).
@@ -330,6 +343,11 @@ impl NetworkDetector {
             None
         };
         let out = self.model.run(&input, plane.as_deref())?;
+        if !out.is_finite() {
+            // A model that overflowed on this input: no hand is better than a NaN hand.
+            self.non_finite.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            return Ok((Vec::new(), roi));
+        }
         let (instances, corr) = match &out {
             RawOutputs::Dense {
                 logits,
@@ -520,8 +538,14 @@ impl Node for NetworkNode {
             Some(c) => format!("calibrated: eps_2d {:.4}", c.eps_2d),
             None => "uncalibrated".to_string(),
         };
+        let non_finite = match self.detector.non_finite_frames() {
+            0 => String::new(),
+            n => format!(
+                "\nwarning: {n} frame(s) with NaN or infinite model outputs: no hands reported in them"
+            ),
+        };
         Some(format!(
-            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame; {calibration}",
+            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame; {calibration}{non_finite}",
             self.detections, self.frames, self.roi_frames
         ))
     }

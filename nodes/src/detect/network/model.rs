@@ -36,6 +36,25 @@ pub enum RawOutputs {
     },
 }
 
+impl RawOutputs {
+    /// Whether every value the model produced is finite.
+    pub fn is_finite(&self) -> bool {
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        match self {
+            Self::Dense {
+                logits,
+                correspondence,
+            } => finite(&logits.data) && finite(&correspondence.data),
+            Self::Yolact { raw, correspondence } => {
+                [&raw.loc, &raw.conf, &raw.mask_coeff, &raw.proto, &raw.priors]
+                    .iter()
+                    .all(|v| finite(v))
+                    && finite(&correspondence.data)
+            }
+        }
+    }
+}
+
 /// A loaded, checked and optimised detector network.
 #[derive(Debug)]
 pub struct NetworkModel {
