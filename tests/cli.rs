@@ -604,16 +604,20 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
         ),
     )
     .unwrap();
+    // The folder source skips that frame with a warning naming the file and the limit.
     let out = dir.join("out");
-    expect(
-        &[
-            "run",
-            &graph.to_string_lossy(),
-            "--quiet",
-            "--out",
-            &out.to_string_lossy(),
-        ],
-        "rgb/000000.png",
+    let o = sharpy_within_a_gibibyte(&[
+        "run",
+        &graph.to_string_lossy(),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("rgb/000000.png") && t.contains("larger than the 512 MiB accepted"),
+        "{t}"
     );
 }
 
@@ -686,15 +690,25 @@ fn fixture_copy(dir: &Path) -> PathBuf {
 #[test]
 fn a_node_failing_at_frame_k_leaves_frames_before_it_complete_in_every_sink() {
     let dir = tmp("fail_at_k");
-    let folder = fixture_copy(&dir);
-    // Frame 2's colour PNG cut in half: the source fails there.
-    let png = folder.join("rgb/000002.png");
-    let bytes = std::fs::read(&png).unwrap();
-    std::fs::write(&png, &bytes[..bytes.len() / 2]).unwrap();
+    // A recording cut off in its third frame: the reader gives two frames, then fails.
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcap/ros2_cdr.mcap");
+    let bytes = std::fs::read(fixture).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let graph = dir.join("cut_to_files.ron");
+    std::fs::write(
+        &graph,
+        format!(
+            "(nodes: [(id: \"source\", kind: \"mcap_reader\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\"), (id: \"mcap\", kind: \"mcap_writer\")],
+              edges: [(from: \"source.frame\", to: \"jsonl.frame\"), (from: \"source.frame\", to: \"mcap.frame\")])",
+            cut.to_string_lossy()
+        ),
+    )
+    .unwrap();
     let out = dir.join("out");
     let o = sharpy(&[
         "run",
-        &folder_to_files_graph(&dir, &folder),
+        &graph.to_string_lossy(),
         "--quiet",
         "--out",
         &out.to_string_lossy(),
@@ -702,7 +716,7 @@ fn a_node_failing_at_frame_k_leaves_frames_before_it_complete_in_every_sink() {
     let t = text(&o);
     assert!(!o.status.success(), "{t}");
     assert!(
-        t.contains("node \"source\" failed on frame 2") && t.contains("000002.png"),
+        t.contains("node \"source\" failed on frame 2") && t.contains("cut.mcap"),
         "{t}"
     );
     let rows = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
@@ -719,6 +733,97 @@ fn a_node_failing_at_frame_k_leaves_frames_before_it_complete_in_every_sink() {
     let stats: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
     assert_eq!(stats["frames"], 2, "{stats}");
+}
+
+#[test]
+fn a_bad_frame_of_a_folder_recording_is_skipped_with_a_counted_warning() {
+    let dir = tmp("skip_frame");
+    let folder = fixture_copy(&dir);
+    // Frame 1: its depth image missing. Frame 2: its colour PNG cut in half.
+    std::fs::remove_file(folder.join("depth/000001.png")).unwrap();
+    let png = folder.join("rgb/000002.png");
+    let bytes = std::fs::read(&png).unwrap();
+    std::fs::write(&png, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.join("out");
+    let o = sharpy(&[
+        "run",
+        &folder_to_files_graph(&dir, &folder),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("2 frame(s) skipped") && t.contains("depth/000001.png") && t.contains("rgb/000002.png"),
+        "{t}"
+    );
+    let rows = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    assert_eq!(rows.lines().count(), 1, "frame 0 only");
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["nodes"][0]["warnings"], 2, "{stats}");
+    // Colour and depth of different sizes: skipped the same way. Depth all zero: kept, warned.
+    let folder = fixture_copy(&tmp("skip_frame_sizes"));
+    std::fs::copy(folder.join("depth/000000.png"), folder.join("depth/000001.png")).unwrap();
+    let small = sharpy_small_depth_png();
+    std::fs::write(folder.join("depth/000002.png"), small).unwrap();
+    let out = dir.join("out_sizes");
+    let o = sharpy(&[
+        "run",
+        &folder_to_files_graph(&dir, &folder),
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("depth must be registered to colour"),
+        "{t}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.jsonl"))
+            .unwrap()
+            .lines()
+            .count(),
+        2
+    );
+}
+
+/// A valid 4 × 3 16-bit depth PNG of zeros (smaller than any fixture's colour image).
+fn sharpy_small_depth_png() -> Vec<u8> {
+    // Signature, IHDR (4 × 3, 16-bit grey), one IDAT (zlib stored block of 3 rows: filter byte + 8
+    // zero bytes each), IEND.
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        out.extend_from_slice(&body);
+        out.extend_from_slice(&crc32(&body).to_be_bytes());
+    }
+    let raw = vec![0u8; 3 * 9];
+    let adler = {
+        let (mut a, mut b) = (1u32, 0u32);
+        for &x in &raw {
+            a = (a + u32::from(x)) % 65521;
+            b = (b + a) % 65521;
+        }
+        (b << 16) | a
+    };
+    let mut zlib = vec![0x78, 0x01, 0x01];
+    zlib.extend_from_slice(&(raw.len() as u16).to_le_bytes());
+    zlib.extend_from_slice(&(!(raw.len() as u16)).to_le_bytes());
+    zlib.extend_from_slice(&raw);
+    zlib.extend_from_slice(&adler.to_be_bytes());
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&4u32.to_be_bytes());
+    ihdr.extend_from_slice(&3u32.to_be_bytes());
+    ihdr.extend_from_slice(&[16, 0, 0, 0, 0]);
+    chunk(&mut png, b"IHDR", &ihdr);
+    chunk(&mut png, b"IDAT", &zlib);
+    chunk(&mut png, b"IEND", &[]);
+    png
 }
 
 #[test]

@@ -104,4 +104,5 @@ fn a_fit_that_goes_non_finite_reports_the_hand_lost_and_the_run_goes_on() {
     assert!(bad.hands[0].keypoints.iter().flatten().all(|v| v.is_finite()));
     let summary = node.summary().expect("summary");
     assert!(summary.contains("1 fit(s) went NaN or infinite"), "{summary}");
+    assert_eq!(node.warnings(), 1, "counted in stats.json");
 }

@@ -56,6 +56,13 @@ pub trait Node: Send {
     fn summary(&self) -> Option<String> {
         None
     }
+
+    /// How many inputs the node got past with a warning instead of an error so far (frames a
+    /// source skipped, detections dropped as non-finite, …): `stats.json` reports it per node,
+    /// and the node's [`Self::summary`] should say what they were.
+    fn warnings(&self) -> u64 {
+        0
+    }
 }
 
 /// Per-frame context handed to `process`.

@@ -237,7 +237,10 @@ pub fn run(spec: PipelineSpec, options: RunOptions) -> RunReport {
     {
         error = Some(RunError::Stalled(stalled));
     }
-    let stats = run_stats(&st, frames, wall, threads);
+    let mut stats = run_stats(&st, frames, wall, threads);
+    for (ns, n) in stats.nodes.iter_mut().zip(&st.nodes) {
+        ns.warnings = n.node.as_ref().map_or(0, |node| node.warnings());
+    }
     let mut nodes: Vec<(String, Box<dyn Node>)> = st
         .nodes
         .iter_mut()

@@ -108,6 +108,8 @@ pub struct NodeStats {
     pub total_ms: f64,
     /// Total time between calls: waiting for inputs, for room downstream or for a worker (ms).
     pub wait_ms: f64,
+    /// Inputs the node got past with a warning ([`crate::Node::warnings`]).
+    pub warnings: u64,
 }
 
 impl NodeStats {
@@ -123,6 +125,7 @@ impl NodeStats {
             max_ms: h.max_ms(),
             total_ms: h.total_ms(),
             wait_ms: wait.as_secs_f64() * 1e3,
+            warnings: 0,
         }
     }
 }
@@ -154,6 +157,18 @@ impl RunStats {
             s += &format!(
                 "{:<w$}  {:>7}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9.3}  {:>10.1}\n",
                 n.node, n.calls, n.mean_ms, n.p50_ms, n.p95_ms, n.max_ms, n.wait_ms
+            );
+        }
+        let warned: Vec<String> = self
+            .nodes
+            .iter()
+            .filter(|n| n.warnings > 0)
+            .map(|n| format!("{} {}", n.node, n.warnings))
+            .collect();
+        if !warned.is_empty() {
+            s += &format!(
+                "warnings: {} (the nodes' summaries say what)\n",
+                warned.join(", ")
             );
         }
         s += &format!(

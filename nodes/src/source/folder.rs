@@ -47,6 +47,9 @@ sharpy_runtime::node_config! {
 pub struct FolderSource {
     folder: H2oFolder,
     numbers: Vec<u64>,
+    /// The next entry of `numbers` to read (frames skipped leave no gap in the frame index).
+    next: usize,
+    skips: Skips,
 }
 
 impl FolderSource {
@@ -69,20 +72,45 @@ impl FolderSource {
                 ),
             ));
         }
-        Ok(Self { folder, numbers })
+        Ok(Self {
+            folder,
+            numbers,
+            next: 0,
+            skips: Skips::default(),
+        })
     }
 }
 
 impl Node for FolderSource {
     fn process(&mut self, ctx: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
-        let Some(&number) = usize::try_from(ctx.frame).ok().and_then(|i| self.numbers.get(i)) else {
-            return Ok(Flow::EndOfStream);
+        let f = loop {
+            let Some(&number) = self.numbers.get(self.next) else {
+                return Ok(Flow::EndOfStream);
+            };
+            self.next += 1;
+            // The two PNGs decode on two threads while a pool worker idles (a core no node uses).
+            match self.folder.read_with(number, ctx.idle_workers() > 0) {
+                Ok(f) => {
+                    self.skips.in_a_row = 0;
+                    break f;
+                }
+                // A frame whose files are missing, unreadable or of mismatched sizes is skipped:
+                // one bad frame of a long recording must not end the run. Many in a row mean the
+                // recording itself is broken.
+                Err(e) => {
+                    self.skips.note(number, e.to_string());
+                    if self.skips.in_a_row >= MAX_SKIPPED_IN_A_ROW {
+                        return Err(NodeError::new(format!(
+                            "{MAX_SKIPPED_IN_A_ROW} frames in a row could not be read; the last: {e}"
+                        )));
+                    }
+                }
+            }
         };
-        // The two PNGs decode on two threads while a pool worker idles (a core no node uses).
-        let f = self
-            .folder
-            .read_with(number, ctx.idle_workers() > 0)
-            .map_err(|e| NodeError::new(e.to_string()))?;
+        if f.depth.data().iter().all(|&d| d == 0) {
+            // Kept (the detector still sees the colour), but the fit has no 3D data on it.
+            self.skips.depthless += 1;
+        }
         outputs.put(
             "frame",
             Frame {
@@ -100,4 +128,56 @@ impl Node for FolderSource {
     fn expected_frames(&self) -> Option<u64> {
         Some(self.numbers.len() as u64)
     }
+
+    fn warnings(&self) -> u64 {
+        self.skips.count + self.skips.depthless
+    }
+
+    fn summary(&self) -> Option<String> {
+        let s = &self.skips;
+        let mut lines = Vec::new();
+        if s.count > 0 {
+            lines.push(format!(
+                "warning: {} frame(s) skipped, files missing or unreadable:",
+                s.count
+            ));
+            lines.extend(s.first.iter().map(|(n, e)| format!("  frame {n}: {e}")));
+            if s.count > s.first.len() as u64 {
+                lines.push(format!("  … and {} more", s.count - s.first.len() as u64));
+            }
+        }
+        if s.depthless > 0 {
+            lines.push(format!(
+                "warning: {} frame(s) with no valid depth pixel (tracked from colour alone)",
+                s.depthless
+            ));
+        }
+        (!lines.is_empty()).then(|| lines.join("\n"))
+    }
 }
+
+/// Frames the folder source could not read, or read without depth.
+#[derive(Default)]
+struct Skips {
+    /// Frames skipped so far.
+    count: u64,
+    /// The current run of skipped frames.
+    in_a_row: usize,
+    /// The first few (file number, error), for the summary.
+    first: Vec<(u64, String)>,
+    /// Frames read whose depth image is all zero.
+    depthless: u64,
+}
+
+impl Skips {
+    fn note(&mut self, number: u64, error: String) {
+        self.count += 1;
+        self.in_a_row += 1;
+        if self.first.len() < 5 {
+            self.first.push((number, error));
+        }
+    }
+}
+
+/// Unreadable frames in a row after which the recording is taken as broken and the run stops.
+const MAX_SKIPPED_IN_A_ROW: usize = 30;

@@ -83,6 +83,10 @@ impl Node for McapSource {
 
     fn summary(&self) -> Option<String> {
         let n = self.reader.skipped();
-        (n > 0).then(|| format!("{n} colour image(s) skipped: no depth image within the tolerance"))
+        (n > 0).then(|| format!("warning: {n} colour image(s) skipped: no depth image within the tolerance"))
+    }
+
+    fn warnings(&self) -> u64 {
+        self.reader.skipped()
     }
 }

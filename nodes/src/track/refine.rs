@@ -404,6 +404,10 @@ impl Node for Refine {
         Ok(Flow::Continue)
     }
 
+    fn warnings(&self) -> u64 {
+        self.stats.non_finite
+    }
+
     fn summary(&self) -> Option<String> {
         let s = &self.stats;
         (s.fits > 0 || s.non_finite > 0).then(|| {

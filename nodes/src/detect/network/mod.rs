@@ -528,6 +528,10 @@ impl Node for NetworkNode {
         Ok(Flow::Continue)
     }
 
+    fn warnings(&self) -> u64 {
+        self.detector.non_finite_frames()
+    }
+
     fn summary(&self) -> Option<String> {
         let ms = if self.frames > 0 {
             1e3 * self.seconds / self.frames as f64
