@@ -15,6 +15,9 @@ Needs only `onnx` and `numpy` (`pip install onnx numpy`). Writes, under nodes/te
   other `input_size`).
 - `detector_log_corr.onnx`: the dense model with `correspondence` = log(image): -inf wherever a
   channel is 0, so a frame with one black pixel makes the model's output non-finite.
+- `detector_dangling_output.onnx`: a graph output (`correspondence`) that no node produces; not a
+  valid ONNX file (onnx.checker is skipped), on which tract's parser panics: the loader must
+  report it as a bad model.
 - `detector_rgbd.onnx`: the dense layout under the RGB-D contract (inputs `depth` then `image`, the
   order reversed on purpose): `logits` from the depth plane only — background 0, left = -4 x depth,
   right -100 — so every pixel nearer than the input's median depth is a left hand;
@@ -83,6 +86,23 @@ def log_corr():
         initializer=i1,
     )
     save(graph, "detector_log_corr.onnx")
+
+
+def dangling_output():
+    n1, i1 = conv1x1("logits", "image", "logits", np.zeros((3, 3)), np.zeros(3))
+    graph = helper.make_graph(
+        [n1],
+        "dangling_output",
+        [image_input()],
+        [
+            helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 3, "H", "W"]),
+            helper.make_tensor_value_info("correspondence", TensorProto.FLOAT, [1, 3, "H", "W"]),
+        ],
+        initializer=i1,
+    )
+    model = helper.make_model(graph, opset_imports=OPSET, producer_name="make_detector_fixtures")
+    model.ir_version = 8
+    onnx.save(model, os.path.join(OUT, "detector_dangling_output.onnx"))
 
 
 def rgbd():
@@ -224,6 +244,7 @@ if __name__ == "__main__":
     dense("detector_bad_logits.onnx", 2)
     dense("detector_fixed_64x48.onnx", 3, 48, 64)
     log_corr()
+    dangling_output()
     rgbd()
     yolact()
     print("wrote fixtures to", os.path.normpath(OUT))

@@ -19,6 +19,9 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
+/// The longest MCAP record (and chunk, compressed or not) read, bytes: a 4K RGB image is 25 MB.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
 /// Colour images waiting for their depth partner beyond this count are resolved with what has
 /// been seen (bounds memory when one stream lags or stops).
 const MAX_PENDING: usize = 64;
@@ -81,6 +84,9 @@ impl McapFrameReader {
         // (flipped bits in an uncompressed or lz4 chunk decode "fine") must be an error, never
         // silently wrong pixels.
         let options = mcap::sans_io::LinearReaderOptions::default()
+            // A record or chunk length from the file is believed up to this: a damaged length
+            // field must not become a buffer of exabytes.
+            .with_record_length_limit(MAX_RECORD_BYTES)
             .with_prevalidate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);

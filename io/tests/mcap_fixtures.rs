@@ -138,3 +138,16 @@ fn corrupt_inputs_error_cleanly() {
     }
     assert!(McapFrameReader::open(dir.join("absent.mcap"), opts()).is_err());
 }
+
+#[test]
+fn a_record_length_of_exabytes_is_an_error_not_an_allocation() {
+    // Found by the fuzz replay: a damaged length field made the reader reserve 5·10^18 bytes.
+    let mut bytes = std::fs::read(fixtures().join("mcap/ros2_cdr.mcap")).expect("fixture");
+    // The first record follows the 8-byte magic: opcode (1 byte), then its length (u64 LE).
+    bytes[9..17].copy_from_slice(&0x4B6D_0000_0000_0000u64.to_le_bytes());
+    let path = scratch("length").join("length.mcap");
+    std::fs::write(&path, bytes).expect("write");
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    let err = r.next_frame().expect_err("refused").to_string();
+    assert!(err.contains("length.mcap"), "{err}");
+}

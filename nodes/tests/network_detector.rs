@@ -715,3 +715,16 @@ fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
     let (hands, _) = det.detect(&img, &no_depth(), None).expect("detect");
     assert_eq!((hands.len(), det.non_finite_frames()), (1, 1));
 }
+
+#[test]
+fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
+    // Found by the fuzz replay: a graph output no node produces made tract panic.
+    let path = fixture("detector_dangling_output.onnx");
+    let err = NetworkDetector::load(&path, 160, 120, CFG, 150).expect_err("refused");
+    assert!(
+        err.contains("detector_dangling_output.onnx") && err.contains("not a loadable ONNX model"),
+        "{err}"
+    );
+    // The guard leaves other panics alone, and a good model still loads after it.
+    NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, 150).expect("loads");
+}

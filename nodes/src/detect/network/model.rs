@@ -55,6 +55,31 @@ impl RawOutputs {
     }
 }
 
+/// A panic hook that stays silent on a thread while it parses a model (and passes every other
+/// panic to the hook it replaced).
+mod quiet_panics {
+    use std::cell::Cell;
+    use std::sync::Once;
+
+    thread_local! {
+        /// Whether this thread's panics are expected and caught.
+        pub static QUIET: Cell<bool> = const { Cell::new(false) };
+    }
+
+    /// Wraps the process's panic hook, once.
+    pub fn install() {
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if !QUIET.with(Cell::get) {
+                    previous(info);
+                }
+            }));
+        });
+    }
+}
+
 /// A loaded, checked and optimised detector network.
 #[derive(Debug)]
 pub struct NetworkModel {
@@ -107,6 +132,26 @@ impl NetworkModel {
     /// [`NetworkModel::load`] from the bytes of an ONNX file (the shipped model is embedded in the
     /// binary); `file` names it in errors.
     pub fn from_bytes(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, String> {
+        // tract's ONNX parser panics on some malformed files (a dangling reference in the graph):
+        // that is a bad input, reported as one, without the panic's message on this thread.
+        quiet_panics::install();
+        quiet_panics::QUIET.with(|q| q.set(true));
+        let loaded = std::panic::catch_unwind(|| Self::parse(file, bytes, width, height));
+        quiet_panics::QUIET.with(|q| q.set(false));
+        loaded.unwrap_or_else(|panic| {
+            let why = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(format!(
+                "{file}: not a loadable ONNX model: the parser failed ({why})"
+            ))
+        })
+    }
+
+    /// [`Self::from_bytes`] without its guard.
+    fn parse(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, String> {
         let onnx = tract::onnx().map_err(e)?;
         let mut model = onnx
             .load_buffer(bytes)

@@ -1,0 +1,171 @@
+//! The fuzz targets' short, fixed-seed run that every test run makes: each target of
+//! `tests/fuzz_targets` gets its seeds (committed fixtures and inputs made here) and a few hundred
+//! deterministic mutations of them (bit flips, truncations, zeroed and spliced blocks, random
+//! bytes), and must not panic. The seeds are also written to `target/fuzz-seeds/TARGET/`, where
+//! `fuzz/run.sh` takes its starting corpora from. Coverage-guided runs: `fuzz/run.sh`.
+
+mod fuzz_targets;
+
+use fuzz_targets::TARGETS;
+use std::path::Path;
+
+/// Mutations per seed.
+const MUTATIONS: usize = 120;
+
+/// splitmix64: a fixed sequence, so that a failure reproduces.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+fn mutate(seed: &[u8], other: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut m = seed.to_vec();
+    match rng.below(6) {
+        0 => {
+            for _ in 0..1 + rng.below(8) {
+                if !m.is_empty() {
+                    let i = rng.below(m.len());
+                    m[i] ^= 1 << rng.below(8);
+                }
+            }
+        }
+        1 => m.truncate(rng.below(m.len() + 1)),
+        2 => {
+            if !m.is_empty() {
+                let start = rng.below(m.len());
+                let end = (start + 1 + rng.below(256)).min(m.len());
+                m[start..end].fill(0);
+            }
+        }
+        3 => {
+            // A block of another seed spliced in.
+            if !other.is_empty() && !m.is_empty() {
+                let from = rng.below(other.len());
+                let len = (1 + rng.below(512)).min(other.len() - from);
+                let at = rng.below(m.len());
+                m.splice(at..at, other[from..from + len].iter().copied());
+            }
+        }
+        4 => {
+            // A byte set to an extreme value (lengths and counts in headers).
+            if !m.is_empty() {
+                let i = rng.below(m.len());
+                m[i] = [0x00, 0xff, 0x7f, 0x80][rng.below(4)];
+            }
+        }
+        _ => {
+            m = (0..rng.below(300)).map(|_| rng.next() as u8).collect();
+        }
+    }
+    m
+}
+
+/// Inputs made here for the targets without a committed fixture.
+fn made_seeds(target: &str) -> Vec<Vec<u8>> {
+    use sharpy_hand::{PerSide, Side, builtin::builtin_hand};
+    match target {
+        "set" => vec![
+            b"source.frames=5\nsource.sequence=fist\noracle.occlusion_bleed=2\njsonl.file=\"x.jsonl\""
+                .to_vec(),
+        ],
+        "npy" => vec![
+            sharpy_hand::npy::write_npy_f64(&[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+            sharpy_hand::npy::write_npy_i64(&[4], &[0, -1, 2, 3]),
+        ],
+        "npz" => vec![
+            sharpy_hand::npz::save_npz_bytes(&builtin_hand(Side::Right)).expect("the built-in hand saves"),
+        ],
+        "camera_message" => {
+            let k = sharpy_geometry::Intrinsics::new(40.0, 40.0, 16.0, 12.0, 4, 3).expect("valid");
+            vec![
+                sharpy_io::ros2_msgs::image(7, "camera", (4, 3), "rgb8", 12, |d| d.fill(9)),
+                sharpy_io::ros2_msgs::camera_info(7, "camera", &k),
+                br#"{"timestamp":{"sec":1,"nsec":2},"width":2,"height":1,"encoding":"16UC1","step":4,"data":"AQIDBA=="}"#.to_vec(),
+                {
+                    use foxglove::Encode;
+                    let mut b = Vec::new();
+                    sharpy_io::foxglove_msgs::calibration(7, &k).encode(&mut b).expect("encodes");
+                    b
+                },
+            ]
+        }
+        "jsonl" => {
+            let frame = sharpy_messages::Frame {
+                index: 0,
+                timestamp_ns: 1,
+                intrinsics: sharpy_geometry::Intrinsics::new(40.0, 40.0, 16.0, 12.0, 32, 24).expect("valid"),
+                color: sharpy_geometry::Image::new(32, 24, [0; 3]),
+                depth: sharpy_geometry::Image::new(32, 24, 0),
+                ground_truth: None,
+            };
+            let row = sharpy_io::Row::new(&frame, None, None);
+            vec![
+                format!(
+                    "{}\n{}\n",
+                    serde_json::to_string(&row).expect("json"),
+                    serde_json::to_string(&row).expect("json")
+                )
+                .into_bytes(),
+            ]
+        }
+        "prior" => {
+            let path = std::env::temp_dir().join(format!("sharpy-fuzz-prior-{}.json", std::process::id()));
+            sharpy_hand::prior::PosePrior::builtin()
+                .save(&path)
+                .expect("the built-in prior saves");
+            let prior = std::fs::read(&path).expect("read back");
+            let _ = std::fs::remove_file(&path);
+            let corpus = serde_json::to_vec(&sharpy_hand::prior::builtin_corpus(3, 1)).expect("json");
+            let _ = PerSide::new(0, 0);
+            vec![prior, corpus]
+        }
+        _ => Vec::new(),
+    }
+}
+
+fn seeds(target: &str, files: &[&str]) -> Vec<Vec<u8>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut seeds: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(root.join(f)).unwrap_or_else(|e| panic!("{f}: {e}")))
+        .collect();
+    seeds.extend(made_seeds(target));
+    assert!(!seeds.is_empty(), "{target}: no seed");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("../fuzz-seeds")
+        .join(target);
+    std::fs::create_dir_all(&dir).expect("seed folder");
+    for (i, s) in seeds.iter().enumerate() {
+        std::fs::write(dir.join(format!("seed-{i}")), s).expect("seed file");
+    }
+    seeds
+}
+
+#[test]
+fn every_parser_survives_its_fixed_seed_mutations() {
+    for (t, (name, target, files)) in TARGETS.iter().enumerate() {
+        let seeds = seeds(name, files);
+        let mut rng = Rng(0x5EED ^ t as u64);
+        for (i, seed) in seeds.iter().enumerate() {
+            target(seed);
+            let other = &seeds[(i + 1) % seeds.len()];
+            // The slow targets (model loading) get fewer mutations.
+            let n = if *name == "onnx" { MUTATIONS / 6 } else { MUTATIONS };
+            for _ in 0..n {
+                let input = mutate(seed, other, &mut rng);
+                target(&input);
+            }
+        }
+    }
+}
