@@ -72,6 +72,8 @@ pub struct McapFrameReader {
     ready: VecDeque<Frame>,
     frames: u64,
     skipped: u64,
+    /// Colour images skipped because their time was before an earlier one's.
+    backwards: u64,
     error: Option<IoError>,
 }
 
@@ -110,6 +112,7 @@ impl McapFrameReader {
             ready: VecDeque::new(),
             frames: 0,
             skipped: 0,
+            backwards: 0,
             error: None,
         })
     }
@@ -117,6 +120,11 @@ impl McapFrameReader {
     /// Colour images skipped so far because no depth image was within the tolerance.
     pub fn skipped(&self) -> u64 {
         self.skipped
+    }
+
+    /// Colour images skipped so far because their time was before an earlier colour image's.
+    pub fn skipped_backwards(&self) -> u64 {
+        self.backwards
     }
 
     /// The next frame (`index` counts from 0), `Ok(None)` at the end of the file. After a read
@@ -291,7 +299,13 @@ impl McapFrameReader {
                     .map_err(|e| self.msg_err(topic, msg.log_time, e))?;
                 let img = camera_msgs::to_color(&m).map_err(|e| self.msg_err(topic, msg.log_time, e))?;
                 let t = at(m.stamp_ns);
-                self.max_color_t = Some(self.max_color_t.map_or(t, |x| x.max(t)));
+                // A colour image stamped before one already read (a clock jump, a spliced
+                // recording) would run the tracker's time backwards: skipped and counted.
+                if self.max_color_t.is_some_and(|x| t < x) {
+                    self.backwards += 1;
+                    return Ok(());
+                }
+                self.max_color_t = Some(t);
                 self.pending.push_back((t, img));
             }
             (Role::Depth, ChannelKind::Image(w)) => {

@@ -428,3 +428,32 @@ fn the_shipped_foxglove_layout_names_only_topics_the_recorder_writes() {
         );
     }
 }
+
+#[test]
+fn a_frame_stamped_before_the_previous_one_is_skipped_and_counted() {
+    let path = scratch("backwards").join("backwards.mcap");
+    let mut rec = McapRecorder::create(&path).expect("create");
+    // Times 0, 2, 1 (a clock jump back), 3 periods.
+    for (i, k) in [0u64, 2, 1, 3].into_iter().enumerate() {
+        let mut f = frame(i as u64);
+        f.timestamp_ns = 1_700_000_000_000_000_000 + k * PERIOD_NS;
+        rec.write_frame(&f, None, None, &|_| None).expect("write");
+    }
+    rec.finish().expect("finish");
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    let mut got = Vec::new();
+    while let Some(f) = r.next_frame().expect("read") {
+        got.push(f);
+    }
+    // Written frames 0, 1 and 3 come back (frame 2, from the past, is skipped), as 0, 1, 2.
+    assert_eq!(got.len(), 3, "the frame from the past is skipped");
+    for (f, written) in got.iter().zip([0, 1, 3]) {
+        assert_eq!(f.color, frame(written).color, "written frame {written}");
+    }
+    assert_eq!(
+        got.iter().map(|f| f.index).collect::<Vec<_>>(),
+        [0, 1, 2],
+        "indices stay contiguous"
+    );
+    assert_eq!(r.skipped_backwards(), 1);
+}

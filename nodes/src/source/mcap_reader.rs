@@ -82,11 +82,22 @@ impl Node for McapSource {
     }
 
     fn summary(&self) -> Option<String> {
-        let n = self.reader.skipped();
-        (n > 0).then(|| format!("warning: {n} colour image(s) skipped: no depth image within the tolerance"))
+        let (n, back) = (self.reader.skipped(), self.reader.skipped_backwards());
+        let mut lines = Vec::new();
+        if n > 0 {
+            lines.push(format!(
+                "warning: {n} colour image(s) skipped: no depth image within the tolerance"
+            ));
+        }
+        if back > 0 {
+            lines.push(format!(
+                "warning: {back} frame(s) skipped: stamped before the frame delivered before them"
+            ));
+        }
+        (!lines.is_empty()).then(|| lines.join("\n"))
     }
 
     fn warnings(&self) -> u64 {
-        self.reader.skipped()
+        self.reader.skipped() + self.reader.skipped_backwards()
     }
 }
