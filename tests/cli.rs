@@ -577,17 +577,7 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
     expect(&["model", "info", "--model", &shape], "v_template");
 
     // A colour PNG whose header claims 100000 × 100000 pixels (30 GB decoded).
-    let folder = dir.join("h2o");
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/h2o_tiny");
-    for sub in ["", "rgb", "depth", "hand_pose"] {
-        std::fs::create_dir_all(folder.join(sub)).unwrap();
-        for e in std::fs::read_dir(fixture.join(sub)).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_file() {
-                std::fs::copy(&p, folder.join(sub).join(p.file_name().unwrap())).unwrap();
-            }
-        }
-    }
+    let folder = fixture_copy(&dir);
     let png = folder.join("rgb/000000.png");
     let mut bytes = std::fs::read(&png).unwrap();
     bytes[16..20].copy_from_slice(&100_000u32.to_be_bytes());
@@ -595,24 +585,10 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
     let crc = crc32(&bytes[12..29]);
     bytes[29..33].copy_from_slice(&crc.to_be_bytes());
     std::fs::write(&png, bytes).unwrap();
-    let graph = dir.join("folder.ron");
-    std::fs::write(
-        &graph,
-        format!(
-            "(nodes: [(id: \"source\", kind: \"folder\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\")], edges: [(from: \"source.frame\", to: \"jsonl.frame\")])",
-            folder.to_string_lossy()
-        ),
-    )
-    .unwrap();
+    let graph = source_graph(&dir, "folder", &folder, &["jsonl"]);
     // The folder source skips that frame with a warning naming the file and the limit.
     let out = dir.join("out");
-    let o = sharpy_within_a_gibibyte(&[
-        "run",
-        &graph.to_string_lossy(),
-        "--quiet",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
+    let o = sharpy_within_a_gibibyte(&["run", &graph, "--quiet", "--out", &out.to_string_lossy()]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(
@@ -629,41 +605,43 @@ fn an_error_names_its_cause_once() {
     assert_eq!(t.matches("No such file or directory").count(), 1, "{t}");
 }
 
-/// A graph: folder source → results.jsonl and recording.mcap.
-fn folder_to_files_graph(dir: &Path, folder: &Path) -> String {
-    let graph = dir.join("folder_to_files.ron");
+/// Writes `dir/SOURCE_KIND.ron`: a `source_kind` source reading `path` into each of the `sinks`
+/// kinds (node ids = kind names); its path.
+fn source_graph(dir: &Path, source_kind: &str, path: &Path, sinks: &[&str]) -> String {
+    let graph = dir.join(format!("{source_kind}.ron"));
+    let nodes: Vec<String> = sinks
+        .iter()
+        .map(|k| format!("(id: {k:?}, kind: {k:?})"))
+        .collect();
+    let edges: Vec<String> = sinks
+        .iter()
+        .map(|k| format!("(from: \"source.frame\", to: \"{k}.frame\")"))
+        .collect();
     std::fs::write(
         &graph,
         format!(
-            "(nodes: [(id: \"source\", kind: \"folder\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\"), (id: \"mcap\", kind: \"mcap_writer\")],
-              edges: [(from: \"source.frame\", to: \"jsonl.frame\"), (from: \"source.frame\", to: \"mcap.frame\")])",
-            folder.to_string_lossy()
+            "(nodes: [(id: \"source\", kind: {source_kind:?}, params: {{\"path\": {:?}}}), {}], edges: [{}])",
+            path.to_string_lossy(),
+            nodes.join(", "),
+            edges.join(", ")
         ),
     )
     .unwrap();
     graph.to_string_lossy().into_owned()
 }
 
+/// A graph: folder source → results.jsonl and recording.mcap.
+fn folder_to_files_graph(dir: &Path, folder: &Path) -> String {
+    source_graph(dir, "folder", folder, &["jsonl", "mcap_writer"])
+}
+
 /// The frames an MCAP file gives back, read by `sharpy` itself (mcap_reader → jsonl).
 fn frames_in_mcap(dir: &Path, mcap: &Path) -> usize {
-    let graph = dir.join("read_back.ron");
-    std::fs::write(
-        &graph,
-        format!(
-            "(nodes: [(id: \"source\", kind: \"mcap_reader\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\")],
-              edges: [(from: \"source.frame\", to: \"jsonl.frame\")])",
-            mcap.to_string_lossy()
-        ),
-    )
-    .unwrap();
-    let out = dir.join("read_back");
-    let o = sharpy(&[
-        "run",
-        &graph.to_string_lossy(),
-        "--quiet",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
+    let dir = dir.join("read_back");
+    std::fs::create_dir_all(&dir).unwrap();
+    let graph = source_graph(&dir, "mcap_reader", mcap, &["jsonl"]);
+    let out = dir.join("out");
+    let o = sharpy(&["run", &graph, "--quiet", "--out", &out.to_string_lossy()]);
     assert!(o.status.success(), "the MCAP reads back: {}", text(&o));
     std::fs::read_to_string(out.join("results.jsonl"))
         .unwrap()
@@ -695,24 +673,9 @@ fn a_node_failing_at_frame_k_leaves_frames_before_it_complete_in_every_sink() {
     let bytes = std::fs::read(fixture).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
-    let graph = dir.join("cut_to_files.ron");
-    std::fs::write(
-        &graph,
-        format!(
-            "(nodes: [(id: \"source\", kind: \"mcap_reader\", params: {{\"path\": {:?}}}), (id: \"jsonl\", kind: \"jsonl\"), (id: \"mcap\", kind: \"mcap_writer\")],
-              edges: [(from: \"source.frame\", to: \"jsonl.frame\"), (from: \"source.frame\", to: \"mcap.frame\")])",
-            cut.to_string_lossy()
-        ),
-    )
-    .unwrap();
+    let graph = source_graph(&dir, "mcap_reader", &cut, &["jsonl", "mcap_writer"]);
     let out = dir.join("out");
-    let o = sharpy(&[
-        "run",
-        &graph.to_string_lossy(),
-        "--quiet",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
+    let o = sharpy(&["run", &graph, "--quiet", "--out", &out.to_string_lossy()]);
     let t = text(&o);
     assert!(!o.status.success(), "{t}");
     assert!(
