@@ -13,6 +13,24 @@ use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
 use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
 
+/// The topics a run is published on, by the recorder and the live view alike.
+pub mod topics {
+    /// The colour image.
+    pub const COLOR: &str = "/camera/color";
+    /// The registered depth image.
+    pub const DEPTH: &str = "/camera/depth";
+    /// The camera calibration.
+    pub const CALIBRATION: &str = "/camera/calibration";
+    /// The hand meshes.
+    pub const MESH: &str = "/hands/mesh";
+    /// The estimated keypoints.
+    pub const KEYPOINTS: &str = "/hands/keypoints";
+    /// The ground-truth keypoints.
+    pub const GT_KEYPOINTS: &str = "/ground_truth/keypoints";
+    /// The frame transforms.
+    pub const TF: &str = "/tf";
+}
+
 /// Mesh colour of a segment that is neither unobserved nor error-prone (skin).
 pub const SKIN: [f32; 4] = [0.93, 0.74, 0.62, 0.9];
 /// Mesh colour of an unobserved segment.

@@ -16,7 +16,7 @@
 
 use crate::error::{IoError, IoResult};
 use crate::foxglove_msgs as fx;
-use crate::foxglove_msgs::MeshTopology;
+use crate::foxglove_msgs::{MeshTopology, topics};
 use crate::ros2_msgs;
 use foxglove::Encode;
 use foxglove::schemas::{CameraCalibration, FrameTransforms, RawImage, SceneUpdate};
@@ -197,13 +197,13 @@ impl McapRecorder {
         let tf = add_sdk_schema::<FrameTransforms>(&mut w).map_err(werr)?;
         let mut channel = |s: u16, topic: &str, encoding: &str| w.add_channel(s, topic, encoding, &none);
         let ch = Channels {
-            color: channel(image, "/camera/color", camera_wire).map_err(werr)?,
-            depth: channel(image, "/camera/depth", camera_wire).map_err(werr)?,
-            calibration: channel(calib, "/camera/calibration", camera_wire).map_err(werr)?,
-            mesh: channel(scene, "/hands/mesh", &protobuf).map_err(werr)?,
-            keypoints: channel(scene, "/hands/keypoints", &protobuf).map_err(werr)?,
-            gt_keypoints: channel(scene, "/ground_truth/keypoints", &protobuf).map_err(werr)?,
-            tf: channel(tf, "/tf", &protobuf).map_err(werr)?,
+            color: channel(image, topics::COLOR, camera_wire).map_err(werr)?,
+            depth: channel(image, topics::DEPTH, camera_wire).map_err(werr)?,
+            calibration: channel(calib, topics::CALIBRATION, camera_wire).map_err(werr)?,
+            mesh: channel(scene, topics::MESH, &protobuf).map_err(werr)?,
+            keypoints: channel(scene, topics::KEYPOINTS, &protobuf).map_err(werr)?,
+            gt_keypoints: channel(scene, topics::GT_KEYPOINTS, &protobuf).map_err(werr)?,
+            tf: channel(tf, topics::TF, &protobuf).map_err(werr)?,
         };
         Ok(Self {
             path,

@@ -10,7 +10,7 @@ use foxglove::{Channel, Context, WebSocketServerHandle};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
 use sharpy_io::MeshTopology;
-use sharpy_io::foxglove_msgs as fx;
+use sharpy_io::foxglove_msgs::{self as fx, topics};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -57,7 +57,7 @@ sharpy_runtime::node_config! {
     }
 }
 
-/// The channels of one live session, one per topic (`sharpy_io::mcap_write` lists them).
+/// The channels of one live session, one per topic of `foxglove_msgs::topics`.
 struct Channels {
     color: Channel<RawImage>,
     depth: Channel<RawImage>,
@@ -71,13 +71,13 @@ struct Channels {
 impl Channels {
     fn new(ctx: &Arc<Context>) -> Self {
         Self {
-            color: ctx.channel_builder("/camera/color").build(),
-            depth: ctx.channel_builder("/camera/depth").build(),
-            calibration: ctx.channel_builder("/camera/calibration").build(),
-            mesh: ctx.channel_builder("/hands/mesh").build(),
-            keypoints: ctx.channel_builder("/hands/keypoints").build(),
-            gt_keypoints: ctx.channel_builder("/ground_truth/keypoints").build(),
-            tf: ctx.channel_builder("/tf").build(),
+            color: ctx.channel_builder(topics::COLOR).build(),
+            depth: ctx.channel_builder(topics::DEPTH).build(),
+            calibration: ctx.channel_builder(topics::CALIBRATION).build(),
+            mesh: ctx.channel_builder(topics::MESH).build(),
+            keypoints: ctx.channel_builder(topics::KEYPOINTS).build(),
+            gt_keypoints: ctx.channel_builder(topics::GT_KEYPOINTS).build(),
+            tf: ctx.channel_builder(topics::TF).build(),
         }
     }
 }
