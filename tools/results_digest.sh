@@ -7,6 +7,10 @@
 #   tools/results_digest.sh --write   # record the current digests (after an intended change)
 # Outputs in out/digest/. A digest that changes on purpose (a new model, a fixed bug) is rewritten
 # with --write in the same commit, and the commit message says why.
+# The learned graphs' digests may hold for one kind of CPU only (most likely because tract picks its matrix kernels by
+# the CPU's instruction set): on another machine the network's outputs can differ in the last
+# bits (seen on an AMD EPYC after digests written elsewhere: every learned graph differed, every
+# oracle graph matched). Compare those on the machine that wrote them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 write=false
@@ -20,11 +24,18 @@ for graph in examples/*.ron; do
     out="out/digest/$name"
     rm -rf "$out"
     mkdir -p out/digest
+    # The two halves of the remote pipeline run together: the tracker listens, the camera sends.
+    [ "$name" = remote_camera ] && continue
+    if [ "$name" = remote_tracker ]; then
+        "$bin" run examples/remote_camera.ron --quiet --out out/digest/remote_camera \
+            >out/digest/remote_camera.log 2>&1 &
+    fi
     if ! "$bin" run "$graph" --quiet --out "$out" >"$out.log" 2>&1; then
         echo "skipped $name: $(grep -m1 -i error "$out.log" || tail -n1 "$out.log")" >&2
         continue
     fi
     (cd out/digest && find "$name" -name '*.jsonl' | sort | xargs -r sha256sum) >>"$digests"
+    wait
 done
 if $write; then
     cp "$digests" examples/results.sha256

@@ -10,6 +10,7 @@
 pub mod frame;
 pub mod hands;
 pub mod state;
+pub mod wire;
 
 pub use frame::{Frame, GroundTruth, HandTruth};
 pub use hands::{

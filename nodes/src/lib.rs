@@ -8,6 +8,8 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 
+#[cfg(feature = "zenoh")]
+pub mod bridge;
 pub mod detect;
 pub mod model;
 pub mod sink;
@@ -38,6 +40,18 @@ pub fn try_registry() -> Result<Registry, DuplicateKind> {
     uncertainty::register(&mut r)?;
     sink::register(&mut r)?;
     source::register(&mut r)?;
+    #[cfg(feature = "zenoh")]
+    {
+        bridge::publish::register(&mut r)?;
+        bridge::subscribe::register(&mut r)?;
+    }
+    #[cfg(not(feature = "zenoh"))]
+    for kind in ["zenoh_publish", "zenoh_subscribe"] {
+        r.note_absent(
+            kind,
+            "sharpy was built without the zenoh bridge (cargo feature \"zenoh\", on by default); rebuild without --no-default-features",
+        );
+    }
     Ok(r)
 }
 

@@ -1,0 +1,169 @@
+//! The zenoh bridge nodes: `zenoh_publish` (a sink) sends the messages on its inputs to another
+//! process, `zenoh_subscribe` (a source) delivers them there, so one graph runs across processes or
+//! machines (a camera and the network on a small device, the tracker on a workstation).
+//!
+//! Every message travels in the wire encoding of [`sharpy_messages::wire`] (versioned, with its
+//! frame index and timestamp) on the key `KEY/PORT` (`PORT` one of [`PORTS`]). For each frame the
+//! publisher sends one message per connected input — an empty one of the port's type when the
+//! input received nothing — and at the end a message on `KEY/end` holding the frame count. The
+//! transport is reliable and in order (TCP, blocking congestion control, one priority), so a
+//! frame the subscriber does not get is a gap, not a reordering: it delivers an explicit empty
+//! message for it (a frame without pixels, an empty hand list), counts it in its warnings and
+//! goes on with the next.
+//!
+//! Sessions connect only where told: `connect` and `listen` endpoints (`tcp/HOST:PORT`, comma
+//! separated); multicast scouting and gossip are off.
+
+pub mod publish;
+pub mod subscribe;
+
+use sharpy_runtime::BuildError;
+use zenoh::Wait;
+
+/// The ports a bridge carries, in pipeline order, with the message type of each.
+pub const PORTS: [(&str, &str); 6] = [
+    ("frame", "Frame"),
+    ("hands", "Hands"),
+    ("labelled", "Labelled"),
+    ("matches", "Matches"),
+    ("states", "HandStates"),
+    ("uncertainty", "Uncertainties"),
+];
+
+/// The key suffix of the end-of-stream message.
+pub const END: &str = "end";
+
+sharpy_runtime::node_config! {
+    /// The parameters both bridge nodes take: where the stream travels and over which session.
+    pub struct LinkConfig {
+        /// key expression prefix: port P travels on KEY/P (publisher and subscriber give the same)
+        key: String = "sharpy".to_string() => text(),
+        /// the ports carried, comma separated (frame, hands, labelled, matches, states, uncertainty); publisher and subscriber list the same
+        ports: String = "frame".to_string() => text(),
+        /// zenoh session mode
+        mode: String = "peer".to_string() => choice(&["peer", "client"]),
+        /// endpoints to connect to, comma separated (tcp/HOST:PORT)
+        connect: String = String::new() => text(),
+        /// endpoints to accept connections on, comma separated (tcp/HOST:PORT)
+        listen: String = String::new() => text(),
+    }
+}
+
+/// A bridge node's [`LinkConfig`], checked: the key, the ports carried, the endpoints.
+pub(crate) struct LinkParams {
+    pub key: String,
+    pub ports: Vec<&'static str>,
+    pub endpoints: Endpoints,
+}
+
+impl LinkParams {
+    /// Reads and checks the link parameters of a bridge node.
+    pub(crate) fn from_params(params: &sharpy_runtime::Params) -> Result<Self, BuildError> {
+        let c = LinkConfig::from_params(params)?;
+        check_key(&c.key)?;
+        Ok(LinkParams {
+            ports: parse_ports(&c.ports)?,
+            endpoints: Endpoints::parse(&c.mode, &c.connect, &c.listen)?,
+            key: c.key,
+        })
+    }
+}
+
+/// Where a session connects and listens, from a node's parameters.
+pub(crate) struct Endpoints {
+    pub mode: String,
+    pub connect: Vec<String>,
+    pub listen: Vec<String>,
+}
+
+impl Endpoints {
+    /// Parses the comma-separated `connect` and `listen` parameters; at least one endpoint must be
+    /// given (scouting is off, so a session with none would reach nobody).
+    pub(crate) fn parse(mode: &str, connect: &str, listen: &str) -> Result<Self, BuildError> {
+        let list = |name: &str, s: &str| -> Result<Vec<String>, BuildError> {
+            let items: Vec<String> = s
+                .split(',')
+                .map(|e| e.trim().to_string())
+                .filter(|e| !e.is_empty())
+                .collect();
+            for e in &items {
+                if !e.starts_with("tcp/") || !e[4..].contains(':') {
+                    return Err(BuildError::param(
+                        name,
+                        format!("{e:?} is not a TCP endpoint; write tcp/HOST:PORT, e.g. tcp/127.0.0.1:7447"),
+                    ));
+                }
+            }
+            Ok(items)
+        };
+        let e = Endpoints {
+            mode: mode.to_string(),
+            connect: list("connect", connect)?,
+            listen: list("listen", listen)?,
+        };
+        if e.connect.is_empty() && e.listen.is_empty() {
+            return Err(BuildError::param(
+                "connect",
+                "no endpoint: give `connect` (tcp/HOST:PORT of the other side) or `listen` (tcp/HOST:PORT to accept it on)",
+            ));
+        }
+        Ok(e)
+    }
+
+    /// Opens a session on these endpoints only.
+    pub(crate) fn open(&self) -> Result<zenoh::Session, String> {
+        let mut c = zenoh::Config::default();
+        let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+        let settings = [
+            ("mode", format!("{:?}", self.mode)),
+            ("connect/endpoints", json(&self.connect)),
+            ("listen/endpoints", json(&self.listen)),
+            ("scouting/multicast/enabled", "false".into()),
+            ("scouting/gossip/enabled", "false".into()),
+        ];
+        for (key, value) in &settings {
+            c.insert_json5(key, value)
+                .map_err(|e| format!("zenoh configuration {key} = {value}: {e}"))?;
+        }
+        zenoh::open(c).wait().map_err(|e| {
+            format!(
+                "cannot open a zenoh session (connect {:?}, listen {:?}): {e}",
+                self.connect, self.listen
+            )
+        })
+    }
+}
+
+/// Parses a comma-separated port list against [`PORTS`].
+pub(crate) fn parse_ports(s: &str) -> Result<Vec<&'static str>, BuildError> {
+    let mut out = Vec::new();
+    for p in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let Some((name, _)) = PORTS.iter().find(|(n, _)| *n == p) else {
+            let names: Vec<&str> = PORTS.iter().map(|(n, _)| *n).collect();
+            return Err(BuildError::param(
+                "ports",
+                format!("unknown port {p:?}; expected some of {}", names.join(", ")),
+            ));
+        };
+        if !out.contains(name) {
+            out.push(*name);
+        }
+    }
+    if out.is_empty() {
+        return Err(BuildError::param("ports", "no port to carry"));
+    }
+    Ok(out)
+}
+
+/// Checks a key expression prefix: non-empty, no wildcards, no leading or trailing `/`.
+pub(crate) fn check_key(key: &str) -> Result<(), BuildError> {
+    if key.is_empty() || key.starts_with('/') || key.ends_with('/') || key.contains(['*', '$', '?', '#']) {
+        return Err(BuildError::param(
+            "key",
+            format!(
+                "{key:?} is not a plain key prefix; write e.g. sharpy/camera0 (no wildcards, no leading or trailing /)"
+            ),
+        ));
+    }
+    Ok(())
+}

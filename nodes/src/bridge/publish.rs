@@ -1,0 +1,253 @@
+//! The `zenoh_publish` sink: each frame's messages on its inputs, in the wire encoding, to a
+//! `zenoh_subscribe` source in another process (see the module docs of `bridge`).
+
+use super::{END, Endpoints, LinkConfig, LinkParams};
+use sharpy_graph::{DuplicateKind, Registry};
+use sharpy_messages::wire::{self, Wire};
+use sharpy_messages::{Frame, HandStates, Hands, Labelled, Matches, Uncertainties};
+use sharpy_runtime::{
+    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Message, Node, NodeError, NodeKind,
+    Outputs, Params,
+};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+
+/// Registers the `zenoh_publish` kind.
+pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
+    r.register(kind())?;
+    Ok(())
+}
+
+/// The `zenoh_publish` node kind: ports and parameters.
+pub fn kind() -> NodeKind {
+    NodeKind::new(
+        "zenoh_publish",
+        "sends its inputs over zenoh (KEY/PORT, the wire encoding) to a zenoh_subscribe in another process or on another machine",
+        |ctx, params| Ok(Box::new(Publisher::build(ctx, params)?)),
+    )
+    .input(InputSpec::optional::<Frame>("frame", "frames to send"))
+    .input(InputSpec::optional::<Hands>("hands", "detections to send"))
+    .input(InputSpec::optional::<Labelled>("labelled", "labelled hands to send"))
+    .input(InputSpec::optional::<Matches>("matches", "correspondences to send"))
+    .input(InputSpec::optional::<HandStates>("states", "hand states to send"))
+    .input(InputSpec::optional::<Uncertainties>("uncertainty", "uncertainties to send"))
+    .params(LinkConfig::specs())
+    .params(PublishConfig::specs())
+}
+
+sharpy_runtime::node_config! {
+    /// The `zenoh_publish` node's own parameters (beside [`super::LinkConfig`]).
+    pub struct PublishConfig {
+        /// how long the first frame waits for a subscriber to appear (frames sent before one listens would be lost)
+        wait_for_subscriber_s: f64 = 30.0 => float(0.0, 3600.0, "s"),
+    }
+}
+
+/// Sends the listed inputs of each frame.
+pub struct Publisher {
+    endpoints: Endpoints,
+    key: String,
+    ports: Vec<&'static str>,
+    wait_for_subscriber: Duration,
+    session: Option<(
+        zenoh::Session,
+        Vec<zenoh::pubsub::Publisher<'static>>,
+        zenoh::pubsub::Publisher<'static>,
+    )>,
+    frames: u64,
+    bytes: u64,
+    empty: u64,
+}
+
+impl Publisher {
+    /// Checks the parameters; the session opens in `start`.
+    pub fn build(_: &BuildContext, params: &Params) -> Result<Self, BuildError> {
+        let c = PublishConfig::from_params(params)?;
+        let LinkParams {
+            key,
+            ports,
+            endpoints,
+        } = LinkParams::from_params(params)?;
+        Ok(Self {
+            endpoints,
+            key,
+            ports,
+            wait_for_subscriber: Duration::from_secs_f64(c.wait_for_subscriber_s),
+            session: None,
+            frames: 0,
+            bytes: 0,
+            empty: 0,
+        })
+    }
+
+    /// The encoded message of `port` this frame: the input's, or an empty one of its type.
+    fn encode_port(&mut self, port: &str, ctx: &FrameContext, inputs: &Inputs) -> Result<Vec<u8>, NodeError> {
+        let k = ctx.frame;
+        let frame = inputs.get::<Frame>("frame")?;
+        let t = frame.map_or(0, |f| f.timestamp_ns);
+        fn one<T: Wire + Message + Clone>(
+            inputs: &Inputs,
+            port: &str,
+            empty: T,
+            k: u64,
+            t: u64,
+            counted: &mut u64,
+        ) -> Result<Vec<u8>, NodeError> {
+            Ok(match inputs.get::<T>(port)? {
+                Some(m) => wire::encode(m, k, t),
+                None => {
+                    *counted += 1;
+                    wire::encode(&empty, k, t)
+                }
+            })
+        }
+        let e = &mut self.empty;
+        match port {
+            "frame" => one(inputs, port, crate::bridge::subscribe::empty_frame(k), k, t, e),
+            "hands" => one(
+                inputs,
+                port,
+                Hands {
+                    frame: k,
+                    hands: vec![],
+                },
+                k,
+                t,
+                e,
+            ),
+            "labelled" => one(
+                inputs,
+                port,
+                Labelled {
+                    frame: k,
+                    hands: vec![],
+                },
+                k,
+                t,
+                e,
+            ),
+            "matches" => one(
+                inputs,
+                port,
+                Matches {
+                    frame: k,
+                    hands: vec![],
+                },
+                k,
+                t,
+                e,
+            ),
+            "states" => one(
+                inputs,
+                port,
+                HandStates {
+                    frame: k,
+                    hands: vec![],
+                },
+                k,
+                t,
+                e,
+            ),
+            "uncertainty" => one(
+                inputs,
+                port,
+                Uncertainties {
+                    frame: k,
+                    hands: vec![],
+                },
+                k,
+                t,
+                e,
+            ),
+            other => Err(NodeError::new(format!("no port {other:?}"))),
+        }
+    }
+}
+
+impl Node for Publisher {
+    fn start(&mut self) -> Result<(), NodeError> {
+        let session = self.endpoints.open().map_err(NodeError::new)?;
+        let declare = |suffix: &str| {
+            session
+                .declare_publisher(format!("{}/{suffix}", self.key))
+                // Reliable and in order: a slow subscriber slows the pipeline down rather than
+                // losing frames it will count as gaps.
+                .congestion_control(CongestionControl::Block)
+                .wait()
+                .map_err(|e| NodeError::new(format!("cannot publish on {}/{suffix}: {e}", self.key)))
+        };
+        let publishers = self
+            .ports
+            .iter()
+            .map(|p| declare(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        let end = declare(END)?;
+        // Frames sent before a subscriber matches would be lost: wait for one first.
+        let deadline = Instant::now() + self.wait_for_subscriber;
+        while !publishers[0].matching_status().wait().is_ok_and(|m| m.matching()) {
+            if Instant::now() >= deadline {
+                return Err(NodeError::new(format!(
+                    "no subscriber to {}/{} within {:.0} s (is the zenoh_subscribe side running and reachable on {:?} / {:?}?)",
+                    self.key,
+                    self.ports[0],
+                    self.wait_for_subscriber.as_secs_f64(),
+                    self.endpoints.connect,
+                    self.endpoints.listen
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.session = Some((session, publishers, end));
+        Ok(())
+    }
+
+    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
+        let ports = self.ports.clone();
+        let mut payloads = Vec::with_capacity(ports.len());
+        for p in &ports {
+            payloads.push(self.encode_port(p, ctx, inputs)?);
+        }
+        let Some((_, publishers, _)) = &self.session else {
+            return Err("the zenoh session was not opened".into());
+        };
+        for ((port, publisher), bytes) in ports.iter().zip(publishers).zip(payloads) {
+            self.bytes += bytes.len() as u64;
+            publisher
+                .put(bytes)
+                .wait()
+                .map_err(|e| NodeError::new(format!("sending {}/{port}: {e}", self.key)))?;
+        }
+        self.frames += 1;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self) -> Result<(), NodeError> {
+        let Some((session, publishers, end)) = self.session.take() else {
+            return Ok(());
+        };
+        // The end message says how many frames were sent, so the subscriber ends cleanly and can
+        // tell an end from a publisher that went silent.
+        let sent = end.put(self.frames.to_le_bytes().to_vec()).wait();
+        drop(publishers);
+        drop(end);
+        let closed = session.close().wait();
+        sent.map_err(|e| NodeError::new(format!("sending {}/{END}: {e}", self.key)))?;
+        closed.map_err(|e| NodeError::new(format!("closing the zenoh session: {e}")))
+    }
+
+    fn summary(&self) -> Option<String> {
+        Some(format!(
+            "sent {} frames on {}/{{{}}} ({:.1} MB{})",
+            self.frames,
+            self.key,
+            self.ports.join(","),
+            self.bytes as f64 / 1e6,
+            if self.empty > 0 {
+                format!(", {} empty messages for inputs that received nothing", self.empty)
+            } else {
+                String::new()
+            }
+        ))
+    }
+}
