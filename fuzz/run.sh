@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 runs="${1:-1000000}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(graph set npy npz mcap camera_message h2o_text png jsonl prior onnx)
+[ ${#targets[@]} -eq 0 ] && targets=(graph graph_structured set npy npz mcap mcap_structured wire camera_message h2o_text png jsonl prior onnx)
 cargo test --release --quiet --test fuzz_replay >/dev/null
 seeds="${CARGO_TARGET_DIR:-target}/fuzz-seeds"
 for t in "${targets[@]}"; do

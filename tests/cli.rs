@@ -595,6 +595,30 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
         t.contains("rgb/000000.png") && t.contains("larger than the 512 MiB accepted"),
         "{t}"
     );
+
+    // An MCAP whose header record claims a 2.8 GB profile string (found by libFuzzer: the mcap
+    // crate's parser reserved it before checking it against the record).
+    let mut bytes = std::fs::read("tests/fixtures/mcap/ros2_cdr.mcap").unwrap();
+    // Magic (8 bytes), opcode (1), record length (u64), then the profile's u32 length.
+    assert_eq!(bytes[8], 0x01, "the first record is the header");
+    bytes[17..21].copy_from_slice(&2_812_782_503u32.to_le_bytes());
+    let mcap = dir.join("long_string.mcap");
+    std::fs::write(&mcap, bytes).unwrap();
+    let graph = source_graph(&dir, "mcap_reader", &mcap, &["jsonl"]);
+    let o = sharpy_within_a_gibibyte(&[
+        "run",
+        &graph,
+        "--quiet",
+        "--out",
+        &dir.join("mcap_out").to_string_lossy(),
+    ]);
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains("long_string.mcap") && t.contains("header record") && t.contains("2812782503"),
+        "{t}"
+    );
+    assert!(!t.contains("panicked") && !t.contains("memory allocation"), "{t}");
 }
 
 #[test]

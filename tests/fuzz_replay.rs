@@ -130,8 +130,80 @@ fn made_seeds(target: &str) -> Vec<Vec<u8>> {
             let _ = PerSide::new(0, 0);
             vec![prior, corpus]
         }
+        // Any bytes are a valid choice sequence; fixed pseudo-random ones of a few lengths.
+        "graph_structured" | "mcap_structured" => [64usize, 512, 4096]
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                let mut rng = Rng(0xC0FFEE + i as u64);
+                (0..n).map(|_| rng.next() as u8).collect()
+            })
+            .collect(),
+        "wire" => wire_seeds(),
         _ => Vec::new(),
     }
+}
+
+/// One encoded message of each kind the zenoh bridge sends (frame 7, with content in every
+/// variable-length field the decoders check).
+fn wire_seeds() -> Vec<Vec<u8>> {
+    use sharpy_messages::wire::encode;
+    use sharpy_messages::*;
+    let (w, h) = (6, 4);
+    let frame = Frame {
+        index: 7,
+        timestamp_ns: 7_000,
+        intrinsics: Intrinsics::new(8.0, 8.0, 3.0, 2.0, w, h).expect("valid"),
+        color: Image::from_fn(w, h, |x, y| [x as u8, y as u8, 9]),
+        depth: Image::from_fn(w, h, |x, y| (500 + x + y) as u16),
+        ground_truth: Some(GroundTruth {
+            hands: vec![HandTruth {
+                side: Side::Right,
+                pose: None,
+                keypoints: [[0.0, 0.0, 0.5]; 21],
+                segment_visible: None,
+            }],
+            ..GroundTruth::default()
+        }),
+    };
+    let detected = DetectedHand {
+        side: Side::Left,
+        score: 0.5,
+        bbox: BBox {
+            x0: 1,
+            y0: 1,
+            x1: 4,
+            y1: 3,
+        },
+        mask: Image::new(3, 2, 255),
+        correspondence: Image::new(3, 2, [0.5; 3]),
+        detector: None,
+    };
+    let hands = Hands {
+        frame: 7,
+        hands: vec![detected],
+    };
+    let states = HandStates {
+        frame: 7,
+        hands: vec![HandState {
+            side: Side::Right,
+            status: TrackStatus::Tracking,
+            pose: PoseAndShape::default(),
+            keypoints: [[0.0; 3]; 21],
+            vertices: vec![[0.0, 0.0, 0.5]; 3],
+            energy: 1.0,
+            iterations: 2,
+            num_matches: 4,
+        }],
+    };
+    vec![
+        encode(&frame, 7, 7_000),
+        encode(&hands, 7, 7_000),
+        encode(&Labelled::default(), 7, 7_000),
+        encode(&Matches::default(), 7, 7_000),
+        encode(&states, 7, 7_000),
+        encode(&Uncertainties::default(), 7, 7_000),
+    ]
 }
 
 fn seeds(target: &str, files: &[&str]) -> Vec<Vec<u8>> {

@@ -52,6 +52,17 @@ pub enum IoError {
         /// The MCAP library's error.
         source: mcap::McapError,
     },
+    /// A record of an MCAP file has fields that do not fit in it (a damaged length). Frames
+    /// before the damage have already been delivered.
+    #[error("{}: corrupt MCAP after {frames} frame(s): {what}", path.display())]
+    McapRecord {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Frames successfully read before the error.
+        frames: u64,
+        /// Which record and which field, in words.
+        what: String,
+    },
     /// One message inside an MCAP file cannot be decoded.
     #[error("{}: topic {topic}, message at log time {log_time} ns: {what}", path.display())]
     Message {

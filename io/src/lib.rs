@@ -14,6 +14,7 @@ pub mod folder;
 pub mod foxglove_msgs;
 pub mod jsonl;
 pub mod mcap_read;
+mod mcap_records;
 pub mod mcap_write;
 pub mod png;
 pub mod ros2_msgs;

@@ -12,6 +12,7 @@
 
 use crate::camera_msgs::{self, CalibrationMsg, ChannelKind};
 use crate::error::{IoError, IoResult};
+use crate::mcap_records::{Messages, RecordError};
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_messages::Frame;
 use std::collections::{BTreeMap, VecDeque};
@@ -57,7 +58,7 @@ struct ChannelInfo {
 /// Reads frames from one MCAP file, in file order.
 pub struct McapFrameReader {
     path: PathBuf,
-    messages: Option<mcap::io::MessageReader<BufReader<File>>>,
+    messages: Option<Messages<BufReader<File>>>,
     opts: McapReadOptions,
     channels: BTreeMap<u16, ChannelInfo>,
     color_chosen: bool,
@@ -93,10 +94,7 @@ impl McapFrameReader {
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
         Ok(Self {
-            messages: Some(mcap::io::MessageReader::new_with_options(
-                BufReader::new(file),
-                options,
-            )),
+            messages: Some(Messages::new(BufReader::new(file), options)),
             path,
             opts,
             channels: BTreeMap::new(),
@@ -154,13 +152,13 @@ impl McapFrameReader {
                     }
                     self.resolve(false)?;
                 }
-                Some(Err(source)) => {
+                Some(Err(e)) => {
                     self.messages = None;
                     self.resolve(true)?;
-                    self.error = Some(IoError::Mcap {
-                        path: self.path.clone(),
-                        frames: self.frames + self.ready.len() as u64,
-                        source,
+                    let (path, frames) = (self.path.clone(), self.frames + self.ready.len() as u64);
+                    self.error = Some(match e {
+                        RecordError::Mcap(source) => IoError::Mcap { path, frames, source },
+                        RecordError::Malformed(what) => IoError::McapRecord { path, frames, what },
                     });
                 }
                 None => {
@@ -203,7 +201,7 @@ impl McapFrameReader {
         let missing = |what: &str, topic: &Option<String>| {
             let wanted = match topic {
                 Some(t) => format!("topic {t:?}"),
-                None => format!("any {what} channel"),
+                None => format!("{what} channel"),
             };
             Err(IoError::Missing {
                 path: self.path.clone(),

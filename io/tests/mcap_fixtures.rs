@@ -140,6 +140,19 @@ fn corrupt_inputs_error_cleanly() {
 }
 
 #[test]
+fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
+    // Found by libFuzzer: the mcap crate's parser slices the CRC off the record's end before
+    // checking that the record holds one.
+    let path = fixtures().join("mcap/fuzz_attachment_cut.mcap");
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    let err = r.next_frame().expect_err("refused").to_string();
+    assert!(
+        err.contains("fuzz_attachment_cut.mcap") && err.contains("attachment record"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_record_length_of_exabytes_is_an_error_not_an_allocation() {
     // Found by the fuzz replay: a damaged length field made the reader reserve 5·10^18 bytes.
     let mut bytes = std::fs::read(fixtures().join("mcap/ros2_cdr.mcap")).expect("fixture");

@@ -4,6 +4,8 @@
 
 #![allow(dead_code)]
 
+mod structured;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -61,6 +63,23 @@ pub fn npz(data: &[u8]) {
     let _ = sharpy_hand::npz::load_npz_bytes(data, Path::new("fuzz.npz"), sharpy_hand::Side::Right);
 }
 
+/// A graph built from the registry's kinds, parameters and ports with fuzzed values and wiring
+/// (structure-aware: [`structured::graph_file`]), and `--set` overrides, checked.
+pub fn graph_structured(data: &[u8]) {
+    static REGISTRY: OnceLock<sharpy_graph::Registry> = OnceLock::new();
+    let registry = REGISTRY.get_or_init(sharpy_nodes::registry);
+    let mut u = arbitrary::Unstructured::new(data);
+    let Ok((text, overrides)) =
+        structured::Gen::new(&mut u).and_then(|mut g| structured::graph_file(&mut g, registry))
+    else {
+        return;
+    };
+    let file = Path::new("fuzz.ron");
+    if let Ok(g) = sharpy_graph::parse_graph(&text, file) {
+        let _ = sharpy_graph::check(&g, file, registry, &overrides);
+    }
+}
+
 /// An MCAP recording read to its end: records, chunks, Foxglove protobuf and JSON and ROS 2 CDR
 /// camera messages.
 pub fn mcap(data: &[u8]) {
@@ -74,6 +93,27 @@ pub fn mcap(data: &[u8]) {
             Ok(None) | Err(_) => break,
         }
     }
+}
+
+/// A well-formed MCAP file of camera channels with fuzzed messages (structure-aware:
+/// [`structured::mcap_file`]), read to its end.
+pub fn mcap_structured(data: &[u8]) {
+    let mut u = arbitrary::Unstructured::new(data);
+    if let Ok(file) = structured::Gen::new(&mut u).and_then(|mut g| structured::mcap_file(&mut g)) {
+        mcap(&file);
+    }
+}
+
+/// A message that crossed a process or a machine (the zenoh bridge's wire encoding), decoded as
+/// each message type.
+pub fn wire(data: &[u8]) {
+    use sharpy_messages::wire::decode;
+    let _ = decode::<sharpy_messages::Frame>(data);
+    let _ = decode::<sharpy_messages::Hands>(data);
+    let _ = decode::<sharpy_messages::Labelled>(data);
+    let _ = decode::<sharpy_messages::Matches>(data);
+    let _ = decode::<sharpy_messages::HandStates>(data);
+    let _ = decode::<sharpy_messages::Uncertainties>(data);
 }
 
 /// One camera message in each wire format the reader knows (ROS 2 CDR, Foxglove protobuf and
@@ -139,6 +179,7 @@ pub const TARGETS: &[Target] = &[
             "examples/ball_rotation.ron",
         ],
     ),
+    ("graph_structured", graph_structured, &[]),
     ("set", set, &[]),
     ("npy", npy, &[]),
     ("npz", npz, &[]),
@@ -150,6 +191,8 @@ pub const TARGETS: &[Target] = &[
             "tests/fixtures/mcap/foxglove_protobuf.mcap",
         ],
     ),
+    ("mcap_structured", mcap_structured, &[]),
+    ("wire", wire, &[]),
     ("camera_message", camera_message, &[]),
     (
         "h2o_text",

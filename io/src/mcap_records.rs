@@ -1,0 +1,251 @@
+//! The MCAP reader's record loop: the mcap crate's linear reader and record parser, with every
+//! record's string lengths checked against the record before the parser sees them.
+//!
+//! The crate's parser reserves a string's claimed length (a u32 from the file) before it checks
+//! it against the bytes of the record, so a damaged length asks the allocator for up to 4 GiB and
+//! aborts the process where that is refused; and it slices an attachment's CRC off a record too
+//! short to hold one (a panic). Checking first turns both into an error that names the record. Otherwise this is the crate's `MessageReader`: schemas and channels are linked as
+//! they are read (with its checks), messages are yielded in file order, summary records are parsed
+//! but not re-checked.
+
+use mcap::read::ChannelAccumulator;
+use mcap::records::{Record, op};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::{McapError, Message};
+use std::borrow::Cow;
+use std::io::Read;
+
+/// Why the record loop stopped.
+#[derive(Debug)]
+pub(crate) enum RecordError {
+    /// The mcap crate's error (framing, CRC, decompression, linking).
+    Mcap(McapError),
+    /// A record whose fields do not fit in it (what, in words).
+    Malformed(String),
+}
+
+/// Messages of an MCAP byte stream, in file order.
+pub(crate) struct Messages<R> {
+    source: R,
+    reader: LinearReader,
+    channels: ChannelAccumulator<'static>,
+    past_data_end: bool,
+    done: bool,
+}
+
+impl<R: Read> Messages<R> {
+    /// Reads `source` with the linear reader's `options` (chunks are always opened, never emitted).
+    pub(crate) fn new(source: R, options: LinearReaderOptions) -> Self {
+        Self {
+            source,
+            reader: LinearReader::new_with_options(options.with_emit_chunks(false)),
+            channels: ChannelAccumulator::default(),
+            past_data_end: false,
+            done: false,
+        }
+    }
+
+    fn next_inner(&mut self) -> Option<Result<Message<'static>, RecordError>> {
+        loop {
+            let need = match self.reader.next_event()? {
+                Err(e) => return Some(Err(RecordError::Mcap(e))),
+                Ok(LinearReadEvent::ReadRequest(need)) => need,
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    if opcode == op::DATA_END {
+                        // What follows is the summary: it repeats schemas and channels.
+                        self.past_data_end = true;
+                        continue;
+                    }
+                    if let Err(what) = check_record(opcode, data) {
+                        return Some(Err(RecordError::Malformed(what)));
+                    }
+                    let record = match mcap::parse_record(opcode, data) {
+                        Ok(r) => r,
+                        Err(e) => return Some(Err(RecordError::Mcap(e))),
+                    };
+                    let linked = match record {
+                        Record::Schema { header, data } if !self.past_data_end => {
+                            self.channels.add_schema(header, Cow::Owned(data.into_owned()))
+                        }
+                        Record::Channel(channel) if !self.past_data_end => self.channels.add_channel(channel),
+                        Record::Message { header, data } => {
+                            let Some(channel) = self.channels.get(header.channel_id) else {
+                                return Some(Err(RecordError::Mcap(McapError::UnknownChannel(
+                                    header.sequence,
+                                    header.channel_id,
+                                ))));
+                            };
+                            return Some(Ok(Message {
+                                channel,
+                                sequence: header.sequence,
+                                log_time: header.log_time,
+                                publish_time: header.publish_time,
+                                data: Cow::Owned(data.into_owned()),
+                            }));
+                        }
+                        _ => Ok(()),
+                    };
+                    if let Err(e) = linked {
+                        return Some(Err(RecordError::Mcap(e)));
+                    }
+                    continue;
+                }
+            };
+            // `Read` says retry on `Interrupted`; notifying zero bytes would mean the end.
+            let read = loop {
+                match self.source.read(self.reader.insert(need)) {
+                    Ok(n) => break n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(e) => return Some(Err(RecordError::Mcap(e.into()))),
+                }
+            };
+            self.reader.notify_read(read);
+        }
+    }
+}
+
+impl<R: Read> Iterator for Messages<R> {
+    type Item = Result<Message<'static>, RecordError>;
+
+    /// The next message; after the first error, nothing.
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let item = self.next_inner();
+        if !matches!(item, Some(Ok(_))) {
+            self.done = true;
+        }
+        item
+    }
+}
+
+/// A record field, as laid out by the MCAP specification (little-endian).
+#[derive(Clone, Copy)]
+enum Field {
+    /// Fixed-size fields: so many bytes.
+    Fixed(usize),
+    /// A string: u32 length, then that many bytes.
+    Str,
+    /// A map of strings to strings: u32 length in bytes, then (string, string) entries.
+    StrMap,
+    /// A map of fixed-size entries: u32 length in bytes, then the entries.
+    FixedMap,
+}
+
+/// The fields of each record type up to its last string, and the fixed fields after them that the
+/// parser slices without checking; `None` for records without either.
+fn strings_layout(opcode: u8) -> Option<(&'static str, &'static [Field])> {
+    use Field::*;
+    Some(match opcode {
+        op::HEADER => ("header", &[Str, Str]),
+        op::SCHEMA => ("schema", &[Fixed(2), Str, Str]),
+        op::CHANNEL => ("channel", &[Fixed(4), Str, Str, StrMap]),
+        op::CHUNK_INDEX => ("chunk index", &[Fixed(32), FixedMap, Fixed(8), Str]),
+        // Then the data length (u64) and, after the data, the CRC (u32): the parser cuts the CRC
+        // off the end before it checks that there is room for it.
+        op::ATTACHMENT => ("attachment", &[Fixed(16), Str, Str, Fixed(8), Fixed(4)]),
+        op::ATTACHMENT_INDEX => ("attachment index", &[Fixed(40), Str, Str]),
+        op::METADATA => ("metadata", &[Str, StrMap]),
+        op::METADATA_INDEX => ("metadata index", &[Fixed(16), Str]),
+        _ => return None,
+    })
+}
+
+/// Checks that every string and map of a record fits in the record's `data`.
+pub(crate) fn check_record(opcode: u8, data: &[u8]) -> Result<(), String> {
+    let Some((name, fields)) = strings_layout(opcode) else {
+        return Ok(());
+    };
+    let mut rest = data;
+    let fail = |what: String| format!("{name} record ({} bytes): {what}", data.len());
+    for field in fields {
+        match field {
+            Field::Fixed(n) => rest = take(rest, *n).map_err(fail)?,
+            Field::Str => rest = skip_string(rest).map_err(fail)?,
+            Field::FixedMap => rest = skip_sized(rest, "map").map_err(fail)?,
+            Field::StrMap => {
+                let (mut map, after) = split_sized(rest, "map").map_err(fail)?;
+                while !map.is_empty() {
+                    map = skip_string(map).map_err(|e| fail(format!("in its map: {e}")))?;
+                    map = skip_string(map).map_err(|e| fail(format!("in its map: {e}")))?;
+                }
+                rest = after;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn take(rest: &[u8], n: usize) -> Result<&[u8], String> {
+    rest.get(n..).ok_or_else(|| {
+        format!(
+            "ends inside its fixed fields ({} bytes left, {n} needed)",
+            rest.len()
+        )
+    })
+}
+
+/// A u32 length prefix and the bytes it claims: (the bytes, what follows).
+fn split_sized<'a>(rest: &'a [u8], what: &str) -> Result<(&'a [u8], &'a [u8]), String> {
+    let Some((len, body)) = rest.split_first_chunk::<4>() else {
+        return Err(format!("ends inside a {what} length"));
+    };
+    let len = u32::from_le_bytes(*len) as usize;
+    if len > body.len() {
+        return Err(format!(
+            "a {what} claims {len} bytes but {} are left in the record",
+            body.len()
+        ));
+    }
+    Ok(body.split_at(len))
+}
+
+fn skip_sized<'a>(rest: &'a [u8], what: &str) -> Result<&'a [u8], String> {
+    split_sized(rest, what).map(|(_, after)| after)
+}
+
+fn skip_string(rest: &[u8]) -> Result<&[u8], String> {
+    skip_sized(rest, "string")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn string(s: &str) -> Vec<u8> {
+        let mut v = (s.len() as u32).to_le_bytes().to_vec();
+        v.extend_from_slice(s.as_bytes());
+        v
+    }
+
+    #[test]
+    fn a_well_formed_channel_passes_and_an_overlong_string_is_named() {
+        let mut map = string("key");
+        map.extend(string("value"));
+        let mut channel = vec![1, 0, 2, 0];
+        channel.extend(string("/camera/color"));
+        channel.extend(string("protobuf"));
+        channel.extend((map.len() as u32).to_le_bytes());
+        channel.extend(&map);
+        assert_eq!(check_record(op::CHANNEL, &channel), Ok(()));
+        // The topic's length damaged: 2.8 GB claimed inside a 40-byte record.
+        let mut bad = channel.clone();
+        bad[4..8].copy_from_slice(&2_812_782_503u32.to_le_bytes());
+        let err = check_record(op::CHANNEL, &bad).expect_err("overlong");
+        assert!(
+            err.contains("channel record") && err.contains("2812782503"),
+            "{err}"
+        );
+        // A map entry's string running past the map.
+        let mut bad = channel.clone();
+        let at = channel.len() - map.len();
+        bad[at..at + 4].copy_from_slice(&100u32.to_le_bytes());
+        let err = check_record(op::CHANNEL, &bad).expect_err("map");
+        assert!(err.contains("in its map"), "{err}");
+        // Cut inside the fixed fields.
+        assert!(check_record(op::CHANNEL, &channel[..3]).is_err());
+        // Records without strings are not looked at.
+        assert_eq!(check_record(op::MESSAGE, &[1, 2, 3]), Ok(()));
+    }
+}
