@@ -35,6 +35,9 @@ impl<T: Clone> Image<T> {
     /// past the largest size it has had.
     pub fn reset(&mut self, width: u32, height: u32, fill: T) {
         self.data.clear();
+        // Exactly what is asked: a buffer kept across frames would otherwise grow to twice the
+        // largest size it ever held (amortised doubling).
+        self.data.reserve_exact(width as usize * height as usize);
         self.data.resize(width as usize * height as usize, fill);
         (self.width, self.height) = (width, height);
     }

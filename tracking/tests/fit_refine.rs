@@ -1,6 +1,6 @@
 //! The refine stage's fit on synthetic correspondences made from the model itself: LM recovers
 //! the keypoints from a perturbed start, Adam and L-BFGS lower the energy, garbage is lost, and
-//! repeated runs are bit-identical.
+//! repeated runs are bit-identical (on a fresh, a reused or a reserved workspace).
 
 mod fit_common;
 
@@ -172,4 +172,13 @@ fn repeated_fits_are_bit_identical() {
         a.params.to_vector().map(f64::to_bits),
         c.params.to_vector().map(f64::to_bits)
     );
+    // And one sized at start for the frame (what the refine node does for both sides).
+    let mut ws = Workspace::default();
+    ws.reserve(&s.ctx, s.intr.width, s.intr.height).expect("reserve");
+    let d = fit(&s.ctx, &input(&s, start), &FitConfig::default(), &mut ws).expect("fit");
+    assert_eq!(
+        a.params.to_vector().map(f64::to_bits),
+        d.params.to_vector().map(f64::to_bits)
+    );
+    assert_eq!(a.energy.to_bits(), d.energy.to_bits());
 }

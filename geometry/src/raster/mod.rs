@@ -130,6 +130,18 @@ pub struct Rasterizer {
     touched: Option<PixelRect>,
 }
 
+/// Refuses an image side above [`MAX_SIDE`].
+fn check_size(width: u32, height: u32) -> Result<(), GeometryError> {
+    if width > MAX_SIDE || height > MAX_SIDE {
+        return Err(GeometryError::ImageTooLarge {
+            width,
+            height,
+            max: MAX_SIDE,
+        });
+    }
+    Ok(())
+}
+
 impl Rasterizer {
     /// A rasterizer with the given options; buffers are allocated on the first render.
     pub fn new(opts: RasterOptions) -> Self {
@@ -147,6 +159,26 @@ impl Rasterizer {
     /// Changes the options for the following renders.
     pub fn set_options(&mut self, opts: RasterOptions) {
         self.opts = opts;
+    }
+
+    /// Sizes the buffers for renders of `width × height` now, so that the first such render
+    /// allocates nothing (a node that allocates at start, not when a hand first appears). Sides
+    /// above [`MAX_SIDE`] are refused as [`Self::render`] refuses them.
+    pub fn reserve(&mut self, width: u32, height: u32) -> Result<(), GeometryError> {
+        check_size(width, height)?;
+        self.resize(width, height);
+        Ok(())
+    }
+
+    /// Re-shapes the buffers to `width × height` (all pixels empty) unless they have that size;
+    /// whether they were re-shaped.
+    fn resize(&mut self, width: u32, height: u32) -> bool {
+        if self.vis.ids.size() == (width, height) {
+            return false;
+        }
+        self.vis.reset_size(width, height);
+        self.touched = None;
+        true
     }
 
     /// The visibility buffer of the last render (empty 0×0 before the first).
@@ -192,13 +224,7 @@ impl Rasterizer {
         resolve: bool,
     ) -> Result<&VisBuffer, GeometryError> {
         intr.validate()?;
-        if intr.width > MAX_SIDE || intr.height > MAX_SIDE {
-            return Err(GeometryError::ImageTooLarge {
-                width: intr.width,
-                height: intr.height,
-                max: MAX_SIDE,
-            });
-        }
+        check_size(intr.width, intr.height)?;
         let z_near = self.opts.z_near;
         if !(z_near.is_finite() && z_near > 0.0) {
             return Err(GeometryError::InvalidParameter {
@@ -303,14 +329,13 @@ impl Rasterizer {
     /// Sizes the buffers, clears what the previous frame touched, stores the mesh copy (only
     /// when resolving: an ids-only render leaves the mesh copy and the coefficients empty).
     fn prepare(&mut self, vertices: &[[f32; 3]], triangles: &[[u32; 3]], intr: &Intrinsics, resolve: bool) {
-        let vis = &mut self.vis;
-        if vis.ids.size() != (intr.width, intr.height) {
-            vis.reset_size(intr.width, intr.height);
-            self.touched = None;
-        } else if let Some(r) = self.touched.take() {
+        if !self.resize(intr.width, intr.height)
+            && let Some(r) = self.touched.take()
+        {
             // An ids-only frame wrote no barycentrics: they are still zero.
-            vis.clear_rect(r, vis.resolved);
+            self.vis.clear_rect(r, self.vis.resolved);
         }
+        let vis = &mut self.vis;
         vis.intr = *intr;
         vis.rect = None;
         vis.vertices.clear();

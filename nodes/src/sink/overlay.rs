@@ -96,11 +96,13 @@ pub struct Overlay {
     dir: PathBuf,
     every: u64,
     opacity: f32,
-    /// Both hand models, left first (see `crate::model::load_models`).
-    loaded: PerSide<HandModel>,
-    models: PerSide<Option<SideModel>>,
+    /// Both hand models (see `crate::model::load_models`), prepared at build: allocated at
+    /// start, not when a side first appears.
+    models: PerSide<SideModel>,
     raster: Rasterizer,
     written: u64,
+    /// Frames without pixels, not drawn.
+    blank: u64,
 }
 
 impl Overlay {
@@ -115,30 +117,24 @@ impl Overlay {
             ));
         }
         let loaded = crate::model::load_models(ctx, params.str("model")?)?;
+        let models = PerSide::try_from_fn(|side| {
+            SideModel::new(loaded[side].clone())
+                .map_err(|e| BuildError::param("model", format!("hand model: {e}")))
+        })?;
         Ok(Overlay {
-            loaded,
+            models,
             dir: ctx.out_path(prefix),
             every: c.every.max(1) as u64,
             opacity: c.opacity as f32,
-            models: PerSide::default(),
             raster: Rasterizer::new(RasterOptions::default()),
             written: 0,
+            blank: 0,
         })
     }
 
     /// PNGs written so far.
     pub fn written(&self) -> u64 {
         self.written
-    }
-
-    fn model(&mut self, side: Side) -> Result<&SideModel, NodeError> {
-        let slot = &mut self.models[side];
-        if slot.is_none() {
-            let model = self.loaded[side].clone();
-            *slot = Some(SideModel::new(model).map_err(|e| NodeError::new(format!("hand model: {e}")))?);
-        }
-        slot.as_ref()
-            .ok_or_else(|| NodeError::new("hand model unavailable"))
     }
 }
 
@@ -153,6 +149,11 @@ impl Node for Overlay {
             return Ok(Flow::Continue);
         }
         let frame = inputs.require::<Frame>("frame")?;
+        if frame.color.is_empty() {
+            // A frame without pixels (one lost on the way from a remote camera): nothing to draw.
+            self.blank += 1;
+            return Ok(Flow::Continue);
+        }
         let states = inputs.get::<HandStates>("states")?;
         let verdicts = inputs.get::<Uncertainties>("uncertainty")?;
         let mut hands = Vec::new();
@@ -181,7 +182,7 @@ impl Node for Overlay {
                             .map_err(|e| {
                                 NodeError::new(format!("ground truth of frame {}: {e}", frame.index))
                             })?;
-                        let skinner = &self.model(h.side)?.skinner;
+                        let skinner = &self.models[h.side].skinner;
                         let mut out = skinner.output();
                         skinner.forward(&params, &mut out);
                         out.vertices.iter().map(|v| v.map(|c| c as f32)).collect()
@@ -205,8 +206,13 @@ impl Node for Overlay {
     }
 
     fn summary(&self) -> Option<String> {
+        let blank = if self.blank > 0 {
+            format!(" ({} frames without pixels skipped)", self.blank)
+        } else {
+            String::new()
+        };
         Some(format!(
-            "overlay: {} PNGs in {}",
+            "overlay: {} PNGs in {}{blank}",
             self.written,
             self.dir.display()
         ))
@@ -221,7 +227,7 @@ impl Overlay {
         let (mut verts, mut tris, mut colors) = (Vec::new(), Vec::new(), Vec::new());
         for hand in hands.iter().filter(|h| !h.vertices.is_empty()) {
             // A hand without a mesh (keypoint annotations) gets its skeleton only.
-            let model = self.model(hand.side)?;
+            let model = &self.models[hand.side];
             if hand.vertices.len() != model.skinner.num_vertices() {
                 return Err(NodeError::new(format!(
                     "frame {}: {} hand has {} vertices but the model has {}",

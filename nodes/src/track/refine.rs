@@ -179,6 +179,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         },
         tracks: Tracks::default(),
         ws: PerSide::default(),
+        reserved_for: None,
         parallel_hands: c.parallel_hands,
         stats: Stats::default(),
     }))
@@ -202,6 +203,8 @@ struct Refine {
     tracks: Tracks,
     /// One workspace per side, so that the two fits of a frame can run at once.
     ws: PerSide<Workspace>,
+    /// The frame size both workspaces were sized for ([`Refine::reserve`]).
+    reserved_for: Option<(u32, u32)>,
     parallel_hands: bool,
     stats: Stats,
 }
@@ -224,6 +227,23 @@ enum Step<'a> {
 }
 
 impl Refine {
+    /// Sizes both sides' workspaces for the frame's size, once per size: the buffers a fit needs
+    /// are allocated at the first frame, not when a side first appears (a hand entering late, a
+    /// side the detector flips), so that memory stays flat over a run.
+    fn reserve(&mut self, frame: &Frame) -> Result<(), NodeError> {
+        let size = (frame.intrinsics.width, frame.intrinsics.height);
+        if self.reserved_for == Some(size) {
+            return Ok(());
+        }
+        for side in [Side::Left, Side::Right] {
+            self.ws[side]
+                .reserve(&self.hands[side], size.0, size.1)
+                .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", frame.index)))?;
+        }
+        self.reserved_for = Some(size);
+        Ok(())
+    }
+
     /// The steps of one frame: per hand of `matches` with a start point, its fit or its lost state.
     fn plan<'a>(
         &self,
@@ -330,6 +350,9 @@ impl Node for Refine {
         let init = inputs.require::<HandStates>("init")?;
         let matches = inputs.require::<Matches>("matches")?;
         let frame = inputs.get::<Frame>("frame")?;
+        if let Some(f) = frame.filter(|f| !f.color.is_empty()) {
+            self.reserve(f)?;
+        }
         let steps = self.plan(init, matches, frame);
         // A second thread only while a pool worker idles: otherwise it would take a core from another node.
         let parallel = self.parallel_hands && ctx.idle_workers() > 0;

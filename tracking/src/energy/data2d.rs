@@ -139,7 +139,7 @@ pub struct PerTriangle {
 }
 
 impl PerTriangle {
-    fn reset(&mut self, n: usize) {
+    pub(super) fn reset(&mut self, n: usize) {
         // Only the touched entries are non-zero: clear those, resize once.
         for &t in &self.touched {
             self.m[t as usize] = [[0.0; 9]; 9];

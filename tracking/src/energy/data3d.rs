@@ -23,7 +23,7 @@ pub struct PerVertex {
 }
 
 impl PerVertex {
-    fn reset(&mut self, n: usize) {
+    pub(super) fn reset(&mut self, n: usize) {
         // Only the touched entries are non-zero: clear those, resize once.
         for &v in &self.touched {
             self.m[v as usize] = [[0.0; 3]; 3];

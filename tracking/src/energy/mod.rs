@@ -324,6 +324,29 @@ pub struct Workspace {
     pub(crate) normal: NormalEquations,
 }
 
+impl Workspace {
+    /// Allocates now what the first fits of `ctx`'s hand in `width × height` frames would: the
+    /// render buffers, the forward pass and a Jacobian row per vertex, the per-vertex and
+    /// per-triangle sums. A fit node calls it at start for every side it may fit, so that its
+    /// memory does not step up when a side first appears late in a run. What grows with the data
+    /// (the normal equations' rows, the lists of matched pixels) still grows to its largest.
+    pub fn reserve(&mut self, ctx: &HandContext, width: u32, height: u32) -> Result<(), EnergyError> {
+        self.raster.reserve(width, height)?;
+        let rest = HandParams::default();
+        ctx.skinner
+            .forward_with_jacobian(&rest, &mut self.skin, &mut self.jac)?;
+        let (v, f) = (ctx.skinner.num_vertices(), ctx.faces.len());
+        self.verts32.reserve_exact(v);
+        self.slot.reserve_exact(v);
+        self.ids.reserve_exact(v);
+        self.vertex_mask.reserve_exact(v);
+        self.vertex_grad.reserve_exact(v);
+        self.per_vertex.reset(v);
+        self.per_triangle.reset(f);
+        Ok(())
+    }
+}
+
 /// The energy of one hand in one frame at one stage (λ fixed for the stage).
 #[derive(Clone, Copy, Debug)]
 pub struct Energy<'a> {
