@@ -237,3 +237,99 @@ fn photos_texture_the_scene_and_leave_the_hands_alone() {
     }
     assert!(differs >= 6, "only {differs} of 12 frames textured");
 }
+
+#[test]
+fn occlusion_puts_one_hand_partly_in_front_of_the_other() {
+    let cfg = |occlusion| SynthConfig {
+        sequence: Sequence::Random,
+        frames: 40,
+        width: 320,
+        height: 240,
+        seed: 31,
+        randomize: true,
+        occlusion,
+        ..SynthConfig::default()
+    };
+    let mut plain = Generator::new(cfg(0.0)).expect("generator");
+    let mut occluded = Generator::new(cfg(1.0)).expect("generator");
+    let visible = |h: &sharpy_messages::HandTruth| {
+        let v = h.segment_visible.expect("visibility");
+        v.iter().sum::<f32>() / v.len() as f32
+    };
+    let (mut pairs, mut hidden_more) = (0, 0);
+    for i in 0..40 {
+        let (a, b) = (plain.frame(i).expect("frame"), occluded.frame(i).expect("frame"));
+        let (ta, tb) = (
+            a.ground_truth.expect("truth").hands,
+            b.ground_truth.expect("truth").hands,
+        );
+        assert_eq!(ta.len(), tb.len(), "frame {i}: the same hands");
+        let [x, y] = &tb[..] else {
+            // A one-hand frame is left as it was.
+            assert_eq!(ta[0].keypoints, tb[0].keypoints, "frame {i}");
+            assert_eq!(a.color, b.color, "frame {i}");
+            continue;
+        };
+        pairs += 1;
+        let (front, back) = if x.keypoints[0][2] < y.keypoints[0][2] {
+            (x, y)
+        } else {
+            (y, x)
+        };
+        let dz = back.keypoints[0][2] - front.keypoints[0][2];
+        assert!(
+            (0.03 - 1e-9..=0.15 + 1e-9).contains(&dz) || front.keypoints[0][2] >= 0.25 - 1e-9,
+            "frame {i}: the front wrist {dz:.3} m nearer"
+        );
+        // Side by side in the image: the wrists within about a hand's width of each other.
+        let u = |k: &[f64; 3]| k[0] / k[2];
+        assert!(
+            (u(&front.keypoints[0]) - u(&back.keypoints[0])).abs() < 0.31,
+            "frame {i}"
+        );
+        let before = ta.iter().find(|h| h.side == back.side).expect("same side");
+        hidden_more += (visible(back) < visible(before)) as usize;
+    }
+    assert!(pairs >= 10, "{pairs} two-hand frames");
+    assert!(
+        hidden_more * 10 >= pairs * 7,
+        "the hand behind is more hidden than without occlusion in only {hidden_more} of {pairs} frames"
+    );
+}
+
+#[test]
+fn fists_close_the_hands_that_hold_no_ball() {
+    let cfg = |fists| SynthConfig {
+        sequence: Sequence::Random,
+        frames: 60,
+        width: 160,
+        height: 120,
+        seed: 41,
+        randomize: true,
+        fists,
+        ..SynthConfig::default()
+    };
+    // A closed hand: the middle fingertip nearer the wrist than 1.2 × its knuckle is.
+    let closed = |h: &sharpy_messages::HandTruth| {
+        let d = |a: usize| sharpy_core::vec3::norm(sharpy_core::vec3::sub(h.keypoints[a], h.keypoints[0]));
+        d(12) < 1.2 * d(9)
+    };
+    let count = |fists| {
+        let mut g = Generator::new(cfg(fists)).expect("generator");
+        let (mut hands, mut fisted) = (0, 0);
+        for i in 0..60 {
+            for h in g.frame(i).expect("frame").ground_truth.expect("truth").hands {
+                hands += 1;
+                fisted += closed(&h) as usize;
+            }
+        }
+        (hands, fisted)
+    };
+    let (n0, plain) = count(0.0);
+    let (n1, fisted) = count(1.0);
+    assert_eq!(n0, n1, "the same hands");
+    // Without the option under a third of the random poses close so far; with it about every hand
+    // without a ball does (a fifth hold one).
+    assert!(plain * 3 < n0, "{plain} of {n0} closed without fists");
+    assert!(fisted * 10 >= n1 * 7, "{fisted} of {n1} closed with fists");
+}

@@ -51,6 +51,13 @@ pub struct ExportArgs {
     /// the wall, table and clutter of randomized frames, each with some probability.
     #[arg(long)]
     pub photos: Option<PathBuf>,
+    /// Share (0–1) of the two-hand third-person randomized frames in which one hand is placed
+    /// partly in front of the other (hand–hand occlusion).
+    #[arg(long, default_value_t = 0.0)]
+    pub occlusion: f64,
+    /// Share (0–1) of the randomized hands not holding a ball that make a closing or closed fist.
+    #[arg(long, default_value_t = 0.0)]
+    pub fists: f64,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
@@ -81,6 +88,12 @@ fn run_export(args: ExportArgs) -> Result<()> {
         Some(dir) => load_photos(dir).map_err(anyhow::Error::msg)?,
         None => Photos::default(),
     };
+    if !(0.0..=1.0).contains(&args.occlusion) {
+        bail!("--occlusion {}: expected a share between 0 and 1", args.occlusion);
+    }
+    if !(0.0..=1.0).contains(&args.fists) {
+        bail!("--fists {}: expected a share between 0 and 1", args.fists);
+    }
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -98,6 +111,8 @@ fn run_export(args: ExportArgs) -> Result<()> {
         randomize: args.randomize,
         view,
         photos,
+        occlusion: args.occlusion,
+        fists: args.fists,
         noise: !args.no_noise,
     };
     let start = std::time::Instant::now();

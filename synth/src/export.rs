@@ -38,6 +38,11 @@ pub struct ExportOptions {
     pub view: View,
     /// Photographs that texture randomized scenes (`load_photos`); empty = procedural only.
     pub photos: Photos,
+    /// Share of two-hand randomized frames with one hand partly in front of the other
+    /// (`SynthConfig::occlusion`).
+    pub occlusion: f64,
+    /// Share of randomized hands in a closing or closed fist (`SynthConfig::fists`).
+    pub fists: f64,
     /// Sensor noise on depth and colour.
     pub noise: bool,
 }
@@ -55,6 +60,8 @@ impl Default for ExportOptions {
             randomize: false,
             view: View::ThirdPerson,
             photos: Photos::default(),
+            occlusion: 0.0,
+            fists: 0.0,
             noise: true,
         }
     }
@@ -90,6 +97,10 @@ pub struct Manifest {
     pub view: &'static str,
     /// Photographs that textured randomized scenes (0 = procedural textures only).
     pub photos: usize,
+    /// Share of two-hand randomized frames with one hand partly in front of the other.
+    pub occlusion: f64,
+    /// Share of randomized hands in a closing or closed fist.
+    pub fists: f64,
     /// Meaning of the mask values.
     pub mask_values: [&'static str; 3],
     /// Scale of the correspondence PNG: F = value / 65535.
@@ -198,6 +209,8 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         randomize: opts.randomize,
         view: opts.view,
         photos: opts.photos.clone(),
+        occlusion: opts.occlusion,
+        fists: opts.fists,
         random_shape: opts.randomize,
         ..SynthConfig::default()
     };
@@ -229,6 +242,8 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         seed: opts.seed,
         view: opts.view.name(),
         photos: opts.photos.0.len(),
+        occlusion: opts.occlusion,
+        fists: opts.fists,
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

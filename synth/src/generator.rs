@@ -164,6 +164,14 @@ pub struct SynthConfig {
     /// Photographs that texture the wall, table and clutter of randomized frames, each with some
     /// probability; empty = procedural textures only.
     pub photos: Photos,
+    /// Share (0–1) of the two-hand randomized frames in which one hand is placed partly in front
+    /// of the other (hand–hand occlusion: the hand behind shows anything from most of itself to a
+    /// sliver, on either side of the front one, arms crossed or not). 0 leaves every frame as it
+    /// was without the option.
+    pub occlusion: f64,
+    /// Share (0–1) of the hands of randomized frames that do not hold a ball and make a closing or
+    /// closed fist instead of a random pose. 0 leaves every frame as it was without the option.
+    pub fists: f64,
 }
 
 impl Default for SynthConfig {
@@ -186,6 +194,8 @@ impl Default for SynthConfig {
             randomize: false,
             view: View::ThirdPerson,
             photos: Photos::default(),
+            occlusion: 0.0,
+            fists: 0.0,
         }
     }
 }
@@ -251,6 +261,8 @@ const COLOR: u64 = 3;
 const RANDOM: u64 = 4;
 const TABLE: u64 = 5;
 const PROP: u64 = 6;
+const OCCLUSION: u64 = 7;
+const FIST: u64 = 8;
 
 /// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
 /// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
@@ -387,8 +399,21 @@ impl Generator {
             if rng.below(5) == 0 {
                 m.theta = crate::sequences::grasp();
                 m.ball = 1.0;
+            } else if self.cfg.fists > 0.0 {
+                // Its own stream (per hand), so that frames without fists stay as they were.
+                let mut frng = Rng::stream(self.cfg.seed, FIST, 2 * index as u64 + out.len() as u64);
+                if frng.uniform() < self.cfg.fists {
+                    m.theta = crate::sequences::random_fist(&mut frng);
+                }
             }
             out.push(self.place(side, &m, home, betas, skin));
+        }
+        if n == 2 && self.cfg.view == View::ThirdPerson && self.cfg.occlusion > 0.0 {
+            // Its own stream, so that frames without occlusion stay as they were.
+            let mut orng = Rng::stream(self.cfg.seed, OCCLUSION, index as u64);
+            if orng.uniform() < self.cfg.occlusion {
+                self.occlude(&mut orng, &mut out);
+            }
         }
         if self.cfg.view == View::Egocentric
             && let [first, second] = &mut out[..]
@@ -397,6 +422,36 @@ impl Generator {
             second.skin = first.skin;
         }
         out
+    }
+
+    /// Moves one of two posed hands partly in front of the other: 3–15 cm nearer the camera, its
+    /// wrist beside the other's so that the front hand covers part of the one behind (which part
+    /// and how much vary with the offset and both poses). Both get one skin, a person's two hands,
+    /// so that colour does not tell them apart.
+    fn occlude(&self, rng: &mut Rng, hands: &mut [HandSpec]) {
+        let [a, b] = hands else { return };
+        let (front, back) = if rng.below(2) == 0 { (a, b) } else { (b, a) };
+        front.skin = back.skin;
+        let back_wrist = wrist_of(&self.assets, back);
+        // Not nearer than 25 cm, where a depth camera stops measuring.
+        let z = (back_wrist[2] - rng.range(0.03, 0.15)).max(0.25);
+        // Up to about a hand's width either way (so the arms cross in half of the frames) and a
+        // little up or down, scaled with the distance as the image footprint is.
+        let scale = z / back_wrist[2];
+        let target = [
+            back_wrist[0] * scale + rng.range(-0.09, 0.09) * scale,
+            back_wrist[1] * scale + rng.range(-0.05, 0.05) * scale,
+            z,
+        ];
+        let now = wrist_of(&self.assets, front);
+        for a in 0..3 {
+            front.params.trans[a] += target[a] - now[a];
+        }
+        if let Some((c, _)) = &mut front.ball {
+            for a in 0..3 {
+                c[a] += target[a] - now[a];
+            }
+        }
     }
 
     /// Camera-frame parameters of a hand whose wrist is at `home` + the motion's offset.
@@ -544,6 +599,13 @@ fn random_turn(rng: &mut Rng, max_angle: f64) -> [f64; 3] {
     let axis = [rng.normal(), rng.normal(), rng.normal()];
     let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
     axis.map(|a| a / norm * angle)
+}
+
+/// The camera-frame wrist of a placed hand (its rest wrist joint moved by the translation; the
+/// wrist is the root of the rotation, so the rotation leaves it where it is).
+fn wrist_of(assets: &Assets, hand: &HandSpec) -> [f64; 3] {
+    let j0 = assets.get(hand.side).skinner.rest_joints(&hand.params.betas)[0];
+    [0, 1, 2].map(|a| j0[a] + hand.params.trans[a])
 }
 
 /// Seed of frame `index`'s randomized scene.

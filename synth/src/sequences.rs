@@ -203,6 +203,16 @@ fn fist() -> [f64; NUM_ANATOMICAL] {
     )
 }
 
+/// A random closing or closed fist for training data: 60–100 % of the way from the open hand to
+/// the fist (thumb across the curled fingers), every joint jittered by up to ±0.12 rad.
+pub fn random_fist(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
+    let t = rng.range(0.6, 1.0);
+    let (open, closed) = (neutral_theta(), fist());
+    clamp(std::array::from_fn(|i| {
+        open[i] + t * (closed[i] - open[i]) + rng.range(-0.12, 0.12)
+    }))
+}
+
 /// The ball grasp: fingers curled around a sphere, thumb opposed.
 pub fn grasp() -> [f64; NUM_ANATOMICAL] {
     pose(

@@ -126,6 +126,8 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         randomize: false,
         view: View::ThirdPerson,
         photos: Photos::default(),
+        occlusion: 0.0,
+        fists: 0.0,
     })
 }
 
