@@ -5,7 +5,7 @@
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
 use sharpy_nodes::detect::network::decode::{
-    DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, Instance, Planes, decode_dense, decode_yolact, iou,
+    DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, DenseCues, Instance, Planes, decode_dense, decode_yolact, iou,
 };
 use sharpy_nodes::detect::network::model::{Layout, NetworkModel, RawOutputs};
 use sharpy_nodes::detect::network::{NetworkDetector, crop_resize};
@@ -201,12 +201,18 @@ fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
             0
         }
     });
-    assert_eq!(sides(&decode_dense(&stray, &DENSE)), [Side::Right]);
+    assert_eq!(
+        sides(&decode_dense(&stray, &DenseCues::default(), &DENSE)),
+        [Side::Right]
+    );
     let keep_all = DecodeConfig {
         min_relative_size: 0.0,
         ..DENSE
     };
-    assert_eq!(sides(&decode_dense(&stray, &keep_all)), [Side::Left, Side::Right]);
+    assert_eq!(
+        sides(&decode_dense(&stray, &DenseCues::default(), &keep_all)),
+        [Side::Left, Side::Right]
+    );
     // A confused patch inside the right hand (its side flipped), 43 % of the rest of the hand and
     // surrounded by it: no second hand either.
     let embedded = dense_logits(80, 60, |x, y| {
@@ -218,7 +224,7 @@ fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
             0
         }
     });
-    let found = decode_dense(&embedded, &keep_all);
+    let found = decode_dense(&embedded, &DenseCues::default(), &keep_all);
     assert_eq!(
         sides(&found),
         [Side::Right],
@@ -236,7 +242,10 @@ fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
             0
         }
     });
-    assert_eq!(sides(&decode_dense(&touching, &DENSE)), [Side::Left, Side::Right]);
+    assert_eq!(
+        sides(&decode_dense(&touching, &DenseCues::default(), &DENSE)),
+        [Side::Left, Side::Right]
+    );
     // A smaller hand held over the other's edge (29 % of its size, 39 % of its border on it).
     let occluded = dense_logits(80, 60, |x, y| {
         if inside(x, y, (26, 22, 46, 38)) {
@@ -247,8 +256,100 @@ fn dense_decoding_drops_a_stray_patch_but_keeps_two_real_hands() {
             0
         }
     });
-    let found = decode_dense(&occluded, &DENSE);
+    let found = decode_dense(&occluded, &DenseCues::default(), &DENSE);
     assert_eq!(sides(&found), [Side::Left, Side::Right]);
+}
+
+#[test]
+fn a_tracked_hand_behind_the_other_stays_however_little_of_it_shows() {
+    let right = (40, 10, 70, 50); // 1200 cells, 0.45 m away
+    // What shows of a left hand behind the right one: a strip along its left edge (12 % of its
+    // size, more than half of the strip's border on it) and a patch embedded in it (a gap between
+    // the fingers, 22 %).
+    let strip = (34, 20, 40, 44);
+    let gap = (50, 12, 62, 34);
+    let logits = dense_logits(80, 60, |x, y| {
+        if inside(x, y, strip) || inside(x, y, gap) {
+            1
+        } else if inside(x, y, right) {
+            2
+        } else {
+            0
+        }
+    });
+    let (w, h) = (80, 60);
+    let depth_where = |behind: f32| -> Vec<f32> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if inside(x, y, strip) || inside(x, y, gap) {
+                    0.45 + behind
+                } else {
+                    0.45
+                }
+            })
+            .collect()
+    };
+    for (region, name) in [(strip, "strip"), (gap, "gap")] {
+        let one = dense_logits(80, 60, |x, y| {
+            if inside(x, y, region) {
+                1
+            } else if inside(x, y, right) {
+                2
+            } else {
+                0
+            }
+        });
+        // Without cues it is taken for a stray or confused patch, as before.
+        assert_eq!(
+            sides(&decode_dense(&one, &DenseCues::default(), &DENSE)),
+            [Side::Right],
+            "{name}"
+        );
+        let behind = depth_where(0.08);
+        let tracked = DenseCues {
+            depth: Some(&behind),
+            tracked: [true, true],
+        };
+        assert_eq!(
+            sides(&decode_dense(&one, &tracked, &DENSE)),
+            [Side::Left, Side::Right],
+            "{name}"
+        );
+        // On the same surface (a patch of the right hand read as left): dropped.
+        let level = depth_where(0.005);
+        let same_surface = DenseCues {
+            depth: Some(&level),
+            ..tracked
+        };
+        assert_eq!(
+            sides(&decode_dense(&one, &same_surface, &DENSE)),
+            [Side::Right],
+            "{name}"
+        );
+        // Behind, but no left hand in the previous frame: a hand does not appear as a sliver.
+        let untracked = DenseCues {
+            tracked: [false, true],
+            ..tracked
+        };
+        assert_eq!(
+            sides(&decode_dense(&one, &untracked, &DENSE)),
+            [Side::Right],
+            "{name}"
+        );
+    }
+    // Both pieces together: the larger (the gap) is the left hand's component.
+    let behind = depth_where(0.08);
+    let cues = DenseCues {
+        depth: Some(&behind),
+        tracked: [true, true],
+    };
+    let found = decode_dense(&logits, &cues, &DENSE);
+    assert_eq!(sides(&found), [Side::Left, Side::Right]);
+    assert_eq!(
+        found[0].bbox,
+        [50.0 / 80.0, 12.0 / 60.0, 62.0 / 80.0, 34.0 / 60.0]
+    );
 }
 
 #[test]
@@ -261,7 +362,7 @@ fn a_confident_hand_scores_its_exact_softmax_even_with_logit_gaps_beyond_f32_ran
             *v = if *v == 4.0 { 0.0 } else { -gap };
         }
         // The background plane of the hand's half stays one gap below: p(right) = 1 / (1 + 2e^−gap).
-        let found = decode_dense(&logits, &DENSE);
+        let found = decode_dense(&logits, &DenseCues::default(), &DENSE);
         assert_eq!(sides(&found), [Side::Right], "gap {gap}");
         let want = 1.0 / (1.0 + 2.0 * (-gap).exp());
         assert_eq!(found[0].score, want, "gap {gap}");

@@ -135,14 +135,34 @@ fn side_of(class: usize) -> Side {
     if class == 1 { Side::Left } else { Side::Right }
 }
 
+/// What the dense decoder knows beside the logits, to tell a hand partly hidden behind the other
+/// from a patch of the other whose side the network confused.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DenseCues<'a> {
+    /// The registered depth at each logits pixel (m, 0 = not measured; row-major, the logits'
+    /// width × height), or none.
+    pub depth: Option<&'a [f32]>,
+    /// Whether the previous frame had a left and a right hand (`[left, right]`).
+    pub tracked: [bool; 2],
+}
+
+/// `dense` layout: a smaller side's component whose median depth lies at least this much (m)
+/// beyond the other side's is the visible part of a hand behind the other, not a patch of it (a
+/// confused patch lies on the surface of the hand around it)…
+pub const OCCLUDED_MIN_DEPTH_STEP_M: f32 = 0.02;
+/// …judged when each has at least this many measured pixels.
+const OCCLUDED_MIN_PIXELS: usize = 6;
+
 /// `dense` layout: argmax over `logits` (3 planes: background, left, right); per side the largest
 /// 4-connected component of pixels whose argmax is that side; score = mean softmax probability of
 /// the side over the component; box = the component's pixel bounds. When both sides have one, the
 /// smaller is dropped if it has fewer than `min_relative_size` times the other's pixels, or if it
 /// is under half the other's size and more than half of its outer border touches the other (a
 /// patch of one hand labelled with the wrong side: "largest component per side" alone would turn
-/// it into a false second hand).
-pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
+/// it into a false second hand) — unless its side had a hand in the previous frame and it lies
+/// behind the other (median depths [`OCCLUDED_MIN_DEPTH_STEP_M`] apart or more): a tracked hand
+/// going behind the other stays, however little of it shows.
+pub fn decode_dense(logits: &Planes, cues: &DenseCues, cfg: &DecodeConfig) -> Vec<Instance> {
     let (w, h) = (logits.width, logits.height);
     let n = w * h;
     let mut class = vec![0u8; n];
@@ -172,7 +192,7 @@ pub fn decode_dense(logits: &Planes, cfg: &DecodeConfig) -> Vec<Instance> {
             }
         }
     }
-    if let Some(k) = false_second_hand(&largest, &label, w, h, cfg.min_relative_size) {
+    if let Some(k) = false_second_hand(&largest, &label, w, h, cues, cfg.min_relative_size) {
         largest[k] = None;
     }
     for (k, best) in largest.into_iter().enumerate() {
@@ -224,6 +244,7 @@ fn false_second_hand(
     label: &[u32],
     w: usize,
     h: usize,
+    cues: &DenseCues,
     min_relative_size: f32,
 ) -> Option<usize> {
     let [Some(a), Some(b)] = largest else { return None };
@@ -233,10 +254,21 @@ fn false_second_hand(
         (1, b, a)
     };
     let (size, big_size) = (comp.len() as f32, big.len() as f32);
-    if size < min_relative_size * big_size {
-        return Some(small);
+    let stray = size < min_relative_size * big_size;
+    let may_be_embedded = size < EMBEDDED_MAX_RELATIVE_SIZE * big_size;
+    if !stray && !may_be_embedded {
+        return None;
     }
-    if size >= EMBEDDED_MAX_RELATIVE_SIZE * big_size {
+    // Hidden behind the other hand: its side was there a frame ago and its pixels lie farther than
+    // the other's (medians; depth at the occluding edge itself is often missing or flying).
+    let hidden_behind = cues.tracked[small]
+        && cues
+            .depth
+            .is_some_and(|z| match (median_depth(z, comp), median_depth(z, big)) {
+                (Some(a), Some(b)) => a - b >= OCCLUDED_MIN_DEPTH_STEP_M,
+                _ => false,
+            });
+    if hidden_behind {
         return None;
     }
     let (mut border, mut shared) = (0usize, 0usize);
@@ -255,7 +287,23 @@ fn false_second_hand(
             }
         }
     }
-    (shared as f32 > EMBEDDED_MIN_SHARED_BORDER * border as f32).then_some(small)
+    let embedded = may_be_embedded && shared as f32 > EMBEDDED_MIN_SHARED_BORDER * border as f32;
+    (stray || embedded).then_some(small)
+}
+
+/// The upper median of the measured depths (> 0) at `pixels`, if at least
+/// [`OCCLUDED_MIN_PIXELS`] are measured.
+fn median_depth(z: &[f32], pixels: &[usize]) -> Option<f32> {
+    let mut v: Vec<f32> = pixels
+        .iter()
+        .filter_map(|&i| z.get(i).copied())
+        .filter(|&d| d > 0.0)
+        .collect();
+    if v.len() < OCCLUDED_MIN_PIXELS {
+        return None;
+    }
+    let mid = v.len() / 2;
+    Some(*v.select_nth_unstable_by(mid, f32::total_cmp).1)
 }
 
 fn flood(class: &[u8], label: &mut [u32], start: usize, w: usize, h: usize, c: u8, id: u32) -> Vec<usize> {

@@ -60,6 +60,7 @@
 
 use crate::detect::calibration::Calibration;
 use sharpy_geometry::Image;
+use sharpy_hand::Side;
 use sharpy_messages::{Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
@@ -352,7 +353,17 @@ impl NetworkDetector {
             RawOutputs::Dense {
                 logits,
                 correspondence,
-            } => (decode::decode_dense(logits, &self.cfg), correspondence),
+            } => {
+                // Depth and the previous frame's sides tell a hand behind the other from a patch.
+                let z = (depth.size() == color.size())
+                    .then(|| sample_depth_m(depth, &roi, logits.width, logits.height));
+                let had = |side| previous.is_some_and(|p| p.hands.iter().any(|h| h.side == side));
+                let cues = decode::DenseCues {
+                    depth: z.as_deref(),
+                    tracked: [had(Side::Left), had(Side::Right)],
+                };
+                (decode::decode_dense(logits, &cues, &self.cfg), correspondence)
+            }
             RawOutputs::Yolact { raw, correspondence } => {
                 (decode::decode_yolact(raw, &self.cfg), correspondence)
             }
@@ -442,12 +453,29 @@ pub const DEPTH_PLANE_SCALE_M: f32 = 0.25;
 pub const DEPTH_PLANE_CLIP: f32 = 4.0;
 
 /// The RGB-D contract's `depth` input: `depth` (mm, 0 = no measurement) over `roi`, sampled at
-/// the nearest pixel (floor of the cell centre's position, clamped) to `width × height`, as
-/// (z − z̃) / [`DEPTH_PLANE_SCALE_M`] clipped to ±[`DEPTH_PLANE_CLIP`], z in metres, z̃ the upper
-/// median (element n / 2 of the n sorted values) of the measured samples; 0 where nothing was
-/// measured. Relative depth keeps the input independent of how far away the scene is.
+/// the nearest pixel ([`sample_depth_m`]) to `width × height`, as (z − z̃) /
+/// [`DEPTH_PLANE_SCALE_M`] clipped to ±[`DEPTH_PLANE_CLIP`], z in metres, z̃ the upper median
+/// (element n / 2 of the n sorted values) of the measured samples; 0 where nothing was measured.
+/// Relative depth keeps the input independent of how far away the scene is.
 /// training/dataset.py's `depth_plane` is the same function.
 pub fn depth_plane(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -> Vec<f32> {
+    let mut out = sample_depth_m(depth, roi, width, height);
+    let mut measured: Vec<f32> = out.iter().copied().filter(|&z| z > 0.0).collect();
+    if measured.is_empty() {
+        return out;
+    }
+    let mid = measured.len() / 2;
+    let median = *measured.select_nth_unstable_by(mid, f32::total_cmp).1;
+    for v in out.iter_mut().filter(|v| **v > 0.0) {
+        *v = ((*v - median) / DEPTH_PLANE_SCALE_M).clamp(-DEPTH_PLANE_CLIP, DEPTH_PLANE_CLIP);
+    }
+    out
+}
+
+/// `depth` (mm, 0 = no measurement) over `roi` at `width × height` cells, in metres (0 where
+/// nothing was measured), row-major: each cell takes the frame pixel at the floor of its centre's
+/// position, clamped to the frame (nearest neighbour: depth is never blended across an edge).
+pub fn sample_depth_m(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -> Vec<f32> {
     let (fw, fh) = depth.size();
     let mut out = vec![0f32; width * height];
     if fw == 0 || fh == 0 {
@@ -457,25 +485,12 @@ pub fn depth_plane(depth: &Image<u16>, roi: &Roi, width: usize, height: usize) -
     let xs: Vec<u32> = (0..width)
         .map(|i| (((i as f64 + 0.5) * sx + roi.x0 as f64).floor().max(0.0) as u32).min(fw - 1))
         .collect();
-    let mut measured = Vec::with_capacity(width * height);
     for j in 0..height {
         let y = (((j as f64 + 0.5) * sy + roi.y0 as f64).floor().max(0.0) as u32).min(fh - 1);
         for (i, &x) in xs.iter().enumerate() {
             let mm = depth.get(x, y).copied().unwrap_or(0);
-            if mm > 0 {
-                let z = mm as f32 * 0.001;
-                out[j * width + i] = z;
-                measured.push(z);
-            }
+            out[j * width + i] = mm as f32 * 0.001;
         }
-    }
-    if measured.is_empty() {
-        return out;
-    }
-    let mid = measured.len() / 2;
-    let median = *measured.select_nth_unstable_by(mid, f32::total_cmp).1;
-    for v in out.iter_mut().filter(|v| **v > 0.0) {
-        *v = ((*v - median) / DEPTH_PLANE_SCALE_M).clamp(-DEPTH_PLANE_CLIP, DEPTH_PLANE_CLIP);
     }
     out
 }
