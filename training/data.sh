@@ -2,7 +2,10 @@
 # Makes what training needs and is not committed: the sharpy binary, the Python venv, the rendered
 # freely licensed photographs scikit-image ships (tools/export_photos.py), the training data
 # (seeds 1, 2, 3: 10,000 third-person frames; seed 4: 4000 egocentric frames; seed 5: 3000
-# egocentric and seed 6: 3000 third-person frames textured with the photographs; all at 320x240)
+# egocentric and seed 6: 3000 third-person frames textured with the photographs; seed 7: 4000
+# third-person frames, every two-hand one with one hand partly in front of the other, textured
+# with the photographs; seed 8: 4000 such frames with half the two-hand ones occluded and 30 % of
+# the hands without a ball in a closing or closed fist; all at 320x240)
 # and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
 # frames), each only if missing, and their memory-mappable caches (dataset.py).
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
@@ -30,5 +33,7 @@ render sharpy-train3 3 4000
 render sharpy-train4 4 4000 egocentric
 render sharpy-train5 5 3000 egocentric --photos "$WORK/photos"
 render sharpy-train6 6 3000 third_person --photos "$WORK/photos"
+render sharpy-train7 7 4000 third_person --photos "$WORK/photos" --occlusion 1
+render sharpy-train8 8 4000 third_person --photos "$WORK/photos" --occlusion 0.5 --fists 0.3
 render sharpy-eval 999 200
 render sharpy-eval-ego 998 200 egocentric
