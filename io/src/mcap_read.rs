@@ -5,27 +5,21 @@
 //! Channels: foxglove.RawImage / foxglove.CameraCalibration (protobuf or JSON) and ROS 2
 //! sensor_msgs/msg/Image / CameraInfo (CDR). Without explicit topics the first image channel
 //! whose first message has a colour encoding is the colour stream, the first with a depth
-//! encoding the depth stream, the first calibration channel the intrinsics. Each colour image is
-//! paired with the depth image nearest in time (within a tolerance; colour images without one are
-//! skipped and counted) and the latest calibration at or before it (or the first one, when the
-//! calibration comes after the first images).
+//! encoding the depth stream, the first calibration channel the intrinsics. The streams are paired
+//! into frames by [`crate::frame_pairing`].
 
 use crate::camera_msgs::{self, CalibrationMsg, ChannelKind};
 use crate::error::{IoError, IoResult};
+use crate::frame_pairing::{FramePairer, PairError};
 use crate::mcap_records::{Messages, RecordError};
-use sharpy_geometry::{Image, Intrinsics};
 use sharpy_messages::Frame;
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 /// The longest MCAP record (and chunk, compressed or not) read, bytes: a 4K RGB image is 25 MB.
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
-
-/// Colour images waiting for their depth partner beyond this count are resolved with what has
-/// been seen (bounds memory when one stream lags or stops).
-const MAX_PENDING: usize = 64;
 
 /// Which topics to read and how to pair them.
 #[derive(Clone, Debug, Default)]
@@ -64,17 +58,7 @@ pub struct McapFrameReader {
     color_chosen: bool,
     depth_chosen: bool,
     calib_chosen: bool,
-    pending: VecDeque<(u64, Image<[u8; 3]>)>,
-    depths: VecDeque<(u64, Image<u16>)>,
-    calibs: Vec<(u64, Intrinsics)>,
-    max_color_t: Option<u64>,
-    max_depth_t: Option<u64>,
-    max_calib_t: Option<u64>,
-    ready: VecDeque<Frame>,
-    frames: u64,
-    skipped: u64,
-    /// Colour images skipped because their time was before an earlier one's.
-    backwards: u64,
+    pairer: FramePairer,
     error: Option<IoError>,
 }
 
@@ -96,42 +80,31 @@ impl McapFrameReader {
         Ok(Self {
             messages: Some(Messages::new(BufReader::new(file), options)),
             path,
+            pairer: FramePairer::new(opts.tolerance_ns),
             opts,
             channels: BTreeMap::new(),
             color_chosen: false,
             depth_chosen: false,
             calib_chosen: false,
-            pending: VecDeque::new(),
-            depths: VecDeque::new(),
-            calibs: Vec::new(),
-            max_color_t: None,
-            max_depth_t: None,
-            max_calib_t: None,
-            ready: VecDeque::new(),
-            frames: 0,
-            skipped: 0,
-            backwards: 0,
             error: None,
         })
     }
 
     /// Colour images skipped so far because no depth image was within the tolerance.
     pub fn skipped(&self) -> u64 {
-        self.skipped
+        self.pairer.skipped()
     }
 
     /// Colour images skipped so far because their time was before an earlier colour image's.
     pub fn skipped_backwards(&self) -> u64 {
-        self.backwards
+        self.pairer.skipped_backwards()
     }
 
     /// The next frame (`index` counts from 0), `Ok(None)` at the end of the file. After a read
     /// error every frame that could be completed is returned first, then the error (once).
     pub fn next_frame(&mut self) -> IoResult<Option<Frame>> {
         loop {
-            if let Some(mut f) = self.ready.pop_front() {
-                f.index = self.frames;
-                self.frames += 1;
+            if let Some(f) = self.pairer.pop() {
                 return Ok(Some(f));
             }
             let Some(messages) = self.messages.as_mut() else {
@@ -155,7 +128,7 @@ impl McapFrameReader {
                 Some(Err(e)) => {
                     self.messages = None;
                     self.resolve(true)?;
-                    let (path, frames) = (self.path.clone(), self.frames + self.ready.len() as u64);
+                    let (path, frames) = (self.path.clone(), self.pairer.completed());
                     self.error = Some(match e {
                         RecordError::Mcap(source) => IoError::Mcap { path, frames, source },
                         RecordError::Malformed(what) => IoError::McapRecord { path, frames, what },
@@ -296,42 +269,19 @@ impl McapFrameReader {
                 let m = camera_msgs::decode_image(w, &msg.data)
                     .map_err(|e| self.msg_err(topic, msg.log_time, e))?;
                 let img = camera_msgs::to_color(&m).map_err(|e| self.msg_err(topic, msg.log_time, e))?;
-                let t = at(m.stamp_ns);
-                // A colour image stamped before one already read (a clock jump, a spliced
-                // recording) would run the tracker's time backwards: skipped and counted.
-                if self.max_color_t.is_some_and(|x| t < x) {
-                    self.backwards += 1;
-                    return Ok(());
-                }
-                self.max_color_t = Some(t);
-                self.pending.push_back((t, img));
+                self.pairer.push_color(at(m.stamp_ns), img);
             }
             (Role::Depth, ChannelKind::Image(w)) => {
                 let m = camera_msgs::decode_image(w, &msg.data)
                     .map_err(|e| self.msg_err(topic, msg.log_time, e))?;
                 let img = camera_msgs::to_depth_mm(&m).map_err(|e| self.msg_err(topic, msg.log_time, e))?;
-                let t = at(m.stamp_ns);
-                self.max_depth_t = Some(self.max_depth_t.map_or(t, |x| x.max(t)));
-                self.depths.push_back((t, img));
+                self.pairer.push_depth(at(m.stamp_ns), img);
             }
             (Role::Calibration, ChannelKind::Calibration(w)) => {
                 let m: CalibrationMsg = camera_msgs::decode_calibration(w, &msg.data)
                     .map_err(|e| self.msg_err(topic, msg.log_time, e))?;
                 let k = m.intrinsics().map_err(|e| self.msg_err(topic, msg.log_time, e))?;
-                let t = at(m.stamp_ns);
-                self.max_calib_t = Some(self.max_calib_t.map_or(t, |x| x.max(t)));
-                self.calibs.push((t, k));
-                // Only the latest calibration at or before a pending image matters, and the
-                // first one (for images before any calibration): keep the list short.
-                if self.calibs.len() > 2 * MAX_PENDING {
-                    let oldest_needed = self.pending.front().map_or(t, |p| p.0);
-                    let keep_from = self
-                        .calibs
-                        .iter()
-                        .rposition(|c| c.0 <= oldest_needed)
-                        .unwrap_or(0);
-                    self.calibs.drain(1..keep_from.max(1));
-                }
+                self.pairer.push_calibration(at(m.stamp_ns), k);
             }
             _ => {}
         }
@@ -340,78 +290,12 @@ impl McapFrameReader {
 
     /// Turns pending colour images into frames once their partners are known (or at `end`).
     fn resolve(&mut self, end: bool) -> IoResult<()> {
-        while let Some(&(tc, _)) = self.pending.front() {
-            let forced = end || self.pending.len() > MAX_PENDING;
-            let depth_known = self.max_depth_t.is_some_and(|t| t >= tc);
-            let calib_known = self.max_calib_t.is_some_and(|t| t >= tc)
-                || (!self.calibs.is_empty() && self.max_color_t.is_some_and(|t| t > tc));
-            if !(forced || (depth_known && calib_known)) {
-                break;
-            }
-            let Some((tc, color)) = self.pending.pop_front() else {
-                break;
-            };
-            let tol = self.opts.tolerance_ns;
-            let best = self
-                .depths
-                .iter()
-                .filter(|(td, _)| td.abs_diff(tc) <= tol)
-                .min_by_key(|(td, _)| td.abs_diff(tc));
-            let Some((_, depth)) = best else {
-                self.skipped += 1;
-                continue;
-            };
-            let depth = depth.clone();
-            let intrinsics = match self
-                .calibs
-                .iter()
-                .rev()
-                .find(|c| c.0 <= tc)
-                .or(self.calibs.first())
-            {
-                Some(&(_, k)) => k,
-                None => {
-                    return Err(IoError::Missing {
-                        path: self.path.clone(),
-                        what: format!(
-                            "no camera calibration for the colour image at {tc} ns; channels: {}",
-                            self.channel_list()
-                        ),
-                    });
-                }
-            };
-            let what = |w: u32, h: u32, name: &str| IoError::Missing {
-                path: self.path.clone(),
-                what: format!(
-                    "frame {} (colour at {tc} ns): {name} is {w}×{h} but the calibration says {}×{}",
-                    self.frames + self.ready.len() as u64,
-                    intrinsics.width,
-                    intrinsics.height
-                ),
-            };
-            if color.size() != (intrinsics.width, intrinsics.height) {
-                return Err(what(color.width(), color.height(), "the colour image"));
-            }
-            if depth.size() != color.size() {
-                return Err(what(
-                    depth.width(),
-                    depth.height(),
-                    "the depth image (must be registered to colour)",
-                ));
-            }
-            // Depth images too old for any later colour image are no longer needed.
-            while self.depths.front().is_some_and(|d| d.0.saturating_add(tol) < tc) && self.depths.len() > 1 {
-                self.depths.pop_front();
-            }
-            self.ready.push_back(Frame {
-                index: 0,
-                timestamp_ns: tc,
-                intrinsics,
-                color,
-                depth,
-                ground_truth: None,
-            });
-        }
-        Ok(())
+        self.pairer.resolve(end).map_err(|e| IoError::Missing {
+            path: self.path.clone(),
+            what: match e {
+                PairError::NoCalibration { .. } => format!("{e}; channels: {}", self.channel_list()),
+                PairError::Size { .. } => e.to_string(),
+            },
+        })
     }
 }

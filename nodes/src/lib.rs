@@ -44,9 +44,10 @@ pub fn try_registry() -> Result<Registry, DuplicateKind> {
     {
         bridge::publish::register(&mut r)?;
         bridge::subscribe::register(&mut r)?;
+        bridge::ros2::register(&mut r)?;
     }
     #[cfg(not(feature = "zenoh"))]
-    for kind in ["zenoh_publish", "zenoh_subscribe"] {
+    for kind in ["zenoh_publish", "zenoh_subscribe", "ros2_subscribe"] {
         r.note_absent(
             kind,
             "sharpy was built without the zenoh bridge (cargo feature \"zenoh\", on by default); rebuild without --no-default-features",

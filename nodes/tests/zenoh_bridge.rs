@@ -8,37 +8,13 @@ use sharpy_messages::{DetectedHand, Frame, Hands};
 use sharpy_nodes::bridge::publish::Publisher;
 use sharpy_nodes::bridge::subscribe::{SubscribeSource, empty_frame, kind as subscribe_kind};
 use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
-use sharpy_runtime::{
-    BuildContext, Flow, FrameContext, InputSpec, Inputs, Node, Outputs, ParamValue, Params,
-};
+use sharpy_runtime::{Flow, FrameContext, InputSpec, Inputs, Node, Outputs, ParamValue};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use zenoh::Wait;
 
-/// A TCP port that was free a moment ago on 127.0.0.1.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-fn ctx() -> BuildContext {
-    BuildContext {
-        node_id: "bridge".into(),
-        out_dir: std::env::temp_dir(),
-        base_dir: std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."),
-    }
-}
-
-fn params(kind: &sharpy_runtime::NodeKind, given: &[(&str, ParamValue)]) -> Params {
-    let given: BTreeMap<String, ParamValue> = given.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    Params::resolve(&kind.params, given).expect("params")
-}
-
-fn text(s: &str) -> ParamValue {
-    ParamValue::Str(s.into())
-}
+mod bridge_common;
+use bridge_common::{free_port, params, text};
 
 fn subscriber(port: u16, key: &str, timeout_s: f64) -> SubscribeSource {
     let k = subscribe_kind();
@@ -51,8 +27,9 @@ fn subscriber(port: u16, key: &str, timeout_s: f64) -> SubscribeSource {
             ("timeout_s", ParamValue::Float(timeout_s)),
             ("start_timeout_s", ParamValue::Float(20.0)),
         ],
-    );
-    SubscribeSource::build(&ctx(), &p).expect("subscriber")
+    )
+    .expect("params");
+    SubscribeSource::build(&bridge_common::ctx("bridge"), &p).expect("subscriber")
 }
 
 /// Runs the subscriber until the end of its stream: the frames and hands it delivered.
@@ -125,8 +102,9 @@ fn a_publisher_node_reaches_a_subscriber_node_bit_for_bit_and_in_order() {
             ("ports", text("frame,hands")),
             ("connect", text(&format!("tcp/127.0.0.1:{port}"))),
         ],
-    );
-    let mut publ = Publisher::build(&ctx(), &p).expect("publisher");
+    )
+    .expect("params");
+    let mut publ = Publisher::build(&bridge_common::ctx("bridge"), &p).expect("publisher");
     let sent = frames(12);
     let sender = std::thread::spawn(move || {
         publ.start().expect("publisher starts (a subscriber is there)");

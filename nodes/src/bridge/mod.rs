@@ -15,6 +15,7 @@
 //! separated); multicast scouting and gossip are off.
 
 pub mod publish;
+pub mod ros2;
 pub mod subscribe;
 
 use sharpy_runtime::BuildError;
@@ -34,18 +35,24 @@ pub const PORTS: [(&str, &str); 6] = [
 pub const END: &str = "end";
 
 sharpy_runtime::node_config! {
-    /// The parameters both bridge nodes take: where the stream travels and over which session.
-    pub struct LinkConfig {
-        /// key expression prefix: port P travels on KEY/P (publisher and subscriber give the same)
-        key: String = "sharpy".to_string() => text(),
-        /// the ports carried, comma separated (frame, hands, labelled, matches, states, uncertainty); publisher and subscriber list the same
-        ports: String = "frame".to_string() => text(),
+    /// The zenoh session every zenoh node opens: its mode and where it connects or listens.
+    pub struct SessionConfig {
         /// zenoh session mode
         mode: String = "peer".to_string() => choice(&["peer", "client"]),
         /// endpoints to connect to, comma separated (tcp/HOST:PORT)
         connect: String = String::new() => text(),
         /// endpoints to accept connections on, comma separated (tcp/HOST:PORT)
         listen: String = String::new() => text(),
+    }
+}
+
+sharpy_runtime::node_config! {
+    /// What both bridge nodes carry (beside their [`SessionConfig`]).
+    pub struct LinkConfig {
+        /// key expression prefix: port P travels on KEY/P (publisher and subscriber give the same)
+        key: String = "sharpy".to_string() => text(),
+        /// the ports carried, comma separated (frame, hands, labelled, matches, states, uncertainty); publisher and subscriber list the same
+        ports: String = "frame".to_string() => text(),
     }
 }
 
@@ -63,7 +70,7 @@ impl LinkParams {
         check_key(&c.key)?;
         Ok(LinkParams {
             ports: parse_ports(&c.ports)?,
-            endpoints: Endpoints::parse(&c.mode, &c.connect, &c.listen)?,
+            endpoints: Endpoints::from_params(params)?,
             key: c.key,
         })
     }
@@ -77,6 +84,12 @@ pub(crate) struct Endpoints {
 }
 
 impl Endpoints {
+    /// Reads and checks a node's [`SessionConfig`].
+    pub(crate) fn from_params(params: &sharpy_runtime::Params) -> Result<Self, BuildError> {
+        let c = SessionConfig::from_params(params)?;
+        Self::parse(&c.mode, &c.connect, &c.listen)
+    }
+
     /// Parses the comma-separated `connect` and `listen` parameters; at least one endpoint must be
     /// given (scouting is off, so a session with none would reach nobody).
     pub(crate) fn parse(mode: &str, connect: &str, listen: &str) -> Result<Self, BuildError> {

@@ -1,7 +1,7 @@
 //! The `zenoh_publish` sink: each frame's messages on its inputs, in the wire encoding, to a
 //! `zenoh_subscribe` source in another process (see the module docs of `bridge`).
 
-use super::{END, Endpoints, LinkConfig, LinkParams};
+use super::{END, Endpoints, LinkConfig, LinkParams, SessionConfig};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::wire::{self, Wire};
 use sharpy_messages::{Frame, HandStates, Hands, Labelled, Matches, Uncertainties};
@@ -33,6 +33,7 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::optional::<HandStates>("states", "hand states to send"))
     .input(InputSpec::optional::<Uncertainties>("uncertainty", "uncertainties to send"))
     .params(LinkConfig::specs())
+    .params(SessionConfig::specs())
     .params(PublishConfig::specs())
 }
 

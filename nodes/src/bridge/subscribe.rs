@@ -2,7 +2,7 @@
 //! another process sends (see the module docs of `bridge`); a frame that did not arrive is an
 //! explicit empty message, counted.
 
-use super::{END, Endpoints, LinkConfig, LinkParams};
+use super::{END, Endpoints, LinkConfig, LinkParams, SessionConfig};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::wire::{self, Wire};
 use sharpy_messages::{Frame, HandStates, Hands, Image, Intrinsics, Labelled, Matches, Uncertainties};
@@ -37,6 +37,7 @@ pub fn kind() -> NodeKind {
     .output(OutputSpec::of::<HandStates>("states", "received hand states"))
     .output(OutputSpec::of::<Uncertainties>("uncertainty", "received uncertainties"))
     .params(LinkConfig::specs())
+    .params(SessionConfig::specs())
     .params(SubscribeConfig::specs())
 }
 
