@@ -75,17 +75,7 @@ fn messages(k: u64) -> Vec<(&'static str, &'static str, Vec<u8>)> {
 /// ((topic, type, bytes) in order) on rmw_zenoh's keys for domain 3, then goes silent.
 fn camera(port: u16, payloads: Vec<(&'static str, &'static str, Vec<u8>)>) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", "\"peer\"".to_string()),
-            ("connect/endpoints", format!("[\"tcp/127.0.0.1:{port}\"]")),
-            ("listen/endpoints", "[]".into()),
-            ("scouting/multicast/enabled", "false".into()),
-            ("scouting/gossip/enabled", "false".into()),
-        ] {
-            c.insert_json5(k, &v).expect("config");
-        }
-        let session = zenoh::open(c).wait().expect("session");
+        let session = bridge_common::peer_session(port);
         let mut publishers = BTreeMap::new();
         for topic in [INFO, COLOR, DEPTH, "/cam/other"] {
             let ty = if topic == INFO {

@@ -154,17 +154,7 @@ fn raw_sender(
 ) -> std::thread::JoinHandle<()> {
     let key = key.to_string();
     std::thread::spawn(move || {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", "\"peer\"".to_string()),
-            ("connect/endpoints", format!("[\"tcp/127.0.0.1:{port}\"]")),
-            ("listen/endpoints", "[]".into()),
-            ("scouting/multicast/enabled", "false".into()),
-            ("scouting/gossip/enabled", "false".into()),
-        ] {
-            c.insert_json5(k, &v).expect("config");
-        }
-        let session = zenoh::open(c).wait().expect("session");
+        let session = bridge_common::peer_session(port);
         let publishers: BTreeMap<&str, _> = ["frame", "hands", "end"]
             .into_iter()
             .map(|p| {

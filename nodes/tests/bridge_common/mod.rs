@@ -31,3 +31,20 @@ pub fn params(kind: &NodeKind, given: &[(&str, ParamValue)]) -> Result<Params, S
 pub fn text(s: &str) -> ParamValue {
     ParamValue::Str(s.into())
 }
+
+/// A zenoh peer session that connects to `tcp/127.0.0.1:port` only (no listening, no scouting),
+/// as a publishing process would open it.
+pub fn peer_session(port: u16) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("connect/endpoints", format!("[\"tcp/127.0.0.1:{port}\"]")),
+        ("listen/endpoints", "[]".into()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+    ] {
+        c.insert_json5(k, &v).expect("config");
+    }
+    zenoh::open(c).wait().expect("session")
+}
