@@ -20,8 +20,11 @@ for t in "${targets[@]}"; do
     cp -n "$seeds/$t"/* "$corpus/" 2>/dev/null || true
     log="fuzz/artifacts/$t/run.log"
     status=ok
+    # Only the ONNX target needs tract: the others build without it (a much shorter instrumented build).
+    features=(--no-default-features)
+    [ "$t" = onnx ] && features=()
     # -timeout=1: an input that takes over a second is reported as a hang.
-    cargo +nightly fuzz run --release "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
+    cargo +nightly fuzz run --release "${features[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
     execs=$(grep -oE '#[0-9]+' "$log" | tail -n1 | tr -d '#')
     found=$(find "fuzz/artifacts/$t" -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' | wc -l)
