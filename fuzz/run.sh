@@ -26,7 +26,7 @@ for t in "${targets[@]}"; do
     # -timeout=1: an input that takes over a second is reported as a hang.
     cargo +nightly fuzz run --release "${features[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
-    execs=$(grep -oE '#[0-9]+' "$log" | tail -n1 | tr -d '#')
+    execs=$(grep -oE '^#[0-9]+' "$log" | tail -n1 | tr -d '#')
     found=$(find "fuzz/artifacts/$t" -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' | wc -l)
     echo "$t: ${execs:-0} executions, $found finding(s), $status"
 done

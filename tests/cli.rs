@@ -596,29 +596,42 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
         "{t}"
     );
 
-    // An MCAP whose header record claims a 2.8 GB profile string (found by libFuzzer: the mcap
-    // crate's parser reserved it before checking it against the record).
+    // MCAPs that made the mcap crate's parser reserve gigabytes (both found by libFuzzer): a
+    // header record claiming a 2.8 GB profile string, reserved before it was checked against the
+    // record; and a chunk index whose map is not a whole number of entries, so the parser read
+    // past the map and took a piece of the next field as a 2.3 GB string length.
     let mut bytes = std::fs::read("tests/fixtures/mcap/ros2_cdr.mcap").unwrap();
     // Magic (8 bytes), opcode (1), record length (u64), then the profile's u32 length.
     assert_eq!(bytes[8], 0x01, "the first record is the header");
     bytes[17..21].copy_from_slice(&2_812_782_503u32.to_le_bytes());
-    let mcap = dir.join("long_string.mcap");
-    std::fs::write(&mcap, bytes).unwrap();
-    let graph = source_graph(&dir, "mcap_reader", &mcap, &["jsonl"]);
-    let o = sharpy_within_a_gibibyte(&[
-        "run",
-        &graph,
-        "--quiet",
-        "--out",
-        &dir.join("mcap_out").to_string_lossy(),
-    ]);
-    let t = text(&o);
-    assert!(!o.status.success(), "{t}");
-    assert!(
-        t.contains("long_string.mcap") && t.contains("header record") && t.contains("2812782503"),
-        "{t}"
-    );
-    assert!(!t.contains("panicked") && !t.contains("memory allocation"), "{t}");
+    let long_string = dir.join("long_string.mcap");
+    std::fs::write(&long_string, bytes).unwrap();
+    let partial_map =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcap/fuzz_chunk_index_map.mcap");
+    for (mcap, says) in [
+        (long_string, ["long_string.mcap", "header record", "2812782503"]),
+        (
+            partial_map,
+            [
+                "fuzz_chunk_index_map.mcap",
+                "chunk index record",
+                "10-byte entries",
+            ],
+        ),
+    ] {
+        let graph = source_graph(&dir, "mcap_reader", &mcap, &["jsonl"]);
+        let o = sharpy_within_a_gibibyte(&[
+            "run",
+            &graph,
+            "--quiet",
+            "--out",
+            &dir.join("mcap_out").to_string_lossy(),
+        ]);
+        let t = text(&o);
+        assert!(!o.status.success(), "{t}");
+        assert!(says.iter().all(|s| t.contains(s)), "{t}");
+        assert!(!t.contains("panicked") && !t.contains("memory allocation"), "{t}");
+    }
 }
 
 #[test]

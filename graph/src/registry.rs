@@ -59,9 +59,18 @@ impl Registry {
     }
 }
 
+/// Names longer than this are not typos of one another: no suggestion is looked for. The edit
+/// distance costs the product of the two lengths, and a graph file may hold a name of 1 MiB
+/// beside thousands of node ids.
+const SUGGEST_MAX_CHARS: usize = 64;
+
 /// Up to three candidates closest to `name`, best first; only plausible ones.
 pub fn closest<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    if name.len() > SUGGEST_MAX_CHARS * 4 || name.chars().count() > SUGGEST_MAX_CHARS {
+        return Vec::new();
+    }
     let mut scored: Vec<(f64, &str)> = candidates
+        .filter(|c| c.len() <= SUGGEST_MAX_CHARS * 4 && c.chars().count() <= SUGGEST_MAX_CHARS)
         .map(|c| (strsim::normalized_damerau_levenshtein(name, c), c))
         .filter(|(s, c)| *s >= 0.4 || c.contains(name) || name.contains(c))
         .collect();

@@ -139,6 +139,33 @@ fn unknown_kind_suggests_the_closest() {
 }
 
 #[test]
+fn names_too_long_to_be_typos_get_no_suggestion() {
+    // Found by libFuzzer: the suggestion's edit distance costs the product of the lengths, and a
+    // graph under the 1 MiB limit took `sharpy check` ten minutes (a 300,000-character edge end
+    // against 3000 node ids of 200 characters). Such names are now refused without one.
+    let long = "k".repeat(100_000);
+    let e = err(&GOOD.replace(r#"kind: "detect""#, &format!(r#"kind: "{long}""#)));
+    assert!(e.contains("unknown kind") && !e.contains("did you mean"), "{e}");
+    let ids: String = (0..500)
+        .map(|i| format!(r#"(id: "{}{i}", kind: "sink"), "#, "n".repeat(200)))
+        .collect();
+    let graph = GOOD
+        .replace(
+            r#"(id: "sink", kind: "sink"),"#,
+            &format!(r#"(id: "sink", kind: "sink"), {ids}"#),
+        )
+        .replace(
+            r#"to: "match.hands")"#,
+            &format!(r#"to: "{}.hands")"#, "n".repeat(50_000)),
+        );
+    let e = err(&graph);
+    assert!(e.contains("no node") && !e.contains("did you mean"), "{e}");
+    // Short typos still get their suggestion.
+    let e = err(&GOOD.replace(r#"kind: "detect""#, r#"kind: "detekt""#));
+    assert!(e.contains("did you mean \"detect\""), "{e}");
+}
+
+#[test]
 fn unknown_node_or_port_in_an_edge() {
     let e = err(&GOOD.replace(r#"to: "match.hands")"#, r#"to: "mach.hands")"#));
     assert!(e.contains("no node \"mach\"") && e.contains("\"match\""), "{e}");

@@ -129,8 +129,10 @@ enum Field {
     Str,
     /// A map of strings to strings: u32 length in bytes, then (string, string) entries.
     StrMap,
-    /// A map of fixed-size entries: u32 length in bytes, then the entries.
-    FixedMap,
+    /// A map of fixed-size entries of so many bytes: u32 length in bytes, then the entries. The
+    /// parser reads whole entries until it has passed the length, so a length that is not a
+    /// whole number of entries moves every later field.
+    FixedMap(usize),
 }
 
 /// The fields of each record type up to its last string, and the fixed fields after them that the
@@ -141,7 +143,8 @@ fn strings_layout(opcode: u8) -> Option<(&'static str, &'static [Field])> {
         op::HEADER => ("header", &[Str, Str]),
         op::SCHEMA => ("schema", &[Fixed(2), Str, Str]),
         op::CHANNEL => ("channel", &[Fixed(4), Str, Str, StrMap]),
-        op::CHUNK_INDEX => ("chunk index", &[Fixed(32), FixedMap, Fixed(8), Str]),
+        // Its map is u16 channel id → u64 message index offset.
+        op::CHUNK_INDEX => ("chunk index", &[Fixed(32), FixedMap(10), Fixed(8), Str]),
         // Then the data length (u64) and, after the data, the CRC (u32): the parser cuts the CRC
         // off the end before it checks that there is room for it.
         op::ATTACHMENT => ("attachment", &[Fixed(16), Str, Str, Fixed(8), Fixed(4)]),
@@ -163,7 +166,16 @@ pub(crate) fn check_record(opcode: u8, data: &[u8]) -> Result<(), String> {
         match field {
             Field::Fixed(n) => rest = take(rest, *n).map_err(fail)?,
             Field::Str => rest = skip_string(rest).map_err(fail)?,
-            Field::FixedMap => rest = skip_sized(rest, "map").map_err(fail)?,
+            Field::FixedMap(entry) => {
+                let (map, after) = split_sized(rest, "map").map_err(fail)?;
+                if map.len() % entry != 0 {
+                    return Err(fail(format!(
+                        "its map of {} bytes is not a whole number of {entry}-byte entries",
+                        map.len()
+                    )));
+                }
+                rest = after;
+            }
             Field::StrMap => {
                 let (mut map, after) = split_sized(rest, "map").map_err(fail)?;
                 while !map.is_empty() {
@@ -245,6 +257,20 @@ mod tests {
         assert!(err.contains("in its map"), "{err}");
         // Cut inside the fixed fields.
         assert!(check_record(op::CHANNEL, &channel[..3]).is_err());
+        // A chunk index whose map length is not a whole number of (u16, u64) entries.
+        let mut index = vec![0u8; 32];
+        index.extend(10u32.to_le_bytes());
+        index.extend([1, 0, 8, 0, 0, 0, 0, 0, 0, 0]);
+        index.extend([0u8; 8]);
+        index.extend(string("zstd"));
+        index.extend([0u8; 16]);
+        assert_eq!(check_record(op::CHUNK_INDEX, &index), Ok(()));
+        index[32..36].copy_from_slice(&4u32.to_le_bytes());
+        let err = check_record(op::CHUNK_INDEX, &index).expect_err("partial entry");
+        assert!(
+            err.contains("chunk index record") && err.contains("10-byte entries"),
+            "{err}"
+        );
         // Records without strings are not looked at.
         assert_eq!(check_record(op::MESSAGE, &[1, 2, 3]), Ok(()));
     }

@@ -153,6 +153,20 @@ fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
 }
 
 #[test]
+fn a_chunk_index_map_of_partial_entries_is_an_error_not_an_allocation() {
+    // Found by libFuzzer: a chunk index whose map length is not a whole number of entries makes
+    // the mcap crate's parser read past the map, take a piece of the next field as the compression
+    // string's length (2.3 GB) and reserve it.
+    let path = fixtures().join("mcap/fuzz_chunk_index_map.mcap");
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    let err = r.next_frame().expect_err("refused").to_string();
+    assert!(
+        err.contains("fuzz_chunk_index_map.mcap") && err.contains("chunk index record"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_record_length_of_exabytes_is_an_error_not_an_allocation() {
     // Found by the fuzz replay: a damaged length field made the reader reserve 5·10^18 bytes.
     let mut bytes = std::fs::read(fixtures().join("mcap/ros2_cdr.mcap")).expect("fixture");
