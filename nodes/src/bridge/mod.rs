@@ -147,6 +147,14 @@ impl Endpoints {
     }
 }
 
+/// Closes a zenoh node's session at its `finish`, after its publishers or subscribers are dropped.
+pub(crate) fn close_session(session: zenoh::Session) -> Result<(), sharpy_runtime::NodeError> {
+    session
+        .close()
+        .wait()
+        .map_err(|e| sharpy_runtime::NodeError::new(format!("closing the zenoh session: {e}")))
+}
+
 /// Parses a comma-separated port list against [`PORTS`].
 pub(crate) fn parse_ports(s: &str) -> Result<Vec<&'static str>, BuildError> {
     let mut out = Vec::new();

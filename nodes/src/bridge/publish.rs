@@ -232,9 +232,9 @@ impl Node for Publisher {
         let sent = end.put(self.frames.to_le_bytes().to_vec()).wait();
         drop(publishers);
         drop(end);
-        let closed = session.close().wait();
+        let closed = super::close_session(session);
         sent.map_err(|e| NodeError::new(format!("sending {}/{END}: {e}", self.key)))?;
-        closed.map_err(|e| NodeError::new(format!("closing the zenoh session: {e}")))
+        closed
     }
 
     fn summary(&self) -> Option<String> {

@@ -9,7 +9,7 @@
 //! ([`sharpy_io::frame_pairing`]). A tracker slower than the camera drops messages rather than
 //! holding the driver back (counted): live frames are worth nothing late.
 
-use super::{Endpoints, SessionConfig};
+use super::{Endpoints, SessionConfig, close_session};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::FramePairer;
 use sharpy_io::camera_msgs::{self, Wire};
@@ -316,10 +316,7 @@ impl Node for Ros2Source {
     fn finish(&mut self) -> Result<(), NodeError> {
         if let Some(link) = self.link.take() {
             drop(link.subscribers);
-            link.session
-                .close()
-                .wait()
-                .map_err(|e| NodeError::new(format!("closing the zenoh session: {e}")))?;
+            close_session(link.session)?;
         }
         Ok(())
     }

@@ -317,10 +317,7 @@ impl Node for SubscribeSource {
     fn finish(&mut self) -> Result<(), NodeError> {
         if let Some(link) = self.link.take() {
             drop(link.subscriber);
-            link._session
-                .close()
-                .wait()
-                .map_err(|e| NodeError::new(format!("closing the zenoh session: {e}")))?;
+            super::close_session(link._session)?;
         }
         Ok(())
     }
