@@ -17,6 +17,9 @@ pub const MAX_THREADS: usize = 256;
 pub const MAX_NODES: usize = 4096;
 /// Longest delay an edge may have (frames).
 pub const MAX_DELAY: u32 = 64;
+/// Longest node id, kind or parameter name (characters). Every error message quotes such names,
+/// so the limit also keeps a damaged file from turning one error into megabytes of text.
+pub const MAX_NAME: usize = 128;
 
 /// A node whose kind exists and whose parameters passed their checks.
 #[derive(Clone, Debug)]
@@ -106,6 +109,8 @@ pub fn check(
             ),
         ));
     }
+
+    names_within_limit(&cx, graph, overrides)?;
 
     let mut index: HashMap<&str, usize> = HashMap::new();
     for (i, n) in graph.nodes.iter().enumerate() {
@@ -318,6 +323,46 @@ pub fn check(
         nodes,
         edges,
     })
+}
+
+/// Refuses a node id, kind, parameter name or edge end longer than [`MAX_NAME`] before any
+/// message quotes it, naming its start and its length.
+fn names_within_limit(cx: &Ctx, graph: &GraphFile, overrides: &[Override]) -> Result<(), GraphError> {
+    // An edge end is NODE.PORT: two names.
+    const EDGE_END: usize = 2 * MAX_NAME + 1;
+    let in_file = graph.nodes.iter().flat_map(|n| {
+        [("node id", n.id.as_str()), ("node kind", n.kind.as_str())]
+            .into_iter()
+            .chain(n.params.keys().map(|k| ("parameter name", k.as_str())))
+            .map(|(what, name)| (what, name, MAX_NAME))
+    });
+    let edges = graph.edges.iter().flat_map(|e| {
+        [
+            ("edge end", e.from.as_str(), EDGE_END),
+            ("edge end", e.to.as_str(), EDGE_END),
+        ]
+    });
+    let set = overrides.iter().flat_map(|o| {
+        [
+            ("--set node", o.node.as_str(), MAX_NAME),
+            ("--set parameter", o.param.as_str(), MAX_NAME),
+        ]
+    });
+    let too_long = |(what, name, limit): (&str, &str, usize)| {
+        let length = name.chars().count();
+        (length > limit).then(|| {
+            let start: String = name.chars().take(32).collect();
+            cx.err(
+                Some(&format!("\"{start}")),
+                format!("{what} \"{start}…\" is {length} characters long, over the limit of {limit}"),
+            )
+        })
+    };
+    in_file
+        .chain(edges)
+        .chain(set)
+        .find_map(too_long)
+        .map_or(Ok(()), Err)
 }
 
 #[derive(Clone, Copy, PartialEq)]

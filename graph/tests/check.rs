@@ -142,12 +142,12 @@ fn unknown_kind_suggests_the_closest() {
 fn names_too_long_to_be_typos_get_no_suggestion() {
     // Found by libFuzzer: the suggestion's edit distance costs the product of the lengths, and a
     // graph under the 1 MiB limit took `sharpy check` ten minutes (a 300,000-character edge end
-    // against 3000 node ids of 200 characters). Such names are now refused without one.
-    let long = "k".repeat(100_000);
+    // against 3000 node ids of 200 characters). Names over 64 characters get no suggestion.
+    let long = "k".repeat(100);
     let e = err(&GOOD.replace(r#"kind: "detect""#, &format!(r#"kind: "{long}""#)));
     assert!(e.contains("unknown kind") && !e.contains("did you mean"), "{e}");
-    let ids: String = (0..500)
-        .map(|i| format!(r#"(id: "{}{i}", kind: "sink"), "#, "n".repeat(200)))
+    let ids: String = (0..3000)
+        .map(|i| format!(r#"(id: "{}{i}", kind: "sink"), "#, "n".repeat(120)))
         .collect();
     let graph = GOOD
         .replace(
@@ -156,13 +156,45 @@ fn names_too_long_to_be_typos_get_no_suggestion() {
         )
         .replace(
             r#"to: "match.hands")"#,
-            &format!(r#"to: "{}.hands")"#, "n".repeat(50_000)),
+            &format!(r#"to: "{}.hands")"#, "n".repeat(128)),
         );
     let e = err(&graph);
     assert!(e.contains("no node") && !e.contains("did you mean"), "{e}");
     // Short typos still get their suggestion.
     let e = err(&GOOD.replace(r#"kind: "detect""#, r#"kind: "detekt""#));
     assert!(e.contains("did you mean \"detect\""), "{e}");
+}
+
+#[test]
+fn a_name_over_the_limit_is_refused_with_a_short_message() {
+    // A 300,000-character name would otherwise be quoted whole in the error line.
+    let long = "k".repeat(300_000);
+    let cases = [
+        GOOD.replace(r#"kind: "detect""#, &format!(r#"kind: "{long}""#)),
+        GOOD.replace(r#"id: "detect""#, &format!(r#"id: "{long}""#)),
+        GOOD.replace(r#"to: "match.hands")"#, &format!(r#"to: "{long}.hands")"#)),
+        GOOD.replace(
+            r#"(id: "sink", kind: "sink")"#,
+            &format!(r#"(id: "sink", kind: "sink", params: {{"{long}": 1}})"#),
+        ),
+    ];
+    for (graph, what) in cases
+        .iter()
+        .zip(["node kind", "node id", "edge end", "parameter name"])
+    {
+        assert_ne!(graph, GOOD, "the case for {what} changed nothing");
+        let e = err(graph);
+        assert!(
+            e.contains(&format!("{what} \"kkkk")) && e.contains("characters long, over the limit of"),
+            "{what}: {e}"
+        );
+        assert!(e.len() < 300, "{what}: an error of {} bytes", e.len());
+        // The file's line is still named.
+        assert!(e.contains(".ron:"), "{e}");
+    }
+    let o: Override = format!("detect.{long}=1").parse().expect("an override parses");
+    let e = check_text(GOOD, &[o]).expect_err("refused").to_string();
+    assert!(e.contains("--set parameter \"kkkk") && e.len() < 300, "{e}");
 }
 
 #[test]
