@@ -5,9 +5,18 @@
 # `cargo test --test fuzz_replay` makes. Prints executions and findings per target; a crash
 # leaves its input in fuzz/artifacts/TARGET/ (turn it into a regression test).
 #   fuzz/run.sh [RUNS] [TARGET...]
+#   fuzz/run.sh replay TARGET FILE...
 # Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if [ "${1:-}" = replay ]; then
+    # fuzz/run.sh replay TARGET FILE...: runs the inputs once each, timing them (1 s limit).
+    target="$2"
+    shift 2
+    features=(--no-default-features)
+    [ "$target" = onnx ] && features=()
+    exec cargo +nightly fuzz run --release "${features[@]}" "$target" "$@" -- -runs=1 -timeout=1 -rss_limit_mb=2048
+fi
 runs="${1:-1000000}"
 shift || true
 targets=("$@")
@@ -19,14 +28,22 @@ for t in "${targets[@]}"; do
     mkdir -p "$corpus" "fuzz/artifacts/$t"
     cp -n "$seeds/$t"/* "$corpus/" 2>/dev/null || true
     log="fuzz/artifacts/$t/run.log"
+    started="fuzz/artifacts/$t/.started"
+    touch "$started"
     status=ok
     # Only the ONNX target needs tract: the others build without it (a much shorter instrumented build).
     features=(--no-default-features)
     [ "$t" = onnx ] && features=()
-    # -timeout=1: an input that takes over a second is reported as a hang.
+    # -timeout=1: an input that takes over a second is reported as a hang. libFuzzer's clock is
+    # wall time, so on a busy machine a fast input can time out: fork mode records each timeout
+    # (fuzz/artifacts/TARGET/timeout-*) and goes on; rerun such an input on an idle machine
+    # (`fuzz/run.sh replay TARGET FILE`) to tell a hang from a starved fuzzer. A crash or an
+    # out-of-memory stops the run.
     cargo +nightly fuzz run --release "${features[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
+        -fork=1 -ignore_timeouts=1 -ignore_ooms=0 -ignore_crashes=0 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
-    execs=$(grep -oE '^#[0-9]+' "$log" | tail -n1 | tr -d '#')
-    found=$(find "fuzz/artifacts/$t" -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' | wc -l)
+    execs=$(grep -oE '^INFO: fuzzed for [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -n1)
+    [ -z "$execs" ] && execs=$(grep -oE '^#[0-9]+' "$log" | tail -n1 | tr -d '#')
+    found=$(find "fuzz/artifacts/$t" -newer "$started" \( -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' \) | wc -l)
     echo "$t: ${execs:-0} executions, $found finding(s), $status"
 done
