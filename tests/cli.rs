@@ -608,8 +608,14 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
     std::fs::write(&long_string, bytes).unwrap();
     let partial_map =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcap/fuzz_chunk_index_map.mcap");
+    let nested_chunk =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcap/fuzz_chunk_in_chunk.mcap");
     for (mcap, says) in [
         (long_string, ["long_string.mcap", "header record", "2812782503"]),
+        (
+            nested_chunk,
+            ["fuzz_chunk_in_chunk.mcap", "chunk record", "a string claims"],
+        ),
         (
             partial_map,
             [

@@ -141,6 +141,9 @@ fn strings_layout(opcode: u8) -> Option<(&'static str, &'static [Field])> {
     use Field::*;
     Some(match opcode {
         op::HEADER => ("header", &[Str, Str]),
+        // Top-level chunks are opened by the linear reader; a chunk inside a chunk reaches the
+        // record parser, which reserves its compression string's length before checking it.
+        op::CHUNK => ("chunk", &[Fixed(28), Str, Fixed(8)]),
         op::SCHEMA => ("schema", &[Fixed(2), Str, Str]),
         op::CHANNEL => ("channel", &[Fixed(4), Str, Str, StrMap]),
         // Its map is u16 channel id → u64 message index offset.

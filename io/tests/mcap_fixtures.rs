@@ -167,6 +167,21 @@ fn a_chunk_index_map_of_partial_entries_is_an_error_not_an_allocation() {
 }
 
 #[test]
+fn a_chunk_inside_a_chunk_is_an_error_not_an_allocation() {
+    // Found by libFuzzer: a chunk record inside a chunk reaches the mcap crate's record parser,
+    // which reserved the 3.4 GB that the damaged compression string's length claimed.
+    let path = fixtures().join("mcap/fuzz_chunk_in_chunk.mcap");
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    let err = r.next_frame().expect_err("refused").to_string();
+    assert!(
+        err.contains("fuzz_chunk_in_chunk.mcap")
+            && err.contains("chunk record")
+            && err.contains("a string claims"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_record_length_of_exabytes_is_an_error_not_an_allocation() {
     // Found by the fuzz replay: a damaged length field made the reader reserve 5·10^18 bytes.
     let mut bytes = std::fs::read(fixtures().join("mcap/ros2_cdr.mcap")).expect("fixture");
