@@ -42,8 +42,9 @@ for t in "${targets[@]}"; do
     cargo +nightly fuzz run --release "${features[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
         -fork=1 -ignore_timeouts=1 -ignore_ooms=0 -ignore_crashes=0 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
-    execs=$(grep -oE '^INFO: fuzzed for [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -n1)
-    [ -z "$execs" ] && execs=$(grep -oE '^#[0-9]+' "$log" | tail -n1 | tr -d '#')
+    # The total when the run went to its end, else the last status line's count.
+    execs=$(grep -oE '^INFO: fuzzed for [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -n1 || true)
+    [ -z "$execs" ] && execs=$(grep -oE '^#[0-9]+' "$log" | tail -n1 | tr -d '#' || true)
     found=$(find "fuzz/artifacts/$t" -newer "$started" \( -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' \) | wc -l)
     echo "$t: ${execs:-0} executions, $found finding(s), $status"
 done
