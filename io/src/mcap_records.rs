@@ -4,7 +4,8 @@
 //! The crate's parser reserves a string's claimed length (a u32 from the file) before it checks
 //! it against the bytes of the record, so a damaged length asks the allocator for up to 4 GiB and
 //! aborts the process where that is refused; and it slices an attachment's CRC off a record too
-//! short to hold one (a panic). Checking first turns both into an error that names the record. Otherwise this is the crate's `MessageReader`: schemas and channels are linked as
+//! short to hold one (a panic). Checking first turns both into an error that names the record.
+//! Otherwise this is the crate's `MessageReader`: schemas and channels are linked as
 //! they are read (with its checks), messages are yielded in file order, summary records are parsed
 //! but not re-checked.
 
@@ -14,6 +15,9 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{McapError, Message};
 use std::borrow::Cow;
 use std::io::Read;
+
+/// Most bytes handed to one read of the source.
+const READ_STEP: usize = 1 << 20;
 
 /// Why the record loop stopped.
 #[derive(Debug)]
@@ -91,9 +95,12 @@ impl<R: Read> Messages<R> {
                     continue;
                 }
             };
+            // The reader asks for a whole record at once and zero-fills a buffer of that size:
+            // reading in steps keeps memory to what the file holds, not what a length claims.
+            let step = need.min(READ_STEP);
             // `Read` says retry on `Interrupted`; notifying zero bytes would mean the end.
             let read = loop {
-                match self.source.read(self.reader.insert(need)) {
+                match self.source.read(self.reader.insert(step)) {
                     Ok(n) => break n,
                     Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                     Err(e) => return Some(Err(RecordError::Mcap(e.into()))),
@@ -276,5 +283,30 @@ mod tests {
         );
         // Records without strings are not looked at.
         assert_eq!(check_record(op::MESSAGE, &[1, 2, 3]), Ok(()));
+    }
+
+    #[test]
+    fn a_record_longer_than_the_file_costs_the_file_not_the_claim() {
+        // Found by libFuzzer (slow inputs): a 1 KB file whose record claims 256 MiB made the
+        // reader zero-fill a 256 MiB buffer before it found the file's end.
+        struct Largest<'a>(&'a [u8], usize);
+        impl Read for Largest<'_> {
+            fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                self.1 = self.1.max(buf.len());
+                self.0.read(buf)
+            }
+        }
+        let mut file = mcap::MAGIC.to_vec();
+        file.push(op::HEADER);
+        file.extend(((256u64 << 20) - 1).to_le_bytes());
+        file.extend([0u8; 1000]);
+        let mut source = Largest(&file, 0);
+        let mut messages = Messages::new(&mut source, LinearReaderOptions::default());
+        assert!(
+            matches!(messages.next(), Some(Err(_))),
+            "a cut record is an error"
+        );
+        assert!(messages.next().is_none());
+        assert!(source.1 <= READ_STEP, "one read of {} bytes", source.1);
     }
 }
