@@ -13,9 +13,9 @@ if [ "${1:-}" = replay ]; then
     # fuzz/run.sh replay TARGET FILE...: runs the inputs once each, timing them (1 s limit).
     target="$2"
     shift 2
-    features=(--no-default-features)
-    [ "$target" = onnx ] && features=()
-    exec cargo +nightly fuzz run --release "${features[@]}" "$target" "$@" -- -runs=1 -timeout=1 -rss_limit_mb=2048
+    build=(--no-default-features)
+    [ "$target" = onnx ] && build=(--target-dir fuzz/target-onnx)
+    exec cargo +nightly fuzz run --release "${build[@]}" "$target" "$@" -- -runs=1 -timeout=1 -rss_limit_mb=2048
 fi
 runs="${1:-1000000}"
 shift || true
@@ -31,15 +31,16 @@ for t in "${targets[@]}"; do
     started="fuzz/artifacts/$t/.started"
     touch "$started"
     status=ok
-    # Only the ONNX target needs tract: the others build without it (a much shorter instrumented build).
-    features=(--no-default-features)
-    [ "$t" = onnx ] && features=()
+    # Only the ONNX target needs tract: the others build without it (a much shorter instrumented
+    # build). It builds in a folder of its own, so that its long build does not hold the others'.
+    build=(--no-default-features)
+    [ "$t" = onnx ] && build=(--target-dir fuzz/target-onnx)
     # -timeout=1: an input that takes over a second is reported as a hang. libFuzzer's clock is
     # wall time, so on a busy machine a fast input can time out: fork mode records each timeout
     # (fuzz/artifacts/TARGET/timeout-*) and goes on; rerun such an input on an idle machine
     # (`fuzz/run.sh replay TARGET FILE`) to tell a hang from a starved fuzzer. A crash or an
     # out-of-memory stops the run.
-    cargo +nightly fuzz run --release "${features[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
+    cargo +nightly fuzz run --release "${build[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
         -fork=1 -ignore_timeouts=1 -ignore_ooms=0 -ignore_crashes=0 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
     # The total when the run went to its end, else the last status line's count.
