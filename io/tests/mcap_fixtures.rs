@@ -139,13 +139,18 @@ fn corrupt_inputs_error_cleanly() {
     assert!(McapFrameReader::open(dir.join("absent.mcap"), opts()).is_err());
 }
 
+/// The error that reading the first frame of a committed fixture gives.
+fn first_frame_error(name: &str) -> String {
+    let path = fixtures().join("mcap").join(name);
+    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
+    r.next_frame().expect_err("refused").to_string()
+}
+
 #[test]
 fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
     // Found by libFuzzer: the mcap crate's parser slices the CRC off the record's end before
     // checking that the record holds one.
-    let path = fixtures().join("mcap/fuzz_attachment_cut.mcap");
-    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
-    let err = r.next_frame().expect_err("refused").to_string();
+    let err = first_frame_error("fuzz_attachment_cut.mcap");
     assert!(
         err.contains("fuzz_attachment_cut.mcap") && err.contains("attachment record"),
         "{err}"
@@ -157,9 +162,7 @@ fn a_chunk_index_map_of_partial_entries_is_an_error_not_an_allocation() {
     // Found by libFuzzer: a chunk index whose map length is not a whole number of entries makes
     // the mcap crate's parser read past the map, take a piece of the next field as the compression
     // string's length (2.3 GB) and reserve it.
-    let path = fixtures().join("mcap/fuzz_chunk_index_map.mcap");
-    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
-    let err = r.next_frame().expect_err("refused").to_string();
+    let err = first_frame_error("fuzz_chunk_index_map.mcap");
     assert!(
         err.contains("fuzz_chunk_index_map.mcap") && err.contains("chunk index record"),
         "{err}"
@@ -170,9 +173,7 @@ fn a_chunk_index_map_of_partial_entries_is_an_error_not_an_allocation() {
 fn a_chunk_inside_a_chunk_is_an_error_not_an_allocation() {
     // Found by libFuzzer: a chunk record inside a chunk reaches the mcap crate's record parser,
     // which reserved the 3.4 GB that the damaged compression string's length claimed.
-    let path = fixtures().join("mcap/fuzz_chunk_in_chunk.mcap");
-    let mut r = McapFrameReader::open(&path, McapReadOptions::default()).expect("open");
-    let err = r.next_frame().expect_err("refused").to_string();
+    let err = first_frame_error("fuzz_chunk_in_chunk.mcap");
     assert!(
         err.contains("fuzz_chunk_in_chunk.mcap")
             && err.contains("chunk record")
