@@ -6,6 +6,8 @@
 # leaves its input in fuzz/artifacts/TARGET/ (turn it into a regression test).
 #   fuzz/run.sh [RUNS] [TARGET...]
 #   fuzz/run.sh replay TARGET FILE...
+# FUZZ_JOBS=N runs N fuzzing processes at a time for each target (default 1; the executions count
+# across them).
 # Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +20,7 @@ if [ "${1:-}" = replay ]; then
     exec cargo +nightly fuzz run --release "${build[@]}" "$target" "$@" -- -runs=1 -timeout=1 -rss_limit_mb=2048
 fi
 runs="${1:-1000000}"
+jobs="${FUZZ_JOBS:-1}"
 shift || true
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=(graph graph_structured set npy npz mcap mcap_structured wire camera_message h2o_text png jsonl prior onnx)
@@ -41,7 +44,7 @@ for t in "${targets[@]}"; do
     # (`fuzz/run.sh replay TARGET FILE`) to tell a hang from a starved fuzzer. A crash or an
     # out-of-memory stops the run.
     cargo +nightly fuzz run --release "${build[@]}" "$t" "$corpus" -- -runs="$runs" -seed=1 -timeout=1 -rss_limit_mb=2048 \
-        -fork=1 -ignore_timeouts=1 -ignore_ooms=0 -ignore_crashes=0 \
+        -fork="$jobs" -ignore_timeouts=1 -ignore_ooms=0 -ignore_crashes=0 \
         -artifact_prefix="fuzz/artifacts/$t/" >"$log" 2>&1 || status="FAILED (see $log)"
     # The total when the run went to its end, else the last status line's count.
     execs=$(grep -oE '^INFO: fuzzed for [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -n1 || true)
