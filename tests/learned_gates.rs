@@ -8,9 +8,9 @@
 //! rendered from the `mismatched` hand (a finer mesh, bone proportions and a skin outside the
 //! tracker's shape space), tracked with the built-in hand: MEPE ≤ 10 mm, PCK@30 ≥ 95 %.
 //!
-//! The shipped model is checked against the first-ship bar on every test run (tour seed 0: MEPE
-//! ≤ 12 mm, PCK@30 ≥ 93 %, missed and false hands in ≤ 1 % of frames); the full gates above, which it does
-//! not meet yet, run on demand: `cargo test --release --test learned_gates -- --ignored
+//! The shipped model is checked against the first-ship bar (tour seed 0: MEPE ≤ 12 mm, PCK@30 ≥
+//! 93 %, missed and false hands in ≤ 1 % of frames) and the model-mismatch gate on every test run;
+//! the tour's and the crossing's gates, which it does not meet yet, run on demand: `cargo test --release --test learned_gates -- --ignored
 //! --nocapture` prints the figures of every seed, then fails on any gate missed
 //! (`SHARPY_LEARNED_MODEL=m.onnx` measures another model).
 
@@ -129,7 +129,6 @@ fn learned_pipeline_tracks_both_crossing_hands() {
 }
 
 #[test]
-#[ignore = "the gates the shipped model does not meet yet (training/README.md); run on demand"]
 fn learned_pipeline_tracks_a_hand_outside_its_model() {
     let m = run_learned("mismatched", &["source.model=mismatched".into()]);
     let all = &m["all"];

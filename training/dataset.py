@@ -11,8 +11,8 @@ Each sample is a random crop of a frame (aspect kept at the network's W:H), resi
 input, with photometric augmentation on the colour only:
 
 * crop: scale in ``[min_scale, 1]`` of the frame, biased (with probability ``hand_crop_p``) to be
-  centred near a visible hand, which imitates the ``network`` node's ROI crop (previous box ±
-  ``roi_pad``) as well as the full-frame first frame;
+  centred near a visible hand, which imitates the ``network`` node's ROI crop (previous boxes
+  grown by ``roi_margin`` of the hand's size) as well as the full-frame first frame;
 * colour jitter (brightness, contrast, saturation, per-channel gain), Gaussian blur, Gaussian noise;
 * horizontal flips that swap the left/right labels (exact: see ``DenseDataset``).
 

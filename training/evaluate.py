@@ -5,8 +5,9 @@ training and seed 999 for evaluation). Runs onnxruntime only (no torch needed).
 
 Two modes, both reported:
   * ``full``: the whole frame resized to the network input (the node's first frame / lost track);
-  * ``roi``: the union of the ground-truth boxes ± ``--roi-pad`` frame pixels, widened to the
-    network's aspect (the node's tracking crop; 150 px at 640×480 is 75 px at 320×240).
+  * ``roi``: the union of the ground-truth boxes grown by ``--roi-margin`` times the largest box's
+    longer side, widened to the network's aspect and to at least the network's input size (the
+    node's tracking crop, ``roi_margin``: the same rule at any frame size).
 
 Ground truth is resampled to the network input with nearest neighbour. Figures (issue 7 targets):
   * mask IoU: per ground-truth hand, IoU of (pred label == its side) vs its mask, averaged over
@@ -35,19 +36,24 @@ import onnxruntime as ort
 from dataset import depth_plane, load_export, resample
 
 
-def crop_for(fr, mode: str, pad: float, aspect: float, shape):
-    """Returns the crop box (x0, y0, x1, y1) in frame pixels for a mode."""
+def crop_for(fr, mode: str, margin: float, size, shape):
+    """Returns the crop box (x0, y0, x1, y1) in frame pixels for a mode; ``size`` is the network
+    input (width, height), the rule the `network` node's ``roi_for``."""
     h, w = shape
     if mode == "full" or not fr["boxes"]:
         return 0.0, 0.0, float(w), float(h)
     b = np.array(fr["boxes"], dtype=np.float64)
+    pad = round(margin * float(np.maximum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]).max()))
     x0, y0 = b[:, 0].min() - pad, b[:, 1].min() - pad
     x1, y1 = b[:, 2].max() + pad, b[:, 3].max() + pad
     cw, ch = x1 - x0, y1 - y0
+    aspect = size[0] / size[1]
     if cw / ch < aspect:
         cw = ch * aspect
     else:
         ch = cw / aspect
+    if cw < size[0]:  # never magnified
+        cw, ch = float(size[0]), float(size[1])
     cw, ch = min(cw, w), min(ch, h)
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
     x0 = float(np.clip(cx - cw / 2, 0, w - cw))
@@ -79,12 +85,12 @@ def segment_of(f: np.ndarray, hue_bounds: np.ndarray, sat_bounds) -> np.ndarray:
     return finger * 16 + segment
 
 
-def evaluate(predict, frames, mode: str, pad: float, width: int, height: int, rgbd: bool, bins=None):
+def evaluate(predict, frames, mode: str, margin: float, width: int, height: int, rgbd: bool, bins=None):
     """Returns the figures for one mode; ``predict(image, depth)`` gives (logits, F) as numpy."""
     ious, sides, fg_inter, fg_union = [], [], 0, 0
     f_abs, f_n, label_ok = np.zeros(3), 0, 0
     for fr in frames:
-        box = crop_for(fr, mode, pad, width / height, fr["mask"].shape)
+        box = crop_for(fr, mode, margin, (width, height), fr["mask"].shape)
         img, mask, corr, depth = resample(fr, box, width, height)
         x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
         d = depth_plane(depth)[None, None] if rgbd else None
@@ -131,7 +137,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--onnx", required=True)
     p.add_argument("--data", required=True, help="held-out export (seed unseen in training)")
-    p.add_argument("--roi-pad", type=float, default=75.0)
+    p.add_argument("--roi-margin", type=float, default=0.2,
+                   help="the node's roi_margin (its default: 0.2)")
     p.add_argument("--json", help="also write the figures here")
     args = p.parse_args()
     frames = load_export(args.data)
@@ -145,7 +152,7 @@ def main():
         return sess.run(["logits", "correspondence"], feed)
 
     bins = label_bins(args.data)
-    results = [evaluate(predict, frames, m, args.roi_pad, width, height, rgbd, bins)
+    results = [evaluate(predict, frames, m, args.roi_margin, width, height, rgbd, bins)
                for m in ("full", "roi")]
     for r in results:
         r["meets_targets"] = bool(

@@ -6,8 +6,8 @@
 //! case runs with the node's default 1 inference thread and with 2 (`threads: 2`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
+use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::hint::black_box;
 
@@ -25,10 +25,17 @@ const CFG: DecodeConfig = DecodeConfig {
 fn detector() -> Option<NetworkDetector> {
     match std::env::var("SHARPY_NETWORK_MODEL") {
         Ok(path) => Some(
-            NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, 150)
-                .unwrap_or_else(|e| panic!("SHARPY_NETWORK_MODEL: {e}")),
+            NetworkDetector::load(
+                std::path::Path::new(&path),
+                160,
+                120,
+                CFG,
+                DEFAULT_ROI_MARGIN as f32,
+            )
+            .unwrap_or_else(|e| panic!("SHARPY_NETWORK_MODEL: {e}")),
         ),
-        Err(_) => NetworkDetector::shipped(CFG, 150).map(|r| r.unwrap_or_else(|e| panic!("{e}"))),
+        Err(_) => NetworkDetector::shipped(CFG, DEFAULT_ROI_MARGIN as f32)
+            .map(|r| r.unwrap_or_else(|e| panic!("{e}"))),
     }
 }
 
@@ -37,8 +44,7 @@ fn bench(c: &mut Criterion) {
         eprintln!("network bench: no model (set SHARPY_NETWORK_MODEL=path.onnx; this build ships none)");
         return;
     };
-    // A tracking-sequence frame at 640×480 with the right hand (two hands ± 150 px cover the whole
-    // frame, so the ROI crop would be the full frame).
+    // A tracking-sequence frame at 640×480 with the right hand.
     let cfg = SynthConfig {
         sequence: Sequence::Tour,
         frames: 100,
@@ -52,7 +58,7 @@ fn bench(c: &mut Criterion) {
     let previous = truth_hands(&frame, 39);
     let roi = det1.roi(640, 480, Some(&previous));
     eprintln!(
-        "network bench: ROI crop {}×{} of 640×480 (previous boxes ± 150 px)",
+        "network bench: ROI crop {}×{} of 640×480 (previous box ± {DEFAULT_ROI_MARGIN} of its longer side)",
         roi.width, roi.height
     );
     let det2 = detector().expect("model").with_threads(2).expect("2 threads");

@@ -13,8 +13,8 @@
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame};
-use sharpy_nodes::detect::network::NetworkDetector;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
+use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::sync::OnceLock;
 
@@ -28,8 +28,8 @@ const FRAMES: u64 = 100;
 /// Frame size: the training data's (the network input is 160×120 either way).
 const WIDTH: u32 = 320;
 const HEIGHT: u32 = 240;
-/// Tracking-crop margin: the node's default 150 px at 640×480, scaled to 320×240.
-const ROI_PAD: u32 = 75;
+/// Tracking-crop margin: the node's default (relative to the hand, so the same at any frame size).
+const ROI_MARGIN: f32 = DEFAULT_ROI_MARGIN as f32;
 
 const CFG: DecodeConfig = DecodeConfig {
     score_threshold: 0.5,
@@ -68,9 +68,9 @@ impl Figures {
 /// The model under test: `SHARPY_LEARNED_MODEL` when set, else the shipped one.
 fn detector() -> NetworkDetector {
     match std::env::var("SHARPY_LEARNED_MODEL") {
-        Ok(path) => NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, ROI_PAD)
+        Ok(path) => NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, ROI_MARGIN)
             .unwrap_or_else(|e| panic!("SHARPY_LEARNED_MODEL: {e}")),
-        Err(_) => NetworkDetector::shipped(CFG, ROI_PAD)
+        Err(_) => NetworkDetector::shipped(CFG, ROI_MARGIN)
             .expect("this build ships no detector model")
             .unwrap_or_else(|e| panic!("{e}")),
     }

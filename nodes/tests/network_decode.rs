@@ -127,7 +127,14 @@ fn yolact_detections_map_to_the_frame() {
         max_hands: 2,
         min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
     };
-    let det = NetworkDetector::load(&fixture("detector_yolact.onnx"), 64, 48, cfg, 150).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_yolact.onnx"),
+        64,
+        48,
+        cfg,
+        sharpy_nodes::detect::network::DEFAULT_ROI_MARGIN as f32,
+    )
+    .expect("load");
     let (hands, _) = det
         .detect(&Image::new(640, 480, [0, 0, 0]), &Image::new(0, 0, 0), None)
         .expect("detect");

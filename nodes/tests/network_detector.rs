@@ -9,7 +9,8 @@ use sharpy_nodes::detect::network::decode::Roi;
 use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
 use sharpy_nodes::detect::network::model::NetworkModel;
 use sharpy_nodes::detect::network::{
-    NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, kind as network_kind, roi_for,
+    DEFAULT_ROI_MARGIN, NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, kind as network_kind,
+    roi_for,
 };
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
@@ -67,7 +68,14 @@ fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
 
 #[test]
 fn rgbd_model_reads_the_depth_plane() {
-    let det = NetworkDetector::load(&fixture("detector_rgbd.onnx"), 160, 120, CFG, 150).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_rgbd.onnx"),
+        160,
+        120,
+        CFG,
+        DEFAULT_ROI_MARGIN as f32,
+    )
+    .expect("load");
     assert!(det.takes_depth());
     // A flat grey scene at 1 m with a box 20 cm in front of it: the fixture calls everything nearer
     // than the median depth a left hand; colour carries nothing.
@@ -128,7 +136,14 @@ fn depth_plane_is_relative_to_the_median_and_clipped() {
 
 #[test]
 fn dense_model_finds_the_painted_hands() {
-    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, 150).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_dense.onnx"),
+        160,
+        120,
+        CFG,
+        DEFAULT_ROI_MARGIN as f32,
+    )
+    .expect("load");
     let left = BBox {
         x0: 40,
         y0: 60,
@@ -170,7 +185,8 @@ fn dense_model_finds_the_painted_hands() {
 
 #[test]
 fn roi_crop_maps_boxes_back_to_the_frame() {
-    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 64, 48, CFG, 20).expect("load");
+    // A margin of a third of the previous box's longer side (60 px): 20 px.
+    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 64, 48, CFG, 1.0 / 3.0).expect("load");
     let hand = BBox {
         x0: 200,
         y0: 150,
@@ -218,16 +234,66 @@ fn roi_crop_maps_boxes_back_to_the_frame() {
             ..prev.hands[0].clone()
         }],
     };
-    let r = roi_for(320, 240, Some(&edge), 20, 4.0 / 3.0);
+    let r = roi_for(320, 240, Some(&edge), 1.0, (64, 48));
     assert!(
         r.x0 >= 0.0 && r.x0 + r.width <= 320.0 && r.y0 >= 0.0 && r.y0 + r.height <= 240.0,
         "{r:?}"
     );
     assert_eq!(
-        roi_for(320, 240, Some(&Hands::default()), 20, 4.0 / 3.0).width,
+        roi_for(320, 240, Some(&Hands::default()), 1.0, (64, 48)).width,
         320.0,
         "lost: full frame"
     );
+}
+
+/// The tracking crop scales with the hand: the same scene at twice the frame size gives twice the
+/// crop (the network sees the hand at one scale), and a crop never shrinks below the input's size.
+#[test]
+fn the_tracking_crop_follows_the_hands_size_and_never_magnifies() {
+    let at = |scale: u32, bbox: BBox| {
+        let prev = Hands {
+            frame: 0,
+            hands: vec![DetectedHand {
+                side: Side::Right,
+                score: 1.0,
+                bbox,
+                mask: Image::new(bbox.width(), bbox.height(), 255),
+                correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
+                detector: None,
+            }],
+        };
+        roi_for(640 * scale, 480 * scale, Some(&prev), 0.2, (160, 120))
+    };
+    let hand = |s: u32| BBox {
+        x0: 250 * s,
+        y0: 150 * s,
+        x1: 450 * s,
+        y1: 330 * s,
+    };
+    // 200×180 ± 40 px → 280×260, widened to 4:3: 347×260 (ceil).
+    let small = at(1, hand(1));
+    assert_eq!((small.width, small.height), (347.0, 260.0), "{small:?}");
+    let large = at(2, hand(2));
+    assert!(
+        (large.width - 2.0 * small.width).abs() <= 1.0,
+        "{large:?} vs {small:?}"
+    );
+    assert!(
+        (large.height - 2.0 * small.height).abs() <= 1.0,
+        "{large:?} vs {small:?}"
+    );
+    // A 30×30 box ± 6 px would be a 56×42 crop, magnified ~3× to 160×120: it is the input's size.
+    let tiny = at(
+        1,
+        BBox {
+            x0: 300,
+            y0: 200,
+            x1: 330,
+            y1: 230,
+        },
+    );
+    assert_eq!((tiny.width, tiny.height), (160.0, 120.0), "{tiny:?}");
+    assert!(tiny.x0 <= 300.0 && tiny.x0 + tiny.width >= 330.0, "{tiny:?}");
 }
 
 fn params(values: &[(&str, ParamValue)]) -> Result<Params, (String, String)> {
@@ -259,7 +325,7 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
     let p = params(&[
         ("model", ParamValue::Str(model)),
         ("input_size", ParamValue::Str("80x60".into())),
-        ("roi_pad", ParamValue::Int(20)),
+        ("roi_margin", ParamValue::Float(0.4)),
     ])
     .expect("params");
     let mut node = (kind.factory)(&ctx(), &p).expect("build");
@@ -684,7 +750,14 @@ fn the_shipped_calibration_belongs_to_the_shipped_model() {
 #[test]
 fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
     // correspondence = log(image): finite on this frame, −∞ once one pixel is black.
-    let det = NetworkDetector::load(&fixture("detector_log_corr.onnx"), 160, 120, CFG, 150).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_log_corr.onnx"),
+        160,
+        120,
+        CFG,
+        DEFAULT_ROI_MARGIN as f32,
+    )
+    .expect("load");
     let blob = BBox {
         x0: 40,
         y0: 40,
@@ -720,11 +793,18 @@ fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
 fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
     // Found by the fuzz replay: a graph output no node produces made tract panic.
     let path = fixture("detector_dangling_output.onnx");
-    let err = NetworkDetector::load(&path, 160, 120, CFG, 150).expect_err("refused");
+    let err = NetworkDetector::load(&path, 160, 120, CFG, DEFAULT_ROI_MARGIN as f32).expect_err("refused");
     assert!(
         err.contains("detector_dangling_output.onnx") && err.contains("not a loadable ONNX model"),
         "{err}"
     );
     // The guard leaves other panics alone, and a good model still loads after it.
-    NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, 150).expect("loads");
+    NetworkDetector::load(
+        &fixture("detector_dense.onnx"),
+        160,
+        120,
+        CFG,
+        DEFAULT_ROI_MARGIN as f32,
+    )
+    .expect("loads");
 }

@@ -37,9 +37,13 @@
 //!
 //! With the optional `previous` input wired from this node's own `hands` output (`delay: 1`),
 //! a frame that follows one with hands is fed as the union of the previous boxes grown by
-//! `roi_pad` px, widened to the input's aspect ratio and clipped to the frame, resized to
-//! `input_size`; the first frame and any frame after one without hands use the full frame.
-//! Outputs are mapped back to full-frame coordinates.
+//! `roi_margin` times the largest box's longer side, widened to the input's aspect ratio, never
+//! smaller than the input itself, clipped to the frame and resized to `input_size`; the first frame
+//! and any frame after one without hands use the full frame. Outputs are mapped back to
+//! full-frame coordinates. A margin relative to the hand keeps the hand's size in the network's
+//! input the same at any distance and frame size (the network sees the hand at the scale it was
+//! trained on, whatever the camera), and the floor at the input's size keeps the crop from being
+//! magnified beyond anything the recipe trains on.
 //!
 //! # Sides
 //!
@@ -81,6 +85,11 @@ pub use sides::SideMemory;
 /// exported shape is fixed to it).
 pub const DEFAULT_INPUT_SIZE: &str = "160x120";
 
+/// Default margin of the tracking crop, as a fraction of the largest previous box's longer side:
+/// the hand then fills about 70 % of the crop's width, inside the range of the recipe's
+/// hand-centred crops (measured in training/README.md, "The tracking crop").
+pub const DEFAULT_ROI_MARGIN: f64 = 0.2;
+
 /// The shipped detector (`models/detector.onnx`, `dense` layout, RGB-D, input
 /// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary.
 /// `None` in a build without one (then `model` must name a file).
@@ -113,8 +122,8 @@ sharpy_runtime::node_config! {
         min_relative_size: f64 = decode::DEFAULT_MIN_RELATIVE_SIZE => float(0.0, 1.0, ""),
         /// a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)
         keep_sides: bool = true => flag(),
-        /// margin around the previous frame's boxes for the tracking crop
-        roi_pad: usize = 150 => count(0, 10_000, "px"),
+        /// margin around the previous frame's boxes for the tracking crop, as a fraction of the largest box's longer side
+        roi_margin: f64 = DEFAULT_ROI_MARGIN => float(0.0, 10.0, ""),
         /// threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only
         threads: usize = 1 => count(1, 64, ""),
     }
@@ -181,7 +190,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         .with_threads(c.threads)
         .map_err(|m| BuildError::param("threads", format!("node \"{}\": {m}", ctx.node_id)))?;
     Ok(Box::new(NetworkNode {
-        detector: NetworkDetector::new(model, cfg, c.roi_pad as u32),
+        detector: NetworkDetector::new(model, cfg, c.roi_margin as f32),
         info: std::sync::Arc::new(info),
         sides: c.keep_sides.then(SideMemory::new),
         frames: 0,
@@ -241,18 +250,18 @@ fn detector_info(
 pub struct NetworkDetector {
     model: NetworkModel,
     cfg: DecodeConfig,
-    roi_pad: u32,
+    roi_margin: f32,
     /// Frames whose model outputs held NaN or ±∞ (reported with no hands).
     non_finite: std::sync::atomic::AtomicU64,
 }
 
 impl NetworkDetector {
     /// A detector from a loaded model.
-    pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_pad: u32) -> Self {
+    pub fn new(model: NetworkModel, cfg: DecodeConfig, roi_margin: f32) -> Self {
         NetworkDetector {
             model,
             cfg,
-            roi_pad,
+            roi_margin,
             non_finite: Default::default(),
         }
     }
@@ -280,36 +289,41 @@ impl NetworkDetector {
         width: usize,
         height: usize,
         cfg: DecodeConfig,
-        roi_pad: u32,
+        roi_margin: f32,
     ) -> Result<Self, String> {
-        Ok(Self::new(NetworkModel::load(path, width, height)?, cfg, roi_pad))
+        Ok(Self::new(
+            NetworkModel::load(path, width, height)?,
+            cfg,
+            roi_margin,
+        ))
     }
 
     /// The shipped model ([`SHIPPED_MODEL`]) at [`DEFAULT_INPUT_SIZE`]; `None` when this build has
     /// none.
-    pub fn shipped(cfg: DecodeConfig, roi_pad: u32) -> Option<Result<Self, String>> {
+    pub fn shipped(cfg: DecodeConfig, roi_margin: f32) -> Option<Result<Self, String>> {
         let bytes = SHIPPED_MODEL?;
         let load = || {
             let (w, h) = parse_input_size(DEFAULT_INPUT_SIZE)?;
             Ok(Self::new(
                 NetworkModel::from_bytes(SHIPPED_MODEL_NAME, bytes, w, h)?,
                 cfg,
-                roi_pad,
+                roi_margin,
             ))
         };
         Some(load())
     }
 
     /// The region fed to the network: the full frame without previous hands, else their boxes'
-    /// union grown by `roi_pad`, widened to the input's aspect ratio, clipped to the frame.
+    /// union grown by `roi_margin` of the largest box's longer side, widened to the input's
+    /// aspect ratio and to at least the input's size, clipped to the frame.
     pub fn roi(&self, frame_width: u32, frame_height: u32, previous: Option<&Hands>) -> Roi {
         let (iw, ih) = self.model.input_size();
         roi_for(
             frame_width,
             frame_height,
             previous,
-            self.roi_pad,
-            iw as f32 / ih as f32,
+            self.roi_margin,
+            (iw as u32, ih as u32),
         )
     }
 
@@ -376,8 +390,15 @@ impl NetworkDetector {
     }
 }
 
-/// The ROI rule of [`NetworkDetector::roi`], for an input aspect ratio `aspect` = W / H.
-pub fn roi_for(frame_width: u32, frame_height: u32, previous: Option<&Hands>, pad: u32, aspect: f32) -> Roi {
+/// The ROI rule of [`NetworkDetector::roi`] for a network input of `input` = (W, H) px: the
+/// previous boxes' union grown on each side by `margin` times the largest box's longer side.
+pub fn roi_for(
+    frame_width: u32,
+    frame_height: u32,
+    previous: Option<&Hands>,
+    margin: f32,
+    input: (u32, u32),
+) -> Roi {
     let full = Roi {
         x0: 0.0,
         y0: 0.0,
@@ -394,17 +415,32 @@ pub fn roi_for(frame_width: u32, frame_height: u32, previous: Option<&Hands>, pa
         b.x1 = b.x1.max(h.bbox.x1);
         b.y1 = b.y1.max(h.bbox.y1);
     }
+    let hand = prev
+        .hands
+        .iter()
+        .map(|h| h.bbox.width().max(h.bbox.height()))
+        .max()
+        .unwrap_or(0);
+    let pad = (margin.max(0.0) * hand as f32).round().min(u32::MAX as f32) as u32;
     let b = b.padded(pad, frame_width, frame_height);
     let (mut w, mut h) = (b.width() as f32, b.height() as f32);
-    if w <= 0.0 || h <= 0.0 {
+    if w <= 0.0 || h <= 0.0 || input.0 == 0 || input.1 == 0 {
         return full;
     }
+    let aspect = input.0 as f32 / input.1 as f32;
     if w / h < aspect {
-        w = (h * aspect).min(frame_width as f32);
+        w = h * aspect;
     } else {
-        h = (w / aspect).min(frame_height as f32);
+        h = w / aspect;
     }
-    let (w, h) = (w.ceil(), h.ceil());
+    // A crop smaller than the input would be magnified, which the recipe's crops never are.
+    if w < input.0 as f32 {
+        (w, h) = (input.0 as f32, input.1 as f32);
+    }
+    let (w, h) = (
+        w.min(frame_width as f32).ceil(),
+        h.min(frame_height as f32).ceil(),
+    );
     let place = |lo: u32, hi: u32, size: f32, max: u32| {
         let c = (lo + hi) as f32 / 2.0;
         (c - size / 2.0).floor().clamp(0.0, (max as f32 - size).max(0.0))
