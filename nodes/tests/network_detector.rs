@@ -521,6 +521,62 @@ fn a_tracked_hand_keeps_its_side_and_stays_one_hand() {
     assert_eq!(out, vec![(Side::Right, bbox(100, 85, 200, 220))]);
 }
 
+/// A detection read as `side` whose F hue runs 0.1 → 0.9 across the box (saturation 0.4, value 0.8).
+fn hue_ramp(side: Side, b: BBox) -> DetectedHand {
+    let mut h = read(side, b, 0.97);
+    let w = b.width().max(2) - 1;
+    for (x, y, m) in h.mask.clone().pixels() {
+        if *m == 255 {
+            h.correspondence
+                .set(x, y, [0.1 + 0.8 * x as f32 / w as f32, 0.4, 0.8]);
+        }
+    }
+    h
+}
+
+#[test]
+fn a_hand_kept_against_the_network_reading_gets_its_hue_mirrored() {
+    let hand = bbox(100, 100, 200, 220);
+    let mut memory = SideMemory::new();
+    confident_right(&mut memory, hand);
+    // Read as a left hand: kept right, and its F was read as a left hand's, whose hue runs the
+    // other way (towards the thumb): h → 1 − h, saturation and value as read.
+    let mut hands = vec![hue_ramp(Side::Left, hand)];
+    memory.apply(&mut hands);
+    assert_eq!(hands[0].side, Side::Right);
+    let f = |h: &DetectedHand, x: u32| *h.correspondence.get(x, 5).expect("pixel");
+    let (first, last) = (f(&hands[0], 0), f(&hands[0], 99));
+    assert!(
+        (first[0] - 0.9).abs() < 1e-6 && (last[0] - 0.1).abs() < 1e-6,
+        "{first:?} {last:?}"
+    );
+    assert_eq!((first[1], first[2]), (0.4, 0.8));
+    // Read as right, as it is kept: F untouched.
+    let mut hands = vec![hue_ramp(Side::Right, hand)];
+    memory.apply(&mut hands);
+    assert!((f(&hands[0], 0)[0] - 0.1).abs() < 1e-6);
+    // Two parts, one read left and one right, merged into one right hand: only the left part's
+    // hue is mirrored.
+    confident_right(&mut memory, hand);
+    let mut hands = vec![
+        hue_ramp(Side::Left, bbox(100, 100, 150, 220)),
+        hue_ramp(Side::Right, bbox(150, 100, 200, 220)),
+    ];
+    memory.apply(&mut hands);
+    assert_eq!(hands.len(), 1);
+    assert_eq!(hands[0].side, Side::Right);
+    assert!(
+        (f(&hands[0], 0)[0] - 0.9).abs() < 1e-6,
+        "left part mirrored: {:?}",
+        f(&hands[0], 0)
+    );
+    assert!(
+        (f(&hands[0], 50)[0] - 0.1).abs() < 1e-6,
+        "right part as read: {:?}",
+        f(&hands[0], 50)
+    );
+}
+
 #[test]
 fn a_hand_fallen_apart_into_small_pieces_keeps_its_side() {
     // As on tour seed 7001 in the ball rotation: a tracked right hand is seen as two small

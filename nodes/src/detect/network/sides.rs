@@ -68,8 +68,10 @@ impl SideMemory {
     ///   box lies mostly inside the stronger's (grown by a quarter of its longer side) and is
     ///   merged, and is the other hand, taking the other side, when it does not.
     ///
-    /// Merged hands have the union box, both masks, and the larger part's F where both claim a
-    /// pixel. A frame without hands empties the memory. Hands stay listed left first.
+    /// A hand or part whose settled side is not the one the network read has its F's hue mirrored
+    /// (the network read it as the other hand's F). Merged hands have the union box, both masks,
+    /// and the larger part's F where both claim a pixel. A frame without hands empties the memory.
+    /// Hands stay listed left first.
     pub fn apply(&mut self, hands: &mut Vec<DetectedHand>) {
         let parts: Vec<(DetectedHand, f32)> = hands
             .drain(..)
@@ -97,23 +99,36 @@ impl SideMemory {
             if merged_into[j].is_some() {
                 continue;
             }
-            // A hand that continues is taken, not copied; its merged parts are only read.
-            let Some((mut hand, mut e)) = parts[j].take() else {
+            let members: Vec<usize> = (0..n).filter(|&i| merged_into[i] == Some(j)).collect();
+            // The merged reading: the parts' evidence weighted by their pixels.
+            let (mut sum, mut count) = (0.0f32, 0.0f32);
+            for &i in std::iter::once(&j).chain(&members) {
+                if let Some((part, part_e)) = &parts[i] {
+                    let n_i = pixels(part) as f32;
+                    sum += n_i * part_e;
+                    count += n_i;
+                }
+            }
+            let e = if members.is_empty() {
+                parts[j].as_ref().map_or(0.0, |(_, e)| *e)
+            } else {
+                sum / count.max(1.0)
+            };
+            let belief = continued[j].map_or(e, |t| BELIEF_DECAY * self.tracks[t].belief + e);
+            // A hand that continues is taken, not copied; its parts are taken too.
+            let Some((mut hand, _)) = parts[j].take() else {
                 continue;
             };
-            for i in (0..n).filter(|&i| merged_into[i] == Some(j)) {
-                let Some((part, part_e)) = &parts[i] else {
+            let side = side_of(belief, hand.side);
+            set_side(&mut hand, side);
+            for &i in &members {
+                let Some((mut part, _)) = parts[i].take() else {
                     continue;
                 };
-                let (n_a, n_b) = (pixels(&hand) as f32, pixels(part) as f32);
-                e = (n_a * e + n_b * part_e) / (n_a + n_b).max(1.0);
-                hand = merge(&hand, part);
+                set_side(&mut part, side);
+                hand = merge(&hand, &part);
             }
-            let belief = continued[j].map_or(e, |t| BELIEF_DECAY * self.tracks[t].belief + e);
             next.push((hand, belief));
-        }
-        for (hand, belief) in &mut next {
-            hand.side = side_of(*belief, hand.side);
         }
         resolve_same_side(&mut next);
         next.sort_by_key(|(h, _)| h.side != Side::Left);
@@ -219,9 +234,29 @@ fn resolve_same_side(hands: &mut Vec<(DetectedHand, f32)>) {
             hands[strong].0 = merged;
             hands.remove(weak);
         } else {
-            hands[weak].0.side = hands[weak].0.side.other();
+            let side = hands[weak].0.side.other();
+            set_side(&mut hands[weak].0, side);
             hands[weak].1 = -hands[weak].1;
             k += 1;
+        }
+    }
+}
+
+/// Gives `hand` the side `side`. When that is not the side the network read, its F was read as
+/// the other hand's, whose hue (signed towards the thumb) runs the other way across the hand: the
+/// hue of every mask pixel is mirrored, h → 1 − h (on the tour's hand turning over a ball, read as
+/// a left hand for 7 frames, this brings the hue error from 0.37–0.47 to 0.14–0.25).
+fn set_side(hand: &mut DetectedHand, side: Side) {
+    if hand.side == side {
+        return;
+    }
+    hand.side = side;
+    let DetectedHand {
+        mask, correspondence, ..
+    } = hand;
+    for (f, &m) in correspondence.data_mut().iter_mut().zip(mask.data()) {
+        if m == 255 {
+            f[0] = 1.0 - f[0];
         }
     }
 }
