@@ -164,7 +164,9 @@ pub struct EnergyConfig {
     pub lambda: LambdaFormula,
     /// Mix of E3d: 0 = point-to-point only, 1 = point-to-plane only.
     pub point_to_plane: f64,
-    /// Robust loss on each 3D match.
+    /// Robust loss on each 3D match. Default Geman–McClure with σ = 7 mm: a learned detector's
+    /// wrong correspondences (a misread finger, a hand read as the other one) are pulled on with a
+    /// bounded force instead of Huber's constant one (tracking figures in examples/RESULTS_tracking.md).
     pub robust: Robust,
     /// Shape prior weight on ‖β‖² (reference 0.01).
     pub shape_prior: f64,
@@ -183,7 +185,7 @@ impl Default for EnergyConfig {
             w2d: 0.01,
             lambda: LambdaFormula::Exp1MinusJ,
             point_to_plane: 0.5,
-            robust: Robust::Huber(0.01),
+            robust: Robust::GemanMcClure(0.007),
             shape_prior: 0.01,
             limits: 10.0,
             temporal: TemporalWeights::default(),
