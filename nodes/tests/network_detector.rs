@@ -17,6 +17,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The node's default tracking-crop margin, as the detector takes it.
+const MARGIN: f32 = DEFAULT_ROI_MARGIN as f32;
+
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/fixtures")
@@ -68,14 +71,7 @@ fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
 
 #[test]
 fn rgbd_model_reads_the_depth_plane() {
-    let det = NetworkDetector::load(
-        &fixture("detector_rgbd.onnx"),
-        160,
-        120,
-        CFG,
-        DEFAULT_ROI_MARGIN as f32,
-    )
-    .expect("load");
+    let det = NetworkDetector::load(&fixture("detector_rgbd.onnx"), 160, 120, CFG, MARGIN).expect("load");
     assert!(det.takes_depth());
     // A flat grey scene at 1 m with a box 20 cm in front of it: the fixture calls everything nearer
     // than the median depth a left hand; colour carries nothing.
@@ -136,14 +132,7 @@ fn depth_plane_is_relative_to_the_median_and_clipped() {
 
 #[test]
 fn dense_model_finds_the_painted_hands() {
-    let det = NetworkDetector::load(
-        &fixture("detector_dense.onnx"),
-        160,
-        120,
-        CFG,
-        DEFAULT_ROI_MARGIN as f32,
-    )
-    .expect("load");
+    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, MARGIN).expect("load");
     let left = BBox {
         x0: 40,
         y0: 60,
@@ -253,14 +242,7 @@ fn the_tracking_crop_follows_the_hands_size_and_never_magnifies() {
     let at = |scale: u32, bbox: BBox| {
         let prev = Hands {
             frame: 0,
-            hands: vec![DetectedHand {
-                side: Side::Right,
-                score: 1.0,
-                bbox,
-                mask: Image::new(bbox.width(), bbox.height(), 255),
-                correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
-                detector: None,
-            }],
+            hands: vec![filled(Side::Right, bbox)],
         };
         roi_for(640 * scale, 480 * scale, Some(&prev), 0.2, (160, 120))
     };
@@ -806,14 +788,7 @@ fn the_shipped_calibration_belongs_to_the_shipped_model() {
 #[test]
 fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
     // correspondence = log(image): finite on this frame, −∞ once one pixel is black.
-    let det = NetworkDetector::load(
-        &fixture("detector_log_corr.onnx"),
-        160,
-        120,
-        CFG,
-        DEFAULT_ROI_MARGIN as f32,
-    )
-    .expect("load");
+    let det = NetworkDetector::load(&fixture("detector_log_corr.onnx"), 160, 120, CFG, MARGIN).expect("load");
     let blob = BBox {
         x0: 40,
         y0: 40,
@@ -849,18 +824,11 @@ fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
 fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
     // Found by the fuzz replay: a graph output no node produces made tract panic.
     let path = fixture("detector_dangling_output.onnx");
-    let err = NetworkDetector::load(&path, 160, 120, CFG, DEFAULT_ROI_MARGIN as f32).expect_err("refused");
+    let err = NetworkDetector::load(&path, 160, 120, CFG, MARGIN).expect_err("refused");
     assert!(
         err.contains("detector_dangling_output.onnx") && err.contains("not a loadable ONNX model"),
         "{err}"
     );
     // The guard leaves other panics alone, and a good model still loads after it.
-    NetworkDetector::load(
-        &fixture("detector_dense.onnx"),
-        160,
-        120,
-        CFG,
-        DEFAULT_ROI_MARGIN as f32,
-    )
-    .expect("loads");
+    NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, MARGIN).expect("loads");
 }

@@ -100,20 +100,16 @@ impl SideMemory {
                 continue;
             }
             let members: Vec<usize> = (0..n).filter(|&i| merged_into[i] == Some(j)).collect();
-            // The merged reading: the parts' evidence weighted by their pixels.
-            let (mut sum, mut count) = (0.0f32, 0.0f32);
-            for &i in std::iter::once(&j).chain(&members) {
-                if let Some((part, part_e)) = &parts[i] {
-                    let n_i = pixels(part) as f32;
-                    sum += n_i * part_e;
-                    count += n_i;
-                }
-            }
-            let e = if members.is_empty() {
-                parts[j].as_ref().map_or(0.0, |(_, e)| *e)
-            } else {
-                sum / count.max(1.0)
+            let Some((first, first_e)) = &parts[j] else {
+                continue;
             };
+            // The merged reading: the parts' evidence weighted by their pixels.
+            let (mut e, mut n_e) = (*first_e, pixels(first) as f32);
+            for (part, part_e) in members.iter().filter_map(|&i| parts[i].as_ref()) {
+                let n_b = pixels(part) as f32;
+                e = (n_e * e + n_b * part_e) / (n_e + n_b).max(1.0);
+                n_e += n_b;
+            }
             let belief = continued[j].map_or(e, |t| BELIEF_DECAY * self.tracks[t].belief + e);
             // A hand that continues is taken, not copied; its parts are taken too.
             let Some((mut hand, _)) = parts[j].take() else {
