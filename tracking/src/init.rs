@@ -3,16 +3,16 @@
 //!
 //! 1. Rigid: Kabsch (no scale) from the matched vertices of the flat rest-pose model (θ = 0, the
 //!    current β) to their data points. Palm-region pairs are used when there are enough of them
-//!    (the palm is rigid whatever the fingers do), otherwise all; two trimming rounds refit on the
-//!    best 80 % to shed mismatches. The model's rotation pivots about the wrist J_0, so
-//!    t_model = t + R·J_0 − J_0.
+//!    (the palm is rigid whatever the fingers do) and they fix a rotation, otherwise all; two
+//!    trimming rounds refit on the best 80 % to shed mismatches. The model's rotation pivots
+//!    about the wrist J_0, so t_model = t + R·J_0 − J_0.
 //! 2. Pose: LM over z = (R, t, c ∈ R^k) with θ = μ + Σ_j c_j·u_j (the prior's first k components)
 //!    on ω3d·E3d + limits + w_pca·Σ c_j²/σ_j² (a Mahalanobis prior that keeps the pose plausible);
 //!    β is held. The reference code runs 25 L-BFGS iterations here; LM (default) needs far fewer.
 
 use crate::energy::{Energy, EnergyConfig, EnergyError, FrameData, HandContext, Reference, Workspace};
 use crate::fit::FitError;
-use crate::procrustes::kabsch;
+use crate::procrustes::{Rigid, kabsch};
 use crate::solver::{self, Budget, Derivatives, Eval, Objective, Settings, SolverKind};
 use sharpy_hand::pose::PARAM_THETA;
 use sharpy_hand::rotation::log_rotation;
@@ -92,12 +92,33 @@ pub fn rigid_start(
                 .is_some_and(|&l| label_segment(l) == 0)
         })
         .collect();
-    let pairs = if palm.len() >= min_palm_pairs { palm } else { valid };
+    // The palm alone fixes the rigid pose best; a palm with few matches, or with matches that
+    // fix no rotation (all on one vertex or a line: a coarse correspondence map, a palm seen
+    // edge-on), leaves it to all the pairs.
+    let palm_fit = (palm.len() >= min_palm_pairs).then(|| trimmed_procrustes(rest, &palm));
+    let (rigid, rms) = match palm_fit {
+        Some(Err(FitError::Procrustes(_))) | None => trimmed_procrustes(rest, &valid)?,
+        Some(r) => r?,
+    };
+    // Ω's rotation pivots about J_0: R·(v − J_0) + J_0 + t_Ω = R·v + t  ⇒  t_Ω = t + R·J_0 − J_0.
+    let j0 = ws.skin.joints[0];
+    let rj0 = rigid.apply(j0);
+    p.rot = log_rotation(&rigid.rotation);
+    p.trans = std::array::from_fn(|k| rj0[k] - j0[k]);
+    Ok((p, rms))
+}
+
+/// Procrustes of the rest-pose vertices of `pairs` onto their points, refitted twice on the best
+/// 80 %; the rigid motion and the RMS residual of the pairs it kept.
+fn trimmed_procrustes(
+    rest: &[[f64; 3]],
+    pairs: &[&Match3d],
+) -> Result<(Rigid, f64), FitError> {
     let from: Vec<[f64; 3]> = pairs.iter().map(|m| rest[m.vertex as usize]).collect();
     let to: Vec<[f64; 3]> = pairs.iter().map(|m| m.point.map(f64::from)).collect();
     let mut w = vec![1.0; from.len()];
     let mut rigid = kabsch(&from, &to, Some(&w))?;
-    let residuals = |r: &crate::procrustes::Rigid| -> Vec<f64> {
+    let residuals = |r: &Rigid| -> Vec<f64> {
         from.iter()
             .zip(&to)
             .map(|(a, b)| {
@@ -124,12 +145,7 @@ pub fn rigid_start(
         .map(|(r, _)| *r)
         .collect();
     let rms = (used.iter().sum::<f64>() / used.len().max(1) as f64).sqrt();
-    // Ω's rotation pivots about J_0: R·(v − J_0) + J_0 + t_Ω = R·v + t  ⇒  t_Ω = t + R·J_0 − J_0.
-    let j0 = ws.skin.joints[0];
-    let rj0 = rigid.apply(j0);
-    p.rot = log_rotation(&rigid.rotation);
-    p.trans = std::array::from_fn(|k| rj0[k] - j0[k]);
-    Ok((p, rms))
+    Ok((rigid, rms))
 }
 
 /// E over z = (R, t, c): θ from the PCA prior, β fixed (step 2 of the module doc).

@@ -5,17 +5,18 @@
 //! state (status `Tracking`). Otherwise (first frame, new hand, lost) it is initialised from its
 //! matches (status `Initialized`), with the previous β when there is one (the shape outlives a
 //! loss). With fewer than `min_matches` matches the hand is passed on as `Lost` at the
-//! initialisation it would have had from nothing, and `refine` does not fit it.
+//! last estimate when there is one (else the prior's mean pose at the matches' centroid), and
+//! `refine` does not fit it.
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_hand::{HandParams, PerSide, PosePrior};
-use sharpy_messages::{HandState, HandStates, Matches, TrackStatus};
+use sharpy_hand::{HandParams, PerSide, PosePrior, Side};
+use sharpy_messages::{HandState, HandStates, Match3d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
 };
-use sharpy_tracking::energy::{HandContext, Workspace};
+use sharpy_tracking::energy::{EnergyError, HandContext, Workspace};
 use sharpy_tracking::init::{InitConfig, initialize};
 use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
 
@@ -127,7 +128,7 @@ impl Node for Initialize {
                 ..HandParams::default()
             };
             if hm.c3d.len() < self.min_matches {
-                let mut st = hand_state_of(hand, &start, TrackStatus::Lost, side)
+                let mut st = lost_state(hand, prev, &start, &hm.c3d, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
                 st.num_matches = hm.c3d.len() as u32;
                 out.hands.push(st);
@@ -144,7 +145,7 @@ impl Node for Initialize {
                 }
                 // Degenerate matches (collinear points, non-finite values) are a lost hand, not
                 // a failed graph.
-                Err(_) => hand_state_of(hand, &start, TrackStatus::Lost, side)
+                Err(_) => lost_state(hand, prev, &start, &hm.c3d, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?,
             };
             st.num_matches = hm.c3d.len() as u32;
@@ -153,4 +154,42 @@ impl Node for Initialize {
         outputs.put("states", out)?;
         Ok(Flow::Continue)
     }
+}
+
+/// A hand that cannot be initialised this frame, passed on `Lost`: its last estimate is still the
+/// best guess of where it is; without one, `start` (the prior's mean pose) moved to the matches'
+/// centroid, not left at the camera's origin half a metre away.
+fn lost_state(
+    hand: &HandContext,
+    prev: Option<&HandState>,
+    start: &HandParams,
+    c3d: &[Match3d],
+    side: Side,
+) -> Result<HandState, EnergyError> {
+    if let Some(p) = prev {
+        return Ok(HandState {
+            status: TrackStatus::Lost,
+            ..p.clone()
+        });
+    }
+    let at_origin = hand_state_of(hand, start, TrackStatus::Lost, side)?;
+    let Some(c) = centroid(c3d.iter().map(|m| m.point.map(f64::from))) else {
+        return Ok(at_origin);
+    };
+    let k = centroid(at_origin.keypoints.iter().copied()).unwrap_or(c);
+    let moved = HandParams {
+        trans: std::array::from_fn(|i| start.trans[i] + c[i] - k[i]),
+        ..*start
+    };
+    hand_state_of(hand, &moved, TrackStatus::Lost, side)
+}
+
+/// The mean of finite points; `None` without any.
+fn centroid(points: impl Iterator<Item = [f64; 3]>) -> Option<[f64; 3]> {
+    let (mut sum, mut n) = ([0.0; 3], 0usize);
+    for p in points.filter(|p| p.iter().all(|v| v.is_finite())) {
+        (0..3).for_each(|k| sum[k] += p[k]);
+        n += 1;
+    }
+    (n > 0).then(|| sum.map(|v| v / n as f64))
 }

@@ -222,6 +222,8 @@ struct Job<'a> {
 enum Step<'a> {
     /// A start already judged lost goes out as it is.
     Keep(HandState),
+    /// Too few matches to fit: the start goes out lost, unfitted.
+    TooFew(HandState),
     /// A fit.
     Fit(Job<'a>),
 }
@@ -259,6 +261,16 @@ impl Refine {
             };
             if start.status == TrackStatus::Lost {
                 steps.push(Step::Keep(start.clone()));
+                continue;
+            }
+            if hm.c3d.len() < self.cfg.lost.min_matches {
+                // A fit this would judge lost anyway, and a pose solved on a sliver of a hand
+                // goes anywhere (27 matches took one half a metre off): report the start instead.
+                steps.push(Step::TooFew(HandState {
+                    status: TrackStatus::Lost,
+                    num_matches: hm.c3d.len() as u32,
+                    ..start.clone()
+                }));
                 continue;
             }
             let track = &self.tracks[side];
@@ -314,7 +326,7 @@ fn run_fits(
         .enumerate()
         .filter_map(|(i, s)| match s {
             Step::Fit(j) => Some((i, j)),
-            Step::Keep(_) => None,
+            Step::Keep(_) | Step::TooFew(_) => None,
         })
         .collect();
     let mut results: Vec<Option<Result<FitResult, FitError>>> = steps.iter().map(|_| None).collect();
@@ -367,6 +379,13 @@ impl Node for Refine {
                 (Step::Keep(state), _) => {
                     seen[state.side] = true;
                     self.tracks[state.side].frames_tracked = 0;
+                    out.hands.push(state);
+                    continue;
+                }
+                (Step::TooFew(state), _) => {
+                    seen[state.side] = true;
+                    self.tracks[state.side].frames_tracked = 0;
+                    self.stats.lost += 1;
                     out.hands.push(state);
                     continue;
                 }
@@ -433,7 +452,7 @@ impl Node for Refine {
 
     fn summary(&self) -> Option<String> {
         let s = &self.stats;
-        (s.fits > 0 || s.non_finite > 0).then(|| {
+        (s.fits > 0 || s.lost > 0).then(|| {
             let non_finite = match s.non_finite {
                 0 => String::new(),
                 n => format!("\nwarning: {n} fit(s) went NaN or infinite: those hands were reported lost"),
