@@ -33,6 +33,13 @@ impl BBox {
     pub fn contains(&self, x: u32, y: u32) -> bool {
         x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1
     }
+    /// The share of this box's area that lies inside `other` (0 for an empty box).
+    pub fn share_inside(&self, other: &BBox) -> f32 {
+        let w = self.x1.min(other.x1).saturating_sub(self.x0.max(other.x0)) as f32;
+        let h = self.y1.min(other.y1).saturating_sub(self.y0.max(other.y0)) as f32;
+        let area = (self.width() * self.height()) as f32;
+        if area > 0.0 { w * h / area } else { 0.0 }
+    }
     /// Grown by `pad` pixels on every side, clipped to a `width × height` image.
     pub fn padded(&self, pad: u32, width: u32, height: u32) -> BBox {
         BBox {

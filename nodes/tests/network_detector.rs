@@ -832,3 +832,59 @@ fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
     // The guard leaves other panics alone, and a good model still loads after it.
     NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, MARGIN).expect("loads");
 }
+
+/// The hands the node reports over `frames` frames of one painted image in which a left hand
+/// waits outside the crop of a tracked right hand, with search_every = `every`.
+fn hands_beside_a_tracked_one(every: i64, frames: u64) -> Vec<Vec<Side>> {
+    let kind = network_kind();
+    let model = fixture("detector_dense.onnx").display().to_string();
+    let p = params(&[
+        ("model", ParamValue::Str(model)),
+        ("input_size", ParamValue::Str("80x60".into())),
+        ("search_every", ParamValue::Int(every)),
+    ])
+    .expect("params");
+    let mut node = (kind.factory)(&ctx(), &p).expect("build");
+    let right = bbox(200, 140, 250, 200);
+    let left = bbox(20, 20, 70, 80);
+    let frame = Frame {
+        index: 0,
+        timestamp_ns: 0,
+        intrinsics: sharpy_geometry::Intrinsics::default_vga(),
+        color: painted(&[(left, [255, 0, 0]), (right, [0, 255, 0])]),
+        depth: Image::new(320, 240, 0),
+        ground_truth: None,
+    };
+    // The right hand alone was tracked a frame ago (the left one entering, or lost).
+    let mut previous = Arc::new(Hands {
+        frame: 0,
+        hands: vec![filled(Side::Right, right)],
+    });
+    let mut seen = Vec::new();
+    for f in 1..=frames {
+        let packets = vec![
+            Some(Arc::new(Frame { index: f, ..frame.clone() }) as Arc<dyn std::any::Any + Send + Sync>),
+            Some(previous.clone() as _),
+        ];
+        let mut outs = Outputs::for_specs(&kind.outputs);
+        node.process(&FrameContext::new(f, "detect"), &Inputs::from_parts(&kind.inputs, packets), &mut outs)
+            .expect("process");
+        let hands = outs.get::<Hands>("hands").expect("hands").clone();
+        seen.push(hands.hands.iter().map(|h| h.side).collect());
+        previous = Arc::new(hands);
+    }
+    seen
+}
+
+#[test]
+fn a_hand_outside_the_tracking_crop_is_found_by_the_whole_frame_search() {
+    let right = vec![Side::Right];
+    let both = vec![Side::Left, Side::Right];
+    // Searching every 3rd frame: the crop around the right hand misses the left one until then;
+    // from there on the crop holds both.
+    let seen = hands_beside_a_tracked_one(3, 5);
+    assert_eq!(seen, vec![right.clone(), right.clone(), both.clone(), both.clone(), both], "{seen:?}");
+    // Without the search the left hand is never seen.
+    let seen = hands_beside_a_tracked_one(0, 5);
+    assert!(seen.iter().all(|s| *s == right), "{seen:?}");
+}

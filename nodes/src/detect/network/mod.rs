@@ -43,7 +43,11 @@
 //! full-frame coordinates. A margin relative to the hand keeps the hand's size in the network's
 //! input the same at any distance and frame size (the network sees the hand at the scale it was
 //! trained on, whatever the camera), and the floor at the input's size keeps the crop from being
-//! magnified beyond anything the recipe trains on.
+//! magnified beyond anything the recipe trains on. The crop sees only where hands were: while it
+//! holds fewer than `max_hands` hands, every `search_every` frames the node also runs the network
+//! on the whole frame and adds the hands of a side the crop did not find that lie outside its
+//! hands' boxes (a hand entering the view, or lost outside the crop), one extra pass per
+//! `search_every` frames.
 //!
 //! # Sides
 //!
@@ -90,6 +94,14 @@ pub const DEFAULT_INPUT_SIZE: &str = "160x120";
 /// hand-centred crops (measured in training/README.md, "The tracking crop").
 pub const DEFAULT_ROI_MARGIN: f64 = 0.2;
 
+/// Default of `search_every`: half a second at 30 frames/s, one more network pass per 15 frames
+/// while a hand is missing.
+pub const DEFAULT_SEARCH_EVERY: usize = 15;
+
+/// A hand the whole-frame search finds is a new one only if less than this share of its box lies
+/// inside a box the crop already found (else it is that hand, or a patch of it, seen smaller).
+const SEARCH_MAX_SHARE_INSIDE: f32 = 0.2;
+
 /// The shipped detector (`models/detector.onnx`, `dense` layout, RGB-D, input
 /// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary.
 /// `None` in a build without one (then `model` must name a file).
@@ -124,6 +136,8 @@ sharpy_runtime::node_config! {
         keep_sides: bool = true => flag(),
         /// margin around the previous frame's boxes for the tracking crop, as a fraction of the largest box's longer side
         roi_margin: f64 = DEFAULT_ROI_MARGIN => float(0.0, 10.0, ""),
+        /// while the tracking crop holds fewer than max_hands hands, the whole frame is searched as well every this many frames, for a hand the crop cannot see (one entering the view, one lost outside the crop); 0 = never
+        search_every: usize = DEFAULT_SEARCH_EVERY => count(0, 1_000_000, "frames"),
         /// threads of the network's inference (tract's matrix-multiply pool; results do not depend on it); more pays for large models only
         threads: usize = 1 => count(1, 64, ""),
     }
@@ -193,6 +207,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         detector: NetworkDetector::new(model, cfg, c.roi_margin as f32),
         info: std::sync::Arc::new(info),
         sides: c.keep_sides.then(SideMemory::new),
+        search_every: c.search_every as u64,
+        since_full_frame: 0,
+        searches: 0,
         frames: 0,
         detections: 0,
         roi_frames: 0,
@@ -276,6 +293,11 @@ impl NetworkDetector {
     pub fn with_threads(mut self, threads: usize) -> Result<Self, String> {
         self.model = self.model.with_threads(threads)?;
         Ok(self)
+    }
+
+    /// At most this many hands per frame.
+    pub fn max_hands(&self) -> usize {
+        self.cfg.max_hands
     }
 
     /// Threads inference runs on.
@@ -537,6 +559,12 @@ struct NetworkNode {
     info: std::sync::Arc<DetectorInfo>,
     /// `keep_sides`: the side belief of the hands of the previous frame.
     sides: Option<SideMemory>,
+    /// `search_every` (0 = never).
+    search_every: u64,
+    /// Frames since the network last saw the whole frame.
+    since_full_frame: u64,
+    /// Whole-frame searches run beside the crop.
+    searches: u64,
     frames: u64,
     detections: u64,
     roi_frames: u64,
@@ -553,10 +581,35 @@ impl Node for NetworkNode {
         let frame = inputs.require::<Frame>("frame")?;
         let previous = inputs.get::<Hands>("previous")?;
         let t = Instant::now();
-        let (mut hands, roi) = self
-            .detector
-            .detect(&frame.color, &frame.depth, previous)
-            .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+        let detect = |previous: Option<&Hands>| {
+            self.detector
+                .detect(&frame.color, &frame.depth, previous)
+                .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))
+        };
+        let (mut hands, roi) = detect(previous)?;
+        let cropped = roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32;
+        self.since_full_frame = if cropped { self.since_full_frame + 1 } else { 0 };
+        // The crop only sees where hands were: a hand entering the view, or lost outside the
+        // crop, is found by looking at the whole frame now and then.
+        if self.search_every > 0
+            && self.since_full_frame >= self.search_every
+            && hands.len() < self.detector.max_hands()
+        {
+            self.since_full_frame = 0;
+            self.searches += 1;
+            let (found, _) = detect(None)?;
+            let new: Vec<DetectedHand> = found
+                .into_iter()
+                .filter(|f| {
+                    hands.iter().all(|h| {
+                        h.side != f.side && f.bbox.share_inside(&h.bbox) < SEARCH_MAX_SHARE_INSIDE
+                    })
+                })
+                .collect();
+            hands.extend(new);
+            hands.sort_by_key(|h| h.side);
+            hands.truncate(self.detector.max_hands());
+        }
         if let Some(sides) = &mut self.sides {
             sides.apply(&mut hands);
         }
@@ -566,7 +619,7 @@ impl Node for NetworkNode {
         self.seconds += t.elapsed().as_secs_f64();
         self.frames += 1;
         self.detections += hands.len() as u64;
-        if roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32 {
+        if cropped {
             self.roi_frames += 1;
         }
         outputs.put(
@@ -600,8 +653,8 @@ impl Node for NetworkNode {
             ),
         };
         Some(format!(
-            "{} detections in {} frames ({} on the ROI crop), {ms:.1} ms per frame; {calibration}{non_finite}",
-            self.detections, self.frames, self.roi_frames
+            "{} detections in {} frames ({} on the ROI crop, {} whole-frame searches beside it), {ms:.1} ms per frame; {calibration}{non_finite}",
+            self.detections, self.frames, self.roi_frames, self.searches
         ))
     }
 }

@@ -88,7 +88,7 @@ impl SideMemory {
             }
             merged_into[i] = (0..parts.len()).find(|&j| {
                 continued[j].is_some_and(|t| {
-                    inside_share(&parts[i].0.bbox, &self.tracks[t].bbox) >= PART_INSIDE_SHARE
+                    parts[i].0.bbox.share_inside(&self.tracks[t].bbox) >= PART_INSIDE_SHARE
                 })
             });
         }
@@ -169,10 +169,10 @@ impl SideMemory {
             }
             let piece = (0..parts.len())
                 .filter(|&i| continued[i].is_none())
-                .filter(|&i| inside_share(&parts[i].0.bbox, &self.tracks[t].bbox) >= PART_INSIDE_SHARE)
+                .filter(|&i| parts[i].0.bbox.share_inside(&self.tracks[t].bbox) >= PART_INSIDE_SHARE)
                 .filter(|&i| {
                     !(0..self.tracks.len()).any(|u| {
-                        taken[u] && inside_share(&parts[i].0.bbox, &self.tracks[u].bbox) >= PART_INSIDE_SHARE
+                        taken[u] && parts[i].0.bbox.share_inside(&self.tracks[u].bbox) >= PART_INSIDE_SHARE
                     })
                 })
                 .max_by_key(|&i| (pixels(&parts[i].0), std::cmp::Reverse(i)));
@@ -225,7 +225,7 @@ fn resolve_same_side(hands: &mut Vec<(DetectedHand, f32)>) {
             x1: s.bbox.x1 + grow,
             y1: s.bbox.y1 + grow,
         };
-        if inside_share(&hands[weak].0.bbox, &near) >= PART_INSIDE_SHARE {
+        if hands[weak].0.bbox.share_inside(&near) >= PART_INSIDE_SHARE {
             let merged = merge(&hands[strong].0, &hands[weak].0);
             hands[strong].0 = merged;
             hands.remove(weak);
@@ -260,14 +260,6 @@ fn set_side(hand: &mut DetectedHand, side: Side) {
 /// Mask pixels of a detection.
 fn pixels(h: &DetectedHand) -> usize {
     h.mask.data().iter().filter(|&&m| m == 255).count()
-}
-
-/// The share of `a`'s area that lies inside `b`.
-fn inside_share(a: &BBox, b: &BBox) -> f32 {
-    let w = a.x1.min(b.x1).saturating_sub(a.x0.max(b.x0)) as f32;
-    let h = a.y1.min(b.y1).saturating_sub(a.y0.max(b.y0)) as f32;
-    let area = (a.width() * a.height()) as f32;
-    if area > 0.0 { w * h / area } else { 0.0 }
 }
 
 /// One hand from two parts, with `a`'s side and score: the union box, both masks, F of the larger
