@@ -333,3 +333,45 @@ fn fists_close_the_hands_that_hold_no_ball() {
     assert!(plain * 3 < n0, "{plain} of {n0} closed without fists");
     assert!(fisted * 10 >= n1 * 7, "{fisted} of {n1} closed with fists");
 }
+
+#[test]
+fn wide_turns_show_the_backs_of_the_hands() {
+    let cfg = |wide_turns| SynthConfig {
+        sequence: Sequence::Random,
+        frames: 60,
+        width: 160,
+        height: 120,
+        seed: 43,
+        randomize: true,
+        wide_turns,
+        ..SynthConfig::default()
+    };
+    use sharpy_core::vec3::{cross, dot, sub};
+    // The palm's normal (index knuckle × pinky knuckle about the wrist, mirrored for the left
+    // hand) against the ray from the camera to the wrist: the back of the hand faces the camera
+    // when they point the same way.
+    let back_shown = |h: &sharpy_messages::HandTruth| {
+        let k = &h.keypoints;
+        let n = cross(sub(k[5], k[0]), sub(k[17], k[0]));
+        let s = if h.side == sharpy_hand::Side::Left { -1.0 } else { 1.0 };
+        s * dot(n, k[0]) > 0.0
+    };
+    let count = |wide_turns| {
+        let mut g = Generator::new(cfg(wide_turns)).expect("generator");
+        let (mut hands, mut backs) = (0, 0);
+        for i in 0..60 {
+            for h in g.frame(i).expect("frame").ground_truth.expect("truth").hands {
+                hands += 1;
+                backs += back_shown(&h) as usize;
+            }
+        }
+        (hands, backs)
+    };
+    let (n0, plain) = count(0.0);
+    let (n1, wide) = count(1.0);
+    assert_eq!(n0, n1, "the same hands");
+    // Up to 80° from the palm-to-camera orientation the palm stays in view; up to 180° about a
+    // random axis the back shows in about a third of the hands.
+    assert!(plain * 20 <= n0, "{plain} of {n0} backs without wide turns");
+    assert!(wide * 5 >= n1, "{wide} of {n1} backs with wide turns");
+}

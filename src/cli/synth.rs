@@ -58,6 +58,10 @@ pub struct ExportArgs {
     /// Share (0–1) of the randomized hands not holding a ball that make a closing or closed fist.
     #[arg(long, default_value_t = 0.0)]
     pub fists: f64,
+    /// Share (0–1) of the third-person randomized hands turned by up to 180° (edge-on, the back
+    /// to the camera) instead of up to 80°.
+    #[arg(long, default_value_t = 0.0)]
+    pub wide_turns: f64,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
@@ -94,6 +98,9 @@ fn run_export(args: ExportArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&args.fists) {
         bail!("--fists {}: expected a share between 0 and 1", args.fists);
     }
+    if !(0.0..=1.0).contains(&args.wide_turns) {
+        bail!("--wide-turns {}: expected a share between 0 and 1", args.wide_turns);
+    }
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -113,6 +120,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
         photos,
         occlusion: args.occlusion,
         fists: args.fists,
+        wide_turns: args.wide_turns,
         noise: !args.no_noise,
     };
     let start = std::time::Instant::now();

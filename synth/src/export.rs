@@ -43,6 +43,8 @@ pub struct ExportOptions {
     pub occlusion: f64,
     /// Share of randomized hands in a closing or closed fist (`SynthConfig::fists`).
     pub fists: f64,
+    /// Share of third-person randomized hands turned up to 180° (`SynthConfig::wide_turns`).
+    pub wide_turns: f64,
     /// Sensor noise on depth and colour.
     pub noise: bool,
 }
@@ -62,6 +64,7 @@ impl Default for ExportOptions {
             photos: Photos::default(),
             occlusion: 0.0,
             fists: 0.0,
+            wide_turns: 0.0,
             noise: true,
         }
     }
@@ -101,6 +104,8 @@ pub struct Manifest {
     pub occlusion: f64,
     /// Share of randomized hands in a closing or closed fist.
     pub fists: f64,
+    /// Share of third-person randomized hands turned up to 180°.
+    pub wide_turns: f64,
     /// Meaning of the mask values.
     pub mask_values: [&'static str; 3],
     /// Scale of the correspondence PNG: F = value / 65535.
@@ -211,6 +216,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         photos: opts.photos.clone(),
         occlusion: opts.occlusion,
         fists: opts.fists,
+        wide_turns: opts.wide_turns,
         random_shape: opts.randomize,
         ..SynthConfig::default()
     };
@@ -244,6 +250,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         photos: opts.photos.0.len(),
         occlusion: opts.occlusion,
         fists: opts.fists,
+        wide_turns: opts.wide_turns,
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

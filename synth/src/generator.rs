@@ -172,6 +172,10 @@ pub struct SynthConfig {
     /// Share (0–1) of the hands of randomized frames that do not hold a ball and make a closing or
     /// closed fist instead of a random pose. 0 leaves every frame as it was without the option.
     pub fists: f64,
+    /// Share (0–1) of the hands of third-person randomized frames turned by up to 180° about a
+    /// random axis (edge-on, the back to the camera: any view) instead of up to 80°. 0 leaves
+    /// every frame as it was without the option.
+    pub wide_turns: f64,
 }
 
 impl Default for SynthConfig {
@@ -196,6 +200,7 @@ impl Default for SynthConfig {
             photos: Photos::default(),
             occlusion: 0.0,
             fists: 0.0,
+            wide_turns: 0.0,
         }
     }
 }
@@ -263,6 +268,11 @@ const TABLE: u64 = 5;
 const PROP: u64 = 6;
 const OCCLUSION: u64 = 7;
 const FIST: u64 = 8;
+const WIDE_TURN: u64 = 9;
+
+/// The largest turn of a randomized hand (rad, about a random axis from the palm-to-camera
+/// orientation); [`SynthConfig::wide_turns`] of them go up to π instead.
+const MAX_TURN: f64 = 1.4;
 
 /// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
 /// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
@@ -380,8 +390,15 @@ impl Generator {
         let mut out = Vec::new();
         for &side in &sides {
             let mut m: Motion = random_motion(&mut rng);
-            // Larger turns than the tracking sequences: any view a detector may meet.
-            m.turn = random_turn(&mut rng, 1.4);
+            // Larger turns than most of the tracking sequences'.
+            m.turn = random_turn(&mut rng, MAX_TURN);
+            if self.cfg.wide_turns > 0.0 {
+                // Its own stream (per hand), so that frames without wide turns stay as they were.
+                let mut trng = Rng::stream(self.cfg.seed, WIDE_TURN, 2 * index as u64 + out.len() as u64);
+                if trng.uniform() < self.cfg.wide_turns {
+                    m.turn = random_turn(&mut trng, std::f64::consts::PI);
+                }
+            }
             let z = rng.range(0.3, 0.85);
             // Two hands close enough to occlude each other now and then.
             let spread = if n == 2 { rng.range(0.03, 0.14) } else { 0.0 };

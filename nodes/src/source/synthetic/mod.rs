@@ -128,6 +128,7 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         photos: Photos::default(),
         occlusion: 0.0,
         fists: 0.0,
+        wide_turns: 0.0,
     })
 }
 
