@@ -8,11 +8,11 @@
 //! rendered from the `mismatched` hand (a finer mesh, bone proportions and a skin outside the
 //! tracker's shape space), tracked with the built-in hand: MEPE ≤ 10 mm, PCK@30 ≥ 95 %.
 //!
-//! The shipped model is checked against the first-ship bar (tour seed 0: MEPE ≤ 12 mm, PCK@30 ≥
-//! 93 %, missed and false hands in ≤ 1 % of frames) and the model-mismatch gate on every test run;
-//! the tour's and the crossing's gates, which it does not meet yet, run on demand: `cargo test --release --test learned_gates -- --ignored
-//! --nocapture` prints the figures of every seed, then fails on any gate missed
-//! (`SHARPY_LEARNED_MODEL=m.onnx` measures another model).
+//! Every test run checks the shipped model against the first-ship bar (tour seed 0: MEPE ≤ 12 mm,
+//! PCK@30 ≥ 93 %, missed and false hands in ≤ 1 % of frames), the tour's gates and the
+//! model-mismatch gate; the crossing's gates, which it does not meet yet, run on demand: `cargo
+//! test --release --test learned_gates -- --ignored --nocapture` prints its figures, then fails on
+//! any gate missed (`SHARPY_LEARNED_MODEL=m.onnx` measures another model).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -83,7 +83,6 @@ fn the_shipped_model_tracks_the_tour_usefully() {
 }
 
 #[test]
-#[ignore = "the gates the shipped model does not meet yet (training/README.md); run on demand"]
 fn learned_pipeline_meets_the_gates_on_the_tour() {
     let mut misses = Vec::new();
     for seed in SEEDS {
