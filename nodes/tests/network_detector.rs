@@ -863,12 +863,19 @@ fn hands_beside_a_tracked_one(every: i64, frames: u64) -> Vec<Vec<Side>> {
     let mut seen = Vec::new();
     for f in 1..=frames {
         let packets = vec![
-            Some(Arc::new(Frame { index: f, ..frame.clone() }) as Arc<dyn std::any::Any + Send + Sync>),
+            Some(Arc::new(Frame {
+                index: f,
+                ..frame.clone()
+            }) as Arc<dyn std::any::Any + Send + Sync>),
             Some(previous.clone() as _),
         ];
         let mut outs = Outputs::for_specs(&kind.outputs);
-        node.process(&FrameContext::new(f, "detect"), &Inputs::from_parts(&kind.inputs, packets), &mut outs)
-            .expect("process");
+        node.process(
+            &FrameContext::new(f, "detect"),
+            &Inputs::from_parts(&kind.inputs, packets),
+            &mut outs,
+        )
+        .expect("process");
         let hands = outs.get::<Hands>("hands").expect("hands").clone();
         seen.push(hands.hands.iter().map(|h| h.side).collect());
         previous = Arc::new(hands);
@@ -883,7 +890,11 @@ fn a_hand_outside_the_tracking_crop_is_found_by_the_whole_frame_search() {
     // Searching every 3rd frame: the crop around the right hand misses the left one until then;
     // from there on the crop holds both.
     let seen = hands_beside_a_tracked_one(3, 5);
-    assert_eq!(seen, vec![right.clone(), right.clone(), both.clone(), both.clone(), both], "{seen:?}");
+    assert_eq!(
+        seen,
+        vec![right.clone(), right.clone(), both.clone(), both.clone(), both],
+        "{seen:?}"
+    );
     // Without the search the left hand is never seen.
     let seen = hands_beside_a_tracked_one(0, 5);
     assert!(seen.iter().all(|s| *s == right), "{seen:?}");

@@ -353,7 +353,11 @@ fn wide_turns_show_the_backs_of_the_hands() {
     let back_shown = |h: &sharpy_messages::HandTruth| {
         let k = &h.keypoints;
         let n = cross(sub(k[5], k[0]), sub(k[17], k[0]));
-        let s = if h.side == sharpy_hand::Side::Left { -1.0 } else { 1.0 };
+        let s = if h.side == sharpy_hand::Side::Left {
+            -1.0
+        } else {
+            1.0
+        };
         s * dot(n, k[0]) > 0.0
     };
     let count = |wide_turns| {

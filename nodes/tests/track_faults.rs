@@ -155,13 +155,19 @@ fn a_lost_hand_with_too_few_matches_to_initialise_stays_where_it_was_last_estima
     let last = state([0.05, -0.02, 0.52], TrackStatus::Lost);
     let (out, _) = run(
         kind,
-        vec![Some(Arc::new(patch(20, [0.3, 0.1, 0.8], 5))), Some(Arc::new(last.clone()))],
+        vec![
+            Some(Arc::new(patch(20, [0.3, 0.1, 0.8], 5))),
+            Some(Arc::new(last.clone())),
+        ],
     );
     assert_eq!(out.hands.len(), 1);
     let h = &out.hands[0];
     assert_eq!(h.status, TrackStatus::Lost);
     assert_eq!(h.num_matches, 20);
-    assert_eq!(h.pose.trans, last.hands[0].pose.trans, "the last estimate, not a solve on 20 matches");
+    assert_eq!(
+        h.pose.trans, last.hands[0].pose.trans,
+        "the last estimate, not a solve on 20 matches"
+    );
     assert_eq!(h.keypoints, last.hands[0].keypoints);
 }
 
@@ -187,12 +193,19 @@ fn refine_passes_a_tracked_hand_with_too_few_matches_on_lost_and_unfitted() {
     // 12 matches, fewer than the 30 a fit needs to be kept, at a place the hand is not.
     let (out, summary) = run(
         kind,
-        vec![Some(Arc::new(start.clone())), Some(Arc::new(patch(12, [0.2, 0.2, 0.9], 5))), None],
+        vec![
+            Some(Arc::new(start.clone())),
+            Some(Arc::new(patch(12, [0.2, 0.2, 0.9], 5))),
+            None,
+        ],
     );
     let h = &out.hands[0];
     assert_eq!(h.status, TrackStatus::Lost);
     assert_eq!(h.num_matches, 12);
-    assert_eq!(h.pose.trans, start.hands[0].pose.trans, "the start goes out as it came");
+    assert_eq!(
+        h.pose.trans, start.hands[0].pose.trans,
+        "the start goes out as it came"
+    );
     let summary = summary.expect("summary");
     assert!(summary.contains("1 lost"), "{summary}");
 }

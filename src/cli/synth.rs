@@ -99,7 +99,10 @@ fn run_export(args: ExportArgs) -> Result<()> {
         bail!("--fists {}: expected a share between 0 and 1", args.fists);
     }
     if !(0.0..=1.0).contains(&args.wide_turns) {
-        bail!("--wide-turns {}: expected a share between 0 and 1", args.wide_turns);
+        bail!(
+            "--wide-turns {}: expected a share between 0 and 1",
+            args.wide_turns
+        );
     }
     if args.frames == 0 {
         bail!("--frames must be at least 1");

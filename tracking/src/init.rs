@@ -110,10 +110,7 @@ pub fn rigid_start(
 
 /// Procrustes of the rest-pose vertices of `pairs` onto their points, refitted twice on the best
 /// 80 %; the rigid motion and the RMS residual of the pairs it kept.
-fn trimmed_procrustes(
-    rest: &[[f64; 3]],
-    pairs: &[&Match3d],
-) -> Result<(Rigid, f64), FitError> {
+fn trimmed_procrustes(rest: &[[f64; 3]], pairs: &[&Match3d]) -> Result<(Rigid, f64), FitError> {
     let from: Vec<[f64; 3]> = pairs.iter().map(|m| rest[m.vertex as usize]).collect();
     let to: Vec<[f64; 3]> = pairs.iter().map(|m| m.point.map(f64::from)).collect();
     let mut w = vec![1.0; from.len()];

@@ -6,8 +6,8 @@ mod fit_common;
 use fit_common::{bent_pose, keypoint_error, scene};
 use sharpy_core::vec3::{mat_mul, transpose};
 use sharpy_hand::PosePrior;
-use sharpy_hand::segments::label_segment;
 use sharpy_hand::rotation::{log_rotation, rodrigues};
+use sharpy_hand::segments::label_segment;
 use sharpy_tracking::energy::Workspace;
 use sharpy_tracking::init::{InitConfig, initialize, rigid_start};
 
@@ -84,7 +84,12 @@ fn a_degenerate_palm_falls_back_to_all_the_pairs() {
     let mut s = scene(bent_pose(), 0.002, 6, 6, 13);
     let labels = s.ctx.labels.clone();
     let is_palm = |v: u32| labels.get(v as usize).is_some_and(|&l| label_segment(l) == 0);
-    let first = s.c3d.iter().find(|m| is_palm(m.vertex)).copied().expect("palm matches");
+    let first = s
+        .c3d
+        .iter()
+        .find(|m| is_palm(m.vertex))
+        .copied()
+        .expect("palm matches");
     // Every palm pixel read as the same vertex (a collapsed correspondence map): the palm-only
     // Procrustes has nothing to turn.
     let mut collapsed = 0;
@@ -93,10 +98,20 @@ fn a_degenerate_palm_falls_back_to_all_the_pairs() {
         m.point = first.point;
         collapsed += 1;
     }
-    assert!(collapsed >= 20, "enough palm pairs for the palm-only Procrustes ({collapsed})");
+    assert!(
+        collapsed >= 20,
+        "enough palm pairs for the palm-only Procrustes ({collapsed})"
+    );
     let mut ws = Workspace::default();
-    let r = initialize(&s.ctx, &PosePrior::builtin(), &s.c3d, &[0.0; 10], &InitConfig::default(), &mut ws)
-        .expect("all the pairs fix the pose");
+    let r = initialize(
+        &s.ctx,
+        &PosePrior::builtin(),
+        &s.c3d,
+        &[0.0; 10],
+        &InitConfig::default(),
+        &mut ws,
+    )
+    .expect("all the pairs fix the pose");
     let kp = keypoint_error(&s.ctx, &r.params, &s.keypoints);
     assert!(kp < 0.015, "keypoints off by {:.1} mm", kp * 1e3);
 }

@@ -601,9 +601,9 @@ impl Node for NetworkNode {
             let new: Vec<DetectedHand> = found
                 .into_iter()
                 .filter(|f| {
-                    hands.iter().all(|h| {
-                        h.side != f.side && f.bbox.share_inside(&h.bbox) < SEARCH_MAX_SHARE_INSIDE
-                    })
+                    hands
+                        .iter()
+                        .all(|h| h.side != f.side && f.bbox.share_inside(&h.bbox) < SEARCH_MAX_SHARE_INSIDE)
                 })
                 .collect();
             hands.extend(new);

@@ -87,9 +87,8 @@ impl SideMemory {
                 continue;
             }
             merged_into[i] = (0..parts.len()).find(|&j| {
-                continued[j].is_some_and(|t| {
-                    parts[i].0.bbox.share_inside(&self.tracks[t].bbox) >= PART_INSIDE_SHARE
-                })
+                continued[j]
+                    .is_some_and(|t| parts[i].0.bbox.share_inside(&self.tracks[t].bbox) >= PART_INSIDE_SHARE)
             });
         }
         let n = parts.len();
