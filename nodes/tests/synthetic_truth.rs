@@ -297,6 +297,20 @@ fn occlusion_puts_one_hand_partly_in_front_of_the_other() {
     );
 }
 
+/// Over the frames of `cfg`: how many hands there are, and how many of them `pred` holds for.
+fn hands_where(cfg: SynthConfig, pred: impl Fn(&sharpy_messages::HandTruth) -> bool) -> (usize, usize) {
+    let frames = cfg.frames as u64;
+    let mut g = Generator::new(cfg).expect("generator");
+    let (mut hands, mut hits) = (0, 0);
+    for i in 0..frames {
+        for h in g.frame(i).expect("frame").ground_truth.expect("truth").hands {
+            hands += 1;
+            hits += pred(&h) as usize;
+        }
+    }
+    (hands, hits)
+}
+
 #[test]
 fn fists_close_the_hands_that_hold_no_ball() {
     let cfg = |fists| SynthConfig {
@@ -314,19 +328,8 @@ fn fists_close_the_hands_that_hold_no_ball() {
         let d = |a: usize| sharpy_core::vec3::norm(sharpy_core::vec3::sub(h.keypoints[a], h.keypoints[0]));
         d(12) < 1.2 * d(9)
     };
-    let count = |fists| {
-        let mut g = Generator::new(cfg(fists)).expect("generator");
-        let (mut hands, mut fisted) = (0, 0);
-        for i in 0..60 {
-            for h in g.frame(i).expect("frame").ground_truth.expect("truth").hands {
-                hands += 1;
-                fisted += closed(&h) as usize;
-            }
-        }
-        (hands, fisted)
-    };
-    let (n0, plain) = count(0.0);
-    let (n1, fisted) = count(1.0);
+    let (n0, plain) = hands_where(cfg(0.0), closed);
+    let (n1, fisted) = hands_where(cfg(1.0), closed);
     assert_eq!(n0, n1, "the same hands");
     // Without the option under a third of the random poses close so far; with it about every hand
     // without a ball does (a fifth hold one).
@@ -360,19 +363,8 @@ fn wide_turns_show_the_backs_of_the_hands() {
         };
         s * dot(n, k[0]) > 0.0
     };
-    let count = |wide_turns| {
-        let mut g = Generator::new(cfg(wide_turns)).expect("generator");
-        let (mut hands, mut backs) = (0, 0);
-        for i in 0..60 {
-            for h in g.frame(i).expect("frame").ground_truth.expect("truth").hands {
-                hands += 1;
-                backs += back_shown(&h) as usize;
-            }
-        }
-        (hands, backs)
-    };
-    let (n0, plain) = count(0.0);
-    let (n1, wide) = count(1.0);
+    let (n0, plain) = hands_where(cfg(0.0), back_shown);
+    let (n1, wide) = hands_where(cfg(1.0), back_shown);
     assert_eq!(n0, n1, "the same hands");
     // Up to 80° from the palm-to-camera orientation the palm stays in view; up to 180° about a
     // random axis the back shows in about a third of the hands.

@@ -11,7 +11,7 @@ use sharpy_messages::{
     TrackStatus,
 };
 use sharpy_nodes::track::refine::kind;
-use sharpy_runtime::{BuildContext, FrameContext, Inputs, NodeKind, Outputs, Packet, Params};
+use sharpy_runtime::{BuildContext, FrameContext, Inputs, Node, NodeKind, Outputs, Packet, Params};
 use std::sync::Arc;
 
 fn start() -> HandStates {
@@ -94,23 +94,16 @@ fn patch(n: u32, at: [f32; 3], columns: u32) -> Matches {
 #[test]
 fn a_fit_that_goes_non_finite_reports_the_hand_lost_and_the_run_goes_on() {
     let k = kind();
-    let params = Params::resolve(&k.params, Default::default()).expect("defaults");
-    let ctx = BuildContext {
-        node_id: "refine".into(),
-        out_dir: std::env::temp_dir(),
-        base_dir: std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")),
-    };
-    let mut node = (k.factory)(&ctx, &params).expect("build");
+    let mut node = build(&k);
     let mut run = |frame: u64, poisoned: bool| {
         let packets: Vec<Packet> = vec![Some(Arc::new(start())), Some(Arc::new(matches(poisoned))), None];
-        let mut out = Outputs::for_specs(&k.outputs);
-        node.process(
-            &FrameContext::new(frame, "refine"),
-            &Inputs::from_parts(&k.inputs, packets),
-            &mut out,
+        process(
+            &k,
+            node.as_mut(),
+            frame,
+            packets,
+            "a diverging fit is not an error of the run",
         )
-        .expect("a diverging fit is not an error of the run");
-        out.get::<HandStates>("states").expect("states").clone()
     };
     let good = run(0, false);
     assert_eq!(good.hands.len(), 1);
@@ -124,24 +117,39 @@ fn a_fit_that_goes_non_finite_reports_the_hand_lost_and_the_run_goes_on() {
     assert_eq!(node.warnings(), 1, "counted in stats.json");
 }
 
-/// Runs one frame through a fresh node of `kind` (default parameters) with `packets` on its
-/// inputs, in their declared order.
-fn run(kind: NodeKind, packets: Vec<Packet>) -> (HandStates, Option<String>) {
+/// A node of `kind` with default parameters.
+fn build(kind: &NodeKind) -> Box<dyn Node> {
     let params = Params::resolve(&kind.params, Default::default()).expect("defaults");
     let ctx = BuildContext {
         node_id: kind.name.to_string(),
         out_dir: std::env::temp_dir(),
         base_dir: std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")),
     };
-    let mut node = (kind.factory)(&ctx, &params).expect("build");
+    (kind.factory)(&ctx, &params).expect("build")
+}
+
+/// Frame `frame` through `node` with `packets` on its inputs, in their declared order; its states.
+fn process(kind: &NodeKind, node: &mut dyn Node, frame: u64, packets: Vec<Packet>, why: &str) -> HandStates {
     let mut out = Outputs::for_specs(&kind.outputs);
     node.process(
-        &FrameContext::new(1, kind.name),
+        &FrameContext::new(frame, kind.name),
         &Inputs::from_parts(&kind.inputs, packets),
         &mut out,
     )
-    .expect("too few matches is not an error of the run");
-    let states = out.get::<HandStates>("states").expect("states").clone();
+    .expect(why);
+    out.get::<HandStates>("states").expect("states").clone()
+}
+
+/// One frame through a fresh node of `kind`: its states and summary.
+fn run(kind: NodeKind, packets: Vec<Packet>) -> (HandStates, Option<String>) {
+    let mut node = build(&kind);
+    let states = process(
+        &kind,
+        node.as_mut(),
+        1,
+        packets,
+        "too few matches is not an error of the run",
+    );
     (states, node.summary())
 }
 
