@@ -21,6 +21,10 @@ Ground truth is resampled to the network input with nearest neighbour. Figures (
     the bins.
 Models with a ``depth`` input (the RGB-D contract) get ``dataset.depth_plane`` of the crop.
 
+``--by-visibility`` adds, for the frames with two hands (``roi`` mode), the side and d(F) figures
+per bucket of a hand's visible share (its mask's pixels over the larger hand's): how the model does
+on a hand partly hidden by the other (hand–hand occlusion exports, ``--occlusion 1``).
+
 Example:
   python evaluate.py --onnx /tmp/sharpy-run/detector_dense.onnx --data /tmp/sharpy-eval
 """
@@ -132,6 +136,47 @@ def evaluate(predict, frames, mode: str, margin: float, width: int, height: int,
     return r
 
 
+VISIBILITY_BUCKETS = ((0.0, 0.1), (0.1, 0.25), (0.25, 0.5), (0.5, 0.8), (0.8, 1.0))
+
+
+def by_visibility(predict, frames, margin: float, width: int, height: int, rgbd: bool, bins):
+    """Side and d(F) figures of the hands of two-hand frames, per bucket of visible share.
+
+    A hand's visible share is its mask's pixel count over the larger hand's (at the network
+    input, ``roi`` crop); per hand, ``side`` is the share of its pixels predicted as its side and
+    ``d_f`` the share predicted as its side with F in the right segment bin. Returns one dict per
+    non-empty bucket: its bounds, the number of hands, and both shares averaged over them.
+    """
+    rows = []
+    for fr in frames:
+        if len(fr["boxes"]) < 2:
+            continue
+        box = crop_for(fr, "roi", margin, (width, height), fr["mask"].shape)
+        img, mask, corr, depth = resample(fr, box, width, height)
+        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
+        d = depth_plane(depth)[None, None] if rgbd else None
+        logits, pc = predict(x, d)
+        pred = logits[0].argmax(0)
+        pf = pc[0].transpose(1, 2, 0)
+        counts = {side: int((mask == side).sum()) for side in (1, 2)}
+        for side in (1, 2):
+            if counts[side] < 10:  # nothing of it left at this resolution
+                continue
+            on = mask == side
+            hb, sb = bins[side]
+            right_side = pred[on] == side
+            same = segment_of(pf[on], hb, sb) == segment_of(corr[on], hb, sb)
+            rows.append((counts[side] / max(counts.values()), right_side.mean(), (same & right_side).mean()))
+    out = []
+    for lo, hi in VISIBILITY_BUCKETS:
+        r = [row for row in rows if lo <= row[0] < hi or (hi == 1.0 and row[0] == 1.0)]
+        if r:
+            out.append({"visible_share": [lo, hi], "hands": len(r),
+                        "side": round(float(np.mean([v[1] for v in r])), 4),
+                        "d_f": round(float(np.mean([v[2] for v in r])), 4)})
+    return out
+
+
 def main():
     """Parses arguments, evaluates both modes, prints JSON and checks the targets."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
@@ -140,6 +185,8 @@ def main():
     p.add_argument("--roi-margin", type=float, default=0.2,
                    help="the node's roi_margin (its default: 0.2)")
     p.add_argument("--json", help="also write the figures here")
+    p.add_argument("--by-visibility", action="store_true",
+                   help="also the side and d(F) figures of two-hand frames per visible-share bucket")
     args = p.parse_args()
     frames = load_export(args.data)
     sess = ort.InferenceSession(args.onnx, providers=["CPUExecutionProvider"])
@@ -160,9 +207,16 @@ def main():
             and r["side_accuracy"] >= 0.95 and max(r["f_error_per_channel"]) <= 0.05
         )
         print(json.dumps(r))
+    report = {"frames": len(frames), "results": results}
+    if args.by_visibility:
+        if not bins:
+            p.error(f"--by-visibility needs the segment bins: {args.data}/manifest.json has no label_bins")
+        report["by_visibility"] = by_visibility(predict, frames, args.roi_margin, width, height, rgbd, bins)
+        for b in report["by_visibility"]:
+            print(json.dumps(b))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"frames": len(frames), "results": results}, f, indent=2)
+            json.dump(report, f, indent=2)
 
 
 if __name__ == "__main__":
