@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Assesses a training state: exports its EMA weights to OUT/detector.onnx, checks the contract,
 # PyTorch vs onnxruntime and the node's tract loader vs onnxruntime (≤ 1e-4), the per-pixel
-# held-out figures (evaluate.py, full frame and tracking crop, third-person and egocentric), and the learned pipeline on the
+# held-out figures (evaluate.py, full frame and tracking crop, third-person and egocentric, and per
+# visible share on hand-hand occlusion), and the learned pipeline on the
 # tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002), on the two-hand
 # `crossing` sequence and on the `mismatched` hand (the gates of tests/learned_gates.rs),
 # writing each step's output under OUT.
@@ -22,6 +23,8 @@ cd "$here"
 "$py" check_onnx.py --onnx "$out/detector.onnx" --checkpoint "$state/last.pt" --weights "${WEIGHTS:-ema}" --tract-bin "$here/tract_run.sh" | tee "$out/check_onnx.txt"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval" --json "$out/eval.json"
 "$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval-ego" --json "$out/eval_ego.json"
+"$py" evaluate.py --onnx "$out/detector.onnx" --data "$WORK/sharpy-eval-occlusion" --by-visibility \
+  --json "$out/eval_occlusion.json"
 cd "$here/.."
 cargo build --release --quiet --bin sharpy
 run() {  # name, then --set values

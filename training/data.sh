@@ -8,7 +8,8 @@
 # the hands without a ball in a closing or closed fist; seed 9: 3000 such frames with 70 % of the
 # hands turned by up to 180° instead of 80°, edge-on and the back to the camera; all at 320x240)
 # and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
-# frames), each only if missing, and their memory-mappable caches (dataset.py).
+# frames; seed 997, 300 third-person frames with hand-hand occlusion in every two-hand one, for
+# evaluate.py --by-visibility), each only if missing, and their memory-mappable caches (dataset.py).
 #   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -39,3 +40,4 @@ render sharpy-train8 8 4000 third_person --photos "$WORK/photos" --occlusion 0.5
 render sharpy-train9 9 3000 third_person --photos "$WORK/photos" --occlusion 0.5 --fists 0.3 --wide-turns 0.7
 render sharpy-eval 999 200
 render sharpy-eval-ego 998 200 egocentric
+render sharpy-eval-occlusion 997 300 third_person --photos "$WORK/photos" --occlusion 1
