@@ -92,8 +92,8 @@ def main():
     for name, seed, frames, view in data:
         lines.append(f"  - `{name}`: seed {seed}, {frames} frames, {view}")
     lines += [
-        "- Held out: seed 999 (per-pixel figures), 4242 (Rust per-pixel test), the tour's 0, 7001 "
-        "and 7002 (tracking gates); none was used for training.",
+        "- Held out: seed 999 (per-pixel figures), 998 (egocentric), 997 (hand–hand occlusion), 4242 "
+        "(Rust per-pixel test), the tour's 0, 7001 and 7002 (tracking gates); none was used for training.",
         "",
         "## Held-out per-pixel figures (seed 999, 200 frames, full frame)",
         "",
@@ -115,6 +115,19 @@ def main():
                 lines.append(f"- {what}, {r['mode']}: IoU {fmt(r['mask_iou'], 3)}, side "
                              f"{fmt(100 * r['side_accuracy'], 1)} %, F {r['f_error_per_channel']}, "
                              f"d(F) {fmt(100 * r.get('label_accuracy', 0), 1)} %")
+    path = os.path.join(a.assess, "eval_occlusion.json")
+    if os.path.exists(path):
+        with open(path) as fh:
+            buckets = json.load(fh).get("by_visibility", [])
+        if buckets:
+            lines += ["", "A hand partly hidden by the other (seed 997, tracking crop, `evaluate.py "
+                      "--by-visibility`; visible share = its pixels over the larger hand's):", "",
+                      "| visible share | hands | its pixels given its side | and F in its segment |",
+                      "|---|---|---|---|"]
+            for b in buckets:
+                lo, hi = b["visible_share"]
+                lines.append(f"| {lo:.2f}–{hi:.2f} | {b['hands']} | {100 * b['side']:.1f} % | "
+                             f"{100 * b['d_f']:.1f} % |")
     lines += ["", "## Tracking (`examples/track_learned.ron`, the tour, 300 frames at 640×480)", "",
               "| seed | MEPE mm | PCK@15 % | PCK@30 % | AUC | shape mm | missed | false-hand frames |",
               "|---|---|---|---|---|---|---|---|"]
