@@ -6,7 +6,9 @@
 # third-person frames, every two-hand one with one hand partly in front of the other, textured
 # with the photographs; seed 8: 4000 such frames with half the two-hand ones occluded and 30 % of
 # the hands without a ball in a closing or closed fist; seed 9: 3000 such frames with 70 % of the
-# hands turned by up to 180° instead of 80°, edge-on and the back to the camera; all at 320x240)
+# hands turned by up to 180° instead of 80°, edge-on and the back to the camera; seed 10: 3000
+# such frames with 30 % wide turns and half the hands that neither hold a ball nor make a fist
+# bending their fingers back; all at 320x240)
 # and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
 # frames; seed 997, 300 third-person frames with hand-hand occlusion in every two-hand one, for
 # evaluate.py --by-visibility), each only if missing, and their memory-mappable caches (dataset.py).
@@ -38,6 +40,8 @@ render sharpy-train6 6 3000 third_person --photos "$WORK/photos"
 render sharpy-train7 7 4000 third_person --photos "$WORK/photos" --occlusion 1
 render sharpy-train8 8 4000 third_person --photos "$WORK/photos" --occlusion 0.5 --fists 0.3
 render sharpy-train9 9 3000 third_person --photos "$WORK/photos" --occlusion 0.5 --fists 0.3 --wide-turns 0.7
+render sharpy-train10 10 3000 third_person --photos "$WORK/photos" --occlusion 0.5 --fists 0.3 --wide-turns 0.3 \
+  --hyperextension 0.5
 render sharpy-eval 999 200
 render sharpy-eval-ego 998 200 egocentric
 render sharpy-eval-occlusion 997 300 third_person --photos "$WORK/photos" --occlusion 1

@@ -371,3 +371,29 @@ fn wide_turns_show_the_backs_of_the_hands() {
     assert!(plain * 20 <= n0, "{plain} of {n0} backs without wide turns");
     assert!(wide * 5 >= n1, "{wide} of {n1} backs with wide turns");
 }
+
+#[test]
+fn hyperextension_bends_the_fingers_back() {
+    let cfg = |hyperextension| SynthConfig {
+        sequence: Sequence::Random,
+        frames: 60,
+        width: 160,
+        height: 120,
+        seed: 47,
+        randomize: true,
+        hyperextension,
+        ..SynthConfig::default()
+    };
+    // Bent back: some finger's MCP beyond −0.35 rad, past what a random pose reaches (−0.3).
+    let bent_back = |h: &sharpy_messages::HandTruth| {
+        h.pose
+            .as_ref()
+            .is_some_and(|p| (0..4).any(|k| p.pose_anatomical[4 * k] < -0.35))
+    };
+    let (n0, plain) = hands_where(cfg(0.0), bent_back);
+    let (n1, back) = hands_where(cfg(1.0), bent_back);
+    assert_eq!(n0, n1, "the same hands");
+    assert_eq!(plain, 0, "{plain} of {n0} bent back without the option");
+    // A fifth of the hands hold a ball; of the others nearly all bend some finger that far.
+    assert!(back * 10 >= n1 * 7, "{back} of {n1} bent back with the option");
+}

@@ -62,6 +62,10 @@ pub struct ExportArgs {
     /// to the camera) instead of up to 80°.
     #[arg(long, default_value_t = 0.0)]
     pub wide_turns: f64,
+    /// Share (0–1) of the randomized hands neither holding a ball nor in a fist that bend their
+    /// fingers back (hyperextended MCP and DIP joints).
+    #[arg(long, default_value_t = 0.0)]
+    pub hyperextension: f64,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
@@ -104,6 +108,12 @@ fn run_export(args: ExportArgs) -> Result<()> {
             args.wide_turns
         );
     }
+    if !(0.0..=1.0).contains(&args.hyperextension) {
+        bail!(
+            "--hyperextension {}: expected a share between 0 and 1",
+            args.hyperextension
+        );
+    }
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -124,6 +134,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
         occlusion: args.occlusion,
         fists: args.fists,
         wide_turns: args.wide_turns,
+        hyperextension: args.hyperextension,
         noise: !args.no_noise,
     };
     let start = std::time::Instant::now();

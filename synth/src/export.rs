@@ -45,6 +45,8 @@ pub struct ExportOptions {
     pub fists: f64,
     /// Share of third-person randomized hands turned up to 180° (`SynthConfig::wide_turns`).
     pub wide_turns: f64,
+    /// Share of randomized hands with fingers bent back (`SynthConfig::hyperextension`).
+    pub hyperextension: f64,
     /// Sensor noise on depth and colour.
     pub noise: bool,
 }
@@ -65,6 +67,7 @@ impl Default for ExportOptions {
             occlusion: 0.0,
             fists: 0.0,
             wide_turns: 0.0,
+            hyperextension: 0.0,
             noise: true,
         }
     }
@@ -106,6 +109,8 @@ pub struct Manifest {
     pub fists: f64,
     /// Share of third-person randomized hands turned up to 180°.
     pub wide_turns: f64,
+    /// Share of randomized hands with fingers bent back.
+    pub hyperextension: f64,
     /// Meaning of the mask values.
     pub mask_values: [&'static str; 3],
     /// Scale of the correspondence PNG: F = value / 65535.
@@ -217,6 +222,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         occlusion: opts.occlusion,
         fists: opts.fists,
         wide_turns: opts.wide_turns,
+        hyperextension: opts.hyperextension,
         random_shape: opts.randomize,
         ..SynthConfig::default()
     };
@@ -251,6 +257,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         occlusion: opts.occlusion,
         fists: opts.fists,
         wide_turns: opts.wide_turns,
+        hyperextension: opts.hyperextension,
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

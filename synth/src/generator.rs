@@ -176,6 +176,10 @@ pub struct SynthConfig {
     /// random axis (edge-on, the back to the camera: any view) instead of up to 80°. 0 leaves
     /// every frame as it was without the option.
     pub wide_turns: f64,
+    /// Share (0–1) of the hands of randomized frames that neither hold a ball nor make a fist
+    /// and bend their fingers back (hyperextended MCP and DIP joints, as the `hyperextension`
+    /// sequence does). 0 leaves every frame as it was without the option.
+    pub hyperextension: f64,
 }
 
 impl Default for SynthConfig {
@@ -201,6 +205,7 @@ impl Default for SynthConfig {
             occlusion: 0.0,
             fists: 0.0,
             wide_turns: 0.0,
+            hyperextension: 0.0,
         }
     }
 }
@@ -269,6 +274,7 @@ const PROP: u64 = 6;
 const OCCLUSION: u64 = 7;
 const FIST: u64 = 8;
 const WIDE_TURN: u64 = 9;
+const HYPEREXTENSION: u64 = 10;
 
 /// The largest turn of a randomized hand (rad, about a random axis from the palm-to-camera
 /// orientation); [`SynthConfig::wide_turns`] of them go up to π instead.
@@ -416,11 +422,23 @@ impl Generator {
             if rng.below(5) == 0 {
                 m.theta = crate::sequences::grasp();
                 m.ball = 1.0;
-            } else if self.cfg.fists > 0.0 {
-                // Its own stream (per hand), so that frames without fists stay as they were.
-                let mut frng = Rng::stream(self.cfg.seed, FIST, 2 * index as u64 + out.len() as u64);
-                if frng.uniform() < self.cfg.fists {
-                    m.theta = crate::sequences::random_fist(&mut frng);
+            } else {
+                let hand = 2 * index as u64 + out.len() as u64;
+                let mut fisted = false;
+                if self.cfg.fists > 0.0 {
+                    // Its own stream (per hand), so that frames without fists stay as they were.
+                    let mut frng = Rng::stream(self.cfg.seed, FIST, hand);
+                    if frng.uniform() < self.cfg.fists {
+                        m.theta = crate::sequences::random_fist(&mut frng);
+                        fisted = true;
+                    }
+                }
+                if !fisted && self.cfg.hyperextension > 0.0 {
+                    // Its own stream too: frames without the option stay as they were.
+                    let mut hrng = Rng::stream(self.cfg.seed, HYPEREXTENSION, hand);
+                    if hrng.uniform() < self.cfg.hyperextension {
+                        m.theta = crate::sequences::random_hyperextension(&mut hrng);
+                    }
                 }
             }
             out.push(self.place(side, &m, home, betas, skin));

@@ -213,6 +213,19 @@ pub fn random_fist(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
     }))
 }
 
+/// A random hand with fingers bent back for training data: each finger (and the thumb) 20–100 %
+/// of the way from the open hand to the `hyperextension` sequence's pose (MCP to −0.75 rad, DIP to
+/// −0.25), every joint jittered by up to ±0.08 rad. The random poses never bend a finger back
+/// beyond MCP −0.3 and DIP −0.08.
+pub fn random_hyperextension(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
+    let (open, back) = (neutral_theta(), hyperextended());
+    let share: [f64; 5] = std::array::from_fn(|_| rng.range(0.2, 1.0));
+    clamp(std::array::from_fn(|i| {
+        let t = share[(i / 4).min(4)];
+        open[i] + t * (back[i] - open[i]) + rng.range(-0.08, 0.08)
+    }))
+}
+
 /// The ball grasp: fingers curled around a sphere, thumb opposed.
 pub fn grasp() -> [f64; NUM_ANATOMICAL] {
     pose(

@@ -129,6 +129,7 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         occlusion: 0.0,
         fists: 0.0,
         wide_turns: 0.0,
+        hyperextension: 0.0,
     })
 }
 
