@@ -162,8 +162,9 @@ struct Shared {
     progress: Option<ProgressFn>,
 }
 
-/// Runs a pipeline to the end of its streams, a failure, or a stop request. Every node that was
-/// started is finished (sinks flush) before this returns.
+/// Runs a pipeline to the end of its streams, a failure, or a stop request. A node failing on
+/// frame k ends the stream there: the frames before k still run through every node. Every node
+/// that was started is finished (sinks flush) before this returns.
 pub fn run(spec: PipelineSpec, options: RunOptions) -> RunReport {
     let started = Instant::now();
     let threads = options.threads.max(1);
@@ -471,7 +472,7 @@ impl Shared {
 
     fn is_ready(&self, st: &State, i: usize) -> bool {
         let n = &st.nodes[i];
-        if n.running || n.node.is_none() || st.failure.is_some() {
+        if n.running || n.node.is_none() {
             return false;
         }
         let f = n.next_frame;
@@ -532,6 +533,7 @@ impl Shared {
             let mut st = self.lock();
             st.failure
                 .get_or_insert(RunError::Invalid(format!("node \"{id}\" was scheduled twice")));
+            st.end_frame = Some(0);
             st.active -= 1;
             self.schedule(&mut st);
             return;
@@ -559,6 +561,9 @@ impl Shared {
                 st.end_frame = Some(st.end_frame.map_or(frame, |e| e.min(frame)));
             }
             Err(e) => {
+                // Like an end of stream at this frame: the frames before it, already past this
+                // node, still reach every sink, so that no result already produced is lost.
+                st.end_frame = Some(st.end_frame.map_or(frame, |f| f.min(frame)));
                 st.failure.get_or_insert(e);
             }
         }

@@ -369,6 +369,45 @@ fn a_failing_node_stops_the_graph_and_sinks_finish() {
 }
 
 #[test]
+fn frames_in_flight_when_a_node_fails_still_reach_a_slow_sink() {
+    // The sink takes 20 ms a frame, so the source and "bad" run frames ahead of it: when "bad"
+    // fails on frame 3, frames 0–2 are still on their way and must not be dropped.
+    for threads in [1, 2] {
+        let p = Probe::new();
+        let spec = PipelineSpec {
+            nodes: vec![
+                inst("source", p.counter(1_000), vec![], vec![u64_out()]),
+                inst(
+                    "bad",
+                    Map {
+                        fail_at: Some(3),
+                        ..map(0)
+                    },
+                    vec![u64_opt("in")],
+                    vec![u64_out()],
+                ),
+                inst(
+                    "sink",
+                    p.collect(Duration::from_millis(20)),
+                    vec![u64_opt("in")],
+                    vec![],
+                ),
+            ],
+            edges: vec![edge((0, 0), (1, 0)), edge((1, 0), (2, 0))],
+        };
+        let report = run_with_timeout(spec, opts(threads));
+        assert!(
+            matches!(&report.error, Some(RunError::NodeFailed { frame: 3, .. })),
+            "{:?}",
+            report.error
+        );
+        let frames: Vec<u64> = p.seen().iter().map(|(f, _)| *f).collect();
+        assert_eq!(frames, vec![0, 1, 2], "{threads} thread(s)");
+        assert_eq!(p.finished.load(Ordering::SeqCst), 1);
+    }
+}
+
+#[test]
 fn a_panicking_node_is_reported_not_propagated() {
     let p = Probe::new();
     let panicking = Map {
