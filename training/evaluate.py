@@ -89,17 +89,23 @@ def segment_of(f: np.ndarray, hue_bounds: np.ndarray, sat_bounds) -> np.ndarray:
     return finger * 16 + segment
 
 
+def predict_crop(predict, fr, mode: str, margin: float, width: int, height: int, rgbd: bool):
+    """The model on one frame's crop for a mode, as the node sees it: returns the resampled truth
+    (mask [H,W], F [H,W,3]) and the prediction (labels [H,W], F [H,W,3])."""
+    box = crop_for(fr, mode, margin, (width, height), fr["mask"].shape)
+    img, mask, corr, depth = resample(fr, box, width, height)
+    x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
+    d = depth_plane(depth)[None, None] if rgbd else None
+    logits, pc = predict(x, d)
+    return mask, corr, logits[0].argmax(0), pc[0].transpose(1, 2, 0)
+
+
 def evaluate(predict, frames, mode: str, margin: float, width: int, height: int, rgbd: bool, bins=None):
     """Returns the figures for one mode; ``predict(image, depth)`` gives (logits, F) as numpy."""
     ious, sides, fg_inter, fg_union = [], [], 0, 0
     f_abs, f_n, label_ok = np.zeros(3), 0, 0
     for fr in frames:
-        box = crop_for(fr, mode, margin, (width, height), fr["mask"].shape)
-        img, mask, corr, depth = resample(fr, box, width, height)
-        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
-        d = depth_plane(depth)[None, None] if rgbd else None
-        logits, pc = predict(x, d)
-        pred = logits[0].argmax(0)
+        mask, corr, pred, pf = predict_crop(predict, fr, mode, margin, width, height, rgbd)
         fg_inter += int(((pred > 0) & (mask > 0)).sum())
         fg_union += int(((pred > 0) | (mask > 0)).sum())
         for side in (1, 2):
@@ -113,7 +119,6 @@ def evaluate(predict, frames, mode: str, margin: float, width: int, height: int,
             sides.append((nl > nr) == (side == 1) and nl != nr)
         hand = mask > 0
         if hand.any():
-            pf = pc[0].transpose(1, 2, 0)
             f_abs += np.abs(pf[hand] - corr[hand]).sum(0)
             f_n += int(hand.sum())
             if bins:
@@ -151,13 +156,7 @@ def by_visibility(predict, frames, margin: float, width: int, height: int, rgbd:
     for fr in frames:
         if len(fr["boxes"]) < 2:
             continue
-        box = crop_for(fr, "roi", margin, (width, height), fr["mask"].shape)
-        img, mask, corr, depth = resample(fr, box, width, height)
-        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None])
-        d = depth_plane(depth)[None, None] if rgbd else None
-        logits, pc = predict(x, d)
-        pred = logits[0].argmax(0)
-        pf = pc[0].transpose(1, 2, 0)
+        mask, corr, pred, pf = predict_crop(predict, fr, "roi", margin, width, height, rgbd)
         counts = {side: int((mask == side).sum()) for side in (1, 2)}
         for side in (1, 2):
             if counts[side] < 10:  # nothing of it left at this resolution
@@ -199,6 +198,8 @@ def main():
         return sess.run(["logits", "correspondence"], feed)
 
     bins = label_bins(args.data)
+    if args.by_visibility and not bins:
+        p.error(f"--by-visibility needs the segment bins: {args.data}/manifest.json has no label_bins")
     results = [evaluate(predict, frames, m, args.roi_margin, width, height, rgbd, bins)
                for m in ("full", "roi")]
     for r in results:
@@ -209,8 +210,6 @@ def main():
         print(json.dumps(r))
     report = {"frames": len(frames), "results": results}
     if args.by_visibility:
-        if not bins:
-            p.error(f"--by-visibility needs the segment bins: {args.data}/manifest.json has no label_bins")
         report["by_visibility"] = by_visibility(predict, frames, args.roi_margin, width, height, rgbd, bins)
         for b in report["by_visibility"]:
             print(json.dumps(b))
