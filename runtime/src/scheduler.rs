@@ -131,7 +131,7 @@ struct NodeState {
 
 struct State {
     nodes: Vec<NodeState>,
-    /// First frame index that does not exist (set by a source's end of stream or a stop).
+    /// First frame index that does not exist (set by a source's end of stream, a failure or a stop).
     end_frame: Option<u64>,
     failure: Option<RunError>,
     interrupted: bool,
@@ -140,6 +140,14 @@ struct State {
     done: bool,
     /// Frames that reached every sink.
     completed: u64,
+}
+
+impl State {
+    /// Ends the stream before `frame` (a source's end, or a node failing there), never later
+    /// than an end already set.
+    fn end_stream_at(&mut self, frame: u64) {
+        self.end_frame = Some(self.end_frame.map_or(frame, |e| e.min(frame)));
+    }
 }
 
 struct Shared {
@@ -557,13 +565,11 @@ impl Shared {
                 n.hist.record(elapsed);
                 n.next_frame += 1;
             }
-            Ok(Flow::EndOfStream) => {
-                st.end_frame = Some(st.end_frame.map_or(frame, |e| e.min(frame)));
-            }
+            Ok(Flow::EndOfStream) => st.end_stream_at(frame),
             Err(e) => {
                 // Like an end of stream at this frame: the frames before it, already past this
                 // node, still reach every sink, so that no result already produced is lost.
-                st.end_frame = Some(st.end_frame.map_or(frame, |f| f.min(frame)));
+                st.end_stream_at(frame);
                 st.failure.get_or_insert(e);
             }
         }

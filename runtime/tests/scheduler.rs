@@ -335,12 +335,13 @@ fn a_slow_sink_throttles_the_source_on_a_long_stream() {
     );
 }
 
-fn failing_chain(p: &Probe, failing: Map) -> PipelineSpec {
+/// source → bad → sink, the sink taking `sink_spin` per frame.
+fn failing_chain(p: &Probe, failing: Map, sink_spin: Duration) -> PipelineSpec {
     PipelineSpec {
         nodes: vec![
             inst("source", p.counter(1_000_000), vec![], vec![u64_out()]),
             inst("bad", failing, vec![u64_opt("in")], vec![u64_out()]),
-            inst("sink", p.collect(Duration::ZERO), vec![u64_opt("in")], vec![]),
+            inst("sink", p.collect(sink_spin), vec![u64_opt("in")], vec![]),
         ],
         edges: vec![edge((0, 0), (1, 0)), edge((1, 0), (2, 0))],
     }
@@ -354,7 +355,7 @@ fn a_failing_node_stops_the_graph_and_sinks_finish() {
             fail_at: Some(7),
             ..map(0)
         };
-        let report = run_with_timeout(failing_chain(&p, failing), opts(threads));
+        let report = run_with_timeout(failing_chain(&p, failing, Duration::ZERO), opts(threads));
         match &report.error {
             Some(RunError::NodeFailed { node, frame, message }) => {
                 assert_eq!((node.as_str(), *frame), ("bad", 7));
@@ -374,27 +375,11 @@ fn frames_in_flight_when_a_node_fails_still_reach_a_slow_sink() {
     // fails on frame 3, frames 0–2 are still on their way and must not be dropped.
     for threads in [1, 2] {
         let p = Probe::new();
-        let spec = PipelineSpec {
-            nodes: vec![
-                inst("source", p.counter(1_000), vec![], vec![u64_out()]),
-                inst(
-                    "bad",
-                    Map {
-                        fail_at: Some(3),
-                        ..map(0)
-                    },
-                    vec![u64_opt("in")],
-                    vec![u64_out()],
-                ),
-                inst(
-                    "sink",
-                    p.collect(Duration::from_millis(20)),
-                    vec![u64_opt("in")],
-                    vec![],
-                ),
-            ],
-            edges: vec![edge((0, 0), (1, 0)), edge((1, 0), (2, 0))],
+        let failing = Map {
+            fail_at: Some(3),
+            ..map(0)
         };
+        let spec = failing_chain(&p, failing, Duration::from_millis(20));
         let report = run_with_timeout(spec, opts(threads));
         assert!(
             matches!(&report.error, Some(RunError::NodeFailed { frame: 3, .. })),
@@ -414,7 +399,7 @@ fn a_panicking_node_is_reported_not_propagated() {
         panic_at: Some(3),
         ..map(0)
     };
-    let report = run_with_timeout(failing_chain(&p, panicking), opts(2));
+    let report = run_with_timeout(failing_chain(&p, panicking, Duration::ZERO), opts(2));
     match &report.error {
         Some(RunError::NodePanicked { node, frame, message }) => {
             assert_eq!((node.as_str(), *frame), ("bad", 3));
@@ -430,7 +415,7 @@ fn a_panicking_node_is_reported_not_propagated() {
 fn a_stop_request_drains_and_finishes() {
     let p = Probe::new();
     let stop = Arc::new(AtomicBool::new(false));
-    let spec = failing_chain(&p, map(100));
+    let spec = failing_chain(&p, map(100), Duration::ZERO);
     let options = RunOptions {
         stop: stop.clone(),
         ..opts(2)
