@@ -298,6 +298,19 @@ fn occlusion_puts_one_hand_partly_in_front_of_the_other() {
 }
 
 /// Over the frames of `cfg`: how many hands there are, and how many of them `pred` holds for.
+/// Randomized training frames, 60 at 160×120, of a seed (the randomisation tests' base).
+fn randomized(seed: u64) -> SynthConfig {
+    SynthConfig {
+        sequence: Sequence::Random,
+        frames: 60,
+        width: 160,
+        height: 120,
+        seed,
+        randomize: true,
+        ..SynthConfig::default()
+    }
+}
+
 fn hands_where(cfg: SynthConfig, pred: impl Fn(&sharpy_messages::HandTruth) -> bool) -> (usize, usize) {
     let frames = cfg.frames as u64;
     let mut g = Generator::new(cfg).expect("generator");
@@ -314,14 +327,8 @@ fn hands_where(cfg: SynthConfig, pred: impl Fn(&sharpy_messages::HandTruth) -> b
 #[test]
 fn fists_close_the_hands_that_hold_no_ball() {
     let cfg = |fists| SynthConfig {
-        sequence: Sequence::Random,
-        frames: 60,
-        width: 160,
-        height: 120,
-        seed: 41,
-        randomize: true,
         fists,
-        ..SynthConfig::default()
+        ..randomized(41)
     };
     // A closed hand: the middle fingertip nearer the wrist than 1.2 × its knuckle is.
     let closed = |h: &sharpy_messages::HandTruth| {
@@ -340,14 +347,8 @@ fn fists_close_the_hands_that_hold_no_ball() {
 #[test]
 fn wide_turns_show_the_backs_of_the_hands() {
     let cfg = |wide_turns| SynthConfig {
-        sequence: Sequence::Random,
-        frames: 60,
-        width: 160,
-        height: 120,
-        seed: 43,
-        randomize: true,
         wide_turns,
-        ..SynthConfig::default()
+        ..randomized(43)
     };
     use sharpy_core::vec3::{cross, dot, sub};
     // The palm's normal (index knuckle × pinky knuckle about the wrist, mirrored for the left
@@ -375,14 +376,8 @@ fn wide_turns_show_the_backs_of_the_hands() {
 #[test]
 fn hyperextension_bends_the_fingers_back() {
     let cfg = |hyperextension| SynthConfig {
-        sequence: Sequence::Random,
-        frames: 60,
-        width: 160,
-        height: 120,
-        seed: 47,
-        randomize: true,
         hyperextension,
-        ..SynthConfig::default()
+        ..randomized(47)
     };
     // Bent back: some finger's MCP beyond −0.35 rad, past what a random pose reaches (−0.3).
     let bent_back = |h: &sharpy_messages::HandTruth| {

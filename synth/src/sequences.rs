@@ -207,9 +207,20 @@ fn fist() -> [f64; NUM_ANATOMICAL] {
 /// the fist (thumb across the curled fingers), every joint jittered by up to ±0.12 rad.
 pub fn random_fist(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
     let t = rng.range(0.6, 1.0);
-    let (open, closed) = (neutral_theta(), fist());
+    toward(&fist(), |_| t, 0.12, rng)
+}
+
+/// θ from the open hand a share `t(i)` of the way to `target` per parameter, each jittered by up
+/// to ±`jitter` rad, within the anatomical limits.
+fn toward(
+    target: &[f64; NUM_ANATOMICAL],
+    t: impl Fn(usize) -> f64,
+    jitter: f64,
+    rng: &mut Rng,
+) -> [f64; NUM_ANATOMICAL] {
+    let open = neutral_theta();
     clamp(std::array::from_fn(|i| {
-        open[i] + t * (closed[i] - open[i]) + rng.range(-0.12, 0.12)
+        open[i] + t(i) * (target[i] - open[i]) + rng.range(-jitter, jitter)
     }))
 }
 
@@ -218,12 +229,9 @@ pub fn random_fist(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
 /// −0.25), every joint jittered by up to ±0.08 rad. The random poses never bend a finger back
 /// beyond MCP −0.3 and DIP −0.08.
 pub fn random_hyperextension(rng: &mut Rng) -> [f64; NUM_ANATOMICAL] {
-    let (open, back) = (neutral_theta(), hyperextended());
+    // One share per finger (θ's groups of four) and one for the thumb.
     let share: [f64; 5] = std::array::from_fn(|_| rng.range(0.2, 1.0));
-    clamp(std::array::from_fn(|i| {
-        let t = share[(i / 4).min(4)];
-        open[i] + t * (back[i] - open[i]) + rng.range(-0.08, 0.08)
-    }))
+    toward(&hyperextended(), |i| share[(i / 4).min(4)], 0.08, rng)
 }
 
 /// The ball grasp: fingers curled around a sphere, thumb opposed.
