@@ -178,6 +178,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
         mask: Image::new(3, 2, 255),
         correspondence: Image::new(3, 2, [0.5; 3]),
         detector: None,
+        landmarks: None,
     };
     let hands = Hands {
         frame: 7,

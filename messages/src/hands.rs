@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 use sharpy_core::Side;
-use sharpy_core::counts::NUM_LABELS;
+use sharpy_core::counts::{NUM_KEYPOINTS, NUM_LABELS};
 use sharpy_geometry::Image;
 use std::sync::Arc;
 
@@ -76,6 +76,20 @@ pub struct DetectedHand {
     /// The learned model that made this detection and its calibration; `None` for detectors
     /// without one (the oracle).
     pub detector: Option<Arc<DetectorInfo>>,
+    /// The hand's 21 landmarks, from a landmark model (`mediapipe_hands`); `None` for detectors
+    /// that give none.
+    pub landmarks: Option<Landmarks2d>,
+}
+
+/// A hand's 21 landmarks in the image, in our keypoint order (wrist; thumb CMC, MCP, IP, tip;
+/// index, middle, ring, little finger MCP, PIP, DIP, tip), as a landmark model finds them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Landmarks2d {
+    /// Per keypoint: column, row in full-frame pixels.
+    pub points: [[f32; 2]; NUM_KEYPOINTS],
+    /// Per keypoint: the model's confidence in [0, 1] (the hand's presence score for a model
+    /// that gives none per landmark).
+    pub confidence: [f32; NUM_KEYPOINTS],
 }
 
 /// A learned detector's identity and calibration, shared by all of its detections.

@@ -14,8 +14,8 @@ pub mod wire;
 
 pub use frame::{Frame, GroundTruth, HandTruth};
 pub use hands::{
-    BBox, Calibrated2d, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand, Match2d,
-    Match3d, Matches,
+    BBox, Calibrated2d, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand, Landmarks2d,
+    Match2d, Match3d, Matches,
 };
 pub use sharpy_core::Side;
 pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_KEYPOINTS, NUM_LABELS};

@@ -197,6 +197,7 @@ fn roi_crop_maps_boxes_back_to_the_frame() {
             mask: Image::new(50, 60, 255),
             correspondence: Image::new(50, 60, [0.0; 3]),
             detector: None,
+            landmarks: None,
         }],
     };
     let (hands, roi) = det.detect(&img, &no_depth(), Some(&prev)).expect("detect");
@@ -430,6 +431,7 @@ fn filled(side: Side, b: BBox) -> DetectedHand {
         mask: Image::new(b.width(), b.height(), 255),
         correspondence: Image::new(b.width(), b.height(), [0.5; 3]),
         detector: None,
+        landmarks: None,
     }
 }
 

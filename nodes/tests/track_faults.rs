@@ -61,6 +61,7 @@ fn patch(n: u32, at: [f32; 3], columns: u32) -> Matches {
         mask: Image::new(8, 8, 255),
         correspondence: Image::new(8, 8, [0.5; 3]),
         detector: None,
+        landmarks: None,
     };
     let c3d = (0..n)
         .map(|i| Match3d {

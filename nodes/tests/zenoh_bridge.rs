@@ -85,6 +85,7 @@ fn hands_of(f: &Frame) -> Hands {
             mask: sharpy_messages::Image::new(8, 10, 255),
             correspondence: sharpy_messages::Image::new(8, 10, [0.25, f32::NAN, 1.0]),
             detector: None,
+            landmarks: None,
         }],
     }
 }

@@ -129,6 +129,7 @@ fn plane_case(depth_of: impl Fn(u32, u32) -> u16) -> (LabelledHand, Image<u16>, 
         mask: Image::new(20, 20, 255),
         correspondence: Image::new(20, 20, f),
         detector: None,
+        landmarks: None,
     };
     let lab = LabelledHand {
         labels: Image::new(20, 20, label),

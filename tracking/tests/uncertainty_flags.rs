@@ -61,6 +61,7 @@ fn hand_matches(c3d: Vec<Match3d>, bbox: BBox, f: Image<[f32; 3]>, labels: Image
                 mask: labels.map(|&l| if l < 20 { 255 } else { 0 }),
                 correspondence: f,
                 detector: None,
+                landmarks: None,
             },
             labels,
             pixels_per_label,

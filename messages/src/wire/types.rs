@@ -4,8 +4,8 @@
 use super::{Kind, Reader, Wire, WireError, Writer};
 use crate::{
     BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, GroundTruth, HandMatches, HandState, HandStates,
-    HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Match2d, Match3d, Matches, PoseAndShape,
-    SegmentUncertainty, Side, TrackStatus, Uncertainties,
+    HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Landmarks2d, Match2d, Match3d, Matches,
+    PoseAndShape, SegmentUncertainty, Side, TrackStatus, Uncertainties,
 };
 use sharpy_geometry::{Image, Intrinsics};
 use std::sync::Arc;
@@ -251,6 +251,7 @@ record!(SegmentUncertainty {
     error_2d_ratio,
     error_3d_ratio
 });
+record!(Landmarks2d { points, confidence });
 record!(HandUncertainty {
     side,
     segments,
@@ -271,6 +272,7 @@ impl Field for DetectedHand {
         if let Some(d) = &self.detector {
             d.put(w);
         }
+        self.landmarks.put(w);
     }
     fn get(r: R, _: &'static str) -> Result<Self, WireError> {
         Ok(DetectedHand {
@@ -280,6 +282,7 @@ impl Field for DetectedHand {
             mask: Field::get(r, "DetectedHand.mask")?,
             correspondence: Field::get(r, "DetectedHand.correspondence")?,
             detector: Option::<DetectorInfo>::get(r, "DetectedHand.detector")?.map(Arc::new),
+            landmarks: Field::get(r, "DetectedHand.landmarks")?,
         })
     }
 }

@@ -338,6 +338,7 @@ mod tests {
             mask: Image::from_fn(n, 1, |x, _| if x + 1 == n { 0 } else { 255 }),
             correspondence: Image::from_vec(n, 1, colors.clone()).expect("image"),
             detector: None,
+            landmarks: None,
         };
         let before: Vec<u8> = colors.iter().map(|c| space.label_of(*c)).collect();
         let ring = 3;
@@ -393,6 +394,7 @@ mod tests {
             mask: Image::new(10, 10, 255u8),
             correspondence: Image::from_fn(10, 10, |x, _| if x < 5 { near } else { far }),
             detector: None,
+            landmarks: None,
         };
         let changed = bleed(&mut det, &space, &depth, 2, BLEED_DEPTH_GAP_MM);
         assert!(changed > 0);

@@ -472,6 +472,7 @@ fn finish(crop: &Crop, side: Side) -> Option<DetectedHand> {
         mask: cut_mask,
         correspondence: cut_f,
         detector: None,
+        landmarks: None,
     })
 }
 

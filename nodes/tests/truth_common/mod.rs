@@ -34,6 +34,7 @@ pub fn truth_hands(frame: &Frame, label: u64) -> Hands {
                 mask: Image::new(bbox.width(), bbox.height(), 255),
                 correspondence: Image::new(bbox.width(), bbox.height(), [0.0; 3]),
                 detector: None,
+                landmarks: None,
             })
         })
         .collect();

@@ -148,5 +148,6 @@ pub fn truth_detection(s: &Scene) -> sharpy_messages::DetectedHand {
         }),
         correspondence: Image::from_fn(w, h, |x, y| corr.get(x + x0, y + y0).copied().unwrap_or([0.0; 3])),
         detector: None,
+        landmarks: None,
     }
 }

@@ -534,5 +534,6 @@ pub fn to_detected(
         mask,
         correspondence: corr,
         detector: None,
+        landmarks: None,
     })
 }

@@ -289,6 +289,7 @@ fn merge(a: &DetectedHand, b: &DetectedHand) -> DetectedHand {
         mask,
         correspondence: corr,
         detector: a.detector.clone(),
+        landmarks: a.landmarks.or(b.landmarks),
     }
 }
 

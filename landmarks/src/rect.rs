@@ -1,0 +1,245 @@
+//! The rotated regions MediaPipe Hands works in: a palm's or a hand's region of interest, and the
+//! warp that samples such a region of the colour image into a model's input tensor.
+
+use sharpy_geometry::Image;
+
+/// A rotated rectangle in pixel coordinates of the full image (MediaPipe's `NormalizedRect`,
+/// kept in pixels so that a square region is square): centre, side lengths along its own axes,
+/// and the rotation that turns the image's axes onto the rectangle's (radians, counter-clockwise
+/// on screen is negative because y points down — the same sign MediaPipe uses).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RotatedRect {
+    /// Centre column, pixels.
+    pub cx: f32,
+    /// Centre row, pixels.
+    pub cy: f32,
+    /// Extent along the rectangle's own x axis, pixels.
+    pub width: f32,
+    /// Extent along the rectangle's own y axis, pixels.
+    pub height: f32,
+    /// Rotation, radians.
+    pub rotation: f32,
+}
+
+/// `angle` wrapped into [−π, π) (MediaPipe's `NormalizeRadians`).
+pub fn normalize_radians(angle: f32) -> f32 {
+    use std::f32::consts::PI;
+    angle - 2.0 * PI * ((angle + PI) / (2.0 * PI)).floor()
+}
+
+/// The rotation that brings the vector from `from` to `to` to point up in the region (MediaPipe's
+/// `ComputeRotation` with a target angle of 90°): wrist → middle finger is "up" in every crop.
+pub fn rotation_up(from: [f32; 2], to: [f32; 2]) -> f32 {
+    normalize_radians(std::f32::consts::FRAC_PI_2 - (-(to[1] - from[1])).atan2(to[0] - from[0]))
+}
+
+impl RotatedRect {
+    /// A point given in the rectangle's unit square (0..1 along each of its axes, (0.5, 0.5) the
+    /// centre) in image pixels (MediaPipe's `LandmarkProjectionCalculator`).
+    pub fn to_image(&self, u: f32, v: f32) -> [f32; 2] {
+        let (x, y) = ((u - 0.5) * self.width, (v - 0.5) * self.height);
+        let (sin, cos) = self.rotation.sin_cos();
+        [cos * x - sin * y + self.cx, sin * x + cos * y + self.cy]
+    }
+
+    /// The inverse of [`RotatedRect::to_image`].
+    pub fn to_unit(&self, p: [f32; 2]) -> [f32; 2] {
+        let (x, y) = (p[0] - self.cx, p[1] - self.cy);
+        let (sin, cos) = self.rotation.sin_cos();
+        [
+            (cos * x + sin * y) / self.width + 0.5,
+            (-sin * x + cos * y) / self.height + 0.5,
+        ]
+    }
+
+    /// Shifted by (`shift_x`, `shift_y`) of its own size along its own axes, squared to its longer
+    /// side and scaled (MediaPipe's `RectTransformationCalculator` with `square_long`).
+    pub fn transformed(&self, scale: f32, shift_x: f32, shift_y: f32) -> RotatedRect {
+        let (sin, cos) = self.rotation.sin_cos();
+        let (dx, dy) = (self.width * shift_x, self.height * shift_y);
+        let side = self.width.max(self.height) * scale;
+        RotatedRect {
+            cx: self.cx + cos * dx - sin * dy,
+            cy: self.cy + sin * dx + cos * dy,
+            width: side,
+            height: side,
+            rotation: self.rotation,
+        }
+    }
+
+    /// The axis-aligned bounds of the rectangle's corners: (x0, y0, x1, y1), pixels.
+    pub fn bounds(&self) -> [f32; 4] {
+        let mut b = [f32::INFINITY, f32::INFINITY, f32::NEG_INFINITY, f32::NEG_INFINITY];
+        for (u, v) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+            let [x, y] = self.to_image(u, v);
+            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+        }
+        b
+    }
+
+    /// Intersection over union of the axis-aligned boxes of the two rectangles' unrotated extents
+    /// (what MediaPipe's `AssociationNormRectCalculator` compares: rotation ignored).
+    pub fn iou_unrotated(&self, other: &RotatedRect) -> f32 {
+        let extent = |r: &RotatedRect| {
+            [
+                r.cx - r.width / 2.0,
+                r.cy - r.height / 2.0,
+                r.cx + r.width / 2.0,
+                r.cy + r.height / 2.0,
+            ]
+        };
+        box_iou(extent(self), extent(other))
+    }
+
+    /// Whether every field is a finite number and the sides are positive.
+    pub fn is_valid(&self) -> bool {
+        [self.cx, self.cy, self.width, self.height, self.rotation]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.width > 0.0
+            && self.height > 0.0
+    }
+}
+
+/// Intersection over union of two boxes (x0, y0, x1, y1); 0 when either is empty.
+pub fn box_iou(a: [f32; 4], b: [f32; 4]) -> f32 {
+    let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = w * h;
+    let area = |r: [f32; 4]| (r[2] - r[0]).max(0.0) * (r[3] - r[1]).max(0.0);
+    let union = area(a) + area(b) - inter;
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+/// What a warp puts where the region leaves the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Border {
+    /// Zeros (the palm detector's letterbox).
+    Zero,
+    /// The nearest edge pixel (the landmark model's crops).
+    Replicate,
+}
+
+/// Samples `region` of `image` into a `size × size` RGB tensor, NHWC, values in [0, 1], bilinearly
+/// (MediaPipe's `ImageToTensorCalculator`: the region's corners map onto the tensor's corners).
+/// `out` is resized to `size · size · 3`.
+pub fn warp_to_tensor(
+    image: &Image<[u8; 3]>,
+    region: &RotatedRect,
+    size: usize,
+    border: Border,
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    out.resize(size * size * 3, 0.0);
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let data = image.data();
+    let (sin, cos) = region.rotation.sin_cos();
+    // Tensor pixel (i, j) at corner coordinates maps to the region's point (i/size, j/size).
+    let (sx, sy) = (region.width / size as f32, region.height / size as f32);
+    let origin = region.to_image(0.0, 0.0);
+    let fetch = |x: i64, y: i64| -> Option<[u8; 3]> {
+        match border {
+            Border::Zero if x < 0 || y < 0 || x >= w || y >= h => None,
+            _ => Some(data[(y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize]),
+        }
+    };
+    for j in 0..size {
+        for i in 0..size {
+            let (u, v) = (i as f32 * sx, j as f32 * sy);
+            let x = origin[0] + cos * u - sin * v;
+            let y = origin[1] + sin * u + cos * v;
+            let (x0, y0) = (x.floor(), y.floor());
+            let (fx, fy) = (x - x0, y - y0);
+            let (x0, y0) = (x0 as i64, y0 as i64);
+            let mut acc = [0.0f32; 3];
+            for (dx, dy, weight) in [
+                (0, 0, (1.0 - fx) * (1.0 - fy)),
+                (1, 0, fx * (1.0 - fy)),
+                (0, 1, (1.0 - fx) * fy),
+                (1, 1, fx * fy),
+            ] {
+                if weight == 0.0 {
+                    continue;
+                }
+                if let Some(p) = fetch(x0 + dx, y0 + dy) {
+                    for c in 0..3 {
+                        acc[c] += weight * p[c] as f32;
+                    }
+                }
+            }
+            let at = (j * size + i) * 3;
+            for c in 0..3 {
+                out[at + c] = acc[c] / 255.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn to_unit_inverts_to_image() {
+        let r = RotatedRect {
+            cx: 100.0,
+            cy: 50.0,
+            width: 40.0,
+            height: 40.0,
+            rotation: 0.7,
+        };
+        for (u, v) in [(0.0, 0.0), (0.25, 0.9), (1.0, 0.5)] {
+            let p = r.to_image(u, v);
+            let q = r.to_unit(p);
+            assert!(
+                (q[0] - u).abs() < 1e-5 && (q[1] - v).abs() < 1e-5,
+                "{q:?} vs {u} {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn rotation_up_is_zero_for_a_hand_pointing_up() {
+        // Wrist below the middle finger (y grows downwards): already upright.
+        assert!(rotation_up([10.0, 20.0], [10.0, 5.0]).abs() < 1e-6);
+        // Fingers to the right: the crop turns by −90° so that they point up in it.
+        let r = rotation_up([0.0, 0.0], [10.0, 0.0]);
+        assert!((r - std::f32::consts::FRAC_PI_2).abs() < 1e-6, "{r}");
+    }
+
+    #[test]
+    fn a_shift_along_a_rotated_rect_follows_its_axes() {
+        let r = RotatedRect {
+            cx: 0.0,
+            cy: 0.0,
+            width: 10.0,
+            height: 20.0,
+            rotation: std::f32::consts::FRAC_PI_2,
+        };
+        let t = r.transformed(2.0, 0.0, -0.5);
+        // −0.5 of the height along the rect's own y axis, which a quarter turn points along −x.
+        assert!((t.cx - 10.0).abs() < 1e-5 && t.cy.abs() < 1e-5, "{t:?}");
+        assert_eq!((t.width, t.height), (40.0, 40.0));
+    }
+
+    #[test]
+    fn the_warp_of_an_axis_aligned_region_copies_pixels() {
+        let image = Image::from_fn(8, 8, |x, y| [(x * 30) as u8, (y * 30) as u8, 7]);
+        let region = RotatedRect {
+            cx: 4.0,
+            cy: 4.0,
+            width: 8.0,
+            height: 8.0,
+            rotation: 0.0,
+        };
+        let mut out = Vec::new();
+        warp_to_tensor(&image, &region, 8, Border::Zero, &mut out);
+        // Tensor pixel (3, 5) samples image point (3, 5).
+        let at = (5 * 8 + 3) * 3;
+        assert!((out[at] - 90.0 / 255.0).abs() < 1e-6 && (out[at + 1] - 150.0 / 255.0).abs() < 1e-6);
+    }
+}
