@@ -27,6 +27,29 @@ impl DepthValue for f32 {
     }
 }
 
+/// The median of the measured depths (mm) in the (2·`half` + 1)² window around pixel (x, y)
+/// (a landmark's depth robust to a pixel off the hand's edge); `None` when none is measured.
+pub fn window_median(depth: &Image<u16>, x: f32, y: f32, half: u32) -> Option<u16> {
+    if !(x.is_finite() && y.is_finite()) {
+        return None;
+    }
+    let (cx, cy, r) = (x.floor() as i64, y.floor() as i64, half as i64);
+    let mut values = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    for py in (cy - r).max(0)..=cy + r {
+        for px in (cx - r).max(0)..=cx + r {
+            match depth.get(px.min(u32::MAX as i64) as u32, py.min(u32::MAX as i64) as u32) {
+                Some(&d) if d > 0 => values.push(d),
+                _ => {}
+            }
+        }
+    }
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    Some(*values.select_nth_unstable(mid).1)
+}
+
 /// One valid back-projected pixel: its column, row and camera-frame point (metres).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PixelPoint {
@@ -116,4 +139,20 @@ pub fn normals_from_points(points: &Image<[f32; 3]>) -> Image<[f32; 3]> {
 fn check<D>(depth: &Image<D>, intr: &Intrinsics) -> Result<(), GeometryError> {
     intr.validate()?;
     depth.check_size("depth image vs intrinsics", intr.width, intr.height)
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+
+    #[test]
+    fn the_window_median_ignores_unmeasured_pixels() {
+        let mut depth = Image::new(10, 10, 0u16);
+        for (x, v) in [(4, 800), (5, 810), (6, 900)] {
+            depth.set(x, 5, v);
+        }
+        assert_eq!(window_median(&depth, 5.2, 5.7, 2), Some(810));
+        assert_eq!(window_median(&depth, 0.5, 0.5, 2), None);
+        assert_eq!(window_median(&depth, f32::NAN, 0.5, 2), None);
+    }
 }

@@ -117,13 +117,6 @@ pub fn landmarks_to_region(points: &[[f32; 3]; NUM_KEYPOINTS]) -> RotatedRect {
 }
 
 impl HandLandmarks {
-    /// Whether image point (x, y) lies on the fingers' side of the wrist: beyond the line through
-    /// the wrist landmark square to the wrist → middle MCP direction lies the forearm.
-    pub fn on_hand_side(&self, x: f32, y: f32) -> bool {
-        let (w, m) = (self.points[0], self.points[MIDDLE_MCP]);
-        (x - w[0]) * (m[0] - w[0]) + (y - w[1]) * (m[1] - w[1]) >= 0.0
-    }
-
     /// The landmarks' axis-aligned bounds grown by `margin` times the larger side (fingers have a
     /// thickness the joints do not): (x0, y0, x1, y1), pixels.
     pub fn bounds(&self, margin: f32) -> [f32; 4] {

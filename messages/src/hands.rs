@@ -92,6 +92,25 @@ pub struct Landmarks2d {
     pub confidence: [f32; NUM_KEYPOINTS],
 }
 
+impl Landmarks2d {
+    /// The wrist and the middle finger's MCP, whose line is the hand's axis.
+    const WRIST: usize = 0;
+    const MIDDLE_MCP: usize = 9;
+
+    /// Whether image point (x, y) lies on the fingers' side of the wrist: beyond the line through
+    /// the wrist square to the wrist → middle MCP direction lies the forearm, not the hand.
+    pub fn on_hand_side(&self, x: f32, y: f32) -> bool {
+        let (w, m) = (self.points[Self::WRIST], self.points[Self::MIDDLE_MCP]);
+        (x - w[0]) * (m[0] - w[0]) + (y - w[1]) * (m[1] - w[1]) >= 0.0
+    }
+
+    /// The wrist-to-middle-MCP distance in pixels: the palm length, the scale of 2D errors.
+    pub fn palm_length(&self) -> f32 {
+        let (w, m) = (self.points[Self::WRIST], self.points[Self::MIDDLE_MCP]);
+        (m[0] - w[0]).hypot(m[1] - w[1])
+    }
+}
+
 /// A learned detector's identity and calibration, shared by all of its detections.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectorInfo {

@@ -18,6 +18,7 @@ use sharpy_hand::pose::PARAM_THETA;
 use sharpy_hand::rotation::log_rotation;
 use sharpy_hand::segments::label_segment;
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, NUM_PARAMS, PosePrior};
+use sharpy_core::vec3::{norm, sub};
 use sharpy_messages::Match3d;
 
 /// Settings of the initialisation.
@@ -246,7 +247,56 @@ pub fn initialize(
     cfg: &InitConfig,
     ws: &mut Workspace,
 ) -> Result<InitResult, FitError> {
-    let (rigid, rigid_rms) = rigid_start(ctx, c3d, betas, cfg.min_palm_pairs, ws)?;
+    let rigid = rigid_start(ctx, c3d, betas, cfg.min_palm_pairs, ws)?;
+    initialize_from(ctx, prior, c3d, rigid, cfg, ws)
+}
+
+/// The keypoints whose observed 3D positions fix a hand's rigid pose: the wrist, the thumb's CMC
+/// and the four finger MCPs (they move least with the fingers' pose).
+pub const PALM_KEYPOINTS: [usize; 6] = [0, 1, 5, 9, 13, 17];
+
+/// Rigid (R, t) of the model (θ = the prior's mean, shape `betas`) from observed 3D positions of
+/// some of its keypoints, `(keypoint, point)` (a landmark model's landmarks back-projected through
+/// the depth), by Procrustes of the model's keypoints onto them; with its RMS residual (m).
+pub fn rigid_start_from_keypoints(
+    ctx: &HandContext,
+    prior: &PosePrior,
+    observed: &[(usize, [f64; 3])],
+    betas: &[f64; NUM_BETAS],
+    ws: &mut Workspace,
+) -> Result<(HandParams, f64), FitError> {
+    let mut p = HandParams {
+        betas: *betas,
+        theta: prior.to_pose(&[]),
+        ..HandParams::default()
+    };
+    ctx.skinner.forward_hand(&p, &mut ws.skin).map_err(EnergyError::from)?;
+    let (from, to): (Vec<[f64; 3]>, Vec<[f64; 3]>) = observed
+        .iter()
+        .filter(|(k, q)| *k < ws.skin.keypoints.len() && q.iter().all(|v| v.is_finite()))
+        .map(|(k, q)| (ws.skin.keypoints[*k], *q))
+        .unzip();
+    let rigid = kabsch(&from, &to, None)?;
+    let rms = (from.iter().zip(&to).map(|(a, b)| norm(sub(rigid.apply(*a), *b)).powi(2)).sum::<f64>() / from.len().max(1) as f64).sqrt();
+    // Ω's rotation pivots about J_0 (as in `rigid_start`).
+    let j0 = ws.skin.joints[0];
+    let rj0 = rigid.apply(j0);
+    p.rot = log_rotation(&rigid.rotation);
+    p.trans = std::array::from_fn(|k| rj0[k] - j0[k]);
+    Ok((p, rms))
+}
+
+/// Initialises one hand from a given rigid start `(Ω with θ = 0 or the prior's mean, its RMS)`:
+/// the PCA-space fit to `c3d` (none when `c3d` is empty or the stage is off).
+pub fn initialize_from(
+    ctx: &HandContext,
+    prior: &PosePrior,
+    c3d: &[Match3d],
+    (rigid, rigid_rms): (HandParams, f64),
+    cfg: &InitConfig,
+    ws: &mut Workspace,
+) -> Result<InitResult, FitError> {
+    let betas = &rigid.betas;
     let k = cfg.pca_components.min(prior.n_components());
     let mut z: Vec<f64> = rigid.rot.iter().chain(&rigid.trans).copied().collect();
     z.resize(6 + k, 0.0);
@@ -254,7 +304,7 @@ pub fn initialize(
         theta: prior.to_pose(&[]),
         ..rigid
     };
-    if cfg.pca_iterations == 0 {
+    if cfg.pca_iterations == 0 || c3d.is_empty() {
         return Ok(InitResult {
             params: base,
             energy: 0.0,
@@ -278,6 +328,7 @@ pub fn initialize(
             c2d: &[],
             intrinsics: None,
             mask: None,
+            landmarks: None,
         },
         reference: &reference,
         lambda: 1.0,

@@ -5,6 +5,8 @@ use sharpy_graph::{DuplicateKind, Registry};
 
 pub mod calibration;
 #[cfg(feature = "network")]
+pub mod mediapipe;
+#[cfg(feature = "network")]
 pub mod network;
 pub mod occlusion;
 pub mod oracle;
@@ -13,11 +15,16 @@ pub mod oracle;
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     r.register(oracle::kind())?;
     #[cfg(feature = "network")]
-    r.register(network::kind())?;
+    {
+        r.register(network::kind())?;
+        r.register(mediapipe::kind())?;
+    }
     #[cfg(not(feature = "network"))]
-    r.note_absent(
-        "network",
-        "sharpy was built without the learned detector (cargo feature \"network\", on by default); rebuild without --no-default-features",
-    );
+    for kind in ["network", "mediapipe_hands"] {
+        r.note_absent(
+            kind,
+            "sharpy was built without the learned detectors (cargo feature \"network\", on by default); rebuild without --no-default-features",
+        );
+    }
     Ok(())
 }

@@ -7,17 +7,25 @@
 //! loss). With fewer than `min_matches` matches the hand is passed on as `Lost` at the
 //! last estimate when there is one (else the prior's mean pose at the matches' centroid), and
 //! `refine` does not fit it.
+//!
+//! A hand that comes with landmarks (a landmark model's, `mediapipe_hands`) and the `frame` wired
+//! takes its rigid start from its palm landmarks instead — the wrist, the thumb's CMC and the four
+//! MCPs, back-projected through the depth (the median of a 5 × 5 window), at least four of them
+//! with confidence above one half — and is initialised even with fewer than `min_matches`
+//! matches (the PCA-space fit then runs only with enough of them): a landmark model trained on
+//! real images places a real hand better than correspondences that are not.
 
 use crate::model::{load_models, model_param};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, PerSide, PosePrior, Side};
-use sharpy_messages::{HandState, HandStates, Match3d, Matches, TrackStatus};
+use sharpy_geometry::depth::window_median;
+use sharpy_messages::{DetectedHand, Frame, HandState, HandStates, Match3d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
 };
 use sharpy_tracking::energy::{EnergyError, HandContext, Workspace};
-use sharpy_tracking::init::{InitConfig, initialize};
+use sharpy_tracking::init::{InitConfig, PALM_KEYPOINTS, initialize, initialize_from, rigid_start_from_keypoints};
 use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
 
 /// Registers `initialize`.
@@ -55,6 +63,10 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::optional::<HandStates>(
         "previous",
         "refine's states of the previous frame (wire with delay: 1)",
+    ))
+    .input(InputSpec::optional::<Frame>(
+        "frame",
+        "the frame, whose depth places hands that come with landmarks",
     ))
     .output(OutputSpec::of::<HandStates>(
         "states",
@@ -105,6 +117,7 @@ impl Node for Initialize {
     ) -> Result<Flow, NodeError> {
         let matches = inputs.require::<Matches>("matches")?;
         let previous = inputs.get::<HandStates>("previous")?;
+        let frame = inputs.get::<Frame>("frame")?;
         let mut out = HandStates {
             frame: matches.frame,
             hands: Vec::with_capacity(matches.hands.len()),
@@ -127,6 +140,22 @@ impl Node for Initialize {
                 theta: self.prior.to_pose(&[]),
                 ..HandParams::default()
             };
+            let observed = frame.map(|f| palm_landmarks_3d(&hm.labelled.detection, f)).unwrap_or_default();
+            if observed.len() >= MIN_PALM_LANDMARKS {
+                let enough = hm.c3d.len() >= self.min_matches;
+                let c3d: &[Match3d] = if enough { &hm.c3d } else { &[] };
+                let init = rigid_start_from_keypoints(hand, &self.prior, &observed, &betas, &mut self.ws)
+                    .and_then(|rigid| initialize_from(hand, &self.prior, c3d, rigid, &self.cfg, &mut self.ws));
+                if let Ok(r) = init {
+                    let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
+                        .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
+                    st.energy = r.energy;
+                    st.iterations = r.iterations as u32;
+                    st.num_matches = hm.c3d.len() as u32;
+                    out.hands.push(st);
+                    continue;
+                }
+            }
             if hm.c3d.len() < self.min_matches {
                 let mut st = lost_state(hand, prev, &start, &hm.c3d, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
@@ -182,6 +211,29 @@ fn lost_state(
         ..*start
     };
     hand_state_of(hand, &moved, TrackStatus::Lost, side)
+}
+
+/// Fewest palm landmarks with depth that place a hand (three fix a rotation; one more for the
+/// noise of a back-projected skin point).
+const MIN_PALM_LANDMARKS: usize = 4;
+
+/// The detection's palm landmarks with confidence above one half, back-projected through the
+/// frame's depth (the median of a 5 × 5 window): `(keypoint, point in m)`; empty without
+/// landmarks.
+fn palm_landmarks_3d(det: &DetectedHand, frame: &Frame) -> Vec<(usize, [f64; 3])> {
+    let Some(l) = &det.landmarks else {
+        return Vec::new();
+    };
+    let k = &frame.intrinsics;
+    PALM_KEYPOINTS
+        .iter()
+        .filter(|&&j| l.confidence[j] > 0.5)
+        .filter_map(|&j| {
+            let [x, y] = l.points[j];
+            let z = window_median(&frame.depth, x, y, 2)? as f64 * 1e-3;
+            Some((j, [(x as f64 - k.cx) * z / k.fx, (y as f64 - k.cy) * z / k.fy, z]))
+        })
+        .collect()
 }
 
 /// The mean of finite points; `None` without any.

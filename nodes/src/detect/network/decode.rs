@@ -153,6 +153,58 @@ pub const OCCLUDED_MIN_DEPTH_STEP_M: f32 = 0.02;
 /// …judged when each has at least this many measured pixels.
 const OCCLUDED_MIN_PIXELS: usize = 6;
 
+/// A hand another detector found (a landmark model), that the dense decoding takes as given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guide {
+    /// Its side.
+    pub side: Side,
+    /// Its score.
+    pub score: f32,
+    /// Its box `[x0, y0, x1, y1]`, normalised to [0, 1] over the network input.
+    pub bbox: [f32; 4],
+}
+
+/// `dense` layout guided by hands found elsewhere: per guide, the mask is the probability that a
+/// pixel is a hand at all, 1 − softmax(background), inside the guide's box and zero outside; the
+/// side and the score are the guide's. The network's own reading of the side, which a model
+/// trained on synthetic hands alone gets wrong on real ones, is not used.
+pub fn decode_guided(logits: &Planes, guides: &[Guide]) -> Vec<Instance> {
+    let (w, h) = (logits.width, logits.height);
+    guides
+        .iter()
+        .map(|g| {
+            let mut data = vec![0f32; w * h];
+            for y in 0..h {
+                let v = (y as f32 + 0.5) / h as f32;
+                if v < g.bbox[1] || v >= g.bbox[3] {
+                    continue;
+                }
+                for x in 0..w {
+                    let u = (x as f32 + 0.5) / w as f32;
+                    if u < g.bbox[0] || u >= g.bbox[2] {
+                        continue;
+                    }
+                    let l = [0, 1, 2].map(|c| logits.at(c, x, y));
+                    let top = l[0].max(l[1]).max(l[2]);
+                    let e = l.map(|v| (v - top).exp());
+                    data[y * w + x] = (e[1] + e[2]) / (e[0] + e[1] + e[2]);
+                }
+            }
+            Instance {
+                side: g.side,
+                score: g.score,
+                bbox: g.bbox,
+                mask: Planes {
+                    channels: 1,
+                    width: w,
+                    height: h,
+                    data,
+                },
+            }
+        })
+        .collect()
+}
+
 /// `dense` layout: argmax over `logits` (3 planes: background, left, right); per side the largest
 /// 4-connected component of pixels whose argmax is that side; score = mean softmax probability of
 /// the side over the component; box = the component's pixel bounds. When both sides have one, the

@@ -69,7 +69,7 @@
 use crate::detect::calibration::Calibration;
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
-use sharpy_messages::{Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
+use sharpy_messages::{BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -152,6 +152,10 @@ pub fn kind() -> NodeKind {
     )
     .input(InputSpec::required::<Frame>("frame", "colour frames"))
     .input(InputSpec::optional::<Hands>("previous", "this node's previous output (wire with delay: 1) for the ROI crop"))
+    .input(InputSpec::optional::<Hands>(
+        "landmarks",
+        "hands a landmark model found (mediapipe_hands): when wired, the node crops to them, gives each its mask and F, cut at the wrist, and keeps their sides and landmarks",
+    ))
     .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, left first; empty when none"))
     .params(NetworkConfig::specs())
 }
@@ -365,26 +369,9 @@ impl NetworkDetector {
     ) -> Result<(Vec<DetectedHand>, Roi), String> {
         let (fw, fh) = color.size();
         let roi = self.roi(fw, fh, previous);
-        let (iw, ih) = self.model.input_size();
-        let input = crop_resize(color, &roi, iw, ih);
-        let plane = if self.model.takes_depth() {
-            if depth.size() != color.size() {
-                return Err(format!(
-                    "the RGB-D detector needs depth registered to colour, but depth is {}x{} and colour {fw}x{fh}",
-                    depth.width(),
-                    depth.height()
-                ));
-            }
-            Some(depth_plane(depth, &roi, iw, ih))
-        } else {
-            None
-        };
-        let out = self.model.run(&input, plane.as_deref())?;
-        if !out.is_finite() {
-            // A model that overflowed on this input: no hand is better than a NaN hand.
-            self.non_finite.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let Some(out) = self.infer(color, depth, &roi)? else {
             return Ok((Vec::new(), roi));
-        }
+        };
         let (instances, corr) = match &out {
             RawOutputs::Dense {
                 logits,
@@ -409,6 +396,127 @@ impl NetworkDetector {
             .filter_map(|i| decode::to_detected(i, corr, &roi, fw, fh))
             .collect();
         Ok((hands, roi))
+    }
+
+    /// The model's outputs on `roi` of the frame; `None` when they are not all finite (counted:
+    /// no hand is better than a NaN hand).
+    fn infer(&self, color: &Image<[u8; 3]>, depth: &Image<u16>, roi: &Roi) -> Result<Option<RawOutputs>, String> {
+        let (fw, fh) = color.size();
+        let (iw, ih) = self.model.input_size();
+        let input = crop_resize(color, roi, iw, ih);
+        let plane = if self.model.takes_depth() {
+            if depth.size() != color.size() {
+                return Err(format!(
+                    "the RGB-D detector needs depth registered to colour, but depth is {}x{} and colour {fw}x{fh}",
+                    depth.width(),
+                    depth.height()
+                ));
+            }
+            Some(depth_plane(depth, roi, iw, ih))
+        } else {
+            None
+        };
+        let out = self.model.run(&input, plane.as_deref())?;
+        if !out.is_finite() {
+            self.non_finite.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            return Ok(None);
+        }
+        Ok(Some(out))
+    }
+
+    /// The hands `guides` found (a landmark model's, with side, box and landmarks), given their
+    /// mask and F by the network: it runs on the crop around the guides' boxes; each hand's mask
+    /// is the network's probability of "hand" inside its box ([`decode::decode_guided`]; the
+    /// yolact layout: the instance overlapping the box most), cut at the wrist (beyond it lies
+    /// the forearm); side, score and landmarks stay the guide's. A guide the network gives no
+    /// pixel passes on as it came.
+    pub fn detect_guided(
+        &self,
+        color: &Image<[u8; 3]>,
+        depth: &Image<u16>,
+        guides: &Hands,
+    ) -> Result<(Vec<DetectedHand>, Roi), String> {
+        let (fw, fh) = color.size();
+        let roi = self.roi(fw, fh, Some(guides));
+        if guides.hands.is_empty() {
+            return Ok((Vec::new(), roi));
+        }
+        let Some(out) = self.infer(color, depth, &roi)? else {
+            return Ok((guides.hands.clone(), roi));
+        };
+        let unit = |b: &BBox| {
+            [
+                (b.x0 as f32 - roi.x0) / roi.width,
+                (b.y0 as f32 - roi.y0) / roi.height,
+                (b.x1 as f32 - roi.x0) / roi.width,
+                (b.y1 as f32 - roi.y0) / roi.height,
+            ]
+        };
+        let gs: Vec<decode::Guide> = guides
+            .hands
+            .iter()
+            .map(|h| decode::Guide {
+                side: h.side,
+                score: h.score,
+                bbox: unit(&h.bbox),
+            })
+            .collect();
+        let (instances, corr): (Vec<Option<decode::Instance>>, _) = match &out {
+            RawOutputs::Dense {
+                logits,
+                correspondence,
+            } => (decode::decode_guided(logits, &gs).into_iter().map(Some).collect(), correspondence),
+            RawOutputs::Yolact { raw, correspondence } => {
+                let found = decode::decode_yolact(raw, &self.cfg);
+                let per_guide = gs
+                    .iter()
+                    .map(|g| {
+                        found
+                            .iter()
+                            .map(|i| (decode::iou(&i.bbox, &g.bbox), i))
+                            .filter(|(o, _)| *o > 0.0)
+                            .max_by(|a, b| a.0.total_cmp(&b.0))
+                            .map(|(_, i)| decode::Instance {
+                                side: g.side,
+                                score: g.score,
+                                bbox: g.bbox,
+                                mask: i.mask.clone(),
+                            })
+                    })
+                    .collect();
+                (per_guide, correspondence)
+            }
+        };
+        let hands = guides
+            .hands
+            .iter()
+            .zip(&instances)
+            .map(|(guide, inst)| {
+                let Some(mut hand) = inst.as_ref().and_then(|i| decode::to_detected(i, corr, &roi, fw, fh)) else {
+                    return guide.clone();
+                };
+                if let Some(l) = &guide.landmarks {
+                    cut_at_wrist(&mut hand, l);
+                }
+                hand.landmarks = guide.landmarks;
+                hand
+            })
+            .collect();
+        Ok((hands, roi))
+    }
+}
+
+/// Clears the mask and F of `hand` beyond its wrist (the forearm's side of the wrist line).
+fn cut_at_wrist(hand: &mut DetectedHand, landmarks: &sharpy_messages::Landmarks2d) {
+    let b = hand.bbox;
+    for y in 0..b.height() {
+        for x in 0..b.width() {
+            let (fx, fy) = ((b.x0 + x) as f32 + 0.5, (b.y0 + y) as f32 + 0.5);
+            if !landmarks.on_hand_side(fx, fy) {
+                hand.mask.set(x, y, 0);
+                hand.correspondence.set(x, y, [0.0; 3]);
+            }
+        }
     }
 }
 
@@ -581,6 +689,29 @@ impl Node for NetworkNode {
         let frame = inputs.require::<Frame>("frame")?;
         let previous = inputs.get::<Hands>("previous")?;
         let t = Instant::now();
+        if let Some(guides) = inputs.get::<Hands>("landmarks")? {
+            let (mut hands, roi) = self
+                .detector
+                .detect_guided(&frame.color, &frame.depth, guides)
+                .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+            for h in &mut hands {
+                h.detector = Some(self.info.clone());
+            }
+            self.seconds += t.elapsed().as_secs_f64();
+            self.frames += 1;
+            self.detections += hands.len() as u64;
+            if roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32 {
+                self.roi_frames += 1;
+            }
+            outputs.put(
+                "hands",
+                Hands {
+                    frame: frame.index,
+                    hands,
+                },
+            )?;
+            return Ok(Flow::Continue);
+        }
         let detect = |previous: Option<&Hands>| {
             self.detector
                 .detect(&frame.color, &frame.depth, previous)
