@@ -163,6 +163,22 @@ impl Skinner {
         Ok(())
     }
 
+    /// The Jacobians of the 21 keypoints (into `jac.keypoint_jac`, manopth order; the vertex
+    /// Jacobians are left as they are) at the pose of the forward pass that returned `chain` and
+    /// filled `out`, which must not have been re-posed since: the keypoint terms' rows from the
+    /// same single pass as [`Self::vertex_jacobians`].
+    pub fn keypoint_jacobians(&self, chain: &ChainDerivs, out: &SkinOutput, jac: &mut JacobianOutput) {
+        debug_assert!(
+            chain
+                .posed
+                .iter()
+                .zip(&out.state.posed)
+                .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)),
+            "keypoint_jacobians: the SkinOutput was re-posed after forward_for_jacobians"
+        );
+        self.keypoint_rows(&out.state, chain, &out.v_posed, &mut jac.keypoint_jac);
+    }
+
     /// Runs the forward pass and collects the per-joint derivative quantities.
     fn forward_chain(
         &self,
@@ -414,6 +430,12 @@ mod tests {
         s.vertex_jacobians(&chain, &ids, &out_b, &mut jac_b)
             .expect("jacobians");
         assert_eq!(jac_a.vertex_jac, jac_b.vertex_jac);
+        assert!(
+            jac_b.keypoint_jac.is_empty(),
+            "vertex_jacobians leaves the keypoints alone"
+        );
+        s.keypoint_jacobians(&chain, &out_b, &mut jac_b);
+        assert_eq!(jac_a.keypoint_jac, jac_b.keypoint_jac);
         assert_eq!(out_a.vertices, out_b.vertices);
         assert!(out_b.normals.is_empty());
         // The plain forward pass without normals poses the same vertices.

@@ -89,7 +89,7 @@ pub fn decode_palms(regressors: &[f32], scores: &[f32], anchors: &[Anchor], min_
             break;
         };
         let score = 1.0 / (1.0 + (-logit.clamp(-SCORE_CLIP, SCORE_CLIP)).exp());
-        if !(score >= min_score) {
+        if score.is_nan() || score < min_score {
             continue;
         }
         let (cx, cy) = (raw[0] / scale + anchor.x, raw[1] / scale + anchor.y);

@@ -9,18 +9,26 @@
 //! at most `max_c2d` pixels of C2d (a regular subsample, deterministic). Anytime: each stage returns the best point it
 //! evaluated; an optional wall-clock budget ends the fit early (off by default: it breaks
 //! bit-determinism). Parameters whose joints have too few matches are frozen at their start value
-//! ("joints without correspondences keep their previous value").
+//! ("joints without correspondences keep their previous value"); a usable 2D landmark of a
+//! keypoint counts as enough for every joint that moves it, when E_kp takes part.
+//!
+//! Lost: with 2D landmarks (and intrinsics), their median reprojection error decides instead of
+//! the RMS and inlier tests, as a fraction of the landmarks' palm length: the 3D matches of a
+//! learned detector can be poor (a misread finger) where the image landmarks still place the hand.
 
+use crate::energy::keypoints2d;
 use crate::energy::{
     Energy, EnergyConfig, EnergyError, Evaluation, FrameData, HandContext, Reference, Terms, Workspace,
 };
 use crate::procrustes::ProcrustesError;
 use crate::solver::{self, Budget, Derivatives, DimensionMismatch, Objective, Settings, SolverKind, Stop};
+use sharpy_geometry::Intrinsics;
 use sharpy_hand::anatomical::ANATOMICAL_JOINT;
 use sharpy_hand::pose::{PARAM_BETA, PARAM_THETA, PoseError};
-use sharpy_hand::segments::label_joint;
+use sharpy_hand::segments::{FINGER_JOINTS, label_joint};
+use sharpy_hand::skinning::{KEYPOINT_SOURCES, KeypointSource};
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_JOINTS, NUM_PARAMS, PARENTS};
-use sharpy_messages::Match2d;
+use sharpy_messages::{Landmarks2d, Match2d};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -53,6 +61,12 @@ pub struct LostConfig {
     pub min_inlier_ratio: f64,
     /// Any |β_k| above this (a degenerate shape).
     pub max_beta: f64,
+    /// With 2D landmarks: lost when their median reprojection error exceeds this fraction of the
+    /// landmarks' palm length (wrist to middle MCP, pixels), kept when below, whatever the RMS and
+    /// inlier tests say; 0 leaves the decision to those tests.
+    pub max_kp_palm: f64,
+    /// Landmarks with a confidence above this enter that median.
+    pub kp_min_confidence: f64,
 }
 
 impl Default for LostConfig {
@@ -62,6 +76,8 @@ impl Default for LostConfig {
             max_rms: 0.02,
             min_inlier_ratio: 0.3,
             max_beta: 5.0,
+            max_kp_palm: 0.25,
+            kp_min_confidence: 0.5,
         }
     }
 }
@@ -75,6 +91,8 @@ pub enum LostReason {
     HighResidual(f64),
     /// The t_3d filter dropped too many matches (kept fraction).
     FewInliers(f64),
+    /// The keypoints miss the 2D landmarks (median reprojection error, pixels).
+    HighReprojection(f64),
     /// Non-finite values, the hand behind the camera, or an extreme shape.
     Degenerate,
 }
@@ -156,6 +174,10 @@ pub struct FitResult {
     pub rms: f64,
     /// Jaccard index at the start of stage 2 (when a mask was given).
     pub jaccard: Option<f64>,
+    /// Median reprojection error of the keypoints at `params` against the landmarks with a
+    /// confidence above `lost.kp_min_confidence` (pixels; a keypoint behind the camera counts as
+    /// infinite); `None` without landmarks, intrinsics or such landmarks.
+    pub kp_error: Option<f64>,
     /// λ of stage 2.
     pub lambda: f64,
     /// How the last stage stopped.
@@ -255,6 +277,63 @@ pub fn free_parameters(
     free
 }
 
+/// Marks the θ parameters that a usable 2D landmark constrains: those of every joint that moves
+/// its keypoint (a joint keypoint moves with its strict ancestors, a fingertip with its finger's
+/// distal joint and the joints above).
+pub fn landmark_free_theta(landmarks: &Landmarks2d, free: &mut [bool; NUM_PARAMS]) {
+    let mut moved = [false; NUM_JOINTS];
+    for (j, src) in KEYPOINT_SOURCES.iter().enumerate() {
+        if keypoints2d::usable(landmarks, j).is_none() {
+            continue;
+        }
+        let mut k = match *src {
+            KeypointSource::Joint(k) => PARENTS[k],
+            KeypointSource::Tip(f) => FINGER_JOINTS.get(f).map_or(-1, |js| js[2] as i32),
+        };
+        while k > 0 {
+            moved[k as usize] = true;
+            k = PARENTS[k as usize];
+        }
+    }
+    for i in 0..NUM_ANATOMICAL {
+        if moved[ANATOMICAL_JOINT[i]] {
+            free[PARAM_THETA + i] = true;
+        }
+    }
+}
+
+/// Median reprojection error (pixels) of the posed keypoints against the landmarks with a
+/// confidence above `min_confidence`, and the landmarks' palm length (wrist to middle MCP,
+/// pixels); `None` without such landmarks.
+fn keypoint_error(
+    keypoints: &[[f64; 3]],
+    landmarks: &Landmarks2d,
+    intr: &Intrinsics,
+    min_confidence: f64,
+) -> Option<(f64, f64)> {
+    let mut errors: Vec<f64> = keypoints
+        .iter()
+        .enumerate()
+        .filter_map(|(j, &k)| {
+            let (l, c) = keypoints2d::usable(landmarks, j)?;
+            // A keypoint behind the camera misses its landmark by any measure.
+            (c > min_confidence).then(|| keypoints2d::reprojection_px(k, l, intr).unwrap_or(f64::INFINITY))
+        })
+        .collect();
+    if errors.is_empty() {
+        return None;
+    }
+    errors.sort_by(f64::total_cmp);
+    let n = errors.len();
+    let median = if n % 2 == 1 {
+        errors[n / 2]
+    } else {
+        0.5 * (errors[n / 2 - 1] + errors[n / 2])
+    };
+    let [w, m] = [landmarks.points[0], landmarks.points[9]].map(|p| p.map(f64::from));
+    Some((median, (w[0] - m[0]).hypot(w[1] - m[1])))
+}
+
 /// The t_3d filter (§3.2): keeps pairs with |z_p − z_v| ≤ t_3d on the posed model in `ws.skin`.
 fn filter_depth(data: &FrameData<'_>, vertices: &[[f64; 3]], t_3d: f64) -> Vec<bool> {
     data.c3d
@@ -348,7 +427,10 @@ pub fn fit(
     };
     let (lambda1, mut jaccard) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
     let mut lambda = lambda1;
-    let free = free_parameters(ctx, &data, cfg.min_segment_matches, cfg.update_shape);
+    let mut free = free_parameters(ctx, &data, cfg.min_segment_matches, cfg.update_shape);
+    if let Some((landmarks, _)) = energy(ctx, full, input, data, 1.0).kp_data() {
+        landmark_free_theta(landmarks, &mut free);
+    }
     // A stage's solve, with the best point the objective evaluated (and its terms).
     let run = |e: Energy<'_>, x: &HandParams, iters: usize, ws: &mut Workspace| {
         let mut obj = OmegaObjective {
@@ -407,10 +489,21 @@ pub fn fit(
     let kept = data.active.iter().filter(|a| **a).count();
     let residual = rms(&data, data.active, &ws.skin.vertices);
     let wrist_z = ws.skin.joints[0][2];
+    let kp = match (input.data.landmarks, input.data.intrinsics) {
+        (Some(l), Some(intr)) => keypoint_error(&ws.skin.keypoints, l, intr, cfg.lost.kp_min_confidence),
+        _ => None,
+    };
+    // The landmarks judge only with a palm length to scale by (a finite, non-zero one).
+    let kp_limit = kp
+        .map(|(median, palm)| (median, cfg.lost.max_kp_palm * palm))
+        .filter(|&(_, limit)| cfg.lost.max_kp_palm > 0.0 && limit.is_finite() && limit > 0.0);
     let lost = if wrist_z.is_nan() || wrist_z <= 0.0 || x.betas.iter().any(|b| b.abs() > cfg.lost.max_beta) {
         Some(LostReason::Degenerate)
     } else if kept < cfg.lost.min_matches {
         Some(LostReason::TooFewMatches(kept))
+    } else if let Some((median, limit)) = kp_limit {
+        // NaN (never expected) counts as a miss.
+        (median.is_nan() || median > limit).then_some(LostReason::HighReprojection(median))
     } else if (kept as f64) < cfg.lost.min_inlier_ratio * input.data.c3d.len() as f64 {
         Some(LostReason::FewInliers(
             kept as f64 / input.data.c3d.len().max(1) as f64,
@@ -429,6 +522,7 @@ pub fn fit(
         num_matches: kept,
         rms: residual,
         jaccard,
+        kp_error: kp.map(|(median, _)| median),
         lambda,
         stop: report.stop,
         lost,

@@ -14,11 +14,11 @@ use crate::energy::{Energy, EnergyConfig, EnergyError, FrameData, HandContext, R
 use crate::fit::FitError;
 use crate::procrustes::{Rigid, kabsch};
 use crate::solver::{self, Budget, Derivatives, Eval, Objective, Settings, SolverKind};
+use sharpy_core::vec3::{norm, sub};
 use sharpy_hand::pose::PARAM_THETA;
 use sharpy_hand::rotation::log_rotation;
 use sharpy_hand::segments::label_segment;
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, NUM_PARAMS, PosePrior};
-use sharpy_core::vec3::{norm, sub};
 use sharpy_messages::Match3d;
 
 /// Settings of the initialisation.
@@ -270,14 +270,22 @@ pub fn rigid_start_from_keypoints(
         theta: prior.to_pose(&[]),
         ..HandParams::default()
     };
-    ctx.skinner.forward_hand(&p, &mut ws.skin).map_err(EnergyError::from)?;
+    ctx.skinner
+        .forward_hand(&p, &mut ws.skin)
+        .map_err(EnergyError::from)?;
     let (from, to): (Vec<[f64; 3]>, Vec<[f64; 3]>) = observed
         .iter()
         .filter(|(k, q)| *k < ws.skin.keypoints.len() && q.iter().all(|v| v.is_finite()))
         .map(|(k, q)| (ws.skin.keypoints[*k], *q))
         .unzip();
     let rigid = kabsch(&from, &to, None)?;
-    let rms = (from.iter().zip(&to).map(|(a, b)| norm(sub(rigid.apply(*a), *b)).powi(2)).sum::<f64>() / from.len().max(1) as f64).sqrt();
+    let rms = (from
+        .iter()
+        .zip(&to)
+        .map(|(a, b)| norm(sub(rigid.apply(*a), *b)).powi(2))
+        .sum::<f64>()
+        / from.len().max(1) as f64)
+        .sqrt();
     // Ω's rotation pivots about J_0 (as in `rigid_start`).
     let j0 = ws.skin.joints[0];
     let rj0 = rigid.apply(j0);

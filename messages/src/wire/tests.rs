@@ -24,6 +24,11 @@ fn detected(side: Side, n: u32) -> DetectedHand {
                 tau_2d: 0.5,
             }),
         })),
+        // Landmarks round-trip too (one hand with, one without).
+        landmarks: (side == Side::Right).then(|| Landmarks2d {
+            points: std::array::from_fn(|j| [j as f32 * 1.5, 480.0 - j as f32]),
+            confidence: std::array::from_fn(|j| j as f32 / 21.0),
+        }),
     }
 }
 

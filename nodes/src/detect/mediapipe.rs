@@ -74,13 +74,25 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         let file = path.display().to_string();
         std::fs::read(&path)
             .map(|b| (file.clone(), std::borrow::Cow::Owned(b)))
-            .map_err(|e| BuildError::param(param, format!("node \"{}\": model file {file}: {e}", ctx.node_id)))
+            .map_err(|e| {
+                BuildError::param(param, format!("node \"{}\": model file {file}: {e}", ctx.node_id))
+            })
     };
-    let palm = read("palm_model", &c.palm_model, ("the shipped palm_detection_full", sharpy_landmarks::SHIPPED_PALM_MODEL))?;
+    let palm = read(
+        "palm_model",
+        &c.palm_model,
+        (
+            "the shipped palm_detection_full",
+            sharpy_landmarks::SHIPPED_PALM_MODEL,
+        ),
+    )?;
     let landmark = read(
         "landmark_model",
         &c.landmark_model,
-        ("the shipped hand_landmark_full", sharpy_landmarks::SHIPPED_LANDMARK_MODEL),
+        (
+            "the shipped hand_landmark_full",
+            sharpy_landmarks::SHIPPED_LANDMARK_MODEL,
+        ),
     )?;
     let config = TrackerConfig {
         max_hands: c.max_hands,
@@ -88,10 +100,16 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         min_presence: c.min_presence as f32,
         track: c.track,
     };
-    let refuse = |param: &'static str, e: LandmarksError| BuildError::param(param, format!("node \"{}\": {e}", ctx.node_id));
+    let refuse = |param: &'static str, e: LandmarksError| {
+        BuildError::param(param, format!("node \"{}\": {e}", ctx.node_id))
+    };
     let tracker = HandTracker::new((&palm.0, &palm.1), (&landmark.0, &landmark.1), config)
         .map_err(|e| {
-            let param = if e.to_string().contains(&palm.0) { "palm_model" } else { "landmark_model" };
+            let param = if e.to_string().contains(&palm.0) {
+                "palm_model"
+            } else {
+                "landmark_model"
+            };
             refuse(param, e)
         })?
         .with_threads(c.threads)
@@ -127,7 +145,12 @@ struct MediapipeNode {
 }
 
 impl Node for MediapipeNode {
-    fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
         let frame = inputs.require::<Frame>("frame")?;
         let t = Instant::now();
         let found = self
@@ -161,7 +184,11 @@ impl Node for MediapipeNode {
     }
 
     fn summary(&self) -> Option<String> {
-        let ms = if self.frames > 0 { 1e3 * self.seconds / self.frames as f64 } else { 0.0 };
+        let ms = if self.frames > 0 {
+            1e3 * self.seconds / self.frames as f64
+        } else {
+            0.0
+        };
         Some(format!(
             "{} hands in {} frames (palm detection on {}), {ms:.1} ms per frame",
             self.detections, self.frames, self.palm_frames
@@ -172,17 +199,22 @@ impl Node for MediapipeNode {
 /// Two hands read as one side: the less confident reading is the other hand (a person has one of
 /// each; the side memory then settles who is who over frames).
 fn one_hand_per_side(hands: &mut [DetectedHand]) {
-    if let [a, b] = hands {
-        if a.side == b.side {
-            let weaker = if a.score < b.score { a } else { b };
-            weaker.side = weaker.side.other();
-            weaker.score = 1.0 - weaker.score;
-        }
+    if let [a, b] = hands
+        && a.side == b.side
+    {
+        let weaker = if a.score < b.score { a } else { b };
+        weaker.side = weaker.side.other();
+        weaker.score = 1.0 - weaker.score;
     }
 }
 
 /// One hand's detection: landmarks, side, box, and the depth mask cut at the wrist.
-pub fn to_detected(hand: &HandLandmarks, depth: &Image<u16>, margin: f32, mask_depth_mm: f32) -> Option<DetectedHand> {
+pub fn to_detected(
+    hand: &HandLandmarks,
+    depth: &Image<u16>,
+    margin: f32,
+    mask_depth_mm: f32,
+) -> Option<DetectedHand> {
     let (w, h) = depth.size();
     let [x0, y0, x1, y1] = hand.bounds(margin);
     let clip = |v: f32, max: u32| (v.max(0.0) as u32).min(max);
@@ -209,7 +241,10 @@ pub fn to_detected(hand: &HandLandmarks, depth: &Image<u16>, margin: f32, mask_d
         for y in bbox.y0..bbox.y1 {
             for x in bbox.x0..bbox.x1 {
                 let d = depth.get(x, y).copied().unwrap_or(0);
-                if d > 0 && (d as f32 - z).abs() <= mask_depth_mm && landmarks.on_hand_side(x as f32 + 0.5, y as f32 + 0.5) {
+                if d > 0
+                    && (d as f32 - z).abs() <= mask_depth_mm
+                    && landmarks.on_hand_side(x as f32 + 0.5, y as f32 + 0.5)
+                {
                     mask.set(x - bbox.x0, y - bbox.y0, 255);
                 }
             }

@@ -16,16 +16,18 @@
 //! real images places a real hand better than correspondences that are not.
 
 use crate::model::{load_models, model_param};
+use sharpy_geometry::depth::window_median;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, PerSide, PosePrior, Side};
-use sharpy_geometry::depth::window_median;
 use sharpy_messages::{DetectedHand, Frame, HandState, HandStates, Match3d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
 };
 use sharpy_tracking::energy::{EnergyError, HandContext, Workspace};
-use sharpy_tracking::init::{InitConfig, PALM_KEYPOINTS, initialize, initialize_from, rigid_start_from_keypoints};
+use sharpy_tracking::init::{
+    InitConfig, PALM_KEYPOINTS, initialize, initialize_from, rigid_start_from_keypoints,
+};
 use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
 
 /// Registers `initialize`.
@@ -140,12 +142,16 @@ impl Node for Initialize {
                 theta: self.prior.to_pose(&[]),
                 ..HandParams::default()
             };
-            let observed = frame.map(|f| palm_landmarks_3d(&hm.labelled.detection, f)).unwrap_or_default();
+            let observed = frame
+                .map(|f| palm_landmarks_3d(&hm.labelled.detection, f))
+                .unwrap_or_default();
             if observed.len() >= MIN_PALM_LANDMARKS {
                 let enough = hm.c3d.len() >= self.min_matches;
                 let c3d: &[Match3d] = if enough { &hm.c3d } else { &[] };
                 let init = rigid_start_from_keypoints(hand, &self.prior, &observed, &betas, &mut self.ws)
-                    .and_then(|rigid| initialize_from(hand, &self.prior, c3d, rigid, &self.cfg, &mut self.ws));
+                    .and_then(|rigid| {
+                        initialize_from(hand, &self.prior, c3d, rigid, &self.cfg, &mut self.ws)
+                    });
                 if let Ok(r) = init {
                     let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
                         .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;

@@ -8,6 +8,10 @@
 //! temporal term pulls towards the start point when it is the previous frame's estimate (status
 //! `Tracking`); β is pulled towards the sequence's running estimate with a weight that grows with
 //! confident frames (`track_state`).
+//!
+//! Where the detection carries 2D landmarks (an image keypoint detector), E adds their
+//! reprojection term w_kp·E_kp, and their median reprojection error decides whether the fit is
+//! lost instead of the 3D residual and inlier tests (`sharpy_tracking::fit` module doc).
 
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
@@ -49,6 +53,10 @@ sharpy_runtime::node_config! {
         robust: String = EnergyConfig::default().robust.name().to_string() => choice(Robust::NAMES),
         /// scale of the robust loss (Huber δ, Geman–McClure σ)
         robust_scale: f64 = EnergyConfig::default().robust.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
+        /// weight of the 2D landmark term (per m² of reprojection error at the keypoint's depth); 0 = off
+        w_kp: f64 = EnergyConfig::default().w_kp => float(0.0, 1e9, "1/m²"),
+        /// Geman–McClure σ of the 2D landmark term (reprojection error at the keypoint's depth)
+        kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
         /// optimiser
@@ -89,6 +97,8 @@ sharpy_runtime::node_config! {
         lost_max_rms: f64 = LostConfig::default().max_rms => float(0.0, 10.0, "m"),
         /// lost when the t_3d filter keeps less than this fraction
         lost_min_inlier_ratio: f64 = LostConfig::default().min_inlier_ratio => float(0.0, 1.0, ""),
+        /// with 2D landmarks: lost when the median reprojection error of the confident ones exceeds this fraction of their palm length (wrist to middle MCP), kept when below, instead of the RMS and inlier tests; 0 = those tests decide
+        lost_max_kp_palm: f64 = LostConfig::default().max_kp_palm => float(0.0, 100.0, ""),
         /// fit a frame's left and right hand on two threads at once while a pool worker is idle (the results are the same either way)
         parallel_hands: bool = true => flag(),
     }
@@ -148,6 +158,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             shape: c.w_temporal_shape,
         },
         e2d: c.e2d,
+        w_kp: c.w_kp,
+        robust_kp: Robust::GemanMcClure(c.kp_scale),
     };
     let cfg = FitConfig {
         energy,
@@ -165,6 +177,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             min_matches: c.lost_min_matches,
             max_rms: c.lost_max_rms,
             min_inlier_ratio: c.lost_min_inlier_ratio,
+            max_kp_palm: c.lost_max_kp_palm,
             ..LostConfig::default()
         },
         ..FitConfig::default()
@@ -193,6 +206,10 @@ struct Stats {
     rms: f64,
     /// Fits whose energy or parameters went NaN or infinite (reported lost).
     non_finite: u64,
+    /// Fits with confident 2D landmarks, and the sum of their median reprojection errors (px,
+    /// each capped at 1000 so that one keypoint behind the camera does not swamp the mean).
+    kp_fits: u64,
+    kp_error: f64,
 }
 
 struct Refine {
@@ -297,6 +314,7 @@ impl Refine {
                         c2d: &hm.c2d,
                         intrinsics: frame.map(|f| &f.intrinsics),
                         mask: Some((&hm.labelled.detection.mask, hm.labelled.detection.bbox)),
+                        landmarks: hm.labelled.detection.landmarks.as_ref(),
                     },
                     start: x0,
                     reference,
@@ -430,6 +448,10 @@ impl Node for Refine {
             self.stats.fits += 1;
             self.stats.iterations += r.iterations as u64;
             self.stats.rms += r.rms.min(1.0);
+            if let Some(e) = r.kp_error {
+                self.stats.kp_fits += 1;
+                self.stats.kp_error += e.min(1000.0);
+            }
             let hand = &self.hands[side];
             let mut st = hand_state_of(hand, &r.params, status, side).map_err(|e| err(e.into()))?;
             st.energy = r.energy;
@@ -457,8 +479,15 @@ impl Node for Refine {
                 0 => String::new(),
                 n => format!("\nwarning: {n} fit(s) went NaN or infinite: those hands were reported lost"),
             };
+            let landmarks = match s.kp_fits {
+                0 => String::new(),
+                n => format!(
+                    ", landmark error {:.1} px (median, {n} fits)",
+                    s.kp_error / n as f64
+                ),
+            };
             format!(
-                "{} fits: {:.1} iterations each, RMS 3D residual {:.1} mm, {} lost{non_finite}",
+                "{} fits: {:.1} iterations each, RMS 3D residual {:.1} mm{landmarks}, {} lost{non_finite}",
                 s.fits,
                 s.iterations as f64 / s.fits.max(1) as f64,
                 1e3 * s.rms / s.fits.max(1) as f64,

@@ -1,5 +1,6 @@
 //! The refine stage's energy (paper §4): E(Ω) = ω3d·λ·E3d + ω2d·E2d + Ereg over Ω = (R, t, θ, β),
 //! evaluated with its gradient and Gauss–Newton Hessian, so LM, Adam and L-BFGS minimise one function.
+//! Where an image detector gave 2D landmarks, E adds w_kp·E_kp (`keypoints2d`, not in the paper).
 //!
 //! Formulation. Every term is a sum of (robustly weighted) squared residuals r(Ω); the evaluation
 //! returns E, ∇E = 2·Jᵀr and H = 2·JᵀJ (the Gauss–Newton Hessian; exact for the quadratic priors).
@@ -9,6 +10,7 @@
 
 pub mod data2d;
 pub mod data3d;
+pub mod keypoints2d;
 pub mod normal;
 pub mod regularizers;
 
@@ -17,7 +19,7 @@ use normal::NormalEquations;
 use sharpy_geometry::{Image, Intrinsics, Rasterizer};
 use sharpy_hand::jacobian::JacobianOutput;
 use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, NUM_PARAMS, SkinOutput, Skinner};
-use sharpy_messages::{BBox, Match2d, Match3d};
+use sharpy_messages::{BBox, Landmarks2d, Match2d, Match3d};
 
 /// How λ is computed from the Jaccard index J of the predicted and the rendered mask.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -63,7 +65,7 @@ impl LambdaFormula {
     }
 }
 
-/// Robust loss ρ(s) applied to each 3D match's squared residual s (metres²).
+/// Robust loss ρ(s) applied to a squared residual s (metres²): each 3D match's, each landmark's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Robust {
     /// ρ(s) = s (plain least squares).
@@ -176,6 +178,13 @@ pub struct EnergyConfig {
     pub temporal: TemporalWeights,
     /// Whether E2d is evaluated (false: the "no E2d" ablation).
     pub e2d: bool,
+    /// w_kp, weight of the 2D landmark term E_kp (per m² of reprojection error at the keypoint's
+    /// depth); 0 switches it off. It takes part only where a frame brings landmarks.
+    pub w_kp: f64,
+    /// Robust loss on each landmark's squared residual (m²). Default Geman–McClure with σ = 1 cm:
+    /// a landmark detector's gross misses (a finger swapped, a hand's keypoints on the other hand)
+    /// pull with a bounded force.
+    pub robust_kp: Robust,
 }
 
 impl Default for EnergyConfig {
@@ -190,6 +199,8 @@ impl Default for EnergyConfig {
             limits: 10.0,
             temporal: TemporalWeights::default(),
             e2d: true,
+            w_kp: 10.0,
+            robust_kp: Robust::GemanMcClure(0.01),
         }
     }
 }
@@ -249,6 +260,8 @@ pub struct FrameData<'a> {
     pub intrinsics: Option<&'a Intrinsics>,
     /// Predicted hand mask M (a crop at the box), for the Jaccard index.
     pub mask: Option<(&'a Image<u8>, BBox)>,
+    /// 2D landmarks of the 21 keypoints from an image detector (E_kp; needs the intrinsics).
+    pub landmarks: Option<&'a Landmarks2d>,
 }
 
 /// What can go wrong evaluating E: the hand model's own errors, kept as they are.
@@ -287,6 +300,10 @@ pub struct Terms {
     pub n3d: usize,
     /// C2d pixels covered by the rendered model (the ones with an E2d residual).
     pub n2d: usize,
+    /// w_kp·E_kp (0 without landmarks).
+    pub ekp: f64,
+    /// Landmarks with an E_kp residual (usable, keypoint in front of the camera).
+    pub nkp: usize,
 }
 
 /// E with (optionally) its gradient and Gauss–Newton Hessian.
@@ -370,6 +387,15 @@ impl Energy<'_> {
         self.cfg.e2d && self.cfg.w2d > 0.0 && self.data.intrinsics.is_some() && !self.data.c2d.is_empty()
     }
 
+    /// The landmarks and intrinsics of E_kp when it takes part (weight above 0, both given).
+    pub fn kp_data(&self) -> Option<(&Landmarks2d, &Intrinsics)> {
+        if self.cfg.w_kp > 0.0 {
+            self.data.landmarks.zip(self.data.intrinsics)
+        } else {
+            None
+        }
+    }
+
     /// E(Ω) and the requested derivatives (module doc: E = Σ ρ(r²), ∇E = 2Jᵀr, H = 2JᵀJ).
     pub fn evaluate(
         &self,
@@ -378,8 +404,9 @@ impl Energy<'_> {
         ws: &mut Workspace,
     ) -> Result<Evaluation, EnergyError> {
         let e2d = self.uses_e2d();
+        let kp = self.kp_data();
         let derivs = want != Derivatives::None;
-        self.pose(x, derivs, e2d, ws)?;
+        self.pose(x, derivs, e2d, kp.is_some(), ws)?;
         let mut ev = Evaluation {
             energy: 0.0,
             terms: Terms::default(),
@@ -401,6 +428,15 @@ impl Energy<'_> {
         }
         if derivs {
             fold_vertex_gradient(ws);
+        }
+        // w_kp·E_kp over the usable landmarks (its gradient goes straight into ∇E: keypoint rows
+        // are not vertex rows). Without landmarks nothing here runs, so E is what it was before.
+        if let Some((landmarks, intr)) = kp {
+            let (ek, nk) = keypoints2d::accumulate(self, landmarks, intr, self.cfg.w_kp, derivs, ws);
+            ev.terms.ekp = self.cfg.w_kp * ek;
+            ev.terms.nkp = nk;
+        }
+        if derivs {
             ev.gradient = ws.normal.gradient;
         }
         // Ereg: shape prior, anatomical limits, temporal smoothness.
@@ -413,6 +449,9 @@ impl Energy<'_> {
             &mut ws.normal,
         );
         ev.energy = ev.terms.e3d + ev.terms.e2d + ev.terms.reg;
+        if kp.is_some() {
+            ev.energy += ev.terms.ekp;
+        }
         if want == Derivatives::GaussNewton {
             ev.hessian = ws.normal.hessian();
         }
@@ -424,8 +463,15 @@ impl Energy<'_> {
 
     /// Poses the model at Ω; for E2d renders it and finds the covered C2d pixels; with
     /// derivatives, also the Jacobians of the vertices the terms use (matched vertices and the
-    /// corners of covered triangles).
-    fn pose(&self, x: &HandParams, derivs: bool, e2d: bool, ws: &mut Workspace) -> Result<(), EnergyError> {
+    /// corners of covered triangles) and, for E_kp (`kp`), of the keypoints.
+    fn pose(
+        &self,
+        x: &HandParams,
+        derivs: bool,
+        e2d: bool,
+        kp: bool,
+        ws: &mut Workspace,
+    ) -> Result<(), EnergyError> {
         let s = &self.ctx.skinner;
         let n = s.num_vertices();
         // One forward pass (no model normals: the terms use the observed ones); with derivatives
@@ -463,6 +509,9 @@ impl Energy<'_> {
             }
         }
         s.vertex_jacobians(&chain, &ws.ids, &ws.skin, &mut ws.jac)?;
+        if kp {
+            s.keypoint_jacobians(&chain, &ws.skin, &mut ws.jac);
+        }
         ws.vertex_mask.clear();
         ws.vertex_mask
             .extend(ws.jac.vertex_jac.iter().map(|j| normal::theta_mask(j)));

@@ -33,6 +33,7 @@ impl Scene {
             c2d: &self.c2d,
             intrinsics: Some(&self.intr),
             mask: Some((&self.mask, self.bbox)),
+            landmarks: None,
         }
     }
 }

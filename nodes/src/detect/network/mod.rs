@@ -400,7 +400,12 @@ impl NetworkDetector {
 
     /// The model's outputs on `roi` of the frame; `None` when they are not all finite (counted:
     /// no hand is better than a NaN hand).
-    fn infer(&self, color: &Image<[u8; 3]>, depth: &Image<u16>, roi: &Roi) -> Result<Option<RawOutputs>, String> {
+    fn infer(
+        &self,
+        color: &Image<[u8; 3]>,
+        depth: &Image<u16>,
+        roi: &Roi,
+    ) -> Result<Option<RawOutputs>, String> {
         let (fw, fh) = color.size();
         let (iw, ih) = self.model.input_size();
         let input = crop_resize(color, roi, iw, ih);
@@ -465,7 +470,10 @@ impl NetworkDetector {
             RawOutputs::Dense {
                 logits,
                 correspondence,
-            } => (decode::decode_guided(logits, &gs).into_iter().map(Some).collect(), correspondence),
+            } => (
+                decode::decode_guided(logits, &gs).into_iter().map(Some).collect(),
+                correspondence,
+            ),
             RawOutputs::Yolact { raw, correspondence } => {
                 let found = decode::decode_yolact(raw, &self.cfg);
                 let per_guide = gs
@@ -492,7 +500,10 @@ impl NetworkDetector {
             .iter()
             .zip(&instances)
             .map(|(guide, inst)| {
-                let Some(mut hand) = inst.as_ref().and_then(|i| decode::to_detected(i, corr, &roi, fw, fh)) else {
+                let Some(mut hand) = inst
+                    .as_ref()
+                    .and_then(|i| decode::to_detected(i, corr, &roi, fw, fh))
+                else {
                     return guide.clone();
                 };
                 if let Some(l) = &guide.landmarks {

@@ -1,0 +1,106 @@
+//! E_kp: the model's 21 keypoints K_j(Ω) against an image detector's 2D landmarks l_j (confidence
+//! c_j), E_kp = Σ_j c_j·ρ(‖r_j‖²) with r_j = (π(K_j) − l_j)·z_j/f, f = (fx + fy)/2 (metres at K_j's depth).
+//!
+//! r_j is linear in K_j = (x, y, z): r = M·K with M = (1/f)·[[fx, 0, cx − l_x], [0, fy, cy − l_y]],
+//! so ∂r/∂K = M exactly (equal to [[1, 0, −x/z], [0, 1, −y/z]] on the landmark's ray with fx = fy,
+//! and the gradient is exact everywhere, which holding z/f constant would not give). Keypoint j then
+//! contributes ∇ = 2·c·ρ'·J_Kᵀ·Mᵀ·r and Gauss–Newton H = 2·c·ρ'·(M·J_K)ᵀ(M·J_K), two rows of 39.
+
+use super::{Energy, Workspace};
+use sharpy_geometry::Intrinsics;
+use sharpy_hand::NUM_PARAMS;
+use sharpy_messages::Landmarks2d;
+
+/// Keypoints at or behind this camera depth (m) give no residual: their projection is undefined.
+pub const MIN_DEPTH: f64 = 1e-3;
+
+/// Landmark j as (pixel, confidence) when it takes part: a finite point with a finite confidence
+/// above 0 (a detector's "not seen").
+pub fn usable(landmarks: &Landmarks2d, j: usize) -> Option<([f64; 2], f64)> {
+    let (p, c) = (landmarks.points.get(j)?, *landmarks.confidence.get(j)?);
+    let p = p.map(f64::from);
+    (c.is_finite() && c > 0.0 && p.iter().all(|x| x.is_finite())).then_some((p, f64::from(c)))
+}
+
+/// The residual r = M·K (m at K's depth) and M of keypoint `k` against landmark pixel `l`;
+/// `None` at or behind [`MIN_DEPTH`].
+pub fn residual(k: [f64; 3], l: [f64; 2], intr: &Intrinsics) -> Option<([f64; 2], [[f64; 3]; 2])> {
+    // NaN depth fails the comparison as well.
+    if k[2].is_nan() || k[2] <= MIN_DEPTH {
+        return None;
+    }
+    let f = 0.5 * (intr.fx + intr.fy);
+    let m = [
+        [intr.fx / f, 0.0, (intr.cx - l[0]) / f],
+        [0.0, intr.fy / f, (intr.cy - l[1]) / f],
+    ];
+    let r = [m[0][0] * k[0] + m[0][2] * k[2], m[1][1] * k[1] + m[1][2] * k[2]];
+    Some((r, m))
+}
+
+/// The reprojection error of keypoint `k` against landmark pixel `l`, in pixels; `None` at or
+/// behind [`MIN_DEPTH`].
+pub fn reprojection_px(k: [f64; 3], l: [f64; 2], intr: &Intrinsics) -> Option<f64> {
+    if k[2].is_nan() || k[2] <= MIN_DEPTH {
+        return None;
+    }
+    let [u, v] = intr.project(k)?;
+    Some((u - l[0]).hypot(v - l[1]))
+}
+
+/// Σ_j c_j·ρ(s_j) over the usable landmarks in front of the camera (unweighted) and their count;
+/// with `derivs`, adds w·∇ to the gradient and the rows √(w·c·ρ')·M·J_K to the normal equations
+/// (`ws.jac.keypoint_jac` must hold the keypoint Jacobians of the pose in `ws.skin`).
+pub(crate) fn accumulate(
+    e: &Energy<'_>,
+    landmarks: &Landmarks2d,
+    intr: &Intrinsics,
+    w: f64,
+    derivs: bool,
+    ws: &mut Workspace,
+) -> (f64, usize) {
+    let robust = e.cfg.robust_kp;
+    let (mut energy, mut count) = (0.0, 0usize);
+    for (j, &k) in ws.skin.keypoints.iter().enumerate() {
+        let Some((l, c)) = usable(landmarks, j) else {
+            continue;
+        };
+        let Some((r, m)) = residual(k, l, intr) else {
+            continue;
+        };
+        let s = r[0] * r[0] + r[1] * r[1];
+        energy += c * robust.rho(s);
+        count += 1;
+        if !derivs {
+            continue;
+        }
+        let Some(jk) = ws.jac.keypoint_jac.get(j) else {
+            continue;
+        };
+        // M·J_K: two full rows (a keypoint's Jacobian has no per-vertex grouping to reuse).
+        let mut mj = [[0.0; NUM_PARAMS]; 2];
+        for (row, mrow) in mj.iter_mut().zip(&m) {
+            for (a, &ma) in mrow.iter().enumerate() {
+                if ma != 0.0 {
+                    for (dst, x) in row.iter_mut().zip(&jk[a]) {
+                        *dst += ma * x;
+                    }
+                }
+            }
+        }
+        let rw = w * c * robust.weight(s);
+        for (row, &ra) in mj.iter().zip(&r) {
+            for (dst, x) in ws.normal.gradient.iter_mut().zip(row) {
+                *dst += 2.0 * rw * ra * x;
+            }
+        }
+        if ws.normal.collect && rw > 0.0 {
+            let sw = rw.sqrt();
+            for row in &mut mj {
+                row.iter_mut().for_each(|x| *x *= sw);
+                ws.normal.push(row);
+            }
+        }
+    }
+    (energy, count)
+}
