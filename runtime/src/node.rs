@@ -286,7 +286,8 @@ impl Inputs {
     /// first frame of a delayed edge, or a producer that sent nothing this frame).
     pub fn get<T: Message>(&self, name: &str) -> Result<Option<&T>, NodeError> {
         let i = self.index(name)?;
-        match &self.packets[i] {
+        // A packet list shorter than the declared inputs (built by hand) has nothing there.
+        match self.packets.get(i).and_then(Option::as_ref) {
             None => Ok(None),
             Some(p) => (p.as_ref() as &dyn Any)
                 .downcast_ref::<T>()
