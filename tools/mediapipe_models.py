@@ -315,15 +315,25 @@ class Rewriter:
         op.builtinOptions = options
         return op
 
+    def _replace_ops(self, model, graph, code, replace) -> int:
+        """Puts replace(op)'s operators in place of each operator of `code`, in order; returns
+        how many were replaced."""
+        new_ops, replaced = [], 0
+        for op in graph.operators:
+            if self.op_code(model, op) != code:
+                new_ops.append(op)
+                continue
+            new_ops += replace(op)
+            replaced += 1
+        graph.operators = new_ops
+        return replaced
+
     def _decompose_prelu(self, model, graph, rep):
         """y = PRELU(x, a)  ->  r = RELU(x); d = SUB(x, r); m = MUL(d, a); y = ADD(r, m)."""
         s = self.s
         B, O = s.BuiltinOperator, s.BuiltinOptions
-        new_ops = []
-        for op in graph.operators:
-            if self.op_code(model, op) != B.PRELU:
-                new_ops.append(op)
-                continue
+
+        def replace(op):
             x, alpha = (int(i) for i in op.inputs)
             y = int(op.outputs[0])
             tx, ta, ty = graph.tensors[x], graph.tensors[alpha], graph.tensors[y]
@@ -343,14 +353,14 @@ class Rewriter:
             relu = self.s.OperatorT()
             relu.opcodeIndex = self.opcode_index(model, B.RELU)
             relu.inputs, relu.outputs = [x], [r]
-            new_ops += [
+            return [
                 relu,
                 self._op(model, B.SUB, O.SubOptions, s.SubOptionsT(), [x, r], d),
                 self._op(model, B.MUL, O.MulOptions, s.MulOptionsT(), [d, alpha], m),
                 self._op(model, B.ADD, O.AddOptions, s.AddOptionsT(), [r, m], y),
             ]
-            rep.prelu_decomposed += 1
-        graph.operators = new_ops
+
+        rep.prelu_decomposed += self._replace_ops(model, graph, B.PRELU, replace)
 
     def _constant(self, model, graph, name: str, values: np.ndarray) -> int:
         """A new float32 constant tensor holding values (its own buffer)."""
@@ -375,11 +385,8 @@ class Rewriter:
         """
         s = self.s
         B, O = s.BuiltinOperator, s.BuiltinOptions
-        new_ops = []
-        for op in graph.operators:
-            if self.op_code(model, op) != B.MEAN:
-                new_ops.append(op)
-                continue
+
+        def replace(op):
             x, axes_t = (int(i) for i in op.inputs)
             y = int(op.outputs[0])
             tx, ta, ty = graph.tensors[x], graph.tensors[axes_t], graph.tensors[y]
@@ -397,12 +404,12 @@ class Rewriter:
             summed = self._new_tensor(graph, ty, ty.name.decode() + "/mean_sum")
             divisor = self._constant(model, graph, ty.name.decode() + "/mean_count", np.array(count, "<f4"))
             sum_op = self._op(model, B.SUM, O.ReducerOptions, op.builtinOptions, [x, axes_t], summed)
-            new_ops += [
+            return [
                 sum_op,
                 self._op(model, B.DIV, O.DivOptions, s.DivOptionsT(), [summed, divisor], y),
             ]
-            rep.mean_decomposed += 1
-        graph.operators = new_ops
+
+        rep.mean_decomposed += self._replace_ops(model, graph, B.MEAN, replace)
 
     def _drop_tensors(self, model, graph, dead: set[int]):
         if not dead:

@@ -78,6 +78,16 @@ pub struct ChainDerivs {
     doff: [[[f64; NUM_BETAS]; 3]; NUM_JOINTS],
 }
 
+impl ChainDerivs {
+    /// Whether `out` still holds the pose of the forward pass these quantities belong to.
+    fn belongs_to(&self, out: &SkinOutput) -> bool {
+        self.posed
+            .iter()
+            .zip(&out.state.posed)
+            .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits))
+    }
+}
+
 impl Skinner {
     /// Forward pass for Ω plus the Jacobian of every vertex and keypoint.
     pub fn forward_with_jacobian(
@@ -149,11 +159,7 @@ impl Skinner {
             });
         }
         debug_assert!(
-            chain
-                .posed
-                .iter()
-                .zip(&out.state.posed)
-                .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)),
+            chain.belongs_to(out),
             "vertex_jacobians: the SkinOutput was re-posed after forward_for_jacobians"
         );
         jac.vertex_jac.resize(ids.len(), [[0.0; NUM_PARAMS]; 3]);
@@ -169,11 +175,7 @@ impl Skinner {
     /// same single pass as [`Self::vertex_jacobians`].
     pub fn keypoint_jacobians(&self, chain: &ChainDerivs, out: &SkinOutput, jac: &mut JacobianOutput) {
         debug_assert!(
-            chain
-                .posed
-                .iter()
-                .zip(&out.state.posed)
-                .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)),
+            chain.belongs_to(out),
             "keypoint_jacobians: the SkinOutput was re-posed after forward_for_jacobians"
         );
         self.keypoint_rows(&out.state, chain, &out.v_posed, &mut jac.keypoint_jac);

@@ -42,16 +42,6 @@ impl RotatedRect {
         [cos * x - sin * y + self.cx, sin * x + cos * y + self.cy]
     }
 
-    /// The inverse of [`RotatedRect::to_image`].
-    pub fn to_unit(&self, p: [f32; 2]) -> [f32; 2] {
-        let (x, y) = (p[0] - self.cx, p[1] - self.cy);
-        let (sin, cos) = self.rotation.sin_cos();
-        [
-            (cos * x + sin * y) / self.width + 0.5,
-            (-sin * x + cos * y) / self.height + 0.5,
-        ]
-    }
-
     /// Shifted by (`shift_x`, `shift_y`) of its own size along its own axes, squared to its longer
     /// side and scaled (MediaPipe's `RectTransformationCalculator` with `square_long`).
     pub fn transformed(&self, scale: f32, shift_x: f32, shift_y: f32) -> RotatedRect {
@@ -65,16 +55,6 @@ impl RotatedRect {
             height: side,
             rotation: self.rotation,
         }
-    }
-
-    /// The axis-aligned bounds of the rectangle's corners: (x0, y0, x1, y1), pixels.
-    pub fn bounds(&self) -> [f32; 4] {
-        let mut b = [f32::INFINITY, f32::INFINITY, f32::NEG_INFINITY, f32::NEG_INFINITY];
-        for (u, v) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
-            let [x, y] = self.to_image(u, v);
-            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-        }
-        b
     }
 
     /// Intersection over union of the axis-aligned boxes of the two rectangles' unrotated extents
@@ -184,20 +164,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn to_unit_inverts_to_image() {
+    fn the_unit_square_maps_onto_the_rotated_rectangle() {
         let r = RotatedRect {
             cx: 100.0,
             cy: 50.0,
             width: 40.0,
-            height: 40.0,
-            rotation: 0.7,
+            height: 20.0,
+            rotation: std::f32::consts::FRAC_PI_2,
         };
-        for (u, v) in [(0.0, 0.0), (0.25, 0.9), (1.0, 0.5)] {
+        // A quarter turn: the rectangle's x axis points down the image, its y axis to the left.
+        for ((u, v), want) in [
+            ((0.5, 0.5), [100.0, 50.0]),
+            ((1.0, 0.5), [100.0, 70.0]),
+            ((0.5, 1.0), [90.0, 50.0]),
+        ] {
             let p = r.to_image(u, v);
-            let q = r.to_unit(p);
             assert!(
-                (q[0] - u).abs() < 1e-5 && (q[1] - v).abs() < 1e-5,
-                "{q:?} vs {u} {v}"
+                (p[0] - want[0]).abs() < 1e-4 && (p[1] - want[1]).abs() < 1e-4,
+                "{p:?} vs {want:?}"
             );
         }
     }

@@ -105,9 +105,9 @@ impl Landmarks2d {
     }
 
     /// The wrist-to-middle-MCP distance in pixels: the palm length, the scale of 2D errors.
-    pub fn palm_length(&self) -> f32 {
-        let (w, m) = (self.points[Self::WRIST], self.points[Self::MIDDLE_MCP]);
-        (m[0] - w[0]).hypot(m[1] - w[1])
+    pub fn palm_length(&self) -> f64 {
+        let [w, m] = [Self::WRIST, Self::MIDDLE_MCP].map(|j| self.points[j].map(f64::from));
+        (w[0] - m[0]).hypot(w[1] - m[1])
     }
 }
 

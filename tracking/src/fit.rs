@@ -261,10 +261,8 @@ pub fn free_parameters(
             continue;
         };
         // A match on a segment constrains its joint and every joint above it.
-        let mut k = j as i32;
-        while k >= 0 {
-            count[k as usize] += 1;
-            k = PARENTS[k as usize];
+        for k in joint_and_ancestors(j as i32) {
+            count[k] += 1;
         }
     }
     let mut free = [true; NUM_PARAMS];
@@ -277,6 +275,13 @@ pub fn free_parameters(
     free
 }
 
+/// Joint `k` and every joint above it up to the wrist (none for k < 0), along [`PARENTS`].
+fn joint_and_ancestors(k: i32) -> impl Iterator<Item = usize> {
+    std::iter::successors((k >= 0).then_some(k as usize), |&j| {
+        usize::try_from(PARENTS[j]).ok()
+    })
+}
+
 /// Marks the θ parameters that a usable 2D landmark constrains: those of every joint that moves
 /// its keypoint (a joint keypoint moves with its strict ancestors, a fingertip with its finger's
 /// distal joint and the joints above).
@@ -286,13 +291,13 @@ pub fn landmark_free_theta(landmarks: &Landmarks2d, free: &mut [bool; NUM_PARAMS
         if keypoints2d::usable(landmarks, j).is_none() {
             continue;
         }
-        let mut k = match *src {
+        // The wrist (joint 0) carries no θ: marking it too changes nothing.
+        let first = match *src {
             KeypointSource::Joint(k) => PARENTS[k],
             KeypointSource::Tip(f) => FINGER_JOINTS.get(f).map_or(-1, |js| js[2] as i32),
         };
-        while k > 0 {
-            moved[k as usize] = true;
-            k = PARENTS[k as usize];
+        for k in joint_and_ancestors(first) {
+            moved[k] = true;
         }
     }
     for i in 0..NUM_ANATOMICAL {
@@ -330,8 +335,7 @@ fn keypoint_error(
     } else {
         0.5 * (errors[n / 2 - 1] + errors[n / 2])
     };
-    let [w, m] = [landmarks.points[0], landmarks.points[9]].map(|p| p.map(f64::from));
-    Some((median, (w[0] - m[0]).hypot(w[1] - m[1])))
+    Some((median, landmarks.palm_length()))
 }
 
 /// The t_3d filter (§3.2): keeps pairs with |z_p − z_v| ≤ t_3d on the posed model in `ws.skin`.

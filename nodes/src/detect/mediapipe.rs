@@ -11,10 +11,11 @@
 //! `correspond` labels invalid, so a graph without the `network` fits the landmarks alone.
 
 use crate::detect::network::SideMemory;
+use crate::detect::network::model::read_model_file;
 use sharpy_geometry::Image;
 use sharpy_geometry::depth::window_median;
 use sharpy_landmarks::{HandLandmarks, HandTracker, LandmarksError, TrackerConfig};
-use sharpy_messages::{BBox, DetectedHand, DetectorInfo, Frame, Hands, Landmarks2d};
+use sharpy_messages::{BBox, DetectedHand, DetectorInfo, Frame, Hands, Landmarks2d, NUM_KEYPOINTS};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -71,12 +72,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             return Ok((shipped.0.to_string(), std::borrow::Cow::Borrowed(shipped.1)));
         }
         let path = ctx.resolve_path(path);
-        let file = path.display().to_string();
-        std::fs::read(&path)
-            .map(|b| (file.clone(), std::borrow::Cow::Owned(b)))
-            .map_err(|e| {
-                BuildError::param(param, format!("node \"{}\": model file {file}: {e}", ctx.node_id))
-            })
+        read_model_file(&path)
+            .map(|b| (path.display().to_string(), std::borrow::Cow::Owned(b)))
+            .map_err(|m| BuildError::param(param, format!("node \"{}\": {m}", ctx.node_id)))
     };
     let palm = read(
         "palm_model",
@@ -105,10 +103,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     };
     let tracker = HandTracker::new((&palm.0, &palm.1), (&landmark.0, &landmark.1), config)
         .map_err(|e| {
-            let param = if e.to_string().contains(&palm.0) {
-                "palm_model"
-            } else {
-                "landmark_model"
+            let param = match &e {
+                LandmarksError::Model { model, .. } if *model == palm.0 => "palm_model",
+                _ => "landmark_model",
             };
             refuse(param, e)
         })?
@@ -227,13 +224,13 @@ pub fn to_detected(
     if bbox.width() == 0 || bbox.height() == 0 {
         return None;
     }
-    let mut points = [[0.0f32; 2]; 21];
+    let mut points = [[0.0f32; 2]; NUM_KEYPOINTS];
     for (p, q) in points.iter_mut().zip(&hand.points) {
         *p = [q[0], q[1]];
     }
     let landmarks = Landmarks2d {
         points,
-        confidence: [hand.presence; 21],
+        confidence: [hand.presence; NUM_KEYPOINTS],
     };
     let reference = landmark_depth_mm(hand, depth);
     let mut mask = Image::new(bbox.width(), bbox.height(), 0u8);

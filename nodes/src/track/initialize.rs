@@ -145,42 +145,36 @@ impl Node for Initialize {
             let observed = frame
                 .map(|f| palm_landmarks_3d(&hm.labelled.detection, f))
                 .unwrap_or_default();
-            if observed.len() >= MIN_PALM_LANDMARKS {
-                let enough = hm.c3d.len() >= self.min_matches;
-                let c3d: &[Match3d] = if enough { &hm.c3d } else { &[] };
-                let init = rigid_start_from_keypoints(hand, &self.prior, &observed, &betas, &mut self.ws)
-                    .and_then(|rigid| {
-                        initialize_from(hand, &self.prior, c3d, rigid, &self.cfg, &mut self.ws)
-                    });
-                if let Ok(r) = init {
-                    let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
-                        .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
-                    st.energy = r.energy;
-                    st.iterations = r.iterations as u32;
-                    st.num_matches = hm.c3d.len() as u32;
-                    out.hands.push(st);
-                    continue;
-                }
-            }
-            if hm.c3d.len() < self.min_matches {
-                let mut st = lost_state(hand, prev, &start, &hm.c3d, side)
-                    .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
-                st.num_matches = hm.c3d.len() as u32;
-                out.hands.push(st);
-                continue;
-            }
-            let init = initialize(hand, &self.prior, &hm.c3d, &betas, &self.cfg, &mut self.ws);
+            let from_landmarks = (observed.len() >= MIN_PALM_LANDMARKS)
+                .then(|| {
+                    let c3d: &[Match3d] = if hm.c3d.len() >= self.min_matches {
+                        &hm.c3d
+                    } else {
+                        &[]
+                    };
+                    rigid_start_from_keypoints(hand, &self.prior, &observed, &betas, &mut self.ws)
+                        .and_then(|rigid| {
+                            initialize_from(hand, &self.prior, c3d, rigid, &self.cfg, &mut self.ws)
+                        })
+                        .ok()
+                })
+                .flatten();
+            let init = match from_landmarks {
+                Some(r) => Some(r),
+                None if hm.c3d.len() < self.min_matches => None,
+                // Degenerate matches (collinear points, non-finite values) are a lost hand, not
+                // a failed graph.
+                None => initialize(hand, &self.prior, &hm.c3d, &betas, &self.cfg, &mut self.ws).ok(),
+            };
             let mut st = match init {
-                Ok(r) => {
+                Some(r) => {
                     let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
                         .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
                     st.energy = r.energy;
                     st.iterations = r.iterations as u32;
                     st
                 }
-                // Degenerate matches (collinear points, non-finite values) are a lost hand, not
-                // a failed graph.
-                Err(_) => lost_state(hand, prev, &start, &hm.c3d, side)
+                None => lost_state(hand, prev, &start, &hm.c3d, side)
                     .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?,
             };
             st.num_matches = hm.c3d.len() as u32;

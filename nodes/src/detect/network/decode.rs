@@ -184,10 +184,8 @@ pub fn decode_guided(logits: &Planes, guides: &[Guide]) -> Vec<Instance> {
                     if u < g.bbox[0] || u >= g.bbox[2] {
                         continue;
                     }
-                    let l = [0, 1, 2].map(|c| logits.at(c, x, y));
-                    let top = l[0].max(l[1]).max(l[2]);
-                    let e = l.map(|v| (v - top).exp());
-                    data[y * w + x] = (e[1] + e[2]) / (e[0] + e[1] + e[2]);
+                    let p = softmax3([0, 1, 2].map(|c| logits.at(c, x, y)));
+                    data[y * w + x] = p[1] + p[2];
                 }
             }
             Instance {

@@ -690,46 +690,23 @@ struct NetworkNode {
     seconds: f64,
 }
 
-impl Node for NetworkNode {
-    fn process(
+impl NetworkNode {
+    /// The hands of `frame` the node finds on its own: on the crop around `previous`, with a
+    /// whole-frame search now and then, their sides kept by the side memory. Also whether the
+    /// network saw a crop rather than the whole frame.
+    fn detect_tracked(
         &mut self,
         ctx: &FrameContext,
-        inputs: &Inputs,
-        outputs: &mut Outputs,
-    ) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let previous = inputs.get::<Hands>("previous")?;
-        let t = Instant::now();
-        if let Some(guides) = inputs.get::<Hands>("landmarks")? {
-            let (mut hands, roi) = self
-                .detector
-                .detect_guided(&frame.color, &frame.depth, guides)
-                .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
-            for h in &mut hands {
-                h.detector = Some(self.info.clone());
-            }
-            self.seconds += t.elapsed().as_secs_f64();
-            self.frames += 1;
-            self.detections += hands.len() as u64;
-            if roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32 {
-                self.roi_frames += 1;
-            }
-            outputs.put(
-                "hands",
-                Hands {
-                    frame: frame.index,
-                    hands,
-                },
-            )?;
-            return Ok(Flow::Continue);
-        }
+        frame: &Frame,
+        previous: Option<&Hands>,
+    ) -> Result<(Vec<DetectedHand>, bool), NodeError> {
         let detect = |previous: Option<&Hands>| {
             self.detector
                 .detect(&frame.color, &frame.depth, previous)
                 .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))
         };
         let (mut hands, roi) = detect(previous)?;
-        let cropped = roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32;
+        let cropped = is_crop(&roi, frame);
         self.since_full_frame = if cropped { self.since_full_frame + 1 } else { 0 };
         // The crop only sees where hands were: a hand entering the view, or lost outside the
         // crop, is found by looking at the whole frame now and then.
@@ -755,6 +732,36 @@ impl Node for NetworkNode {
         if let Some(sides) = &mut self.sides {
             sides.apply(&mut hands);
         }
+        Ok((hands, cropped))
+    }
+}
+
+/// Whether the network saw `roi`, a part of the frame, rather than all of it.
+fn is_crop(roi: &Roi, frame: &Frame) -> bool {
+    roi.width < frame.color.width() as f32 || roi.height < frame.color.height() as f32
+}
+
+impl Node for NetworkNode {
+    fn process(
+        &mut self,
+        ctx: &FrameContext,
+        inputs: &Inputs,
+        outputs: &mut Outputs,
+    ) -> Result<Flow, NodeError> {
+        let frame = inputs.require::<Frame>("frame")?;
+        let previous = inputs.get::<Hands>("previous")?;
+        let t = Instant::now();
+        // Hands a landmark model found are taken as they are: their sides and crops come with them.
+        let (mut hands, cropped) = match inputs.get::<Hands>("landmarks")? {
+            Some(guides) => {
+                let (hands, roi) = self
+                    .detector
+                    .detect_guided(&frame.color, &frame.depth, guides)
+                    .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+                (hands, is_crop(&roi, frame))
+            }
+            None => self.detect_tracked(ctx, frame, previous)?,
+        };
         for h in &mut hands {
             h.detector = Some(self.info.clone());
         }
