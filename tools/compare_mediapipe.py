@@ -5,11 +5,15 @@ Real recordings have no ground truth; MediaPipe Hands (0.10.14, static mode, the
 `tools/mediapipe_reference.py` writes) is the yardstick the tracker's fits on real frames are held
 against. For an H2O-layout folder (rgb/NNNNNN.png, depth/NNNNNN.png in mm, cam_intrinsics.txt
 "fx fy cx cy width height") and a `results.jsonl` from `sharpy run` on it, it reports per frame and
-overall: the hands MediaPipe finds, how many of them we track and do not report lost, the median
+overall: the hands MediaPipe finds, how many of them we track and do not report lost, the hands we
+report that MediaPipe does not find (false hands), whether the sides agree, the median
 2D error of our projected keypoints in palm lengths (wrist to middle MCP, MediaPipe's), PCK at 0.3
 palm lengths, and the median 3D distance of our keypoints to MediaPipe's landmarks back-projected
-through the observed depth (5 x 5 median). Hands are paired by side (MediaPipe's label names the
-side of a mirrored image: "Left" is the right hand of an unmirrored camera image).
+through the observed depth (5 x 5 median). Hands are paired by place (nearest median reprojection
+error, at most one palm length), not by side, so that a side either pipeline reads wrong does not
+pair a hand with the other one.
+MediaPipe's label names the side of a mirrored image: "Left" is the right hand of an unmirrored
+camera image.
 
     python3 tools/mediapipe_reference.py --mode static --out REF.json DIR/rgb/*.png
     python3 tools/compare_mediapipe.py --folder DIR --results out/X/results.jsonl --reference REF.json
@@ -50,6 +54,35 @@ def depth_window_mm(depth, x, y):
     return sorted(vals)[len(vals) // 2] if vals else None
 
 
+def reprojection_errors(keypoints, landmarks, k):
+    """Pixel distance of each projected keypoint to its landmark (inf behind the camera)."""
+    fx, fy, cx, cy = k
+    out = []
+    for (x, y, z), l in zip(keypoints, landmarks):
+        out.append(math.dist((fx * x / z + cx, fy * y / z + cy), l[:2]) if z > 1e-6 else float("inf"))
+    return out
+
+
+def pair_hands(reference, ours, k):
+    """MediaPipe hand index -> our hand index, nearest first (median reprojection error in palm
+    lengths), each hand used once and no pair beyond one palm length. Pairing by place, not by
+    side, so that a hand whose side either pipeline reads wrong is still compared with itself."""
+    cand = []
+    for i, mp in enumerate(reference):
+        lm = mp["landmarks_px"]
+        palm = math.dist(lm[WRIST][:2], lm[MIDDLE_MCP][:2])
+        for j, h in enumerate(ours):
+            e = median(reprojection_errors(h["keypoints"], lm, k)) / palm
+            if e <= 1.0:
+                cand.append((e, i, j))
+    pairs, used = {}, set()
+    for e, i, j in sorted(cand):
+        if i not in pairs and j not in used:
+            pairs[i] = j
+            used.add(j)
+    return pairs
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--folder", required=True, help="the recording (H2O layout)")
@@ -65,8 +98,9 @@ def main():
     by_image = {f["image"]: f for f in ref["frames"]}
     rows = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.strip()]
     names = sorted(p.name for p in (Path(args.folder) / "rgb").glob("*.png"))
-    found = tracked = not_lost = 0
+    found = tracked = not_lost = sides_agree = 0
     errors, errors3d, pck_hits = [], [], []
+    false_hands = 0
     per_frame = []
     for k, row in enumerate(rows):
         if k >= len(names):
@@ -76,35 +110,32 @@ def main():
         if frame is None:
             continue
         depth = np.array(Image.open(Path(args.folder) / "depth" / name))
-        ours = {h.get("side"): h for h in row.get("hands", [])}
+        ours = row.get("hands", [])
+        pairs = pair_hands(frame["hands"], ours, (fx, fy, cx, cy))
+        false_hands += len(ours) - len(pairs)
         line = {"frame": name, "mediapipe_hands": len(frame["hands"]), "hands": []}
-        for mp in frame["hands"]:
+        for i, mp in enumerate(frame["hands"]):
             found += 1
             side = "right" if mp["label"] == "Left" else "left"
             lm = mp["landmarks_px"]
             palm = math.dist(lm[WRIST][:2], lm[MIDDLE_MCP][:2])
-            hand = ours.get(side)
-            entry = {"side": side, "tracked": hand is not None}
+            hand = ours[pairs[i]] if i in pairs else None
+            entry = {"mediapipe_side": side, "tracked": hand is not None}
             if hand is not None:
                 tracked += 1
                 lost = hand.get("status") == "lost"
                 not_lost += 0 if lost else 1
-                kp = hand["keypoints"]
-                d2 = []
-                for (x, y, z), l in zip(kp, lm):
-                    if z <= 1e-6:
-                        d2.append(float("inf"))
-                        continue
-                    u, v = fx * x / z + cx, fy * y / z + cy
-                    d2.append(math.dist((u, v), l[:2]) / palm)
+                sides_agree += hand.get("side") == side
+                d2 = [e / palm for e in reprojection_errors(hand["keypoints"], lm, (fx, fy, cx, cy))]
+                for (x, y, z), l in zip(hand["keypoints"], lm):
                     mm = depth_window_mm(depth, l[0], l[1])
-                    if mm is not None:
+                    if mm is not None and z > 1e-6:
                         zl = mm / 1000.0
                         p = ((l[0] - cx) * zl / fx, (l[1] - cy) * zl / fy, zl)
                         errors3d.append(1000.0 * math.dist(p, (x, y, z)))
                 errors.extend(d2)
                 pck_hits.extend(e <= PCK_PALM for e in d2)
-                entry.update(lost=lost, median_error_palm=round(median(d2), 4))
+                entry.update(side=hand.get("side"), lost=lost, median_error_palm=round(median(d2), 4))
             line["hands"].append(entry)
         per_frame.append(line)
         print(json.dumps(line))
@@ -112,6 +143,8 @@ def main():
         "mediapipe_hands": found,
         "tracked": tracked,
         "tracked_not_lost": not_lost,
+        "sides_agree": sides_agree,
+        "false_hands": false_hands,
         "median_2d_error_palm": round(median(errors), 4),
         "pck_0.3_palm_percent": round(100.0 * sum(pck_hits) / max(1, len(pck_hits)), 2),
         "median_3d_to_landmark_surface_mm": round(median(errors3d), 2),

@@ -432,8 +432,8 @@ pub fn fit(
     let (lambda1, mut jaccard) = stage_lambda(&energy(ctx, full, input, data, 1.0), &x, ws)?;
     let mut lambda = lambda1;
     let mut free = free_parameters(ctx, &data, cfg.min_segment_matches, cfg.update_shape);
-    if let Some((landmarks, _)) = energy(ctx, full, input, data, 1.0).kp_data() {
-        landmark_free_theta(landmarks, &mut free);
+    if let Some((targets, _)) = energy(ctx, full, input, data, 1.0).kp_data() {
+        landmark_free_theta(targets.points, &mut free);
     }
     // A stage's solve, with the best point the objective evaluated (and its terms).
     let run = |e: Energy<'_>, x: &HandParams, iters: usize, ws: &mut Workspace| {
@@ -494,7 +494,9 @@ pub fn fit(
     let residual = rms(&data, data.active, &ws.skin.vertices);
     let wrist_z = ws.skin.joints[0][2];
     let kp = match (input.data.landmarks, input.data.intrinsics) {
-        (Some(l), Some(intr)) => keypoint_error(&ws.skin.keypoints, l, intr, cfg.lost.kp_min_confidence),
+        (Some(t), Some(intr)) => {
+            keypoint_error(&ws.skin.keypoints, t.points, intr, cfg.lost.kp_min_confidence)
+        }
         _ => None,
     };
     // The landmarks judge only with a palm length to scale by (a finite, non-zero one).

@@ -11,6 +11,7 @@ pub mod labels;
 pub mod matching;
 pub mod metrics;
 pub mod procrustes;
+pub mod quality;
 pub mod solver;
 pub mod track_state;
 pub mod uncertainty;

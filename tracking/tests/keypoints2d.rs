@@ -10,7 +10,10 @@ use sharpy_geometry::Intrinsics;
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{HandParams, NUM_KEYPOINTS, NUM_PARAMS, Side};
 use sharpy_messages::Landmarks2d;
-use sharpy_tracking::energy::{Energy, EnergyConfig, FrameData, HandContext, Reference, Robust, Workspace};
+use sharpy_tracking::energy::keypoints2d::residual;
+use sharpy_tracking::energy::{
+    Energy, EnergyConfig, FrameData, HandContext, LandmarkTargets, Reference, Robust, Workspace,
+};
 use sharpy_tracking::fit::{FitConfig, FitInput, LostReason, fit};
 use sharpy_tracking::solver::Derivatives;
 
@@ -31,6 +34,14 @@ fn landmarks_of(
         l.points[j] = [(p[0] + o[0]) as f32, (p[1] + o[1]) as f32];
     }
     l
+}
+
+/// `l` as E_kp's targets, pixels counted at the scenes' hand depth.
+fn targets(l: &Landmarks2d) -> LandmarkTargets<'_> {
+    LandmarkTargets {
+        points: l,
+        depth: 0.5,
+    }
 }
 
 /// The posed keypoints of Ω.
@@ -92,7 +103,7 @@ fn gradient_matches_finite_differences_and_hessian_at_zero_residual() {
             c2d: &[],
             intrinsics: Some(&intr),
             mask: None,
-            landmarks: Some(&l),
+            landmarks: Some(targets(&l)),
         },
         reference: &reference,
         lambda: 1.0,
@@ -135,7 +146,7 @@ fn gradient_matches_finite_differences_and_hessian_at_zero_residual() {
     let exact = landmarks_of(&keypoints(&ctx, &truth), &intr, 1.0, |_| [0.0; 2]);
     let e0 = Energy {
         data: FrameData {
-            landmarks: Some(&exact),
+            landmarks: Some(targets(&exact)),
             ..e.data
         },
         ..e
@@ -178,7 +189,7 @@ fn landmarks_alone_fit_to_sub_pixel() {
             c2d: &[],
             intrinsics: Some(&s.intr),
             mask: None,
-            landmarks: Some(&l),
+            landmarks: Some(targets(&l)),
         },
         start,
         reference: Reference::default(),
@@ -215,7 +226,7 @@ fn without_landmarks_the_energy_is_unchanged_bit_for_bit() {
             ctx: &s.ctx,
             cfg,
             data: FrameData {
-                landmarks,
+                landmarks: landmarks.map(targets),
                 ..s.data()
             },
             reference: &reference,
@@ -266,7 +277,7 @@ fn landmarks_override_the_3d_lost_tests() {
     let run = |l: Option<&Landmarks2d>, cfg: &FitConfig, ws: &mut Workspace| {
         let input = FitInput {
             data: FrameData {
-                landmarks: l,
+                landmarks: l.map(targets),
                 ..s.data()
             },
             start,
@@ -311,4 +322,41 @@ fn landmarks_override_the_3d_lost_tests() {
     let r = run(Some(&faint), &off, &mut ws);
     assert!(r.lost.is_none(), "{:?}", r.lost);
     assert_eq!(r.kp_error, None);
+}
+
+#[test]
+fn moving_a_keypoint_along_its_ray_leaves_the_residual_alone() {
+    // The residual counts pixels at the hand's depth, not at the keypoint's: a hand moved towards
+    // the camera along its rays gains nothing, so E_kp exerts no pull on the depth.
+    let intr = Intrinsics {
+        fx: 600.0,
+        fy: 610.0,
+        cx: 320.0,
+        cy: 240.0,
+        width: 640,
+        height: 480,
+    };
+    let k = [0.03, -0.02, 0.5];
+    let l = [350.0, 200.0];
+    let (r, m) = residual(k, l, &intr, 0.5).expect("in front");
+    for s in [0.5, 0.8, 1.5] {
+        let (rs, _) = residual(k.map(|c| s * c), l, &intr, 0.5).expect("in front");
+        assert!(
+            (rs[0] - r[0]).abs() < 1e-12 && (rs[1] - r[1]).abs() < 1e-12,
+            "{s}: {rs:?} vs {r:?}"
+        );
+    }
+    // And M is the residual's derivative (central differences).
+    for a in 0..3 {
+        let h = 1e-6;
+        let (mut kp, mut km) = (k, k);
+        kp[a] += h;
+        km[a] -= h;
+        let (rp, _) = residual(kp, l, &intr, 0.5).expect("in front");
+        let (rm, _) = residual(km, l, &intr, 0.5).expect("in front");
+        for b in 0..2 {
+            let fd = (rp[b] - rm[b]) / (2.0 * h);
+            assert!((fd - m[b][a]).abs() < 1e-6, "d r{b}/d k{a}: {fd} vs {}", m[b][a]);
+        }
+    }
 }

@@ -1,5 +1,5 @@
-//! Sinks: the pipeline's ends, which write results (JSONL, MCAP, overlays, metrics, clinical
-//! angles) to the run's output folder and flush them in `finish`.
+//! Sinks: the pipeline's ends, which write results (JSONL, MCAP, overlays, metrics, fit quality,
+//! clinical angles) to the run's output folder and flush them in `finish`.
 
 use sharpy_graph::{DuplicateKind, Registry};
 
@@ -11,6 +11,7 @@ pub mod jsonl;
 pub mod mcap_writer;
 pub mod metrics;
 pub mod overlay;
+pub mod quality;
 
 /// Registers every sink kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -19,6 +20,7 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     detector_calibration::register(r)?;
     overlay::register(r)?;
     jsonl::register(r)?;
+    quality::register(r)?;
     mcap_writer::register(r)?;
     #[cfg(feature = "live")]
     foxglove_live::register(r)?;

@@ -271,14 +271,9 @@ fn segment_color(hand: &DrawHand<'_>, label: u8) -> [f32; 3] {
     }
 }
 
-/// Parent of each keypoint in manopth order (wrist, then thumb, index, middle, ring, pinky).
-const KEYPOINT_PARENT: [usize; 21] = [
-    0, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0, 13, 14, 15, 0, 17, 18, 19,
-];
-
 fn draw_skeleton(image: &mut Image<[u8; 3]>, intr: &Intrinsics, hand: &DrawHand<'_>) {
     let px: Vec<Option<[f64; 2]>> = hand.keypoints.iter().map(|&k| intr.project(k)).collect();
-    for (k, &parent) in KEYPOINT_PARENT.iter().enumerate().skip(1) {
+    for (parent, k) in sharpy_core::keypoints::bones() {
         if let (Some(a), Some(b)) = (px[parent], px[k]) {
             draw_line(image, a, b, [255, 255, 255]);
         }

@@ -18,19 +18,29 @@ use sharpy_core::join::join;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::pose::PoseError;
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{Frame, HandState, HandStates, Matches, TrackStatus};
+use sharpy_messages::{Frame, HandMatches, HandState, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
 };
 use sharpy_tracking::energy::{
-    EnergyConfig, EnergyError, FrameData, HandContext, LambdaFormula, Reference, Robust, TemporalWeights,
-    Workspace,
+    EnergyConfig, EnergyError, FrameData, HandContext, LambdaFormula, LandmarkTargets, Reference, Robust,
+    TemporalWeights, Workspace,
 };
 use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, fit};
 use sharpy_tracking::solver::{Settings, SolverKind};
 use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
 use std::time::Duration;
+
+/// The depth at which E_kp counts pixels: the hand's observed median depth, or where no pixel of
+/// it was measured (landmarks without matches), the start point's wrist depth.
+fn landmark_depth(hm: &HandMatches, start: &HandState) -> f64 {
+    if hm.median_depth > 0.0 {
+        f64::from(hm.median_depth)
+    } else {
+        start.keypoints[0][2]
+    }
+}
 
 /// Registers `refine`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -53,9 +63,9 @@ sharpy_runtime::node_config! {
         robust: String = EnergyConfig::default().robust.name().to_string() => choice(Robust::NAMES),
         /// scale of the robust loss (Huber δ, Geman–McClure σ)
         robust_scale: f64 = EnergyConfig::default().robust.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
-        /// weight of the 2D landmark term (per m² of reprojection error at the keypoint's depth); 0 = off
+        /// weight of the 2D landmark term (per m² of reprojection error at the hand's observed depth); 0 = off
         w_kp: f64 = EnergyConfig::default().w_kp => float(0.0, 1e9, "1/m²"),
-        /// Geman–McClure σ of the 2D landmark term (reprojection error at the keypoint's depth)
+        /// Geman–McClure σ of the 2D landmark term (reprojection error at the hand's observed depth)
         kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
@@ -203,6 +213,8 @@ struct Stats {
     fits: u64,
     iterations: u64,
     lost: u64,
+    /// Fits with 3D matches, and the sum of their RMS 3D residuals (m, each capped at 1 m).
+    rms_fits: u64,
     rms: f64,
     /// Fits whose energy or parameters went NaN or infinite (reported lost).
     non_finite: u64,
@@ -314,7 +326,15 @@ impl Refine {
                         c2d: &hm.c2d,
                         intrinsics: frame.map(|f| &f.intrinsics),
                         mask: Some((&hm.labelled.detection.mask, hm.labelled.detection.bbox)),
-                        landmarks: hm.labelled.detection.landmarks.as_ref(),
+                        landmarks: hm
+                            .labelled
+                            .detection
+                            .landmarks
+                            .as_ref()
+                            .map(|points| LandmarkTargets {
+                                points,
+                                depth: landmark_depth(hm, start),
+                            }),
                     },
                     start: x0,
                     reference,
@@ -447,7 +467,10 @@ impl Node for Refine {
             }
             self.stats.fits += 1;
             self.stats.iterations += r.iterations as u64;
-            self.stats.rms += r.rms.min(1.0);
+            if r.rms.is_finite() {
+                self.stats.rms_fits += 1;
+                self.stats.rms += r.rms.min(1.0);
+            }
             if let Some(e) = r.kp_error {
                 self.stats.kp_fits += 1;
                 self.stats.kp_error += e.min(1000.0);
@@ -482,15 +505,18 @@ impl Node for Refine {
             let landmarks = match s.kp_fits {
                 0 => String::new(),
                 n => format!(
-                    ", landmark error {:.1} px (median, {n} fits)",
+                    ", landmark error {:.1} px (mean of each fit's median, {n} fits)",
                     s.kp_error / n as f64
                 ),
             };
+            let residual = match s.rms_fits {
+                0 => "no 3D matches".to_string(),
+                n => format!("RMS 3D residual {:.1} mm", 1e3 * s.rms / n as f64),
+            };
             format!(
-                "{} fits: {:.1} iterations each, RMS 3D residual {:.1} mm{landmarks}, {} lost{non_finite}",
+                "{} fits: {:.1} iterations each, {residual}{landmarks}, {} lost{non_finite}",
                 s.fits,
                 s.iterations as f64 / s.fits.max(1) as f64,
-                1e3 * s.rms / s.fits.max(1) as f64,
                 s.lost
             )
         })

@@ -1,12 +1,14 @@
 //! E_kp: the model's 21 keypoints K_j(Ω) against an image detector's 2D landmarks l_j (confidence
-//! c_j), E_kp = Σ_j c_j·ρ(‖r_j‖²) with r_j = (π(K_j) − l_j)·z_j/f, f = (fx + fy)/2 (metres at K_j's depth).
+//! c_j), E_kp = Σ_j c_j·ρ(‖r_j‖²) with r_j = (π(K_j) − l_j)·ẑ/f, f = (fx + fy)/2 and ẑ the observed
+//! hand's depth (metres of reprojection error at the hand).
 //!
-//! r_j is linear in K_j = (x, y, z): r = M·K with M = (1/f)·[[fx, 0, cx − l_x], [0, fy, cy − l_y]],
-//! so ∂r/∂K = M exactly (equal to [[1, 0, −x/z], [0, 1, −y/z]] on the landmark's ray with fx = fy,
-//! and the gradient is exact everywhere, which holding z/f constant would not give). Keypoint j then
-//! contributes ∇ = 2·c·ρ'·J_Kᵀ·Mᵀ·r and Gauss–Newton H = 2·c·ρ'·(M·J_K)ᵀ(M·J_K), two rows of 39.
+//! ẑ is a constant of the frame, not K_j's own depth: with z_j in its place the residual would be
+//! the point's offset from the landmark's ray, which shrinks with the hand's distance, and a strong
+//! E_kp would pull the hand towards the camera. ∂r/∂K = (ẑ/f)·[[fx/z, 0, −fx·x/z²], [0, fy/z,
+//! −fy·y/z²]] (the projection's Jacobian), so keypoint j contributes ∇ = 2·c·ρ'·J_Kᵀ·Mᵀ·r and
+//! Gauss–Newton H = 2·c·ρ'·(M·J_K)ᵀ(M·J_K) with M = ∂r/∂K, two rows of 39.
 
-use super::{Energy, Workspace};
+use super::{Energy, LandmarkTargets, Workspace};
 use sharpy_geometry::Intrinsics;
 use sharpy_hand::NUM_PARAMS;
 use sharpy_messages::Landmarks2d;
@@ -22,19 +24,26 @@ pub fn usable(landmarks: &Landmarks2d, j: usize) -> Option<([f64; 2], f64)> {
     (c.is_finite() && c > 0.0 && p.iter().all(|x| x.is_finite())).then_some((p, f64::from(c)))
 }
 
-/// The residual r = M·K (m at K's depth) and M of keypoint `k` against landmark pixel `l`;
-/// `None` at or behind [`MIN_DEPTH`].
-pub fn residual(k: [f64; 3], l: [f64; 2], intr: &Intrinsics) -> Option<([f64; 2], [[f64; 3]; 2])> {
+/// The residual r = (π(K) − l)·ẑ/f (m at depth `depth` = ẑ) of keypoint `k` against landmark
+/// pixel `l`, and its Jacobian M = ∂r/∂K; `None` at or behind [`MIN_DEPTH`].
+pub fn residual(
+    k: [f64; 3],
+    l: [f64; 2],
+    intr: &Intrinsics,
+    depth: f64,
+) -> Option<([f64; 2], [[f64; 3]; 2])> {
     // NaN depth fails the comparison as well.
     if k[2].is_nan() || k[2] <= MIN_DEPTH {
         return None;
     }
-    let f = 0.5 * (intr.fx + intr.fy);
+    let s = depth / (0.5 * (intr.fx + intr.fy));
+    let [x, y, z] = k;
+    let (u, v) = (intr.fx * x / z + intr.cx, intr.fy * y / z + intr.cy);
+    let r = [s * (u - l[0]), s * (v - l[1])];
     let m = [
-        [intr.fx / f, 0.0, (intr.cx - l[0]) / f],
-        [0.0, intr.fy / f, (intr.cy - l[1]) / f],
+        [s * intr.fx / z, 0.0, -s * intr.fx * x / (z * z)],
+        [0.0, s * intr.fy / z, -s * intr.fy * y / (z * z)],
     ];
-    let r = [m[0][0] * k[0] + m[0][2] * k[2], m[1][1] * k[1] + m[1][2] * k[2]];
     Some((r, m))
 }
 
@@ -53,19 +62,20 @@ pub fn reprojection_px(k: [f64; 3], l: [f64; 2], intr: &Intrinsics) -> Option<f6
 /// (`ws.jac.keypoint_jac` must hold the keypoint Jacobians of the pose in `ws.skin`).
 pub(crate) fn accumulate(
     e: &Energy<'_>,
-    landmarks: &Landmarks2d,
+    targets: LandmarkTargets<'_>,
     intr: &Intrinsics,
     w: f64,
     derivs: bool,
     ws: &mut Workspace,
 ) -> (f64, usize) {
+    let landmarks = targets.points;
     let robust = e.cfg.robust_kp;
     let (mut energy, mut count) = (0.0, 0usize);
     for (j, &k) in ws.skin.keypoints.iter().enumerate() {
         let Some((l, c)) = usable(landmarks, j) else {
             continue;
         };
-        let Some((r, m)) = residual(k, l, intr) else {
+        let Some((r, m)) = residual(k, l, intr, targets.depth) else {
             continue;
         };
         let s = r[0] * r[0] + r[1] * r[1];

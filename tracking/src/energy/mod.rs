@@ -178,12 +178,16 @@ pub struct EnergyConfig {
     pub temporal: TemporalWeights,
     /// Whether E2d is evaluated (false: the "no E2d" ablation).
     pub e2d: bool,
-    /// w_kp, weight of the 2D landmark term E_kp (per m² of reprojection error at the keypoint's
-    /// depth); 0 switches it off. It takes part only where a frame brings landmarks.
+    /// w_kp, weight of the 2D landmark term E_kp (per m² of reprojection error at the observed
+    /// hand's depth); 0 switches it off. It takes part only where a frame brings landmarks. The
+    /// default was measured on real frames against MediaPipe's own pipeline
+    /// (`examples/RESULTS_real.md`): weaker leaves the dense term's misreadings in place, ten
+    /// times stronger overrides the depth.
     pub w_kp: f64,
-    /// Robust loss on each landmark's squared residual (m²). Default Geman–McClure with σ = 1 cm:
+    /// Robust loss on each landmark's squared residual (m²). Default Geman–McClure with σ = 3 cm:
     /// a landmark detector's gross misses (a finger swapped, a hand's keypoints on the other hand)
-    /// pull with a bounded force.
+    /// pull with a bounded force, while a start a few centimetres off is still pulled in (1 cm
+    /// left a third of the real fits off by a quarter palm length).
     pub robust_kp: Robust,
 }
 
@@ -199,8 +203,8 @@ impl Default for EnergyConfig {
             limits: 10.0,
             temporal: TemporalWeights::default(),
             e2d: true,
-            w_kp: 10.0,
-            robust_kp: Robust::GemanMcClure(0.01),
+            w_kp: 1000.0,
+            robust_kp: Robust::GemanMcClure(0.03),
         }
     }
 }
@@ -261,7 +265,19 @@ pub struct FrameData<'a> {
     /// Predicted hand mask M (a crop at the box), for the Jaccard index.
     pub mask: Option<(&'a Image<u8>, BBox)>,
     /// 2D landmarks of the 21 keypoints from an image detector (E_kp; needs the intrinsics).
-    pub landmarks: Option<&'a Landmarks2d>,
+    pub landmarks: Option<LandmarkTargets<'a>>,
+}
+
+/// An image detector's 2D landmarks as E_kp's targets, with the depth that turns pixels into
+/// metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LandmarkTargets<'a> {
+    /// The 21 landmarks and their confidences.
+    pub points: &'a Landmarks2d,
+    /// Depth (m) at which a pixel of reprojection error counts as depth/f metres: the observed
+    /// hand's (median depth of its pixels). It is fixed for the frame: a scale that followed each
+    /// keypoint's own depth would let E_kp shrink by moving the hand towards the camera.
+    pub depth: f64,
 }
 
 /// What can go wrong evaluating E: the hand model's own errors, kept as they are.
@@ -387,10 +403,12 @@ impl Energy<'_> {
         self.cfg.e2d && self.cfg.w2d > 0.0 && self.data.intrinsics.is_some() && !self.data.c2d.is_empty()
     }
 
-    /// The landmarks and intrinsics of E_kp when it takes part (weight above 0, both given).
-    pub fn kp_data(&self) -> Option<(&Landmarks2d, &Intrinsics)> {
+    /// The landmarks and intrinsics of E_kp when it takes part (weight above 0, both given, a
+    /// positive finite depth scale).
+    pub fn kp_data(&self) -> Option<(LandmarkTargets<'_>, &Intrinsics)> {
+        let usable = |t: &LandmarkTargets<'_>| t.depth.is_finite() && t.depth > 0.0;
         if self.cfg.w_kp > 0.0 {
-            self.data.landmarks.zip(self.data.intrinsics)
+            self.data.landmarks.filter(usable).zip(self.data.intrinsics)
         } else {
             None
         }

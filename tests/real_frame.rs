@@ -1,0 +1,98 @@
+//! The shipped folder graph on a real frame no one here made (the KeypointFusion fixture, MIT):
+//! the one real hand is tracked and not lost, no false hand appears (the forearm and the pillar
+//! once drew fits), and its keypoints land on MediaPipe's own landmarks for the frame.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const FIXTURE: &str = "tests/fixtures/keypointfusion";
+
+/// Median 2D error and PCK@0.3 of the real-frame targets, in palm lengths.
+const MAX_MEDIAN_PALM: f64 = 0.10;
+const MIN_PCK: f64 = 0.95;
+
+fn out_dir() -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("real_frame");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("output folder");
+    dir
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn point(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("a coordinate array")
+        .iter()
+        .map(|c| c.as_f64().expect("a number"))
+        .collect()
+}
+
+#[test]
+fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
+    let out = out_dir();
+    let o = Command::new(env!("CARGO_BIN_EXE_sharpy"))
+        .args(["run", "examples/track_folder.ron", "--quiet", "--out"])
+        .arg(&out)
+        .args(["--set", &format!("source.path={FIXTURE}")])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the sharpy binary runs");
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let intr: Vec<f64> = std::fs::read_to_string(root.join(FIXTURE).join("cam_intrinsics.txt"))
+        .expect("intrinsics")
+        .split_whitespace()
+        .map(|v| v.parse().expect("a number"))
+        .collect();
+    let reference = json(&root.join(FIXTURE).join("mediapipe_static.json"));
+    let landmarks: Vec<Vec<f64>> = reference["frames"][0]["hands"][0]["landmarks_px"]
+        .as_array()
+        .expect("MediaPipe's hand")
+        .iter()
+        .map(point)
+        .collect();
+    let rows = std::fs::read_to_string(out.join("results.jsonl")).expect("results.jsonl");
+    let row: serde_json::Value = serde_json::from_str(rows.lines().next().expect("a row")).expect("row");
+    let hands = row["hands"].as_array().expect("hands");
+    assert_eq!(hands.len(), 1, "one real hand, no false one: {hands:?}");
+    let hand = &hands[0];
+    assert_ne!(hand["status"], "lost", "{hand}");
+    // A right hand: MediaPipe labels it "Left", the mirror, on an unmirrored image.
+    assert_eq!(hand["side"], "right");
+    let palm = (landmarks[0][0] - landmarks[9][0]).hypot(landmarks[0][1] - landmarks[9][1]);
+    let mut errors: Vec<f64> = hand["keypoints"]
+        .as_array()
+        .expect("keypoints")
+        .iter()
+        .map(point)
+        .zip(&landmarks)
+        .map(|(k, l)| {
+            let (u, v) = (intr[0] * k[0] / k[2] + intr[2], intr[1] * k[1] / k[2] + intr[3]);
+            (u - l[0]).hypot(v - l[1]) / palm
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let median = errors[errors.len() / 2];
+    let pck = errors.iter().filter(|&&e| e <= 0.3).count() as f64 / errors.len() as f64;
+    assert!(
+        median <= MAX_MEDIAN_PALM && pck >= MIN_PCK,
+        "median {median:.3} palm lengths, PCK@0.3 {:.1} %",
+        100.0 * pck
+    );
+    // The quality report was written and judged the one hand.
+    let quality = json(&out.join("quality.json"));
+    assert_eq!(quality["right"]["fits"], 1, "{quality}");
+    assert!(
+        quality["right"]["depth_residual_mm"].as_f64().is_some(),
+        "{quality}"
+    );
+}
