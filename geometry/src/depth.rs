@@ -30,7 +30,14 @@ impl DepthValue for f32 {
 /// The median of the measured depths (mm) in the (2·`half` + 1)² window around pixel (x, y)
 /// (a landmark's depth robust to a pixel off the hand's edge); `None` when none is measured.
 pub fn window_median(depth: &Image<u16>, x: f32, y: f32, half: u32) -> Option<u16> {
-    if !(x.is_finite() && y.is_finite()) {
+    window_quantile(depth, x, y, half, 0.5)
+}
+
+/// The measured depth (mm) at rank ⌊q·n⌋ of the n measured ones in the (2·`half` + 1)² window
+/// around pixel (x, y): q = 0.5 is the median, a small q the nearest surface there but for a
+/// stray pixel; `None` when none is measured (or x, y or q is not finite).
+pub fn window_quantile(depth: &Image<u16>, x: f32, y: f32, half: u32, q: f64) -> Option<u16> {
+    if !(x.is_finite() && y.is_finite() && q.is_finite()) {
         return None;
     }
     let (cx, cy, r) = (x.floor() as i64, y.floor() as i64, half as i64);
@@ -46,8 +53,8 @@ pub fn window_median(depth: &Image<u16>, x: f32, y: f32, half: u32) -> Option<u1
     if values.is_empty() {
         return None;
     }
-    let mid = values.len() / 2;
-    Some(*values.select_nth_unstable(mid).1)
+    let k = ((q.clamp(0.0, 1.0) * values.len() as f64) as usize).min(values.len() - 1);
+    Some(*values.select_nth_unstable(k).1)
 }
 
 /// One valid back-projected pixel: its column, row and camera-frame point (metres).
@@ -154,5 +161,7 @@ mod window_tests {
         assert_eq!(window_median(&depth, 5.2, 5.7, 2), Some(810));
         assert_eq!(window_median(&depth, 0.5, 0.5, 2), None);
         assert_eq!(window_median(&depth, f32::NAN, 0.5, 2), None);
+        assert_eq!(window_quantile(&depth, 5.2, 5.7, 2, 0.0), Some(800));
+        assert_eq!(window_quantile(&depth, 5.2, 5.7, 2, 1.0), Some(900));
     }
 }

@@ -6,7 +6,7 @@
 //! case runs with the node's default 1 inference thread and with 2 (`threads: 2`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
 use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::hint::black_box;
@@ -20,6 +20,7 @@ const CFG: DecodeConfig = DecodeConfig {
     nms_iou: 0.5,
     max_hands: 2,
     min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+    guided_sides: GuidedSides::Fused,
 };
 
 fn detector() -> Option<NetworkDetector> {

@@ -13,7 +13,7 @@
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame};
-use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
 use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
 use std::sync::OnceLock;
@@ -36,6 +36,7 @@ const CFG: DecodeConfig = DecodeConfig {
     nms_iou: 0.5,
     max_hands: 2,
     min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+    guided_sides: GuidedSides::Fused,
 };
 
 /// The figures of one mode, pooled over the rendered frames.

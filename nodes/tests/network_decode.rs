@@ -5,7 +5,8 @@
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
 use sharpy_nodes::detect::network::decode::{
-    DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, DenseCues, Instance, Planes, decode_dense, decode_yolact, iou,
+    DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, DenseCues, GuidedSides, Instance, Planes, decode_dense,
+    decode_yolact, iou,
 };
 use sharpy_nodes::detect::network::model::{Layout, NetworkModel, RawOutputs};
 use sharpy_nodes::detect::network::{NetworkDetector, crop_resize};
@@ -34,6 +35,7 @@ fn yolact_decoding_matches_the_numpy_reference() {
         nms_iou: f(&exp["nms_iou"]),
         max_hands: exp["max_hands"].as_u64().expect("max_hands") as usize,
         min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+        guided_sides: GuidedSides::Fused,
     };
     let model = NetworkModel::load(&fixture("detector_yolact.onnx"), 64, 48).expect("load");
     assert_eq!(model.layout(), Layout::Yolact);
@@ -126,6 +128,7 @@ fn yolact_detections_map_to_the_frame() {
         nms_iou: 0.5,
         max_hands: 2,
         min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+        guided_sides: GuidedSides::Fused,
     };
     let det = NetworkDetector::load(
         &fixture("detector_yolact.onnx"),
@@ -193,6 +196,7 @@ const DENSE: DecodeConfig = DecodeConfig {
     nms_iou: 0.5,
     max_hands: 2,
     min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+    guided_sides: GuidedSides::Fused,
 };
 
 #[test]

@@ -6,7 +6,7 @@ use sharpy_geometry::Image;
 use sharpy_hand::Side;
 use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
 use sharpy_nodes::detect::network::decode::Roi;
-use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig};
+use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
 use sharpy_nodes::detect::network::model::NetworkModel;
 use sharpy_nodes::detect::network::{
     DEFAULT_ROI_MARGIN, NetworkDetector, SHIPPED_MODEL, SideMemory, depth_plane, kind as network_kind,
@@ -31,6 +31,7 @@ const CFG: DecodeConfig = DecodeConfig {
     nms_iou: 0.5,
     max_hands: 2,
     min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+    guided_sides: GuidedSides::Fused,
 };
 
 /// A grey 320×240 image with filled axis-aligned rectangles of pure colours.

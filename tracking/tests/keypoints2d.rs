@@ -41,6 +41,7 @@ fn targets(l: &Landmarks2d) -> LandmarkTargets<'_> {
     LandmarkTargets {
         points: l,
         depth: 0.5,
+        nearest: [0.0; NUM_KEYPOINTS],
     }
 }
 
@@ -359,4 +360,94 @@ fn moving_a_keypoint_along_its_ray_leaves_the_residual_alone() {
             assert!((fd - m[b][a]).abs() < 1e-6, "d r{b}/d k{a}: {fd} vs {}", m[b][a]);
         }
     }
+}
+
+#[test]
+fn free_space_pushes_only_keypoints_in_front_of_the_surface_with_an_exact_gradient() {
+    let mut model = builtin_hand(Side::Right);
+    model.posedirs.iter_mut().for_each(|x| *x = 0.0);
+    let ctx = HandContext::new(&model).expect("model");
+    let intr = Intrinsics::default_vga();
+    let truth = bent_pose();
+    let x = perturbed(&truth, 0.3);
+    let at_x = keypoints(&ctx, &x);
+    let l = landmarks_of(&keypoints(&ctx, &truth), &intr, 0.8, |_| [0.0; 2]);
+    // A surface 2 cm behind every third keypoint (free space already), 1.5 cm in front of the
+    // others but the last, which has none measured.
+    let mut nearest = [0.0f32; NUM_KEYPOINTS];
+    for (j, k) in at_x.iter().enumerate().take(NUM_KEYPOINTS - 1) {
+        nearest[j] = (k[2] + if j % 3 == 0 { -0.02 } else { 0.015 }) as f32;
+    }
+    let in_front = (0..NUM_KEYPOINTS - 1).filter(|j| j % 3 != 0).count();
+    let cfg = EnergyConfig {
+        shape_prior: 0.0,
+        limits: 0.0,
+        w_kp: 0.0,
+        w_free_space: 1000.0,
+        ..EnergyConfig::default()
+    };
+    // E_fs rides on E_kp: with w_kp 0 there are no landmark terms at all.
+    let reference = Reference::default();
+    let data = FrameData {
+        c3d: &[],
+        active: &[],
+        c2d: &[],
+        intrinsics: Some(&intr),
+        mask: None,
+        landmarks: Some(LandmarkTargets {
+            points: &l,
+            depth: 0.5,
+            nearest,
+        }),
+    };
+    let mut ws = Workspace::default();
+    let off = Energy {
+        ctx: &ctx,
+        cfg: &cfg,
+        data,
+        reference: &reference,
+        lambda: 1.0,
+    }
+    .evaluate(&x, Derivatives::None, &mut ws)
+    .expect("E");
+    assert_eq!((off.terms.efs, off.terms.nfs), (0.0, 0));
+    let cfg = EnergyConfig { w_kp: 1e-9, ..cfg };
+    let e = Energy {
+        ctx: &ctx,
+        cfg: &cfg,
+        data,
+        reference: &reference,
+        lambda: 1.0,
+    };
+    let ev = e.evaluate(&x, Derivatives::Gradient, &mut ws).expect("E");
+    assert_eq!(ev.terms.nfs, in_front, "{:?}", ev.terms);
+    assert!(ev.terms.efs > 0.0);
+    assert_eq!(ev.energy, ev.terms.ekp + ev.terms.efs);
+    let g = ev.gradient;
+    let gnorm = g.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let v = x.to_vector();
+    let h = 1e-7;
+    for c in 0..NUM_PARAMS {
+        let (mut vp, mut vm) = (v, v);
+        vp[c] += h;
+        vm[c] -= h;
+        let at = |v: &[f64], ws: &mut Workspace| {
+            let p = HandParams::from_vector(v).expect("Ω");
+            e.evaluate(&p, Derivatives::None, ws).expect("E").energy
+        };
+        let fd = (at(&vp, &mut ws) - at(&vm, &mut ws)) / (2.0 * h);
+        let err = (fd - g[c]).abs() / fd.abs().max(1e-3 * gnorm);
+        assert!(
+            err < 1e-4,
+            "column {c}: analytic {} vs finite difference {fd}",
+            g[c]
+        );
+    }
+    // Moving the hand 3 cm away from the camera clears every keypoint of the surface.
+    let away = HandParams {
+        trans: [x.trans[0], x.trans[1], x.trans[2] + 0.03],
+        ..x
+    };
+    let ev = e.evaluate(&away, Derivatives::None, &mut ws).expect("E");
+    assert_eq!((ev.terms.efs, ev.terms.nfs), (0.0, 0));
 }

@@ -15,10 +15,13 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
+use sharpy_geometry::Image;
+use sharpy_geometry::depth::window_quantile;
 use sharpy_graph::{DuplicateKind, Registry};
+use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::pose::PoseError;
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{Frame, HandMatches, HandState, HandStates, Matches, TrackStatus};
+use sharpy_messages::{Frame, HandMatches, HandState, HandStates, Landmarks2d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -40,6 +43,15 @@ fn landmark_depth(hm: &HandMatches, start: &HandState) -> f64 {
     } else {
         start.keypoints[0][2]
     }
+}
+
+/// Per landmark, the nearest surface measured around it (m; 0 = none): the 10th percentile of the
+/// 5 × 5 window's depths, so that one stray pixel does not count as the surface.
+fn nearest_surfaces(points: &Landmarks2d, depth: &Image<u16>) -> [f32; NUM_KEYPOINTS] {
+    std::array::from_fn(|j| {
+        let [x, y] = points.points[j];
+        window_quantile(depth, x, y, 2, 0.1).map_or(0.0, |mm| f32::from(mm) * 1e-3)
+    })
 }
 
 /// Registers `refine`.
@@ -67,6 +79,8 @@ sharpy_runtime::node_config! {
         w_kp: f64 = EnergyConfig::default().w_kp => float(0.0, 1e9, "1/m²"),
         /// Geman–McClure σ of the 2D landmark term (reprojection error at the hand's observed depth)
         kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
+        /// weight of the free-space term: a keypoint is kept behind the nearest surface measured around its landmark (per m² in front of it); 0 = off
+        w_free_space: f64 = EnergyConfig::default().w_free_space => float(0.0, 1e9, "1/m²"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
         /// optimiser
@@ -170,6 +184,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         e2d: c.e2d,
         w_kp: c.w_kp,
         robust_kp: Robust::GemanMcClure(c.kp_scale),
+        w_free_space: c.w_free_space,
     };
     let cfg = FitConfig {
         energy,
@@ -334,6 +349,8 @@ impl Refine {
                             .map(|points| LandmarkTargets {
                                 points,
                                 depth: landmark_depth(hm, start),
+                                nearest: frame
+                                    .map_or([0.0; NUM_KEYPOINTS], |f| nearest_surfaces(points, &f.depth)),
                             }),
                     },
                     start: x0,

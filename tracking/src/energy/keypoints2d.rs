@@ -7,6 +7,12 @@
 //! E_kp would pull the hand towards the camera. ∂r/∂K = (ẑ/f)·[[fx/z, 0, −fx·x/z²], [0, fy/z,
 //! −fy·y/z²]] (the projection's Jacobian), so keypoint j contributes ∇ = 2·c·ρ'·J_Kᵀ·Mᵀ·r and
 //! Gauss–Newton H = 2·c·ρ'·(M·J_K)ᵀ(M·J_K) with M = ∂r/∂K, two rows of 39.
+//!
+//! E_fs: free space in front of the landmarks. The camera saw the nearest surface d_j around
+//! landmark j, so keypoint j (a joint inside the finger, or a part hidden behind that surface)
+//! lies behind it: E_fs = Σ_j c_j·ρ(max(0, d_j − z_j)²), one-sided, so a finger hidden behind an
+//! object is not pulled onto the object. The landmarks fix a hand's place in the image but not
+//! its depth, and this keeps a finger from curling towards the camera where it curls away.
 
 use super::{Energy, LandmarkTargets, Workspace};
 use sharpy_geometry::Intrinsics;
@@ -110,6 +116,54 @@ pub(crate) fn accumulate(
                 row.iter_mut().for_each(|x| *x *= sw);
                 ws.normal.push(row);
             }
+        }
+    }
+    (energy, count)
+}
+
+/// Σ_j c_j·ρ(max(0, d_j − z_j)²) over the usable landmarks with a nearest surface d_j (unweighted)
+/// and the count of keypoints in front of it; with `derivs`, adds w·∇ and the rows
+/// √(w·c·ρ')·(−∂z_j/∂Ω) (`ws.jac.keypoint_jac` must hold the keypoint Jacobians).
+pub(crate) fn accumulate_free_space(
+    e: &Energy<'_>,
+    targets: LandmarkTargets<'_>,
+    w: f64,
+    derivs: bool,
+    ws: &mut Workspace,
+) -> (f64, usize) {
+    let robust = e.cfg.robust_kp;
+    let (mut energy, mut count) = (0.0, 0usize);
+    for (j, &k) in ws.skin.keypoints.iter().enumerate() {
+        let Some((_, c)) = usable(targets.points, j) else {
+            continue;
+        };
+        let d = targets.nearest.get(j).map_or(0.0, |&d| f64::from(d));
+        // In front of the camera, behind the surface, or no surface measured: no residual.
+        if !(d > 0.0 && k[2] > MIN_DEPTH && k[2] < d) {
+            continue;
+        }
+        let r = d - k[2];
+        let s = r * r;
+        energy += c * robust.rho(s);
+        count += 1;
+        if !derivs {
+            continue;
+        }
+        let Some(jk) = ws.jac.keypoint_jac.get(j) else {
+            continue;
+        };
+        let rw = w * c * robust.weight(s);
+        // ∂r/∂Ω = −∂z_j/∂Ω.
+        for (dst, x) in ws.normal.gradient.iter_mut().zip(&jk[2]) {
+            *dst -= 2.0 * rw * r * x;
+        }
+        if ws.normal.collect && rw > 0.0 {
+            let sw = rw.sqrt();
+            let mut row = [0.0; NUM_PARAMS];
+            for (dst, x) in row.iter_mut().zip(&jk[2]) {
+                *dst = -sw * x;
+            }
+            ws.normal.push(&row);
         }
     }
     (energy, count)

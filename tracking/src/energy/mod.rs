@@ -1,6 +1,7 @@
 //! The refine stage's energy (paper §4): E(Ω) = ω3d·λ·E3d + ω2d·E2d + Ereg over Ω = (R, t, θ, β),
 //! evaluated with its gradient and Gauss–Newton Hessian, so LM, Adam and L-BFGS minimise one function.
-//! Where an image detector gave 2D landmarks, E adds w_kp·E_kp (`keypoints2d`, not in the paper).
+//! Where an image detector gave 2D landmarks, E adds w_kp·E_kp and the free-space term w_fs·E_fs
+//! (`keypoints2d`, not in the paper).
 //!
 //! Formulation. Every term is a sum of (robustly weighted) squared residuals r(Ω); the evaluation
 //! returns E, ∇E = 2·Jᵀr and H = 2·JᵀJ (the Gauss–Newton Hessian; exact for the quadratic priors).
@@ -18,7 +19,9 @@ use crate::solver::Derivatives;
 use normal::NormalEquations;
 use sharpy_geometry::{Image, Intrinsics, Rasterizer};
 use sharpy_hand::jacobian::JacobianOutput;
-use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, NUM_PARAMS, SkinOutput, Skinner};
+use sharpy_hand::{
+    CorrespondenceSpace, HandModel, HandParams, NUM_KEYPOINTS, NUM_PARAMS, SkinOutput, Skinner,
+};
 use sharpy_messages::{BBox, Landmarks2d, Match2d, Match3d};
 
 /// How λ is computed from the Jaccard index J of the predicted and the rendered mask.
@@ -187,8 +190,14 @@ pub struct EnergyConfig {
     /// Robust loss on each landmark's squared residual (m²). Default Geman–McClure with σ = 3 cm:
     /// a landmark detector's gross misses (a finger swapped, a hand's keypoints on the other hand)
     /// pull with a bounded force, while a start a few centimetres off is still pulled in (1 cm
-    /// left a third of the real fits off by a quarter palm length).
+    /// left a third of the real fits off by a quarter palm length). E_fs shares it.
     pub robust_kp: Robust,
+    /// w_fs, weight of the free-space term E_fs (per m² of a keypoint's depth in front of the
+    /// nearest surface measured around its landmark); 0 switches it off. It takes part only with
+    /// E_kp. Off by default: on real frames it brings the fitted surface onto the observed one,
+    /// but the shape absorbs part of the push (the two hands' bone lengths drift apart) and the
+    /// keypoints jitter more (`examples/RESULTS_real.md`).
+    pub w_free_space: f64,
 }
 
 impl Default for EnergyConfig {
@@ -205,6 +214,7 @@ impl Default for EnergyConfig {
             e2d: true,
             w_kp: 1000.0,
             robust_kp: Robust::GemanMcClure(0.03),
+            w_free_space: 0.0,
         }
     }
 }
@@ -278,6 +288,9 @@ pub struct LandmarkTargets<'a> {
     /// hand's (median depth of its pixels). It is fixed for the frame: a scale that followed each
     /// keypoint's own depth would let E_kp shrink by moving the hand towards the camera.
     pub depth: f64,
+    /// Per landmark, the nearest surface the camera measured around it (m; 0 = none there): what
+    /// E_fs keeps the keypoint behind.
+    pub nearest: [f32; NUM_KEYPOINTS],
 }
 
 /// What can go wrong evaluating E: the hand model's own errors, kept as they are.
@@ -320,6 +333,10 @@ pub struct Terms {
     pub ekp: f64,
     /// Landmarks with an E_kp residual (usable, keypoint in front of the camera).
     pub nkp: usize,
+    /// w_fs·E_fs (0 without landmarks).
+    pub efs: f64,
+    /// Keypoints in front of the nearest surface around their landmark (an E_fs residual).
+    pub nfs: usize,
 }
 
 /// E with (optionally) its gradient and Gauss–Newton Hessian.
@@ -453,6 +470,12 @@ impl Energy<'_> {
             let (ek, nk) = keypoints2d::accumulate(self, landmarks, intr, self.cfg.w_kp, derivs, ws);
             ev.terms.ekp = self.cfg.w_kp * ek;
             ev.terms.nkp = nk;
+            if self.cfg.w_free_space > 0.0 {
+                let (ef, nf) =
+                    keypoints2d::accumulate_free_space(self, landmarks, self.cfg.w_free_space, derivs, ws);
+                ev.terms.efs = self.cfg.w_free_space * ef;
+                ev.terms.nfs = nf;
+            }
         }
         if derivs {
             ev.gradient = ws.normal.gradient;
@@ -468,7 +491,7 @@ impl Energy<'_> {
         );
         ev.energy = ev.terms.e3d + ev.terms.e2d + ev.terms.reg;
         if kp.is_some() {
-            ev.energy += ev.terms.ekp;
+            ev.energy += ev.terms.ekp + ev.terms.efs;
         }
         if want == Derivatives::GaussNewton {
             ev.hessian = ws.normal.hessian();

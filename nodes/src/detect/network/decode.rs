@@ -109,6 +109,40 @@ pub struct DecodeConfig {
     /// `dense` layout: a side's hand is dropped when it has fewer pixels than this fraction of the
     /// other side's hand (a stray or confused patch, not a second hand).
     pub min_relative_size: f32,
+    /// `dense` layout, hands guided by a landmark model: whose side they get.
+    pub guided_sides: GuidedSides,
+}
+
+/// Whose side a hand guided by a landmark model gets ([`fuse_sides`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum GuidedSides {
+    /// The landmark model's.
+    Landmarks,
+    /// The network's where it is decided, the landmark model's elsewhere.
+    #[default]
+    Fused,
+}
+
+impl GuidedSides {
+    /// The names the `guided_sides` parameter takes.
+    pub const NAMES: &'static [&'static str] = &["landmarks", "fused"];
+
+    /// The choice's name (what [`Self::from_name`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            GuidedSides::Landmarks => "landmarks",
+            GuidedSides::Fused => "fused",
+        }
+    }
+
+    /// Parses `landmarks` or `fused`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "landmarks" => Some(GuidedSides::Landmarks),
+            "fused" => Some(GuidedSides::Fused),
+            _ => None,
+        }
+    }
 }
 
 /// Default of [`DecodeConfig::min_relative_size`] (the `network` node's `min_relative_size`).
@@ -121,6 +155,7 @@ impl Default for DecodeConfig {
             nms_iou: 0.5,
             max_hands: 2,
             min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
+            guided_sides: GuidedSides::default(),
         }
     }
 }
@@ -164,10 +199,71 @@ pub struct Guide {
     pub bbox: [f32; 4],
 }
 
+/// Where the network's reading of a guided hand's side counts as decided: its left share at most
+/// this far from 0 or 1 (three quarters of the box's hand probability on one side).
+pub const DECIDED_SIDE_SHARE: f32 = 0.25;
+
+/// The network's reading of each guide's side: the share of the hand probability in its box that
+/// the left channel holds, Σ P(left) / Σ (P(left) + P(right)) over the box's pixels; `None` for a
+/// box with no hand probability (or outside the logits).
+pub fn left_shares(logits: &Planes, guides: &[Guide]) -> Vec<Option<f32>> {
+    let (w, h) = (logits.width, logits.height);
+    guides
+        .iter()
+        .map(|g| {
+            let (mut left, mut both) = (0f64, 0f64);
+            for y in 0..h {
+                let v = (y as f32 + 0.5) / h as f32;
+                if v < g.bbox[1] || v >= g.bbox[3] {
+                    continue;
+                }
+                for x in 0..w {
+                    let u = (x as f32 + 0.5) / w as f32;
+                    if u < g.bbox[0] || u >= g.bbox[2] {
+                        continue;
+                    }
+                    let p = softmax3([0, 1, 2].map(|c| logits.at(c, x, y)));
+                    left += f64::from(p[1]);
+                    both += f64::from(p[1] + p[2]);
+                }
+            }
+            (both > 0.0 && (left / both).is_finite()).then(|| (left / both) as f32)
+        })
+        .collect()
+}
+
+/// Gives each guide the side the network reads where that reading is decided
+/// ([`DECIDED_SIDE_SHARE`]), keeping the guide's own elsewhere; then, of two guides left on one
+/// side, one whose side the network left undecided takes the other side. A landmark model may
+/// read a side backwards where the network does not (MediaPipe on synthetic renders), and the
+/// network may be undecided where the landmark model is not.
+pub fn fuse_sides(guides: &mut [Guide], shares: &[Option<f32>]) {
+    let read = |share: Option<f32>| match share {
+        Some(s) if s >= 1.0 - DECIDED_SIDE_SHARE => Some(Side::Left),
+        Some(s) if s <= DECIDED_SIDE_SHARE => Some(Side::Right),
+        _ => None,
+    };
+    let decided: Vec<Option<Side>> = shares.iter().map(|&s| read(s)).collect();
+    for (g, d) in guides.iter_mut().zip(&decided) {
+        if let Some(side) = d {
+            g.side = *side;
+        }
+    }
+    if let ([a, b], [da, db]) = (&mut *guides, decided.as_slice())
+        && a.side == b.side
+    {
+        match (da, db) {
+            (Some(_), None) => b.side = a.side.other(),
+            (None, Some(_)) => a.side = b.side.other(),
+            _ => {}
+        }
+    }
+}
+
 /// `dense` layout guided by hands found elsewhere: per guide, the mask is the probability that a
 /// pixel is a hand at all, 1 − softmax(background), inside the guide's box and zero outside; the
-/// side and the score are the guide's. The network's own reading of the side, which a model
-/// trained on synthetic hands alone gets wrong on real ones, is not used.
+/// side and the score are the guide's (the caller may first fuse the sides with the network's
+/// reading, [`fuse_sides`]).
 pub fn decode_guided(logits: &Planes, guides: &[Guide]) -> Vec<Instance> {
     let (w, h) = (logits.width, logits.height);
     guides
@@ -586,4 +682,74 @@ pub fn to_detected(
         detector: None,
         landmarks: None,
     })
+}
+
+#[cfg(test)]
+mod guided_side_tests {
+    use super::*;
+
+    /// 4 × 2 logits: the left half reads "left hand" with logit margin `l`, the right half "right
+    /// hand" with margin `r` (negative margins read the other side).
+    fn halves(l: f32, r: f32) -> Planes {
+        let (w, h) = (4, 2);
+        let mut data = vec![0f32; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let m = if x < 2 { l } else { -r };
+                data[(w * h) + y * w + x] = 5.0 + m / 2.0;
+                data[2 * (w * h) + y * w + x] = 5.0 - m / 2.0;
+            }
+        }
+        Planes {
+            channels: 3,
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    fn guide(side: Side, x0: f32, x1: f32) -> Guide {
+        Guide {
+            side,
+            score: 0.9,
+            bbox: [x0, 0.0, x1, 1.0],
+        }
+    }
+
+    #[test]
+    fn a_decided_network_overrides_a_side_read_backwards() {
+        let logits = halves(6.0, 6.0);
+        let mut gs = [guide(Side::Right, 0.0, 0.5), guide(Side::Left, 0.5, 1.0)];
+        let shares = left_shares(&logits, &gs);
+        assert!(
+            shares[0].unwrap() > 0.99 && shares[1].unwrap() < 0.01,
+            "{shares:?}"
+        );
+        fuse_sides(&mut gs, &shares);
+        assert_eq!((gs[0].side, gs[1].side), (Side::Left, Side::Right));
+    }
+
+    #[test]
+    fn an_undecided_network_keeps_the_guides_side_and_resolves_a_clash() {
+        // Left half decided "left", right half undecided (logits equal).
+        let logits = halves(6.0, 0.0);
+        let mut gs = [guide(Side::Right, 0.0, 0.5), guide(Side::Right, 0.5, 1.0)];
+        let shares = left_shares(&logits, &gs);
+        assert!((shares[1].unwrap() - 0.5).abs() < 1e-3);
+        fuse_sides(&mut gs, &shares);
+        assert_eq!((gs[0].side, gs[1].side), (Side::Left, Side::Right));
+        // Both undecided: the guides' sides stand, even if they agree.
+        let logits = halves(0.0, 0.0);
+        let mut gs = [guide(Side::Left, 0.0, 0.5), guide(Side::Left, 0.5, 1.0)];
+        let shares = left_shares(&logits, &gs);
+        fuse_sides(&mut gs, &shares);
+        assert_eq!((gs[0].side, gs[1].side), (Side::Left, Side::Left));
+    }
+
+    #[test]
+    fn a_box_outside_the_logits_has_no_reading() {
+        let logits = halves(6.0, 6.0);
+        let gs = [guide(Side::Left, 2.0, 3.0)];
+        assert_eq!(left_shares(&logits, &gs), vec![None]);
+    }
 }

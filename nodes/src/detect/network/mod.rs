@@ -81,7 +81,7 @@ pub mod decode;
 pub mod model;
 pub mod sides;
 
-use decode::{DecodeConfig, Roi};
+use decode::{DecodeConfig, GuidedSides, Roi};
 use model::{NetworkModel, RawOutputs};
 pub use sides::SideMemory;
 
@@ -134,6 +134,8 @@ sharpy_runtime::node_config! {
         min_relative_size: f64 = decode::DEFAULT_MIN_RELATIVE_SIZE => float(0.0, 1.0, ""),
         /// a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)
         keep_sides: bool = true => flag(),
+        /// hands guided by landmarks: `fused` takes the network's side where it reads one clearly (three quarters of the box's hand probability on one side), the landmarks' elsewhere; `landmarks` always the landmarks'
+        guided_sides: String = DecodeConfig::default().guided_sides.name().to_string() => choice(GuidedSides::NAMES),
         /// margin around the previous frame's boxes for the tracking crop, as a fraction of the largest box's longer side
         roi_margin: f64 = DEFAULT_ROI_MARGIN => float(0.0, 10.0, ""),
         /// while the tracking crop holds fewer than max_hands hands, the whole frame is searched as well every this many frames, for a hand the crop cannot see (one entering the view, one lost outside the crop); 0 = never
@@ -191,6 +193,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         nms_iou: c.nms_iou as f32,
         max_hands: c.max_hands,
         min_relative_size: c.min_relative_size as f32,
+        guided_sides: GuidedSides::from_name(&c.guided_sides).ok_or_else(|| {
+            BuildError::param("guided_sides", format!("unknown choice {:?}", c.guided_sides))
+        })?,
     };
     let model_path = ctx.resolve_path(path);
     let (name, bytes) = match SHIPPED_MODEL {
@@ -457,7 +462,7 @@ impl NetworkDetector {
                 (b.y1 as f32 - roi.y0) / roi.height,
             ]
         };
-        let gs: Vec<decode::Guide> = guides
+        let mut gs: Vec<decode::Guide> = guides
             .hands
             .iter()
             .map(|h| decode::Guide {
@@ -470,10 +475,16 @@ impl NetworkDetector {
             RawOutputs::Dense {
                 logits,
                 correspondence,
-            } => (
-                decode::decode_guided(logits, &gs).into_iter().map(Some).collect(),
-                correspondence,
-            ),
+            } => {
+                if self.cfg.guided_sides == GuidedSides::Fused {
+                    let shares = decode::left_shares(logits, &gs);
+                    decode::fuse_sides(&mut gs, &shares);
+                }
+                (
+                    decode::decode_guided(logits, &gs).into_iter().map(Some).collect(),
+                    correspondence,
+                )
+            }
             RawOutputs::Yolact { raw, correspondence } => {
                 let found = decode::decode_yolact(raw, &self.cfg);
                 let per_guide = gs
