@@ -57,6 +57,10 @@ pub struct LostConfig {
     pub min_matches: usize,
     /// Root-mean-square point-to-point distance of the active matches above this (m).
     pub max_rms: f64,
+    /// Median point-to-point distance of the active matches above this (m): the inliers' say,
+    /// which a tail of wrong matches cannot sway; with 2D landmarks it still decides beside
+    /// them (a fit may follow landmarks that are wrong); 0 = off.
+    pub max_median: f64,
     /// Fraction of C3d kept by the t_3d filter below this.
     pub min_inlier_ratio: f64,
     /// Any |β_k| above this (a degenerate shape).
@@ -74,6 +78,7 @@ impl Default for LostConfig {
         Self {
             min_matches: 30,
             max_rms: 0.02,
+            max_median: 0.0,
             min_inlier_ratio: 0.3,
             max_beta: 5.0,
             max_kp_palm: 0.25,
@@ -89,6 +94,8 @@ pub enum LostReason {
     TooFewMatches(usize),
     /// The mean residual is too high (RMS, m).
     HighResidual(f64),
+    /// The median residual is too high (m).
+    HighMedianResidual(f64),
     /// The t_3d filter dropped too many matches (kept fraction).
     FewInliers(f64),
     /// The keypoints miss the 2D landmarks (median reprojection error, pixels).
@@ -366,6 +373,30 @@ fn rms(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> f64 {
     }
 }
 
+/// The median point-to-point distance (m) of the active matches; `None` without any.
+fn median_distance(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> Option<f64> {
+    let mut d: Vec<f64> = data
+        .c3d
+        .iter()
+        .zip(active)
+        .filter(|(_, a)| **a)
+        .filter_map(|(m, _)| {
+            let v = vertices.get(m.vertex as usize)?;
+            Some(
+                (0..3)
+                    .map(|k| (v[k] - m.point[k] as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt(),
+            )
+        })
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    Some(*d.select_nth_unstable_by(mid, f64::total_cmp).1)
+}
+
 /// λ at x: the formula applied to the Jaccard index; 1 without a mask or intrinsics.
 fn stage_lambda(e: &Energy<'_>, x: &HandParams, ws: &mut Workspace) -> Result<(f64, Option<f64>), FitError> {
     let j = e.jaccard(x, ws)?;
@@ -492,6 +523,7 @@ pub fn fit(
     };
     let kept = data.active.iter().filter(|a| **a).count();
     let residual = rms(&data, data.active, &ws.skin.vertices);
+    let median_residual = median_distance(&data, data.active, &ws.skin.vertices);
     let wrist_z = ws.skin.joints[0][2];
     let kp = match (input.data.landmarks, input.data.intrinsics) {
         (Some(t), Some(intr)) => {
@@ -507,6 +539,8 @@ pub fn fit(
         Some(LostReason::Degenerate)
     } else if kept < cfg.lost.min_matches {
         Some(LostReason::TooFewMatches(kept))
+    } else if cfg.lost.max_median > 0.0 && median_residual.is_some_and(|m| m > cfg.lost.max_median) {
+        median_residual.map(LostReason::HighMedianResidual)
     } else if let Some((median, limit)) = kp_limit {
         // NaN (never expected) counts as a miss.
         (median.is_nan() || median > limit).then_some(LostReason::HighReprojection(median))

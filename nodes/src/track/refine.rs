@@ -115,6 +115,8 @@ sharpy_runtime::node_config! {
         shape_min_matches: usize = ShapePolicy::default().min_matches => count(0, 1_000_000, "matches"),
         /// cap on the confidence multiplier of the β term
         shape_max_confidence: f64 = ShapePolicy::default().max_confidence => float(0.0, 1e9, "frames"),
+        /// lost when the median 3D residual of the matches exceeds this, with landmarks too (0 = off)
+        lost_max_median: f64 = LostConfig::default().max_median => float(0.0, 10.0, "m"),
         /// lost when fewer 3D matches survive the t_3d filter
         lost_min_matches: usize = LostConfig::default().min_matches => count(0, 1_000_000, "matches"),
         /// lost when the RMS 3D residual exceeds this
@@ -201,6 +203,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         lost: LostConfig {
             min_matches: c.lost_min_matches,
             max_rms: c.lost_max_rms,
+            max_median: c.lost_max_median,
             min_inlier_ratio: c.lost_min_inlier_ratio,
             max_kp_palm: c.lost_max_kp_palm,
             ..LostConfig::default()
