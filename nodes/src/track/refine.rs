@@ -15,13 +15,13 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
-use sharpy_geometry::Image;
 use sharpy_geometry::depth::window_quantile;
+use sharpy_geometry::{Image, RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::pose::PoseError;
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{Frame, HandMatches, HandState, HandStates, Landmarks2d, Matches, TrackStatus};
+use sharpy_messages::{BBox, Frame, HandMatches, HandState, HandStates, Landmarks2d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -31,6 +31,7 @@ use sharpy_tracking::energy::{
     TemporalWeights, Workspace,
 };
 use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, fit};
+use sharpy_tracking::quality::{MaskInImage, hand_frame_quality};
 use sharpy_tracking::solver::{Settings, SolverKind};
 use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
 use std::time::Duration;
@@ -52,6 +53,24 @@ fn nearest_surfaces(points: &Landmarks2d, depth: &Image<u16>) -> [f32; NUM_KEYPO
         let [x, y] = points.points[j];
         window_quantile(depth, x, y, 2, 0.1).map_or(0.0, |mm| f32::from(mm) * 1e-3)
     })
+}
+
+/// The fit's depth residual against the frame (mm): `vertices` rendered alone, compared with the
+/// observed depth over the hand `mask` (a crop at `bbox`); `None` where nothing can be compared.
+fn surface_residual_mm(
+    raster: &mut Rasterizer,
+    vertices: &[[f32; 3]],
+    faces: &[[u32; 3]],
+    frame: &Frame,
+    mask: &Image<u8>,
+    bbox: BBox,
+) -> Option<f64> {
+    let fit = raster.render(vertices, faces, &frame.intrinsics).ok()?;
+    let mask = MaskInImage {
+        mask,
+        origin: [bbox.x0, bbox.y0],
+    };
+    hand_frame_quality(fit, &frame.depth, Some(mask)).depth_residual_mm
 }
 
 /// Registers `refine`.
@@ -117,6 +136,8 @@ sharpy_runtime::node_config! {
         shape_max_confidence: f64 = ShapePolicy::default().max_confidence => float(0.0, 1e9, "frames"),
         /// lost when the median 3D residual of the matches exceeds this, with landmarks too (0 = off)
         lost_max_median: f64 = LostConfig::default().max_median => float(0.0, 10.0, "m"),
+        /// lost when the fitted surface misses the observed one: the median |z_fit − z_observed| over the hand mask's pixels the rendered fit covers (the quality report's depth residual) exceeds this; needs no correspondence (0 = off)
+        lost_max_surface: f64 = 0.025 => float(0.0, 10.0, "m"),
         /// lost when fewer 3D matches survive the t_3d filter
         lost_min_matches: usize = LostConfig::default().min_matches => count(0, 1_000_000, "matches"),
         /// lost when the RMS 3D residual exceeds this
@@ -222,6 +243,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ws: PerSide::default(),
         reserved_for: None,
         parallel_hands: c.parallel_hands,
+        max_surface: c.lost_max_surface,
+        raster: Rasterizer::new(RasterOptions::default()),
         stats: Stats::default(),
     }))
 }
@@ -236,6 +259,8 @@ struct Stats {
     rms: f64,
     /// Fits whose energy or parameters went NaN or infinite (reported lost).
     non_finite: u64,
+    /// Fits the surface test reported lost (their other tests passed).
+    surface_misses: u64,
     /// Fits with confident 2D landmarks, and the sum of their median reprojection errors (px,
     /// each capped at 1000 so that one keypoint behind the camera does not swamp the mean).
     kp_fits: u64,
@@ -253,6 +278,10 @@ struct Refine {
     /// The frame size both workspaces were sized for ([`Refine::reserve`]).
     reserved_for: Option<(u32, u32)>,
     parallel_hands: bool,
+    /// `lost_max_surface` (m; 0 = off).
+    max_surface: f64,
+    /// Renders a fit for the surface test.
+    raster: Rasterizer,
     stats: Stats,
 }
 
@@ -470,13 +499,25 @@ impl Node for Refine {
                 }
                 Err(e) => return Err(err(e)),
             };
+            let hand = &self.hands[side];
+            let mut st = hand_state_of(hand, &r.params, job.status, side).map_err(|e| err(e.into()))?;
+            let surface_miss = r.lost.is_none()
+                && self.max_surface > 0.0
+                && frame
+                    .zip(job.input.data.mask)
+                    .and_then(|(f, (mask, bbox))| {
+                        surface_residual_mm(&mut self.raster, &st.vertices, &hand.faces, f, mask, bbox)
+                    })
+                    .is_some_and(|mm| mm > 1e3 * self.max_surface);
+            let lost = r.lost.is_some() || surface_miss;
+            if surface_miss {
+                self.stats.surface_misses += 1;
+            }
             let track = &mut self.tracks[side];
-            let status = if r.lost.is_some() {
-                TrackStatus::Lost
-            } else {
-                job.status
-            };
-            if r.lost.is_some() {
+            if lost {
+                st.status = TrackStatus::Lost;
+            }
+            if lost {
                 track.frames_tracked = 0;
                 self.stats.lost += 1;
             } else {
@@ -495,8 +536,6 @@ impl Node for Refine {
                 self.stats.kp_fits += 1;
                 self.stats.kp_error += e.min(1000.0);
             }
-            let hand = &self.hands[side];
-            let mut st = hand_state_of(hand, &r.params, status, side).map_err(|e| err(e.into()))?;
             st.energy = r.energy;
             st.iterations = r.iterations as u32;
             st.num_matches = r.num_matches as u32;
@@ -533,8 +572,12 @@ impl Node for Refine {
                 0 => "no 3D matches".to_string(),
                 n => format!("RMS 3D residual {:.1} mm", 1e3 * s.rms / n as f64),
             };
+            let surface = match s.surface_misses {
+                0 => String::new(),
+                n => format!(" ({n} of them by the surface test)"),
+            };
             format!(
-                "{} fits: {:.1} iterations each, {residual}{landmarks}, {} lost{non_finite}",
+                "{} fits: {:.1} iterations each, {residual}{landmarks}, {} lost{surface}{non_finite}",
                 s.fits,
                 s.iterations as f64 / s.fits.max(1) as f64,
                 s.lost
