@@ -24,6 +24,66 @@ use sharpy_runtime::{
 use std::sync::Arc;
 use std::time::Instant;
 
+/// MediaPipe's landmark minus the built-in hand's keypoint, per keypoint, in palm lengths (wrist to
+/// middle MCP) along the wrist → middle-MCP axis and across it towards the index side: the median
+/// over the 243 frames of the synthetic tour (seed 0) where MediaPipe found the hand
+/// (`examples/RESULTS_real.md`). Fingertips sit short of ours, the thumb's base nearer the index.
+const MODEL_KEYPOINT_OFFSETS: [[f32; 2]; NUM_KEYPOINTS] = [
+    [0.041, -0.006],
+    [0.044, 0.104],
+    [-0.046, -0.021],
+    [-0.069, -0.015],
+    [-0.105, -0.014],
+    [0.022, 0.016],
+    [0.004, 0.022],
+    [-0.019, 0.021],
+    [-0.053, 0.015],
+    [0.023, 0.005],
+    [-0.008, 0.008],
+    [-0.045, 0.005],
+    [-0.081, 0.009],
+    [0.029, -0.021],
+    [-0.008, -0.004],
+    [-0.047, 0.007],
+    [-0.092, 0.031],
+    [0.032, -0.014],
+    [-0.008, -0.007],
+    [-0.032, 0.000],
+    [-0.054, 0.018],
+];
+
+/// Moves MediaPipe's landmarks onto the built-in hand's keypoint definitions: each by minus its
+/// [`MODEL_KEYPOINT_OFFSETS`], in the axes of the landmarks' own palm (wrist → middle MCP, and
+/// across it towards the index MCP's side of the little MCP). A degenerate palm leaves them.
+pub fn to_model_keypoints(points: &mut [[f32; 2]; NUM_KEYPOINTS]) {
+    const WRIST: usize = 0;
+    const INDEX_MCP: usize = 5;
+    const MIDDLE_MCP: usize = 9;
+    const LITTLE_MCP: usize = 17;
+    let axis = [
+        points[MIDDLE_MCP][0] - points[WRIST][0],
+        points[MIDDLE_MCP][1] - points[WRIST][1],
+    ];
+    let palm = axis[0].hypot(axis[1]);
+    if !(palm.is_finite() && palm > 0.0) {
+        return;
+    }
+    let ex = [axis[0] / palm, axis[1] / palm];
+    let mut ey = [-ex[1], ex[0]];
+    let span = [
+        points[INDEX_MCP][0] - points[LITTLE_MCP][0],
+        points[INDEX_MCP][1] - points[LITTLE_MCP][1],
+    ];
+    if span[0] * ey[0] + span[1] * ey[1] < 0.0 {
+        ey = [-ey[0], -ey[1]];
+    }
+    for (p, [along, across]) in points.iter_mut().zip(MODEL_KEYPOINT_OFFSETS) {
+        for c in 0..2 {
+            p[c] -= palm * (along * ex[c] + across * ey[c]);
+        }
+    }
+}
+
 /// Half-width of the window whose median depth stands for a landmark (5 × 5 pixels).
 const DEPTH_WINDOW: u32 = 2;
 
@@ -48,6 +108,8 @@ sharpy_runtime::node_config! {
         box_margin: f64 = 0.15 => float(0.0, 2.0, ""),
         /// the mask: box pixels whose depth lies within this of the landmarks' median depth
         mask_depth: f64 = 0.06 => float(0.0, 1.0, "m"),
+        /// move each landmark by MediaPipe's measured offset from the built-in hand's keypoint (median over the synthetic tour, in the hand's own axes): the landmarks then stand for the model's keypoints, not MediaPipe's definitions
+        model_keypoints: bool = false => flag(),
         /// threads of the models' inference (tract's matrix-multiply pool; results do not depend on it)
         threads: usize = 1 => count(1, 64, ""),
     }
@@ -122,6 +184,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         sides: c.keep_sides.then(SideMemory::new),
         box_margin: c.box_margin as f32,
         mask_depth_mm: (c.mask_depth * 1000.0) as f32,
+        model_keypoints: c.model_keypoints,
         frames: 0,
         detections: 0,
         palm_frames: 0,
@@ -135,6 +198,8 @@ struct MediapipeNode {
     sides: Option<SideMemory>,
     box_margin: f32,
     mask_depth_mm: f32,
+    /// `model_keypoints`: landmarks moved onto the built-in hand's keypoints.
+    model_keypoints: bool,
     frames: u64,
     detections: u64,
     palm_frames: u64,
@@ -165,6 +230,11 @@ impl Node for MediapipeNode {
         hands.sort_by_key(|h| h.side);
         for h in &mut hands {
             h.detector = Some(self.info.clone());
+            if self.model_keypoints
+                && let Some(l) = &mut h.landmarks
+            {
+                to_model_keypoints(&mut l.points);
+            }
         }
         self.seconds += t.elapsed().as_secs_f64();
         self.frames += 1;
@@ -276,6 +346,61 @@ fn landmark_depth_mm(hand: &HandLandmarks, depth: &Image<u16>) -> Option<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A flat hand: wrist at the origin, middle MCP 100 px up the image (−y), index on +x.
+    fn flat_hand() -> [[f32; 2]; NUM_KEYPOINTS] {
+        std::array::from_fn(|j| {
+            if j == 0 {
+                return [0.0, 0.0];
+            }
+            let finger = (j - 1) / 4;
+            let k = ((j - 1) % 4) as f32;
+            let across = 30.0 - 20.0 * finger as f32;
+            [across, -100.0 - 30.0 * k]
+        })
+    }
+
+    #[test]
+    fn model_keypoint_offsets_turn_and_scale_with_the_palm() {
+        let base = flat_hand();
+        let mut moved = base;
+        to_model_keypoints(&mut moved);
+        // The same hand turned a quarter and twice as large gets the offsets turned and doubled.
+        let turn = |p: [f32; 2], s: f32| [-s * p[1], s * p[0]];
+        let mut big: [[f32; 2]; NUM_KEYPOINTS] = std::array::from_fn(|j| turn(base[j], 2.0));
+        to_model_keypoints(&mut big);
+        for j in 0..NUM_KEYPOINTS {
+            let expect = turn(moved[j], 2.0);
+            assert!(
+                (big[j][0] - expect[0]).abs() < 1e-3 && (big[j][1] - expect[1]).abs() < 1e-3,
+                "{j}"
+            );
+        }
+        // A mirrored hand (a left one) mirrors its across offsets with it.
+        let flip = |p: [f32; 2]| [-p[0], p[1]];
+        let mut mirrored: [[f32; 2]; NUM_KEYPOINTS] = std::array::from_fn(|j| flip(base[j]));
+        to_model_keypoints(&mut mirrored);
+        for j in 0..NUM_KEYPOINTS {
+            let expect = flip(moved[j]);
+            assert!(
+                (mirrored[j][0] - expect[0]).abs() < 1e-3 && (mirrored[j][1] - expect[1]).abs() < 1e-3,
+                "{j}"
+            );
+        }
+        // The thumb's base moves back by its table entry along the palm axis (wrist → middle MCP).
+        let palm = (base[9][0] - base[0][0]).hypot(base[9][1] - base[0][1]);
+        let ex = [base[9][0] / palm, base[9][1] / palm];
+        let d = [moved[1][0] - base[1][0], moved[1][1] - base[1][1]];
+        let along = d[0] * ex[0] + d[1] * ex[1];
+        assert!(
+            (along + MODEL_KEYPOINT_OFFSETS[1][0] * palm).abs() < 1e-3,
+            "{along}"
+        );
+        // A palm of no length leaves the landmarks alone.
+        let mut point = [[5.0f32, 5.0]; NUM_KEYPOINTS];
+        to_model_keypoints(&mut point);
+        assert_eq!(point, [[5.0f32, 5.0]; NUM_KEYPOINTS]);
+    }
     use sharpy_hand::Side;
 
     #[test]
