@@ -23,10 +23,25 @@ pub use landmark::HandLandmarks;
 pub use rect::RotatedRect;
 pub use tracker::{HandTracker, TrackerConfig};
 
-/// MediaPipe's palm detection model (full), converted for tract.
-pub const SHIPPED_PALM_MODEL: &[u8] = include_bytes!("../../models/mediapipe/palm_detection_full.tflite");
-/// MediaPipe's hand landmark model (full), converted for tract.
-pub const SHIPPED_LANDMARK_MODEL: &[u8] = include_bytes!("../../models/mediapipe/hand_landmark_full.tflite");
+/// MediaPipe's palm detection model (full), converted for tract; `None` in a build without the
+/// `embedded-models` feature.
+#[cfg(feature = "embedded-models")]
+pub const SHIPPED_PALM_MODEL: Option<&[u8]> = Some(include_bytes!(
+    "../../models/mediapipe/palm_detection_full.tflite"
+));
+/// MediaPipe's hand landmark model (full), converted for tract; `None` in a build without the
+/// `embedded-models` feature.
+#[cfg(feature = "embedded-models")]
+pub const SHIPPED_LANDMARK_MODEL: Option<&[u8]> =
+    Some(include_bytes!("../../models/mediapipe/hand_landmark_full.tflite"));
+/// MediaPipe's palm detection model (full), converted for tract; `None` in a build without the
+/// `embedded-models` feature.
+#[cfg(not(feature = "embedded-models"))]
+pub const SHIPPED_PALM_MODEL: Option<&[u8]> = None;
+/// MediaPipe's hand landmark model (full), converted for tract; `None` in a build without the
+/// `embedded-models` feature.
+#[cfg(not(feature = "embedded-models"))]
+pub const SHIPPED_LANDMARK_MODEL: Option<&[u8]> = None;
 
 /// Why a model could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
@@ -50,4 +65,9 @@ pub enum LandmarksError {
     /// The inference threads could not be started.
     #[error("{0}")]
     Threads(String),
+    /// The shipped models were asked for in a build that embeds none.
+    #[error(
+        "this build embeds no MediaPipe models (built without the `embedded-models` feature): pass the files of models/mediapipe/ by path"
+    )]
+    NotEmbedded,
 }

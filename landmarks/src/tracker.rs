@@ -58,10 +58,14 @@ pub struct HandTracker {
 impl HandTracker {
     /// The models shipped in the binary: MediaPipe's `palm_detection_full` and
     /// `hand_landmark_full` (see `models/mediapipe/SOURCES.md`).
+    /// [`LandmarksError::NotEmbedded`] in a build without them.
     pub fn shipped(config: TrackerConfig) -> Result<Self, LandmarksError> {
+        let (Some(palm), Some(landmark)) = (SHIPPED_PALM_MODEL, SHIPPED_LANDMARK_MODEL) else {
+            return Err(LandmarksError::NotEmbedded);
+        };
         Self::new(
-            ("palm_detection_full (shipped)", SHIPPED_PALM_MODEL),
-            ("hand_landmark_full (shipped)", SHIPPED_LANDMARK_MODEL),
+            ("palm_detection_full (shipped)", palm),
+            ("hand_landmark_full (shipped)", landmark),
             config,
         )
     }

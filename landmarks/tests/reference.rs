@@ -11,6 +11,10 @@ use std::path::{Path, PathBuf};
 /// what remains is float rounding and the warp's interpolation (OpenCV's fixed-point bilinear).
 const TOLERANCE_PX: f64 = 0.5;
 
+fn shipped_landmark_model() -> &'static [u8] {
+    sharpy_landmarks::SHIPPED_LANDMARK_MODEL.expect("the tests run with the embedded models")
+}
+
 fn fixture(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
@@ -123,8 +127,8 @@ fn a_file_that_is_not_a_model_is_refused_with_its_name() {
     assert!(err.to_string().contains("palm.tflite"), "{err}");
     // The landmark model given as the palm model: the wrong tensors, named.
     let err = HandTracker::new(
-        ("hand_as_palm.tflite", sharpy_landmarks::SHIPPED_LANDMARK_MODEL),
-        ("hand.tflite", sharpy_landmarks::SHIPPED_LANDMARK_MODEL),
+        ("hand_as_palm.tflite", shipped_landmark_model()),
+        ("hand.tflite", shipped_landmark_model()),
         TrackerConfig::default(),
     )
     .expect_err("refused");

@@ -129,9 +129,21 @@ pub fn kind() -> NodeKind {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let c = MediapipeConfig::from_params(p)?;
-    let read = |param: &'static str, path: &str, shipped: (&'static str, &'static [u8])| {
+    // (parameter, its file in models/mediapipe/ for a build without the embedded models)
+    let read = |(param, file): (&'static str, &str),
+                path: &str,
+                shipped: (&'static str, Option<&'static [u8]>)| {
         if path.trim().is_empty() {
-            return Ok((shipped.0.to_string(), std::borrow::Cow::Borrowed(shipped.1)));
+            let Some(bytes) = shipped.1 else {
+                return Err(BuildError::param(
+                    param,
+                    format!(
+                        "node \"{}\": this build embeds no MediaPipe models (built without the `embedded-models` feature): pass the model by path, `--set {}.{param}=models/mediapipe/{file}`",
+                        ctx.node_id, ctx.node_id
+                    ),
+                ));
+            };
+            return Ok((shipped.0.to_string(), std::borrow::Cow::Borrowed(bytes)));
         }
         let path = ctx.resolve_path(path);
         read_model_file(&path)
@@ -139,7 +151,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
             .map_err(|m| BuildError::param(param, format!("node \"{}\": {m}", ctx.node_id)))
     };
     let palm = read(
-        "palm_model",
+        ("palm_model", "palm_detection_full.tflite"),
         &c.palm_model,
         (
             "the shipped palm_detection_full",
@@ -147,7 +159,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ),
     )?;
     let landmark = read(
-        "landmark_model",
+        ("landmark_model", "hand_landmark_full.tflite"),
         &c.landmark_model,
         (
             "the shipped hand_landmark_full",
@@ -358,6 +370,29 @@ mod tests {
             let across = 30.0 - 20.0 * finger as f32;
             [across, -100.0 - 30.0 * k]
         })
+    }
+
+    #[test]
+    fn the_shipped_models_load_or_a_build_without_them_says_what_to_set() {
+        let ctx = BuildContext {
+            node_id: "mediapipe".into(),
+            out_dir: std::env::temp_dir(),
+            base_dir: std::path::PathBuf::from("."),
+        };
+        let p = Params::resolve(&kind().params, Default::default()).expect("defaults");
+        match (sharpy_landmarks::SHIPPED_PALM_MODEL, (kind().factory)(&ctx, &p)) {
+            (Some(_), Ok(_)) => {}
+            (Some(_), Err(e)) => panic!("the shipped models do not load: {e}"),
+            (None, Ok(_)) => panic!("built without the models, yet it built"),
+            (None, Err(e)) => {
+                let text = e.to_string();
+                assert!(
+                    text.contains("embeds no MediaPipe models")
+                        && text.contains("--set mediapipe.palm_model="),
+                    "{text}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -104,8 +104,14 @@ const SEARCH_MAX_SHARE_INSIDE: f32 = 0.2;
 
 /// The shipped detector (`models/detector.onnx`, `dense` layout, RGB-D, input
 /// [`DEFAULT_INPUT_SIZE`]; its model card is `models/detector.md`), embedded in the binary.
-/// `None` in a build without one (then `model` must name a file).
+/// `None` in a build without one, the `embedded-models` feature off (then `model` must name a
+/// file).
+#[cfg(feature = "embedded-models")]
 pub const SHIPPED_MODEL: Option<&[u8]> = Some(include_bytes!("../../../../models/detector.onnx"));
+/// `None` in a build without one, the `embedded-models` feature off (then `model` must name a
+/// file).
+#[cfg(not(feature = "embedded-models"))]
+pub const SHIPPED_MODEL: Option<&[u8]> = None;
 
 /// How errors name the shipped model.
 pub const SHIPPED_MODEL_NAME: &str = "the shipped detector (models/detector.onnx)";
