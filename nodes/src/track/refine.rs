@@ -10,8 +10,11 @@
 //! confident frames (`track_state`).
 //!
 //! Where the detection carries 2D landmarks (an image keypoint detector), E adds their
-//! reprojection term w_kp·E_kp, and their median reprojection error decides whether the fit is
-//! lost instead of the 3D residual and inlier tests (`sharpy_tracking::fit` module doc).
+//! reprojection term w_kp·E_kp (and, switched on, the free-space term), and their median
+//! reprojection error decides whether the fit is lost instead of the 3D residual and inlier tests
+//! (`sharpy_tracking::fit` module doc). Whatever those say, a fit whose rendered surface misses
+//! the observed depth over the hand mask (`lost_max_surface`) is lost: that test needs no
+//! correspondence, which on real frames can be wrong where the fit is right.
 
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
