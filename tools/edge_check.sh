@@ -24,12 +24,20 @@ QEMU=(qemu-aarch64 -L /usr/aarch64-linux-gnu)
 step() { echo "== $*"; }
 timed() { local t0=$SECONDS; "$@"; echo "   ($((SECONDS - t0)) s)"; }
 
-step "installing the aarch64 target, cross gcc and qemu-user (if missing)"
+# Debian packages, installed where their command is missing (as root, or through sudo).
+install() { # COMMAND PACKAGE
+    command -v "$1" > /dev/null && return
+    local as=()
+    [[ $(id -u) == 0 ]] || as=(sudo)
+    export DEBIAN_FRONTEND=noninteractive
+    "${as[@]}" apt-get install -y "$2" > /dev/null \
+        || { "${as[@]}" apt-get update > /dev/null && "${as[@]}" apt-get install -y "$2" > /dev/null; }
+}
+
+step "installing the aarch64 target and cross gcc (and, to run, qemu-user) where missing"
 rustup target list --installed | grep -qx "$TARGET" || rustup target add "$TARGET"
-if ! command -v aarch64-linux-gnu-gcc > /dev/null || ! command -v qemu-aarch64 > /dev/null; then
-    apt-get install -y gcc-aarch64-linux-gnu qemu-user > /dev/null \
-        || { apt-get update > /dev/null && apt-get install -y gcc-aarch64-linux-gnu qemu-user > /dev/null; }
-fi
+install aarch64-linux-gnu-gcc gcc-aarch64-linux-gnu
+[[ ${1:-} == check ]] || install qemu-aarch64 qemu-user
 
 if [[ ${1:-} == check ]]; then
     step "cargo check --target $TARGET (default features)"
