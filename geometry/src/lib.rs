@@ -16,7 +16,8 @@
 //!
 //! Modules: [`image`] (the owned image type), [`camera`] (pinhole intrinsics), [`depth`]
 //! (back-projection and normals), [`raster`] (visibility-buffer rasterizer, attribute images,
-//! shading, barycentric derivatives), [`shapes`] (procedural meshes for tests, benches and scenes).
+//! shading, barycentric derivatives), [`register`] (depth moved onto the colour camera's grid),
+//! [`shapes`] (procedural meshes for tests, benches and scenes).
 //!
 //! ```
 //! use sharpy_geometry::{backproject, CullMode, Intrinsics, RasterOptions, Rasterizer, TriMesh};
@@ -43,6 +44,7 @@ pub mod depth;
 pub mod error;
 pub mod image;
 pub mod raster;
+pub mod register;
 pub mod shapes;
 
 pub use camera::Intrinsics;
@@ -53,4 +55,5 @@ pub use raster::{
     BarycentricJacobian, Colors, CullMode, Interpolate, NO_TRIANGLE, PixelRect, RasterOptions, RasterStats,
     Rasterizer, Sample, ShadeOptions, VisBuffer, barycentric_gradients, vertex_normals,
 };
+pub use register::{Extrinsic, RegisterStats, Registration};
 pub use shapes::TriMesh;

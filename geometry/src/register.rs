@@ -1,0 +1,333 @@
+//! Depth registered to colour: a depth image from its own camera (intrinsics, resolution) moved
+//! onto the colour camera's pixel grid through the depth → colour extrinsic, as sources need it.
+//!
+//! Each measured depth pixel is back-projected, moved into the colour camera's frame and splatted
+//! as its own footprint there: the colour pixels whose centres fall inside the projection of the
+//! depth pixel's square (its size on the colour grid, from the focal lengths and the depth), with
+//! a z-buffer, so the nearest surface wins. A footprint covers exactly what the resolution
+//! difference would leave open between neighbours on one surface, and nothing across a depth
+//! edge: the background behind a foreground object's border (what the colour camera sees but the
+//! depth camera did not) stays empty, and so do unmeasured pixels.
+//!
+//! Lens distortion is not modelled: both cameras are taken as pinholes (rectified images).
+
+use crate::camera::Intrinsics;
+use crate::error::GeometryError;
+use crate::image::Image;
+
+/// How far RᵀR may stray from the identity (largest entry) for R to count as a rotation.
+const ORTHONORMAL_TOLERANCE: f64 = 1e-6;
+
+/// The rigid transform from the depth camera's frame to the colour camera's: p_c = R·p_d + t
+/// (metres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Extrinsic {
+    rotation: [[f64; 3]; 3],
+    translation: [f64; 3],
+}
+
+impl Extrinsic {
+    /// The identity: both images from one camera.
+    pub const IDENTITY: Extrinsic = Extrinsic {
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        translation: [0.0; 3],
+    };
+
+    /// R (row-major) and t; refuses non-finite values and an R that is not a rotation
+    /// (RᵀR = I within 1e-6, det R = +1), naming the entry.
+    pub fn new(rotation: [[f64; 3]; 3], translation: [f64; 3]) -> Result<Self, GeometryError> {
+        for (i, row) in rotation.iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(GeometryError::InvalidParameter {
+                        name: ROTATION_NAMES[i][j],
+                        value: v,
+                        reason: "not finite",
+                    });
+                }
+            }
+        }
+        for (k, &v) in translation.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(GeometryError::InvalidParameter {
+                    name: ["t[0]", "t[1]", "t[2]"][k],
+                    value: v,
+                    reason: "not finite",
+                });
+            }
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                let dot: f64 = (0..3).map(|k| rotation[k][i] * rotation[k][j]).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                if (dot - want).abs() > ORTHONORMAL_TOLERANCE {
+                    return Err(GeometryError::InvalidParameter {
+                        name: "rotation",
+                        value: dot,
+                        reason: "not orthonormal (RᵀR is not the identity)",
+                    });
+                }
+            }
+        }
+        let r = &rotation;
+        let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+            - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+        if det < 0.0 {
+            return Err(GeometryError::InvalidParameter {
+                name: "rotation",
+                value: det,
+                reason: "a reflection, not a rotation (det R = −1)",
+            });
+        }
+        Ok(Self {
+            rotation,
+            translation,
+        })
+    }
+
+    /// R·p + t.
+    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = &self.rotation;
+        std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + self.translation[i])
+    }
+}
+
+const ROTATION_NAMES: [[&str; 3]; 3] = [
+    ["R[0][0]", "R[0][1]", "R[0][2]"],
+    ["R[1][0]", "R[1][1]", "R[1][2]"],
+    ["R[2][0]", "R[2][1]", "R[2][2]"],
+];
+
+/// What one registration did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RegisterStats {
+    /// Measured depth pixels.
+    pub measured: u32,
+    /// Of them, those that landed in the colour image (in front of the colour camera, inside it).
+    pub landed: u32,
+    /// Colour pixels given a depth.
+    pub filled: u32,
+}
+
+/// Registers depth images of one depth camera to one colour camera (module doc), reusing its
+/// per-pixel rays.
+#[derive(Clone, Debug)]
+pub struct Registration {
+    depth: Intrinsics,
+    color: Intrinsics,
+    extrinsic: Extrinsic,
+    /// Per depth pixel, its ray (x/z, y/z, 1) in the depth camera's frame turned into the colour
+    /// camera's: R·ray, so that a depth z lands at z·R·ray + t.
+    rays: Vec<[f32; 3]>,
+    /// The z-buffer (mm; u16::MAX = empty), one per colour pixel.
+    zbuf: Vec<u16>,
+}
+
+impl Registration {
+    /// For depth images of `depth`'s size, into images of `color`'s size.
+    pub fn new(depth: Intrinsics, color: Intrinsics, extrinsic: Extrinsic) -> Result<Self, GeometryError> {
+        depth.validate()?;
+        color.validate()?;
+        let rays = (0..depth.height)
+            .flat_map(|v| (0..depth.width).map(move |u| (u, v)))
+            .map(|(u, v)| {
+                let ray = [
+                    (u as f64 - depth.cx) / depth.fx,
+                    (v as f64 - depth.cy) / depth.fy,
+                    1.0,
+                ];
+                let turned = extrinsic.apply(ray);
+                let t = extrinsic.translation;
+                [0, 1, 2].map(|i| (turned[i] - t[i]) as f32)
+            })
+            .collect();
+        Ok(Self {
+            depth,
+            color,
+            extrinsic,
+            rays,
+            zbuf: Vec::new(),
+        })
+    }
+
+    /// The colour camera's intrinsics (the registered image's).
+    pub fn color(&self) -> &Intrinsics {
+        &self.color
+    }
+
+    /// `depth` (mm, 0 = none, the depth camera's size) on the colour camera's grid, into `out`
+    /// (resized to the colour size; 0 = no depth there).
+    pub fn register(
+        &mut self,
+        depth: &Image<u16>,
+        out: &mut Image<u16>,
+    ) -> Result<RegisterStats, GeometryError> {
+        depth.check_size(
+            "depth image vs the depth camera's intrinsics",
+            self.depth.width,
+            self.depth.height,
+        )?;
+        let (cw, ch) = (self.color.width as usize, self.color.height as usize);
+        self.zbuf.clear();
+        self.zbuf.resize(cw * ch, u16::MAX);
+        let c = &self.color;
+        let (fx, fy, cx, cy) = (c.fx as f32, c.fy as f32, c.cx as f32, c.cy as f32);
+        let t = self.extrinsic.translation.map(|v| v as f32);
+        // Half the side of a depth pixel on the colour grid, per unit of depth ratio z_d / z_c.
+        let (half_x, half_y) = (0.5 * fx / self.depth.fx as f32, 0.5 * fy / self.depth.fy as f32);
+        let (wf, hf) = (cw as f32, ch as f32);
+        let mut stats = RegisterStats::default();
+        for (&d, ray) in depth.data().iter().zip(&self.rays) {
+            if d == 0 {
+                continue;
+            }
+            stats.measured += 1;
+            let z = f32::from(d) * 1e-3;
+            let p = [z * ray[0] + t[0], z * ray[1] + t[1], z * ray[2] + t[2]];
+            // In front of the colour camera and within what a u16 in mm holds.
+            if !(p[2] > 1e-3 && p[2] < 65.0) {
+                continue;
+            }
+            let inv = 1.0 / p[2];
+            let (u, v) = (fx * p[0] * inv + cx, fy * p[1] * inv + cy);
+            // The footprint: a depth pixel z metres away spans fx_c/fx_d · z/z_c colour pixels;
+            // colour pixel centres i with u − hx ≤ i < u + hx (half-open: neighbouring
+            // footprints tile without overlap).
+            let scale = z * inv;
+            let (hx, hy) = (half_x * scale, half_y * scale);
+            let (x0, x1) = (ceil_clamped(u - hx, wf), ceil_clamped(u + hx, wf));
+            let (y0, y1) = (ceil_clamped(v - hy, hf), ceil_clamped(v + hy, hf));
+            if !(x0 < x1 && y0 < y1) {
+                continue;
+            }
+            stats.landed += 1;
+            // Positive: rounding is adding a half and truncating.
+            let zc = (p[2] * 1e3 + 0.5) as u16;
+            for y in y0..y1 {
+                if let Some(cells) = self.zbuf.get_mut(y * cw + x0..y * cw + x1) {
+                    for cell in cells {
+                        *cell = (*cell).min(zc);
+                    }
+                }
+            }
+        }
+        if out.size() != (self.color.width, self.color.height) {
+            out.reset(self.color.width, self.color.height, 0);
+        }
+        for (o, &z) in out.data_mut().iter_mut().zip(&self.zbuf) {
+            // u16::MAX (empty) becomes 0 without a branch: MAX + 1 wraps to 0.
+            *o = z.wrapping_add(1).wrapping_sub(u16::from(z != u16::MAX));
+        }
+        close_one_pixel_gaps(&self.zbuf, cw, ch, out.data_mut());
+        stats.filled = out.data().iter().map(|&z| u32::from(z > 0)).sum();
+        Ok(stats)
+    }
+}
+
+/// ⌈x⌉ clamped to [0, max], as an index. By hand, because `f32::ceil` is a library call on
+/// baseline x86_64 and this runs four times per depth pixel.
+fn ceil_clamped(x: f32, max: f32) -> usize {
+    let x = x.clamp(0.0, max);
+    let t = x as usize;
+    if (t as f32) < x { t + 1 } else { t }
+}
+
+/// Two depths (mm) on one surface: within 2 % of the nearer, and at least 10 mm.
+fn same_surface(a: u16, b: u16) -> bool {
+    let tol = (u32::from(a.min(b)) / 50).max(10);
+    u32::from(a.abs_diff(b)) <= tol
+}
+
+/// Where a steep surface's footprints leave a one-pixel gap, the pixel is empty or shows what lies
+/// behind: given a pair of opposite neighbours (left–right or up–down) on one surface
+/// and nearer than it, the pixel takes their mean. `zbuf` (u16::MAX = empty) is read, `out`
+/// written; a pixel between two surfaces, or beside an empty one, is left as it is.
+fn close_one_pixel_gaps(zbuf: &[u16], w: usize, h: usize, out: &mut [u16]) {
+    if w < 3 || h < 3 {
+        return;
+    }
+    for y in 1..h - 1 {
+        let (up, row, down) = (
+            &zbuf[(y - 1) * w..y * w],
+            &zbuf[y * w..(y + 1) * w],
+            &zbuf[(y + 1) * w..(y + 2) * w],
+        );
+        for x in 1..w - 1 {
+            let here = row[x];
+            // A pair's mean is at least its nearer member: a measured pixel no more than the
+            // smallest tolerance behind its four neighbours cannot be a see-through gap.
+            if here != u16::MAX {
+                let nearest = up[x].min(row[x - 1]).min(row[x + 1]).min(down[x]);
+                if here <= nearest.saturating_add(10) {
+                    continue;
+                }
+            }
+            let pairs = [(row[x - 1], row[x + 1]), (up[x], down[x])];
+            for (za, zb) in pairs {
+                if za == u16::MAX || zb == u16::MAX || !same_surface(za, zb) {
+                    continue;
+                }
+                let mean = ((u32::from(za) + u32::from(zb)) / 2) as u16;
+                if here == u16::MAX || (here > mean && !same_surface(here, mean)) {
+                    out[y * w + x] = mean;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rotation_is_checked_entry_by_entry() {
+        let r = Extrinsic::IDENTITY.rotation;
+        assert!(Extrinsic::new(r, [0.025, 0.0, 0.0]).is_ok());
+        let mut bad = r;
+        bad[1][2] = f64::NAN;
+        let e = Extrinsic::new(bad, [0.0; 3]).unwrap_err().to_string();
+        assert!(e.contains("R[1][2]") && e.contains("not finite"), "{e}");
+        let e = Extrinsic::new(r, [0.0, f64::INFINITY, 0.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t[1]"), "{e}");
+        let mut scaled = r;
+        scaled[0][0] = 1.1;
+        let e = Extrinsic::new(scaled, [0.0; 3]).unwrap_err().to_string();
+        assert!(e.contains("not orthonormal"), "{e}");
+        let mut mirror = r;
+        mirror[2][2] = -1.0;
+        let e = Extrinsic::new(mirror, [0.0; 3]).unwrap_err().to_string();
+        assert!(e.contains("reflection"), "{e}");
+    }
+
+    #[test]
+    fn the_identity_on_one_camera_gives_the_depth_back() {
+        let k = Intrinsics::new(500.0, 500.0, 15.5, 11.5, 32, 24).unwrap();
+        let mut reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
+        let depth = Image::from_fn(
+            32,
+            24,
+            |x, y| if x < 5 && y < 5 { 0 } else { 600 + (x + y) as u16 },
+        );
+        let mut out = Image::new(1, 1, 0);
+        let stats = reg.register(&depth, &mut out).unwrap();
+        assert_eq!(out, depth);
+        assert_eq!(stats.measured, 32 * 24 - 25);
+        assert_eq!(stats.filled, stats.measured);
+    }
+
+    #[test]
+    fn a_depth_image_of_the_wrong_size_is_refused() {
+        let k = Intrinsics::default_vga();
+        let mut reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
+        let e = reg
+            .register(&Image::new(10, 10, 0), &mut Image::new(1, 1, 0))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("depth camera"), "{e}");
+    }
+}
