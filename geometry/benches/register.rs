@@ -17,7 +17,7 @@ fn bench(c: &mut Criterion) {
         let bump = (-(dx * dx + dy * dy) / 8000.0).exp();
         (1200.0 - 0.3 * x as f64 - 500.0 * bump) as u16
     });
-    let mut reg = Registration::new(depth_k, color, to_color).expect("registration");
+    let reg = Registration::new(depth_k, color, to_color).expect("registration");
     let mut out = Image::new(1, 1, 0u16);
     c.bench_function("register_640x480_into_1280x720", |b| {
         b.iter(|| reg.register(&depth, &mut out).expect("register"))

@@ -111,7 +111,7 @@ pub struct RegisterStats {
 }
 
 /// Registers depth images of one depth camera to one colour camera (module doc), reusing its
-/// per-pixel rays.
+/// per-pixel rays; `register` takes `&self`, so one registration serves several threads.
 #[derive(Clone, Debug)]
 pub struct Registration {
     depth: Intrinsics,
@@ -120,8 +120,6 @@ pub struct Registration {
     /// Per depth pixel, its ray (x/z, y/z, 1) in the depth camera's frame turned into the colour
     /// camera's: R·ray, so that a depth z lands at z·R·ray + t.
     rays: Vec<[f32; 3]>,
-    /// The z-buffer (mm; u16::MAX = empty), one per colour pixel.
-    zbuf: Vec<u16>,
 }
 
 impl Registration {
@@ -147,7 +145,6 @@ impl Registration {
             color,
             extrinsic,
             rays,
-            zbuf: Vec::new(),
         })
     }
 
@@ -156,21 +153,22 @@ impl Registration {
         &self.color
     }
 
+    /// The depth camera's intrinsics (the size of the images registered).
+    pub fn depth(&self) -> &Intrinsics {
+        &self.depth
+    }
+
     /// `depth` (mm, 0 = none, the depth camera's size) on the colour camera's grid, into `out`
     /// (resized to the colour size; 0 = no depth there).
-    pub fn register(
-        &mut self,
-        depth: &Image<u16>,
-        out: &mut Image<u16>,
-    ) -> Result<RegisterStats, GeometryError> {
+    pub fn register(&self, depth: &Image<u16>, out: &mut Image<u16>) -> Result<RegisterStats, GeometryError> {
         depth.check_size(
             "depth image vs the depth camera's intrinsics",
             self.depth.width,
             self.depth.height,
         )?;
         let (cw, ch) = (self.color.width as usize, self.color.height as usize);
-        self.zbuf.clear();
-        self.zbuf.resize(cw * ch, u16::MAX);
+        // The z-buffer (mm; u16::MAX = empty), one per colour pixel.
+        let mut zbuf = vec![u16::MAX; cw * ch];
         let c = &self.color;
         let (fx, fy, cx, cy) = (c.fx as f32, c.fy as f32, c.cx as f32, c.cy as f32);
         let t = self.extrinsic.translation.map(|v| v as f32);
@@ -205,7 +203,7 @@ impl Registration {
             // Positive: rounding is adding a half and truncating.
             let zc = (p[2] * 1e3 + 0.5) as u16;
             for y in y0..y1 {
-                if let Some(cells) = self.zbuf.get_mut(y * cw + x0..y * cw + x1) {
+                if let Some(cells) = zbuf.get_mut(y * cw + x0..y * cw + x1) {
                     for cell in cells {
                         *cell = (*cell).min(zc);
                     }
@@ -215,11 +213,11 @@ impl Registration {
         if out.size() != (self.color.width, self.color.height) {
             out.reset(self.color.width, self.color.height, 0);
         }
-        for (o, &z) in out.data_mut().iter_mut().zip(&self.zbuf) {
+        for (o, &z) in out.data_mut().iter_mut().zip(&zbuf) {
             // u16::MAX (empty) becomes 0 without a branch: MAX + 1 wraps to 0.
             *o = z.wrapping_add(1).wrapping_sub(u16::from(z != u16::MAX));
         }
-        close_one_pixel_gaps(&self.zbuf, cw, ch, out.data_mut());
+        close_one_pixel_gaps(&zbuf, cw, ch, out.data_mut());
         stats.filled = out.data().iter().map(|&z| u32::from(z > 0)).sum();
         Ok(stats)
     }
@@ -307,7 +305,7 @@ mod tests {
     #[test]
     fn the_identity_on_one_camera_gives_the_depth_back() {
         let k = Intrinsics::new(500.0, 500.0, 15.5, 11.5, 32, 24).unwrap();
-        let mut reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
+        let reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
         let depth = Image::from_fn(
             32,
             24,
@@ -323,7 +321,7 @@ mod tests {
     #[test]
     fn a_depth_image_of_the_wrong_size_is_refused() {
         let k = Intrinsics::default_vga();
-        let mut reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
+        let reg = Registration::new(k, k, Extrinsic::IDENTITY).unwrap();
         let e = reg
             .register(&Image::new(10, 10, 0), &mut Image::new(1, 1, 0))
             .unwrap_err()

@@ -84,7 +84,7 @@ fn registered_depth_matches_the_colour_cameras_own_depth() {
         .expect("colour render")
         .depth_mm();
 
-    let mut reg = Registration::new(depth_k, color, to_color).expect("registration");
+    let reg = Registration::new(depth_k, color, to_color).expect("registration");
     let mut out = Image::new(1, 1, 0u16);
     let stats = reg.register(&depth, &mut out).expect("register");
     assert_eq!(out.size(), (1280, 720));

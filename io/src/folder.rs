@@ -4,6 +4,9 @@
 //! Layout, per frame number `n` written with six digits (`000042`):
 //! - `rgb/n.png`: 8-bit RGB colour; `depth/n.png`: 16-bit depth in mm, registered to colour.
 //! - `cam_intrinsics.txt` (once): `fx fy cx cy width height`.
+//! - `calibration.json` (optional, in place of `cam_intrinsics.txt`): the depth is then the depth
+//!   camera's own, of its own size and units, and is registered onto the colour camera's grid as
+//!   it is read (`crate::calibration` has the format; `sharpy_geometry::register` the method).
 //! - `hand_pose/n.txt` (optional): H2O's 3D hand joints, 128 numbers: for the left then the right
 //!   hand a validity flag (0 = not annotated) followed by 21 × (x, y, z) in metres, camera frame.
 //!   H2O's joints are produced by manopth from its MANO fits, so they come in manopth's order
@@ -12,9 +15,10 @@
 //! - `timestamps.txt` (optional, not part of H2O): one integer per line, line `n` holding frame
 //!   `n`'s capture time in ns. Without it a frame's time is `n × 33 333 333` ns (30 Hz).
 
+use crate::calibration::{RigCalibration, read_calibration};
 use crate::error::{IoError, IoResult};
 use crate::png::{read_color_png, read_depth_png};
-use sharpy_geometry::{Image, Intrinsics};
+use sharpy_geometry::{Image, Intrinsics, Registration};
 use sharpy_hand::Side;
 use sharpy_messages::{GroundTruth, HandTruth};
 use std::path::{Path, PathBuf};
@@ -32,6 +36,9 @@ pub struct H2oFolder {
     intrinsics: Intrinsics,
     numbers: Vec<u64>,
     timestamps: Option<Vec<u64>>,
+    /// With `calibration.json`: the depth camera's registration onto the colour grid, and its
+    /// depth unit.
+    registration: Option<(Registration, f64)>,
 }
 
 /// One frame of a folder recording, before it becomes a pipeline `Frame`.
@@ -54,7 +61,20 @@ impl H2oFolder {
     /// whose name is not a number with extension `.png` are ignored.
     pub fn open(root: impl AsRef<Path>) -> IoResult<Self> {
         let root = root.as_ref().to_path_buf();
-        let intrinsics = read_intrinsics(&root.join("cam_intrinsics.txt"))?;
+        let calibration = root.join("calibration.json");
+        let (intrinsics, registration) = if calibration.exists() {
+            let RigCalibration {
+                color,
+                depth,
+                depth_to_color,
+                depth_unit_m,
+            } = read_calibration(&calibration)?;
+            let reg = Registration::new(depth, color, depth_to_color)
+                .map_err(|e| IoError::format(&calibration, e.to_string()))?;
+            (color, Some((reg, depth_unit_m)))
+        } else {
+            (read_intrinsics(&root.join("cam_intrinsics.txt"))?, None)
+        };
         let rgb = root.join("rgb");
         let entries = std::fs::read_dir(&rgb).map_err(|e| IoError::io(&rgb, e))?;
         let mut numbers = Vec::new();
@@ -83,6 +103,7 @@ impl H2oFolder {
             intrinsics,
             numbers,
             timestamps,
+            registration,
         })
     }
 
@@ -147,6 +168,10 @@ impl H2oFolder {
                 ),
             ));
         }
+        let depth = match &self.registration {
+            Some((reg, unit)) => register_depth(reg, *unit, depth, &depth_path)?,
+            None => depth,
+        };
         if depth.size() != color.size() {
             return Err(IoError::format(
                 &depth_path,
@@ -186,6 +211,35 @@ impl H2oFolder {
             ground_truth,
         })
     }
+}
+
+/// The depth camera's image `depth` (in `unit` metres) in mm on the colour grid.
+fn register_depth(reg: &Registration, unit: f64, mut depth: Image<u16>, path: &Path) -> IoResult<Image<u16>> {
+    let k = reg.depth();
+    if depth.size() != (k.width, k.height) {
+        return Err(IoError::format(
+            path,
+            format!(
+                "depth is {}×{} but calibration.json gives the depth camera {}×{}",
+                depth.width(),
+                depth.height(),
+                k.width,
+                k.height
+            ),
+        ));
+    }
+    if unit != 1e-3 {
+        // Beyond what a u16 in mm holds: not measured.
+        let to_mm = unit * 1e3;
+        for d in depth.data_mut() {
+            let mm = (f64::from(*d) * to_mm).round();
+            *d = if mm < f64::from(u16::MAX) { mm as u16 } else { 0 };
+        }
+    }
+    let mut out = Image::new(1, 1, 0u16);
+    reg.register(&depth, &mut out)
+        .map_err(|e| IoError::format(path, e.to_string()))?;
+    Ok(out)
 }
 
 fn read_text(path: &Path) -> IoResult<String> {

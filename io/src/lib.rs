@@ -7,6 +7,7 @@
 
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod camera_msgs;
 pub mod cdr;
 pub mod error;
@@ -20,6 +21,7 @@ pub mod mcap_write;
 pub mod png;
 pub mod ros2_msgs;
 
+pub use calibration::{RigCalibration, read_calibration};
 pub use error::{IoError, IoResult};
 pub use folder::{FolderFrame, H2oFolder};
 pub use foxglove_msgs::MeshTopology;

@@ -1,0 +1,185 @@
+//! A recording's two-camera calibration (`calibration.json`): what a source needs to register a
+//! depth camera's images onto the colour camera's grid (`sharpy_geometry::register`).
+//!
+//! The file, JSON (every field required but the distortions):
+//! ```json
+//! {
+//!   "color": {"fx": 915.0, "fy": 912.0, "cx": 641.3, "cy": 358.7, "width": 1280, "height": 720},
+//!   "depth": {"fx": 505.0, "fy": 507.0, "cx": 321.2, "cy": 243.9, "width": 640, "height": 480},
+//!   "depth_to_color": {
+//!     "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+//!     "translation": [0.025, 0, 0]
+//!   },
+//!   "depth_unit_m": 0.001
+//! }
+//! ```
+//! - `depth_to_color` maps a point of the depth camera's frame into the colour camera's,
+//!   p_c = R·p_d + t (metres, OpenCV axes: x right, y down, z forward); R is row-major.
+//! - `depth_unit_m`: metres per depth image unit (0.001 for millimetres; RealSense's 0.00025 …).
+//! - `color.distortion` and `depth.distortion` (optional): Brown–Conrady `[k1, k2, p1, p2, k3]`.
+//!   Lens distortion is not modelled: coefficients that are not all zero are refused (rectify the
+//!   images first).
+
+use crate::error::{IoError, IoResult};
+use serde::Deserialize;
+use sharpy_geometry::{Extrinsic, Intrinsics};
+use std::path::Path;
+
+/// A checked two-camera calibration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigCalibration {
+    /// The colour camera's intrinsics: the registered frames'.
+    pub color: Intrinsics,
+    /// The depth camera's intrinsics: the size of the depth images.
+    pub depth: Intrinsics,
+    /// Depth camera frame → colour camera frame.
+    pub depth_to_color: Extrinsic,
+    /// Metres per depth image unit.
+    pub depth_unit_m: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    width: u32,
+    height: u32,
+    #[serde(default)]
+    distortion: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExtrinsicFile {
+    rotation: [[f64; 3]; 3],
+    translation: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CalibrationFile {
+    color: CameraFile,
+    depth: CameraFile,
+    depth_to_color: ExtrinsicFile,
+    depth_unit_m: f64,
+}
+
+/// Reads and checks a calibration file; every error names the file and the field.
+pub fn read_calibration(path: &Path) -> IoResult<RigCalibration> {
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))?;
+    let file: CalibrationFile = serde_json::from_str(&text).map_err(|e| {
+        IoError::format(
+            path,
+            format!("not a calibration file (see sharpy_io::calibration): {e}"),
+        )
+    })?;
+    let camera = |name: &str, c: &CameraFile| -> IoResult<Intrinsics> {
+        if let Some(d) = &c.distortion {
+            if d.len() != 5 {
+                return Err(IoError::format(
+                    path,
+                    format!(
+                        "{name}.distortion: expected [k1, k2, p1, p2, k3], found {} values",
+                        d.len()
+                    ),
+                ));
+            }
+            if d.iter().any(|&k| k != 0.0) {
+                return Err(IoError::format(
+                    path,
+                    format!(
+                        "{name}.distortion {d:?}: lens distortion is not supported; rectify the images and give zeros (or leave the field out)"
+                    ),
+                ));
+            }
+        }
+        Intrinsics::new(c.fx, c.fy, c.cx, c.cy, c.width, c.height)
+            .map_err(|e| IoError::format(path, format!("{name}: {e}")))
+    };
+    let color = camera("color", &file.color)?;
+    let depth = camera("depth", &file.depth)?;
+    let depth_to_color = Extrinsic::new(file.depth_to_color.rotation, file.depth_to_color.translation)
+        .map_err(|e| IoError::format(path, format!("depth_to_color: {e}")))?;
+    let unit = file.depth_unit_m;
+    if !(unit.is_finite() && unit > 0.0 && unit <= 1.0) {
+        return Err(IoError::format(
+            path,
+            format!(
+                "depth_unit_m = {unit}: metres per depth unit must lie in (0, 1] (0.001 for millimetres)"
+            ),
+        ));
+    }
+    Ok(RigCalibration {
+        color,
+        depth,
+        depth_to_color,
+        depth_unit_m: unit,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"{
+        "color": {"fx": 915.0, "fy": 912.0, "cx": 641.3, "cy": 358.7, "width": 1280, "height": 720},
+        "depth": {"fx": 505.0, "fy": 507.0, "cx": 321.2, "cy": 243.9, "width": 640, "height": 480,
+                  "distortion": [0, 0, 0, 0, 0]},
+        "depth_to_color": {"rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "translation": [0.025, 0, 0]},
+        "depth_unit_m": 0.001
+    }"#;
+
+    fn read(text: &str) -> IoResult<RigCalibration> {
+        let dir = std::env::temp_dir().join(format!("sharpy_calibration_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!(
+            "{:x}.json",
+            text.len() * 31 + text.bytes().map(usize::from).sum::<usize>()
+        ));
+        std::fs::write(&path, text).unwrap();
+        read_calibration(&path)
+    }
+
+    #[test]
+    fn a_good_file_reads_back() {
+        let c = read(GOOD).expect("good");
+        assert_eq!((c.color.width, c.depth.width), (1280, 640));
+        assert_eq!(c.depth_unit_m, 0.001);
+        assert_eq!(c.depth_to_color.apply([0.0; 3]), [0.025, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn each_bad_field_is_named() {
+        let cases = [
+            (GOOD.replace("\"fx\": 505.0", "\"fx\": 0.0"), "depth"),
+            (
+                GOOD.replace("[[1, 0, 0], [0, 1, 0]", "[[1, 0, 0], [0, 2, 0]"),
+                "not orthonormal",
+            ),
+            (
+                GOOD.replace(
+                    "[[1, 0, 0], [0, 1, 0], [0, 0, 1]]",
+                    "[[1, 0, 0], [0, 1, 0], [0, 0, -1]]",
+                ),
+                "reflection",
+            ),
+            (
+                GOOD.replace("[0, 0, 0, 0, 0]", "[0.1, 0, 0, 0, 0]"),
+                "lens distortion is not supported",
+            ),
+            (GOOD.replace("[0, 0, 0, 0, 0]", "[0, 0]"), "depth.distortion"),
+            (GOOD.replace("0.001", "0"), "depth_unit_m"),
+            (
+                GOOD.replace("\"depth_unit_m\": 0.001", "\"depth_units\": 0.001"),
+                "not a calibration file",
+            ),
+        ];
+        for (text, expect) in cases {
+            let e = read(&text).expect_err(expect).to_string();
+            assert!(e.contains(expect) && e.contains(".json"), "{expect}: {e}");
+        }
+    }
+}
