@@ -124,9 +124,19 @@ pub struct Registration {
 
 impl Registration {
     /// For depth images of `depth`'s size, into images of `color`'s size.
+    /// Refuses invalid intrinsics and an image side above the rasterizer's
+    /// [`crate::raster::MAX_SIDE`] (a calibration file must not make it allocate without bound).
     pub fn new(depth: Intrinsics, color: Intrinsics, extrinsic: Extrinsic) -> Result<Self, GeometryError> {
-        depth.validate()?;
-        color.validate()?;
+        for k in [&depth, &color] {
+            k.validate()?;
+            if k.width > crate::raster::MAX_SIDE || k.height > crate::raster::MAX_SIDE {
+                return Err(GeometryError::ImageTooLarge {
+                    width: k.width,
+                    height: k.height,
+                    max: crate::raster::MAX_SIDE,
+                });
+            }
+        }
         let rays = (0..depth.height)
             .flat_map(|v| (0..depth.width).map(move |u| (u, v)))
             .map(|(u, v)| {
@@ -316,6 +326,16 @@ mod tests {
         assert_eq!(out, depth);
         assert_eq!(stats.measured, 32 * 24 - 25);
         assert_eq!(stats.filled, stats.measured);
+    }
+
+    #[test]
+    fn an_image_too_large_to_allocate_is_refused() {
+        let huge = Intrinsics::new(500.0, 500.0, 100.0, 100.0, 100_000, 100_000).unwrap();
+        let k = Intrinsics::default_vga();
+        assert!(matches!(
+            Registration::new(huge, k, Extrinsic::IDENTITY),
+            Err(GeometryError::ImageTooLarge { .. })
+        ));
     }
 
     #[test]
