@@ -1,5 +1,7 @@
 //! H2O-style recording folders (`rgb/`, `depth/`, `cam_intrinsics.txt`, optional `hand_pose/`):
-//! the `folder` source reads one frame at a time through [`H2oFolder`].
+//! the `folder` source reads one frame at a time through [`H2oFolder`]. Other datasets' file
+//! names (`color/color_0000.jpeg` beside `depth/depth_0000.png`) are read through a
+//! [`FolderLayout`] of [`FramePattern`]s; colour may be PNG or JPEG.
 //!
 //! Layout, per frame number `n` written with six digits (`000042`):
 //! - `rgb/n.png`: 8-bit RGB colour; `depth/n.png`: 16-bit depth in mm, registered to colour.
@@ -17,7 +19,7 @@
 
 use crate::calibration::{RigCalibration, read_calibration};
 use crate::error::{IoError, IoResult};
-use crate::png::{read_color_png, read_depth_png};
+use crate::png::{read_color_image, read_depth_png};
 use sharpy_geometry::{Image, Intrinsics, Registration};
 use sharpy_hand::Side;
 use sharpy_messages::{GroundTruth, HandTruth};
@@ -39,6 +41,7 @@ pub struct H2oFolder {
     /// With `calibration.json`: the depth camera's registration onto the colour grid, and its
     /// depth unit.
     registration: Option<(Registration, f64)>,
+    layout: FolderLayout,
 }
 
 /// One frame of a folder recording, before it becomes a pipeline `Frame`.
@@ -57,9 +60,14 @@ pub struct FolderFrame {
 }
 
 impl H2oFolder {
-    /// Opens a folder: reads the intrinsics and lists `rgb/` (sorted by number). Files in `rgb/`
-    /// whose name is not a number with extension `.png` are ignored.
+    /// Opens an H2O folder: [`Self::open_with`] the default layout.
     pub fn open(root: impl AsRef<Path>) -> IoResult<Self> {
+        Self::open_with(root, FolderLayout::default())
+    }
+
+    /// Opens a folder: reads the intrinsics (or the calibration) and lists the colour files
+    /// (sorted by number). Files the colour pattern does not write are ignored.
+    pub fn open_with(root: impl AsRef<Path>, layout: FolderLayout) -> IoResult<Self> {
         let root = root.as_ref().to_path_buf();
         let calibration = root.join("calibration.json");
         let (intrinsics, registration) = if calibration.exists() {
@@ -75,22 +83,22 @@ impl H2oFolder {
         } else {
             (read_intrinsics(&root.join("cam_intrinsics.txt"))?, None)
         };
-        let rgb = root.join("rgb");
+        let rgb = layout.color.dir(&root);
         let entries = std::fs::read_dir(&rgb).map_err(|e| IoError::io(&rgb, e))?;
         let mut numbers = Vec::new();
         for entry in entries {
             let entry = entry.map_err(|e| IoError::io(&rgb, e))?;
             let name = entry.file_name();
-            let Some(name) = name.to_str() else { continue };
-            if let Some(stem) = name.strip_suffix(".png")
-                && let Ok(n) = stem.parse::<u64>()
-            {
+            if let Some(n) = name.to_str().and_then(|name| layout.color.number_of(name)) {
                 numbers.push(n);
             }
         }
         numbers.sort_unstable();
         if numbers.is_empty() {
-            return Err(IoError::format(&rgb, "no frames: expected files like 000000.png"));
+            return Err(IoError::format(
+                &rgb,
+                format!("no frames: expected files like {}", layout.color.file_name(0)),
+            ));
         }
         let ts_path = root.join("timestamps.txt");
         let timestamps = if ts_path.exists() {
@@ -104,6 +112,7 @@ impl H2oFolder {
             numbers,
             timestamps,
             registration,
+            layout,
         })
     }
 
@@ -147,11 +156,11 @@ impl H2oFolder {
     /// [`Self::read`], with the colour and the depth PNG decoded on two threads when `parallel`
     /// (the same frame either way; an error names the colour file first, as in turn).
     pub fn read_with(&self, number: u64, parallel: bool) -> IoResult<FolderFrame> {
-        let rgb_path = self.frame_path("rgb", number, "png");
-        let depth_path = self.frame_path("depth", number, "png");
+        let rgb_path = self.layout.color.path(&self.root, number);
+        let depth_path = self.layout.depth.path(&self.root, number);
         let (color, depth) = sharpy_core::join::join(
             parallel,
-            || read_color_png(&rgb_path),
+            || read_color_image(&rgb_path),
             || read_depth_png(&depth_path),
         );
         let (color, depth) = (color?, depth?);
@@ -210,6 +219,112 @@ impl H2oFolder {
             depth,
             ground_truth,
         })
+    }
+}
+
+/// Where a folder keeps each frame's file: a path relative to the folder with one number
+/// placeholder in the file name, `{n}` (the number as it is) or `{n:0W}` (zero-padded to W
+/// digits), e.g. `rgb/{n:06}.png` or `color/color_{n:04}.jpeg`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FramePattern {
+    dir: PathBuf,
+    prefix: String,
+    width: usize,
+    suffix: String,
+}
+
+impl FramePattern {
+    /// Parses a pattern; the error says what is wrong with it.
+    pub fn parse(pattern: &str) -> Result<Self, String> {
+        let bad = |why: &str| format!("file pattern {pattern:?}: {why} (e.g. \"rgb/{{n:06}}.png\")");
+        let (dir, name) = match pattern.rsplit_once('/') {
+            Some((d, n)) => (d, n),
+            None => ("", pattern),
+        };
+        if dir.contains('{') || dir.contains('}') {
+            return Err(bad("the number goes in the file name, not in a folder"));
+        }
+        if Path::new(dir)
+            .components()
+            .any(|c| matches!(c, std::path::Component::ParentDir))
+            || dir.starts_with('/')
+        {
+            return Err(bad("must stay inside the recording folder"));
+        }
+        let Some((prefix, rest)) = name.split_once('{') else {
+            return Err(bad("no {n} placeholder"));
+        };
+        let Some((spec, suffix)) = rest.split_once('}') else {
+            return Err(bad("an unclosed {"));
+        };
+        if suffix.contains('{') || suffix.contains('}') {
+            return Err(bad("one placeholder only"));
+        }
+        let width = match spec {
+            "n" => 0,
+            _ => match spec.strip_prefix("n:0").map(str::parse::<usize>) {
+                Some(Ok(w)) if (1..=20).contains(&w) => w,
+                _ => return Err(bad("the placeholder is {n} or {n:0W} with W from 1 to 20")),
+            },
+        };
+        if suffix.is_empty() {
+            return Err(bad("no extension after the number"));
+        }
+        Ok(Self {
+            dir: PathBuf::from(dir),
+            prefix: prefix.to_string(),
+            width,
+            suffix: suffix.to_string(),
+        })
+    }
+
+    /// The file name of frame `n`.
+    pub fn file_name(&self, n: u64) -> String {
+        format!("{}{n:0width$}{}", self.prefix, self.suffix, width = self.width)
+    }
+
+    /// Frame `n`'s file under `root`.
+    pub fn path(&self, root: &Path, n: u64) -> PathBuf {
+        root.join(&self.dir).join(self.file_name(n))
+    }
+
+    /// The frame number a file name stands for; `None` for a name the pattern does not write.
+    pub fn number_of(&self, name: &str) -> Option<u64> {
+        let digits = name.strip_prefix(&self.prefix)?.strip_suffix(&self.suffix)?;
+        if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        let n = digits.parse().ok()?;
+        (self.file_name(n) == name).then_some(n)
+    }
+
+    /// The folder under `root` the files are in.
+    pub fn dir(&self, root: &Path) -> PathBuf {
+        root.join(&self.dir)
+    }
+}
+
+/// Where a folder's colour and depth files are: H2O's `rgb/{n:06}.png` and `depth/{n:06}.png`
+/// by default.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FolderLayout {
+    /// The colour images (PNG or JPEG).
+    pub color: FramePattern,
+    /// The depth images (16-bit PNG).
+    pub depth: FramePattern,
+}
+
+/// H2O's colour file pattern.
+pub const H2O_COLOR_PATTERN: &str = "rgb/{n:06}.png";
+/// H2O's depth file pattern.
+pub const H2O_DEPTH_PATTERN: &str = "depth/{n:06}.png";
+
+impl Default for FolderLayout {
+    fn default() -> Self {
+        Self {
+            color: FramePattern::parse(H2O_COLOR_PATTERN).expect("H2O's colour pattern parses"),
+            depth: FramePattern::parse(H2O_DEPTH_PATTERN).expect("H2O's depth pattern parses"),
+        }
     }
 }
 
@@ -378,4 +493,42 @@ pub fn write_h2o_folder(root: &Path, intrinsics: &Intrinsics, frames: &[FolderFr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod pattern_tests {
+    use super::*;
+
+    #[test]
+    fn patterns_write_and_read_back_frame_numbers() {
+        let p = FramePattern::parse("color/color_{n:04}.jpeg").unwrap();
+        assert_eq!(p.file_name(7), "color_0007.jpeg");
+        assert_eq!(p.path(Path::new("/r"), 12), Path::new("/r/color/color_0012.jpeg"));
+        assert_eq!(p.number_of("color_0012.jpeg"), Some(12));
+        assert_eq!(p.number_of("color_12.jpeg"), None, "not the pattern's padding");
+        assert_eq!(p.number_of("depth_0012.jpeg"), None);
+        assert_eq!(p.number_of("color_0012.png"), None);
+        let bare = FramePattern::parse("{n}.png").unwrap();
+        assert_eq!(
+            (bare.file_name(42), bare.number_of("42.png")),
+            ("42.png".to_string(), Some(42))
+        );
+        assert_eq!(bare.number_of("042.png"), None);
+    }
+
+    #[test]
+    fn bad_patterns_say_what_is_wrong() {
+        for (pattern, expect) in [
+            ("rgb/frame.png", "no {n} placeholder"),
+            ("rgb_{n}/x.png", "not in a folder"),
+            ("../rgb/{n}.png", "inside the recording folder"),
+            ("rgb/{n:6}.png", "{n:0W}"),
+            ("rgb/{n}_{n}.png", "one placeholder"),
+            ("rgb/{n}", "no extension"),
+            ("rgb/{n.png", "unclosed"),
+        ] {
+            let e = FramePattern::parse(pattern).unwrap_err();
+            assert!(e.contains(expect) && e.contains(pattern), "{pattern}: {e}");
+        }
+    }
 }

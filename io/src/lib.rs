@@ -23,7 +23,7 @@ pub mod ros2_msgs;
 
 pub use calibration::{RigCalibration, read_calibration};
 pub use error::{IoError, IoResult};
-pub use folder::{FolderFrame, H2oFolder};
+pub use folder::{FolderFrame, FolderLayout, FramePattern, H2oFolder};
 pub use foxglove_msgs::MeshTopology;
 pub use frame_pairing::{FramePairer, PairError};
 pub use jsonl::{GroundTruthRow, HandRow, JsonlWriter, Row, read_rows, write_row};

@@ -1,5 +1,5 @@
 //! PNG images at the edge of the pipeline: 8-bit RGB colour and 16-bit depth in millimetres,
-//! read exactly (no scaling, no colour conversion) and written losslessly.
+//! read exactly (no scaling, no colour conversion) and written losslessly; JPEG colour is read.
 
 use crate::error::{IoError, IoResult};
 use image::{ImageBuffer, Luma, Rgb};
@@ -75,6 +75,36 @@ pub fn read_color_png(path: &Path) -> IoResult<Image<[u8; 3]>> {
             ));
         }
     };
+    Image::from_vec(w, h, data).map_err(|e| IoError::format(path, e.to_string()))
+}
+
+/// Reads a colour image by its extension: PNG ([`read_color_png`]) or JPEG (`.jpg`, `.jpeg`,
+/// decoded to 8-bit RGB within the same size limit); any other extension is an error naming the
+/// file.
+pub fn read_color_image(path: &Path) -> IoResult<Image<[u8; 3]>> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("png") => read_color_png(path),
+        Some("jpg" | "jpeg") => read_color_jpeg(path),
+        _ => Err(IoError::format(path, "colour images must be .png, .jpg or .jpeg")),
+    }
+}
+
+fn read_color_jpeg(path: &Path) -> IoResult<Image<[u8; 3]>> {
+    let file = File::open(path).map_err(|e| IoError::io(path, e))?;
+    let mut reader = image::ImageReader::with_format(BufReader::new(file), image::ImageFormat::Jpeg);
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_DECODED_BYTES as u64);
+    reader.limits(limits);
+    let decoded = reader
+        .decode()
+        .map_err(|e| IoError::format(path, format!("not a readable JPEG: {e}")))?
+        .into_rgb8();
+    let (w, h) = decoded.dimensions();
+    let data = decoded.pixels().map(|p| p.0).collect();
     Image::from_vec(w, h, data).map_err(|e| IoError::format(path, e.to_string()))
 }
 

@@ -100,3 +100,42 @@ fn a_bad_calibration_refuses_the_folder_naming_the_field() {
         "{e}"
     );
 }
+
+#[test]
+fn another_datasets_file_names_and_jpeg_colour_are_read_by_pattern() {
+    use sharpy_io::{FolderLayout, FramePattern};
+    let dir = folder("patterned_folder");
+    std::fs::create_dir_all(dir.join("color")).unwrap();
+    std::fs::write(dir.join("cam_intrinsics.txt"), "30 31 15.5 11.5 32 24").unwrap();
+    for n in [0u32, 1, 2] {
+        let rgb = image::RgbImage::from_fn(32, 24, |x, y| {
+            image::Rgb([(8 * x) as u8, (10 * y) as u8, (50 * n) as u8])
+        });
+        rgb.save(dir.join(format!("color/color_{n:04}.jpeg"))).unwrap();
+        write_depth_png(
+            &dir.join(format!("depth/depth_{n:04}.png")),
+            &Image::new(32, 24, 700 + n as u16),
+        )
+        .unwrap();
+    }
+    // A file of another name in the colour folder is not a frame.
+    std::fs::write(dir.join("color/notes.txt"), "not a frame").unwrap();
+    let layout = FolderLayout {
+        color: FramePattern::parse("color/color_{n:04}.jpeg").unwrap(),
+        depth: FramePattern::parse("depth/depth_{n:04}.png").unwrap(),
+    };
+    let f = H2oFolder::open_with(&dir, layout).expect("opens");
+    assert_eq!(f.numbers(), &[0, 1, 2]);
+    let frame = f.read(2).expect("frame 2");
+    assert_eq!(frame.color.size(), (32, 24));
+    assert_eq!(*frame.depth.get(3, 3).unwrap(), 702);
+    // JPEG is lossy: the colour is near what was written.
+    let px = frame.color.get(16, 12).unwrap();
+    assert!(
+        (i32::from(px[0]) - 128).abs() <= 12 && (i32::from(px[2]) - 100).abs() <= 12,
+        "{px:?}"
+    );
+    // The H2O layout finds nothing here, and says what it looked for.
+    let e = H2oFolder::open(&dir).expect_err("no rgb/").to_string();
+    assert!(e.contains("rgb"), "{e}");
+}

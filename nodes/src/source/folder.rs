@@ -1,8 +1,10 @@
 //! The `folder` source: RGB-D frames from an H2O-style recording folder (`rgb/`, `depth/`,
-//! `cam_intrinsics.txt`, optional `hand_pose/` ground truth), read one frame per call.
+//! `cam_intrinsics.txt`, optional `hand_pose/` ground truth), read one frame per call; other
+//! file names through the `color` and `depth` patterns, unregistered depth through a
+//! `calibration.json` (`sharpy_io::folder`).
 
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_io::H2oFolder;
+use sharpy_io::{FolderLayout, FramePattern, H2oFolder};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
@@ -19,7 +21,7 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
 pub fn kind() -> NodeKind {
     NodeKind::new(
         "folder",
-        "RGB-D frames from an H2O-layout folder (rgb/, depth/ 16-bit mm, cam_intrinsics.txt, optional hand_pose/)",
+        "RGB-D frames from a recording folder (H2O's rgb/, depth/ 16-bit mm, cam_intrinsics.txt, optional hand_pose/; other file names by pattern, PNG or JPEG colour; depth registered to colour through calibration.json)",
         |ctx, params| Ok(Box::new(FolderSource::build(ctx, params)?)),
     )
     .output(OutputSpec::of::<Frame>(
@@ -40,6 +42,10 @@ sharpy_runtime::node_config! {
         stop: i64 = -1 => int(-1, i64::MAX, "frame number"),
         /// read every step-th of the selected frames
         step: usize = 1 => count(1, 1_000_000, "frames"),
+        /// colour files: a path in the folder with {n} or {n:0W} for the frame number (PNG or JPEG), e.g. color/color_{n:04}.jpeg
+        color: String = sharpy_io::folder::H2O_COLOR_PATTERN.to_string() => text(),
+        /// depth files (16-bit PNG), likewise, e.g. depth/depth_{n:04}.png
+        depth: String = sharpy_io::folder::H2O_DEPTH_PATTERN.to_string() => text(),
     }
 }
 
@@ -57,7 +63,12 @@ impl FolderSource {
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let c = FolderConfig::from_params(params)?;
         let path = ctx.resolve_path(&c.path);
-        let folder = H2oFolder::open(&path).map_err(|e| BuildError::param("path", e.to_string()))?;
+        let layout = FolderLayout {
+            color: FramePattern::parse(&c.color).map_err(|e| BuildError::param("color", e))?,
+            depth: FramePattern::parse(&c.depth).map_err(|e| BuildError::param("depth", e))?,
+        };
+        let folder =
+            H2oFolder::open_with(&path, layout).map_err(|e| BuildError::param("path", e.to_string()))?;
         let start = c.start as u64;
         let stop = (c.stop >= 0).then_some(c.stop as u64);
         let numbers = folder.select(start, stop, c.step);
