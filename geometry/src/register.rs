@@ -117,9 +117,12 @@ pub struct Registration {
     depth: Intrinsics,
     color: Intrinsics,
     extrinsic: Extrinsic,
-    /// Per depth pixel, its ray (x/z, y/z, 1) in the depth camera's frame turned into the colour
-    /// camera's: R·ray, so that a depth z lands at z·R·ray + t.
-    rays: Vec<[f32; 3]>,
+    /// Per depth image row v, the turned ray R·((0 − cx)/fx, (v − cy)/fy, 1) of its column 0;
+    /// column u's is that plus u·`ray_step`, so that a depth z at (u, v) lands at z·ray + t
+    /// (rays are linear in u: nothing per pixel to store).
+    row_rays: Vec<[f32; 3]>,
+    /// R·(1/fx, 0, 0): the turned ray's change per depth column.
+    ray_step: [f32; 3],
 }
 
 impl Registration {
@@ -137,24 +140,21 @@ impl Registration {
                 });
             }
         }
-        let rays = (0..depth.height)
-            .flat_map(|v| (0..depth.width).map(move |u| (u, v)))
-            .map(|(u, v)| {
-                let ray = [
-                    (u as f64 - depth.cx) / depth.fx,
-                    (v as f64 - depth.cy) / depth.fy,
-                    1.0,
-                ];
-                let turned = extrinsic.apply(ray);
-                let t = extrinsic.translation;
-                [0, 1, 2].map(|i| (turned[i] - t[i]) as f32)
-            })
+        let turn = |r: [f64; 3]| {
+            let moved = extrinsic.apply(r);
+            let t = extrinsic.translation;
+            [0, 1, 2].map(|i| (moved[i] - t[i]) as f32)
+        };
+        let row_rays = (0..depth.height)
+            .map(|v| turn([-depth.cx / depth.fx, (v as f64 - depth.cy) / depth.fy, 1.0]))
             .collect();
+        let ray_step = turn([1.0 / depth.fx, 0.0, 0.0]);
         Ok(Self {
             depth,
             color,
             extrinsic,
-            rays,
+            row_rays,
+            ray_step,
         })
     }
 
@@ -186,7 +186,26 @@ impl Registration {
         let (half_x, half_y) = (0.5 * fx / self.depth.fx as f32, 0.5 * fy / self.depth.fy as f32);
         let (wf, hf) = (cw as f32, ch as f32);
         let mut stats = RegisterStats::default();
-        for (&d, ray) in depth.data().iter().zip(&self.rays) {
+        let step = self.ray_step;
+        let dw = self.depth.width as usize;
+        let pixels = depth
+            .data()
+            .chunks_exact(dw)
+            .zip(&self.row_rays)
+            .flat_map(|(row, base)| {
+                row.iter().enumerate().map(move |(u, &d)| {
+                    let u = u as f32;
+                    (
+                        d,
+                        [
+                            base[0] + u * step[0],
+                            base[1] + u * step[1],
+                            base[2] + u * step[2],
+                        ],
+                    )
+                })
+            });
+        for (d, ray) in pixels {
             if d == 0 {
                 continue;
             }
@@ -212,10 +231,25 @@ impl Registration {
             stats.landed += 1;
             // Positive: rounding is adding a half and truncating.
             let zc = (p[2] * 1e3 + 0.5) as u16;
-            for y in y0..y1 {
-                if let Some(cells) = zbuf.get_mut(y * cw + x0..y * cw + x1) {
-                    for cell in cells {
-                        *cell = (*cell).min(zc);
+            if x1 - x0 <= 3 && y1 - y0 <= 3 && x0 + 3 <= cw && y0 + 3 <= ch {
+                // The usual footprint (a few colour pixels a side): a fixed 3 × 3 window written
+                // without branches, the cells outside the footprint kept by an empty depth (a
+                // footprint of varying size would mispredict its loops at every pixel).
+                for dy in 0..3 {
+                    let row_in = y0 + dy < y1;
+                    if let Some(cells) = zbuf.get_mut((y0 + dy) * cw + x0..(y0 + dy) * cw + x0 + 3) {
+                        for (dx, cell) in cells.iter_mut().enumerate() {
+                            let z = if row_in && x0 + dx < x1 { zc } else { u16::MAX };
+                            *cell = (*cell).min(z);
+                        }
+                    }
+                }
+            } else {
+                for y in y0..y1 {
+                    if let Some(cells) = zbuf.get_mut(y * cw + x0..y * cw + x1) {
+                        for cell in cells {
+                            *cell = (*cell).min(zc);
+                        }
                     }
                 }
             }
@@ -234,11 +268,12 @@ impl Registration {
 }
 
 /// ⌈x⌉ clamped to [0, max], as an index. By hand, because `f32::ceil` is a library call on
-/// baseline x86_64 and this runs four times per depth pixel.
+/// baseline x86_64 and this runs four times per depth pixel: truncation is the ceiling of a
+/// negative number or an integer, one less than it of a positive fraction.
 fn ceil_clamped(x: f32, max: f32) -> usize {
-    let x = x.clamp(0.0, max);
-    let t = x as usize;
-    if (t as f32) < x { t + 1 } else { t }
+    let x = x.clamp(-1.0, max);
+    let t = x as i32;
+    (t + i32::from(x > t as f32)).max(0) as usize
 }
 
 /// Two depths (mm) on one surface: within 2 % of the nearer, and at least 10 mm.
