@@ -22,7 +22,7 @@
 
 use crate::error::{IoError, IoResult};
 use serde::Deserialize;
-use sharpy_geometry::{Extrinsic, Intrinsics};
+use sharpy_geometry::{Extrinsic, Image, Intrinsics, Registration};
 use std::path::Path;
 
 /// A checked two-camera calibration.
@@ -65,6 +65,59 @@ struct CalibrationFile {
     depth: CameraFile,
     depth_to_color: ExtrinsicFile,
     depth_unit_m: f64,
+}
+
+/// A depth camera's images in their units, onto the colour camera's grid in mm: what every source
+/// of an unregistered recording applies to each depth image.
+#[derive(Clone, Debug)]
+pub struct DepthRegistration {
+    registration: Registration,
+    depth_unit_m: f64,
+}
+
+impl DepthRegistration {
+    /// Prepares the registration of `calibration`'s cameras.
+    pub fn new(calibration: &RigCalibration) -> Result<Self, String> {
+        let registration =
+            Registration::new(calibration.depth, calibration.color, calibration.depth_to_color)
+                .map_err(|e| e.to_string())?;
+        Ok(Self {
+            registration,
+            depth_unit_m: calibration.depth_unit_m,
+        })
+    }
+
+    /// The depth camera's image size.
+    pub fn depth_size(&self) -> (u32, u32) {
+        let k = self.registration.depth();
+        (k.width, k.height)
+    }
+
+    /// `depth` (the depth camera's size, in its units; 0 = none) in mm on the colour grid; the
+    /// error says how the size disagrees.
+    pub fn apply(&self, mut depth: Image<u16>) -> Result<Image<u16>, String> {
+        let (w, h) = self.depth_size();
+        if depth.size() != (w, h) {
+            return Err(format!(
+                "depth is {}×{} but the calibration gives the depth camera {w}×{h}",
+                depth.width(),
+                depth.height()
+            ));
+        }
+        if self.depth_unit_m != 1e-3 {
+            // Beyond what a u16 in mm holds: not measured.
+            let to_mm = self.depth_unit_m * 1e3;
+            for d in depth.data_mut() {
+                let mm = (f64::from(*d) * to_mm).round();
+                *d = if mm < f64::from(u16::MAX) { mm as u16 } else { 0 };
+            }
+        }
+        let mut out = Image::new(1, 1, 0u16);
+        self.registration
+            .register(&depth, &mut out)
+            .map_err(|e| e.to_string())?;
+        Ok(out)
+    }
 }
 
 /// Reads and checks a calibration file; every error names the file and the field.

@@ -17,10 +17,10 @@
 //! - `timestamps.txt` (optional, not part of H2O): one integer per line, line `n` holding frame
 //!   `n`'s capture time in ns. Without it a frame's time is `n × 33 333 333` ns (30 Hz).
 
-use crate::calibration::{RigCalibration, read_calibration};
+use crate::calibration::{DepthRegistration, read_calibration};
 use crate::error::{IoError, IoResult};
 use crate::png::{read_color_image, read_depth_png};
-use sharpy_geometry::{Image, Intrinsics, Registration};
+use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::Side;
 use sharpy_messages::{GroundTruth, HandTruth};
 use std::path::{Path, PathBuf};
@@ -38,9 +38,8 @@ pub struct H2oFolder {
     intrinsics: Intrinsics,
     numbers: Vec<u64>,
     timestamps: Option<Vec<u64>>,
-    /// With `calibration.json`: the depth camera's registration onto the colour grid, and its
-    /// depth unit.
-    registration: Option<(Registration, f64)>,
+    /// With `calibration.json`: the depth camera's registration onto the colour grid.
+    registration: Option<DepthRegistration>,
     layout: FolderLayout,
 }
 
@@ -71,15 +70,9 @@ impl H2oFolder {
         let root = root.as_ref().to_path_buf();
         let calibration = root.join("calibration.json");
         let (intrinsics, registration) = if calibration.exists() {
-            let RigCalibration {
-                color,
-                depth,
-                depth_to_color,
-                depth_unit_m,
-            } = read_calibration(&calibration)?;
-            let reg = Registration::new(depth, color, depth_to_color)
-                .map_err(|e| IoError::format(&calibration, e.to_string()))?;
-            (color, Some((reg, depth_unit_m)))
+            let rig = read_calibration(&calibration)?;
+            let reg = DepthRegistration::new(&rig).map_err(|e| IoError::format(&calibration, e))?;
+            (rig.color, Some(reg))
         } else {
             (read_intrinsics(&root.join("cam_intrinsics.txt"))?, None)
         };
@@ -178,7 +171,9 @@ impl H2oFolder {
             ));
         }
         let depth = match &self.registration {
-            Some((reg, unit)) => register_depth(reg, *unit, depth, &depth_path)?,
+            Some(reg) => reg
+                .apply(depth)
+                .map_err(|e| IoError::format(&depth_path, format!("{e} (calibration.json)")))?,
             None => depth,
         };
         if depth.size() != color.size() {
@@ -326,35 +321,6 @@ impl Default for FolderLayout {
             depth: FramePattern::parse(H2O_DEPTH_PATTERN).expect("H2O's depth pattern parses"),
         }
     }
-}
-
-/// The depth camera's image `depth` (in `unit` metres) in mm on the colour grid.
-fn register_depth(reg: &Registration, unit: f64, mut depth: Image<u16>, path: &Path) -> IoResult<Image<u16>> {
-    let k = reg.depth();
-    if depth.size() != (k.width, k.height) {
-        return Err(IoError::format(
-            path,
-            format!(
-                "depth is {}×{} but calibration.json gives the depth camera {}×{}",
-                depth.width(),
-                depth.height(),
-                k.width,
-                k.height
-            ),
-        ));
-    }
-    if unit != 1e-3 {
-        // Beyond what a u16 in mm holds: not measured.
-        let to_mm = unit * 1e3;
-        for d in depth.data_mut() {
-            let mm = (f64::from(*d) * to_mm).round();
-            *d = if mm < f64::from(u16::MAX) { mm as u16 } else { 0 };
-        }
-    }
-    let mut out = Image::new(1, 1, 0u16);
-    reg.register(&depth, &mut out)
-        .map_err(|e| IoError::format(path, e.to_string()))?;
-    Ok(out)
 }
 
 fn read_text(path: &Path) -> IoResult<String> {

@@ -6,6 +6,7 @@
 //! streams have reached its time (or the queue is full, or the stream ends), so a lagging depth
 //! stream does not lose pairs. Memory is bounded: at most [`MAX_PENDING`] colour images wait.
 
+use crate::calibration::DepthRegistration;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_messages::Frame;
 use std::collections::VecDeque;
@@ -75,6 +76,8 @@ pub struct FramePairer {
     delivered: u64,
     skipped: u64,
     backwards: u64,
+    /// Depth images of another camera, registered onto the colour grid as frames are made.
+    registration: Option<DepthRegistration>,
 }
 
 impl FramePairer {
@@ -92,7 +95,16 @@ impl FramePairer {
             delivered: 0,
             skipped: 0,
             backwards: 0,
+            registration: None,
         }
+    }
+
+    /// Depth images from the depth camera of `registration`'s calibration, of its size and
+    /// units, registered onto the colour grid as each frame is made (a stream whose depth is not
+    /// aligned to colour).
+    pub fn with_registration(mut self, registration: DepthRegistration) -> Self {
+        self.registration = Some(registration);
+        self
     }
 
     /// Adds a colour image taken at `t` (ns). One stamped before a colour image already added (a
@@ -175,6 +187,19 @@ impl FramePairer {
             if color.size() != calibrated {
                 return Err(size_error(color.size(), "the colour image"));
             }
+            let depth = match &self.registration {
+                Some(reg) => {
+                    let got = depth.size();
+                    reg.apply(depth).map_err(|_| PairError::Size {
+                        frame: self.delivered + self.ready.len() as u64,
+                        color_ns: tc,
+                        what: "the depth image (the depth camera's, per the calibration file)",
+                        size: got,
+                        calibrated: reg.depth_size(),
+                    })?
+                }
+                None => depth,
+            };
             if depth.size() != color.size() {
                 return Err(size_error(
                     depth.size(),
@@ -253,6 +278,40 @@ mod tests {
         assert_eq!(
             (f.index, f.timestamp_ns, f.depth.get(0, 0)),
             (0, 100_000_000, Some(&10))
+        );
+    }
+
+    #[test]
+    fn a_depth_camera_of_its_own_is_registered_onto_the_colour_grid() {
+        use crate::calibration::{DepthRegistration, RigCalibration};
+        use sharpy_geometry::Extrinsic;
+        let color = Intrinsics::new(40.0, 40.0, 15.5, 11.5, 32, 24).unwrap();
+        let depth_k = Intrinsics::new(20.0, 20.0, 7.5, 5.5, 16, 12).unwrap();
+        let rig = RigCalibration {
+            color,
+            depth: depth_k,
+            depth_to_color: Extrinsic::IDENTITY,
+            depth_unit_m: 0.0005,
+        };
+        let mut p = FramePairer::new(1_000).with_registration(DepthRegistration::new(&rig).unwrap());
+        p.push_calibration(0, color);
+        p.push_color(0, Image::new(32, 24, [1; 3]));
+        // A flat wall 1 m away in half-millimetre units, at half the colour resolution.
+        p.push_depth(0, Image::new(16, 12, 2000));
+        p.resolve(true).unwrap();
+        let f = p.pop().expect("a frame");
+        assert_eq!(f.depth.size(), (32, 24));
+        assert!(
+            f.depth.data().iter().all(|&d| d == 1000),
+            "every colour pixel at 1000 mm"
+        );
+        // Depth of the colour camera's size, against a calibration that says otherwise.
+        p.push_color(10, Image::new(32, 24, [1; 3]));
+        p.push_depth(10, Image::new(32, 24, 2000));
+        let e = p.resolve(true).unwrap_err().to_string();
+        assert!(
+            e.contains("32×24") && e.contains("16×12") && e.contains("calibration file"),
+            "{e}"
         );
     }
 

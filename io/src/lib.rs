@@ -21,7 +21,7 @@ pub mod mcap_write;
 pub mod png;
 pub mod ros2_msgs;
 
-pub use calibration::{RigCalibration, read_calibration};
+pub use calibration::{DepthRegistration, RigCalibration, read_calibration};
 pub use error::{IoError, IoResult};
 pub use folder::{FolderFrame, FolderLayout, FramePattern, H2oFolder};
 pub use foxglove_msgs::MeshTopology;

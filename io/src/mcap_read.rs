@@ -32,6 +32,9 @@ pub struct McapReadOptions {
     pub calibration_topic: Option<String>,
     /// Largest |t_colour − t_depth| for a pair, ns.
     pub tolerance_ns: u64,
+    /// Depth from a depth camera of its own, registered onto the colour grid (a recording whose
+    /// depth is not aligned to colour); `None`: depth already registered.
+    pub registration: Option<crate::calibration::DepthRegistration>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -80,7 +83,10 @@ impl McapFrameReader {
         Ok(Self {
             messages: Some(Messages::new(BufReader::new(file), options)),
             path,
-            pairer: FramePairer::new(opts.tolerance_ns),
+            pairer: match opts.registration.clone() {
+                Some(r) => FramePairer::new(opts.tolerance_ns).with_registration(r),
+                None => FramePairer::new(opts.tolerance_ns),
+            },
             opts,
             channels: BTreeMap::new(),
             color_chosen: false,

@@ -80,7 +80,9 @@ fn a_calibrated_folder_gives_depth_registered_to_colour() {
     write_depth_png(&dir.join("depth/000000.png"), &Image::new(1280, 720, 1000u16)).unwrap();
     let e = f.read(0).expect_err("wrong size").to_string();
     assert!(
-        e.contains("000000.png") && e.contains("calibration.json gives the depth camera 640×480"),
+        e.contains("000000.png")
+            && e.contains("the calibration gives the depth camera 640×480")
+            && e.contains("calibration.json"),
         "{e}"
     );
 }

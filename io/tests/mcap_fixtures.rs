@@ -194,3 +194,55 @@ fn a_record_length_of_exabytes_is_an_error_not_an_allocation() {
     let err = r.next_frame().expect_err("refused").to_string();
     assert!(err.contains("length.mcap"), "{err}");
 }
+
+#[test]
+fn a_recording_read_with_a_calibration_has_its_depth_registered() {
+    use sharpy_geometry::Extrinsic;
+    use sharpy_io::{DepthRegistration, RigCalibration};
+    let path = fixtures().join("mcap/ros2_cdr.mcap");
+    let (plain, err) = read_all(&path, opts());
+    assert!(err.is_none() && !plain.is_empty());
+    let k = plain[0].intrinsics;
+    // One camera for both streams: registration must give the depth back, pixel for pixel but
+    // where a one-pixel gap between equal neighbours is closed.
+    let rig = RigCalibration {
+        color: k,
+        depth: k,
+        depth_to_color: Extrinsic::IDENTITY,
+        depth_unit_m: 0.001,
+    };
+    let registered = McapReadOptions {
+        registration: Some(DepthRegistration::new(&rig).expect("registration")),
+        ..opts()
+    };
+    let (frames, err) = read_all(&path, registered);
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(frames.len(), plain.len());
+    for (a, b) in plain.iter().zip(&frames) {
+        assert_eq!(a.depth.size(), b.depth.size());
+        let same = a
+            .depth
+            .data()
+            .iter()
+            .zip(b.depth.data())
+            .filter(|(x, y)| x == y)
+            .count();
+        assert!(
+            same as f64 >= 0.99 * a.depth.data().len() as f64,
+            "frame {}: {same} pixels equal",
+            a.index
+        );
+    }
+    // A calibration whose depth camera has another size: the frame is refused, saying so.
+    let other = RigCalibration {
+        depth: sharpy_geometry::Intrinsics::new(k.fx, k.fy, k.cx, k.cy, k.width + 2, k.height).unwrap(),
+        ..rig
+    };
+    let wrong = McapReadOptions {
+        registration: Some(DepthRegistration::new(&other).expect("registration")),
+        ..opts()
+    };
+    let (_, err) = read_all(&path, wrong);
+    let e = err.expect("a size error").to_string();
+    assert!(e.contains("calibration file"), "{e}");
+}

@@ -60,12 +60,14 @@ sharpy_runtime::node_config! {
         domain_id: i64 = 0 => int(0, 232, ""),
         /// colour image topic (rgb8, bgr8, rgba8 or bgra8)
         color_topic: String = "/camera/camera/color/image_raw".to_string() => text(),
-        /// depth image topic, registered to colour (16UC1 in mm, or 32FC1 in m)
+        /// depth image topic, registered to colour (16UC1 in mm, or 32FC1 in m), or the depth camera's own with `calibration`
         depth_topic: String = "/camera/camera/aligned_depth_to_color/image_raw".to_string() => text(),
         /// the colour camera's CameraInfo topic
         info_topic: String = "/camera/camera/color/camera_info".to_string() => text(),
         /// largest colour–depth stamp difference of a pair; colour images without a partner are skipped
         tolerance: f64 = 20.0 => float(0.0, 10_000.0, "ms"),
+        /// a calibration.json (sharpy_io::calibration) when the depth topic is the depth camera's own, not aligned to colour (e.g. /camera/camera/depth/image_rect_raw): it is registered as frames are paired; empty = aligned already
+        calibration: String = String::new() => path(),
         /// frames to deliver, then end (0: until the camera goes silent)
         frames: i64 = 0 => int(0, i64::MAX, ""),
         /// how long to wait for the camera's first message
@@ -138,7 +140,7 @@ pub struct Ros2Source {
 
 impl Ros2Source {
     /// Checks the parameters; the session opens in `start`.
-    pub fn build(_: &BuildContext, params: &Params) -> Result<Self, BuildError> {
+    pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let c = Ros2Config::from_params(params)?;
         check_topic("color_topic", &c.color_topic)?;
         check_topic("depth_topic", &c.depth_topic)?;
@@ -175,7 +177,10 @@ impl Ros2Source {
             frames_wanted: c.frames as u64,
             start_timeout: Duration::from_secs_f64(c.start_timeout_s),
             timeout: Duration::from_secs_f64(c.timeout_s),
-            pairer: FramePairer::new((c.tolerance * 1e6).round() as u64),
+            pairer: match crate::source::depth_registration(ctx, &c.calibration)? {
+                Some(r) => FramePairer::new((c.tolerance * 1e6).round() as u64).with_registration(r),
+                None => FramePairer::new((c.tolerance * 1e6).round() as u64),
+            },
             link: None,
             dropped: Arc::new(AtomicU64::new(0)),
             first_arrival: None,

@@ -40,6 +40,8 @@ sharpy_runtime::node_config! {
         calibration_topic: String = String::new() => text(),
         /// largest colour–depth time difference of a pair; colour images without a partner are skipped
         tolerance: f64 = 20.0 => float(0.0, 10_000.0, "ms"),
+        /// a calibration.json (sharpy_io::calibration) when the depth topic is a depth camera's own, not registered to colour: it is registered as frames are read; empty = registered already
+        calibration: String = String::new() => path(),
     }
 }
 
@@ -59,6 +61,7 @@ impl McapSource {
             depth_topic: topic(c.depth_topic),
             calibration_topic: topic(c.calibration_topic),
             tolerance_ns: (c.tolerance * 1e6).round() as u64,
+            registration: super::depth_registration(ctx, &c.calibration)?,
         };
         let reader =
             McapFrameReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;
