@@ -131,18 +131,26 @@ pub fn camera_message(data: &[u8]) {
     }
 }
 
-/// The H2O folder's text files: `cam_intrinsics.txt` and a `hand_pose/NNNNNN.txt`.
+/// The recording folder's text files: `cam_intrinsics.txt`, a `hand_pose/NNNNNN.txt` and
+/// `calibration.json`.
 pub fn h2o_text(data: &[u8]) {
     let path = scratch("fuzz.txt", data);
     let _ = sharpy_io::folder::read_intrinsics(&path);
     let _ = sharpy_io::folder::read_h2o_hand_pose(&path);
+    // A folder's calibration.json, and the registration it sizes (capped at 8192 a side).
+    if let Ok(rig) = sharpy_io::read_calibration(&path) {
+        let _ = sharpy_io::DepthRegistration::new(&rig);
+    }
 }
 
-/// A PNG read as a recording's colour image and as its depth image.
+/// A PNG read as a recording's colour image and as its depth image, and the bytes as a JPEG colour image.
 pub fn png(data: &[u8]) {
     let path = scratch("fuzz.png", data);
     let _ = sharpy_io::png::read_color_png(&path);
     let _ = sharpy_io::png::read_depth_png(&path);
+    // The same bytes as a JPEG colour image (a folder's color/ pattern may name .jpeg files).
+    let path = scratch("fuzz.jpeg", data);
+    let _ = sharpy_io::png::read_color_image(&path);
 }
 
 /// A results file read back (`sharpy eval`'s input).
