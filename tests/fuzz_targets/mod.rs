@@ -143,7 +143,8 @@ pub fn h2o_text(data: &[u8]) {
     }
 }
 
-/// A PNG read as a recording's colour image and as its depth image, and the bytes as a JPEG colour image.
+/// A PNG read as a recording's colour image and as its depth image, and the same bytes as a JPEG
+/// colour image.
 pub fn png(data: &[u8]) {
     let path = scratch("fuzz.png", data);
     let _ = sharpy_io::png::read_color_png(&path);
