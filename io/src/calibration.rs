@@ -15,7 +15,8 @@
 //! ```
 //! - `depth_to_color` maps a point of the depth camera's frame into the colour camera's,
 //!   p_c = R·p_d + t (metres, OpenCV axes: x right, y down, z forward); R is row-major.
-//! - `depth_unit_m`: metres per depth image unit (0.001 for millimetres; RealSense's 0.00025 …).
+//! - `depth_unit_m`: metres per unit of the 16-bit depth images (0.001 for millimetres, or the
+//!   camera's own depth scale; 32-bit float depth in metres is read as millimetres first: 0.001).
 //! - `color.distortion` and `depth.distortion` (optional): Brown–Conrady `[k1, k2, p1, p2, k3]`.
 //!   Lens distortion is not modelled: coefficients that are not all zero are refused (rectify the
 //!   images first).
