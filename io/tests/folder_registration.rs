@@ -48,7 +48,7 @@ fn a_calibrated_folder_gives_depth_registered_to_colour() {
         .render(&scene.vertices, &scene.triangles, &color)
         .unwrap()
         .depth_mm();
-    // Written in RealSense's unit of 0.25 mm.
+    // Written in a unit of 0.25 mm (a camera whose depth scale is not 1 mm).
     let depth_units = Image::from_fn(640, 480, |x, y| depth_mm.get(x, y).unwrap().saturating_mul(4));
     let dir = folder("calibrated_folder");
     write_color_png(&dir.join("rgb/000000.png"), &Image::new(1280, 720, [90, 90, 90])).unwrap();
