@@ -203,29 +203,39 @@ pub struct Guide {
 /// this far from 0 or 1 (three quarters of the box's hand probability on one side).
 pub const DECIDED_SIDE_SHARE: f32 = 0.25;
 
+/// The pixels (x, y) of `logits` whose centres lie in `bbox` (normalised `[x0, y0, x1, y1]`,
+/// half-open), with their softmax (background, left, right).
+fn box_probabilities<'a>(
+    logits: &'a Planes,
+    bbox: &'a [f32; 4],
+) -> impl Iterator<Item = (usize, usize, [f32; 3])> + 'a {
+    let (w, h) = (logits.width, logits.height);
+    (0..h)
+        .filter(move |&y| {
+            let v = (y as f32 + 0.5) / h as f32;
+            v >= bbox[1] && v < bbox[3]
+        })
+        .flat_map(move |y| {
+            (0..w)
+                .filter(move |&x| {
+                    let u = (x as f32 + 0.5) / w as f32;
+                    u >= bbox[0] && u < bbox[2]
+                })
+                .map(move |x| (x, y, softmax3([0, 1, 2].map(|c| logits.at(c, x, y)))))
+        })
+}
+
 /// The network's reading of each guide's side: the share of the hand probability in its box that
 /// the left channel holds, Σ P(left) / Σ (P(left) + P(right)) over the box's pixels; `None` for a
 /// box with no hand probability (or outside the logits).
 pub fn left_shares(logits: &Planes, guides: &[Guide]) -> Vec<Option<f32>> {
-    let (w, h) = (logits.width, logits.height);
     guides
         .iter()
         .map(|g| {
             let (mut left, mut both) = (0f64, 0f64);
-            for y in 0..h {
-                let v = (y as f32 + 0.5) / h as f32;
-                if v < g.bbox[1] || v >= g.bbox[3] {
-                    continue;
-                }
-                for x in 0..w {
-                    let u = (x as f32 + 0.5) / w as f32;
-                    if u < g.bbox[0] || u >= g.bbox[2] {
-                        continue;
-                    }
-                    let p = softmax3([0, 1, 2].map(|c| logits.at(c, x, y)));
-                    left += f64::from(p[1]);
-                    both += f64::from(p[1] + p[2]);
-                }
+            for (_, _, p) in box_probabilities(logits, &g.bbox) {
+                left += f64::from(p[1]);
+                both += f64::from(p[1] + p[2]);
             }
             (both > 0.0 && (left / both).is_finite()).then(|| (left / both) as f32)
         })
@@ -270,19 +280,8 @@ pub fn decode_guided(logits: &Planes, guides: &[Guide]) -> Vec<Instance> {
         .iter()
         .map(|g| {
             let mut data = vec![0f32; w * h];
-            for y in 0..h {
-                let v = (y as f32 + 0.5) / h as f32;
-                if v < g.bbox[1] || v >= g.bbox[3] {
-                    continue;
-                }
-                for x in 0..w {
-                    let u = (x as f32 + 0.5) / w as f32;
-                    if u < g.bbox[0] || u >= g.bbox[2] {
-                        continue;
-                    }
-                    let p = softmax3([0, 1, 2].map(|c| logits.at(c, x, y)));
-                    data[y * w + x] = p[1] + p[2];
-                }
+            for (x, y, p) in box_probabilities(logits, &g.bbox) {
+                data[y * w + x] = p[1] + p[2];
             }
             Instance {
                 side: g.side,
