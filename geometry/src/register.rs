@@ -158,11 +158,6 @@ impl Registration {
         })
     }
 
-    /// The colour camera's intrinsics (the registered image's).
-    pub fn color(&self) -> &Intrinsics {
-        &self.color
-    }
-
     /// The depth camera's intrinsics (the size of the images registered).
     pub fn depth(&self) -> &Intrinsics {
         &self.depth

@@ -357,14 +357,28 @@ fn filter_depth(data: &FrameData<'_>, vertices: &[[f64; 3]], t_3d: f64) -> Vec<b
         .collect()
 }
 
+/// The squared point-to-point distances of the active pairs on the posed model.
+fn active_distances_sq<'a>(
+    data: &'a FrameData<'_>,
+    active: &'a [bool],
+    vertices: &'a [[f64; 3]],
+) -> impl Iterator<Item = f64> + 'a {
+    data.c3d
+        .iter()
+        .zip(active)
+        .filter(|(_, a)| **a)
+        .filter_map(|(m, _)| {
+            let v = vertices.get(m.vertex as usize)?;
+            Some((0..3).map(|k| (v[k] - m.point[k] as f64).powi(2)).sum::<f64>())
+        })
+}
+
 /// RMS point-to-point distance of the active pairs on the posed model.
 fn rms(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
-    for (m, _) in data.c3d.iter().zip(active).filter(|(_, a)| **a) {
-        if let Some(v) = vertices.get(m.vertex as usize) {
-            s += (0..3).map(|k| (v[k] - m.point[k] as f64).powi(2)).sum::<f64>();
-            n += 1;
-        }
+    for d2 in active_distances_sq(data, active, vertices) {
+        s += d2;
+        n += 1;
     }
     if n == 0 {
         f64::INFINITY
@@ -375,26 +389,10 @@ fn rms(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> f64 {
 
 /// The median point-to-point distance (m) of the active matches; `None` without any.
 fn median_distance(data: &FrameData<'_>, active: &[bool], vertices: &[[f64; 3]]) -> Option<f64> {
-    let mut d: Vec<f64> = data
-        .c3d
-        .iter()
-        .zip(active)
-        .filter(|(_, a)| **a)
-        .filter_map(|(m, _)| {
-            let v = vertices.get(m.vertex as usize)?;
-            Some(
-                (0..3)
-                    .map(|k| (v[k] - m.point[k] as f64).powi(2))
-                    .sum::<f64>()
-                    .sqrt(),
-            )
-        })
+    let mut d: Vec<f64> = active_distances_sq(data, active, vertices)
+        .map(f64::sqrt)
         .collect();
-    if d.is_empty() {
-        return None;
-    }
-    let mid = d.len() / 2;
-    Some(*d.select_nth_unstable_by(mid, f64::total_cmp).1)
+    crate::stats::quantile(&mut d, 0.5)
 }
 
 /// λ at x: the formula applied to the Jaccard index; 1 without a mask or intrinsics.

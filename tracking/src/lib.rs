@@ -13,5 +13,6 @@ pub mod metrics;
 pub mod procrustes;
 pub mod quality;
 pub mod solver;
+mod stats;
 pub mod track_state;
 pub mod uncertainty;

@@ -24,6 +24,8 @@ use sharpy_core::{PerSide, Side};
 use sharpy_geometry::{Image, VisBuffer};
 use sharpy_hand::NUM_KEYPOINTS;
 
+use crate::stats::quantile;
+
 /// How well one fitted hand explains one frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct HandFrameQuality {
@@ -253,16 +255,6 @@ fn summarize(t: &SideTrack) -> SideSummary {
 /// The median (the upper one of an even count); `None` when empty.
 fn median(v: &mut [f64]) -> Option<f64> {
     quantile(v, 0.5)
-}
-
-/// The value at rank ⌊q·n⌋ of the sorted values; `None` when empty.
-fn quantile(v: &mut [f64], q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let k = ((q * v.len() as f64) as usize).min(v.len() - 1);
-    Some(v[k])
 }
 
 #[cfg(test)]

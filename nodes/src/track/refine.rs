@@ -384,8 +384,13 @@ impl Refine {
                             .map(|points| LandmarkTargets {
                                 points,
                                 depth: landmark_depth(hm, start),
-                                nearest: frame
-                                    .map_or([0.0; NUM_KEYPOINTS], |f| nearest_surfaces(points, &f.depth)),
+                                // Only E_fs reads them.
+                                nearest: match frame {
+                                    Some(f) if self.cfg.energy.w_free_space > 0.0 => {
+                                        nearest_surfaces(points, &f.depth)
+                                    }
+                                    _ => [0.0; NUM_KEYPOINTS],
+                                },
                             }),
                     },
                     start: x0,
