@@ -14,6 +14,7 @@
 //! object is not pulled onto the object. The landmarks fix a hand's place in the image but not
 //! its depth, and this keeps a finger from curling towards the camera where it curls away.
 
+use super::normal::NormalEquations;
 use super::{Energy, LandmarkTargets, Workspace};
 use sharpy_geometry::Intrinsics;
 use sharpy_hand::NUM_PARAMS;
@@ -104,21 +105,27 @@ pub(crate) fn accumulate(
                 }
             }
         }
-        let rw = w * c * robust.weight(s);
-        for (row, &ra) in mj.iter().zip(&r) {
-            for (dst, x) in ws.normal.gradient.iter_mut().zip(row) {
-                *dst += 2.0 * rw * ra * x;
-            }
-        }
-        if ws.normal.collect && rw > 0.0 {
-            let sw = rw.sqrt();
-            for row in &mut mj {
-                row.iter_mut().for_each(|x| *x *= sw);
-                ws.normal.push(row);
-            }
-        }
+        add_rows(&mut ws.normal, &mut mj, &r, w * c * robust.weight(s));
     }
     (energy, count)
+}
+
+/// One keypoint's residuals `r` with their Jacobian rows and robust weight `rw`: adds
+/// 2·rw·Σ r_a·row_a to the gradient and the rows √rw·row_a to the normal equations (the rows are
+/// scaled in place).
+fn add_rows(normal: &mut NormalEquations, rows: &mut [[f64; NUM_PARAMS]], r: &[f64], rw: f64) {
+    for (row, &ra) in rows.iter().zip(r) {
+        for (dst, x) in normal.gradient.iter_mut().zip(row.iter()) {
+            *dst += 2.0 * rw * ra * x;
+        }
+    }
+    if normal.collect && rw > 0.0 {
+        let sw = rw.sqrt();
+        for row in rows.iter_mut() {
+            row.iter_mut().for_each(|x| *x *= sw);
+            normal.push(row);
+        }
+    }
 }
 
 /// Σ_j c_j·ρ(max(0, d_j − z_j)²) over the usable landmarks with a nearest surface d_j (unweighted)
@@ -152,19 +159,12 @@ pub(crate) fn accumulate_free_space(
         let Some(jk) = ws.jac.keypoint_jac.get(j) else {
             continue;
         };
-        let rw = w * c * robust.weight(s);
         // ∂r/∂Ω = −∂z_j/∂Ω.
-        for (dst, x) in ws.normal.gradient.iter_mut().zip(&jk[2]) {
-            *dst -= 2.0 * rw * r * x;
+        let mut row = [[0.0; NUM_PARAMS]];
+        for (dst, x) in row[0].iter_mut().zip(&jk[2]) {
+            *dst = -x;
         }
-        if ws.normal.collect && rw > 0.0 {
-            let sw = rw.sqrt();
-            let mut row = [0.0; NUM_PARAMS];
-            for (dst, x) in row.iter_mut().zip(&jk[2]) {
-                *dst = -sw * x;
-            }
-            ws.normal.push(&row);
-        }
+        add_rows(&mut ws.normal, &mut row, &[r], w * c * robust.weight(s));
     }
     (energy, count)
 }
