@@ -90,12 +90,11 @@ pub fn hand_frame_quality(
     }
     let mask_pixels = mask.map_or(0, |m| m.count());
     let ratio = |num: u32, den: u32| (mask.is_some() && den > 0).then(|| num as f64 / den as f64);
-    let bias = median(&mut residuals.clone());
     let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
     HandFrameQuality {
         depth_residual_mm: median(&mut abs),
-        depth_bias_mm: bias,
-        depth_pixels: residuals.len() as u32,
+        depth_bias_mm: median(&mut residuals),
+        depth_pixels: abs.len() as u32,
         fit_covers_mask: ratio(both, mask_pixels),
         mask_covers_fit: ratio(both, fit_pixels),
         mask_pixels,
@@ -212,7 +211,7 @@ impl QualityReport {
 
     /// The figures so far.
     pub fn summary(&self) -> QualitySummary {
-        let s = self.sides.clone().map(|t| summarize(&t));
+        let s = PerSide::from_fn(|side| summarize(&self.sides[side]));
         let diff = match (s.left.bone_mean_mm, s.right.bone_mean_mm) {
             (Some(l), Some(r)) => Some(std::array::from_fn(|b| (l[b] - r[b]).abs())),
             _ => None,

@@ -524,8 +524,6 @@ impl Node for Refine {
             let track = &mut self.tracks[side];
             if lost {
                 st.status = TrackStatus::Lost;
-            }
-            if lost {
                 track.frames_tracked = 0;
                 self.stats.lost += 1;
             } else {
