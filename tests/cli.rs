@@ -48,6 +48,8 @@ fn every_example_graph_passes_check() {
                     Some(root.join("tests/fixtures/h2o_tiny"))
                 } else if graph.contains("kind: \"mcap_reader\"") {
                     Some(root.join("tests/fixtures/mcap/ros2_cdr.mcap"))
+                } else if graph.contains("kind: \"realsense_bag\"") {
+                    Some(root.join("tests/fixtures/realsense/tour_bz2.bag"))
                 } else {
                     None
                 };

@@ -91,6 +91,40 @@ impl Extrinsic {
         let r = &self.rotation;
         std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + self.translation[i])
     }
+
+    /// The transform back: p = Rᵀ·(p' − t).
+    pub fn inverse(&self) -> Extrinsic {
+        let r = &self.rotation;
+        let rotation: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| r[j][i]));
+        let t = &self.translation;
+        let translation = std::array::from_fn(|i| -(0..3).map(|k| rotation[i][k] * t[k]).sum::<f64>());
+        Extrinsic {
+            rotation,
+            translation,
+        }
+    }
+
+    /// `self`, then `next`: p ↦ R_n·(R·p + t) + t_n.
+    pub fn then(&self, next: &Extrinsic) -> Extrinsic {
+        let (a, b) = (&self.rotation, &next.rotation);
+        let rotation =
+            std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| b[i][k] * a[k][j]).sum()));
+        let moved = next.apply(self.translation);
+        Extrinsic {
+            rotation,
+            translation: moved,
+        }
+    }
+
+    /// R, row-major.
+    pub fn rotation(&self) -> [[f64; 3]; 3] {
+        self.rotation
+    }
+
+    /// t, metres.
+    pub fn translation(&self) -> [f64; 3] {
+        self.translation
+    }
 }
 
 const ROTATION_NAMES: [[&str; 3]; 3] = [
@@ -319,6 +353,20 @@ fn close_one_pixel_gaps(zbuf: &[u16], w: usize, h: usize, out: &mut [u16]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_extrinsic_composes_with_its_inverse_to_the_identity() {
+        let (s, c) = 0.3f64.sin_cos();
+        let e = Extrinsic::new([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], [0.1, -0.2, 0.3]).unwrap();
+        let p = [0.4, 0.5, 1.6];
+        let back = e.inverse().apply(e.apply(p));
+        let round = e.then(&e.inverse()).apply(p);
+        let twice = e.then(&e).apply(p);
+        for i in 0..3 {
+            assert!((back[i] - p[i]).abs() < 1e-12 && (round[i] - p[i]).abs() < 1e-12);
+            assert!((twice[i] - e.apply(e.apply(p))[i]).abs() < 1e-12);
+        }
+    }
 
     #[test]
     fn a_rotation_is_checked_entry_by_entry() {

@@ -22,7 +22,7 @@
 //!   images first).
 
 use crate::error::{IoError, IoResult};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sharpy_geometry::{Extrinsic, Image, Intrinsics, Registration};
 use std::path::Path;
 
@@ -39,7 +39,7 @@ pub struct RigCalibration {
     pub depth_unit_m: f64,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct CameraFile {
     fx: f64,
@@ -48,18 +48,18 @@ struct CameraFile {
     cy: f64,
     width: u32,
     height: u32,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     distortion: Option<Vec<f64>>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct ExtrinsicFile {
     rotation: [[f64; 3]; 3],
     translation: [f64; 3],
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct CalibrationFile {
     color: CameraFile,
@@ -119,6 +119,30 @@ impl DepthRegistration {
             .map_err(|e| e.to_string())?;
         Ok(out)
     }
+}
+
+/// Writes `calibration` in the format [`read_calibration`] reads (no distortion fields).
+pub fn write_calibration(path: &Path, calibration: &RigCalibration) -> IoResult<()> {
+    let camera = |k: &Intrinsics| CameraFile {
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        width: k.width,
+        height: k.height,
+        distortion: None,
+    };
+    let file = CalibrationFile {
+        color: camera(&calibration.color),
+        depth: camera(&calibration.depth),
+        depth_to_color: ExtrinsicFile {
+            rotation: calibration.depth_to_color.rotation(),
+            translation: calibration.depth_to_color.translation(),
+        },
+        depth_unit_m: calibration.depth_unit_m,
+    };
+    let text = serde_json::to_string_pretty(&file).map_err(|e| IoError::format(path, e.to_string()))?;
+    std::fs::write(path, text + "\n").map_err(|e| IoError::io(path, e))
 }
 
 /// Reads and checks a calibration file; every error names the file and the field.
@@ -200,6 +224,10 @@ mod tests {
     #[test]
     fn a_good_file_reads_back() {
         let c = read(GOOD).expect("good");
+        let dir = std::env::temp_dir().join(format!("sharpy_calibration_{}", std::process::id()));
+        let again = dir.join("written.json");
+        write_calibration(&again, &c).unwrap();
+        assert_eq!(read_calibration(&again).unwrap(), c);
         assert_eq!((c.color.width, c.depth.width), (1280, 640));
         assert_eq!(c.depth_unit_m, 0.001);
         assert_eq!(c.depth_to_color.apply([0.0; 3]), [0.025, 0.0, 0.0]);

@@ -63,10 +63,21 @@ pub enum IoError {
         /// Which record and which field, in words.
         what: String,
     },
-    /// One message inside an MCAP file cannot be decoded.
+    /// The ROS 1 bag container itself is broken: truncated, a bad record or chunk. Frames before
+    /// the damage have already been delivered.
+    #[error("{}: corrupt or truncated ROS bag after {frames} frame(s): {source}", path.display())]
+    Bag {
+        /// The bag file.
+        path: PathBuf,
+        /// Frames successfully read before the error.
+        frames: u64,
+        /// What the bag reader found.
+        source: crate::rosbag::BagError,
+    },
+    /// One message inside a recording (MCAP or ROS bag) cannot be decoded.
     #[error("{}: topic {topic}, message at log time {log_time} ns: {what}", path.display())]
     Message {
-        /// The MCAP file.
+        /// The recording.
         path: PathBuf,
         /// Topic of the message.
         topic: String,

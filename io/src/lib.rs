@@ -19,9 +19,12 @@ pub mod mcap_read;
 mod mcap_records;
 pub mod mcap_write;
 pub mod png;
+pub mod realsense_bag;
+pub mod ros1_msgs;
 pub mod ros2_msgs;
+pub mod rosbag;
 
-pub use calibration::{DepthRegistration, RigCalibration, read_calibration};
+pub use calibration::{DepthRegistration, RigCalibration, read_calibration, write_calibration};
 pub use error::{IoError, IoResult};
 pub use folder::{FolderFrame, FolderLayout, FramePattern, H2oFolder};
 pub use foxglove_msgs::MeshTopology;
@@ -29,3 +32,4 @@ pub use frame_pairing::{FramePairer, PairError};
 pub use jsonl::{GroundTruthRow, HandRow, JsonlWriter, Row, read_rows, write_row};
 pub use mcap_read::{McapFrameReader, McapReadOptions};
 pub use mcap_write::{CameraEncoding, ChunkCompression, McapRecorder};
+pub use realsense_bag::{RealSenseBagOptions, RealSenseBagReader};

@@ -69,6 +69,12 @@ pub struct ExportArgs {
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
     pub no_noise: bool,
+    /// A calibration.json whose depth camera (intrinsics, depth → colour extrinsic, depth unit)
+    /// also films each frame, beside the export's camera (its colour entry is replaced by the
+    /// export's own): depth_camera/N.png in that camera's size and units, and depth_camera.json.
+    /// A recording whose depth is not registered, with the truth (depth/) known.
+    #[arg(long)]
+    pub depth_camera: Option<PathBuf>,
 }
 
 /// Runs a `synth` subcommand.
@@ -136,6 +142,12 @@ fn run_export(args: ExportArgs) -> Result<()> {
         wide_turns: args.wide_turns,
         hyperextension: args.hyperextension,
         noise: !args.no_noise,
+        depth_camera: args
+            .depth_camera
+            .as_deref()
+            .map(sharpy_io::read_calibration)
+            .transpose()
+            .context("--depth-camera")?,
     };
     let start = std::time::Instant::now();
     let mut last = 0;
@@ -147,8 +159,13 @@ fn run_export(args: ExportArgs) -> Result<()> {
         }
     })
     .with_context(|| format!("exporting to {}", args.out.display()))?;
+    let depth_camera = if args.depth_camera.is_some() {
+        ", depth_camera/, depth_camera.json"
+    } else {
+        ""
+    };
     println!(
-        "wrote {} frames to {} in {:.1} s (manifest.json, color/, mask/, correspondence/, depth/)",
+        "wrote {} frames to {} in {:.1} s (manifest.json, color/, mask/, correspondence/, depth/{depth_camera})",
         manifest.frames.len(),
         args.out.display(),
         start.elapsed().as_secs_f64()

@@ -10,7 +10,8 @@ use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, Side};
-use sharpy_io::png::{write_png, write_rgb8};
+use sharpy_io::png::{write_depth_png, write_png, write_rgb8};
+use sharpy_io::{RigCalibration, write_calibration};
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 
@@ -49,6 +50,10 @@ pub struct ExportOptions {
     pub hyperextension: f64,
     /// Sensor noise on depth and colour.
     pub noise: bool,
+    /// A depth camera of its own beside the colour camera (its colour camera is replaced by the
+    /// export's): its ideal depth goes to `depth_camera/N.png` in its units, and the rig, with
+    /// the export's camera as the colour camera, to `depth_camera.json` (a `calibration.json`).
+    pub depth_camera: Option<RigCalibration>,
 }
 
 impl Default for ExportOptions {
@@ -69,6 +74,7 @@ impl Default for ExportOptions {
             wide_turns: 0.0,
             hyperextension: 0.0,
             noise: true,
+            depth_camera: None,
         }
     }
 }
@@ -232,11 +238,29 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         std::fs::create_dir_all(&dir)
             .map_err(|e| ExportError::Write(format!("cannot create {}: {e}", dir.display())))?;
     }
+    let rig = opts.depth_camera.map(|rig| RigCalibration {
+        color: *generator.intrinsics(),
+        ..rig
+    });
+    if let Some(rig) = &rig {
+        let dir = opts.out.join("depth_camera");
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| ExportError::Write(format!("cannot create {}: {e}", dir.display())))?;
+        write_calibration(&opts.out.join("depth_camera.json"), rig)
+            .map_err(|e| ExportError::Write(e.to_string()))?;
+    }
     let mut frames = Vec::with_capacity(opts.frames);
     for i in 0..opts.frames as u64 {
-        let mut frame = generator
-            .frame(i)
-            .map_err(|source| ExportError::Synth { frame: i, source })?;
+        let synth = |source| ExportError::Synth { frame: i, source };
+        let mut frame = match &rig {
+            Some(rig) => {
+                let (frame, depth) = generator.frame_with_depth_camera(i, rig).map_err(synth)?;
+                let path = opts.out.join(format!("depth_camera/{i:06}.png"));
+                write_depth_png(&path, &depth).map_err(|e| ExportError::Write(e.to_string()))?;
+                frame
+            }
+            None => generator.frame(i).map_err(synth)?,
+        };
         if opts.randomize && i % 3 == 0 {
             // Motion / focus blur on a third of the frames (colour only, as a camera blurs).
             frame.color = box_blur(&frame.color, 1 + (i % 2) as u32);

@@ -3,6 +3,7 @@
 //!
 //! The `synthetic` node and `sharpy synth export` both drive it; it knows nothing of the runtime.
 
+use crate::depth_camera::{SceneView, render_depth_camera};
 use crate::depth_noise::{DepthNoise, sensor_depth};
 use crate::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, render_layers, skin_albedo};
 use crate::rng::{GaussTable, Rng};
@@ -524,6 +525,26 @@ impl Generator {
 
     /// Renders frame `index`.
     pub fn frame(&mut self, index: u64) -> Result<Frame, SynthError> {
+        Ok(self.render_frame(index, |_| Ok(()))?.0)
+    }
+
+    /// Renders frame `index`, and the ideal depth that `rig`'s depth camera, beside the colour
+    /// camera, measures of the same scene (its size and units; `rig.color` must be this
+    /// generator's camera, [`Self::intrinsics`]).
+    pub fn frame_with_depth_camera(
+        &mut self,
+        index: u64,
+        rig: &sharpy_io::RigCalibration,
+    ) -> Result<(Frame, Image<u16>), SynthError> {
+        self.render_frame(index, |scene| render_depth_camera(scene, rig))
+    }
+
+    /// Renders frame `index`; `also` sees its posed scene before the colour camera renders it.
+    fn render_frame<R>(
+        &mut self,
+        index: u64,
+        also: impl FnOnce(&SceneView<'_>) -> Result<R, GeometryError>,
+    ) -> Result<(Frame, R), SynthError> {
         let i = index as usize;
         let specs = if self.cfg.randomize {
             // An egocentric scene depends on where the hands are: it is made once they are posed.
@@ -578,6 +599,12 @@ impl Generator {
             (self.style, self.background) = table_scene(&self.cfg, &self.intr, index, &posed)?;
             props.extend(held_box(&mut Rng::stream(self.cfg.seed, PROP, index), &truths));
         }
+        let extra = also(&SceneView {
+            hands: &posed,
+            props: &props,
+            style: &self.style,
+            color: &self.intr,
+        })?;
         let light = Light {
             dir: self.style.light,
             ambient: self.style.ambient,
@@ -613,7 +640,7 @@ impl Generator {
         if self.cfg.noise {
             color_noise(&mut color, &self.gauss, &mut Rng::stream(seed, COLOR, index));
         }
-        Ok(Frame {
+        let frame = Frame {
             index,
             timestamp_ns: (index as f64 * 1e9 / self.cfg.fps.max(1e-6)).round() as u64,
             intrinsics: self.intr,
@@ -624,7 +651,8 @@ impl Generator {
                 hand_index: Some(hand_index),
                 correspondence: Some(correspondence),
             }),
-        })
+        };
+        Ok((frame, extra))
     }
 }
 

@@ -8,6 +8,7 @@
 
 #![warn(missing_docs)]
 
+pub mod depth_camera;
 pub mod depth_noise;
 pub mod export;
 pub mod generator;

@@ -136,6 +136,11 @@ pub struct Light {
 
 const BALL_COLOR: [f32; 3] = [0.85, 0.35, 0.1];
 
+/// The mesh of a held ball of centre `c` and radius `r` (camera frame).
+pub fn ball_mesh(c: [f32; 3], r: f32) -> TriMesh {
+    TriMesh::uv_sphere(c, r, 16, 24)
+}
+
 /// Renders the hands and their props over the background.
 pub fn render_layers(
     raster: &mut Rasterizer,
@@ -170,7 +175,7 @@ pub fn render_layers(
     }
     for (k, h) in hands.iter().enumerate() {
         if let Some((c, r)) = h.ball {
-            let m = TriMesh::uv_sphere(c, r, 16, 24);
+            let m = ball_mesh(c, r);
             push(&m.vertices, &m.triangles, Owner::Ball(k), &mut verts, &mut tris);
         }
         if let Some(m) = &h.forearm {

@@ -324,8 +324,9 @@ pub fn cuboid(c: [f32; 3], h: [f32; 3], yaw: f32) -> TriMesh {
     mesh
 }
 
-/// Renders the static scene once.
-pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Background, GeometryError> {
+/// The wall, table and clutter of a style, camera frame (sized to fill `intr`'s view), with
+/// each triangle's material: what the background is rendered from, by either camera.
+pub fn background_mesh(style: &SceneStyle, intr: &Intrinsics) -> (TriMesh, Vec<Material>) {
     let far = style.wall_z;
     // The wall and the table extend well past the view frustum.
     let (wx, wy) = (
@@ -354,6 +355,12 @@ pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Backgr
             *v = [v[0], v[1] * c - v[2] * s, v[1] * s + v[2] * c];
         }
     }
+    (mesh, materials)
+}
+
+/// Renders the static scene once.
+pub fn render_background(style: &SceneStyle, intr: &Intrinsics) -> Result<Background, GeometryError> {
+    let (mesh, materials) = background_mesh(style, intr);
     let mut raster = Rasterizer::new(RasterOptions::default());
     let vis = raster.render(&mesh.vertices, &mesh.triangles, intr)?;
     let (w, h) = (intr.width, intr.height);

@@ -5,10 +5,7 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{McapFrameReader, McapReadOptions};
 use sharpy_messages::Frame;
-use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    Params,
-};
+use sharpy_runtime::{BuildContext, BuildError, NodeKind, OutputSpec, Params};
 
 /// Registers the `mcap_reader` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -21,7 +18,7 @@ pub fn kind() -> NodeKind {
     NodeKind::new(
         "mcap_reader",
         "RGB-D frames from an MCAP file (foxglove.RawImage/CameraCalibration or ROS 2 sensor_msgs Image/CameraInfo)",
-        |ctx, params| Ok(Box::new(McapSource::build(ctx, params)?)),
+        |ctx, params| Ok(Box::new(build(ctx, params)?)),
     )
     .output(OutputSpec::of::<Frame>("frame", "colour paired with the nearest depth image, intrinsics from the calibration"))
     .params(McapReaderConfig::specs())
@@ -46,61 +43,20 @@ sharpy_runtime::node_config! {
 }
 
 /// Streams frames from one MCAP file.
-pub struct McapSource {
-    reader: McapFrameReader,
-}
+pub type McapSource = super::PairedSource<McapFrameReader>;
 
-impl McapSource {
-    /// Opens the file (its content is checked as frames are read).
-    pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
-        let c = McapReaderConfig::from_params(params)?;
-        let path = ctx.resolve_path(&c.path);
-        let topic = |t: String| (!t.is_empty()).then_some(t);
-        let opts = McapReadOptions {
-            color_topic: topic(c.color_topic),
-            depth_topic: topic(c.depth_topic),
-            calibration_topic: topic(c.calibration_topic),
-            tolerance_ns: (c.tolerance * 1e6).round() as u64,
-            registration: super::depth_registration(ctx, &c.calibration)?,
-        };
-        let reader =
-            McapFrameReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;
-        Ok(Self { reader })
-    }
-}
-
-impl Node for McapSource {
-    fn process(&mut self, _: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
-        match self
-            .reader
-            .next_frame()
-            .map_err(|e| NodeError::new(e.to_string()))?
-        {
-            Some(frame) => {
-                outputs.put("frame", frame)?;
-                Ok(Flow::Continue)
-            }
-            None => Ok(Flow::EndOfStream),
-        }
-    }
-
-    fn summary(&self) -> Option<String> {
-        let (n, back) = (self.reader.skipped(), self.reader.skipped_backwards());
-        let mut lines = Vec::new();
-        if n > 0 {
-            lines.push(format!(
-                "warning: {n} colour image(s) skipped: no depth image within the tolerance"
-            ));
-        }
-        if back > 0 {
-            lines.push(format!(
-                "warning: {back} frame(s) skipped: stamped before the frame delivered before them"
-            ));
-        }
-        (!lines.is_empty()).then(|| lines.join("\n"))
-    }
-
-    fn warnings(&self) -> u64 {
-        self.reader.skipped() + self.reader.skipped_backwards()
-    }
+/// Opens the recording a node's parameters name (its content is checked as frames are read).
+pub fn build(ctx: &BuildContext, params: &Params) -> Result<McapSource, BuildError> {
+    let c = McapReaderConfig::from_params(params)?;
+    let path = ctx.resolve_path(&c.path);
+    let topic = |t: String| (!t.is_empty()).then_some(t);
+    let opts = McapReadOptions {
+        color_topic: topic(c.color_topic),
+        depth_topic: topic(c.depth_topic),
+        calibration_topic: topic(c.calibration_topic),
+        tolerance_ns: (c.tolerance * 1e6).round() as u64,
+        registration: super::depth_registration(ctx, &c.calibration)?,
+    };
+    let reader = McapFrameReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;
+    Ok(super::PairedSource { reader })
 }

@@ -2,11 +2,13 @@
 //! `synthetic` renders scripted hand sequences; recorded-data sources sit beside it.
 
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_io::{DepthRegistration, read_calibration};
-use sharpy_runtime::{BuildContext, BuildError};
+use sharpy_io::{DepthRegistration, IoResult, McapFrameReader, RealSenseBagReader, read_calibration};
+use sharpy_messages::Frame;
+use sharpy_runtime::{BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, Outputs};
 
 pub mod folder;
 pub mod mcap_reader;
+pub mod realsense_bag;
 pub mod synthetic;
 
 /// Registers the source kinds.
@@ -14,6 +16,7 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     synthetic::register(r)?;
     folder::register(r)?;
     mcap_reader::register(r)?;
+    realsense_bag::register(r)?;
     Ok(())
 }
 
@@ -33,4 +36,82 @@ pub(crate) fn depth_registration(
     DepthRegistration::new(&rig)
         .map(Some)
         .map_err(|e| BuildError::param("calibration", format!("{}: {e}", path.display())))
+}
+
+/// A recording whose colour and depth streams are paired by time (an MCAP file, a RealSense
+/// bag): what [`PairedSource`] turns into a source node.
+pub(crate) trait PairedReader: Send {
+    /// The next frame, `Ok(None)` at the end; after a read error, the frames that could be
+    /// completed come first, then the error.
+    fn next_frame(&mut self) -> IoResult<Option<Frame>>;
+    /// Colour images skipped: no depth image within the tolerance.
+    fn skipped(&self) -> u64;
+    /// Colour images skipped: stamped before one delivered before them.
+    fn skipped_backwards(&self) -> u64;
+}
+
+impl PairedReader for McapFrameReader {
+    fn next_frame(&mut self) -> IoResult<Option<Frame>> {
+        McapFrameReader::next_frame(self)
+    }
+    fn skipped(&self) -> u64 {
+        McapFrameReader::skipped(self)
+    }
+    fn skipped_backwards(&self) -> u64 {
+        McapFrameReader::skipped_backwards(self)
+    }
+}
+
+impl PairedReader for RealSenseBagReader {
+    fn next_frame(&mut self) -> IoResult<Option<Frame>> {
+        RealSenseBagReader::next_frame(self)
+    }
+    fn skipped(&self) -> u64 {
+        RealSenseBagReader::skipped(self)
+    }
+    fn skipped_backwards(&self) -> u64 {
+        RealSenseBagReader::skipped_backwards(self)
+    }
+}
+
+/// A source node that streams a [`PairedReader`]'s frames on its `frame` port and warns, at the
+/// end of the run, of the colour images it had to skip.
+pub struct PairedSource<R> {
+    reader: R,
+}
+
+impl<R: PairedReader> Node for PairedSource<R> {
+    fn process(&mut self, _: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
+        match self
+            .reader
+            .next_frame()
+            .map_err(|e| NodeError::new(e.to_string()))?
+        {
+            Some(frame) => {
+                outputs.put("frame", frame)?;
+                Ok(Flow::Continue)
+            }
+            None => Ok(Flow::EndOfStream),
+        }
+    }
+
+    fn summary(&self) -> Option<String> {
+        let (no_partner, backwards) = (self.reader.skipped(), self.reader.skipped_backwards());
+        let mut lines = Vec::new();
+        if no_partner > 0 {
+            lines.push(format!(
+                "warning: {no_partner} colour image(s) skipped: no depth image within the tolerance"
+            ));
+        }
+        if backwards > 0 {
+            lines.push(format!(
+                "warning: {backwards} frame(s) skipped: stamped before the frame delivered before them"
+            ));
+        }
+        (!lines.is_empty()).then(|| lines.join("\n"))
+    }
+
+    fn warnings(&self) -> u64 {
+        self.reader.skipped() + self.reader.skipped_backwards()
+    }
 }

@@ -1,0 +1,314 @@
+//! ROS 1 messages as a bag stores them, decoded by hand: `sensor_msgs/Image`, `CameraInfo`,
+//! `geometry_msgs/Transform` and the `std_msgs` scalars, what the RealSense bag source reads.
+//!
+//! ROS 1 serialization is little-endian and packed (no alignment); a string or a variable array
+//! is a `u32` count, then its elements; a `Header` is `u32 seq`, `time stamp` (`u32` seconds,
+//! `u32` nanoseconds), `string frame_id`.
+
+use crate::camera_msgs::{CalibrationMsg, RawImageMsg};
+use sharpy_geometry::Extrinsic;
+
+/// Reads primitives from one ROS 1 message; every error names the field.
+struct Ros1Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    message: &'static str,
+}
+
+impl<'a> Ros1Reader<'a> {
+    fn new(bytes: &'a [u8], message: &'static str) -> Self {
+        Self {
+            bytes,
+            pos: 0,
+            message,
+        }
+    }
+
+    fn take(&mut self, n: usize, field: &str) -> Result<&'a [u8], String> {
+        let s = self
+            .pos
+            .checked_add(n)
+            .and_then(|end| self.bytes.get(self.pos..end))
+            .ok_or_else(|| {
+                format!(
+                    "{}: the message ends inside {field} ({n} bytes at offset {} of {})",
+                    self.message,
+                    self.pos,
+                    self.bytes.len()
+                )
+            })?;
+        self.pos += n;
+        Ok(s)
+    }
+
+    fn fixed<const N: usize>(&mut self, field: &str) -> Result<[u8; N], String> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N, field)?);
+        Ok(a)
+    }
+
+    fn u8(&mut self, field: &str) -> Result<u8, String> {
+        Ok(self.fixed::<1>(field)?[0])
+    }
+
+    fn u32(&mut self, field: &str) -> Result<u32, String> {
+        self.fixed(field).map(u32::from_le_bytes)
+    }
+
+    fn f32(&mut self, field: &str) -> Result<f32, String> {
+        self.fixed(field).map(f32::from_le_bytes)
+    }
+
+    fn f64(&mut self, field: &str) -> Result<f64, String> {
+        self.fixed(field).map(f64::from_le_bytes)
+    }
+
+    fn bytes(&mut self, field: &str) -> Result<&'a [u8], String> {
+        let n = self.u32(field)? as usize;
+        self.take(n, field)
+    }
+
+    fn string(&mut self, field: &str) -> Result<String, String> {
+        let b = self.bytes(field)?;
+        String::from_utf8(b.to_vec()).map_err(|_| format!("{}: {field} is not UTF-8", self.message))
+    }
+
+    fn f64s(&mut self, n: usize, field: &str) -> Result<Vec<f64>, String> {
+        // The count comes from the file: check it against what is left before allocating.
+        if n > (self.bytes.len() - self.pos.min(self.bytes.len())) / 8 {
+            return Err(format!(
+                "{}: {field} claims {n} doubles, more than the message holds",
+                self.message
+            ));
+        }
+        (0..n).map(|_| self.f64(field)).collect()
+    }
+
+    /// A `std_msgs/Header`: its stamp in ns and its frame id.
+    fn header(&mut self) -> Result<(u64, String), String> {
+        self.u32("header.seq")?;
+        let sec = self.u32("header.stamp.secs")?;
+        let nsec = self.u32("header.stamp.nsecs")?;
+        let frame_id = self.string("header.frame_id")?;
+        Ok((u64::from(sec) * 1_000_000_000 + u64::from(nsec), frame_id))
+    }
+}
+
+/// Decodes a `sensor_msgs/Image` (the pixels are copied once, into the returned message).
+pub fn image(bytes: &[u8]) -> Result<RawImageMsg, String> {
+    let mut r = Ros1Reader::new(bytes, "sensor_msgs/Image");
+    let (stamp_ns, _) = r.header()?;
+    let height = r.u32("height")?;
+    let width = r.u32("width")?;
+    let encoding = r.string("encoding")?;
+    let big_endian = r.u8("is_bigendian")? != 0;
+    let step = r.u32("step")?;
+    let data = r.bytes("data")?.to_vec();
+    Ok(RawImageMsg {
+        stamp_ns,
+        width,
+        height,
+        encoding,
+        step,
+        big_endian,
+        data,
+    })
+}
+
+/// A `sensor_msgs/CameraInfo`: the size and K, and the lens model the reader must check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraInfo {
+    /// Stamp, size and K.
+    pub calibration: CalibrationMsg,
+    /// The distortion model's name (`plumb_bob`, or RealSense's `Brown Conrady`, …).
+    pub distortion_model: String,
+    /// Its coefficients.
+    pub d: Vec<f64>,
+}
+
+/// Decodes a `sensor_msgs/CameraInfo` (the fields after K are not needed).
+pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
+    let mut r = Ros1Reader::new(bytes, "sensor_msgs/CameraInfo");
+    let (stamp_ns, _) = r.header()?;
+    let height = r.u32("height")?;
+    let width = r.u32("width")?;
+    let distortion_model = r.string("distortion_model")?;
+    let n = r.u32("D")? as usize;
+    let d = r.f64s(n, "D")?;
+    let k = r.f64s(9, "K")?;
+    Ok(CameraInfo {
+        calibration: CalibrationMsg {
+            stamp_ns,
+            width,
+            height,
+            k,
+        },
+        distortion_model,
+        d,
+    })
+}
+
+/// A `geometry_msgs/Transform`: translation (m) and rotation quaternion `[x, y, z, w]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    /// Translation, m.
+    pub translation: [f64; 3],
+    /// Rotation as a quaternion, `[x, y, z, w]`.
+    pub rotation: [f64; 4],
+}
+
+impl Transform {
+    /// The rigid transform p' = R·p + t, refused unless the numbers are finite and the quaternion
+    /// is a unit one (a rotation).
+    pub fn extrinsic(&self) -> Result<Extrinsic, String> {
+        if self
+            .translation
+            .iter()
+            .chain(&self.rotation)
+            .any(|v| !v.is_finite())
+        {
+            return Err(format!(
+                "not finite: translation {:?}, rotation {:?}",
+                self.translation, self.rotation
+            ));
+        }
+        let [x, y, z, w] = self.rotation;
+        let norm = (x * x + y * y + z * z + w * w).sqrt();
+        // Writers store quaternions from f32 matrices: unit to about 1e-6.
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(format!(
+                "the rotation quaternion {:?} has norm {norm:.6}, not 1: not a rotation",
+                self.rotation
+            ));
+        }
+        let (x, y, z, w) = (x / norm, y / norm, z / norm, w / norm);
+        // The rotation matrix of a unit quaternion.
+        let r = [
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - z * w),
+                2.0 * (x * z + y * w),
+            ],
+            [
+                2.0 * (x * y + z * w),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - x * w),
+            ],
+            [
+                2.0 * (x * z - y * w),
+                2.0 * (y * z + x * w),
+                1.0 - 2.0 * (x * x + y * y),
+            ],
+        ];
+        Extrinsic::new(r, self.translation).map_err(|e| e.to_string())
+    }
+}
+
+/// Decodes a `geometry_msgs/Transform`.
+pub fn transform(bytes: &[u8]) -> Result<Transform, String> {
+    let mut r = Ros1Reader::new(bytes, "geometry_msgs/Transform");
+    let mut v = [0.0; 7];
+    for (x, name) in v.iter_mut().zip([
+        "translation.x",
+        "translation.y",
+        "translation.z",
+        "rotation.x",
+        "rotation.y",
+        "rotation.z",
+        "rotation.w",
+    ]) {
+        *x = r.f64(name)?;
+    }
+    Ok(Transform {
+        translation: [v[0], v[1], v[2]],
+        rotation: [v[3], v[4], v[5], v[6]],
+    })
+}
+
+/// Decodes a `std_msgs/Float32`.
+pub fn float32(bytes: &[u8]) -> Result<f32, String> {
+    Ros1Reader::new(bytes, "std_msgs/Float32").f32("data")
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A ROS 1 `Header` with the stamp `sec`.
+    pub(crate) fn header(sec: u32, frame_id: &str) -> Vec<u8> {
+        let mut b = 0u32.to_le_bytes().to_vec();
+        b.extend(sec.to_le_bytes());
+        b.extend(0u32.to_le_bytes());
+        b.extend((frame_id.len() as u32).to_le_bytes());
+        b.extend(frame_id.as_bytes());
+        b
+    }
+
+    pub(crate) fn string(s: &str) -> Vec<u8> {
+        let mut b = (s.len() as u32).to_le_bytes().to_vec();
+        b.extend(s.as_bytes());
+        b
+    }
+
+    #[test]
+    fn an_image_and_a_camera_info_decode() {
+        let mut b = header(3, "cam");
+        b.extend(1u32.to_le_bytes());
+        b.extend(2u32.to_le_bytes());
+        b.extend(string("mono16"));
+        b.push(0);
+        b.extend(4u32.to_le_bytes());
+        b.extend(8u32.to_le_bytes());
+        b.extend([1, 0, 2, 0, 0, 0, 0, 0]);
+        let m = image(&b).unwrap();
+        assert_eq!((m.stamp_ns, m.width, m.height, m.step), (3_000_000_000, 2, 1, 4));
+        assert_eq!(m.encoding, "mono16");
+        assert!(image(&b[..b.len() - 1]).unwrap_err().contains("data"));
+
+        let mut c = header(1, "cam");
+        c.extend(480u32.to_le_bytes());
+        c.extend(640u32.to_le_bytes());
+        c.extend(string("Brown Conrady"));
+        c.extend(5u32.to_le_bytes());
+        for v in [0.0f64; 5]
+            .iter()
+            .chain(&[600.0, 0.0, 320.0, 0.0, 601.0, 240.0, 0.0, 0.0, 1.0])
+        {
+            c.extend(v.to_le_bytes());
+        }
+        let info = camera_info(&c).unwrap();
+        assert_eq!(info.distortion_model, "Brown Conrady");
+        assert_eq!(info.calibration.intrinsics().unwrap().fy, 601.0);
+        let mut lying = c.clone();
+        let at = header(1, "cam").len() + 8 + string("Brown Conrady").len();
+        lying[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(
+            camera_info(&lying)
+                .unwrap_err()
+                .contains("more than the message holds")
+        );
+    }
+
+    #[test]
+    fn a_transform_must_be_a_rotation() {
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        // 90° about z: x → y.
+        let t = Transform {
+            translation: [0.01, 0.0, 0.0],
+            rotation: [0.0, 0.0, half, half],
+        };
+        let e = t.extrinsic().unwrap();
+        let p = e.apply([1.0, 0.0, 0.0]);
+        assert!((p[0] - 0.01).abs() < 1e-12 && (p[1] - 1.0).abs() < 1e-12, "{p:?}");
+        let bad = Transform {
+            rotation: [0.0, 0.0, 1.0, 1.0],
+            ..t
+        };
+        assert!(bad.extrinsic().unwrap_err().contains("not a rotation"));
+        let nan = Transform {
+            translation: [f64::NAN, 0.0, 0.0],
+            ..t
+        };
+        assert!(nan.extrinsic().unwrap_err().contains("not finite"));
+    }
+}

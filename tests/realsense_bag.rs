@@ -1,0 +1,213 @@
+//! A RealSense bag written by a tool no one here wrote (the Python `rosbags` package, through
+//! tools/make_realsense_bag.py) from synthetic frames filmed by two cameras: the source reads it,
+//! registers the depth camera's images onto the colour grid, and tracking matches the run on the
+//! same frames as the renderer registered them (the colour camera's own depth).
+
+use sharpy_geometry::Image;
+use sharpy_io::{RealSenseBagOptions, RealSenseBagReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const FIXTURES: &str = "tests/fixtures/realsense";
+/// The frames of the fixture bags: `sharpy synth export` with these arguments.
+const EXPORT: [&str; 8] = [
+    "--sequence",
+    "tour",
+    "--frames",
+    "6",
+    "--no-noise",
+    "--depth-camera",
+    "tests/fixtures/realsense/depth_camera.json",
+    "--out",
+];
+/// Median keypoint difference allowed between the two runs, m.
+const MAX_MEDIAN_DIFFERENCE: f64 = 0.015;
+
+fn sharpy(args: &[&str]) -> Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_sharpy"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the sharpy binary runs");
+    assert!(
+        o.status.success(),
+        "sharpy {args:?}: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The synthetic frames behind the fixtures, exported again into `name`.
+fn export(name: &str) -> PathBuf {
+    let dir = scratch(name);
+    let mut args = vec!["synth", "export"];
+    args.extend(EXPORT);
+    let out = dir.to_string_lossy().into_owned();
+    args.push(&out);
+    sharpy(&args);
+    // The renderer's own registration: the colour camera's depth, read as a folder.
+    let k = &serde_json::from_str::<serde_json::Value>(
+        &std::fs::read_to_string(dir.join("depth_camera.json")).expect("depth_camera.json"),
+    )
+    .expect("JSON")["color"];
+    let f = |n: &str| k[n].as_f64().expect("a number");
+    std::fs::write(
+        dir.join("cam_intrinsics.txt"),
+        format!(
+            "{} {} {} {} {} {}",
+            f("fx"),
+            f("fy"),
+            f("cx"),
+            f("cy"),
+            f("width"),
+            f("height")
+        ),
+    )
+    .expect("cam_intrinsics.txt");
+    dir
+}
+
+fn frames(bag: &Path) -> Vec<sharpy_messages::Frame> {
+    let opts = RealSenseBagOptions {
+        tolerance_ns: 20_000_000,
+        depth_unit_m: None,
+    };
+    let mut r = RealSenseBagReader::open(bag, opts).expect("opens");
+    let mut out = Vec::new();
+    while let Some(f) = r
+        .next_frame()
+        .unwrap_or_else(|e| panic!("{}: {e}", bag.display()))
+    {
+        out.push(f);
+    }
+    out
+}
+
+fn png_color(path: &Path) -> Image<[u8; 3]> {
+    sharpy_io::png::read_color_png(path).expect("colour PNG")
+}
+
+fn png_depth(path: &Path) -> Image<u16> {
+    sharpy_io::png::read_depth_png(path).expect("depth PNG")
+}
+
+#[test]
+fn a_rosbags_written_realsense_bag_is_registered_like_the_renderer_does() {
+    let export = export("realsense_export_registered");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (bag, n) in [("tour_bz2.bag", 6), ("first_frame_lz4.bag", 1)] {
+        let frames = frames(&root.join(FIXTURES).join(bag));
+        assert_eq!(frames.len(), n, "{bag}");
+        for f in &frames {
+            let name = format!("{:06}.png", f.index);
+            // The fixture holds these very frames (else: regenerate it, see its README).
+            assert!(
+                f.color == png_color(&export.join("color").join(&name)),
+                "{bag}: frame {} is not the export's colour image",
+                f.index
+            );
+            let truth = png_depth(&export.join("depth").join(&name));
+            let mut errors: Vec<u16> = f
+                .depth
+                .data()
+                .iter()
+                .zip(truth.data())
+                .filter(|&(&r, &t)| r > 0 && t > 0)
+                .map(|(&r, &t)| r.abs_diff(t))
+                .collect();
+            errors.sort_unstable();
+            assert!(errors.len() > 200_000, "{bag}: {} pixels compared", errors.len());
+            assert!(
+                errors[errors.len() / 2] <= 1,
+                "{bag}: median {} mm",
+                errors[errors.len() / 2]
+            );
+        }
+    }
+}
+
+#[test]
+#[cfg(feature = "network")]
+fn tracking_a_realsense_bag_matches_tracking_the_renderers_registration() {
+    let export = export("realsense_export_tracked");
+    let (from_bag, from_folder) = (scratch("realsense_bag_run"), scratch("realsense_folder_run"));
+    let bag = format!("source.path={FIXTURES}/tour_bz2.bag");
+    sharpy(&[
+        "run",
+        "examples/track_realsense.ron",
+        "--quiet",
+        "--out",
+        &from_bag.to_string_lossy(),
+        "--set",
+        &bag,
+    ]);
+    let folder = format!("source.path={}", export.display());
+    sharpy(&[
+        "run",
+        "examples/track_folder.ron",
+        "--quiet",
+        "--out",
+        &from_folder.to_string_lossy(),
+        "--set",
+        &folder,
+        "--set",
+        "source.color=color/{n:06}.png",
+        "--set",
+        "source.depth=depth/{n:06}.png",
+    ]);
+    for file in ["results.jsonl", "quality.json", "recording.mcap", "stats.json"] {
+        let name = if file == "recording.mcap" {
+            "tracked.mcap"
+        } else {
+            file
+        };
+        assert!(from_bag.join(name).is_file(), "track_realsense wrote no {name}");
+        assert!(from_folder.join(file).is_file(), "track_folder wrote no {file}");
+    }
+    let rows = |dir: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(dir.join("results.jsonl"))
+            .expect("results.jsonl")
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("a JSON row"))
+            .collect()
+    };
+    let (a, b) = (rows(&from_bag), rows(&from_folder));
+    assert_eq!(a.len(), 6);
+    assert_eq!(b.len(), 6);
+    let mut differences = Vec::new();
+    for (ra, rb) in a.iter().zip(&b) {
+        let (ha, hb) = (
+            ra["hands"].as_array().expect("hands"),
+            rb["hands"].as_array().expect("hands"),
+        );
+        assert_eq!(ha.len(), 1, "frame {}: one hand from the bag", ra["frame"]);
+        assert_eq!(hb.len(), 1, "frame {}: one hand from the folder", rb["frame"]);
+        assert_eq!(ha[0]["side"], hb[0]["side"]);
+        let points = |h: &serde_json::Value| -> Vec<[f64; 3]> {
+            h["keypoints"]
+                .as_array()
+                .expect("keypoints")
+                .iter()
+                .map(|p| std::array::from_fn(|i| p[i].as_f64().expect("a coordinate")))
+                .collect()
+        };
+        for (p, q) in points(&ha[0]).iter().zip(points(&hb[0])) {
+            differences.push((0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>().sqrt());
+        }
+    }
+    differences.sort_by(f64::total_cmp);
+    let median = differences[differences.len() / 2];
+    assert_eq!(differences.len(), 6 * 21);
+    assert!(
+        median <= MAX_MEDIAN_DIFFERENCE,
+        "median keypoint difference {:.1} mm",
+        median * 1e3
+    );
+}
