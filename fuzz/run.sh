@@ -23,7 +23,7 @@ runs="${1:-1000000}"
 jobs="${FUZZ_JOBS:-1}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(graph graph_structured set npy npz mcap mcap_structured wire camera_message h2o_text png jsonl prior onnx)
+[ ${#targets[@]} -eq 0 ] && targets=(graph graph_structured set npy npz mcap mcap_structured realsense_bag wire camera_message h2o_text png jsonl prior onnx)
 cargo test --release --quiet --test fuzz_replay >/dev/null
 seeds="${CARGO_TARGET_DIR:-target}/fuzz-seeds"
 for t in "${targets[@]}"; do

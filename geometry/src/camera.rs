@@ -54,6 +54,17 @@ impl Intrinsics {
         Ok(k)
     }
 
+    /// The same camera within what a calibration file's decimals and a message's f32 keep:
+    /// the same size, and focal lengths and principal point within 0.01 px.
+    pub fn approx_eq(&self, other: &Intrinsics) -> bool {
+        const PX: f64 = 0.01;
+        (self.width, self.height) == (other.width, other.height)
+            && (self.fx - other.fx).abs() <= PX
+            && (self.fy - other.fy).abs() <= PX
+            && (self.cx - other.cx).abs() <= PX
+            && (self.cy - other.cy).abs() <= PX
+    }
+
     /// A 640×480 colour camera like an Azure Kinect or RealSense at VGA: fx = fy = 600 px,
     /// principal point at the image centre (319.5, 239.5).
     pub fn default_vga() -> Self {

@@ -192,6 +192,11 @@ impl Registration {
         })
     }
 
+    /// The colour camera's intrinsics (the grid the images are registered onto).
+    pub fn color(&self) -> &Intrinsics {
+        &self.color
+    }
+
     /// The depth camera's intrinsics (the size of the images registered).
     pub fn depth(&self) -> &Intrinsics {
         &self.depth

@@ -88,6 +88,11 @@ impl DepthRegistration {
         })
     }
 
+    /// The colour camera the depth is registered onto.
+    pub fn color(&self) -> &Intrinsics {
+        self.registration.color()
+    }
+
     /// The depth camera's image size.
     pub fn depth_size(&self) -> (u32, u32) {
         let k = self.registration.depth();

@@ -28,6 +28,8 @@ pub enum ChannelKind {
     Image(Wire),
     /// Camera calibrations.
     Calibration(Wire),
+    /// Coordinate-frame transforms (ROS 2 `tf2_msgs/msg/TFMessage`, CDR).
+    Tf,
 }
 
 /// Classifies a channel from its schema name and message encoding; `None`: not a camera stream.
@@ -39,6 +41,7 @@ pub fn classify(schema_name: &str, message_encoding: &str) -> Option<ChannelKind
         _ => return None,
     };
     match schema_name {
+        crate::tf::TF_MESSAGE if wire == Wire::Ros2Cdr => Some(ChannelKind::Tf),
         "foxglove.RawImage" | ros2_msgs::IMAGE => Some(ChannelKind::Image(wire)),
         "foxglove.CameraCalibration" | ros2_msgs::CAMERA_INFO => Some(ChannelKind::Calibration(wire)),
         _ => None,
@@ -50,6 +53,8 @@ pub fn classify(schema_name: &str, message_encoding: &str) -> Option<ChannelKind
 pub struct RawImageMsg {
     /// Header time (ns), 0 when the message has none.
     pub stamp_ns: u64,
+    /// The camera's coordinate frame (ROS `header.frame_id`), empty when the message has none.
+    pub frame_id: String,
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
@@ -69,6 +74,8 @@ pub struct RawImageMsg {
 pub struct CalibrationMsg {
     /// Header time (ns), 0 when the message has none.
     pub stamp_ns: u64,
+    /// The camera's coordinate frame (ROS `header.frame_id`), empty when the message has none.
+    pub frame_id: String,
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
@@ -105,6 +112,7 @@ impl JsonTime {
 #[serde(default)]
 struct JsonRawImage {
     timestamp: JsonTime,
+    frame_id: String,
     width: u32,
     height: u32,
     encoding: String,
@@ -116,6 +124,7 @@ struct JsonRawImage {
 #[serde(default)]
 struct JsonCalibration {
     timestamp: JsonTime,
+    frame_id: String,
     width: u32,
     height: u32,
     #[serde(rename = "K")]
@@ -134,6 +143,7 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
             let m = RawImage::decode(data).map_err(|e| format!("protobuf RawImage: {e}"))?;
             Ok(RawImageMsg {
                 stamp_ns: stamp_ns(m.timestamp),
+                frame_id: m.frame_id,
                 width: m.width,
                 height: m.height,
                 encoding: m.encoding,
@@ -149,6 +159,7 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
                 .map_err(|e| format!("JSON RawImage: data is not base64: {e}"))?;
             Ok(RawImageMsg {
                 stamp_ns: j.timestamp.ns(),
+                frame_id: j.frame_id,
                 width: j.width,
                 height: j.height,
                 encoding: j.encoding,
@@ -160,7 +171,7 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
         Wire::Ros2Cdr => {
             let mut r = CdrReader::new(data)?;
             let stamp_ns = r.time_ns("header.stamp")?;
-            r.string("header.frame_id")?;
+            let frame_id = r.string("header.frame_id")?;
             let height = r.u32("height")?;
             let width = r.u32("width")?;
             let encoding = r.string("encoding")?;
@@ -169,6 +180,7 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
             let data = r.bytes("data")?.to_vec();
             Ok(RawImageMsg {
                 stamp_ns,
+                frame_id,
                 width,
                 height,
                 encoding,
@@ -188,6 +200,7 @@ pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, Str
                 CameraCalibration::decode(data).map_err(|e| format!("protobuf CameraCalibration: {e}"))?;
             Ok(CalibrationMsg {
                 stamp_ns: stamp_ns(m.timestamp),
+                frame_id: m.frame_id,
                 width: m.width,
                 height: m.height,
                 k: m.k,
@@ -198,6 +211,7 @@ pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, Str
                 serde_json::from_slice(data).map_err(|e| format!("JSON CameraCalibration: {e}"))?;
             Ok(CalibrationMsg {
                 stamp_ns: j.timestamp.ns(),
+                frame_id: j.frame_id,
                 width: j.width,
                 height: j.height,
                 k: j.k,
@@ -206,7 +220,7 @@ pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, Str
         Wire::Ros2Cdr => {
             let mut r = CdrReader::new(data)?;
             let stamp_ns = r.time_ns("header.stamp")?;
-            r.string("header.frame_id")?;
+            let frame_id = r.string("header.frame_id")?;
             let height = r.u32("height")?;
             let width = r.u32("width")?;
             r.string("distortion_model")?;
@@ -214,6 +228,7 @@ pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, Str
             let k = r.f64_array(9, "k")?;
             Ok(CalibrationMsg {
                 stamp_ns,
+                frame_id,
                 width,
                 height,
                 k,

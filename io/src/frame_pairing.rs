@@ -17,12 +17,22 @@ use std::fmt;
 pub const MAX_PENDING: usize = 64;
 
 /// Why a colour image cannot become a frame: the stream is unusable from here on.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum PairError {
     /// No calibration arrived at or before (nor anywhere after) the colour image.
     NoCalibration {
         /// The colour image's time, ns.
         color_ns: u64,
+    },
+    /// The stream's colour intrinsics are not those of the colour camera that its depth is
+    /// registered onto.
+    Intrinsics {
+        /// The colour image's time, ns.
+        color_ns: u64,
+        /// The stream's own colour intrinsics.
+        stream: Intrinsics,
+        /// The registration's colour camera.
+        registration: Intrinsics,
     },
     /// An image's size disagrees with the calibration's (or depth with colour).
     Size {
@@ -42,6 +52,22 @@ pub enum PairError {
 impl fmt::Display for PairError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            PairError::Intrinsics {
+                color_ns,
+                stream,
+                registration,
+            } => write!(
+                f,
+                "the colour image at {color_ns} ns comes with intrinsics fx {} fy {} cx {} cy {}, but the registration's colour camera has fx {} fy {} cx {} cy {}: the calibration is of another camera or mode",
+                stream.fx,
+                stream.fy,
+                stream.cx,
+                stream.cy,
+                registration.fx,
+                registration.fy,
+                registration.cx,
+                registration.cy
+            ),
             PairError::NoCalibration { color_ns } => {
                 write!(f, "no camera calibration for the colour image at {color_ns} ns")
             }
@@ -105,6 +131,17 @@ impl FramePairer {
     pub fn with_registration(mut self, registration: DepthRegistration) -> Self {
         self.registration = Some(registration);
         self
+    }
+
+    /// [`Self::with_registration`] once the stream has described its cameras (before the first
+    /// [`Self::resolve`]).
+    pub fn set_registration(&mut self, registration: DepthRegistration) {
+        self.registration = Some(registration);
+    }
+
+    /// Colour images waiting for their partners.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
     }
 
     /// Adds a colour image taken at `t` (ns). One stamped before a colour image already added (a
@@ -186,6 +223,15 @@ impl FramePairer {
             };
             if color.size() != calibrated {
                 return Err(size_error(color.size(), "the colour image"));
+            }
+            if let Some(reg) = &self.registration
+                && !reg.color().approx_eq(&intrinsics)
+            {
+                return Err(PairError::Intrinsics {
+                    color_ns: tc,
+                    stream: intrinsics,
+                    registration: *reg.color(),
+                });
             }
             let depth = match &self.registration {
                 Some(reg) => {
@@ -311,6 +357,16 @@ mod tests {
         let e = p.resolve(true).unwrap_err().to_string();
         assert!(
             e.contains("32×24") && e.contains("16×12") && e.contains("calibration file"),
+            "{e}"
+        );
+        // A stream whose colour camera is not the calibration's (another mode, another camera).
+        let mut p = FramePairer::new(1_000).with_registration(DepthRegistration::new(&rig).unwrap());
+        p.push_calibration(0, Intrinsics::new(41.0, 40.0, 15.5, 11.5, 32, 24).unwrap());
+        p.push_color(0, Image::new(32, 24, [1; 3]));
+        p.push_depth(0, Image::new(16, 12, 2000));
+        let e = p.resolve(true).unwrap_err().to_string();
+        assert!(
+            e.contains("fx 41") && e.contains("fx 40") && e.contains("another camera"),
             "{e}"
         );
     }

@@ -23,6 +23,7 @@ pub mod realsense_bag;
 pub mod ros1_msgs;
 pub mod ros2_msgs;
 pub mod rosbag;
+pub mod tf;
 
 pub use calibration::{DepthRegistration, RigCalibration, read_calibration, write_calibration};
 pub use error::{IoError, IoResult};

@@ -16,7 +16,7 @@
 use crate::calibration::{DepthRegistration, RigCalibration};
 use crate::camera_msgs;
 use crate::error::{IoError, IoResult};
-use crate::frame_pairing::{FramePairer, PairError};
+use crate::frame_pairing::FramePairer;
 use crate::ros1_msgs::{self, CameraInfo};
 use crate::rosbag::{BagMessage, BagReader};
 use sharpy_geometry::{Extrinsic, Image};
@@ -420,9 +420,7 @@ impl RealSenseBagReader {
         };
         p.resolve(end).map_err(|e| IoError::Missing {
             path: self.path.clone(),
-            what: match e {
-                PairError::NoCalibration { .. } | PairError::Size { .. } => e.to_string(),
-            },
+            what: e.to_string(),
         })
     }
 }

@@ -6,7 +6,7 @@
 //! `u32` nanoseconds), `string frame_id`.
 
 use crate::camera_msgs::{CalibrationMsg, RawImageMsg};
-use sharpy_geometry::Extrinsic;
+pub use crate::tf::Transform;
 
 /// Reads primitives from one ROS 1 message; every error names the field.
 struct Ros1Reader<'a> {
@@ -97,7 +97,7 @@ impl<'a> Ros1Reader<'a> {
 /// Decodes a `sensor_msgs/Image` (the pixels are copied once, into the returned message).
 pub fn image(bytes: &[u8]) -> Result<RawImageMsg, String> {
     let mut r = Ros1Reader::new(bytes, "sensor_msgs/Image");
-    let (stamp_ns, _) = r.header()?;
+    let (stamp_ns, frame_id) = r.header()?;
     let height = r.u32("height")?;
     let width = r.u32("width")?;
     let encoding = r.string("encoding")?;
@@ -106,6 +106,7 @@ pub fn image(bytes: &[u8]) -> Result<RawImageMsg, String> {
     let data = r.bytes("data")?.to_vec();
     Ok(RawImageMsg {
         stamp_ns,
+        frame_id,
         width,
         height,
         encoding,
@@ -129,7 +130,7 @@ pub struct CameraInfo {
 /// Decodes a `sensor_msgs/CameraInfo` (the fields after K are not needed).
 pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
     let mut r = Ros1Reader::new(bytes, "sensor_msgs/CameraInfo");
-    let (stamp_ns, _) = r.header()?;
+    let (stamp_ns, frame_id) = r.header()?;
     let height = r.u32("height")?;
     let width = r.u32("width")?;
     let distortion_model = r.string("distortion_model")?;
@@ -139,6 +140,7 @@ pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
     Ok(CameraInfo {
         calibration: CalibrationMsg {
             stamp_ns,
+            frame_id,
             width,
             height,
             k,
@@ -146,62 +148,6 @@ pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
         distortion_model,
         d,
     })
-}
-
-/// A `geometry_msgs/Transform`: translation (m) and rotation quaternion `[x, y, z, w]`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Transform {
-    /// Translation, m.
-    pub translation: [f64; 3],
-    /// Rotation as a quaternion, `[x, y, z, w]`.
-    pub rotation: [f64; 4],
-}
-
-impl Transform {
-    /// The rigid transform p' = R·p + t, refused unless the numbers are finite and the quaternion
-    /// is a unit one (a rotation).
-    pub fn extrinsic(&self) -> Result<Extrinsic, String> {
-        if self
-            .translation
-            .iter()
-            .chain(&self.rotation)
-            .any(|v| !v.is_finite())
-        {
-            return Err(format!(
-                "not finite: translation {:?}, rotation {:?}",
-                self.translation, self.rotation
-            ));
-        }
-        let [x, y, z, w] = self.rotation;
-        let norm = (x * x + y * y + z * z + w * w).sqrt();
-        // Writers store quaternions from f32 matrices: unit to about 1e-6.
-        if (norm - 1.0).abs() > 1e-3 {
-            return Err(format!(
-                "the rotation quaternion {:?} has norm {norm:.6}, not 1: not a rotation",
-                self.rotation
-            ));
-        }
-        let (x, y, z, w) = (x / norm, y / norm, z / norm, w / norm);
-        // The rotation matrix of a unit quaternion.
-        let r = [
-            [
-                1.0 - 2.0 * (y * y + z * z),
-                2.0 * (x * y - z * w),
-                2.0 * (x * z + y * w),
-            ],
-            [
-                2.0 * (x * y + z * w),
-                1.0 - 2.0 * (x * x + z * z),
-                2.0 * (y * z - x * w),
-            ],
-            [
-                2.0 * (x * z - y * w),
-                2.0 * (y * z + x * w),
-                1.0 - 2.0 * (x * x + y * y),
-            ],
-        ];
-        Extrinsic::new(r, self.translation).map_err(|e| e.to_string())
-    }
 }
 
 /// Decodes a `geometry_msgs/Transform`.
@@ -287,28 +233,5 @@ pub(crate) mod tests {
                 .unwrap_err()
                 .contains("more than the message holds")
         );
-    }
-
-    #[test]
-    fn a_transform_must_be_a_rotation() {
-        let half = std::f64::consts::FRAC_1_SQRT_2;
-        // 90° about z: x → y.
-        let t = Transform {
-            translation: [0.01, 0.0, 0.0],
-            rotation: [0.0, 0.0, half, half],
-        };
-        let e = t.extrinsic().unwrap();
-        let p = e.apply([1.0, 0.0, 0.0]);
-        assert!((p[0] - 0.01).abs() < 1e-12 && (p[1] - 1.0).abs() < 1e-12, "{p:?}");
-        let bad = Transform {
-            rotation: [0.0, 0.0, 1.0, 1.0],
-            ..t
-        };
-        assert!(bad.extrinsic().unwrap_err().contains("not a rotation"));
-        let nan = Transform {
-            translation: [f64::NAN, 0.0, 0.0],
-            ..t
-        };
-        assert!(nan.extrinsic().unwrap_err().contains("not finite"));
     }
 }

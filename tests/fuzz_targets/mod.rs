@@ -95,6 +95,25 @@ pub fn mcap(data: &[u8]) {
     }
 }
 
+/// A RealSense bag read to its end: ROS 1 bag records and chunks (none, lz4, bz2), ROS 1 camera
+/// messages, the extrinsics and the registration they describe.
+pub fn realsense_bag(data: &[u8]) {
+    let path = scratch("fuzz.bag", data);
+    let opts = sharpy_io::RealSenseBagOptions {
+        tolerance_ns: 20_000_000,
+        depth_unit_m: None,
+    };
+    let Ok(mut r) = sharpy_io::RealSenseBagReader::open(&path, opts) else {
+        return;
+    };
+    for _ in 0..64 {
+        match r.next_frame() {
+            Ok(Some(_)) => {}
+            Ok(None) | Err(_) => break,
+        }
+    }
+}
+
 /// A well-formed MCAP file of camera channels with fuzzed messages (structure-aware:
 /// [`structured::mcap_file`]), read to its end.
 pub fn mcap_structured(data: &[u8]) {
@@ -198,9 +217,19 @@ pub const TARGETS: &[Target] = &[
         &[
             "tests/fixtures/mcap/ros2_cdr.mcap",
             "tests/fixtures/mcap/foxglove_protobuf.mcap",
+            "tests/fixtures/mcap/ros2_unaligned_tiny.mcap",
         ],
     ),
     ("mcap_structured", mcap_structured, &[]),
+    (
+        "realsense_bag",
+        realsense_bag,
+        &[
+            "tests/fixtures/realsense/tiny_none.bag",
+            "tests/fixtures/realsense/tiny_lz4.bag",
+            "tests/fixtures/realsense/tiny_bz2.bag",
+        ],
+    ),
     ("wire", wire, &[]),
     ("camera_message", camera_message, &[]),
     (

@@ -46,9 +46,29 @@ fn scratch(name: &str) -> PathBuf {
 
 /// The synthetic frames behind the fixtures, exported again into `name`.
 fn export(name: &str) -> PathBuf {
+    export_with(name, &EXPORT)
+}
+
+/// The 32×24 frames behind the tiny fixtures (the fuzz seeds and the ROS 2 bag).
+const TINY: [&str; 12] = [
+    "--sequence",
+    "tour",
+    "--frames",
+    "2",
+    "--width",
+    "32",
+    "--height",
+    "24",
+    "--no-noise",
+    "--depth-camera",
+    "tests/fixtures/realsense/depth_camera_tiny.json",
+    "--out",
+];
+
+fn export_with(name: &str, export_args: &[&str]) -> PathBuf {
     let dir = scratch(name);
     let mut args = vec!["synth", "export"];
-    args.extend(EXPORT);
+    args.extend(export_args);
     let out = dir.to_string_lossy().into_owned();
     args.push(&out);
     sharpy(&args);
@@ -98,10 +118,34 @@ fn png_depth(path: &Path) -> Image<u16> {
     sharpy_io::png::read_depth_png(path).expect("depth PNG")
 }
 
+/// The median |registered − truth| over the pixels where both have depth, mm, and their count.
+fn median_error(registered: &Image<u16>, truth: &Image<u16>) -> (u16, usize) {
+    let mut errors: Vec<u16> = registered
+        .data()
+        .iter()
+        .zip(truth.data())
+        .filter(|&(&r, &t)| r > 0 && t > 0)
+        .map(|(&r, &t)| r.abs_diff(t))
+        .collect();
+    errors.sort_unstable();
+    (
+        errors.get(errors.len() / 2).copied().unwrap_or(u16::MAX),
+        errors.len(),
+    )
+}
+
 #[test]
 fn a_rosbags_written_realsense_bag_is_registered_like_the_renderer_does() {
     let export = export("realsense_export_registered");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for tiny in ["tiny_none.bag", "tiny_lz4.bag", "tiny_bz2.bag"] {
+        let frames = frames(&root.join(FIXTURES).join(tiny));
+        assert_eq!(frames.len(), 2, "{tiny}: the fuzz seeds are whole recordings");
+        assert_eq!(
+            (frames[1].color.size(), frames[1].depth.size()),
+            ((32, 24), (32, 24))
+        );
+    }
     for (bag, n) in [("tour_bz2.bag", 6), ("first_frame_lz4.bag", 1)] {
         let frames = frames(&root.join(FIXTURES).join(bag));
         assert_eq!(frames.len(), n, "{bag}");
@@ -114,21 +158,9 @@ fn a_rosbags_written_realsense_bag_is_registered_like_the_renderer_does() {
                 f.index
             );
             let truth = png_depth(&export.join("depth").join(&name));
-            let mut errors: Vec<u16> = f
-                .depth
-                .data()
-                .iter()
-                .zip(truth.data())
-                .filter(|&(&r, &t)| r > 0 && t > 0)
-                .map(|(&r, &t)| r.abs_diff(t))
-                .collect();
-            errors.sort_unstable();
-            assert!(errors.len() > 200_000, "{bag}: {} pixels compared", errors.len());
-            assert!(
-                errors[errors.len() / 2] <= 1,
-                "{bag}: median {} mm",
-                errors[errors.len() / 2]
-            );
+            let (median, compared) = median_error(&f.depth, &truth);
+            assert!(compared > 200_000, "{bag}: {compared} pixels compared");
+            assert!(median <= 1, "{bag}: median {median} mm");
         }
     }
 }
@@ -209,5 +241,70 @@ fn tracking_a_realsense_bag_matches_tracking_the_renderers_registration() {
         median <= MAX_MEDIAN_DIFFERENCE,
         "median keypoint difference {:.1} mm",
         median * 1e3
+    );
+}
+
+const ROS2_UNALIGNED: &str = "tests/fixtures/mcap/ros2_unaligned_tiny.mcap";
+
+fn read_mcap(path: &Path) -> (Vec<sharpy_messages::Frame>, Option<sharpy_io::IoError>) {
+    let opts = sharpy_io::McapReadOptions {
+        tolerance_ns: 20_000_000,
+        ..Default::default()
+    };
+    let mut r = sharpy_io::McapFrameReader::open(path, opts).expect("opens");
+    let mut frames = Vec::new();
+    loop {
+        match r.next_frame() {
+            Ok(Some(f)) => frames.push(f),
+            Ok(None) => return (frames, None),
+            Err(e) => return (frames, Some(e)),
+        }
+    }
+}
+
+#[test]
+fn a_ros2_bag_without_aligned_depth_is_registered_with_its_own_camera_info_and_tf_static() {
+    let export = export_with("ros2_export", &TINY);
+    let (frames, err) = read_mcap(&Path::new(env!("CARGO_MANIFEST_DIR")).join(ROS2_UNALIGNED));
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(frames.len(), 2);
+    for f in &frames {
+        let name = format!("{:06}.png", f.index);
+        // The colour camera's calibration, though the depth camera's comes first in the file.
+        assert_eq!((f.intrinsics.width, f.intrinsics.fx), (32, 30.0));
+        assert!(f.color == png_color(&export.join("color").join(&name)));
+        let (median, compared) = median_error(&f.depth, &png_depth(&export.join("depth").join(&name)));
+        assert!(compared > 500, "{compared} pixels compared");
+        assert!(median <= 1, "frame {}: median {median} mm", f.index);
+    }
+}
+
+#[test]
+fn an_unaligned_ros2_bag_without_tf_static_says_what_is_missing() {
+    // The fixture again, without its /tf_static channel.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let bytes = std::fs::read(root.join(ROS2_UNALIGNED)).expect("fixture");
+    let path = scratch("no_tf_static.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&path).expect("create"),
+    ))
+    .expect("writer");
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a message");
+        if m.channel.topic != "/tf_static" {
+            w.write(&m).expect("write");
+        }
+    }
+    w.finish().expect("finish");
+    drop(w);
+    let (frames, err) = read_mcap(&path);
+    assert!(frames.is_empty());
+    let e = err.expect("refused").to_string();
+    assert!(
+        e.contains(
+            "/camera/camera/depth/image_rect_raw (frame camera_depth_optical_frame) is not registered"
+        ) && e.contains("no /tf_static transforms")
+            && e.contains("source.calibration"),
+        "{e}"
     );
 }
