@@ -1,8 +1,9 @@
-//! sharpy's file formats, at both edges of the pipeline: recordings in (H2O folders, MCAP from
-//! Foxglove or ROS 2 tools) and results out (JSONL rows, MCAP for Foxglove, PNG images).
+//! sharpy's file formats, at both edges of the pipeline: recordings in (H2O-style folders, MCAP
+//! from Foxglove or ROS 2 tools, RealSense ROS 1 bags) and results out (JSONL rows, MCAP for
+//! Foxglove, PNG images).
 //!
 //! Everything here is plain library code, usable without the runtime; the `folder`,
-//! `mcap_reader`, `jsonl` and `mcap_writer` node kinds are thin wrappers. Errors are
+//! `mcap_reader`, `realsense_bag`, `jsonl` and `mcap_writer` node kinds are thin wrappers. Errors are
 //! [`IoError`]s naming the file and, where there is one, the topic, line or frame.
 
 #![warn(missing_docs)]
