@@ -9,6 +9,8 @@ pub const NUM_BETAS: usize = 10;
 pub const NUM_KEYPOINTS: usize = 21;
 /// Length of MANO's full axis-angle pose: the global rotation (3) and 15 joints (3 each).
 pub const NUM_FULL_POSE: usize = 48;
+/// Length of MANO's hand pose without the global rotation: 15 joints, 3 each.
+pub const NUM_HAND_POSE: usize = NUM_FULL_POSE - 3;
 /// Number of anatomical pose parameters θ (paper §2, "Hand Model").
 pub const NUM_ANATOMICAL: usize = 23;
 /// Number of segment labels: per finger its palm region and three segments.

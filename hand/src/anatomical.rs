@@ -322,6 +322,45 @@ pub fn clamp_to_limits(theta: &mut [f64; NUM_ANATOMICAL]) {
     }
 }
 
+/// θ clamped to [`ANATOMICAL_LIMITS`].
+pub fn clamped(mut theta: [f64; NUM_ANATOMICAL]) -> [f64; NUM_ANATOMICAL] {
+    clamp_to_limits(&mut theta);
+    theta
+}
+
+/// Parameters per long finger in θ: MCP bend, MCP splay, PIP bend, DIP bend.
+pub const LONG_FINGER_PARAMS: usize = 4;
+/// Offset of a long finger's MCP bend among its [`LONG_FINGER_PARAMS`].
+pub const MCP_BEND: usize = 0;
+/// Offset of a long finger's MCP splay.
+pub const MCP_SPLAY: usize = 1;
+/// Offset of a long finger's PIP bend.
+pub const PIP_BEND: usize = 2;
+/// Offset of a long finger's DIP bend.
+pub const DIP_BEND: usize = 3;
+/// The first of the thumb's seven θ (CMC bend, splay, twist; MCP bend, splay, twist; IP bend),
+/// after the long fingers'.
+pub const THUMB_THETA: usize = 4 * LONG_FINGER_PARAMS;
+
+/// θ index of parameter `offset` (e.g. [`MCP_SPLAY`]) of the `k`-th long finger in
+/// [`sharpy_core::Finger::LONG`] order (index finger 0 … little finger 3).
+pub const fn long_finger_theta(k: usize, offset: usize) -> usize {
+    LONG_FINGER_PARAMS * k + offset
+}
+
+/// θ from the long fingers' `[MCP bend, MCP splay, PIP bend, DIP bend]` (in
+/// [`sharpy_core::Finger::LONG`] order) and the thumb's seven values, clamped to the limits.
+pub fn theta_from(long_fingers: [[f64; LONG_FINGER_PARAMS]; 4], thumb: [f64; 7]) -> [f64; NUM_ANATOMICAL] {
+    let mut t = [0.0; NUM_ANATOMICAL];
+    for (k, f) in long_fingers.iter().enumerate() {
+        let at = long_finger_theta(k, MCP_BEND);
+        t[at..at + LONG_FINGER_PARAMS].copy_from_slice(f);
+    }
+    t[THUMB_THETA..].copy_from_slice(&thumb);
+    clamp_to_limits(&mut t);
+    t
+}
+
 /// Shaped rest position of vertex v (v_template + shapedirs·β, MANO eq. for T_P without pose).
 fn shaped_vertex(model: &HandModel, v: usize, betas: &[f64; NUM_BETAS]) -> Vec3 {
     let mut p = model.v_template.get(v).copied().unwrap_or([0.0; 3]);
@@ -385,4 +424,40 @@ fn joint_frame(
         deriv[2][m] = scale(dt, sign);
     }
     Ok(([b, scale(s, sign), scale(t, sign)], deriv))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sharpy_core::Finger;
+
+    #[test]
+    fn the_theta_layout_matches_the_names() {
+        for (k, f) in Finger::LONG.iter().enumerate() {
+            for (offset, dof) in [
+                (MCP_BEND, "mcp_bend"),
+                (MCP_SPLAY, "mcp_splay"),
+                (PIP_BEND, "pip_bend"),
+                (DIP_BEND, "dip_bend"),
+            ] {
+                assert_eq!(
+                    ANATOMICAL_NAMES[long_finger_theta(k, offset)],
+                    format!("{}_{dof}", f.name())
+                );
+            }
+            // Each θ moves a joint of its own finger.
+            assert!(
+                f.mano_joints()
+                    .contains(&ANATOMICAL_JOINT[long_finger_theta(k, MCP_BEND)])
+            );
+        }
+        assert_eq!(ANATOMICAL_NAMES[THUMB_THETA], "thumb_cmc_bend");
+        let t = theta_from([[9.0, 0.1, 0.2, 0.3]; 4], [0.0; 7]);
+        assert_eq!(
+            t[long_finger_theta(2, MCP_BEND)],
+            ANATOMICAL_LIMITS[8].1,
+            "clamped"
+        );
+        assert_eq!(t[long_finger_theta(3, DIP_BEND)], 0.3);
+    }
 }

@@ -1,14 +1,14 @@
 //! The MANO-format hand model as plain arrays: what the loader fills, the built-in hand generates
 //! and every later computation (skinning, Jacobians, correspondence space) reads.
 
-pub use sharpy_core::counts::{NUM_BETAS, NUM_JOINTS, NUM_KEYPOINTS};
+pub use sharpy_core::counts::{NUM_BETAS, NUM_HAND_POSE, NUM_JOINTS, NUM_KEYPOINTS};
 /// Length of the pose-corrective feature: vec(R_k − I) for joints 1..15.
-pub const NUM_POSE_FEATURES: usize = 135;
+pub const NUM_POSE_FEATURES: usize = (NUM_JOINTS - 1) * 9;
 /// MANO's kinematic tree: parent of each joint (−1 for the wrist).
 pub const PARENTS: [i32; NUM_JOINTS] = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14];
 /// Fingertip vertices of the original MANO right/left mesh (778 vertices), in the order thumb,
 /// index, middle, ring, pinky. Used when a MANO file carries no `tip_vertices` array.
-pub const MANO_TIP_VERTICES: [u32; 5] = [745, 317, 444, 556, 673];
+pub const MANO_TIP_VERTICES: [u32; sharpy_core::counts::NUM_FINGERS] = [745, 317, 444, 556, 673];
 
 pub use sharpy_core::Side;
 
@@ -32,10 +32,10 @@ pub struct HandModel {
     pub weights: Vec<[f64; NUM_JOINTS]>,
     /// Parent of each joint, from `kintree_table[0]` (−1 for the root).
     pub parents: [i32; NUM_JOINTS],
-    /// PCA pose basis, 45×45 flattened row-major (row = component).
+    /// PCA pose basis, 45×45 ([`NUM_HAND_POSE`]²) flattened row-major (row = component).
     pub hands_components: Vec<f64>,
     /// Mean pose (45), added to PCA poses unless `flat_hand_mean`.
-    pub hands_mean: [f64; 45],
+    pub hands_mean: [f64; NUM_HAND_POSE],
     /// Fingertip vertices: thumb, index, middle, ring, pinky.
     pub tip_vertices: [u32; 5],
 }

@@ -23,7 +23,9 @@
 //! The kinematic tree must be a tree whose parents come before their children.
 
 use crate::error::ModelError;
-use crate::model::{HandModel, MANO_TIP_VERTICES, NUM_BETAS, NUM_JOINTS, NUM_POSE_FEATURES, Side};
+use crate::model::{
+    HandModel, MANO_TIP_VERTICES, NUM_BETAS, NUM_HAND_POSE, NUM_JOINTS, NUM_POSE_FEATURES, Side,
+};
 use crate::npy::{NpyArray, NpyData, parse_npy, write_npy_f64, write_npy_i32, write_npy_i64};
 use std::collections::BTreeMap;
 use std::io::{Cursor, Read, Write};
@@ -105,9 +107,9 @@ pub fn save_npz_bytes(model: &HandModel) -> Result<Vec<u8>, ModelError> {
     entries.push(("kintree_table", write_npy_i64(&[2, NUM_JOINTS], &kintree)));
     entries.push((
         "hands_components",
-        write_npy_f64(&[45, 45], &model.hands_components),
+        write_npy_f64(&[NUM_HAND_POSE, NUM_HAND_POSE], &model.hands_components),
     ));
-    entries.push(("hands_mean", write_npy_f64(&[45], &model.hands_mean)));
+    entries.push(("hands_mean", write_npy_f64(&[NUM_HAND_POSE], &model.hands_mean)));
     let tips: Vec<i64> = model.tip_vertices.iter().map(|&t| t as i64).collect();
     entries.push(("tip_vertices", write_npy_i64(&[5], &tips)));
 
@@ -326,9 +328,9 @@ pub(crate) fn model_from_arrays(arrays: &Arrays, path: &Path, side: Side) -> Res
         }
     }
 
-    let (_, hands_components) = c.floats("hands_components", &[Some(45), Some(45)])?;
-    let (_, hm) = c.floats("hands_mean", &[Some(45)])?;
-    let mut hands_mean = [0.0; 45];
+    let (_, hands_components) = c.floats("hands_components", &[Some(NUM_HAND_POSE), Some(NUM_HAND_POSE)])?;
+    let (_, hm) = c.floats("hands_mean", &[Some(NUM_HAND_POSE)])?;
+    let mut hands_mean = [0.0; NUM_HAND_POSE];
     hands_mean.copy_from_slice(&hm);
 
     let tip_vertices = if arrays.contains_key("tip_vertices") {

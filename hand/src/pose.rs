@@ -4,9 +4,7 @@
 use crate::model::{HandModel, NUM_BETAS};
 use thiserror::Error;
 
-pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_FULL_POSE};
-/// Length of MANO's hand pose without the global rotation.
-pub const NUM_HAND_POSE: usize = 45;
+pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_FULL_POSE, NUM_HAND_POSE};
 /// Number of parameters in Ω = (R 3, t 3, θ 23, β 10), the columns of every Jacobian.
 pub const NUM_PARAMS: usize = 3 + 3 + NUM_ANATOMICAL + NUM_BETAS;
 /// Column of the first global-rotation (axis-angle) parameter in Ω.

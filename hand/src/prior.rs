@@ -4,7 +4,9 @@
 //! Coefficients are in radians along unit components (not whitened): pose = mean + Σ_i c_i·u_i;
 //! divide by √variance_i for a Mahalanobis-style prior term.
 
-use crate::anatomical::{ANATOMICAL_LIMITS, clamp_to_limits};
+use crate::anatomical::{
+    ANATOMICAL_LIMITS, DIP_BEND, PIP_BEND, clamp_to_limits, long_finger_theta, theta_from,
+};
 use crate::pose::NUM_ANATOMICAL;
 use nalgebra::{SMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
@@ -290,16 +292,10 @@ type Thumb = [f64; 7];
 /// Builds θ from index, middle, ring, pinky and thumb poses, DIP = 2/3·PIP (the coupling of the
 /// flexor tendons).
 fn archetype(fingers: [Finger; 4], thumb: Thumb) -> Pose {
-    let mut t = [0.0; NUM_ANATOMICAL];
-    for (f, (mcp, splay, pip)) in fingers.iter().enumerate() {
-        t[4 * f] = *mcp;
-        t[4 * f + 1] = *splay;
-        t[4 * f + 2] = *pip;
-        t[4 * f + 3] = pip * 2.0 / 3.0;
-    }
-    t[16..].copy_from_slice(&thumb);
-    clamp_to_limits(&mut t);
-    t
+    theta_from(
+        fingers.map(|(mcp, splay, pip)| [mcp, splay, pip, pip * 2.0 / 3.0]),
+        thumb,
+    )
 }
 
 /// The archetypal poses the corpus blends: flat, relaxed, fist, pinch, point, spread, grasps…
@@ -389,7 +385,8 @@ pub fn builtin_corpus(n: usize, seed: u64) -> Vec<Pose> {
             let u = rng.uniform();
             let mut t: Pose = std::array::from_fn(|i| (1.0 - u) * a[i] + u * b[i] + 0.05 * rng.normal());
             for f in 0..4 {
-                t[4 * f + 3] = t[4 * f + 2] * 2.0 / 3.0 + 0.03 * rng.normal();
+                t[long_finger_theta(f, DIP_BEND)] =
+                    t[long_finger_theta(f, PIP_BEND)] * 2.0 / 3.0 + 0.03 * rng.normal();
             }
             clamp_to_limits(&mut t);
             t

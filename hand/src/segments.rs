@@ -10,13 +10,16 @@ use crate::model::NUM_JOINTS;
 use crate::skinning::JOINT_TO_KEYPOINT;
 
 pub use sharpy_core::counts::{NUM_FINGERS, NUM_LABELS};
+pub use sharpy_core::finger::{FINGER_NAMES, Finger};
 
-/// Finger names in label order.
-pub const FINGER_NAMES: [&str; NUM_FINGERS] = ["thumb", "index", "middle", "ring", "pinky"];
-
-/// MANO joints of each finger, base to tip (thumb: CMC, MCP, IP; others: MCP, PIP, DIP).
-pub const FINGER_JOINTS: [[usize; 3]; NUM_FINGERS] =
-    [[13, 14, 15], [1, 2, 3], [4, 5, 6], [10, 11, 12], [7, 8, 9]];
+/// MANO joints of each finger in label order, base to tip ([`Finger::mano_joints`]).
+pub const FINGER_JOINTS: [[usize; 3]; NUM_FINGERS] = [
+    Finger::Thumb.mano_joints(),
+    Finger::Index.mano_joints(),
+    Finger::Middle.mano_joints(),
+    Finger::Ring.mano_joints(),
+    Finger::Little.mano_joints(),
+];
 
 /// Index into `tip_vertices` (thumb, index, middle, ring, pinky) of each finger: the same order.
 pub const FINGER_TIP: [usize; NUM_FINGERS] = [0, 1, 2, 3, 4];
@@ -103,7 +106,7 @@ mod tests {
             assert!(!label_params(l).is_empty());
         }
         assert_eq!(joint_label(0), None);
-        let colors: std::collections::HashSet<_> = (0..20).map(label_color).collect();
+        let colors: std::collections::HashSet<_> = (0..NUM_LABELS as u8).map(label_color).collect();
         assert_eq!(colors.len(), 20);
         assert_eq!(label_name(9).as_deref(), Some("middle_proximal"));
     }

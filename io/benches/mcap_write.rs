@@ -9,7 +9,8 @@ mod common;
 
 use common::frame;
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_hand::{PerSide, Side};
+use sharpy_hand::segments::NUM_LABELS;
+use sharpy_hand::{NUM_KEYPOINTS, PerSide, Side};
 use sharpy_io::{CameraEncoding, ChunkCompression, McapRecorder, MeshTopology};
 use sharpy_messages::{
     Frame, HandState, HandStates, HandUncertainty, PoseAndShape, SegmentUncertainty, TrackStatus,
@@ -27,7 +28,7 @@ fn hands() -> (HandStates, Uncertainties) {
                 side,
                 status: TrackStatus::Tracking,
                 pose: PoseAndShape::default(),
-                keypoints: [[dx, 0.0, 0.5]; 21],
+                keypoints: [[dx, 0.0, 0.5]; NUM_KEYPOINTS],
                 vertices: model
                     .v_template
                     .iter()
@@ -42,13 +43,13 @@ fn hands() -> (HandStates, Uncertainties) {
     let uncertainties = Side::BOTH
         .iter()
         .map(|&side| {
-            let mut segments = [SegmentUncertainty::default(); 20];
+            let mut segments = [SegmentUncertainty::default(); NUM_LABELS];
             segments[7].error_2d = true;
             HandUncertainty {
                 side,
                 segments,
                 uncertain_params: [false; 23],
-                uncertain_keypoints: [false; 21],
+                uncertain_keypoints: [false; NUM_KEYPOINTS],
                 wrong_observations: None,
             }
         })

@@ -21,7 +21,7 @@ use crate::calibration::{DepthRegistration, read_calibration};
 use crate::error::{IoError, IoResult};
 use crate::png::{read_color_image, read_depth_png};
 use sharpy_geometry::{Image, Intrinsics};
-use sharpy_hand::Side;
+use sharpy_hand::{NUM_KEYPOINTS, Side};
 use sharpy_messages::{GroundTruth, HandTruth};
 use std::path::{Path, PathBuf};
 
@@ -408,7 +408,7 @@ pub fn read_h2o_hand_pose(path: &Path) -> IoResult<GroundTruth> {
         if flag == 0.0 {
             continue;
         }
-        let mut keypoints = [[0.0; 3]; 21];
+        let mut keypoints = [[0.0; 3]; NUM_KEYPOINTS];
         for (kp, xyz) in keypoints.iter_mut().zip(coords.chunks_exact(3)) {
             kp.copy_from_slice(xyz);
         }

@@ -10,7 +10,7 @@ use foxglove::schemas::{
     Vector3, scene_entity_deletion,
 };
 use sharpy_geometry::{Image, Intrinsics};
-use sharpy_hand::{CorrespondenceSpace, HandModel, Side};
+use sharpy_hand::{CorrespondenceSpace, HandModel, NUM_KEYPOINTS, Side};
 use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
 
 /// The topics a run is published on, by the recorder and the live view alike.
@@ -231,7 +231,12 @@ fn entity(stamp_ns: u64, id: String) -> SceneEntity {
 }
 
 /// Spheres at the 21 keypoints, each in its colour; the entity is `{id}_keypoints`.
-pub fn keypoint_entity(stamp_ns: u64, id: &str, points: &[[f64; 3]; 21], colors: &[[f32; 4]]) -> SceneEntity {
+pub fn keypoint_entity(
+    stamp_ns: u64,
+    id: &str,
+    points: &[[f64; 3]; NUM_KEYPOINTS],
+    colors: &[[f32; 4]],
+) -> SceneEntity {
     let spheres = points
         .iter()
         .zip(colors)
@@ -253,7 +258,7 @@ pub fn keypoint_entity(stamp_ns: u64, id: &str, points: &[[f64; 3]; 21], colors:
 /// The estimated keypoints of `hand`: blue where trusted, red where the uncertainty node
 /// marks them.
 pub fn hand_keypoints(stamp_ns: u64, hand: &HandState, unc: Option<&HandUncertainty>) -> SceneEntity {
-    let colors: Vec<[f32; 4]> = (0..21)
+    let colors: Vec<[f32; 4]> = (0..NUM_KEYPOINTS)
         .map(|k| {
             let bad = unc
                 .and_then(|u| u.uncertain_keypoints.get(k))
@@ -277,7 +282,7 @@ pub fn ground_truth_keypoints(frame: &Frame) -> Option<SceneUpdate> {
                 t,
                 &format!("gt_{}", h.side.name()),
                 &h.keypoints,
-                &[GT_KEYPOINT; 21],
+                &[GT_KEYPOINT; NUM_KEYPOINTS],
             )
         })
         .collect();

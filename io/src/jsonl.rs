@@ -13,7 +13,7 @@
 
 use crate::error::{IoError, IoResult};
 use serde::{Deserialize, Serialize};
-use sharpy_hand::Side;
+use sharpy_hand::{NUM_KEYPOINTS, Side};
 use sharpy_messages::{
     Frame, HandState, HandStates, HandTruth, HandUncertainty, PoseAndShape, SegmentUncertainty, TrackStatus,
     Uncertainties,
@@ -97,7 +97,7 @@ pub struct HandRow {
 impl HandRow {
     /// A hand's row; the pose fields stay empty (zero for the rotation and translation) when the
     /// pose is unknown.
-    fn from_pose(side: Side, pose: Option<&PoseAndShape>, keypoints: &[[f64; 3]; 21]) -> Self {
+    fn from_pose(side: Side, pose: Option<&PoseAndShape>, keypoints: &[[f64; 3]; NUM_KEYPOINTS]) -> Self {
         HandRow {
             side,
             status: None,
@@ -142,7 +142,7 @@ impl HandRow {
     }
 
     /// The keypoints as a fixed array; `None` unless there are exactly 21.
-    pub fn keypoints21(&self) -> Option<[[f64; 3]; 21]> {
+    pub fn keypoints21(&self) -> Option<[[f64; 3]; NUM_KEYPOINTS]> {
         self.keypoints.as_slice().try_into().ok()
     }
 }

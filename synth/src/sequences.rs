@@ -7,6 +7,9 @@
 
 use crate::rng::Rng;
 use sharpy_core::vec3::normalize_divided;
+use sharpy_hand::anatomical::{
+    DIP_BEND, MCP_BEND, MCP_SPLAY, PIP_BEND, THUMB_THETA, clamped, long_finger_theta, theta_from,
+};
 use sharpy_hand::{ANATOMICAL_LIMITS, NUM_ANATOMICAL};
 
 /// Names of the sequences, as the `sequence` parameter takes them (the default first).
@@ -108,27 +111,10 @@ impl Motion {
     }
 }
 
-// θ layout: long finger k (index 0, middle 1, ring 2, pinky 3) uses 4k..4k+4 =
-// [MCP bend, MCP splay, PIP bend, DIP bend]; the thumb uses 16..23 =
-// [CMC bend, CMC splay, CMC twist, MCP bend, MCP splay, MCP twist, IP bend].
-const THUMB: usize = 16;
-
 /// Per-finger values [MCP bend, MCP splay, PIP, DIP] for index, middle, ring, pinky, and the 7
-/// thumb values, into θ.
+/// thumb values, into θ (`sharpy_hand::anatomical` holds the layout).
 fn pose(fingers: [[f64; 4]; 4], thumb: [f64; 7]) -> [f64; NUM_ANATOMICAL] {
-    let mut t = [0.0; NUM_ANATOMICAL];
-    for (k, f) in fingers.iter().enumerate() {
-        t[4 * k..4 * k + 4].copy_from_slice(f);
-    }
-    t[THUMB..].copy_from_slice(&thumb);
-    clamp(t)
-}
-
-fn clamp(mut t: [f64; NUM_ANATOMICAL]) -> [f64; NUM_ANATOMICAL] {
-    for (x, (lo, hi)) in t.iter_mut().zip(ANATOMICAL_LIMITS) {
-        *x = x.clamp(lo, hi);
-    }
-    t
+    theta_from(fingers, thumb)
 }
 
 /// The open, relaxed hand every script starts and ends with.
@@ -219,7 +205,7 @@ fn toward(
     rng: &mut Rng,
 ) -> [f64; NUM_ANATOMICAL] {
     let open = neutral_theta();
-    clamp(std::array::from_fn(|i| {
+    clamped(std::array::from_fn(|i| {
         open[i] + t(i) * (target[i] - open[i]) + rng.range(-jitter, jitter)
     }))
 }
@@ -325,9 +311,10 @@ fn splayed(spread_fingers: &[usize]) -> [f64; NUM_ANATOMICAL] {
         } else {
             &closed
         };
-        t[4 * k + 1] = src[4 * k + 1];
+        let splay = long_finger_theta(k, MCP_SPLAY);
+        t[splay] = src[splay];
     }
-    clamp(t)
+    clamped(t)
 }
 
 fn hidden_finger_keys() -> Keys {
@@ -401,14 +388,16 @@ pub fn random_motion(rng: &mut Rng) -> Motion {
         let curl = (base + rng.range(-0.35, 0.35)).clamp(-0.15, 1.0);
         let open = 1.0 - curl.max(0.0);
         let fan = [-0.2, 0.0, 0.12, 0.25][k];
-        theta[4 * k] = curl * 1.35 + rng.range(-0.1, 0.1);
-        theta[4 * k + 1] = fan * open * rng.range(0.0, 1.4) + rng.range(-0.05, 0.05);
-        theta[4 * k + 2] = 0.12 + curl.max(0.0) * 1.6 + rng.range(0.0, 0.15);
-        theta[4 * k + 3] = 0.6 * theta[4 * k + 2] - 0.05 + rng.range(-0.1, 0.1);
+        let at = |offset| long_finger_theta(k, offset);
+        theta[at(MCP_BEND)] = curl * 1.35 + rng.range(-0.1, 0.1);
+        theta[at(MCP_SPLAY)] = fan * open * rng.range(0.0, 1.4) + rng.range(-0.05, 0.05);
+        theta[at(PIP_BEND)] = 0.12 + curl.max(0.0) * 1.6 + rng.range(0.0, 0.15);
+        theta[at(DIP_BEND)] = 0.6 * theta[at(PIP_BEND)] - 0.05 + rng.range(-0.1, 0.1);
     }
-    for i in THUMB..NUM_ANATOMICAL {
+    for i in THUMB_THETA..NUM_ANATOMICAL {
         let (lo, hi) = ANATOMICAL_LIMITS[i];
-        let mid = if i == THUMB || i == THUMB + 3 || i == THUMB + 6 {
+        // The thumb's three bends (CMC, MCP, IP) rest a little flexed.
+        let mid = if i == THUMB_THETA || i == THUMB_THETA + 3 || i == THUMB_THETA + 6 {
             0.25
         } else {
             0.0
@@ -418,7 +407,7 @@ pub fn random_motion(rng: &mut Rng) -> Motion {
     let angle = rng.range(0.0, 0.6);
     let axis = normalize_divided([rng.normal(), rng.normal(), rng.normal()]).unwrap_or([0.0, 1.0, 0.0]);
     Motion {
-        theta: clamp(theta),
+        theta: clamped(theta),
         turn: axis.map(|a| a * angle),
         offset: [
             rng.range(-0.04, 0.04),

@@ -20,6 +20,8 @@
 //!   thumb DIP). **Hyperextension** is negative MCP flexion (reported as `mcp_flexion < 0`).
 
 use serde::Serialize;
+use sharpy_core::Finger;
+use sharpy_core::counts::{NUM_KEYPOINTS, NUM_LABELS};
 use sharpy_core::vec3::{cross, dot, normalize_divided, sub};
 use sharpy_hand::segments::{FINGER_NAMES, NUM_FINGERS, label};
 use sharpy_messages::Side;
@@ -59,13 +61,12 @@ impl Measure {
 }
 
 /// Keypoints of finger f base to tip: (MCP, PIP, DIP, tip); thumb (CMC, MCP, IP, tip).
-const CHAIN: [[usize; 4]; NUM_FINGERS] = [
-    [1, 2, 3, 4],
-    [5, 6, 7, 8],
-    [9, 10, 11, 12],
-    [13, 14, 15, 16],
-    [17, 18, 19, 20],
-];
+fn chain(f: usize) -> [usize; 4] {
+    Finger::from_index(f).map_or([0; 4], Finger::keypoints)
+}
+
+/// The wrist keypoint.
+const WRIST: usize = 0;
 
 type V3 = [f64; 3];
 
@@ -90,8 +91,8 @@ impl PalmFrame {
     /// towards the palm, but that is fragile; instead the orientation uses the side: MANO's right
     /// hand has `(index − wrist) × (pinky − wrist)` pointing palmar (y down in its rest frame),
     /// a mirrored left hand the other way.
-    pub fn new(kp: &[V3; 21], side: Side) -> Option<PalmFrame> {
-        let (w, i, p) = (kp[0], kp[5], kp[17]);
+    pub fn new(kp: &[V3; NUM_KEYPOINTS], side: Side) -> Option<PalmFrame> {
+        let (w, i, p) = (kp[WRIST], kp[chain(1)[0]], kp[chain(4)[0]]);
         let c = cross(sub(i, w), sub(p, w));
         let sign = match side {
             Side::Right => -1.0,
@@ -114,17 +115,18 @@ fn signed_angle(a: V3, b: V3, axis: V3) -> Option<f64> {
 }
 
 /// Abduction (degrees) of every finger (thumb first); `None` where the geometry is degenerate.
-pub fn abduction(kp: &[V3; 21], side: Side) -> [Option<f64>; NUM_FINGERS] {
+pub fn abduction(kp: &[V3; NUM_KEYPOINTS], side: Side) -> [Option<f64>; NUM_FINGERS] {
     let Some(frame) = PalmFrame::new(kp, side) else {
         return [None; NUM_FINGERS];
     };
     let n = frame.normal;
-    // Thumb: MCP→IP = keypoints 2→3; fingers: MCP→PIP = CHAIN[f][0]→CHAIN[f][1].
+    // Thumb: MCP→IP (its keypoints 1→2); fingers: MCP→PIP (0→1).
     let seg = |f: usize| {
+        let c = chain(f);
         if f == 0 {
-            sub(kp[3], kp[2])
+            sub(kp[c[2]], kp[c[1]])
         } else {
-            sub(kp[CHAIN[f][1]], kp[CHAIN[f][0]])
+            sub(kp[c[1]], kp[c[0]])
         }
     };
     let middle = seg(2);
@@ -139,7 +141,7 @@ pub fn abduction(kp: &[V3; 21], side: Side) -> [Option<f64>; NUM_FINGERS] {
     };
     std::array::from_fn(|f| {
         if f == 2 {
-            let axis = sub(kp[9], kp[0]);
+            let axis = sub(kp[chain(2)[0]], kp[WRIST]);
             let a = signed_angle(axis, middle, n)?;
             return Some(a * towards_radial(axis));
         }
@@ -151,7 +153,7 @@ pub fn abduction(kp: &[V3; 21], side: Side) -> [Option<f64>; NUM_FINGERS] {
 }
 
 /// Flexion (degrees) of finger f at its three joints (MCP, PIP, DIP; thumb: MCP, IP, `None`).
-pub fn flexion(kp: &[V3; 21], side: Side, finger: usize) -> [Option<f64>; 3] {
+pub fn flexion(kp: &[V3; NUM_KEYPOINTS], side: Side, finger: usize) -> [Option<f64>; 3] {
     let Some(frame) = PalmFrame::new(kp, side) else {
         return [None; 3];
     };
@@ -160,11 +162,11 @@ pub fn flexion(kp: &[V3; 21], side: Side, finger: usize) -> [Option<f64>; 3] {
     }
     let n = frame.normal;
     // Bones base to tip: the metacarpal (wrist→MCP; thumb CMC→MCP) then the phalanges.
+    let c = chain(finger);
     let (pts, count) = if finger == 0 {
-        ([kp[1], kp[2], kp[3], kp[4], kp[4]], 2)
+        ([kp[c[0]], kp[c[1]], kp[c[2]], kp[c[3]], kp[c[3]]], 2)
     } else {
-        let c = CHAIN[finger];
-        ([kp[0], kp[c[0]], kp[c[1]], kp[c[2]], kp[c[3]]], 3)
+        ([kp[WRIST], kp[c[0]], kp[c[1]], kp[c[2]], kp[c[3]]], 3)
     };
     let bones: [V3; 4] = std::array::from_fn(|b| sub(pts[b + 1], pts[b]));
     // Bend axis from the finger's proximal phalanx in the palm plane; positive rotation about
@@ -185,9 +187,9 @@ pub fn flexion(kp: &[V3; 21], side: Side, finger: usize) -> [Option<f64>; 3] {
 }
 
 /// All measures of one hand: `(finger, measure, degrees)`, `None` degrees where undefined.
-pub fn measures(kp: &[V3; 21], side: Side) -> Vec<(usize, Measure, Option<f64>)> {
+pub fn measures(kp: &[V3; NUM_KEYPOINTS], side: Side) -> Vec<(usize, Measure, Option<f64>)> {
     let abd = abduction(kp, side);
-    let mut out = Vec::with_capacity(20);
+    let mut out = Vec::with_capacity(4 * NUM_FINGERS);
     for (f, &a) in abd.iter().enumerate() {
         out.push((f, Measure::Abduction, a));
         let flex = flexion(kp, side, f);
@@ -266,9 +268,9 @@ pub struct ValidityFilter {
     window: usize,
     rule: FilterRule,
     /// Per segment: frames since it was last uncertain (`usize::MAX` = never).
-    since: [usize; 20],
+    since: [usize; NUM_LABELS],
     /// Per segment: length of the current run of uncertain frames (0 when certain now).
-    run: [usize; 20],
+    run: [usize; NUM_LABELS],
 }
 
 impl ValidityFilter {
@@ -282,8 +284,8 @@ impl ValidityFilter {
         Self {
             window: window.max(1),
             rule,
-            since: [usize::MAX; 20],
-            run: [0; 20],
+            since: [usize::MAX; NUM_LABELS],
+            run: [0; NUM_LABELS],
         }
     }
 

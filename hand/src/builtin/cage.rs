@@ -14,7 +14,7 @@ const STATIONS: usize = 7;
 /// are enlarged by the inverse so that the limit surface has the intended radius.
 const HEX_LIMIT: f64 = 0.83;
 
-/// Chain index of the thumb in membership vectors (0..3 are PINKY..INDEX).
+/// Chain index of the thumb in membership vectors (0..3 are the long fingers in `CAGE_ORDER`).
 pub(crate) const THUMB: usize = 4;
 
 /// The cage and everything the later stages need to know about it.
@@ -23,9 +23,9 @@ pub(crate) struct Cage {
     pub verts: Vec<[f64; 3]>,
     /// Closed polygon faces, counter-clockwise seen from outside.
     pub faces: Vec<Vec<u32>>,
-    /// Per cage vertex: membership in chains PINKY, RING, MIDDLE, INDEX, THUMB (sums to 1).
+    /// Per cage vertex: membership in the chains of `CAGE_ORDER`, then the thumb (sums to 1).
     pub membership: Vec<[f64; 5]>,
-    /// Cap face of each digit, in the chain order PINKY, RING, MIDDLE, INDEX, THUMB.
+    /// Cap face of each digit, in the chain order of `CAGE_ORDER`, then the thumb.
     pub cap_faces: [usize; 5],
     /// Intended joint centres (MANO order).
     pub joints: [[f64; 3]; 16],

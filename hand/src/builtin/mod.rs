@@ -50,7 +50,7 @@ pub(crate) mod params;
 pub(crate) mod skin;
 pub(crate) mod subdiv;
 
-use crate::model::{HandModel, NUM_BETAS, NUM_POSE_FEATURES, PARENTS, Side};
+use crate::model::{HandModel, NUM_BETAS, NUM_HAND_POSE, NUM_POSE_FEATURES, PARENTS, Side};
 use cage::{Cage, build_cage};
 use params::{FINGER_JOINTS, Proportions};
 use subdiv::{Stencil, apply, catmull_clark, compose, limit_stencil};
@@ -87,8 +87,8 @@ fn surface(topo: &Topology, p: &Proportions) -> Vec<[f64; 3]> {
 }
 
 /// A mildly relaxed rest pose for `hands_mean`: flexion (about +z) of every long-finger joint.
-fn relaxed_mean() -> [f64; 45] {
-    let mut mean = [0.0; 45];
+fn relaxed_mean() -> [f64; NUM_HAND_POSE] {
+    let mut mean = [0.0; NUM_HAND_POSE];
     for chain in FINGER_JOINTS {
         for (j, angle) in chain.iter().zip([0.15, 0.25, 0.12]) {
             mean[(j - 1) * 3 + 2] = angle;
@@ -124,9 +124,9 @@ pub fn builtin_hand(side: Side) -> HandModel {
     let j_regressor = skin::joint_regressor(&v_template, &membership, &cage.joints, &normals);
     let posedirs = skin::pose_correctives(&v_template, &weights, &cage.joints, &normals);
 
-    let mut hands_components = vec![0.0; 45 * 45];
-    for i in 0..45 {
-        hands_components[i * 45 + i] = 1.0;
+    let mut hands_components = vec![0.0; NUM_HAND_POSE * NUM_HAND_POSE];
+    for i in 0..NUM_HAND_POSE {
+        hands_components[i * NUM_HAND_POSE + i] = 1.0;
     }
     let right = HandModel {
         side: Side::Right,
@@ -176,10 +176,10 @@ pub fn mirror(mut m: HandModel) -> HandModel {
             m.hands_mean[j * 3 + a] *= -sign(a);
         }
     }
-    for row in 0..45 {
-        for j in 0..15 {
+    for row in 0..NUM_HAND_POSE {
+        for j in 0..NUM_HAND_POSE / 3 {
             for a in 0..3 {
-                m.hands_components[row * 45 + j * 3 + a] *= -sign(a);
+                m.hands_components[row * NUM_HAND_POSE + j * 3 + a] *= -sign(a);
             }
         }
     }

@@ -1,22 +1,23 @@
 //! Proportions of the built-in hand (metres, in a wrist frame) and how each of the ten shape
 //! coefficients β perturbs them; the cage is generated from these numbers alone.
 
-/// Index of each long finger in the per-finger arrays below (ulnar to radial on the palm).
-#[allow(dead_code)]
-pub(crate) const PINKY: usize = 0;
-/// Ring finger.
-#[allow(dead_code)]
-pub(crate) const RING: usize = 1;
-/// Middle finger.
-#[allow(dead_code)]
-pub(crate) const MIDDLE: usize = 2;
-/// Index finger.
+use sharpy_core::Finger;
+
+/// The long fingers as the cage lays them across the palm, ulnar to radial: the order of the
+/// per-finger arrays below and of the cage's chains.
+pub(crate) const CAGE_ORDER: [Finger; 4] = [Finger::Little, Finger::Ring, Finger::Middle, Finger::Index];
+/// The index finger's place in [`CAGE_ORDER`].
 pub(crate) const INDEX: usize = 3;
 
-/// MANO joint indices (MCP, PIP, DIP) of each long finger, in the order PINKY..INDEX.
-pub(crate) const FINGER_JOINTS: [[usize; 3]; 4] = [[7, 8, 9], [10, 11, 12], [4, 5, 6], [1, 2, 3]];
+/// MANO joint indices (MCP, PIP, DIP) of each long finger, in [`CAGE_ORDER`].
+pub(crate) const FINGER_JOINTS: [[usize; 3]; 4] = [
+    CAGE_ORDER[0].mano_joints(),
+    CAGE_ORDER[1].mano_joints(),
+    CAGE_ORDER[2].mano_joints(),
+    CAGE_ORDER[3].mano_joints(),
+];
 /// MANO joint indices of the thumb (CMC, MCP, IP).
-pub(crate) const THUMB_JOINTS: [usize; 3] = [13, 14, 15];
+pub(crate) const THUMB_JOINTS: [usize; 3] = Finger::Thumb.mano_joints();
 
 /// Geometry of the right hand in the "wrist frame": `d` distal distance (= −x in MANO), `z`
 /// radial (thumb side), `y` dorsal. All lengths in metres, angles in radians.

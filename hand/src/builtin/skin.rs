@@ -15,7 +15,7 @@ const THUMB_BLEND: [f64; 3] = [0.022, 0.014, 0.011];
 /// Peak outward displacement (m) of the pose correctives at 1 − cos θ = 1.
 const BULGE: f64 = 0.0012;
 
-/// The three joints of chain `c` (PINKY..INDEX, THUMB).
+/// The three joints of chain `c` (`CAGE_ORDER`, then the thumb).
 pub(crate) fn chain_joints(c: usize) -> [usize; 3] {
     if c == THUMB {
         THUMB_JOINTS

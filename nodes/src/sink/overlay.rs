@@ -7,7 +7,7 @@
 use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, ShadeOptions};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::segments::label_color;
-use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, PerSide, Side, Skinner};
+use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, NUM_KEYPOINTS, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
@@ -86,7 +86,7 @@ impl SideModel {
 struct DrawHand<'a> {
     side: Side,
     vertices: Vec<[f32; 3]>,
-    keypoints: [[f64; 3]; 21],
+    keypoints: [[f64; 3]; NUM_KEYPOINTS],
     base: [f32; 3],
     verdict: Option<&'a HandUncertainty>,
 }

@@ -18,7 +18,7 @@
 use crate::model::{load_models, model_param};
 use sharpy_geometry::depth::window_median;
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_hand::{HandParams, PerSide, PosePrior, Side};
+use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, PosePrior, Side};
 use sharpy_messages::{DetectedHand, Frame, HandState, HandStates, Match3d, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
@@ -42,7 +42,7 @@ sharpy_runtime::node_config! {
         /// fewer 3D matches than this: no initialisation, the hand is passed on as lost
         min_matches: usize = 50 => count(3, 1_000_000, "matches"),
         /// PCA pose components optimised during initialisation
-        pca_components: usize = InitConfig::default().pca_components => count(1, 23, ""),
+        pca_components: usize = InitConfig::default().pca_components => count(1, NUM_ANATOMICAL as i64, ""),
         /// solver iterations in PCA space (0: rigid only, pose = prior mean)
         pca_iterations: usize = InitConfig::default().pca_iterations => count(0, 1000, "iterations"),
         /// weight of the Mahalanobis prior Σ c²/σ² on the PCA coefficients
@@ -136,7 +136,7 @@ impl Node for Initialize {
                 continue;
             }
             let hand = &self.hands[side];
-            let betas = prev.map_or([0.0; 10], |h| hand_params_of(h).betas);
+            let betas = prev.map_or([0.0; NUM_BETAS], |h| hand_params_of(h).betas);
             let start = HandParams {
                 betas,
                 theta: self.prior.to_pose(&[]),

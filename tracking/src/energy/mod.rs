@@ -20,7 +20,7 @@ use normal::NormalEquations;
 use sharpy_geometry::{Image, Intrinsics, Rasterizer};
 use sharpy_hand::jacobian::JacobianOutput;
 use sharpy_hand::{
-    CorrespondenceSpace, HandModel, HandParams, NUM_KEYPOINTS, NUM_PARAMS, SkinOutput, Skinner,
+    CorrespondenceSpace, HandModel, HandParams, NUM_BETAS, NUM_KEYPOINTS, NUM_PARAMS, SkinOutput, Skinner,
 };
 use sharpy_messages::{BBox, Landmarks2d, Match2d, Match3d};
 
@@ -226,7 +226,7 @@ pub struct Reference {
     /// Previous frame's Ω, when the hand was tracked there (R, t and θ temporal terms).
     pub previous: Option<HandParams>,
     /// Accumulated shape estimate and its weight multiplier (β temporal term).
-    pub shape: Option<([f64; 10], f64)>,
+    pub shape: Option<([f64; NUM_BETAS], f64)>,
 }
 
 /// A hand model prepared for fitting: skinner, triangles, per-vertex correspondence colours c(v).

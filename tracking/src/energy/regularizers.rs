@@ -7,7 +7,7 @@
 use super::normal::NormalEquations;
 use super::{EnergyConfig, Reference};
 use sharpy_hand::pose::{PARAM_BETA, PARAM_ROT, PARAM_THETA, PARAM_TRANS};
-use sharpy_hand::{ANATOMICAL_LIMITS, HandParams, NUM_PARAMS};
+use sharpy_hand::{ANATOMICAL_LIMITS, HandParams, NUM_BETAS, NUM_PARAMS};
 
 /// Adds w·(x_i − target)² to E (returned), and with `derivs` its gradient and Hessian.
 #[inline]
@@ -41,7 +41,7 @@ pub(crate) fn accumulate(
     let mut e = 0.0;
     // E_shape = w_s·‖β‖².
     if cfg.shape_prior > 0.0 {
-        for k in 0..10 {
+        for k in 0..NUM_BETAS {
             e += quad(
                 PARAM_BETA + k,
                 v[PARAM_BETA + k],
@@ -88,7 +88,7 @@ pub(crate) fn accumulate(
     if let Some((target, conf)) = &reference.shape {
         let w = tw.shape * conf;
         if w > 0.0 {
-            for k in 0..10 {
+            for k in 0..NUM_BETAS {
                 e += quad(PARAM_BETA + k, v[PARAM_BETA + k], target[k], w, derivs, grad, ne);
             }
         }

@@ -15,6 +15,7 @@ use super::segment_keypoint;
 use serde::Serialize;
 use sharpy_geometry::Image;
 use sharpy_hand::CorrespondenceSpace;
+use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::segments::NUM_LABELS;
 use sharpy_messages::{BBox, HandTruth, HandUncertainty};
 
@@ -142,7 +143,7 @@ impl UncertaintyEval {
     pub fn unreliable(
         &self,
         seg: u8,
-        est: &[[f64; 3]; 21],
+        est: &[[f64; 3]; NUM_KEYPOINTS],
         truth: &HandTruth,
         wrong: Option<&[bool; NUM_LABELS]>,
     ) -> bool {
@@ -161,7 +162,7 @@ impl UncertaintyEval {
     }
 
     /// Adds one hand-frame: the verdict, the estimate's keypoints and the matching truth.
-    pub fn add(&mut self, verdict: &HandUncertainty, est: &[[f64; 3]; 21], truth: &HandTruth) {
+    pub fn add(&mut self, verdict: &HandUncertainty, est: &[[f64; 3]; NUM_KEYPOINTS], truth: &HandTruth) {
         self.hand_frames += 1;
         if self.per_label.len() < NUM_LABELS {
             self.per_label.resize(NUM_LABELS, (0, 0));

@@ -6,6 +6,7 @@
 //! `frame,timestamp_ns,side,finger,measure,degrees,valid,truth_degrees,ideal_valid` (the last two
 //! empty when unknown).
 
+use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_messages::{HandState, Side, TrackStatus};
 use sharpy_tracking::clinical::{Measure, ValidityFilter, dependent_segments, finger_name, measures};
 
@@ -63,7 +64,7 @@ pub fn hand_rows(
     frame: u64,
     timestamp_ns: u64,
     state: &HandState,
-    truth: Option<&[[f64; 3]; 21]>,
+    truth: Option<&[[f64; 3]; NUM_KEYPOINTS]>,
     filter: &ValidityFilter,
     ideal: Option<&ValidityFilter>,
 ) -> Vec<Row> {
