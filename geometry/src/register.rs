@@ -211,8 +211,10 @@ impl Registration {
             self.depth.height,
         )?;
         let (cw, ch) = (self.color.width as usize, self.color.height as usize);
-        // The z-buffer (mm; u16::MAX = empty), one per colour pixel.
-        let mut zbuf = vec![u16::MAX; cw * ch];
+        // The z-buffer (mm; u16::MAX = empty), one per colour pixel: `out` itself, so that a
+        // caller who keeps `out` allocates nothing per frame.
+        out.reset(self.color.width, self.color.height, u16::MAX);
+        let zbuf = out.data_mut();
         let c = &self.color;
         let (fx, fy, cx, cy) = (c.fx as f32, c.fy as f32, c.cx as f32, c.cy as f32);
         let t = self.extrinsic.translation.map(|v| v as f32);
@@ -222,92 +224,124 @@ impl Registration {
         let mut stats = RegisterStats::default();
         let step = self.ray_step;
         let dw = self.depth.width as usize;
-        let pixels = depth
-            .data()
-            .chunks_exact(dw)
-            .zip(&self.row_rays)
-            .flat_map(|(row, base)| {
-                row.iter().enumerate().map(move |(u, &d)| {
-                    let u = u as f32;
-                    (
-                        d,
-                        [
-                            base[0] + u * step[0],
-                            base[1] + u * step[1],
-                            base[2] + u * step[2],
-                        ],
-                    )
-                })
-            });
-        for (d, ray) in pixels {
-            if d == 0 {
-                continue;
+        // Per depth row, every pixel's footprint first, without branches (the loop vectorises),
+        // then the writes into the z-buffer.
+        let mut fp = Footprints::new(dw);
+        for (row, base) in depth.data().chunks_exact(dw).zip(&self.row_rays) {
+            let (x0s, x1s, y0s, y1s, zcs) = (
+                &mut fp.x0[..dw],
+                &mut fp.x1[..dw],
+                &mut fp.y0[..dw],
+                &mut fp.y1[..dw],
+                &mut fp.zc[..dw],
+            );
+            for u in 0..dw {
+                let d = row[u];
+                let uf = u as f32;
+                let ray = [
+                    base[0] + uf * step[0],
+                    base[1] + uf * step[1],
+                    base[2] + uf * step[2],
+                ];
+                let z = f32::from(d) * 1e-3;
+                let p = [z * ray[0] + t[0], z * ray[1] + t[1], z * ray[2] + t[2]];
+                let inv = 1.0 / p[2];
+                let (cu, cv) = (fx * p[0] * inv + cx, fy * p[1] * inv + cy);
+                // The footprint: a depth pixel z metres away spans fx_c/fx_d · z/z_c colour
+                // pixels; colour pixel centres i with u − hx ≤ i < u + hx (half-open:
+                // neighbouring footprints tile without overlap).
+                let scale = z * inv;
+                let (hx, hy) = (half_x * scale, half_y * scale);
+                let (x0, x1) = (ceil_clamped(cu - hx, wf), ceil_clamped(cu + hx, wf));
+                let (y0, y1) = (ceil_clamped(cv - hy, hf), ceil_clamped(cv + hy, hf));
+                // Measured, in front of the colour camera, within what a u16 in mm holds, and
+                // on the colour image.
+                let lands = d != 0 && p[2] > 1e-3 && p[2] < 65.0 && x0 < x1 && y0 < y1;
+                // Positive: rounding is adding a half and truncating.
+                let zc = (p[2] * 1e3 + 0.5) as u16;
+                (x0s[u], x1s[u], y0s[u], y1s[u]) = (x0, x1, y0, y1);
+                // A landed depth is under 65 m: never u16::MAX, which marks the others.
+                zcs[u] = if lands { zc } else { u16::MAX };
             }
-            stats.measured += 1;
-            let z = f32::from(d) * 1e-3;
-            let p = [z * ray[0] + t[0], z * ray[1] + t[1], z * ray[2] + t[2]];
-            // In front of the colour camera and within what a u16 in mm holds.
-            if !(p[2] > 1e-3 && p[2] < 65.0) {
-                continue;
-            }
-            let inv = 1.0 / p[2];
-            let (u, v) = (fx * p[0] * inv + cx, fy * p[1] * inv + cy);
-            // The footprint: a depth pixel z metres away spans fx_c/fx_d · z/z_c colour pixels;
-            // colour pixel centres i with u − hx ≤ i < u + hx (half-open: neighbouring
-            // footprints tile without overlap).
-            let scale = z * inv;
-            let (hx, hy) = (half_x * scale, half_y * scale);
-            let (x0, x1) = (ceil_clamped(u - hx, wf), ceil_clamped(u + hx, wf));
-            let (y0, y1) = (ceil_clamped(v - hy, hf), ceil_clamped(v + hy, hf));
-            if !(x0 < x1 && y0 < y1) {
-                continue;
-            }
-            stats.landed += 1;
-            // Positive: rounding is adding a half and truncating.
-            let zc = (p[2] * 1e3 + 0.5) as u16;
-            if x1 - x0 <= 3 && y1 - y0 <= 3 && x0 + 3 <= cw && y0 + 3 <= ch {
-                // The usual footprint (a few colour pixels a side): a fixed 3 × 3 window written
-                // without branches, the cells outside the footprint kept by an empty depth (a
-                // footprint of varying size would mispredict its loops at every pixel).
-                for dy in 0..3 {
-                    let row_in = y0 + dy < y1;
-                    if let Some(cells) = zbuf.get_mut((y0 + dy) * cw + x0..(y0 + dy) * cw + x0 + 3) {
-                        for (dx, cell) in cells.iter_mut().enumerate() {
-                            let z = if row_in && x0 + dx < x1 { zc } else { u16::MAX };
-                            *cell = (*cell).min(z);
+            stats.measured += row.iter().map(|&d| u32::from(d != 0)).sum::<u32>();
+            for u in 0..dw {
+                let zc = zcs[u];
+                if zc == u16::MAX {
+                    continue;
+                }
+                stats.landed += 1;
+                let (x0, x1, y0, y1) = (x0s[u] as usize, x1s[u] as usize, y0s[u] as usize, y1s[u] as usize);
+                let (w, h) = (x1 - x0, y1 - y0);
+                if w <= 2 && h <= 2 && x0 + 2 <= cw && y0 + 2 <= ch {
+                    splat_window::<2>(&mut zbuf[y0 * cw + x0..], cw, zc, w, h);
+                } else if w <= 3 && h <= 3 && x0 + 3 <= cw && y0 + 3 <= ch {
+                    splat_window::<3>(&mut zbuf[y0 * cw + x0..], cw, zc, w, h);
+                } else {
+                    for y in y0..y1 {
+                        if let Some(cells) = zbuf.get_mut(y * cw + x0..y * cw + x1) {
+                            for cell in cells {
+                                *cell = (*cell).min(zc);
+                            }
                         }
                     }
                 }
-            } else {
-                for y in y0..y1 {
-                    if let Some(cells) = zbuf.get_mut(y * cw + x0..y * cw + x1) {
-                        for cell in cells {
-                            *cell = (*cell).min(zc);
-                        }
-                    }
-                }
             }
         }
-        if out.size() != (self.color.width, self.color.height) {
-            out.reset(self.color.width, self.color.height, 0);
-        }
-        for (o, &z) in out.data_mut().iter_mut().zip(&zbuf) {
-            // u16::MAX (empty) becomes 0 without a branch: MAX + 1 wraps to 0.
-            *o = z.wrapping_add(1).wrapping_sub(u16::from(z != u16::MAX));
-        }
-        close_one_pixel_gaps(&zbuf, cw, ch, out.data_mut());
-        stats.filled = out.data().iter().map(|&z| u32::from(z > 0)).sum();
+        stats.filled = close_one_pixel_gaps(zbuf, cw, ch);
         Ok(stats)
+    }
+}
+
+/// The usual footprint (a few colour pixels a side): `zc` into the `w × h` top-left cells of a
+/// fixed `N × N` window of `zbuf` (rows `stride` apart), written without branches; the cells
+/// outside the footprint take an empty depth, which leaves them as they are (a footprint of
+/// varying size would mispredict its loops at every pixel). A depth pixel covers under two
+/// colour pixels a side when the colour camera's focal length is under twice the depth
+/// camera's: then every footprint fits the 2 × 2 window.
+fn splat_window<const N: usize>(zbuf: &mut [u16], stride: usize, zc: u16, w: usize, h: usize) {
+    // 0 inside the footprint, u16::MAX outside: zc | mask is zc or empty.
+    let mask = |i: usize, n: usize| if i < n { 0 } else { u16::MAX };
+    let cols: [u16; N] = std::array::from_fn(|i| mask(i, w));
+    for dy in 0..N {
+        let Some(cells) = zbuf.get_mut(dy * stride..).and_then(|r| r.first_chunk_mut::<N>()) else {
+            return;
+        };
+        let rows = mask(dy, h);
+        for (cell, c) in cells.iter_mut().zip(cols) {
+            *cell = (*cell).min(zc | c | rows);
+        }
+    }
+}
+
+/// One depth row's footprints on the colour grid: columns `x0..x1`, rows `y0..y1`, depth `zc`
+/// (mm; u16::MAX where the pixel lands nowhere).
+struct Footprints {
+    x0: Vec<u32>,
+    x1: Vec<u32>,
+    y0: Vec<u32>,
+    y1: Vec<u32>,
+    zc: Vec<u16>,
+}
+
+impl Footprints {
+    fn new(width: usize) -> Self {
+        Self {
+            x0: vec![0; width],
+            x1: vec![0; width],
+            y0: vec![0; width],
+            y1: vec![0; width],
+            zc: vec![u16::MAX; width],
+        }
     }
 }
 
 /// ⌈x⌉ clamped to [0, max], as an index. By hand, because `f32::ceil` is a library call on
 /// baseline x86_64 and this runs four times per depth pixel: truncation is the ceiling of a
 /// negative number or an integer, one less than it of a positive fraction.
-fn ceil_clamped(x: f32, max: f32) -> usize {
+fn ceil_clamped(x: f32, max: f32) -> u32 {
     let x = x.clamp(-1.0, max);
     let t = x as i32;
-    (t + i32::from(x > t as f32)).max(0) as usize
+    (t + i32::from(x > t as f32)).max(0) as u32
 }
 
 /// Two depths (mm) on one surface: within 2 % of the nearer, and at least 10 mm.
@@ -318,40 +352,78 @@ fn same_surface(a: u16, b: u16) -> bool {
 
 /// Where a steep surface's footprints leave a one-pixel gap, the pixel is empty or shows what lies
 /// behind: given a pair of opposite neighbours (left–right or up–down) on one surface
-/// and nearer than it, the pixel takes their mean. `zbuf` (u16::MAX = empty) is read, `out`
-/// written; a pixel between two surfaces, or beside an empty one, is left as it is.
-fn close_one_pixel_gaps(zbuf: &[u16], w: usize, h: usize, out: &mut [u16]) {
-    if w < 3 || h < 3 {
-        return;
+/// and nearer than it, the pixel takes their mean. A pixel between two surfaces, or beside an
+/// empty one, is left as it is. In place on the `w × h` z-buffer (u16::MAX = empty, which becomes
+/// 0 = no depth), each pixel judged by the depths the splat left, never by a closed neighbour.
+/// Returns the pixels with depth.
+fn close_one_pixel_gaps(zbuf: &mut [u16], w: usize, h: usize) -> u32 {
+    if w >= 3 && h >= 3 {
+        // The splat's rows above and at the one being closed (closing overwrites them).
+        let mut above = zbuf[..w].to_vec();
+        let mut here = vec![0u16; w];
+        for y in 1..h - 1 {
+            here.copy_from_slice(&zbuf[y * w..(y + 1) * w]);
+            let (head, tail) = zbuf.split_at_mut((y + 1) * w);
+            close_row(&above, &here, &tail[..w], &mut head[y * w..]);
+            std::mem::swap(&mut above, &mut here);
+        }
     }
-    for y in 1..h - 1 {
-        let (up, row, down) = (
-            &zbuf[(y - 1) * w..y * w],
-            &zbuf[y * w..(y + 1) * w],
-            &zbuf[(y + 1) * w..(y + 2) * w],
-        );
-        for x in 1..w - 1 {
-            let here = row[x];
-            // A pair's mean is at least its nearer member: a measured pixel no more than the
-            // smallest tolerance behind its four neighbours cannot be a see-through gap.
-            if here != u16::MAX {
-                let nearest = up[x].min(row[x - 1]).min(row[x + 1]).min(down[x]);
-                if here <= nearest.saturating_add(10) {
+    let mut filled = 0;
+    for z in zbuf {
+        // u16::MAX (empty) becomes 0 without a branch: MAX + 1 wraps to 0.
+        let measured = *z != u16::MAX;
+        *z = z.wrapping_add(1).wrapping_sub(u16::from(measured));
+        filled += u32::from(measured);
+    }
+    filled
+}
+
+/// One row of [`close_one_pixel_gaps`]: `row` between `up` and `down` (the splat's depths) into
+/// `out`.
+fn close_row(up: &[u16], row: &[u16], down: &[u16], out: &mut [u16]) {
+    // Runs of this many pixels are first checked at once (the check vectorises): almost every
+    // pixel is measured and no more than the smallest tolerance behind its four neighbours, and
+    // a pair's mean is at least its nearer member, so such a pixel cannot be a see-through gap.
+    const RUN: usize = 16;
+    let w = row.len();
+    let mut x = 1;
+    while x < w - 1 {
+        let end = (x + RUN).min(w - 1);
+        let quiet = up[x..end]
+            .iter()
+            .zip(&row[x - 1..end - 1])
+            .zip(&row[x..end])
+            .zip(&row[x + 1..end + 1])
+            .zip(&down[x..end])
+            .fold(true, |quiet, ((((&u, &l), &c), &r), &d)| {
+                quiet & (c != u16::MAX && c <= u.min(l).min(r).min(d).saturating_add(10))
+            });
+        if !quiet {
+            for i in x..end {
+                let here = row[i];
+                if here != u16::MAX
+                    && here
+                        <= up[i]
+                            .min(row[i - 1])
+                            .min(row[i + 1])
+                            .min(down[i])
+                            .saturating_add(10)
+                {
                     continue;
                 }
-            }
-            let pairs = [(row[x - 1], row[x + 1]), (up[x], down[x])];
-            for (za, zb) in pairs {
-                if za == u16::MAX || zb == u16::MAX || !same_surface(za, zb) {
-                    continue;
-                }
-                let mean = ((u32::from(za) + u32::from(zb)) / 2) as u16;
-                if here == u16::MAX || (here > mean && !same_surface(here, mean)) {
-                    out[y * w + x] = mean;
-                    break;
+                for (za, zb) in [(row[i - 1], row[i + 1]), (up[i], down[i])] {
+                    if za == u16::MAX || zb == u16::MAX || !same_surface(za, zb) {
+                        continue;
+                    }
+                    let mean = ((u32::from(za) + u32::from(zb)) / 2) as u16;
+                    if here == u16::MAX || (here > mean && !same_surface(here, mean)) {
+                        out[i] = mean;
+                        break;
+                    }
                 }
             }
         }
+        x = end;
     }
 }
 
