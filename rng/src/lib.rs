@@ -159,6 +159,10 @@ impl Xoshiro256pp {
 mod tests {
     use super::*;
 
+    /// The first two outputs of `Xoshiro256pp::new(0)` and of `stream(7, 2, 3)`.
+    const PINNED_NEW_0: [u64; 2] = [5987356902031041503, 7051070477665621255];
+    const PINNED_STREAM_7_2_3: [u64; 2] = [2429049012760114268, 14465088463725604549];
+
     #[test]
     fn splitmix64_matches_the_reference_sequence() {
         // The first outputs for seed 1234567 (Vigna's splitmix64.c).
@@ -168,6 +172,38 @@ mod tests {
             got,
             [6457827717110365317, 3203168211198807973, 9817491932198370423]
         );
+    }
+
+    #[test]
+    fn xoshiro256pp_matches_the_reference_sequence() {
+        // The first outputs from the state (1, 2, 3, 4) (Blackman and Vigna's
+        // xoshiro256plusplus.c, as rand_xoshiro's tests publish them).
+        let mut x = Xoshiro256pp { s: [1, 2, 3, 4] };
+        let got: Vec<u64> = (0..10).map(|_| x.next_u64()).collect();
+        assert_eq!(
+            got,
+            [
+                41943041,
+                58720359,
+                3588806011781223,
+                3591011842654386,
+                9228616714210784205,
+                9973669472204895162,
+                14011001112246962877,
+                12406186145184390807,
+                15849039046786891736,
+                10450023813501588000
+            ]
+        );
+    }
+
+    #[test]
+    fn seeds_and_streams_never_change() {
+        // Every synthetic frame of every seed hangs on these: pinned as this crate first drew them.
+        let mut x = Xoshiro256pp::new(0);
+        assert_eq!([x.next_u64(), x.next_u64()], PINNED_NEW_0);
+        let mut x = Xoshiro256pp::stream(7, 2, 3);
+        assert_eq!([x.next_u64(), x.next_u64()], PINNED_STREAM_7_2_3);
     }
 
     #[test]
