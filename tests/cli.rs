@@ -492,22 +492,6 @@ fn sharpy_within_a_gibibyte(args: &[&str]) -> Output {
         .expect("sh runs")
 }
 
-/// CRC-32 (IEEE), for patching a PNG header.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 == 1 {
-                (crc >> 1) ^ 0xEDB8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
-}
-
 #[test]
 fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
     let dir = tmp("bombs");
@@ -584,7 +568,7 @@ fn allocation_bombs_are_refused_with_a_clear_error_within_a_gibibyte() {
     let mut bytes = std::fs::read(&png).unwrap();
     bytes[16..20].copy_from_slice(&100_000u32.to_be_bytes());
     bytes[20..24].copy_from_slice(&100_000u32.to_be_bytes());
-    let crc = crc32(&bytes[12..29]);
+    let crc = crc32fast::hash(&bytes[12..29]);
     bytes[29..33].copy_from_slice(&crc.to_be_bytes());
     std::fs::write(&png, bytes).unwrap();
     let graph = source_graph(&dir, "folder", &folder, &["jsonl"]);
@@ -807,7 +791,7 @@ fn sharpy_small_depth_png() -> Vec<u8> {
         let mut body = kind.to_vec();
         body.extend_from_slice(data);
         out.extend_from_slice(&body);
-        out.extend_from_slice(&crc32(&body).to_be_bytes());
+        out.extend_from_slice(&crc32fast::hash(&body).to_be_bytes());
     }
     let raw = vec![0u8; 3 * 9];
     let adler = {

@@ -56,12 +56,44 @@ fn fixture() -> PathBuf {
     fixtures().join("h2o_tiny")
 }
 
-/// Rewrites the committed fixture: `SHARPY_REGEN_FIXTURES=1 cargo test -p sharpy-io --test folder`.
+/// Every file under `dir`, relative, sorted.
+fn files_under(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("read folder") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).expect("under dir").to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The committed fixture is what the writer writes from `fixture_frames()`, byte for byte.
+/// After a deliberate change of either, rewrite it:
+/// `SHARPY_REGEN_FIXTURES=1 cargo test -p sharpy-io --test folder`.
 #[test]
-fn regenerate_fixture_when_asked() {
+fn the_fixture_is_what_the_writer_writes() {
     if std::env::var_os("SHARPY_REGEN_FIXTURES").is_some() {
         let _ = std::fs::remove_dir_all(fixture());
         write_h2o_folder(&fixture(), &intrinsics(), &fixture_frames()).expect("write fixture");
+    }
+    let dir = scratch("rewritten_fixture");
+    write_h2o_folder(&dir, &intrinsics(), &fixture_frames()).expect("write");
+    let files = files_under(&dir);
+    assert_eq!(files, files_under(&fixture()), "the same files");
+    for f in files {
+        assert!(
+            std::fs::read(dir.join(&f)).expect("written")
+                == std::fs::read(fixture().join(&f)).expect("committed"),
+            "{} differs from the committed fixture",
+            f.display()
+        );
     }
 }
 
@@ -166,22 +198,6 @@ fn truncated_png_names_the_file_on_either_thread() {
     }
 }
 
-/// CRC-32 (ISO-HDLC, PNG's chunk checksum), bit by bit.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = !0u32;
-    for &b in bytes {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                (c >> 1) ^ 0xEDB8_8320
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
 #[test]
 fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
     let e = broken("huge", |d| {
@@ -191,7 +207,7 @@ fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
         // its CRC over type and data after the 13 data bytes.
         bytes[16..20].copy_from_slice(&60_000u32.to_be_bytes());
         bytes[20..24].copy_from_slice(&60_000u32.to_be_bytes());
-        let crc = crc32(&bytes[12..29]);
+        let crc = crc32fast::hash(&bytes[12..29]);
         bytes[29..33].copy_from_slice(&crc.to_be_bytes());
         std::fs::write(&path, bytes).expect("write");
     });

@@ -774,12 +774,12 @@ fn a_calibration_beside_the_model_is_used_and_one_of_another_model_refused() {
 }
 
 #[test]
+#[cfg(feature = "embedded-models")]
 fn the_shipped_calibration_belongs_to_the_shipped_model() {
     use sharpy_nodes::detect::calibration::Calibration;
     use sharpy_nodes::detect::network::SHIPPED_CALIBRATION;
-    let (Some(model), Some(text)) = (SHIPPED_MODEL, SHIPPED_CALIBRATION) else {
-        return;
-    };
+    let model = SHIPPED_MODEL.expect("the embedded-models build embeds the detector");
+    let text = SHIPPED_CALIBRATION.expect("the embedded-models build embeds its calibration");
     let c = Calibration::parse("shipped", text).expect("parses");
     assert_eq!(
         c.model_crc32,

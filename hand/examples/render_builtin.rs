@@ -1,128 +1,13 @@
-//! Renders the built-in hand in a few views and poses to PNG files under the target directory,
-//! so that a person can look at it (rest pose in four views, a half curl and a fist).
+//! Renders the built-in hand in a few views and poses to PNG files, so that a person can look at
+//! it: per side a montage of the rest pose in four views, a half curl and a fist.
+//!   cargo run --release -p sharpy-hand --example render_builtin [OUT_DIR]   (default out/builtin_render)
 #![allow(clippy::needless_range_loop)]
 
-use sharpy_core::vec3::{cross, dot, mat_mul, mat_vec, normalize_or_zero};
+use sharpy_core::vec3::{cross, dot, normalize_or_zero};
 use sharpy_hand::builtin::builtin_hand;
-use sharpy_hand::rotation::rodrigues;
-use sharpy_hand::{HandModel, PARENTS, Side};
-use std::io::Write;
+use sharpy_hand::{ManoParams, Side, Skinner};
 
 type V3 = [f64; 3];
-
-/// Plain linear blend skinning with pose correctives (smplx convention), test-only.
-pub fn pose(m: &HandModel, axis_angles: &[V3; 16]) -> Vec<V3> {
-    let nv = m.v_template.len();
-    let joints: Vec<V3> = m
-        .j_regressor
-        .iter()
-        .map(|row| {
-            let mut j = [0.0; 3];
-            for &(v, w) in row {
-                for a in 0..3 {
-                    j[a] += w * m.v_template[v as usize][a];
-                }
-            }
-            j
-        })
-        .collect();
-    let rots: Vec<[[f64; 3]; 3]> = axis_angles.iter().map(|&w| rodrigues(w)).collect();
-    let mut feat = vec![0.0; 135];
-    for k in 1..16 {
-        for r in 0..3 {
-            for c in 0..3 {
-                feat[(k - 1) * 9 + r * 3 + c] = rots[k][r][c] - if r == c { 1.0 } else { 0.0 };
-            }
-        }
-    }
-    let mut g_r = vec![rots[0]; 16];
-    let mut g_t = vec![joints[0]; 16];
-    for k in 1..16 {
-        let p = PARENTS[k] as usize;
-        g_r[k] = mat_mul(&g_r[p], &rots[k]);
-        let off = [0, 1, 2].map(|a| joints[k][a] - joints[p][a]);
-        let t = mat_vec(&g_r[p], off);
-        g_t[k] = [0, 1, 2].map(|a| g_t[p][a] + t[a]);
-    }
-    (0..nv)
-        .map(|v| {
-            let mut p = m.v_template[v];
-            for a in 0..3 {
-                let row = &m.posedirs[(v * 3 + a) * 135..(v * 3 + a + 1) * 135];
-                p[a] += row.iter().zip(&feat).map(|(x, y)| x * y).sum::<f64>();
-            }
-            let mut out = [0.0; 3];
-            for k in 0..16 {
-                let w = m.weights[v][k];
-                if w == 0.0 {
-                    continue;
-                }
-                let local = [0, 1, 2].map(|a| p[a] - joints[k][a]);
-                let q = mat_vec(&g_r[k], local);
-                for a in 0..3 {
-                    out[a] += w * (q[a] + g_t[k][a]);
-                }
-            }
-            out
-        })
-        .collect()
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
-/// Minimal PNG writer (stored zlib blocks), greyscale 8 bit.
-fn write_png(path: &std::path::Path, w: usize, h: usize, pix: &[u8]) {
-    let mut raw = Vec::new();
-    for y in 0..h {
-        raw.push(0u8);
-        raw.extend_from_slice(&pix[y * w..(y + 1) * w]);
-    }
-    let mut z = vec![0x78, 0x01];
-    for (i, chunk) in raw.chunks(65535).enumerate() {
-        let last = (i + 1) * 65535 >= raw.len();
-        z.push(last as u8);
-        let n = chunk.len() as u16;
-        z.extend_from_slice(&n.to_le_bytes());
-        z.extend_from_slice(&(!n).to_le_bytes());
-        z.extend_from_slice(chunk);
-    }
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in &raw {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    z.extend_from_slice(&((b << 16) | a).to_be_bytes());
-    let mut out = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
-    let mut chunk = |kind: &[u8], data: &[u8]| {
-        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-        let mut c = kind.to_vec();
-        c.extend_from_slice(data);
-        out.extend_from_slice(&c);
-        out.extend_from_slice(&crc32(&c).to_be_bytes());
-    };
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&(w as u32).to_be_bytes());
-    ihdr.extend_from_slice(&(h as u32).to_be_bytes());
-    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
-    chunk(b"IHDR", &ihdr);
-    chunk(b"IDAT", &z);
-    chunk(b"IEND", &[]);
-    let mut f = std::fs::File::create(path).unwrap();
-    f.write_all(&out).unwrap();
-}
 
 /// Orthographic z-buffer render looking along `-view_dir` (camera at +view_dir), `up` on screen.
 fn render(verts: &[V3], faces: &[[u32; 3]], view: V3, up: V3, size: usize) -> Vec<u8> {
@@ -211,10 +96,13 @@ fn fist_pose(amount: f64) -> [V3; 16] {
     p
 }
 
-#[test]
-fn render_views() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("builtin_render");
-    std::fs::create_dir_all(&dir).unwrap();
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::path::PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .unwrap_or_else(|| "out/builtin_render".into()),
+    );
+    std::fs::create_dir_all(&dir)?;
     for side in [Side::Right, Side::Left] {
         let m = builtin_hand(side);
         let views: [(&str, V3, V3); 4] = [
@@ -233,7 +121,14 @@ fn render_views() {
                 // A mirrored rotation has axis-angle −M·ω, M = diag(1, 1, −1).
                 aa = aa.map(|w| [-w[0], -w[1], w[2]]);
             }
-            let posed = pose(&m, &aa);
+            let skinner = Skinner::new(&m)?;
+            let mut out = skinner.output();
+            let mut params = ManoParams::default();
+            for (k, w) in aa.iter().enumerate() {
+                params.pose[3 * k..3 * k + 3].copy_from_slice(w);
+            }
+            skinner.forward(&params, &mut out);
+            let posed = out.vertices;
             for view in [[0.0, 0.0, 1.0], [0.4, -0.6, 0.7]] {
                 let _ = name;
                 tiles.push(render(&posed, &m.faces, view, [-1.0, 0.0, 0.0], 300));
@@ -251,12 +146,11 @@ fn render_views() {
                 }
             }
         }
-        write_png(
-            &dir.join(format!("{}.png", side.name())),
-            tw * cols,
-            tw * rows,
-            &img,
-        );
+        let path = dir.join(format!("{}.png", side.name()));
+        image::GrayImage::from_raw((tw * cols) as u32, (tw * rows) as u32, img)
+            .ok_or("montage size")?
+            .save(&path)?;
+        println!("wrote {}", path.display());
     }
-    println!("renders in {}", dir.display());
+    Ok(())
 }
