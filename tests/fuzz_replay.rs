@@ -7,65 +7,49 @@
 mod fuzz_targets;
 
 use fuzz_targets::TARGETS;
+use sharpy_rng::SplitMix64;
 use std::path::Path;
 
 /// Mutations per seed.
 const MUTATIONS: usize = 120;
 
-/// splitmix64: a fixed sequence, so that a failure reproduces.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
-fn mutate(seed: &[u8], other: &[u8], rng: &mut Rng) -> Vec<u8> {
+fn mutate(seed: &[u8], other: &[u8], rng: &mut SplitMix64) -> Vec<u8> {
     let mut m = seed.to_vec();
-    match rng.below(6) {
+    match rng.index(6) {
         0 => {
-            for _ in 0..1 + rng.below(8) {
+            for _ in 0..1 + rng.index(8) {
                 if !m.is_empty() {
-                    let i = rng.below(m.len());
-                    m[i] ^= 1 << rng.below(8);
+                    let i = rng.index(m.len());
+                    m[i] ^= 1 << rng.index(8);
                 }
             }
         }
-        1 => m.truncate(rng.below(m.len() + 1)),
+        1 => m.truncate(rng.index(m.len() + 1)),
         2 => {
             if !m.is_empty() {
-                let start = rng.below(m.len());
-                let end = (start + 1 + rng.below(256)).min(m.len());
+                let start = rng.index(m.len());
+                let end = (start + 1 + rng.index(256)).min(m.len());
                 m[start..end].fill(0);
             }
         }
         3 => {
             // A block of another seed spliced in.
             if !other.is_empty() && !m.is_empty() {
-                let from = rng.below(other.len());
-                let len = (1 + rng.below(512)).min(other.len() - from);
-                let at = rng.below(m.len());
+                let from = rng.index(other.len());
+                let len = (1 + rng.index(512)).min(other.len() - from);
+                let at = rng.index(m.len());
                 m.splice(at..at, other[from..from + len].iter().copied());
             }
         }
         4 => {
             // A byte set to an extreme value (lengths and counts in headers).
             if !m.is_empty() {
-                let i = rng.below(m.len());
-                m[i] = [0x00, 0xff, 0x7f, 0x80][rng.below(4)];
+                let i = rng.index(m.len());
+                m[i] = [0x00, 0xff, 0x7f, 0x80][rng.index(4)];
             }
         }
         _ => {
-            m = (0..rng.below(300)).map(|_| rng.next() as u8).collect();
+            m = (0..rng.index(300)).map(|_| rng.next_u64() as u8).collect();
         }
     }
     m
@@ -135,8 +119,8 @@ fn made_seeds(target: &str) -> Vec<Vec<u8>> {
             .iter()
             .enumerate()
             .map(|(i, &n)| {
-                let mut rng = Rng(0xC0FFEE + i as u64);
-                (0..n).map(|_| rng.next() as u8).collect()
+                let mut rng = SplitMix64(0xC0FFEE + i as u64);
+                (0..n).map(|_| rng.next_u64() as u8).collect()
             })
             .collect(),
         "wire" => wire_seeds(),
@@ -229,7 +213,7 @@ fn seeds(target: &str, files: &[&str]) -> Vec<Vec<u8>> {
 fn every_parser_survives_its_fixed_seed_mutations() {
     for (t, (name, target, files)) in TARGETS.iter().enumerate() {
         let seeds = seeds(name, files);
-        let mut rng = Rng(0x5EED ^ t as u64);
+        let mut rng = SplitMix64(0x5EED ^ t as u64);
         for (i, seed) in seeds.iter().enumerate() {
             target(seed);
             let other = &seeds[(i + 1) % seeds.len()];

@@ -193,13 +193,8 @@ fn normals_interpolate_and_shading_composites() {
 #[test]
 fn barycentric_gradients_match_finite_differences() {
     let k = Intrinsics::new(580.0, 610.0, 318.2, 241.7, 640, 480).unwrap();
-    let mut seed = 12345u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rng = sharpy_rng::SplitMix64(12345);
+    let mut rnd = move || rng.uniform() - 0.5;
     for _ in 0..50 {
         let tri: [[f64; 3]; 3] = std::array::from_fn(|_| [0.2 * rnd(), 0.2 * rnd(), 0.5 + 0.3 * rnd()]);
         let pixel = [320.0 + 200.0 * rnd(), 240.0 + 150.0 * rnd()];

@@ -66,13 +66,8 @@ fn spheres_and_capsules_are_closed_and_outward() {
 #[test]
 fn hostile_input_never_panics() {
     let k = Intrinsics::default_vga().scaled(64, 48).unwrap();
-    let mut seed = 99u64;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        seed >> 16
-    };
+    let mut rng = sharpy_rng::SplitMix64(99);
+    let mut next = move || rng.next_u64() >> 16;
     let specials = [
         0.0f32,
         -0.0,

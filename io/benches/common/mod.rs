@@ -18,13 +18,8 @@ pub fn intrinsics(w: u32, h: u32) -> Intrinsics {
 
 /// A deterministic camera-like frame of `w × h`.
 pub fn frame(number: u64, w: u32, h: u32) -> FolderFrame {
-    let mut s = 0x9E37_79B9_7F4A_7C15u64 ^ number;
-    let mut noise = move |amplitude: i32| {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 33) % (2 * amplitude as u64 + 1)) as i32 - amplitude
-    };
+    let mut rng = sharpy_rng::SplitMix64(number);
+    let mut noise = move |amplitude: i32| rng.index(2 * amplitude as usize + 1) as i32 - amplitude;
     let mut color = Vec::with_capacity((w * h) as usize);
     let mut depth = Vec::with_capacity((w * h) as usize);
     for y in 0..h {

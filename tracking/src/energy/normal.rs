@@ -261,13 +261,8 @@ mod tests {
     /// A deterministic row with the given θ columns non-zero (R, t, β always).
     fn row(seed: u64, theta: &[usize]) -> [f64; NUM_PARAMS] {
         let mut r = [0.0; NUM_PARAMS];
-        let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rng = sharpy_rng::SplitMix64(seed);
+        let mut next = || rng.uniform() - 0.5;
         for (i, x) in r.iter_mut().enumerate() {
             if !(PARAM_THETA..PARAM_BETA).contains(&i) || theta.contains(&(i - PARAM_THETA)) {
                 *x = next();
