@@ -9,7 +9,7 @@ Two modes, both reported:
     longer side, widened to the network's aspect and to at least the network's input size (the
     node's tracking crop, ``roi_margin``: the same rule at any frame size).
 
-Ground truth is resampled to the network input with nearest neighbour. Figures (issue 7 targets):
+Ground truth is resampled to the network input with nearest neighbour. Figures (the learned detector's targets):
   * mask IoU: per ground-truth hand, IoU of (pred label == its side) vs its mask, averaged over
     hands (target ≥ 0.85); also the foreground IoU (any hand vs any hand), pooled over pixels;
   * side accuracy: a hand counts correct when the majority of the hand labels predicted inside its
