@@ -7,6 +7,21 @@ use crate::camera::Intrinsics;
 use crate::error::GeometryError;
 use crate::image::Image;
 
+/// Metres per unit of the u16 depth images cameras and sharpy store: millimetres.
+pub const METRES_PER_MM: f64 = 1e-3;
+
+/// A depth in metres as the u16 millimetres depth images hold: rounded half up; 0 (missing) for
+/// what is not positive, not a number, or beyond 65.535 m.
+pub fn metres_to_mm(z: f32) -> u16 {
+    // `as` saturates (and maps NaN and negatives to 0); the range check drops overflow.
+    let mm = z * 1000.0 + 0.5;
+    if mm < f32::from(u16::MAX) + 0.5 {
+        mm as u16
+    } else {
+        0
+    }
+}
+
 /// A depth sample type: how a pixel value converts to metres along the optical axis.
 pub trait DepthValue: Copy {
     /// Depth in metres, or `None` for a missing measurement.
@@ -16,7 +31,7 @@ pub trait DepthValue: Copy {
 /// Millimetres, as cameras and PNG files store depth; 0 is missing.
 impl DepthValue for u16 {
     fn metres(self) -> Option<f32> {
-        (self != 0).then_some(self as f32 * 1e-3)
+        (self != 0).then_some(f32::from(self) * METRES_PER_MM as f32)
     }
 }
 

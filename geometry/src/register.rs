@@ -12,6 +12,7 @@
 //! Lens distortion is not modelled: both cameras are taken as pinholes (rectified images).
 
 use crate::camera::Intrinsics;
+use crate::depth::{METRES_PER_MM, metres_to_mm};
 use crate::error::GeometryError;
 use crate::image::Image;
 
@@ -243,7 +244,7 @@ impl Registration {
                     base[1] + uf * step[1],
                     base[2] + uf * step[2],
                 ];
-                let z = f32::from(d) * 1e-3;
+                let z = f32::from(d) * METRES_PER_MM as f32;
                 let p = [z * ray[0] + t[0], z * ray[1] + t[1], z * ray[2] + t[2]];
                 let inv = 1.0 / p[2];
                 let (cu, cv) = (fx * p[0] * inv + cx, fy * p[1] * inv + cy);
@@ -257,8 +258,7 @@ impl Registration {
                 // Measured, in front of the colour camera, within what a u16 in mm holds, and
                 // on the colour image.
                 let lands = d != 0 && p[2] > 1e-3 && p[2] < 65.0 && x0 < x1 && y0 < y1;
-                // Positive: rounding is adding a half and truncating.
-                let zc = (p[2] * 1e3 + 0.5) as u16;
+                let zc = metres_to_mm(p[2]);
                 (x0s[u], x1s[u], y0s[u], y1s[u]) = (x0, x1, y0, y1);
                 // A landed depth is under 65 m: never u16::MAX, which marks the others.
                 zcs[u] = if lands { zc } else { u16::MAX };

@@ -331,12 +331,7 @@ pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
                         } else {
                             f32::from_le_bytes(b)
                         };
-                        let mm = (f64::from(z) * 1000.0).round();
-                        if mm.is_finite() && mm > 0.0 && mm <= 65535.0 {
-                            mm as u16
-                        } else {
-                            0
-                        }
+                        sharpy_geometry::depth::metres_to_mm(z)
                     })
                 })
                 .collect()

@@ -69,8 +69,7 @@ pub fn sensor_depth(
         if !(z >= range.0 && z <= range.1) {
             return 0;
         }
-        // `as` saturates; +0.5 rounds (z > 0 here).
-        (z * 1000.0 + 0.5) as u16
+        sharpy_geometry::depth::metres_to_mm(z)
     };
     let Some(m) = model else {
         return depth.map(|&z| quantise(z, (0.001, 65.0)));
@@ -157,7 +156,7 @@ mod tests {
                 .data()
                 .iter()
                 .filter(|&&v| v > 0)
-                .map(|&v| v as f64 * 1e-3)
+                .map(|&v| f64::from(v) * sharpy_geometry::depth::METRES_PER_MM)
                 .collect();
             let mean = vals.iter().sum::<f64>() / vals.len() as f64;
             let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();

@@ -8,6 +8,7 @@
 
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
+use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::CorrespondenceSpace;
 use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, NUM_LABELS};
@@ -268,7 +269,7 @@ impl Matcher {
             }
         }
         stats.with_depth = zs.len() as u32;
-        let median_depth = median_mm(&mut zs).map_or(0.0, |d| d * 1e-3);
+        let median_depth = median_mm(&mut zs).map_or(0.0, |d| d * METRES_PER_MM as f32);
 
         let stride = self.grid_stride(hand, cfg);
         stats.stride = stride;
@@ -425,7 +426,7 @@ impl<'a> Backproject<'a> {
         let (uu, vv) = (u32::try_from(u).ok()?, u32::try_from(v).ok()?);
         let d = *self.depth.get(uu, vv)?;
         (d != 0).then(|| {
-            let z = d as f32 * 1e-3;
+            let z = f32::from(d) * METRES_PER_MM as f32;
             [
                 (u as f32 - self.cx) * z * self.inv_fx,
                 (v as f32 - self.cy) * z * self.inv_fy,

@@ -187,11 +187,7 @@ impl VisBuffer {
     /// Rendered depth in millimetres as a camera stores it: `round(1000·z)`, 0 where nothing is
     /// visible or beyond 65.535 m.
     pub fn depth_mm(&self) -> Image<u16> {
-        self.depth.map(|&z| {
-            // Round half up; `as` saturates (and maps NaN to 0), the range check drops overflow.
-            let mm = z * 1000.0 + 0.5;
-            if mm < u16::MAX as f32 + 0.5 { mm as u16 } else { 0 }
-        })
+        self.depth.map(|&z| crate::depth::metres_to_mm(z))
     }
 
     /// Silhouette mask: 255 where a triangle is visible, 0 elsewhere.

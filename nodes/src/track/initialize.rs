@@ -16,7 +16,7 @@
 //! real images places a real hand better than correspondences that are not.
 
 use crate::model::{load_models, model_param};
-use sharpy_geometry::depth::window_median;
+use sharpy_geometry::depth::{METRES_PER_MM, window_median};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, PosePrior, Side};
 use sharpy_messages::{DetectedHand, Frame, HandState, HandStates, Match3d, Matches, TrackStatus};
@@ -230,7 +230,7 @@ fn palm_landmarks_3d(det: &DetectedHand, frame: &Frame) -> Vec<(usize, [f64; 3])
         .filter(|&&j| l.confidence[j] > 0.5)
         .filter_map(|&j| {
             let [x, y] = l.points[j];
-            let z = window_median(&frame.depth, x, y, 2)? as f64 * 1e-3;
+            let z = f64::from(window_median(&frame.depth, x, y, 2)?) * METRES_PER_MM;
             Some((j, [(x as f64 - k.cx) * z / k.fx, (y as f64 - k.cy) * z / k.fy, z]))
         })
         .collect()

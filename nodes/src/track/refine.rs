@@ -18,7 +18,7 @@
 
 use crate::model::{load_models, model_param};
 use sharpy_core::join::join;
-use sharpy_geometry::depth::window_quantile;
+use sharpy_geometry::depth::{METRES_PER_MM, window_quantile};
 use sharpy_geometry::{Image, RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::NUM_KEYPOINTS;
@@ -54,7 +54,7 @@ fn landmark_depth(hm: &HandMatches, start: &HandState) -> f64 {
 fn nearest_surfaces(points: &Landmarks2d, depth: &Image<u16>) -> [f32; NUM_KEYPOINTS] {
     std::array::from_fn(|j| {
         let [x, y] = points.points[j];
-        window_quantile(depth, x, y, 2, 0.1).map_or(0.0, |mm| f32::from(mm) * 1e-3)
+        window_quantile(depth, x, y, 2, 0.1).map_or(0.0, |mm| f32::from(mm) * METRES_PER_MM as f32)
     })
 }
 

@@ -27,6 +27,7 @@
 
 pub mod eval;
 
+use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer};
 use sharpy_hand::segments::{FINGER_JOINTS, NUM_FINGERS, NUM_LABELS, label, label_params};
 use sharpy_hand::skinning::TIP_TO_KEYPOINT;
@@ -250,7 +251,7 @@ pub fn occluded_vertices(
                 return false;
             };
             match depth.get(px, py) {
-                Some(&mm) if mm > 0 => (mm as f64 * 1e-3) < p[2] - margin,
+                Some(&mm) if mm > 0 => f64::from(mm) * METRES_PER_MM < p[2] - margin,
                 _ => false,
             }
         })

@@ -68,6 +68,7 @@
 
 use crate::detect::calibration::Calibration;
 use sharpy_geometry::Image;
+use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_hand::Side;
 use sharpy_messages::{BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
@@ -683,7 +684,7 @@ pub fn sample_depth_m(depth: &Image<u16>, roi: &Roi, width: usize, height: usize
         let y = (((j as f64 + 0.5) * sy + roi.y0 as f64).floor().max(0.0) as u32).min(fh - 1);
         for (i, &x) in xs.iter().enumerate() {
             let mm = depth.get(x, y).copied().unwrap_or(0);
-            out[j * width + i] = mm as f32 * 0.001;
+            out[j * width + i] = f32::from(mm) * METRES_PER_MM as f32;
         }
     }
     out
