@@ -18,18 +18,86 @@ pub mod publish;
 pub mod ros2;
 pub mod subscribe;
 
-use sharpy_runtime::BuildError;
+use sharpy_messages::wire::Wire;
+use sharpy_messages::{Frame, HandStates, Hands, Image, Intrinsics, Labelled, Matches, Uncertainties};
+use sharpy_runtime::{BuildError, InputSpec, Message, NodeKind, OutputSpec};
 use zenoh::Wait;
 
-/// The ports a bridge carries, in pipeline order, with the message type of each.
-pub const PORTS: [(&str, &str); 6] = [
-    ("frame", "Frame"),
-    ("hands", "Hands"),
-    ("labelled", "Labelled"),
-    ("matches", "Matches"),
-    ("states", "HandStates"),
-    ("uncertainty", "Uncertainties"),
-];
+/// A message type a bridge carries: what stands in for a frame whose message did not come.
+pub(crate) trait Carried: Wire + Message + Clone {
+    /// The empty message of frame `frame` (no pixels, no hands).
+    fn empty(frame: u64) -> Self;
+}
+
+/// What a bridge node does with one port's message, for its message type `T`: encode or decode it.
+pub(crate) trait PortVisitor {
+    /// What a visit gives.
+    type Out;
+    /// Visits `port`, of type `T`.
+    fn visit<T: Carried>(self, port: &'static str) -> Self::Out;
+}
+
+/// The one table of the ports a bridge carries, in pipeline order: name, message type, and what
+/// the publisher's input and the subscriber's output hold. It makes [`PORTS`], the two nodes'
+/// port specs and [`visit_port`].
+macro_rules! bridge_ports {
+    ($($port:literal => $ty:ident, $sent:literal, $received:literal;)*) => {
+        /// The ports a bridge carries, in pipeline order, with the message type of each.
+        pub const PORTS: [(&str, &str); [$($port),*].len()] = [$(($port, stringify!($ty))),*];
+
+        /// The publisher's inputs: one optional input per port.
+        pub(crate) fn with_inputs(kind: NodeKind) -> NodeKind {
+            kind $(.input(InputSpec::optional::<$ty>($port, $sent)))*
+        }
+
+        /// The subscriber's outputs: one per port.
+        pub(crate) fn with_outputs(kind: NodeKind) -> NodeKind {
+            kind $(.output(OutputSpec::of::<$ty>($port, $received)))*
+        }
+
+        /// Runs `v` on `port` with its message type; `None` for a name that is not a port.
+        pub(crate) fn visit_port<V: PortVisitor>(port: &str, v: V) -> Option<V::Out> {
+            match port {
+                $($port => Some(v.visit::<$ty>($port)),)*
+                _ => None,
+            }
+        }
+    };
+}
+
+bridge_ports! {
+    "frame" => Frame, "frames to send", "received frames (an empty frame, no pixels, for one that was lost)";
+    "hands" => Hands, "detections to send", "received detections";
+    "labelled" => Labelled, "labelled hands to send", "received labelled hands";
+    "matches" => Matches, "correspondences to send", "received correspondences";
+    "states" => HandStates, "hand states to send", "received hand states";
+    "uncertainty" => Uncertainties, "uncertainties to send", "received uncertainties";
+}
+
+impl Carried for Frame {
+    fn empty(index: u64) -> Self {
+        Frame {
+            index,
+            timestamp_ns: 0,
+            intrinsics: Intrinsics::default(),
+            color: Image::new(0, 0, [0; 3]),
+            depth: Image::new(0, 0, 0),
+            ground_truth: None,
+        }
+    }
+}
+
+/// The per-hand messages: empty is no hands.
+macro_rules! carried_hand_lists {
+    ($($ty:ident),*) => {
+        $(impl Carried for $ty {
+            fn empty(frame: u64) -> Self {
+                $ty { frame, hands: vec![] }
+            }
+        })*
+    };
+}
+carried_hand_lists!(Hands, Labelled, Matches, HandStates, Uncertainties);
 
 /// The key suffix of the end-of-stream message.
 pub const END: &str = "end";

@@ -1,13 +1,12 @@
 //! The `zenoh_publish` sink: each frame's messages on its inputs, in the wire encoding, to a
 //! `zenoh_subscribe` source in another process (see the module docs of `bridge`).
 
-use super::{END, Endpoints, LinkConfig, LinkParams, SessionConfig};
+use super::{Carried, END, Endpoints, LinkConfig, LinkParams, PortVisitor, SessionConfig};
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_messages::wire::{self, Wire};
-use sharpy_messages::{Frame, HandStates, Hands, Labelled, Matches, Uncertainties};
+use sharpy_messages::Frame;
+use sharpy_messages::wire;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Message, Node, NodeError, NodeKind,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -21,17 +20,11 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
 
 /// The `zenoh_publish` node kind: ports and parameters.
 pub fn kind() -> NodeKind {
-    NodeKind::new(
+    super::with_inputs(NodeKind::new(
         "zenoh_publish",
         "sends its inputs over zenoh (KEY/PORT, the wire encoding) to a zenoh_subscribe in another process or on another machine",
         |ctx, params| Ok(Box::new(Publisher::build(ctx, params)?)),
-    )
-    .input(InputSpec::optional::<Frame>("frame", "frames to send"))
-    .input(InputSpec::optional::<Hands>("hands", "detections to send"))
-    .input(InputSpec::optional::<Labelled>("labelled", "labelled hands to send"))
-    .input(InputSpec::optional::<Matches>("matches", "correspondences to send"))
-    .input(InputSpec::optional::<HandStates>("states", "hand states to send"))
-    .input(InputSpec::optional::<Uncertainties>("uncertainty", "uncertainties to send"))
+    ))
     .params(LinkConfig::specs())
     .params(SessionConfig::specs())
     .params(PublishConfig::specs())
@@ -84,85 +77,35 @@ impl Publisher {
 
     /// The encoded message of `port` this frame: the input's, or an empty one of its type.
     fn encode_port(&mut self, port: &str, ctx: &FrameContext, inputs: &Inputs) -> Result<Vec<u8>, NodeError> {
-        let k = ctx.frame;
         let frame = inputs.get::<Frame>("frame")?;
-        let t = frame.map_or(0, |f| f.timestamp_ns);
-        fn one<T: Wire + Message + Clone>(
-            inputs: &Inputs,
-            port: &str,
-            empty: T,
-            k: u64,
-            t: u64,
-            counted: &mut u64,
-        ) -> Result<Vec<u8>, NodeError> {
-            Ok(match inputs.get::<T>(port)? {
-                Some(m) => wire::encode(m, k, t),
-                None => {
-                    *counted += 1;
-                    wire::encode(&empty, k, t)
-                }
-            })
-        }
-        let e = &mut self.empty;
-        match port {
-            "frame" => one(inputs, port, crate::bridge::subscribe::empty_frame(k), k, t, e),
-            "hands" => one(
-                inputs,
-                port,
-                Hands {
-                    frame: k,
-                    hands: vec![],
-                },
-                k,
-                t,
-                e,
-            ),
-            "labelled" => one(
-                inputs,
-                port,
-                Labelled {
-                    frame: k,
-                    hands: vec![],
-                },
-                k,
-                t,
-                e,
-            ),
-            "matches" => one(
-                inputs,
-                port,
-                Matches {
-                    frame: k,
-                    hands: vec![],
-                },
-                k,
-                t,
-                e,
-            ),
-            "states" => one(
-                inputs,
-                port,
-                HandStates {
-                    frame: k,
-                    hands: vec![],
-                },
-                k,
-                t,
-                e,
-            ),
-            "uncertainty" => one(
-                inputs,
-                port,
-                Uncertainties {
-                    frame: k,
-                    hands: vec![],
-                },
-                k,
-                t,
-                e,
-            ),
-            other => Err(NodeError::new(format!("no port {other:?}"))),
-        }
+        let encode = Encode {
+            inputs,
+            frame: ctx.frame,
+            stamp_ns: frame.map_or(0, |f| f.timestamp_ns),
+            empty: &mut self.empty,
+        };
+        super::visit_port(port, encode).unwrap_or_else(|| Err(NodeError::new(format!("no port {port:?}"))))
+    }
+}
+
+/// Encodes one port's message of a frame (an empty one, counted, when the input holds none).
+struct Encode<'a> {
+    inputs: &'a Inputs,
+    frame: u64,
+    stamp_ns: u64,
+    empty: &'a mut u64,
+}
+
+impl PortVisitor for Encode<'_> {
+    type Out = Result<Vec<u8>, NodeError>;
+    fn visit<T: Carried>(self, port: &'static str) -> Self::Out {
+        Ok(match self.inputs.get::<T>(port)? {
+            Some(m) => wire::encode(m, self.frame, self.stamp_ns),
+            None => {
+                *self.empty += 1;
+                wire::encode(&T::empty(self.frame), self.frame, self.stamp_ns)
+            }
+        })
     }
 }
 

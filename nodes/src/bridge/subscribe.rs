@@ -2,13 +2,11 @@
 //! another process sends (see the module docs of `bridge`); a frame that did not arrive is an
 //! explicit empty message, counted.
 
-use super::{END, Endpoints, LinkConfig, LinkParams, SessionConfig};
+use super::{Carried, END, Endpoints, LinkConfig, LinkParams, PortVisitor, SessionConfig};
 use sharpy_graph::{DuplicateKind, Registry};
-use sharpy_messages::wire::{self, Wire};
-use sharpy_messages::{Frame, HandStates, Hands, Image, Intrinsics, Labelled, Matches, Uncertainties};
+use sharpy_messages::wire;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -25,17 +23,11 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
 
 /// The `zenoh_subscribe` node kind: ports and parameters.
 pub fn kind() -> NodeKind {
-    NodeKind::new(
+    super::with_outputs(NodeKind::new(
         "zenoh_subscribe",
         "receives over zenoh what a zenoh_publish sends (KEY/PORT), in frame order; a lost frame is an explicit empty message",
         |ctx, params| Ok(Box::new(SubscribeSource::build(ctx, params)?)),
-    )
-    .output(OutputSpec::of::<Frame>("frame", "received frames (an empty frame, no pixels, for one that was lost)"))
-    .output(OutputSpec::of::<Hands>("hands", "received detections"))
-    .output(OutputSpec::of::<Labelled>("labelled", "received labelled hands"))
-    .output(OutputSpec::of::<Matches>("matches", "received correspondences"))
-    .output(OutputSpec::of::<HandStates>("states", "received hand states"))
-    .output(OutputSpec::of::<Uncertainties>("uncertainty", "received uncertainties"))
+    ))
     .params(LinkConfig::specs())
     .params(SessionConfig::specs())
     .params(SubscribeConfig::specs())
@@ -52,15 +44,8 @@ sharpy_runtime::node_config! {
 }
 
 /// The frame a lost one is replaced by: its index, no pixels, no ground truth.
-pub fn empty_frame(index: u64) -> Frame {
-    Frame {
-        index,
-        timestamp_ns: 0,
-        intrinsics: Intrinsics::default(),
-        color: Image::new(0, 0, [0; 3]),
-        depth: Image::new(0, 0, 0),
-        ground_truth: None,
-    }
+pub fn empty_frame(index: u64) -> sharpy_messages::Frame {
+    <sharpy_messages::Frame as Carried>::empty(index)
 }
 
 /// The open session and its subscription to `KEY/**`.
@@ -196,78 +181,36 @@ impl SubscribeSource {
         if bytes.is_none() {
             self.gaps.push((port, r));
         }
-        let key = format!("{}/{port}", self.key);
-        fn put<T: Wire + sharpy_runtime::Message>(
-            outputs: &mut Outputs,
-            port: &str,
-            key: &str,
-            bytes: Option<Vec<u8>>,
-            empty: T,
-        ) -> Result<(), NodeError> {
-            let msg = match bytes {
-                Some(b) => {
-                    wire::decode::<T>(&b)
-                        .map_err(|e| NodeError::new(format!("{key}: {e}")))?
-                        .1
-                }
-                None => empty,
-            };
-            outputs.put(port, msg)
-        }
-        match port {
-            "frame" => put(outputs, port, &key, bytes, empty_frame(r)),
-            "hands" => put(
-                outputs,
-                port,
-                &key,
-                bytes,
-                Hands {
-                    frame: r,
-                    hands: vec![],
-                },
-            ),
-            "labelled" => put(
-                outputs,
-                port,
-                &key,
-                bytes,
-                Labelled {
-                    frame: r,
-                    hands: vec![],
-                },
-            ),
-            "matches" => put(
-                outputs,
-                port,
-                &key,
-                bytes,
-                Matches {
-                    frame: r,
-                    hands: vec![],
-                },
-            ),
-            "states" => put(
-                outputs,
-                port,
-                &key,
-                bytes,
-                HandStates {
-                    frame: r,
-                    hands: vec![],
-                },
-            ),
-            "uncertainty" => put(
-                outputs,
-                port,
-                &key,
-                bytes,
-                Uncertainties {
-                    frame: r,
-                    hands: vec![],
-                },
-            ),
-            other => Err(NodeError::new(format!("no port {other:?}"))),
-        }
+        let decode = Decode {
+            outputs,
+            key: format!("{}/{port}", self.key),
+            bytes,
+            frame: r,
+        };
+        super::visit_port(port, decode).unwrap_or_else(|| Err(NodeError::new(format!("no port {port:?}"))))
+    }
+}
+
+/// Decodes one port's message of a frame into the outputs (the empty message when none came).
+struct Decode<'a> {
+    outputs: &'a mut Outputs,
+    key: String,
+    bytes: Option<Vec<u8>>,
+    frame: u64,
+}
+
+impl PortVisitor for Decode<'_> {
+    type Out = Result<(), NodeError>;
+    fn visit<T: Carried>(self, port: &'static str) -> Self::Out {
+        let msg = match self.bytes {
+            Some(b) => {
+                wire::decode::<T>(&b)
+                    .map_err(|e| NodeError::new(format!("{}: {e}", self.key)))?
+                    .1
+            }
+            None => T::empty(self.frame),
+        };
+        self.outputs.put(port, msg)
     }
 }
 
