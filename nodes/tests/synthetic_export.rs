@@ -2,22 +2,25 @@
 //! hands and boxes, 16-bit PNGs round-trip depth and F exactly, and the same seed gives the same
 //! files.
 
-use sharpy_nodes::source::synthetic::{HandSet, Sequence};
+use sharpy_nodes::source::synthetic::{HandSet, Sequence, SynthConfig};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 
 fn run(dir: &std::path::Path, randomize: bool) -> sharpy_nodes::synth_export::Manifest {
     let _ = std::fs::remove_dir_all(dir);
     let opts = ExportOptions {
         out: dir.to_path_buf(),
-        sequence: Sequence::Random,
-        frames: 4,
-        seed: 3,
-        hands: HandSet::Both,
-        width: 160,
-        height: 120,
-        randomize,
-        noise: true,
-        ..ExportOptions::default()
+        synth: SynthConfig {
+            sequence: Sequence::Random,
+            frames: 4,
+            seed: 3,
+            hands: HandSet::Both,
+            width: 160,
+            height: 120,
+            randomize,
+            noise: true,
+            ..SynthConfig::default()
+        },
+        depth_camera: None,
     };
     let mut calls = 0;
     let m = export(&opts, &mut |_, _| calls += 1).expect("export");

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use sharpy_nodes::source::synthetic::{HandSet, Photos, SEQUENCE_NAMES, Sequence, View, load_photos};
+use sharpy_nodes::source::synthetic::{HandSet, SEQUENCE_NAMES, Sequence, SynthConfig, View, load_photos};
 use sharpy_nodes::synth_export::{ExportOptions, export};
 use std::path::PathBuf;
 
@@ -18,25 +18,25 @@ pub enum SynthCommand {
 #[derive(Args)]
 pub struct ExportArgs {
     /// Sequence: tour, abduction, hyperextension, fist, ball_rotation, hidden_finger, crossing, random.
-    #[arg(long, default_value = "random")]
+    #[arg(long, default_value_t = SynthConfig::default().sequence.name().to_string())]
     pub sequence: String,
     /// Number of frames.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = SynthConfig::default().frames)]
     pub frames: usize,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
     /// Seed (same seed, same files).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SynthConfig::default().seed)]
     pub seed: u64,
     /// Hands: right, left or both.
-    #[arg(long, default_value = "right")]
+    #[arg(long, default_value_t = SynthConfig::default().hands.name().to_string())]
     pub side: String,
     /// Image width (px).
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = SynthConfig::default().width)]
     pub width: u32,
     /// Image height (px).
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = SynthConfig::default().height)]
     pub height: u32,
     /// Every frame a fresh random scene: poses, shapes, one or two overlapping hands, distance,
     /// rotation, skin tone, lighting, background, clutter, blur (ignores --sequence and --side).
@@ -45,7 +45,7 @@ pub struct ExportArgs {
     /// Camera viewpoint of randomized frames: third_person (facing the person, hands upright at
     /// any turn) or egocentric (head-mounted, looking down over a table at the backs of the
     /// hands, forearms entering from the bottom).
-    #[arg(long, default_value = "third_person")]
+    #[arg(long, default_value_t = SynthConfig::default().view.name().to_string())]
     pub view: String,
     /// A folder of .png photographs (freely licensed; `training/data.sh` makes one) that texture
     /// the wall, table and clutter of randomized frames, each with some probability.
@@ -53,18 +53,18 @@ pub struct ExportArgs {
     pub photos: Option<PathBuf>,
     /// Share (0–1) of the two-hand third-person randomized frames in which one hand is placed
     /// partly in front of the other (hand–hand occlusion).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = SynthConfig::default().occlusion)]
     pub occlusion: f64,
     /// Share (0–1) of the randomized hands not holding a ball that make a closing or closed fist.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = SynthConfig::default().fists)]
     pub fists: f64,
     /// Share (0–1) of the third-person randomized hands turned by up to 180° (edge-on, the back
     /// to the camera) instead of up to 80°.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = SynthConfig::default().wide_turns)]
     pub wide_turns: f64,
     /// Share (0–1) of the randomized hands neither holding a ball nor in a fist that bend their
     /// fingers back (hyperextended MCP and DIP joints).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = SynthConfig::default().hyperextension)]
     pub hyperextension: f64,
     /// No sensor noise (ideal depth, clean colour).
     #[arg(long)]
@@ -100,7 +100,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
     };
     let photos = match &args.photos {
         Some(dir) => load_photos(dir).map_err(anyhow::Error::msg)?,
-        None => Photos::default(),
+        None => SynthConfig::default().photos,
     };
     if !(0.0..=1.0).contains(&args.occlusion) {
         bail!("--occlusion {}: expected a share between 0 and 1", args.occlusion);
@@ -128,20 +128,23 @@ fn run_export(args: ExportArgs) -> Result<()> {
     }
     let opts = ExportOptions {
         out: args.out.clone(),
-        sequence,
-        frames: args.frames,
-        seed: args.seed,
-        hands,
-        width: args.width,
-        height: args.height,
-        randomize: args.randomize,
-        view,
-        photos,
-        occlusion: args.occlusion,
-        fists: args.fists,
-        wide_turns: args.wide_turns,
-        hyperextension: args.hyperextension,
-        noise: !args.no_noise,
+        synth: SynthConfig {
+            sequence,
+            frames: args.frames,
+            seed: args.seed,
+            hands,
+            width: args.width,
+            height: args.height,
+            randomize: args.randomize,
+            view,
+            photos,
+            occlusion: args.occlusion,
+            fists: args.fists,
+            wide_turns: args.wide_turns,
+            hyperextension: args.hyperextension,
+            noise: !args.no_noise,
+            ..SynthConfig::default()
+        },
         depth_camera: args
             .depth_camera
             .as_deref()

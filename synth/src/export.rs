@@ -5,7 +5,7 @@
 //! File formats: `color/N.png` RGB8; `mask/N.png` 8-bit, 0 background, 1 left hand, 2 right hand;
 //! `correspondence/N.png` RGB16, F·65535 (zero off the hand); `depth/N.png` 16-bit millimetres.
 
-use crate::{Generator, HandSet, Photos, Sequence, SynthConfig, SynthError, View};
+use crate::{Generator, SynthConfig, SynthError};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
@@ -15,41 +15,15 @@ use sharpy_io::{RigCalibration, write_calibration};
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 
-/// What to export.
+/// What to export: a synthetic configuration (the one the `synthetic` source and the CLI build
+/// too, with its defaults), where to, and an optional second camera.
 #[derive(Clone, Debug)]
 pub struct ExportOptions {
     /// Output folder (created).
     pub out: PathBuf,
-    /// Sequence (`random` is the usual choice; ignored with `randomize`).
-    pub sequence: Sequence,
-    /// Number of frames.
-    pub frames: usize,
-    /// Seed.
-    pub seed: u64,
-    /// Which hands (ignored with `randomize`, which draws one or two per frame).
-    pub hands: HandSet,
-    /// Image size.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// Per frame a fresh random configuration: poses, shapes, one or two (overlapping) hands,
-    /// distance, rotation, skin tone, lighting, background, clutter, noise and blur.
-    pub randomize: bool,
-    /// The camera's viewpoint of randomized frames.
-    pub view: View,
-    /// Photographs that texture randomized scenes (`load_photos`); empty = procedural only.
-    pub photos: Photos,
-    /// Share of two-hand randomized frames with one hand partly in front of the other
-    /// (`SynthConfig::occlusion`).
-    pub occlusion: f64,
-    /// Share of randomized hands in a closing or closed fist (`SynthConfig::fists`).
-    pub fists: f64,
-    /// Share of third-person randomized hands turned up to 180° (`SynthConfig::wide_turns`).
-    pub wide_turns: f64,
-    /// Share of randomized hands with fingers bent back (`SynthConfig::hyperextension`).
-    pub hyperextension: f64,
-    /// Sensor noise on depth and colour.
-    pub noise: bool,
+    /// The frames: sequence (or `randomize`), count, seed, hands, size, scene options, noise.
+    /// With `randomize`, every frame also draws its own shape, and a third are blurred.
+    pub synth: SynthConfig,
     /// A depth camera of its own beside the colour camera (its colour camera is replaced by the
     /// export's): its ideal depth goes to `depth_camera/N.png` in its units, and the rig, with
     /// the export's camera as the colour camera, to `depth_camera.json` (a `calibration.json`).
@@ -60,20 +34,7 @@ impl Default for ExportOptions {
     fn default() -> Self {
         ExportOptions {
             out: PathBuf::from("synth"),
-            sequence: Sequence::Random,
-            frames: 100,
-            seed: 0,
-            hands: HandSet::Right,
-            width: 640,
-            height: 480,
-            randomize: false,
-            view: View::ThirdPerson,
-            photos: Photos::default(),
-            occlusion: 0.0,
-            fists: 0.0,
-            wide_turns: 0.0,
-            hyperextension: 0.0,
-            noise: true,
+            synth: SynthConfig::default(),
             depth_camera: None,
         }
     }
@@ -214,23 +175,10 @@ pub fn mask_value(side: Side) -> u8 {
 
 /// Runs the export; `progress(done, total)` is called after each frame.
 pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<Manifest, ExportError> {
+    let synth = &opts.synth;
     let cfg = SynthConfig {
-        sequence: opts.sequence,
-        frames: opts.frames,
-        hands: opts.hands,
-        width: opts.width,
-        height: opts.height,
-        seed: opts.seed,
-        noise: opts.noise,
-        randomize: opts.randomize,
-        view: opts.view,
-        photos: opts.photos.clone(),
-        occlusion: opts.occlusion,
-        fists: opts.fists,
-        wide_turns: opts.wide_turns,
-        hyperextension: opts.hyperextension,
-        random_shape: opts.randomize,
-        ..SynthConfig::default()
+        random_shape: synth.random_shape || synth.randomize,
+        ..synth.clone()
     };
     let mut generator = Generator::new(cfg).map_err(|source| ExportError::Synth { frame: 0, source })?;
     for sub in ["color", "mask", "correspondence", "depth"] {
@@ -249,39 +197,39 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         write_calibration(&opts.out.join("depth_camera.json"), rig)
             .map_err(|e| ExportError::Write(e.to_string()))?;
     }
-    let mut frames = Vec::with_capacity(opts.frames);
-    for i in 0..opts.frames as u64 {
-        let synth = |source| ExportError::Synth { frame: i, source };
+    let mut frames = Vec::with_capacity(synth.frames);
+    for i in 0..synth.frames as u64 {
+        let failed = |source| ExportError::Synth { frame: i, source };
         let mut frame = match &rig {
             Some(rig) => {
-                let (frame, depth) = generator.frame_with_depth_camera(i, rig).map_err(synth)?;
+                let (frame, depth) = generator.frame_with_depth_camera(i, rig).map_err(failed)?;
                 let path = opts.out.join(format!("depth_camera/{i:06}.png"));
                 write_depth_png(&path, &depth).map_err(|e| ExportError::Write(e.to_string()))?;
                 frame
             }
-            None => generator.frame(i).map_err(synth)?,
+            None => generator.frame(i).map_err(failed)?,
         };
-        if opts.randomize && i % 3 == 0 {
+        if synth.randomize && i % 3 == 0 {
             // Motion / focus blur on a third of the frames (colour only, as a camera blurs).
             frame.color = box_blur(&frame.color, 1 + (i % 2) as u32);
         }
         frames.push(write_frame(&opts.out, &frame).map_err(ExportError::Write)?);
-        progress(i as usize + 1, opts.frames);
+        progress(i as usize + 1, synth.frames);
     }
     let manifest = Manifest {
         version: 1,
-        sequence: if opts.randomize {
+        sequence: if synth.randomize {
             "randomized".into()
         } else {
-            opts.sequence.name().into()
+            synth.sequence.name().into()
         },
-        seed: opts.seed,
-        view: opts.view.name(),
-        photos: opts.photos.0.len(),
-        occlusion: opts.occlusion,
-        fists: opts.fists,
-        wide_turns: opts.wide_turns,
-        hyperextension: opts.hyperextension,
+        seed: synth.seed,
+        view: synth.view.name(),
+        photos: synth.photos.0.len(),
+        occlusion: synth.occlusion,
+        fists: synth.fists,
+        wide_turns: synth.wide_turns,
+        hyperextension: synth.hyperextension,
         mask_values: ["background", "left", "right"],
         correspondence_scale: 65535,
         depth_unit: "mm",

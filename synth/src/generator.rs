@@ -1,215 +1,25 @@
-//! The synthetic frame generator as a library: configuration, hand placement in front of the
-//! camera, and the per-frame pipeline choreography → skinning → render → sensor model → Frame.
+//! The synthetic frame generator as a library: the per-frame pipeline choreography → placement →
+//! skinning → render → sensor model → Frame, for one [`SynthConfig`].
 //!
 //! The `synthetic` node and `sharpy synth export` both drive it; it knows nothing of the runtime.
 
+use crate::config::{SynthConfig, View};
 use crate::depth_camera::{SceneView, render_depth_camera};
-use crate::depth_noise::{DepthNoise, sensor_depth};
-use crate::render::{AssetError, HandAsset, Layers, Light, PosedHand, Prop, render_layers, skin_albedo};
+use crate::depth_noise::sensor_depth;
+use crate::placement::{
+    base_rotation, egocentric_placement, forearm_mesh, held_box, random_turn, table_scene,
+};
+use crate::render::{AssetError, HandAsset, Layers, Light, PosedHand, render_layers, skin_albedo};
 use crate::rng::{GaussTable, Rng};
-use crate::scene::{Background, Material, SceneStyle, cuboid, render_background};
+use crate::scene::{Background, SceneStyle, render_background};
 use crate::sequences::{Choreography, Motion, Sequence, random_motion};
-use sharpy_core::vec3::{mat_mul, mat_vec, norm, sub, transpose};
-use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer, TriMesh};
+use sharpy_core::vec3::{mat_mul, mat_vec};
+use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::rotation::{log_rotation, rodrigues};
 use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
 use sharpy_messages::{Frame, GroundTruth, HandTruth, PoseAndShape};
 use std::sync::Arc;
-
-/// Which hands are in the picture.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum HandSet {
-    /// The left hand only.
-    Left,
-    /// The right hand only.
-    Right,
-    /// Both, side by side (left hand on the image's right, as a person facing the camera).
-    Both,
-}
-
-impl HandSet {
-    /// The names [`HandSet::from_name`] reads.
-    pub const NAMES: &'static [&'static str] = &["right", "left", "both"];
-
-    /// The value's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            HandSet::Left => "left",
-            HandSet::Right => "right",
-            HandSet::Both => "both",
-        }
-    }
-
-    /// Parses `left`, `right` or `both`.
-    pub fn from_name(name: &str) -> Option<HandSet> {
-        match name {
-            "left" => Some(HandSet::Left),
-            "right" => Some(HandSet::Right),
-            "both" => Some(HandSet::Both),
-            _ => None,
-        }
-    }
-
-    /// The sides, left first (the order of the ground truth).
-    pub fn sides(self) -> Vec<Side> {
-        match self {
-            HandSet::Left => vec![Side::Left],
-            HandSet::Right => vec![Side::Right],
-            HandSet::Both => vec![Side::Left, Side::Right],
-        }
-    }
-}
-
-/// Where the camera sits in randomized frames (training data).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum View {
-    /// Facing the person: hands upright in front of the camera at any turn, forearms below.
-    #[default]
-    ThirdPerson,
-    /// On the person's head, pitched down 35–65° over a table just below the hands (it fills most
-    /// of the view): the backs of the hands, fingers pointing away and up the image, wrists in its
-    /// lower half, forearms leaving it at the bottom; the left hand on the image's left.
-    Egocentric,
-}
-
-impl View {
-    /// Parses `third_person` or `egocentric`.
-    pub fn parse(s: &str) -> Option<View> {
-        match s {
-            "third_person" => Some(View::ThirdPerson),
-            "egocentric" => Some(View::Egocentric),
-            _ => None,
-        }
-    }
-
-    /// The name [`View::parse`] takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            View::ThirdPerson => "third_person",
-            View::Egocentric => "egocentric",
-        }
-    }
-}
-
-/// Photographs to texture randomized scenes with (see [`load_photos`]); empty = procedural only.
-#[derive(Clone, Default, PartialEq)]
-pub struct Photos(pub Vec<Arc<Image<[u8; 3]>>>);
-
-impl std::fmt::Debug for Photos {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Photos({} images)", self.0.len())
-    }
-}
-
-/// Loads every `.png` in `dir` (sorted by name, so a folder gives the same scenes every time) as
-/// RGB photographs for [`SynthConfig::photos`]. Errors name the folder or the file.
-pub fn load_photos(dir: &std::path::Path) -> Result<Photos, String> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("photo folder {}: {e}", dir.display()))?;
-    let mut paths: Vec<_> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
-        .collect();
-    paths.sort();
-    if paths.is_empty() {
-        return Err(format!("photo folder {}: no .png files", dir.display()));
-    }
-    let mut out = Vec::new();
-    for p in paths {
-        let img = image::open(&p)
-            .map_err(|e| format!("photo {}: {e}", p.display()))?
-            .to_rgb8();
-        let (w, h) = img.dimensions();
-        let px: Vec<[u8; 3]> = img.pixels().map(|q| q.0).collect();
-        let image = Image::from_vec(w, h, px).map_err(|e| format!("photo {}: {e}", p.display()))?;
-        out.push(Arc::new(image));
-    }
-    Ok(Photos(out))
-}
-
-/// Everything that defines a synthetic sequence.
-#[derive(Clone, Debug)]
-pub struct SynthConfig {
-    /// The scripted motion.
-    pub sequence: Sequence,
-    /// Number of frames (the script plays over all of them).
-    pub frames: usize,
-    /// Which hands.
-    pub hands: HandSet,
-    /// Distance of the wrist from the camera (m).
-    pub distance: f64,
-    /// Image width (px); intrinsics are the VGA camera scaled to it.
-    pub width: u32,
-    /// Image height (px).
-    pub height: u32,
-    /// Seed of everything random (shape, random keys, scene, noise).
-    pub seed: u64,
-    /// Shape β.
-    pub betas: [f64; NUM_BETAS],
-    /// Draw β from N(0, 0.8²) (clamped to ±2) instead of `betas`.
-    pub random_shape: bool,
-    /// Apply the sensor model (depth noise, edges, dropout; colour noise). Off: ideal depth, mm.
-    pub noise: bool,
-    /// Depth sensor parameters (when `noise`).
-    pub depth_noise: DepthNoise,
-    /// Frame rate (timestamps, wobble speed).
-    pub fps: f64,
-    /// Skin tone, 0 (light) – 1 (dark).
-    pub skin_tone: f64,
-    /// Draw a forearm below each wrist.
-    pub forearm: bool,
-    /// Per frame: a fresh random hand configuration and scene (training data), ignoring the script.
-    pub randomize: bool,
-    /// The camera's viewpoint in randomized frames.
-    pub view: View,
-    /// Photographs that texture the wall, table and clutter of randomized frames, each with some
-    /// probability; empty = procedural textures only.
-    pub photos: Photos,
-    /// Share (0–1) of the two-hand randomized frames in which one hand is placed partly in front
-    /// of the other (hand–hand occlusion: the hand behind shows anything from most of itself to a
-    /// sliver, on either side of the front one, arms crossed or not). 0 leaves every frame as it
-    /// was without the option.
-    pub occlusion: f64,
-    /// Share (0–1) of the hands of randomized frames that do not hold a ball and make a closing or
-    /// closed fist instead of a random pose. 0 leaves every frame as it was without the option.
-    pub fists: f64,
-    /// Share (0–1) of the hands of third-person randomized frames turned by up to 180° about a
-    /// random axis (edge-on, the back to the camera: any view) instead of up to 80°. 0 leaves
-    /// every frame as it was without the option.
-    pub wide_turns: f64,
-    /// Share (0–1) of the hands of randomized frames that neither hold a ball nor make a fist
-    /// and bend their fingers back (hyperextended MCP and DIP joints, as the `hyperextension`
-    /// sequence does). 0 leaves every frame as it was without the option.
-    pub hyperextension: f64,
-}
-
-impl Default for SynthConfig {
-    fn default() -> Self {
-        SynthConfig {
-            sequence: Sequence::Tour,
-            frames: 120,
-            hands: HandSet::Right,
-            distance: 0.5,
-            width: 640,
-            height: 480,
-            seed: 0,
-            betas: [0.0; NUM_BETAS],
-            random_shape: false,
-            noise: true,
-            depth_noise: DepthNoise::default(),
-            fps: 30.0,
-            skin_tone: 0.3,
-            forearm: true,
-            randomize: false,
-            view: View::ThirdPerson,
-            photos: Photos::default(),
-            occlusion: 0.0,
-            fists: 0.0,
-            wide_turns: 0.0,
-            hyperextension: 0.0,
-        }
-    }
-}
 
 /// Why a generator could not be built or a frame not rendered.
 #[derive(Debug, thiserror::Error)]
@@ -270,7 +80,7 @@ const SHAPE: u64 = 1;
 const DEPTH: u64 = 2;
 const COLOR: u64 = 3;
 const RANDOM: u64 = 4;
-const TABLE: u64 = 5;
+pub(crate) const TABLE: u64 = 5;
 const PROP: u64 = 6;
 const OCCLUSION: u64 = 7;
 const FIST: u64 = 8;
@@ -280,13 +90,6 @@ const HYPEREXTENSION: u64 = 10;
 /// The largest turn of a randomized hand (rad, about a random axis from the palm-to-camera
 /// orientation); [`SynthConfig::wide_turns`] of them go up to π instead.
 const MAX_TURN: f64 = 1.4;
-
-/// The palm-to-camera, fingers-up orientation: hand x (fingers −x) → camera y, hand y (dorsum)
-/// → camera z, hand z → camera x; a rotation of 120° about (1, 1, 1).
-fn base_rotation() -> [[f64; 3]; 3] {
-    let a = 2.0 * std::f64::consts::PI / 3.0 / 3f64.sqrt();
-    rodrigues([a, a, a])
-}
 
 /// Generates the frames of one configuration.
 pub struct Generator {
@@ -656,14 +459,6 @@ impl Generator {
     }
 }
 
-/// A turn (axis-angle) of up to `max_angle` rad about a uniformly random axis.
-fn random_turn(rng: &mut Rng, max_angle: f64) -> [f64; 3] {
-    let angle = rng.range(0.0, max_angle);
-    let axis = [rng.normal(), rng.normal(), rng.normal()];
-    let norm = (axis.iter().map(|a| a * a).sum::<f64>()).sqrt().max(1e-9);
-    axis.map(|a| a / norm * angle)
-}
-
 /// The camera-frame wrist of a placed hand (its rest wrist joint moved by the translation; the
 /// wrist is the root of the rotation, so the rotation leaves it where it is).
 fn wrist_of(assets: &Assets, hand: &HandSpec) -> [f64; 3] {
@@ -672,112 +467,8 @@ fn wrist_of(assets: &Assets, hand: &HandSpec) -> [f64; 3] {
 }
 
 /// Seed of frame `index`'s randomized scene.
-fn scene_seed(seed: u64, index: u64) -> u64 {
+pub(crate) fn scene_seed(seed: u64, index: u64) -> u64 {
     seed ^ index.wrapping_mul(0x9E37_79B9)
-}
-
-/// A random egocentric hand: (turn applied on top of [`base_rotation`], wrist position).
-///
-/// From the upright palm-to-camera base, a half turn about the camera's y axis shows the back of
-/// the hand; a tilt of 30–75° about x points the fingers away from the camera (and up the image)
-/// and the forearm towards it and down; then a yaw of up to ±35° (hands angled inwards), a roll of
-/// the forearm (pronation) up to ±60° and a random jitter of up to 0.3 rad.
-fn egocentric_placement(rng: &mut Rng, side: Side, hands: usize) -> ([f64; 3], [f64; 3]) {
-    use std::f64::consts::PI;
-    let inward = if side == Side::Left { 1.0 } else { -1.0 };
-    let show_back = rodrigues([0.0, PI, 0.0]);
-    let tilt = rodrigues([-rng.range(0.52, 1.31), 0.0, 0.0]);
-    let yaw = rodrigues([0.0, inward * rng.range(-0.2, 0.61), 0.0]);
-    let base = base_rotation();
-    // The forearm is the hand's +x axis; roll about it in the hand frame, before the base.
-    let roll = rodrigues([rng.range(-1.05, 1.05), 0.0, 0.0]);
-    let jitter = rodrigues(random_turn(rng, 0.3));
-    let hand_to_camera = mat_mul(
-        &jitter,
-        &mat_mul(
-            &yaw,
-            &mat_mul(&tilt, &mat_mul(&show_back, &mat_mul(&base, &roll))),
-        ),
-    );
-    let turn = log_rotation(&mat_mul(&hand_to_camera, &transpose(&base)));
-    let z = rng.range(0.3, 0.65);
-    let x = if hands == 2 {
-        -inward * rng.range(0.04, 0.2) * z / 0.45
-    } else {
-        rng.range(-0.15, 0.15) * z / 0.45
-    };
-    // The lower half of the image (the VGA camera's bottom edge is at y/z ≈ 0.46).
-    let y = rng.range(0.1, 0.4) * z;
-    (turn, [x, y, z])
-}
-
-/// The egocentric scene of frame `index`: the camera pitched down by 35–65° over a table 1–12 cm
-/// below the lowest point of the hands (so they hover over it, as over a desk).
-fn table_scene(
-    cfg: &SynthConfig,
-    intr: &Intrinsics,
-    index: u64,
-    posed: &[PosedHand],
-) -> Result<(SceneStyle, Background), SynthError> {
-    let mut rng = Rng::stream(cfg.seed, TABLE, index);
-    let pitch = rng.range(0.61, 1.13);
-    let (s, c) = pitch.sin_cos();
-    // Height below the camera in the level (unpitched) frame: y·cos + z·sin of a camera point.
-    let lowest = posed
-        .iter()
-        .flat_map(|h| &h.vertices)
-        .map(|v| v[1] as f64 * c + v[2] as f64 * s)
-        .fold(0.0, f64::max);
-    let table_y = lowest + rng.range(0.01, 0.12);
-    let looking_down = Some((pitch as f32, table_y as f32));
-    let style = SceneStyle::with_photos(scene_seed(cfg.seed, index), looking_down, &cfg.photos.0);
-    let background = render_background(&style, intr)?;
-    Ok((style, background))
-}
-
-/// In 40 % of the frames with two hands 6–30 cm apart, a box held between them: centred between
-/// the palm centres (the mean of the wrist and the four knuckles), as long as the gap less 2 cm
-/// along the line between them, 5–12 cm in its other sizes, striped or checkered; it hides parts
-/// of both hands, as a held object does.
-fn held_box(rng: &mut Rng, truths: &[HandTruth]) -> Option<Prop> {
-    let [a, b] = truths else { return None };
-    let palm = |t: &HandTruth| {
-        let k = [0usize, 5, 9, 13, 17].map(|i| t.keypoints[i]);
-        [0, 1, 2].map(|c| k.iter().map(|p| p[c]).sum::<f64>() / 5.0)
-    };
-    let (pa, pb) = (palm(a), palm(b));
-    let d = sub(pb, pa);
-    let gap = norm(d);
-    if !(0.06..=0.3).contains(&gap) || rng.uniform() >= 0.4 {
-        return None;
-    }
-    let centre = [0, 1, 2].map(|c| ((pa[c] + pb[c]) / 2.0) as f32);
-    let half = [
-        ((gap - 0.02).max(0.03) / 2.0) as f32,
-        (rng.range(0.05, 0.12) / 2.0) as f32,
-        (rng.range(0.05, 0.12) / 2.0) as f32,
-    ];
-    // The box's x axis along the hands' line, seen from above (a yaw about the camera's y).
-    let yaw = (-d[2]).atan2(d[0]) as f32;
-    let c1 = [0, 1, 2].map(|_| rng.range(0.1, 0.9) as f32);
-    let c2 = c1.map(|c| (1.0 - c) * 0.8 + 0.1);
-    let material = if rng.below(2) == 0 {
-        Material::Striped {
-            a: c1,
-            b: c2,
-            period: 0.03,
-        }
-    } else {
-        Material::Checker {
-            a: c1,
-            b: c2,
-            size: 0.02,
-        }
-    };
-    Some(Prop {
-        mesh: cuboid(centre, half, yaw),
-        material,
-    })
 }
 
 /// β ~ N(0, 0.8²), clamped to ±2 (a plausible adult hand).
@@ -800,25 +491,4 @@ fn color_noise(img: &mut Image<[u8; 3]>, gauss: &GaussTable, rng: &mut Rng) {
             k += 1;
         }
     }
-}
-
-/// A forearm: a flattened capsule from just behind the wrist along the hand's proximal axis (+x
-/// in the hand frame), so the hand does not float; it is not part of the hand's mask.
-fn forearm_mesh(rot: &[[f64; 3]; 3], wrist: [f64; 3], size_beta: f64) -> TriMesh {
-    let s = 1.0 + 0.05 * size_beta;
-    let r = (0.024 * s) as f32;
-    let mut m = TriMesh::capsule(
-        [(0.03 * s) as f32, 0.0, 0.0],
-        [(0.3 * s) as f32, 0.0, 0.0],
-        r,
-        4,
-        16,
-    );
-    for v in &mut m.vertices {
-        // Flatter dorsal–palmar (y), wider radial–ulnar (z), like a wrist.
-        let local = [v[0] as f64, v[1] as f64 * 0.7, v[2] as f64 * 1.25];
-        let p = mat_vec(rot, local);
-        *v = [0, 1, 2].map(|a| (p[a] + wrist[a]) as f32);
-    }
-    m
 }
