@@ -194,13 +194,9 @@ fn tracking_a_realsense_bag_matches_tracking_the_renderers_registration() {
         "--set",
         "source.depth=depth/{n:06}.png",
     ]);
+    // The outputs of track_folder.ron, by the same names.
     for file in ["results.jsonl", "quality.json", "recording.mcap", "stats.json"] {
-        let name = if file == "recording.mcap" {
-            "tracked.mcap"
-        } else {
-            file
-        };
-        assert!(from_bag.join(name).is_file(), "track_realsense wrote no {name}");
+        assert!(from_bag.join(file).is_file(), "track_realsense wrote no {file}");
         assert!(from_folder.join(file).is_file(), "track_folder wrote no {file}");
     }
     let rows = |dir: &Path| -> Vec<serde_json::Value> {
