@@ -37,27 +37,10 @@ pub enum CameraEncoding {
     Ros2,
 }
 
-impl CameraEncoding {
-    /// The names [`Self::parse`] reads (the default first).
-    pub const NAMES: &'static [&'static str] = &["foxglove", "ros2"];
-
-    /// The encoding's name (what [`Self::parse`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Foxglove => "foxglove",
-            Self::Ros2 => "ros2",
-        }
-    }
-
-    /// Parses `foxglove` or `ros2`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "foxglove" => Some(Self::Foxglove),
-            "ros2" => Some(Self::Ros2),
-            _ => None,
-        }
-    }
-}
+sharpy_core::choice_names!(CameraEncoding {
+    Foxglove => "foxglove",
+    Ros2 => "ros2",
+});
 
 /// How the recorder compresses its chunks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -73,28 +56,6 @@ pub enum ChunkCompression {
 }
 
 impl ChunkCompression {
-    /// The names [`Self::parse`] reads (the default first).
-    pub const NAMES: &'static [&'static str] = &["lz4", "zstd", "none"];
-
-    /// The compression's name (what [`Self::parse`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Zstd => "zstd",
-            Self::Lz4 => "lz4",
-            Self::None => "none",
-        }
-    }
-
-    /// Parses `lz4`, `zstd` or `none`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "zstd" => Some(Self::Zstd),
-            "lz4" => Some(Self::Lz4),
-            "none" => Some(Self::None),
-            _ => None,
-        }
-    }
-
     fn codec(self) -> Option<mcap::Compression> {
         match self {
             Self::Zstd => Some(mcap::Compression::Zstd),
@@ -111,6 +72,12 @@ impl ChunkCompression {
         }
     }
 }
+
+sharpy_core::choice_names!(ChunkCompression {
+    Lz4 => "lz4",
+    Zstd => "zstd",
+    None => "none",
+});
 
 struct Channels {
     color: u16,

@@ -95,7 +95,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
     let Some(hands) = HandSet::from_name(&args.side) else {
         bail!("--side {}: expected left, right or both", args.side);
     };
-    let Some(view) = View::parse(&args.view) else {
+    let Some(view) = View::from_name(&args.view) else {
         bail!("--view {}: expected third_person or egocentric", args.view);
     };
     let photos = match &args.photos {

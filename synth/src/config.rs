@@ -20,28 +20,6 @@ pub enum HandSet {
 }
 
 impl HandSet {
-    /// The names [`HandSet::from_name`] reads.
-    pub const NAMES: &'static [&'static str] = &["right", "left", "both"];
-
-    /// The value's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            HandSet::Left => "left",
-            HandSet::Right => "right",
-            HandSet::Both => "both",
-        }
-    }
-
-    /// Parses `left`, `right` or `both`.
-    pub fn from_name(name: &str) -> Option<HandSet> {
-        match name {
-            "left" => Some(HandSet::Left),
-            "right" => Some(HandSet::Right),
-            "both" => Some(HandSet::Both),
-            _ => None,
-        }
-    }
-
     /// The sides, left first (the order of the ground truth).
     pub fn sides(self) -> Vec<Side> {
         match self {
@@ -51,6 +29,12 @@ impl HandSet {
         }
     }
 }
+
+sharpy_core::choice_names!(HandSet {
+    Right => "right",
+    Left => "left",
+    Both => "both",
+});
 
 /// Where the camera sits in randomized frames (training data).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -64,24 +48,10 @@ pub enum View {
     Egocentric,
 }
 
-impl View {
-    /// Parses `third_person` or `egocentric`.
-    pub fn parse(s: &str) -> Option<View> {
-        match s {
-            "third_person" => Some(View::ThirdPerson),
-            "egocentric" => Some(View::Egocentric),
-            _ => None,
-        }
-    }
-
-    /// The name [`View::parse`] takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            View::ThirdPerson => "third_person",
-            View::Egocentric => "egocentric",
-        }
-    }
-}
+sharpy_core::choice_names!(View {
+    ThirdPerson => "third_person",
+    Egocentric => "egocentric",
+});
 
 /// Photographs to texture randomized scenes with (see [`load_photos`]); empty = procedural only.
 #[derive(Clone, Default, PartialEq)]

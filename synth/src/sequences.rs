@@ -13,16 +13,7 @@ use sharpy_hand::anatomical::{
 use sharpy_hand::{ANATOMICAL_LIMITS, NUM_ANATOMICAL};
 
 /// Names of the sequences, as the `sequence` parameter takes them (the default first).
-pub const SEQUENCE_NAMES: &[&str] = &[
-    "tour",
-    "abduction",
-    "hyperextension",
-    "fist",
-    "ball_rotation",
-    "random",
-    "hidden_finger",
-    "crossing",
-];
+pub const SEQUENCE_NAMES: &[&str] = Sequence::NAMES;
 
 /// A scripted motion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,36 +44,16 @@ pub enum Sequence {
     Crossing,
 }
 
-impl Sequence {
-    /// Parses a name of [`SEQUENCE_NAMES`].
-    pub fn from_name(name: &str) -> Option<Sequence> {
-        Some(match name {
-            "tour" => Sequence::Tour,
-            "abduction" => Sequence::Abduction,
-            "hyperextension" => Sequence::Hyperextension,
-            "fist" => Sequence::Fist,
-            "ball_rotation" => Sequence::BallRotation,
-            "random" => Sequence::Random,
-            "hidden_finger" => Sequence::HiddenFinger,
-            "crossing" => Sequence::Crossing,
-            _ => return None,
-        })
-    }
-
-    /// The parameter name of the sequence.
-    pub fn name(self) -> &'static str {
-        match self {
-            Sequence::Tour => "tour",
-            Sequence::Abduction => "abduction",
-            Sequence::Hyperextension => "hyperextension",
-            Sequence::Fist => "fist",
-            Sequence::BallRotation => "ball_rotation",
-            Sequence::Random => "random",
-            Sequence::HiddenFinger => "hidden_finger",
-            Sequence::Crossing => "crossing",
-        }
-    }
-}
+sharpy_core::choice_names!(Sequence {
+    Tour => "tour",
+    Abduction => "abduction",
+    Hyperextension => "hyperextension",
+    Fist => "fist",
+    BallRotation => "ball_rotation",
+    Random => "random",
+    HiddenFinger => "hidden_finger",
+    Crossing => "crossing",
+});
 
 /// The hand's state at one instant, before it is placed in front of the camera.
 #[derive(Clone, Copy, Debug, PartialEq)]

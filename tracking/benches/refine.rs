@@ -37,7 +37,7 @@ fn bench(c: &mut Criterion) {
     // REFINE_ONLY=<lm|adam>: one fit with that solver, no timing (for callgrind).
     let only = std::env::var("REFINE_ONLY").ok();
     if let Some(name) = only.as_deref() {
-        let solver = SolverKind::parse(name).expect("REFINE_ONLY: lm, adam or lbfgs");
+        let solver = SolverKind::from_name(name).expect("REFINE_ONLY: lm, adam or lbfgs");
         let cfg = FitConfig {
             solver,
             ..FitConfig::default()

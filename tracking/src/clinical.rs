@@ -245,20 +245,12 @@ pub enum FilterRule {
 impl FilterRule {
     /// Both rules.
     pub const ALL: [FilterRule; 2] = [FilterRule::AnyInWindow, FilterRule::AllInWindow];
-
-    /// Name as a parameter value.
-    pub fn name(self) -> &'static str {
-        match self {
-            FilterRule::AnyInWindow => "any_in_window",
-            FilterRule::AllInWindow => "all_in_window",
-        }
-    }
-
-    /// The rule of a parameter value.
-    pub fn from_name(s: &str) -> Option<FilterRule> {
-        FilterRule::ALL.into_iter().find(|r| r.name() == s)
-    }
 }
+
+sharpy_core::choice_names!(FilterRule {
+    AnyInWindow => "any_in_window",
+    AllInWindow => "all_in_window",
+});
 
 /// The paper's filter (§6.1) over a window of frames (the paper: 3), by default a measurement is
 /// discarded when one of its segments was uncertain in any of the last `window` frames (the current

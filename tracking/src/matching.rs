@@ -33,27 +33,10 @@ pub enum MatchMode {
     Unconstrained,
 }
 
-impl MatchMode {
-    /// The names the `mode` parameter takes.
-    pub const NAMES: &'static [&'static str] = &["segment", "unconstrained"];
-
-    /// The mode's name (what [`Self::from_name`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            MatchMode::Segment => "segment",
-            MatchMode::Unconstrained => "unconstrained",
-        }
-    }
-
-    /// Parses `segment` or `unconstrained`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "segment" => Some(MatchMode::Segment),
-            "unconstrained" => Some(MatchMode::Unconstrained),
-            _ => None,
-        }
-    }
-}
+sharpy_core::choice_names!(MatchMode {
+    Segment => "segment",
+    Unconstrained => "unconstrained",
+});
 
 /// Settings of the matching stage.
 #[derive(Clone, Copy, Debug, PartialEq)]

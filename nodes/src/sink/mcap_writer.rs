@@ -59,13 +59,13 @@ impl McapSink {
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let topology = crate::model::load_topology(ctx, params)?;
         let c = McapWriterConfig::from_params(params)?;
-        let camera = CameraEncoding::parse(&c.camera_encoding).ok_or_else(|| {
+        let camera = CameraEncoding::from_name(&c.camera_encoding).ok_or_else(|| {
             BuildError::param(
                 "camera_encoding",
                 format!("unknown encoding {:?}", c.camera_encoding),
             )
         })?;
-        let compression = ChunkCompression::parse(&c.compression).ok_or_else(|| {
+        let compression = ChunkCompression::from_name(&c.compression).ok_or_else(|| {
             BuildError::param("compression", format!("unknown compression {:?}", c.compression))
         })?;
         Ok(Self {

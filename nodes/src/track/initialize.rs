@@ -36,6 +36,12 @@ pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
     Ok(())
 }
 
+/// The solvers initialisation takes (Adam is refine's, from a good start).
+const INIT_SOLVERS: &[&str] = &[
+    sharpy_tracking::solver::SolverKind::Lm.name(),
+    sharpy_tracking::solver::SolverKind::Lbfgs.name(),
+];
+
 sharpy_runtime::node_config! {
     /// The `initialize` node's parameters; their defaults are the tracking crate's `InitConfig`.
     pub struct InitializeConfig {
@@ -48,7 +54,7 @@ sharpy_runtime::node_config! {
         /// weight of the Mahalanobis prior Σ c²/σ² on the PCA coefficients
         pca_prior: f64 = InitConfig::default().pca_prior => float(0.0, 1e6, ""),
         /// optimiser of the PCA-space fit (the reference code uses L-BFGS)
-        solver: String = InitConfig::default().solver.name().to_string() => choice(&["lm", "lbfgs"]),
+        solver: String = InitConfig::default().solver.name().to_string() => choice(INIT_SOLVERS),
         /// ω3d of E3d during initialisation
         w_3d: f64 = InitConfig::default().energy.w3d => float(0.0, 1e6, ""),
     }
@@ -91,7 +97,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ..InitConfig::default()
     };
     cfg.energy.w3d = c.w_3d;
-    cfg.solver = sharpy_tracking::solver::SolverKind::parse(&c.solver)
+    cfg.solver = sharpy_tracking::solver::SolverKind::from_name(&c.solver)
         .ok_or_else(|| BuildError::param("solver", format!("unknown solver {:?}", c.solver)))?;
     Ok(Box::new(Initialize {
         hands,

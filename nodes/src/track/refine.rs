@@ -187,11 +187,11 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
     let c = RefineConfig::from_params(p)?;
-    let lambda = LambdaFormula::parse(&c.lambda)
+    let lambda = LambdaFormula::from_name(&c.lambda)
         .ok_or_else(|| BuildError::param("lambda", format!("unknown formula {:?}", c.lambda)))?;
     let robust = Robust::parse(&c.robust, c.robust_scale)
         .ok_or_else(|| BuildError::param("robust", format!("unknown loss {:?}", c.robust)))?;
-    let solver = SolverKind::parse(&c.solver)
+    let solver = SolverKind::from_name(&c.solver)
         .ok_or_else(|| BuildError::param("solver", format!("unknown solver {:?}", c.solver)))?;
     let energy = EnergyConfig {
         w3d: c.w_3d,

@@ -36,28 +36,6 @@ pub enum LambdaFormula {
 }
 
 impl LambdaFormula {
-    /// The names [`Self::parse`] reads (the default first).
-    pub const NAMES: &'static [&'static str] = &["exp_1_minus_j", "exp_j_plus_1", "one"];
-
-    /// The formula's name (what [`Self::parse`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::ExpJPlus1 => "exp_j_plus_1",
-            Self::Exp1MinusJ => "exp_1_minus_j",
-            Self::One => "one",
-        }
-    }
-
-    /// Parses `exp_j_plus_1`, `exp_1_minus_j` or `one`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "exp_j_plus_1" => Some(Self::ExpJPlus1),
-            "exp_1_minus_j" => Some(Self::Exp1MinusJ),
-            "one" => Some(Self::One),
-            _ => None,
-        }
-    }
-
     /// λ for a Jaccard index J ∈ [0, 1].
     pub fn lambda(self, j: f64) -> f64 {
         match self {
@@ -67,6 +45,12 @@ impl LambdaFormula {
         }
     }
 }
+
+sharpy_core::choice_names!(LambdaFormula {
+    Exp1MinusJ => "exp_1_minus_j",
+    ExpJPlus1 => "exp_j_plus_1",
+    One => "one",
+});
 
 /// Robust loss ρ(s) applied to a squared residual s (metres²): each 3D match's, each landmark's.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -65,28 +65,6 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
-    /// The names [`Self::parse`] reads (the default first).
-    pub const NAMES: &'static [&'static str] = &["lm", "adam", "lbfgs"];
-
-    /// The solver's name (what [`Self::parse`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Lm => "lm",
-            Self::Adam => "adam",
-            Self::Lbfgs => "lbfgs",
-        }
-    }
-
-    /// Parses `lm`, `adam` or `lbfgs`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "lm" => Some(Self::Lm),
-            "adam" => Some(Self::Adam),
-            "lbfgs" => Some(Self::Lbfgs),
-            _ => None,
-        }
-    }
-
     /// Iterations per fit stage when the caller asks for the solver's default: (first frame,
     /// later frames). LM converges in a few steps; Adam's two stages add up to the paper's
     /// 200 / 50; L-BFGS runs the reference initialiser's 25 on the first frame, 10 later.
@@ -98,6 +76,12 @@ impl SolverKind {
         }
     }
 }
+
+sharpy_core::choice_names!(SolverKind {
+    Lm => "lm",
+    Adam => "adam",
+    Lbfgs => "lbfgs",
+});
 
 /// When to stop early.
 #[derive(Clone, Copy, Debug, PartialEq)]

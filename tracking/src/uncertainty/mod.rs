@@ -45,27 +45,10 @@ pub enum Eps2dUnits {
     Byte,
 }
 
-impl Eps2dUnits {
-    /// The names [`Self::from_name`] reads.
-    pub const NAMES: &'static [&'static str] = &["unit", "byte"];
-
-    /// The unit's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Eps2dUnits::Unit => "unit",
-            Eps2dUnits::Byte => "byte",
-        }
-    }
-
-    /// Parses `unit` or `byte`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "unit" => Some(Eps2dUnits::Unit),
-            "byte" => Some(Eps2dUnits::Byte),
-            _ => None,
-        }
-    }
-}
+sharpy_core::choice_names!(Eps2dUnits {
+    Unit => "unit",
+    Byte => "byte",
+});
 
 /// Thresholds of the uncertainty test (paper §5; defaults from DESIGN.md).
 #[derive(Clone, Copy, Debug, PartialEq)]

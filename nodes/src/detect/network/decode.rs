@@ -123,27 +123,10 @@ pub enum GuidedSides {
     Fused,
 }
 
-impl GuidedSides {
-    /// The names the `guided_sides` parameter takes.
-    pub const NAMES: &'static [&'static str] = &["landmarks", "fused"];
-
-    /// The choice's name (what [`Self::from_name`] reads).
-    pub fn name(self) -> &'static str {
-        match self {
-            GuidedSides::Landmarks => "landmarks",
-            GuidedSides::Fused => "fused",
-        }
-    }
-
-    /// Parses `landmarks` or `fused`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "landmarks" => Some(GuidedSides::Landmarks),
-            "fused" => Some(GuidedSides::Fused),
-            _ => None,
-        }
-    }
-}
+sharpy_core::choice_names!(GuidedSides {
+    Landmarks => "landmarks",
+    Fused => "fused",
+});
 
 /// Default of [`DecodeConfig::min_relative_size`] (the `network` node's `min_relative_size`).
 pub const DEFAULT_MIN_RELATIVE_SIZE: f64 = 0.15;

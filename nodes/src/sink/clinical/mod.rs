@@ -57,7 +57,7 @@ sharpy_runtime::node_config! {
         window: usize = 3 => count(1, 1000, "frames"),
         /// any_in_window: discard when a segment was uncertain in any of the last `window` frames (the
         /// paper's figure: every flagged pose is a grey dot); all_in_window: only when uncertain in all of them
-        filter: String = FilterRule::default().name().to_string() => choice(&["any_in_window", "all_in_window"]),
+        filter: String = FilterRule::default().name().to_string() => choice(FilterRule::NAMES),
         /// write the PNG figure per hand side
         plots: bool = true => flag(),
         /// first frame analysed (CSV, summary, plots); earlier frames only feed the filter
