@@ -212,7 +212,7 @@ impl Node for UncertaintyNode {
                 None => unobserved_hand(state.side),
                 Some(hm) => {
                     let err = |e: sharpy_tracking::uncertainty::UncertaintyError| {
-                        NodeError::new(format!("frame {}, {} hand: {e}", ctx.frame, state.side.name()))
+                        NodeError::new(format!("{} hand: {e}", state.side.name()))
                     };
                     let full: HandMatches;
                     let hm = match &self.rematch {
@@ -250,8 +250,8 @@ impl Node for UncertaintyNode {
                         Some(c) if self.eps_2d_from_detector => {
                             if c.tau_2d != self.cfg.tau_2d {
                                 return Err(NodeError::new(format!(
-                                    "frame {}: the detector's calibration chose eps_2d {:.4} for tau_2d {}, but this node's tau_2d is {}; recalibrate with examples/calibrate_detector.ron --set calibration.tau_2d={}, or set eps_2d_from_detector: false",
-                                    ctx.frame, c.eps_2d, c.tau_2d, self.cfg.tau_2d, self.cfg.tau_2d
+                                    "the detector's calibration chose eps_2d {:.4} for tau_2d {}, but this node's tau_2d is {}; recalibrate with examples/calibrate_detector.ron --set calibration.tau_2d={}, or set eps_2d_from_detector: false",
+                                    c.eps_2d, c.tau_2d, self.cfg.tau_2d, self.cfg.tau_2d
                                 )));
                             }
                             let n = self.calibrated.map_or(0, |(_, n)| n);

@@ -221,7 +221,7 @@ struct MediapipeNode {
 impl Node for MediapipeNode {
     fn process(
         &mut self,
-        ctx: &FrameContext,
+        _: &FrameContext,
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
@@ -230,7 +230,7 @@ impl Node for MediapipeNode {
         let found = self
             .tracker
             .process(&frame.color)
-            .map_err(|e| NodeError::new(format!("frame {}: {e}", ctx.frame)))?;
+            .map_err(|e| NodeError::new(e.to_string()))?;
         let mut hands: Vec<DetectedHand> = found
             .iter()
             .filter_map(|h| to_detected(h, &frame.depth, self.box_margin, self.mask_depth_mm))

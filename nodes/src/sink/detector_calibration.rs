@@ -90,10 +90,9 @@ impl DetectorCalibration {
     fn add_hand(&mut self, frame: &Frame, hand: &LabelledHand) -> Result<(), NodeError> {
         let det = &hand.detection;
         let info = det.detector.as_ref().ok_or_else(|| {
-            NodeError::new(format!(
-                "frame {}: the detections carry no model: calibrate a learned detector (a `network` node), not the oracle",
-                frame.index
-            ))
+            NodeError::new(
+                "the detections carry no model: calibrate a learned detector (a `network` node), not the oracle",
+            )
         })?;
         match &self.model {
             None => self.model = Some((info.model.clone(), info.model_crc32)),

@@ -230,8 +230,7 @@ impl Overlay {
             let model = &self.models[hand.side];
             if hand.vertices.len() != model.skinner.num_vertices() {
                 return Err(NodeError::new(format!(
-                    "frame {}: {} hand has {} vertices but the model has {}",
-                    frame.index,
+                    "{} hand has {} vertices but the model has {}",
                     hand.side.name(),
                     hand.vertices.len(),
                     model.skinner.num_vertices()
@@ -248,13 +247,13 @@ impl Overlay {
             let vis = self
                 .raster
                 .render(&verts, &tris, &intr)
-                .map_err(|e| NodeError::new(format!("frame {}: {e}", frame.index)))?;
+                .map_err(|e| NodeError::new(e.to_string()))?;
             let opts = ShadeOptions {
                 opacity: self.opacity,
                 ..ShadeOptions::default()
             };
             vis.shade_into(Colors::PerTriangle(&colors), &opts, &mut image)
-                .map_err(|e| NodeError::new(format!("frame {}: {e}", frame.index)))?;
+                .map_err(|e| NodeError::new(e.to_string()))?;
         }
         for hand in hands {
             draw_skeleton(&mut image, &intr, hand);

@@ -119,7 +119,7 @@ struct Initialize {
 impl Node for Initialize {
     fn process(
         &mut self,
-        ctx: &FrameContext,
+        _: &FrameContext,
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
@@ -175,13 +175,13 @@ impl Node for Initialize {
             let mut st = match init {
                 Some(r) => {
                     let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
-                        .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?;
+                        .map_err(|e| NodeError::new(format!("{side:?} hand: {e}")))?;
                     st.energy = r.energy;
                     st.iterations = r.iterations as u32;
                     st
                 }
                 None => lost_state(hand, prev, &start, &hm.c3d, side)
-                    .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame)))?,
+                    .map_err(|e| NodeError::new(format!("{side:?} hand: {e}")))?,
             };
             st.num_matches = hm.c3d.len() as u32;
             out.hands.push(st);

@@ -89,7 +89,7 @@ struct Match {
 impl Node for Match {
     fn process(
         &mut self,
-        ctx: &FrameContext,
+        _: &FrameContext,
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
@@ -103,7 +103,7 @@ impl Node for Match {
                 let m = &self.matchers[hand.detection.side];
                 let (hm, st) = m
                     .match_hand(hand, &frame.depth, &frame.intrinsics, &self.cfg)
-                    .map_err(|e| NodeError::new(format!("frame {}: {e}", ctx.frame)))?;
+                    .map_err(|e| NodeError::new(e.to_string()))?;
                 self.totals.add(&st);
                 self.hands += 1;
                 out.hands.push(hm);

@@ -714,14 +714,14 @@ impl NetworkNode {
     /// network saw a crop rather than the whole frame.
     fn detect_tracked(
         &mut self,
-        ctx: &FrameContext,
+        _: &FrameContext,
         frame: &Frame,
         previous: Option<&Hands>,
     ) -> Result<(Vec<DetectedHand>, bool), NodeError> {
         let detect = |previous: Option<&Hands>| {
             self.detector
                 .detect(&frame.color, &frame.depth, previous)
-                .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))
+                .map_err(|m| NodeError::new(m.to_string()))
         };
         let (mut hands, roi) = detect(previous)?;
         let cropped = is_crop(&roi, frame);
@@ -775,7 +775,7 @@ impl Node for NetworkNode {
                 let (hands, roi) = self
                     .detector
                     .detect_guided(&frame.color, &frame.depth, guides)
-                    .map_err(|m| NodeError::new(format!("frame {}: {m}", ctx.frame)))?;
+                    .map_err(|m| NodeError::new(m.to_string()))?;
                 (hands, is_crop(&roi, frame))
             }
             None => self.detect_tracked(ctx, frame, previous)?,

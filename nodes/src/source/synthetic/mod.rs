@@ -175,7 +175,7 @@ impl Node for SyntheticSource {
         let frame = self
             .generator
             .frame(ctx.frame)
-            .map_err(|e| NodeError::new(format!("frame {}: {e}", ctx.frame)))?;
+            .map_err(|e| NodeError::new(e.to_string()))?;
         outputs.put("frame", frame)?;
         Ok(Flow::Continue)
     }
