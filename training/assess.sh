@@ -6,7 +6,7 @@
 # tour (examples/track_learned.ron with this model; seeds 0, 7001, 7002), on the two-hand
 # `crossing` sequence and on the `mismatched` hand (the gates of tests/learned_gates.rs),
 # writing each step's output under OUT.
-# Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd /tmp/assess-rgbd)
+# Usage: training/assess.sh STATE_DIR OUT_DIR   (e.g. training/assess.sh training/state/rgbd target/assess-rgbd)
 #   env: WEIGHTS=ema (the moving average, the default) or model (the last raw weights; after a
 #   cooldown they may be the better ones), VENV, WORK
 set -euo pipefail
@@ -15,8 +15,8 @@ here="$(cd "$(dirname "$0")" && pwd)"
 state="$(realpath "$1")"
 mkdir -p "$2"
 out="$(realpath "$2")"
-VENV="${VENV:-/tmp/venv-train}"
-WORK="${WORK:-/tmp}"
+VENV="${VENV:-$here/../target/venv-train}"
+WORK="${WORK:-$here/../target/training-work}"
 py="$VENV/bin/python"
 cd "$here"
 "$py" export.py --checkpoint "$state/last.pt" --weights "${WEIGHTS:-ema}" --out "$out/detector.onnx"

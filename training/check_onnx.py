@@ -11,7 +11,7 @@
 Exit status 1 on any failure.
 
 Example:
-  python check_onnx.py --onnx /tmp/sharpy-run/detector_dense.onnx --checkpoint /tmp/sharpy-run/last.pt
+  python check_onnx.py --onnx RUN/detector_dense.onnx --checkpoint RUN/last.pt
 """
 
 from __future__ import annotations

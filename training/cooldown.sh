@@ -5,7 +5,7 @@
 # to ship is exported from (assess.sh training/state/VARIANT-cooldown OUT). A later stable sitting
 # (resume.sh) continues the stable run, and a new cooldown branches again and replaces this one.
 # Usage: training/cooldown.sh rgb|rgbd STEPS [THREADS]
-#   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's) NICE=19
+#   env: VENV=target/venv-train WORK=target/training-work TARGET=target (the repository's) NICE=19
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 USAGE="rgb|rgbd STEPS [THREADS]"

@@ -12,11 +12,11 @@
 # and the held-out sets (seed 999, 200 third-person frames; seed 998, 200 egocentric
 # frames; seed 997, 300 third-person frames with hand-hand occlusion in every two-hand one, for
 # evaluate.py --by-visibility), each only if missing, and their memory-mappable caches (dataset.py).
-#   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's)
+#   env: VENV=target/venv-train WORK=target/training-work TARGET=target (the repository's)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-VENV="${VENV:-/tmp/venv-train}"
-WORK="${WORK:-/tmp}"
+VENV="${VENV:-$here/../target/venv-train}"
+WORK="${WORK:-$here/../target/training-work}"
 TARGET="${TARGET:-$here/../target}"
 
 (cd "$here/.." && CARGO_TARGET_DIR="$TARGET" cargo build --release --quiet --bin sharpy)

@@ -26,7 +26,7 @@ per bucket of a hand's visible share (its mask's pixels over the larger hand's):
 on a hand partly hidden by the other (hand–hand occlusion exports, ``--occlusion 1``).
 
 Example:
-  python evaluate.py --onnx /tmp/sharpy-run/detector_dense.onnx --data /tmp/sharpy-eval
+  python evaluate.py --onnx RUN/detector_dense.onnx --data WORK/sharpy-eval
 """
 
 from __future__ import annotations

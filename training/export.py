@@ -7,7 +7,7 @@ raw ones. The model is put in eval mode so BatchNorm uses its running statistics
 checked with ``onnx.checker``.
 
 Example:
-  python export.py --checkpoint state/rgbd/last.pt --out /tmp/detector_rgbd.onnx
+  python export.py --checkpoint state/rgbd/last.pt --out ../target/detector_rgbd.onnx
 """
 
 from __future__ import annotations

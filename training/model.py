@@ -4,7 +4,7 @@ Contract (see training/README.md): input ``image`` [1,3,H,W] RGB in [0,1] (no me
 normalisation) and, for the RGB-D variant, ``depth`` [1,1,H,W] (``dataset.depth_plane``); outputs ``logits`` [1,3,H,W] (background / left / right, before softmax) and
 ``correspondence`` [1,3,H,W] in [0,1] (sigmoid).
 
-Design for tract (see /work/shared/DESIGN.md) and for training on CPU:
+Design for tract (see the project's DESIGN.md) and for training on CPU:
 
 * only plain 3×3 / 1×1 convolutions (no depthwise or grouped convolutions), BatchNorm (folded at
   export), ReLU, stride-2 downsampling;

@@ -6,7 +6,7 @@ the assessment folder written by ``assess.sh`` (``eval.json``, ``check_onnx.txt`
 ``metrics.json``) and a notes file with what a person saw (the real-frame check, known weaknesses).
 
 Example:
-  python model_card.py --state state/rgbd --assess /tmp/assess-rgbd --notes notes.md \\
+  python model_card.py --state state/rgbd --assess ../target/assess-rgbd --notes notes.md \\
       --onnx ../models/detector_rgbd.onnx --out ../models/detector_rgbd.md
 """
 
@@ -27,10 +27,11 @@ def read_log(path: str):
         return [json.loads(line) for line in f if line.strip()]
 
 
-def data_summary(folders):
-    """(folder, seed, frames, view) per training data folder, from each export's manifest."""
+def data_summary(folders, work):
+    """(folder, seed, frames, view) per training data folder, from each export's manifest; the
+    log names the folders under `work` (older logs gave whole paths)."""
     out = []
-    for d in folders:
+    for d in (f if os.path.isabs(f) else os.path.join(work, f) for f in folders):
         try:
             with open(os.path.join(d, "manifest.json")) as f:
                 m = json.load(f)
@@ -56,6 +57,8 @@ def main():
     p.add_argument("--calibration", help="the model's calibration (NAME.calibration.json from examples/calibrate_detector.ron)")
     p.add_argument("--weights", choices=tuple(WEIGHTS), default="ema", help="which weights export.py took")
     p.add_argument("--out", required=True)
+    p.add_argument("--work", default=os.environ.get("WORK", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "training-work")),
+                   help="where data.sh rendered the training data (env WORK; default the repository's target/training-work)")
     a = p.parse_args()
 
     log = read_log(os.path.join(a.state, "log.jsonl"))
@@ -70,7 +73,7 @@ def main():
     evals = [r for r in log if r.get("event") == "eval"]
     last = [r for r in log if "step" in r][-1]
     first = sittings[0]
-    data = data_summary(sittings[-1]["data"])
+    data = data_summary(sittings[-1]["data"], a.work)
     with open(a.onnx, "rb") as f:
         blob = f.read()
     lines = [

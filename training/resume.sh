@@ -4,7 +4,7 @@
 # training and held-out data from their seeds if missing, trains, and leaves last.pt and the
 # appended log.jsonl in the state folder (commit them to hand the run on).
 # Usage: training/resume.sh rgb|rgbd MINUTES [THREADS]
-#   env: VENV=/tmp/venv-train WORK=/tmp TARGET=target (the repository's) NICE=19
+#   env: VENV=target/venv-train WORK=target/training-work TARGET=target (the repository's) NICE=19
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 USAGE="rgb|rgbd MINUTES [THREADS]"

@@ -5,8 +5,8 @@
 variant="$1"
 threads="${3:-2}"
 case "$variant" in rgb|rgbd) ;; *) echo "variant must be rgb or rgbd, not $variant" >&2; exit 2 ;; esac
-VENV="${VENV:-/tmp/venv-train}"
-WORK="${WORK:-/tmp}"
+VENV="${VENV:-$here/../target/venv-train}"
+WORK="${WORK:-$here/../target/training-work}"
 NICE="${NICE:-19}"
 "$here/data.sh"
 . "$here/folders.sh"

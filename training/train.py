@@ -27,8 +27,8 @@ step-for-step identical to an uninterrupted one.
 Runs on CUDA when torch sees a GPU (``--device auto``), on ``--threads`` CPU threads otherwise.
 
 Example (the repository's committed state; ``resume.sh`` renders the data and runs this):
-  python train.py --input rgbd --state state/rgbd --data /tmp/sharpy-train /tmp/sharpy-train2 \\
-      --eval-data /tmp/sharpy-eval --minutes 120
+  python train.py --input rgbd --state state/rgbd --data WORK/sharpy-train WORK/sharpy-train2 \\
+      --eval-data WORK/sharpy-eval --minutes 120
 """
 
 from __future__ import annotations
@@ -54,6 +54,12 @@ from model import DenseNet, count_parameters
 PINNED = ("input", "width", "height", "batch", "lr", "weight_decay", "warmup", "dice_weight",
           "flip_p", "f_weight", "beta", "ema", "seed")
 
+
+
+def folder_name(path):
+    """A data folder as the log records it: its name, which data.sh renders under WORK (a log
+    names no machine's paths)."""
+    return os.path.basename(os.path.normpath(path))
 
 def loss_fn(logits, corr, mask, corr_gt, f_weight: float, beta: float, dice_weight: float = 0.0):
     """Returns (total, ce, f, dice) losses; F loss is smooth L1 inside the ground-truth hand mask."""
@@ -179,7 +185,7 @@ def main():
            **({"from": args.cooldown_from, "cooldown_steps": args.cooldown_steps}
               if args.cooldown_from else {}),
            "input": args.input, "parameters": count_parameters(model), "frames": len(frames),
-           "data": args.data, "device": str(device), "threads": args.threads,
+           "data": [folder_name(d) for d in args.data], "device": str(device), "threads": args.threads,
            "machine": f"{platform.machine()} {os.cpu_count()} cpus", "torch": torch.__version__,
            "date": time.strftime("%Y-%m-%d %H:%M")})
 
@@ -217,7 +223,7 @@ def main():
         r = evaluate(predict, eval_frames, "full", 0.0, args.width, args.height,
                      args.input == "rgbd", bins)
         write({"event": "eval", "step": step, "train_seconds": round(seconds), "weights": weights,
-               "data": args.eval_data, **{k: v for k, v in r.items() if k != "mode"}})
+               "data": folder_name(args.eval_data), **{k: v for k, v in r.items() if k != "mode"}})
 
     # Ctrl-C or a kill ends the sitting as the budget does: the state is saved, nothing is lost.
     interrupted = []
