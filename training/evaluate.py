@@ -37,32 +37,17 @@ import os
 
 import numpy as np
 import onnxruntime as ort
+import crop
 from dataset import depth_plane, load_export, resample
 
 
 def crop_for(fr, mode: str, margin: float, size, shape):
-    """Returns the crop box (x0, y0, x1, y1) in frame pixels for a mode; ``size`` is the network
-    input (width, height), the rule the `network` node's ``roi_for``."""
+    """The crop box (x0, y0, x1, y1) in frame pixels for a mode; ``size`` is the network input
+    (width, height). ``roi`` is the `network` node's tracking crop (crop.py)."""
     h, w = shape
-    if mode == "full" or not fr["boxes"]:
+    if mode == "full":
         return 0.0, 0.0, float(w), float(h)
-    b = np.array(fr["boxes"], dtype=np.float64)
-    pad = round(margin * float(np.maximum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]).max()))
-    x0, y0 = b[:, 0].min() - pad, b[:, 1].min() - pad
-    x1, y1 = b[:, 2].max() + pad, b[:, 3].max() + pad
-    cw, ch = x1 - x0, y1 - y0
-    aspect = size[0] / size[1]
-    if cw / ch < aspect:
-        cw = ch * aspect
-    else:
-        ch = cw / aspect
-    if cw < size[0]:  # never magnified
-        cw, ch = float(size[0]), float(size[1])
-    cw, ch = min(cw, w), min(ch, h)
-    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    x0 = float(np.clip(cx - cw / 2, 0, w - cw))
-    y0 = float(np.clip(cy - ch / 2, 0, h - ch))
-    return x0, y0, x0 + cw, y0 + ch
+    return crop.crop_for(fr["boxes"], margin, size, (w, h))
 
 
 def label_bins(folder: str):

@@ -658,6 +658,46 @@ fn two_tracked_hands_keep_their_sides_and_a_new_hand_its_own() {
 }
 
 #[test]
+fn the_tracking_crop_matches_the_training_recipe() {
+    // tools/make_crop_fixture.py: training/crop.py, the crop evaluate.py measures the model on.
+    let text = std::fs::read_to_string(fixture("crop_rule.json")).expect("fixture");
+    let fixture: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let cases = fixture["cases"].as_array().expect("cases");
+    assert!(cases.len() > 100, "{} cases", cases.len());
+    let n = |v: &serde_json::Value| v.as_u64().expect("integer") as u32;
+    for (k, c) in cases.iter().enumerate() {
+        let hands = Hands {
+            frame: 0,
+            hands: c["boxes"]
+                .as_array()
+                .expect("boxes")
+                .iter()
+                .map(|b| filled(Side::Right, bbox(n(&b[0]), n(&b[1]), n(&b[2]), n(&b[3]))))
+                .collect(),
+        };
+        let margin = c["margin"].as_f64().expect("margin") as f32;
+        let r = roi_for(
+            n(&c["frame"][0]),
+            n(&c["frame"][1]),
+            Some(&hands),
+            margin,
+            (n(&c["input"][0]), n(&c["input"][1])),
+        );
+        let want: Vec<f32> = c["crop"]
+            .as_array()
+            .expect("crop")
+            .iter()
+            .map(|v| v.as_f64().expect("number") as f32)
+            .collect();
+        assert_eq!(
+            [r.x0, r.y0, r.x0 + r.width, r.y0 + r.height],
+            [want[0], want[1], want[2], want[3]],
+            "case {k}: {c}"
+        );
+    }
+}
+
+#[test]
 fn depth_plane_matches_the_training_recipe() {
     // tools/make_depth_plane_fixture.py: training/dataset.py's resample + depth_plane.
     let text = std::fs::read_to_string(fixture("depth_plane_case.json")).expect("fixture");
