@@ -304,3 +304,50 @@ fn an_unaligned_ros2_bag_without_tf_static_says_what_is_missing() {
         "{e}"
     );
 }
+
+#[test]
+fn depth_that_starts_late_is_still_registered_with_its_own_camera() {
+    // The fixture's first frame, its colour twelve times before any depth message (a depth stream
+    // that starts late): the reader waits for the depth camera's description instead of taking
+    // the depth as registered.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let bytes = std::fs::read(root.join(ROS2_UNALIGNED)).expect("fixture");
+    let messages: Vec<mcap::Message<'_>> = mcap::MessageStream::new(&bytes)
+        .expect("an MCAP file")
+        .map(|m| m.expect("a message"))
+        .collect();
+    let first = |topic: &str| {
+        messages
+            .iter()
+            .find(|m| m.channel.topic == topic)
+            .unwrap_or_else(|| panic!("no {topic}"))
+            .clone()
+    };
+    let path = scratch("late_depth.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&path).expect("create"),
+    ))
+    .expect("writer");
+    w.write(&first("/tf_static")).expect("write");
+    w.write(&first("/camera/camera/color/camera_info"))
+        .expect("write");
+    for _ in 0..12 {
+        w.write(&first("/camera/camera/color/image_raw")).expect("write");
+    }
+    w.write(&first("/camera/camera/depth/camera_info"))
+        .expect("write");
+    for _ in 0..12 {
+        w.write(&first("/camera/camera/depth/image_rect_raw"))
+            .expect("write");
+    }
+    w.finish().expect("finish");
+    drop(w);
+    let (frames, err) = read_mcap(&path);
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(frames.len(), 12);
+    assert!(
+        frames
+            .iter()
+            .all(|f| f.depth.size() == (32, 24) && f.depth.data().iter().any(|&d| d > 0))
+    );
+}

@@ -256,8 +256,10 @@ impl Registration {
                 let (x0, x1) = (ceil_clamped(cu - hx, wf), ceil_clamped(cu + hx, wf));
                 let (y0, y1) = (ceil_clamped(cv - hy, hf), ceil_clamped(cv + hy, hf));
                 // Measured, in front of the colour camera, within what a u16 in mm holds, and
-                // on the colour image.
-                let lands = d != 0 && p[2] > 1e-3 && p[2] < 65.0 && x0 < x1 && y0 < y1;
+                // on the colour image. A point over 4× nearer the colour camera than the depth
+                // camera means a transform that puts the two far apart: its footprint would
+                // cover much of the image, and every such pixel would write all of it.
+                let lands = d != 0 && p[2] > 1e-3 && p[2] < 65.0 && scale < 4.0 && x0 < x1 && y0 < y1;
                 let zc = metres_to_mm(p[2]);
                 (x0s[u], x1s[u], y0s[u], y1s[u]) = (x0, x1, y0, y1);
                 // A landed depth is under 65 m: never u16::MAX, which marks the others.
@@ -430,6 +432,18 @@ fn close_row(up: &[u16], row: &[u16], down: &[u16], out: &mut [u16]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_transform_that_puts_the_cameras_far_apart_lands_nothing_instead_of_flooding() {
+        // The colour camera 0.9 m in front of the depth camera: a wall 1 m from the depth camera
+        // is 0.1 m from it, and each depth pixel's footprint would be ten times its size.
+        let k = Intrinsics::new(500.0, 500.0, 319.5, 239.5, 640, 480).unwrap();
+        let e = Extrinsic::new(Extrinsic::IDENTITY.rotation, [0.0, 0.0, -0.9]).unwrap();
+        let reg = Registration::new(k, k, e).unwrap();
+        let mut out = Image::new(1, 1, 0u16);
+        let stats = reg.register(&Image::new(640, 480, 1000u16), &mut out).unwrap();
+        assert_eq!((stats.measured, stats.landed, stats.filled), (640 * 480, 0, 0));
+    }
 
     #[test]
     fn an_extrinsic_composes_with_its_inverse_to_the_identity() {

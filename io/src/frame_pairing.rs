@@ -156,10 +156,15 @@ impl FramePairer {
         self.pending.push_back((t, image));
     }
 
-    /// Adds a depth image (mm, registered to colour) taken at `t` (ns).
+    /// Adds a depth image (mm, registered to colour) taken at `t` (ns). At most
+    /// 2·[`MAX_PENDING`] wait for a colour partner: a stream whose colour stops (or never comes)
+    /// must not hold every depth image of the recording.
     pub fn push_depth(&mut self, t: u64, image: Image<u16>) {
         self.max_depth_t = Some(self.max_depth_t.map_or(t, |x| x.max(t)));
         self.depths.push_back((t, image));
+        if self.depths.len() > 2 * MAX_PENDING {
+            self.depths.pop_front();
+        }
     }
 
     /// Adds a calibration valid from `t` (ns).
@@ -369,6 +374,17 @@ mod tests {
             e.contains("fx 41") && e.contains("fx 40") && e.contains("another camera"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn depth_without_colour_is_not_held_without_bound() {
+        let mut p = FramePairer::new(1_000);
+        for t in 0..10 * MAX_PENDING as u64 {
+            p.push_depth(t * 33_000_000, Image::new(4, 3, 500));
+        }
+        assert_eq!(p.depths.len(), 2 * MAX_PENDING);
+        p.resolve(true).unwrap();
+        assert!(p.pop().is_none());
     }
 
     #[test]

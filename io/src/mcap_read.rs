@@ -48,6 +48,17 @@ pub struct McapReadOptions {
     pub registration: Option<DepthRegistration>,
 }
 
+/// Whether calibration channel `c` describes `stream`'s camera: the same frame, or, where either
+/// names no frame, a topic in the same namespace (`/camera/color/camera_info` beside
+/// `/camera/color/image_raw`).
+fn describes(c: &Candidate, stream: &Stream) -> bool {
+    if !stream.frame_id.is_empty() && !c.frame_id.is_empty() {
+        return c.frame_id == stream.frame_id;
+    }
+    let namespace = |t: &str| t.rsplit_once('/').map(|(ns, _)| ns.to_string());
+    namespace(&c.topic).is_some() && namespace(&c.topic) == namespace(&stream.topic)
+}
+
 /// The tf topic whose transforms join the cameras (a rig does not move).
 const TF_STATIC: &str = "/tf_static";
 
@@ -201,7 +212,8 @@ impl McapFrameReader {
                 }
                 Some(Err(e)) => {
                     self.messages = None;
-                    self.resolve(true)?;
+                    // The damage is the error to report; frames that can still be completed are.
+                    let _ = self.resolve(true);
                     let (path, frames) = (self.path.clone(), self.pairer.completed());
                     self.error = Some(match e {
                         RecordError::Mcap(source) => IoError::Mcap { path, frames, source },
@@ -264,7 +276,7 @@ impl McapFrameReader {
         if self.depth.is_none() {
             return missing("depth image", &self.opts.depth_topic);
         }
-        if !self.calib_chosen && self.candidates.is_empty() {
+        if !self.calib_chosen && (self.candidates.is_empty() || self.opts.calibration_topic.is_some()) {
             return missing("camera calibration", &self.opts.calibration_topic);
         }
         Ok(())
@@ -382,7 +394,7 @@ impl McapFrameReader {
             }
             _ => {}
         }
-        self.assign_calibrations(false);
+        self.assign_calibrations(false, false);
         self.build_registration()
     }
 
@@ -407,31 +419,33 @@ impl McapFrameReader {
         }
     }
 
-    /// The candidate that describes `stream`: of its frame, else beside its topic.
+    /// The candidate that describes `stream`: of its frame, else (where a frame is not named)
+    /// beside its topic.
     fn candidate_of(&self, stream: &Stream) -> Option<usize> {
-        let by_frame = self
-            .candidates
-            .iter()
-            .position(|c| !stream.frame_id.is_empty() && c.frame_id == stream.frame_id);
-        let namespace = |t: &str| t.rsplit_once('/').map(|(ns, _)| ns.to_string());
-        by_frame.or_else(|| {
-            self.candidates.iter().position(|c| {
-                namespace(&c.topic).is_some() && namespace(&c.topic) == namespace(&stream.topic)
-            })
-        })
+        self.candidates.iter().position(|c| describes(c, stream))
     }
 
     /// Gives undecided calibration channels their roles once the images say which camera each
-    /// describes; with `force` (the stream ends, or images wait too long) the colour camera takes
-    /// the first channel when none matches, and depth without a calibration of its own counts as
-    /// registered.
-    fn assign_calibrations(&mut self, force: bool) {
+    /// describes. With `pick_first` (images have waited a while) the colour camera takes the
+    /// first channel that is not the depth stream's when none matches; with `settle` (the stream
+    /// ends, or images have waited as long as they may) depth without a calibration of its own
+    /// counts as registered.
+    fn assign_calibrations(&mut self, pick_first: bool, settle: bool) {
+        // A named calibration topic is the colour camera's, and no other channel is.
         if !self.calib_chosen
+            && self.opts.calibration_topic.is_none()
             && let Some(color) = self.color.clone()
         {
-            let pick = self
-                .candidate_of(&color)
-                .or_else(|| (force && !self.candidates.is_empty()).then_some(0));
+            let depth = self.depth.clone();
+            let pick = self.candidate_of(&color).or_else(|| {
+                pick_first
+                    .then(|| {
+                        self.candidates
+                            .iter()
+                            .position(|c| depth.as_ref().is_none_or(|d| !describes(c, d)))
+                    })
+                    .flatten()
+            });
             if let Some(i) = pick {
                 let c = self.candidates.remove(i);
                 for &(t, k) in &c.messages {
@@ -446,7 +460,7 @@ impl McapFrameReader {
             return;
         }
         let (Some(color), Some(depth)) = (&self.color, &self.depth) else {
-            if force {
+            if settle {
                 self.alignment = Alignment::Registered;
             }
             return;
@@ -463,7 +477,7 @@ impl McapFrameReader {
                 self.set_role(c.id, Role::DepthCalibration);
                 self.alignment = Alignment::OwnCamera { built: false };
             }
-            None if force => self.alignment = Alignment::Registered,
+            None if settle => self.alignment = Alignment::Registered,
             None => {}
         }
     }
@@ -538,7 +552,8 @@ impl McapFrameReader {
     /// Turns pending colour images into frames once their partners are known (or at `end`).
     fn resolve(&mut self, end: bool) -> IoResult<()> {
         let waited = self.pairer.pending() > UNDECIDED_IMAGES;
-        self.assign_calibrations(end || waited);
+        let waited_long = self.pairer.pending() > crate::frame_pairing::MAX_PENDING;
+        self.assign_calibrations(end || waited, end || waited_long);
         self.build_registration()?;
         if self.alignment == Alignment::Undecided {
             return Ok(());

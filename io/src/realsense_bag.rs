@@ -30,6 +30,10 @@ use std::path::{Path, PathBuf};
 /// RealSense writer puts a stream's extrinsic after its first image).
 const MAX_EARLY_IMAGES: usize = 16;
 
+/// Why a bag whose streams change their description after the first frames is refused: the
+/// registration was set up with the first.
+const MID_RECORDING_CHANGE: &str = "the stream's {what} changed after the first frames (another camera mode mid-recording?): split the recording where it changes";
+
 /// How to read a RealSense bag.
 #[derive(Clone, Debug, Default)]
 pub struct RealSenseBagOptions {
@@ -68,7 +72,9 @@ impl Topic {
             [_, "image", "data"] => Topic::Image(stream()),
             [_, "info", "camera_info"] => Topic::CameraInfo(stream()),
             [_, "tf", g] => g.parse().map_or(Topic::Other, |g| Topic::Extrinsic(stream(), g)),
-            ["option", "Depth_Units", "value"] => Topic::DepthUnits(parts[..3].join("/")),
+            // librealsense writes the option's name with its spaces made underscores; older
+            // recorders kept the space.
+            ["option", "Depth_Units" | "Depth Units", "value"] => Topic::DepthUnits(parts[..3].join("/")),
             _ => Topic::Other,
         }
     }
@@ -159,7 +165,8 @@ impl RealSenseBagReader {
                 }
                 Err(source) => {
                     self.bag = None;
-                    self.resolve(true)?;
+                    // The damage is the error to report; frames that can still be completed are.
+                    let _ = self.resolve(true);
                     self.error = Some(IoError::Bag {
                         path: self.path.clone(),
                         frames: self.pairer.as_ref().map_or(0, FramePairer::completed),
@@ -239,16 +246,46 @@ impl RealSenseBagReader {
             }
             Topic::CameraInfo(stream) => {
                 let info = ros1_msgs::camera_info(&msg.data).map_err(err)?;
+                let changed = self.infos.get(&stream).is_some_and(|(_, old)| {
+                    (
+                        old.calibration.width,
+                        old.calibration.height,
+                        &old.calibration.k,
+                        &old.d,
+                    ) != (
+                        info.calibration.width,
+                        info.calibration.height,
+                        &info.calibration.k,
+                        &info.d,
+                    )
+                });
+                if changed && self.pairer.is_some() && self.is_tracked(&stream) {
+                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "intrinsics")));
+                }
                 self.infos.insert(stream, (topic_name, info));
             }
             Topic::Extrinsic(stream, group) => {
                 let e = ros1_msgs::transform(&msg.data)
                     .and_then(|tf| tf.extrinsic())
                     .map_err(|e| err(format!("the extrinsic (transform) is refused: {e}")))?;
+                let changed = self
+                    .extrinsics
+                    .get(&stream)
+                    .is_some_and(|(_, g, old)| (*g, *old) != (group, e));
+                if changed && self.pairer.is_some() && self.is_tracked(&stream) {
+                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "extrinsic")));
+                }
                 self.extrinsics.insert(stream, (topic_name, group, e));
             }
             Topic::DepthUnits(sensor) => {
                 let unit = ros1_msgs::float32(&msg.data).map_err(err)?;
+                let changed = self.depth_units.get(&sensor).is_some_and(|&old| old != unit);
+                if changed
+                    && self.pairer.is_some()
+                    && self.depth.as_deref().is_some_and(|d| sensor_of(d) == sensor)
+                {
+                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "depth unit")));
+                }
                 self.depth_units.insert(sensor, unit);
             }
             Topic::Other => return Ok(()),
@@ -259,6 +296,11 @@ impl RealSenseBagReader {
             self.pairer_ready()?;
         }
         Ok(())
+    }
+
+    /// Whether `stream` is the colour or the depth stream read.
+    fn is_tracked(&self, stream: &str) -> bool {
+        self.color.as_deref() == Some(stream) || self.depth.as_deref() == Some(stream)
     }
 
     /// Hands an image to the pairer, or holds it until the registration is known.
@@ -361,7 +403,8 @@ impl RealSenseBagReader {
         // Each tf maps the group's reference stream into its own: depth → reference → colour.
         let depth_to_color = de.2.inverse().then(&ce.2);
         let unit = match self.depth_units.get(sensor_of(&depth)) {
-            Some(&u) => f64::from(u),
+            // Recorded as f32: 0.001 arrives as 0.0010000000475. Units are whole nanometres.
+            Some(&u) => (f64::from(u) * 1e9).round() / 1e9,
             None => self.opts.depth_unit_m.unwrap_or(1e-3),
         };
         if !(unit.is_finite() && unit > 0.0 && unit <= 1.0) {

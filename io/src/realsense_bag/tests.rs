@@ -326,3 +326,21 @@ fn a_cut_bag_gives_its_frames_then_the_error() {
     assert!(e.contains("truncated ROS bag"), "{e}");
     assert!(frames.len() <= 2, "{}", frames.len());
 }
+
+#[test]
+fn a_camera_that_changes_mode_mid_recording_is_refused() {
+    let (parts, _) = scene();
+    let mut bytes = parts.bag("none");
+    // A second colour camera_info with another focal length after the frames, then one more frame.
+    let other = Intrinsics::new(310.0, 300.0, 160.0, 120.0, 320, 240).unwrap();
+    let mut more = message(3, 20, &info_msg(&other, [0.0; 5]));
+    more.extend(message(0, 21, &parts.depth_images[0]));
+    bytes.extend(chunk("none", &more));
+    let (frames, err) = read(&write("mode_change.bag", &bytes), RealSenseBagOptions::default());
+    let e = err.expect("refused").to_string();
+    assert!(
+        e.contains("Color_0/info/camera_info") && e.contains("intrinsics changed"),
+        "{e}"
+    );
+    assert_eq!(frames.len(), 3, "the frames before the change are delivered");
+}
