@@ -22,6 +22,8 @@ calibration channel for the colour camera gets the wrong one.
 
 import argparse
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,20 +32,13 @@ from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from make_realsense_bag import rotation_to_quaternion  # noqa: E402
+
 FRAME_NS = 33_333_333
 COLOR_LAG_NS = 3_000_000
 # Optical axes (x right, y down, z forward) in a ROS body frame (x forward, y left, z up).
 OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-
-
-def quaternion(r):
-    """[x, y, z, w] of a rotation matrix."""
-    m = np.asarray(r, dtype=float)
-    w = np.sqrt(max(0.0, 1.0 + m.trace())) / 2.0
-    x = np.copysign(np.sqrt(max(0.0, 1.0 + m[0, 0] - m[1, 1] - m[2, 2])) / 2.0, m[2, 1] - m[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1.0 - m[0, 0] + m[1, 1] - m[2, 2])) / 2.0, m[0, 2] - m[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1.0 - m[0, 0] - m[1, 1] + m[2, 2])) / 2.0, m[1, 0] - m[0, 1])
-    return [x, y, z, w]
 
 
 def main():
@@ -78,7 +73,7 @@ def main():
 
     def stamped(parent, child, r, t):
         V, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
-        q = quaternion(r)
+        q = rotation_to_quaternion(r)
         return T["geometry_msgs/msg/TransformStamped"](
             header=header(0, parent), child_frame_id=child,
             transform=T["geometry_msgs/msg/Transform"](

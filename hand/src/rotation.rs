@@ -92,6 +92,27 @@ pub fn mat_to_quat(m: &Mat3) -> [f64; 4] {
     [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
 }
 
+/// The rotation matrix of a unit quaternion `[w, x, y, z]` (the inverse of [`mat_to_quat`]).
+pub fn quat_to_mat([w, x, y, z]: [f64; 4]) -> Mat3 {
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
 /// The axis-angle vector (angle in [0, π]) of a unit quaternion `[w, x, y, z]`.
 pub fn quat_to_axis_angle(q: [f64; 4]) -> Vec3 {
     // q and −q are the same rotation: take w ≥ 0 so that the angle is at most π.
@@ -134,6 +155,19 @@ pub fn twist_angle(m: &Mat3, axis: Vec3) -> f64 {
 mod tests {
     use super::*;
     use sharpy_core::vec3::{normalize, transpose};
+
+    #[test]
+    fn a_quaternion_and_its_matrix_round_trip() {
+        for r in [[0.3, -0.2, 0.9], [2.8, 0.1, -0.4], [0.0, 0.0, 3.1]] {
+            let m = rodrigues(r);
+            let back = quat_to_mat(mat_to_quat(&m));
+            for i in 0..3 {
+                for j in 0..3 {
+                    assert!((back[i][j] - m[i][j]).abs() < 1e-12, "{r:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn rodrigues_log_round_trip() {

@@ -123,6 +123,17 @@ impl IoError {
         }
     }
 
+    /// A message of `topic` in the recording `path`, logged at `log_time` (ns), that cannot be
+    /// decoded or used.
+    pub fn message(path: impl Into<PathBuf>, topic: &str, log_time: u64, what: impl Into<String>) -> Self {
+        IoError::Message {
+            path: path.into(),
+            topic: topic.to_string(),
+            log_time,
+            what: what.into(),
+        }
+    }
+
     /// A content error on `path`.
     pub fn format(path: impl Into<PathBuf>, what: impl Into<String>) -> Self {
         IoError::Format {

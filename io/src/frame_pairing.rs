@@ -129,7 +129,7 @@ impl FramePairer {
     /// units, registered onto the colour grid as each frame is made (a stream whose depth is not
     /// aligned to colour).
     pub fn with_registration(mut self, registration: DepthRegistration) -> Self {
-        self.registration = Some(registration);
+        self.set_registration(registration);
         self
     }
 

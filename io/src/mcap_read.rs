@@ -229,15 +229,6 @@ impl McapFrameReader {
         }
     }
 
-    fn msg_err(&self, topic: &str, log_time: u64, what: impl Into<String>) -> IoError {
-        IoError::Message {
-            path: self.path.clone(),
-            topic: topic.to_string(),
-            log_time,
-            what: what.into(),
-        }
-    }
-
     fn channel_list(&self) -> String {
         let list: Vec<String> = self
             .channels
@@ -316,7 +307,7 @@ impl McapFrameReader {
             },
             Some(ChannelKind::Image(wire)) => {
                 let m = camera_msgs::decode_image(wire, &msg.data)
-                    .map_err(|e| self.msg_err(&topic, msg.log_time, e))?;
+                    .map_err(|e| IoError::message(&self.path, &topic, msg.log_time, e))?;
                 let enc = m.encoding.clone();
                 info.first_encoding = Some(enc.clone());
                 let explicit_color = self.opts.color_topic.as_deref() == Some(topic.as_str());
@@ -356,12 +347,7 @@ impl McapFrameReader {
         };
         let topic = &msg.channel.topic;
         let path = self.path.clone();
-        let err = |what: String| IoError::Message {
-            path: path.clone(),
-            topic: topic.clone(),
-            log_time: msg.log_time,
-            what,
-        };
+        let err = |what: String| IoError::message(&path, topic, msg.log_time, what);
         let at = |stamp: u64| if stamp == 0 { msg.log_time } else { stamp };
         match (role, kind) {
             (Role::Color, ChannelKind::Image(w)) => {
@@ -553,13 +539,16 @@ impl McapFrameReader {
     fn resolve(&mut self, end: bool) -> IoResult<()> {
         let waited = self.pairer.pending() > UNDECIDED_IMAGES;
         let waited_long = self.pairer.pending() > crate::frame_pairing::MAX_PENDING;
-        self.assign_calibrations(end || waited, end || waited_long);
-        self.build_registration()?;
+        // Each message has had its turn in `handle`; only a forced decision is new here.
+        if end || waited {
+            self.assign_calibrations(true, end || waited_long);
+            self.build_registration()?;
+        }
         if self.alignment == Alignment::Undecided {
             return Ok(());
         }
         if self.alignment == (Alignment::OwnCamera { built: false }) {
-            if end || self.pairer.pending() > crate::frame_pairing::MAX_PENDING {
+            if end || waited_long {
                 return Err(IoError::Missing {
                     path: self.path.clone(),
                     what: self.unregistered(),

@@ -30,9 +30,13 @@ use std::path::{Path, PathBuf};
 /// RealSense writer puts a stream's extrinsic after its first image).
 const MAX_EARLY_IMAGES: usize = 16;
 
-/// Why a bag whose streams change their description after the first frames is refused: the
+/// Why a bag whose streams change their `what` after the first frames is refused: the
 /// registration was set up with the first.
-const MID_RECORDING_CHANGE: &str = "the stream's {what} changed after the first frames (another camera mode mid-recording?): split the recording where it changes";
+fn changed_mid_recording(what: &str) -> String {
+    format!(
+        "the stream's {what} changed after the first frames (another camera mode mid-recording?): split the recording where it changes"
+    )
+}
 
 /// How to read a RealSense bag.
 #[derive(Clone, Debug, Default)]
@@ -199,15 +203,6 @@ impl RealSenseBagReader {
         }
     }
 
-    fn msg_err(&self, topic: &str, time_ns: u64, what: impl Into<String>) -> IoError {
-        IoError::Message {
-            path: self.path.clone(),
-            topic: topic.to_string(),
-            log_time: time_ns,
-            what: what.into(),
-        }
-    }
-
     fn handle(&mut self, msg: BagMessage) -> IoResult<()> {
         let Some(conn) = self.bag.as_ref().and_then(|b| b.connection(msg.conn)) else {
             return Ok(());
@@ -215,12 +210,7 @@ impl RealSenseBagReader {
         let topic_name = conn.topic.clone();
         let t = msg.time_ns;
         let path = self.path.clone();
-        let err = |what: String| IoError::Message {
-            path: path.clone(),
-            topic: topic_name.clone(),
-            log_time: t,
-            what,
-        };
+        let err = |what: String| IoError::message(&path, &topic_name, t, what);
         match Topic::parse(&topic_name) {
             Topic::Image(stream) => {
                 let name = stream_name(&stream);
@@ -260,7 +250,7 @@ impl RealSenseBagReader {
                     )
                 });
                 if changed && self.pairer.is_some() && self.is_tracked(&stream) {
-                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "intrinsics")));
+                    return Err(err(changed_mid_recording("intrinsics")));
                 }
                 self.infos.insert(stream, (topic_name, info));
             }
@@ -273,7 +263,7 @@ impl RealSenseBagReader {
                     .get(&stream)
                     .is_some_and(|(_, g, old)| (*g, *old) != (group, e));
                 if changed && self.pairer.is_some() && self.is_tracked(&stream) {
-                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "extrinsic")));
+                    return Err(err(changed_mid_recording("extrinsic")));
                 }
                 self.extrinsics.insert(stream, (topic_name, group, e));
             }
@@ -284,7 +274,7 @@ impl RealSenseBagReader {
                     && self.pairer.is_some()
                     && self.depth.as_deref().is_some_and(|d| sensor_of(d) == sensor)
                 {
-                    return Err(err(MID_RECORDING_CHANGE.replace("{what}", "depth unit")));
+                    return Err(err(changed_mid_recording("depth unit")));
                 }
                 self.depth_units.insert(sensor, unit);
             }
@@ -308,7 +298,8 @@ impl RealSenseBagReader {
         if self.pairer.is_none() {
             self.early.push(image);
             if self.early.len() > MAX_EARLY_IMAGES {
-                return Err(self.msg_err(
+                return Err(IoError::message(
+                    &self.path,
                     topic,
                     t,
                     format!(
@@ -377,7 +368,8 @@ impl RealSenseBagReader {
         };
         let intrinsics = |(topic, info): &(String, CameraInfo)| -> IoResult<sharpy_geometry::Intrinsics> {
             if info.d.iter().any(|&k| k != 0.0) {
-                return Err(self.msg_err(
+                return Err(IoError::message(
+                    &self.path,
                     topic,
                     info.calibration.stamp_ns,
                     format!(
@@ -388,7 +380,7 @@ impl RealSenseBagReader {
             }
             info.calibration
                 .intrinsics()
-                .map_err(|e| self.msg_err(topic, info.calibration.stamp_ns, e))
+                .map_err(|e| IoError::message(&self.path, topic, info.calibration.stamp_ns, e))
         };
         let (color_k, depth_k) = (intrinsics(ci)?, intrinsics(di)?);
         if ce.1 != de.1 {

@@ -4,6 +4,7 @@
 
 use crate::cdr::CdrReader;
 use sharpy_geometry::Extrinsic;
+use sharpy_hand::rotation::quat_to_mat;
 use std::collections::BTreeMap;
 
 /// Schema name of a tf channel in MCAP.
@@ -42,25 +43,7 @@ impl Transform {
                 self.rotation
             ));
         }
-        let (x, y, z, w) = (x / norm, y / norm, z / norm, w / norm);
-        // The rotation matrix of a unit quaternion.
-        let r = [
-            [
-                1.0 - 2.0 * (y * y + z * z),
-                2.0 * (x * y - z * w),
-                2.0 * (x * z + y * w),
-            ],
-            [
-                2.0 * (x * y + z * w),
-                1.0 - 2.0 * (x * x + z * z),
-                2.0 * (y * z - x * w),
-            ],
-            [
-                2.0 * (x * z - y * w),
-                2.0 * (y * z + x * w),
-                1.0 - 2.0 * (x * x + y * y),
-            ],
-        ];
+        let r = quat_to_mat([w / norm, x / norm, y / norm, z / norm]);
         Extrinsic::new(r, self.translation).map_err(|e| e.to_string())
     }
 }
