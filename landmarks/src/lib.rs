@@ -13,6 +13,7 @@
 //! RELU, SUB, MUL and ADD so that tract-tflite runs them (`tools/mediapipe_models.py`; sources
 //! and checksums in `models/mediapipe/SOURCES.md`). Both are embedded in the binary.
 
+pub mod depthwise;
 pub mod landmark;
 pub mod model;
 pub mod palm;

@@ -68,6 +68,8 @@ impl TfliteModel {
                 "the outputs have {output_lens:?} values; expected {outputs:?} (in this order)"
             )));
         }
+        // tract picks its depthwise kernel at the first run; this keeps ours in the link.
+        let _ = crate::depthwise::depthwise_kernel();
         let runnable = parsed
             .into_optimized()
             .and_then(|m| m.into_runnable())

@@ -127,36 +127,56 @@ pub fn warp_to_tensor(
             _ => Some(data[(y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize]),
         }
     };
-    for j in 0..size {
-        for i in 0..size {
+    let (wu, hu) = (w as usize, h as usize);
+    for (j, row) in out.chunks_exact_mut(size * 3).enumerate() {
+        for (i, px) in row.chunks_exact_mut(3).enumerate() {
             let (u, v) = (i as f32 * sx, j as f32 * sy);
             let x = origin[0] + cos * u - sin * v;
             let y = origin[1] + sin * u + cos * v;
-            let (x0, y0) = (x.floor(), y.floor());
-            let (fx, fy) = (x - x0, y - y0);
-            let (x0, y0) = (x0 as i64, y0 as i64);
+            // floor() by hand: it is a library call on baseline x86_64.
+            let (x0, y0) = (floor_to_i64(x), floor_to_i64(y));
+            let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+            let weights = [
+                (1.0 - fx) * (1.0 - fy),
+                fx * (1.0 - fy),
+                (1.0 - fx) * fy,
+                fx * fy,
+            ];
             let mut acc = [0.0f32; 3];
-            for (dx, dy, weight) in [
-                (0, 0, (1.0 - fx) * (1.0 - fy)),
-                (1, 0, fx * (1.0 - fy)),
-                (0, 1, (1.0 - fx) * fy),
-                (1, 1, fx * fy),
-            ] {
-                if weight == 0.0 {
-                    continue;
+            if x0 >= 0 && y0 >= 0 && (x0 as usize) + 1 < wu && (y0 as usize) + 1 < hu {
+                // Inside the image: the four neighbours are there. A zero weight adds +0.0, so
+                // the sums are those of the border path, which skips it.
+                let top = y0 as usize * wu + x0 as usize;
+                let (t, b) = (&data[top..top + 2], &data[top + wu..top + wu + 2]);
+                for c in 0..3 {
+                    acc[c] = weights[0] * t[0][c] as f32;
+                    acc[c] += weights[1] * t[1][c] as f32;
+                    acc[c] += weights[2] * b[0][c] as f32;
+                    acc[c] += weights[3] * b[1][c] as f32;
                 }
-                if let Some(p) = fetch(x0 + dx, y0 + dy) {
-                    for c in 0..3 {
-                        acc[c] += weight * p[c] as f32;
+            } else {
+                for ((dx, dy), weight) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().zip(weights) {
+                    if weight == 0.0 {
+                        continue;
+                    }
+                    if let Some(p) = fetch(x0 + dx, y0 + dy) {
+                        for c in 0..3 {
+                            acc[c] += weight * p[c] as f32;
+                        }
                     }
                 }
             }
-            let at = (j * size + i) * 3;
-            for c in 0..3 {
-                out[at + c] = acc[c] / 255.0;
+            for (o, a) in px.iter_mut().zip(acc) {
+                *o = a / 255.0;
             }
         }
     }
+}
+
+/// ⌊x⌋ of a finite pixel coordinate (|x| < 2²⁴, where f32 holds every integer).
+fn floor_to_i64(x: f32) -> i64 {
+    let t = x as i64;
+    if (t as f32) > x { t - 1 } else { t }
 }
 
 #[cfg(test)]
@@ -225,5 +245,64 @@ mod tests {
         // Tensor pixel (3, 5) samples image point (3, 5).
         let at = (5 * 8 + 3) * 3;
         assert!((out[at] - 90.0 / 255.0).abs() < 1e-6 && (out[at + 1] - 150.0 / 255.0).abs() < 1e-6);
+    }
+
+    /// The bilinear sample of the definition, one neighbour at a time with the border rule.
+    fn sample(image: &Image<[u8; 3]>, x: f32, y: f32, border: Border) -> [f32; 3] {
+        let (w, h) = (image.width() as i64, image.height() as i64);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let mut acc = [0.0f32; 3];
+        for (dx, dy, weight) in [
+            (0, 0, (1.0 - fx) * (1.0 - fy)),
+            (1, 0, fx * (1.0 - fy)),
+            (0, 1, (1.0 - fx) * fy),
+            (1, 1, fx * fy),
+        ] {
+            let (px, py) = (x0 as i64 + dx, y0 as i64 + dy);
+            let outside = px < 0 || py < 0 || px >= w || py >= h;
+            if weight == 0.0 || (outside && border == Border::Zero) {
+                continue;
+            }
+            let p = image.data()[(py.clamp(0, h - 1) * w + px.clamp(0, w - 1)) as usize];
+            for c in 0..3 {
+                acc[c] += weight * p[c] as f32;
+            }
+        }
+        acc.map(|a| a / 255.0)
+    }
+
+    #[test]
+    fn the_warp_of_a_turned_region_across_the_border_is_the_bilinear_sample_of_each_point() {
+        let image = Image::from_fn(37, 23, |x, y| {
+            [(x * 7 % 256) as u8, (y * 11 % 256) as u8, ((x * y) % 256) as u8]
+        });
+        let region = RotatedRect {
+            cx: 30.0,
+            cy: 4.0,
+            width: 25.0,
+            height: 18.0,
+            rotation: 0.7,
+        };
+        for border in [Border::Zero, Border::Replicate] {
+            let mut out = Vec::new();
+            warp_to_tensor(&image, &region, 16, border, &mut out);
+            let origin = region.to_image(0.0, 0.0);
+            let (sin, cos) = region.rotation.sin_cos();
+            let (sx, sy) = (region.width / 16.0, region.height / 16.0);
+            for j in 0..16 {
+                for i in 0..16 {
+                    let (u, v) = (i as f32 * sx, j as f32 * sy);
+                    let x = origin[0] + cos * u - sin * v;
+                    let y = origin[1] + sin * u + cos * v;
+                    let at = (j * 16 + i) * 3;
+                    assert_eq!(
+                        out[at..at + 3],
+                        sample(&image, x, y, border),
+                        "{border:?} ({i}, {j})"
+                    );
+                }
+            }
+        }
     }
 }
