@@ -136,12 +136,7 @@ pub fn warp_to_tensor(
             // floor() by hand: it is a library call on baseline x86_64.
             let (x0, y0) = (floor_to_i64(x), floor_to_i64(y));
             let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-            let weights = [
-                (1.0 - fx) * (1.0 - fy),
-                fx * (1.0 - fy),
-                (1.0 - fx) * fy,
-                fx * fy,
-            ];
+            let weights = [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy];
             let mut acc = [0.0f32; 3];
             if x0 >= 0 && y0 >= 0 && (x0 as usize) + 1 < wu && (y0 as usize) + 1 < hu {
                 // Inside the image: the four neighbours are there. A zero weight adds +0.0, so

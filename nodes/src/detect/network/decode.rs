@@ -70,17 +70,44 @@ impl Bilinear {
         if width == 0 || height == 0 {
             return None;
         }
-        let fx = (u * width as f32 - 0.5).clamp(0.0, (width - 1) as f32);
-        let fy = (v * height as f32 - 0.5).clamp(0.0, (height - 1) as f32);
-        // Truncation is the floor here (both are ≥ 0), and needs no libm call.
-        let (x0, y0) = (fx as usize, fy as usize);
-        Some(Self {
-            i00: y0 * width + x0,
-            dx: usize::from(x0 + 1 < width),
-            dy: if y0 + 1 < height { width } else { 0 },
-            ax: fx - x0 as f32,
-            ay: fy - y0 as f32,
-        })
+        Some(Self::from_axes(width, Axis::new(width, u), Axis::new(height, v)))
+    }
+
+    /// The sample point of a `width`-wide plane at the column and row `x` and `y` give.
+    pub fn from_axes(width: usize, x: Axis, y: Axis) -> Self {
+        Self {
+            i00: y.index * width + x.index,
+            dx: x.step,
+            dy: y.step * width,
+            ax: x.weight,
+            ay: y.weight,
+        }
+    }
+}
+
+/// One axis of a [`Bilinear`] sample: the sample is separable, so a row of points shares its row
+/// part and a column its column part.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    /// The lower neighbour's index along the axis.
+    index: usize,
+    /// 1 to the upper neighbour, 0 at the last one (clamped).
+    step: usize,
+    /// The upper neighbour's weight.
+    weight: f32,
+}
+
+impl Axis {
+    /// The axis part of normalised `t` ∈ [0, 1] over `n ≥ 1` samples (centres at (i + ½)/n).
+    pub fn new(n: usize, t: f32) -> Self {
+        let f = (t * n as f32 - 0.5).clamp(0.0, n.saturating_sub(1) as f32);
+        // Truncation is the floor here (f ≥ 0), and needs no libm call.
+        let index = f as usize;
+        Self {
+            index,
+            step: usize::from(index + 1 < n),
+            weight: f - index as f32,
+        }
     }
 }
 
@@ -627,28 +654,40 @@ pub fn to_detected(
     }
     let mut mask = Image::new(bbox.width(), bbox.height(), 0u8);
     let mut corr = Image::new(bbox.width(), bbox.height(), [0f32; 3]);
-    for y in bbox.y0..bbox.y1 {
-        let v = (y as f32 + 0.5 - roi.y0) / roi.height;
-        for x in bbox.x0..bbox.x1 {
-            let u = (x as f32 + 0.5 - roi.x0) / roi.width;
-            let inside = u >= inst.bbox[0] && u < inst.bbox[2] && v >= inst.bbox[1] && v < inst.bbox[3];
-            if !inside {
-                continue;
-            }
+    let (mw, mh) = (inst.mask.width, inst.mask.height);
+    let same_size = (correspondence.width, correspondence.height) == (mw, mh);
+    // The sample is separable: each column's and each row's part once, for the points of the
+    // instance's box.
+    let axis = |pixel: u32, origin: f32, extent: f32, lo: f32, hi: f32, n: usize| {
+        let t = (pixel as f32 + 0.5 - origin) / extent;
+        (t >= lo && t < hi).then(|| (t, Axis::new(n, t)))
+    };
+    let cols: Vec<_> = (bbox.x0..bbox.x1)
+        .map(|x| axis(x, roi.x0, roi.width, inst.bbox[0], inst.bbox[2], mw))
+        .collect();
+    // An empty mask plane samples nothing: the hand keeps an empty mask.
+    let rows = if mw == 0 || mh == 0 {
+        0..0
+    } else {
+        bbox.y0..bbox.y1
+    };
+    for y in rows {
+        let Some((v, row)) = axis(y, roi.y0, roi.height, inst.bbox[1], inst.bbox[3], mh) else {
+            continue;
+        };
+        for (x, col) in (bbox.x0..bbox.x1).zip(&cols) {
+            let Some((u, col)) = *col else { continue };
             // The mask and F are planes of the network's input size: one sample point for all.
-            let Some(b) = Bilinear::new(inst.mask.width, inst.mask.height, u, v) else {
-                continue;
-            };
+            let b = Bilinear::from_axes(mw, col, row);
             if inst.mask.sample_at(0, &b) < 0.5 {
                 continue;
             }
             let f = [0, 1, 2].map(|c| {
-                let p =
-                    if (correspondence.width, correspondence.height) == (inst.mask.width, inst.mask.height) {
-                        correspondence.sample_at(c, &b)
-                    } else {
-                        correspondence.sample(c, u, v)
-                    };
+                let p = if same_size {
+                    correspondence.sample_at(c, &b)
+                } else {
+                    correspondence.sample(c, u, v)
+                };
                 p.clamp(0.0, 1.0)
             });
             mask.set(x - bbox.x0, y - bbox.y0, 255);
