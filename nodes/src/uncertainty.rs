@@ -312,7 +312,7 @@ impl Node for UncertaintyNode {
             return Ok(());
         }
         let json = serde_json::to_string_pretty(&self.eval)
-            .map_err(|e| NodeError::new(format!("uncertainty evaluation: {e}")))?;
+            .map_err(|e| NodeError::with_context("uncertainty evaluation", e))?;
         std::fs::write(path, json).map_err(|e| NodeError::new(format!("writing {}: {e}", path.display())))
     }
 

@@ -1,6 +1,8 @@
 //! Errors of the runtime: building a node from its parameters, a node failing on a frame, and a
 //! run that stopped. Each names the node (and the frame where there is one).
 
+use std::fmt;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// A node could not be built from its parameters.
@@ -29,26 +31,97 @@ impl BuildError {
     }
 }
 
-/// A node failed while starting, processing a frame or finishing.
+/// The error a node's failure came from, kept for callers that want its type
+/// ([`NodeError::downcast_ref`]) or its own causes ([`std::error::Error::source`]). Two causes are
+/// equal when they read the same.
+#[derive(Clone)]
+pub struct Cause(Arc<dyn std::error::Error + Send + Sync + 'static>);
+
+impl Cause {
+    /// Wraps `error`.
+    pub fn new(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Cause(Arc::new(error))
+    }
+
+    /// The error itself.
+    pub fn get(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+impl fmt::Debug for Cause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&*self.0, f)
+    }
+}
+
+impl fmt::Display for Cause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&*self.0, f)
+    }
+}
+
+impl std::error::Error for Cause {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for Cause {
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
+}
+
+/// A node failed while starting, processing a frame or finishing. The message reads whole, its
+/// cause's words included (as the CLI prints it); the cause itself is kept as its `source`.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error("{message}")]
 pub struct NodeError {
     /// What went wrong, in words a user can act on.
     pub message: String,
+    /// The library error it came from, if any.
+    #[source]
+    pub cause: Option<Cause>,
 }
 
 impl NodeError {
-    /// An error with this message.
+    /// An error with this message and no underlying error.
     pub fn new(message: impl Into<String>) -> Self {
         NodeError {
             message: message.into(),
+            cause: None,
         }
+    }
+
+    /// The failure of a library call: its words, and the error kept as the cause.
+    pub fn from_error(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        NodeError {
+            message: error.to_string(),
+            cause: Some(Cause::new(error)),
+        }
+    }
+
+    /// `context: error`, with the error kept as the cause.
+    pub fn with_context(
+        context: impl fmt::Display,
+        error: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        NodeError {
+            message: format!("{context}: {error}"),
+            cause: Some(Cause::new(error)),
+        }
+    }
+
+    /// The underlying error as type `E`, when it is one.
+    pub fn downcast_ref<E: std::error::Error + 'static>(&self) -> Option<&E> {
+        self.cause.as_ref()?.get().downcast_ref::<E>()
     }
 }
 
 impl From<String> for NodeError {
     fn from(message: String) -> Self {
-        NodeError { message }
+        NodeError::new(message)
     }
 }
 
@@ -60,7 +133,7 @@ impl From<&str> for NodeError {
 
 impl From<std::io::Error> for NodeError {
     fn from(e: std::io::Error) -> Self {
-        NodeError::new(e.to_string())
+        NodeError::from_error(e)
     }
 }
 
@@ -76,6 +149,9 @@ pub enum RunError {
         frame: u64,
         /// The node's message.
         message: String,
+        /// The library error it came from, if any.
+        #[source]
+        cause: Option<Cause>,
     },
     /// A node panicked; the panic was caught and the graph stopped.
     #[error("node \"{node}\" panicked on frame {frame}: {message}")]
@@ -96,6 +172,9 @@ pub enum RunError {
         stage: &'static str,
         /// The node's message.
         message: String,
+        /// The library error it came from, if any.
+        #[source]
+        cause: Option<Cause>,
     },
     /// A node read an input or wrote an output in a way its declaration does not allow.
     #[error("node \"{node}\" on frame {frame}: {message}")]
@@ -120,4 +199,27 @@ pub enum RunError {
     /// instead of hanging).
     #[error("pipeline stalled: {0}")]
     Stalled(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_node_error_reads_whole_and_keeps_its_cause() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = NodeError::with_context("cannot open run.mcap", io);
+        assert_eq!(e.to_string(), "cannot open run.mcap: no such file");
+        assert_eq!(
+            e.downcast_ref::<std::io::Error>().map(|io| io.kind()),
+            Some(std::io::ErrorKind::NotFound)
+        );
+        let source = std::error::Error::source(&e).map(|s| s.to_string());
+        assert_eq!(source.as_deref(), Some("no such file"));
+        assert!(NodeError::new("plain").cause.is_none());
+        assert_eq!(
+            NodeError::from_error(std::fmt::Error).to_string(),
+            std::fmt::Error.to_string()
+        );
+    }
 }

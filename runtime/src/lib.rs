@@ -14,7 +14,7 @@ pub mod params;
 pub mod scheduler;
 pub mod stats;
 
-pub use error::{BuildError, NodeError, RunError};
+pub use error::{BuildError, Cause, NodeError, RunError};
 pub use message::{Message, Packet, PortType};
 pub use node::{
     BuildContext, Flow, FrameContext, InputSpec, Inputs, Node, NodeFactory, NodeKind, OutputSpec, Outputs,

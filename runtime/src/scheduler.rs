@@ -183,12 +183,13 @@ pub fn run(spec: PipelineSpec, options: RunOptions) -> RunReport {
         report.error = Some(RunError::Invalid(e));
         return report;
     }
-    if let Err((i, message)) = start_all(&mut nodes) {
+    if let Err((i, e)) = start_all(&mut nodes) {
         let mut report = empty_report(&nodes, threads, started);
         report.error = Some(RunError::Lifecycle {
             node: nodes[i].id.clone(),
             stage: "start",
-            message,
+            message: e.message,
+            cause: e.cause,
         });
         report.finish_errors = finish_all(nodes.iter_mut().take(i).map(|n| (n.id.as_str(), &mut n.node)));
         return report;
@@ -300,12 +301,11 @@ fn check_indices(nodes: &[NodeInstance], edges: &[EdgeSpec]) -> Result<(), Strin
     Ok(())
 }
 
-/// Runs `f`, turning an error or a panic into a message.
-fn guarded(f: impl FnOnce() -> Result<(), crate::NodeError>) -> Result<(), String> {
+/// Runs `f`, turning a panic into an error.
+fn guarded(f: impl FnOnce() -> Result<(), crate::NodeError>) -> Result<(), crate::NodeError> {
     match catch_unwind(AssertUnwindSafe(f)) {
-        Ok(Ok(())) => Ok(()),
-        Ok(Err(e)) => Err(e.message),
-        Err(p) => Err(format!("panicked: {}", panic_message(&*p))),
+        Ok(result) => result,
+        Err(p) => Err(crate::NodeError::new(format!("panicked: {}", panic_message(&*p)))),
     }
 }
 
@@ -319,7 +319,7 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
-fn start_all(nodes: &mut [NodeInstance]) -> Result<(), (usize, String)> {
+fn start_all(nodes: &mut [NodeInstance]) -> Result<(), (usize, crate::NodeError)> {
     for (i, inst) in nodes.iter_mut().enumerate() {
         guarded(|| inst.node.start()).map_err(|m| (i, m))?;
     }
@@ -329,11 +329,12 @@ fn start_all(nodes: &mut [NodeInstance]) -> Result<(), (usize, String)> {
 fn finish_all<'a>(nodes: impl Iterator<Item = (&'a str, &'a mut Box<dyn Node>)>) -> Vec<RunError> {
     let mut errors = Vec::new();
     for (id, node) in nodes {
-        if let Err(message) = guarded(|| node.finish()) {
+        if let Err(e) = guarded(|| node.finish()) {
             errors.push(RunError::Lifecycle {
                 node: id.to_string(),
                 stage: "finish",
-                message,
+                message: e.message,
+                cause: e.cause,
             });
         }
     }
@@ -623,6 +624,7 @@ impl Shared {
                     node: id.to_string(),
                     frame,
                     message: e.message,
+                    cause: e.cause,
                 });
             }
             Err(p) => {

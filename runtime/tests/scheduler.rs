@@ -41,7 +41,8 @@ struct Map {
 impl Node for Map {
     fn process(&mut self, ctx: &FrameContext, inp: &Inputs, out: &mut Outputs) -> Result<Flow, NodeError> {
         if self.fail_at == Some(ctx.frame) {
-            return Err(NodeError::new("synthetic failure"));
+            let cause = std::io::Error::new(std::io::ErrorKind::InvalidData, "bad bytes");
+            return Err(NodeError::with_context("synthetic failure", cause));
         }
         if self.panic_at == Some(ctx.frame) {
             panic!("synthetic panic");
@@ -357,9 +358,17 @@ fn a_failing_node_stops_the_graph_and_sinks_finish() {
         };
         let report = run_with_timeout(failing_chain(&p, failing, Duration::ZERO), opts(threads));
         match &report.error {
-            Some(RunError::NodeFailed { node, frame, message }) => {
+            Some(RunError::NodeFailed {
+                node, frame, message, ..
+            }) => {
                 assert_eq!((node.as_str(), *frame), ("bad", 7));
-                assert!(message.contains("synthetic failure"));
+                assert_eq!(message, "synthetic failure: bad bytes");
+                // The library error stays reachable, with its type, behind the run's error.
+                let source = report.error.as_ref().and_then(|e| std::error::Error::source(e));
+                let io = source
+                    .and_then(|s| s.downcast_ref::<sharpy_runtime::Cause>())
+                    .and_then(|c| c.get().downcast_ref::<std::io::Error>());
+                assert_eq!(io.map(|e| e.kind()), Some(std::io::ErrorKind::InvalidData));
             }
             other => panic!("unexpected {other:?}"),
         }

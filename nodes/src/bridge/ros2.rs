@@ -242,9 +242,7 @@ impl Ros2Source {
             match link.rx.recv_timeout(wait) {
                 Ok((stream, bytes)) => {
                     self.file(stream, &bytes)?;
-                    self.pairer
-                        .resolve(false)
-                        .map_err(|e| NodeError::new(e.to_string()))?;
+                    self.pairer.resolve(false).map_err(NodeError::from_error)?;
                 }
                 Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
                     let keys: Vec<&str> = self.topics.iter().map(|t| t.1.as_str()).collect();
@@ -262,9 +260,7 @@ impl Ros2Source {
                         )
                     });
                     self.ended = true;
-                    self.pairer
-                        .resolve(true)
-                        .map_err(|e| NodeError::new(e.to_string()))?;
+                    self.pairer.resolve(true).map_err(NodeError::from_error)?;
                 }
             }
         }

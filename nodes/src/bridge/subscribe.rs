@@ -117,7 +117,7 @@ impl SubscribeSource {
         let Some(slot) = self.ports.iter().position(|p| *p == suffix) else {
             return Ok(()); // a port this side does not receive
         };
-        let env = wire::envelope(&bytes).map_err(|e| NodeError::new(format!("{key}: {e}")))?;
+        let env = wire::envelope(&bytes).map_err(|e| NodeError::with_context(key, e))?;
         if self.next.is_none_or(|n| env.frame >= n) {
             self.pending[slot].insert(env.frame, bytes.into_owned());
         }

@@ -230,7 +230,7 @@ impl Node for MediapipeNode {
         let found = self
             .tracker
             .process(&frame.color)
-            .map_err(|e| NodeError::new(e.to_string()))?;
+            .map_err(NodeError::from_error)?;
         let mut hands: Vec<DetectedHand> = found
             .iter()
             .filter_map(|h| to_detected(h, &frame.depth, self.box_margin, self.mask_depth_mm))

@@ -214,7 +214,7 @@ impl Node for DetectorCalibration {
             },
         };
         let json = serde_json::to_string_pretty(&calibration)
-            .map_err(|e| NodeError::new(format!("calibration: {e}")))?;
+            .map_err(|e| NodeError::with_context("calibration", e))?;
         std::fs::write(&self.path, json + "\n")
             .map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
         self.result = Some(calibration);

@@ -61,7 +61,7 @@ impl JsonlSink {
 
 impl Node for JsonlSink {
     fn start(&mut self) -> Result<(), NodeError> {
-        self.writer = Some(JsonlWriter::create(&self.path).map_err(|e| NodeError::new(e.to_string()))?);
+        self.writer = Some(JsonlWriter::create(&self.path).map_err(NodeError::from_error)?);
         Ok(())
     }
 
@@ -73,13 +73,13 @@ impl Node for JsonlSink {
             inputs.get::<Uncertainties>("uncertainty")?,
         );
         let w = self.writer.as_mut().ok_or("results file was not opened")?;
-        w.write(&row).map_err(|e| NodeError::new(e.to_string()))?;
+        w.write(&row).map_err(NodeError::from_error)?;
         Ok(Flow::Continue)
     }
 
     fn finish(&mut self) -> Result<(), NodeError> {
         if let Some(w) = self.writer.as_mut() {
-            w.flush().map_err(|e| NodeError::new(e.to_string()))?;
+            w.flush().map_err(NodeError::from_error)?;
         }
         Ok(())
     }

@@ -82,7 +82,7 @@ impl Node for McapSink {
     fn start(&mut self) -> Result<(), NodeError> {
         self.recorder = Some(
             McapRecorder::create_with(&self.path, self.camera, self.compression)
-                .map_err(|e| NodeError::new(e.to_string()))?,
+                .map_err(NodeError::from_error)?,
         );
         Ok(())
     }
@@ -95,13 +95,13 @@ impl Node for McapSink {
         let topology = |side: Side| Some(&meshes[side]);
         let rec = self.recorder.as_mut().ok_or("recording was not opened")?;
         rec.write_frame(frame, states, unc, &topology)
-            .map_err(|e| NodeError::new(e.to_string()))?;
+            .map_err(NodeError::from_error)?;
         Ok(Flow::Continue)
     }
 
     fn finish(&mut self) -> Result<(), NodeError> {
         if let Some(rec) = self.recorder.as_mut() {
-            rec.finish().map_err(|e| NodeError::new(e.to_string()))?;
+            rec.finish().map_err(NodeError::from_error)?;
         }
         Ok(())
     }

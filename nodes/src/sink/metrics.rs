@@ -101,7 +101,7 @@ impl Node for Metrics {
             return Ok(());
         };
         let json = serde_json::to_string_pretty(&self.eval.report())
-            .map_err(|e| NodeError::new(format!("metrics report: {e}")))?;
+            .map_err(|e| NodeError::with_context("metrics report", e))?;
         std::fs::write(path, json + "\n").map_err(|e| NodeError::new(format!("{}: {e}", path.display())))
     }
 

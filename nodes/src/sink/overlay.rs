@@ -247,13 +247,13 @@ impl Overlay {
             let vis = self
                 .raster
                 .render(&verts, &tris, &intr)
-                .map_err(|e| NodeError::new(e.to_string()))?;
+                .map_err(NodeError::from_error)?;
             let opts = ShadeOptions {
                 opacity: self.opacity,
                 ..ShadeOptions::default()
             };
             vis.shade_into(Colors::PerTriangle(&colors), &opts, &mut image)
-                .map_err(|e| NodeError::new(e.to_string()))?;
+                .map_err(NodeError::from_error)?;
         }
         for hand in hands {
             draw_skeleton(&mut image, &intr, hand);

@@ -158,7 +158,7 @@ impl Node for QualitySink {
                 .map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
         }
         let json = serde_json::to_string_pretty(&self.report.summary())
-            .map_err(|e| NodeError::new(format!("quality summary: {e}")))?;
+            .map_err(|e| NodeError::with_context("quality summary", e))?;
         std::fs::write(&self.summary_path, json + "\n")
             .map_err(|e| NodeError::new(format!("{}: {e}", self.summary_path.display())))
     }

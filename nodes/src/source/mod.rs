@@ -82,11 +82,7 @@ pub struct PairedSource<R> {
 
 impl<R: PairedReader> Node for PairedSource<R> {
     fn process(&mut self, _: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
-        match self
-            .reader
-            .next_frame()
-            .map_err(|e| NodeError::new(e.to_string()))?
-        {
+        match self.reader.next_frame().map_err(NodeError::from_error)? {
             Some(frame) => {
                 outputs.put("frame", frame)?;
                 Ok(Flow::Continue)

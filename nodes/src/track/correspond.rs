@@ -75,7 +75,7 @@ impl Node for Correspond {
         };
         for det in &hands.hands {
             let space = &self.spaces[det.side];
-            let (lab, st) = label_detection(space, det).map_err(|e| NodeError::new(e.to_string()))?;
+            let (lab, st) = label_detection(space, det).map_err(NodeError::from_error)?;
             self.totals.mask_pixels += st.mask_pixels;
             self.totals.labelled += st.labelled;
             self.totals.non_finite += st.non_finite;

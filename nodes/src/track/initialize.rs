@@ -175,13 +175,13 @@ impl Node for Initialize {
             let mut st = match init {
                 Some(r) => {
                     let mut st = hand_state_of(hand, &r.params, TrackStatus::Initialized, side)
-                        .map_err(|e| NodeError::new(format!("{side:?} hand: {e}")))?;
+                        .map_err(|e| NodeError::with_context(format_args!("{side:?} hand"), e))?;
                     st.energy = r.energy;
                     st.iterations = r.iterations as u32;
                     st
                 }
                 None => lost_state(hand, prev, &start, &hm.c3d, side)
-                    .map_err(|e| NodeError::new(format!("{side:?} hand: {e}")))?,
+                    .map_err(|e| NodeError::with_context(format_args!("{side:?} hand"), e))?,
             };
             st.num_matches = hm.c3d.len() as u32;
             out.hands.push(st);

@@ -103,7 +103,7 @@ impl Node for Match {
                 let m = &self.matchers[hand.detection.side];
                 let (hm, st) = m
                     .match_hand(hand, &frame.depth, &frame.intrinsics, &self.cfg)
-                    .map_err(|e| NodeError::new(e.to_string()))?;
+                    .map_err(NodeError::from_error)?;
                 self.totals.add(&st);
                 self.hands += 1;
                 out.hands.push(hm);

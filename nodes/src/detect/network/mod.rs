@@ -721,7 +721,7 @@ impl NetworkNode {
         let detect = |previous: Option<&Hands>| {
             self.detector
                 .detect(&frame.color, &frame.depth, previous)
-                .map_err(|m| NodeError::new(m.to_string()))
+                .map_err(NodeError::from)
         };
         let (mut hands, roi) = detect(previous)?;
         let cropped = is_crop(&roi, frame);
@@ -775,7 +775,7 @@ impl Node for NetworkNode {
                 let (hands, roi) = self
                     .detector
                     .detect_guided(&frame.color, &frame.depth, guides)
-                    .map_err(|m| NodeError::new(m.to_string()))?;
+                    .map_err(NodeError::from)?;
                 (hands, is_crop(&roi, frame))
             }
             None => self.detect_tracked(ctx, frame, previous)?,

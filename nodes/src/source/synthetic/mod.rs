@@ -172,10 +172,7 @@ impl Node for SyntheticSource {
         if ctx.frame >= self.frames {
             return Ok(Flow::EndOfStream);
         }
-        let frame = self
-            .generator
-            .frame(ctx.frame)
-            .map_err(|e| NodeError::new(e.to_string()))?;
+        let frame = self.generator.frame(ctx.frame).map_err(NodeError::from_error)?;
         outputs.put("frame", frame)?;
         Ok(Flow::Continue)
     }
