@@ -279,66 +279,44 @@ fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = 
     Ok((0..m.height as usize).filter_map(move |y| m.data.get(y * step..y * step + row_bytes)))
 }
 
-/// Bytes per pixel and the pixel → RGB conversion of a colour encoding.
-type PixelFormat = (usize, fn(&[u8]) -> [u8; 3]);
-
-/// Converts a colour message (rgb8, bgr8, rgba8, bgra8, mono8) to RGB.
-pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
-    let (bpp, f): PixelFormat = match m.encoding.as_str() {
-        "rgb8" => (3, |p| [p[0], p[1], p[2]]),
-        "bgr8" => (3, |p| [p[2], p[1], p[0]]),
-        "rgba8" => (4, |p| [p[0], p[1], p[2]]),
-        "bgra8" => (4, |p| [p[2], p[1], p[0]]),
-        "mono8" => (1, |p| [p[0], p[0], p[0]]),
-        e => return Err(format!("unsupported colour encoding {e:?}")),
-    };
+/// The rows of `m` (`bpp` bytes per pixel) converted pixel by pixel with `f` into one buffer of
+/// the final size. Generic over `f`, so that each encoding's loop is compiled with its pixel
+/// conversion inlined (through a function pointer, a call per pixel kept it from vectorising).
+fn convert_rows<T>(m: &RawImageMsg, bpp: usize, f: impl Fn(&[u8]) -> T) -> Result<Image<T>, String> {
     // Row by row into a buffer of the final size (a flattened iterator has no size hint, and
     // collecting it would regrow the buffer many times per frame); rows() has checked the sizes
     // against the data, so the capacity is bounded by the file.
     let rows = rows(m, bpp)?;
-    let mut data: Vec<[u8; 3]> = Vec::with_capacity(m.width as usize * m.height as usize);
+    let mut data: Vec<T> = Vec::with_capacity(m.width as usize * m.height as usize);
     for r in rows {
-        data.extend(r.chunks_exact(bpp).map(f));
+        data.extend(r.chunks_exact(bpp).map(&f));
     }
     Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
+}
+
+/// Converts a colour message to RGB (rgb8, bgr8, rgba8, bgra8 or mono8).
+pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
+    match m.encoding.as_str() {
+        "rgb8" => convert_rows(m, 3, |p| [p[0], p[1], p[2]]),
+        "bgr8" => convert_rows(m, 3, |p| [p[2], p[1], p[0]]),
+        "rgba8" => convert_rows(m, 4, |p| [p[0], p[1], p[2]]),
+        "bgra8" => convert_rows(m, 4, |p| [p[2], p[1], p[0]]),
+        "mono8" => convert_rows(m, 1, |p| [p[0], p[0], p[0]]),
+        e => Err(format!("unsupported colour encoding {e:?}")),
+    }
 }
 
 /// Converts a depth message to millimetres: 16UC1 / mono16 are taken as mm, 32FC1 as metres
 /// (rounded to mm; NaN, infinite, non-positive or beyond 65.535 m become 0 = no measurement).
 pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
-    let data: Vec<u16> = match m.encoding.as_str() {
-        "16UC1" | "mono16" => {
-            let read: fn([u8; 2]) -> u16 = if m.big_endian {
-                u16::from_be_bytes
-            } else {
-                u16::from_le_bytes
-            };
-            let rows = rows(m, 2)?;
-            let mut data = Vec::with_capacity(m.width as usize * m.height as usize);
-            for r in rows {
-                data.extend(r.chunks_exact(2).map(|p| read([p[0], p[1]])));
-            }
-            data
-        }
-        "32FC1" => {
-            let be = m.big_endian;
-            rows(m, 4)?
-                .flat_map(|r| {
-                    r.chunks_exact(4).map(move |p| {
-                        let b = [p[0], p[1], p[2], p[3]];
-                        let z = if be {
-                            f32::from_be_bytes(b)
-                        } else {
-                            f32::from_le_bytes(b)
-                        };
-                        sharpy_geometry::depth::metres_to_mm(z)
-                    })
-                })
-                .collect()
-        }
-        e => return Err(format!("unsupported depth encoding {e:?}")),
-    };
-    Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
+    let metres = sharpy_geometry::depth::metres_to_mm;
+    match (m.encoding.as_str(), m.big_endian) {
+        ("16UC1" | "mono16", false) => convert_rows(m, 2, |p| u16::from_le_bytes([p[0], p[1]])),
+        ("16UC1" | "mono16", true) => convert_rows(m, 2, |p| u16::from_be_bytes([p[0], p[1]])),
+        ("32FC1", false) => convert_rows(m, 4, |p| metres(f32::from_le_bytes([p[0], p[1], p[2], p[3]]))),
+        ("32FC1", true) => convert_rows(m, 4, |p| metres(f32::from_be_bytes([p[0], p[1], p[2], p[3]]))),
+        (e, _) => Err(format!("unsupported depth encoding {e:?}")),
+    }
 }
 
 #[cfg(test)]
