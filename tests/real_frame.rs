@@ -13,7 +13,11 @@ const MAX_MEDIAN_PALM: f64 = 0.10;
 const MIN_PCK: f64 = 0.95;
 
 fn out_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("real_frame");
+    out_dir_named("real_frame")
+}
+
+fn out_dir_named(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("output folder");
     dir
@@ -35,19 +39,7 @@ fn point(v: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
     let out = out_dir();
-    let o = Command::new(env!("CARGO_BIN_EXE_sharpy"))
-        .args(["run", "examples/track_folder.ron", "--quiet", "--out"])
-        .arg(&out)
-        .args(["--set", &format!("source.path={FIXTURE}")])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the sharpy binary runs");
-    assert!(
-        o.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    track_fixture(&out, &[]);
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let intr: Vec<f64> = std::fs::read_to_string(root.join(FIXTURE).join("cam_intrinsics.txt"))
         .expect("intrinsics")
@@ -102,4 +94,44 @@ fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
         residual > 25.0,
         "{hand} with a depth residual of {residual:.1} mm"
     );
+}
+
+/// Runs `examples/track_folder.ron` on the fixture into `out` with `--set` values `sets`.
+fn track_fixture(out: &Path, sets: &[&str]) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sharpy"));
+    cmd.args(["run", "examples/track_folder.ron", "--quiet", "--out"])
+        .arg(out)
+        .args(["--set", &format!("source.path={FIXTURE}")]);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the sharpy binary runs");
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn the_quality_report_takes_refines_measure_of_the_fit_as_its_own_render_would_give_it() {
+    // With its surface test on, refine measures each fit and the quality sink takes that; with
+    // the test off, the sink renders the same fit itself. Only the status may differ.
+    let (with, without) = (out_dir_named("quality_from_refine"), out_dir_named("quality_own"));
+    track_fixture(&with, &[]);
+    track_fixture(&without, &["refine.lost_max_surface=0"]);
+    let row = |dir: &Path| -> serde_json::Value {
+        let rows = std::fs::read_to_string(dir.join("quality.jsonl")).expect("quality.jsonl");
+        let mut v: serde_json::Value =
+            serde_json::from_str(rows.lines().next().expect("a row")).expect("row");
+        v["hands"][0]["status"] = serde_json::Value::Null;
+        v
+    };
+    let measured = row(&with);
+    assert!(measured["hands"][0]["depth_residual_mm"].is_f64(), "{measured}");
+    assert_eq!(measured, row(&without));
 }

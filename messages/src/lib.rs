@@ -9,6 +9,7 @@
 
 pub mod frame;
 pub mod hands;
+pub mod quality;
 pub mod state;
 pub mod wire;
 
@@ -17,6 +18,7 @@ pub use hands::{
     BBox, Calibrated2d, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand, Landmarks2d,
     Match2d, Match3d, Matches,
 };
+pub use quality::{FitQualities, HandFrameQuality};
 pub use sharpy_core::Side;
 pub use sharpy_core::counts::{NUM_ANATOMICAL, NUM_BETAS, NUM_KEYPOINTS, NUM_LABELS};
 pub use sharpy_geometry::{Image, Intrinsics};

@@ -26,24 +26,7 @@ use sharpy_hand::NUM_KEYPOINTS;
 
 use crate::stats::quantile;
 
-/// How well one fitted hand explains one frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct HandFrameQuality {
-    /// Median |z_fit − z_observed| over the compared pixels (mm); `None` without such pixels.
-    pub depth_residual_mm: Option<f64>,
-    /// Median z_fit − z_observed over the compared pixels (mm; positive: the fit lies behind).
-    pub depth_bias_mm: Option<f64>,
-    /// Pixels where the mask, the fit and a depth measurement meet (the residual's support).
-    pub depth_pixels: u32,
-    /// |mask ∩ fit| / |mask|; `None` without a mask or with an empty one.
-    pub fit_covers_mask: Option<f64>,
-    /// |mask ∩ fit| / |fit|; `None` without a mask or where the fit covers no pixel.
-    pub mask_covers_fit: Option<f64>,
-    /// Pixels of the hand mask.
-    pub mask_pixels: u32,
-    /// Pixels the rendered fit covers.
-    pub fit_pixels: u32,
-}
+pub use sharpy_messages::HandFrameQuality;
 
 /// A hand mask in full-image pixels: `mask` covers exactly the box at `origin` (x, y).
 #[derive(Clone, Copy, Debug)]

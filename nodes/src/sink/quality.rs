@@ -5,7 +5,7 @@ use serde::Serialize;
 use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{Frame, HandStates, Matches, TrackStatus};
+use sharpy_messages::{FitQualities, Frame, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
     Params,
@@ -35,6 +35,10 @@ pub fn kind() -> NodeKind {
     .input(InputSpec::optional::<Matches>(
         "matches",
         "the detector's hand masks; unconnected = each fit's own pixels (no silhouette figures)",
+    ))
+    .input(InputSpec::optional::<FitQualities>(
+        "surface",
+        "refine's own measure of each fit against the same masks, taken as it is; a side it lacks is rendered here",
     ))
     .params(QualityConfig::specs())
     .param(crate::model::model_param())
@@ -110,6 +114,11 @@ impl Node for QualitySink {
         let frame = inputs.require::<Frame>("frame")?;
         let states = inputs.require::<HandStates>("states")?;
         let matches = inputs.get::<Matches>("matches")?;
+        // Refine measured its fits against the detector's masks: the same figures, when this sink
+        // reads those masks too.
+        let measured = inputs
+            .get::<FitQualities>("surface")?
+            .filter(|_| matches.is_some());
         let intr = frame.intrinsics;
         let fits_frame = frame.depth.size() == (intr.width, intr.height);
         let mut row = FrameRow {
@@ -120,7 +129,9 @@ impl Node for QualitySink {
             let lost = h.status == TrackStatus::Lost;
             // A hand without its mesh (or a mesh of another model) cannot be rendered: only its
             // keypoints count.
-            let quality = if fits_frame && h.vertices.len() == self.vertex_counts[h.side] {
+            let quality = if let Some(q) = measured.and_then(|m| m.hands[h.side]) {
+                Some(q)
+            } else if fits_frame && h.vertices.len() == self.vertex_counts[h.side] {
                 let mask = matches
                     .and_then(|m| m.hands.iter().find(|hm| hm.labelled.detection.side == h.side))
                     .map(|hm| MaskInImage {

@@ -24,7 +24,10 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::pose::PoseError;
 use sharpy_hand::{PerSide, Side};
-use sharpy_messages::{BBox, Frame, HandMatches, HandState, HandStates, Landmarks2d, Matches, TrackStatus};
+use sharpy_messages::{
+    BBox, FitQualities, Frame, HandFrameQuality, HandMatches, HandState, HandStates, Landmarks2d, Matches,
+    TrackStatus,
+};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -58,22 +61,22 @@ fn nearest_surfaces(points: &Landmarks2d, depth: &Image<u16>) -> [f32; NUM_KEYPO
     })
 }
 
-/// The fit's depth residual against the frame (mm): `vertices` rendered alone, compared with the
-/// observed depth over the hand `mask` (a crop at `bbox`); `None` where nothing can be compared.
-fn surface_residual_mm(
+/// How well the fit explains the frame: `vertices` rendered alone, compared with the observed
+/// depth over the hand `mask` (a crop at `bbox`); `None` where it cannot be rendered.
+fn surface_quality(
     raster: &mut Rasterizer,
     vertices: &[[f32; 3]],
     faces: &[[u32; 3]],
     frame: &Frame,
     mask: &Image<u8>,
     bbox: BBox,
-) -> Option<f64> {
+) -> Option<HandFrameQuality> {
     let fit = raster.render(vertices, faces, &frame.intrinsics).ok()?;
     let mask = MaskInImage {
         mask,
         origin: [bbox.x0, bbox.y0],
     };
-    hand_frame_quality(fit, &frame.depth, Some(mask)).depth_residual_mm
+    Some(hand_frame_quality(fit, &frame.depth, Some(mask)))
 }
 
 /// Registers `refine`.
@@ -176,6 +179,10 @@ pub fn kind() -> NodeKind {
     .output(OutputSpec::of::<HandStates>(
         "states",
         "per hand: pose, shape, keypoints, mesh, status",
+    ))
+    .output(OutputSpec::of::<FitQualities>(
+        "surface",
+        "per side, the fit's depth residual and silhouette agreement its surface test measured (none with the test off), for the quality sink",
     ))
     .param(model_param())
     .params(RefineConfig::specs())
@@ -468,6 +475,10 @@ impl Node for Refine {
             frame: matches.frame,
             hands: Vec::with_capacity(steps.len()),
         };
+        let mut surface = FitQualities {
+            frame: matches.frame,
+            hands: PerSide::default(),
+        };
         let mut seen = PerSide::new(false, false);
         for (step, result) in steps.into_iter().zip(results) {
             let (job, result) = match (step, result) {
@@ -489,7 +500,7 @@ impl Node for Refine {
             };
             let side = job.side;
             seen[side] = true;
-            let err = |e: FitError| NodeError::new(format!("frame {}: {side:?} hand: {e}", ctx.frame));
+            let err = |e: FitError| NodeError::with_context(format_args!("{side:?} hand"), e);
             let r = match result {
                 Ok(r) => r,
                 Err(
@@ -509,13 +520,17 @@ impl Node for Refine {
             };
             let hand = &self.hands[side];
             let mut st = hand_state_of(hand, &r.params, job.status, side).map_err(|e| err(e.into()))?;
+            // Measured for lost fits too: the quality sink reports every fit.
+            let quality = frame
+                .zip(job.input.data.mask)
+                .filter(|_| self.max_surface > 0.0)
+                .and_then(|(f, (mask, bbox))| {
+                    surface_quality(&mut self.raster, &st.vertices, &hand.faces, f, mask, bbox)
+                });
+            surface.hands[side] = quality;
             let surface_miss = r.lost.is_none()
-                && self.max_surface > 0.0
-                && frame
-                    .zip(job.input.data.mask)
-                    .and_then(|(f, (mask, bbox))| {
-                        surface_residual_mm(&mut self.raster, &st.vertices, &hand.faces, f, mask, bbox)
-                    })
+                && quality
+                    .and_then(|q| q.depth_residual_mm)
                     .is_some_and(|mm| mm > 1e3 * self.max_surface);
             let lost = r.lost.is_some() || surface_miss;
             if surface_miss {
@@ -553,6 +568,7 @@ impl Node for Refine {
             }
         }
         outputs.put("states", out)?;
+        outputs.put("surface", surface)?;
         Ok(Flow::Continue)
     }
 
