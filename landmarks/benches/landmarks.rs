@@ -44,6 +44,19 @@ fn bench(c: &mut Criterion) {
             b.iter(|| tracker.landmarks_in(&image, &region).expect("inference"))
         });
     }
+    // The crop in front of every landmark pass: the region warped into the model's input.
+    let mut input = Vec::new();
+    g.bench_function("warp_to_tensor", |b| {
+        b.iter(|| {
+            sharpy_landmarks::rect::warp_to_tensor(
+                &image,
+                &region,
+                sharpy_landmarks::landmark::LANDMARK_INPUT,
+                sharpy_landmarks::rect::Border::Replicate,
+                &mut input,
+            )
+        })
+    });
     g.finish();
 }
 

@@ -142,13 +142,7 @@ pub fn warp_to_tensor(
                 // Inside the image: the four neighbours are there. A zero weight adds +0.0, so
                 // the sums are those of the border path, which skips it.
                 let top = y0 as usize * wu + x0 as usize;
-                let (t, b) = (&data[top..top + 2], &data[top + wu..top + wu + 2]);
-                for c in 0..3 {
-                    acc[c] = weights[0] * t[0][c] as f32;
-                    acc[c] += weights[1] * t[1][c] as f32;
-                    acc[c] += weights[2] * b[0][c] as f32;
-                    acc[c] += weights[3] * b[1][c] as f32;
-                }
+                acc = interior_sample(data, top, top + wu, weights);
             } else {
                 for ((dx, dy), weight) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().zip(weights) {
                     if weight == 0.0 {
@@ -166,6 +160,53 @@ pub fn warp_to_tensor(
             }
         }
     }
+}
+
+/// The bilinear sum of the pixels `top`, `top + 1`, `below` and `below + 1` (indices into
+/// `data`, all in it) with `weights`, in that order: w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃.
+fn interior_sample(data: &[[u8; 3]], top: usize, below: usize, weights: [f32; 4]) -> [f32; 3] {
+    #[cfg(target_arch = "x86_64")]
+    if below + 2 < data.len() {
+        // SAFETY: SSE2 is part of the x86_64 baseline, so every x86_64 CPU runs it.
+        return unsafe { interior_sample_sse2(data.as_flattened(), top, below, weights) };
+    }
+    let (t, b) = (&data[top..top + 2], &data[below..below + 2]);
+    let mut acc = [0.0f32; 3];
+    for c in 0..3 {
+        acc[c] = weights[0] * t[0][c] as f32;
+        acc[c] += weights[1] * t[1][c] as f32;
+        acc[c] += weights[2] * b[0][c] as f32;
+        acc[c] += weights[3] * b[1][c] as f32;
+    }
+    acc
+}
+
+/// [`interior_sample`] with SSE2 (baseline on x86_64) over the image's bytes: a pixel's three
+/// channels in one register, read as 4 bytes (the fourth, the next pixel's, is ignored: the caller
+/// leaves one pixel to spare after `below + 1`). The same multiplies and adds in the same order as
+/// the scalar sum, so the same values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn interior_sample_sse2(bytes: &[u8], top: usize, below: usize, weights: [f32; 4]) -> [f32; 3] {
+    use std::arch::x86_64::*;
+    let lanes = |pixel: usize| {
+        let b = &bytes[3 * pixel..3 * pixel + 4];
+        let word = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        let z = _mm_setzero_si128();
+        _mm_cvtepi32_ps(_mm_unpacklo_epi16(
+            _mm_unpacklo_epi8(_mm_cvtsi32_si128(word), z),
+            z,
+        ))
+    };
+    let mut acc = _mm_mul_ps(_mm_set1_ps(weights[0]), lanes(top));
+    acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(weights[1]), lanes(top + 1)));
+    acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(weights[2]), lanes(below)));
+    acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(weights[3]), lanes(below + 1)));
+    [
+        _mm_cvtss_f32(acc),
+        _mm_cvtss_f32(_mm_shuffle_ps::<0x55>(acc, acc)),
+        _mm_cvtss_f32(_mm_shuffle_ps::<0xAA>(acc, acc)),
+    ]
 }
 
 /// ⌊x⌋ of a finite pixel coordinate (|x| < 2²⁴, where f32 holds every integer).
