@@ -6,6 +6,7 @@ use image::{ImageBuffer, Luma, Rgb};
 use sharpy_geometry::Image;
 use std::fs::File;
 use std::io::BufReader;
+use std::io::BufWriter;
 use std::path::Path;
 
 /// The largest decoded image accepted (bytes): a header may claim any size, and the buffer is
@@ -152,11 +153,19 @@ pub fn write_depth_png(path: &Path, img: &Image<u16>) -> IoResult<()> {
     })
 }
 
-/// Writes an RGB image as an 8-bit PNG (fast compression: overlays are for looking at).
+/// Writes an RGB image as an 8-bit PNG (fast compression: overlays are for looking at), encoded
+/// from the image's own pixels.
 pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> Result<(), String> {
     let (w, h) = image.size();
-    let bytes: Vec<u8> = image.data().iter().flatten().copied().collect();
-    write_png(path, w, h, bytes, image::RgbImage::from_raw)
+    write_fast_png(path, |encoder| {
+        image::ImageEncoder::write_image(
+            encoder,
+            image.data().as_flattened(),
+            w,
+            h,
+            image::ExtendedColorType::Rgb8,
+        )
+    })
 }
 
 /// Encodes a pixel buffer as PNG with fast compression (lossless; 16-bit samples are written
@@ -174,12 +183,22 @@ where
     [P::Subpixel]: image::EncodableLayout,
 {
     let buf = make(w, h, data).ok_or_else(|| format!("{}: bad image size", path.display()))?;
-    let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    write_fast_png(path, |encoder| buf.write_with_encoder(encoder))
+}
+
+/// Creates `path` and lets `encode` write the PNG through a fast-compression encoder; the file is
+/// flushed before this returns, so a write error (a full disk) is reported, not dropped.
+fn write_fast_png(
+    path: &Path,
+    encode: impl FnOnce(image::codecs::png::PngEncoder<&mut BufWriter<File>>) -> image::ImageResult<()>,
+) -> Result<(), String> {
+    let file = File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let mut out = BufWriter::new(file);
     let encoder = image::codecs::png::PngEncoder::new_with_quality(
-        std::io::BufWriter::new(file),
+        &mut out,
         image::codecs::png::CompressionType::Fast,
         image::codecs::png::FilterType::Adaptive,
     );
-    buf.write_with_encoder(encoder)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    encode(encoder).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    std::io::Write::flush(&mut out).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
