@@ -197,7 +197,9 @@ fn write_fast_png(
     let encoder = image::codecs::png::PngEncoder::new_with_quality(
         &mut out,
         image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
+        // The Sub filter alone: on camera-like frames the adaptive choice (every filter tried on
+        // every row) made files about 6 % smaller for about 1 ms more per 1280×720 frame.
+        image::codecs::png::FilterType::Sub,
     );
     encode(encoder).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     std::io::Write::flush(&mut out).map_err(|e| format!("cannot write {}: {e}", path.display()))
