@@ -361,16 +361,24 @@ fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
 #[cfg(feature = "network")]
 fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
     let detector = "nodes/tests/fixtures/detector_dense.onnx";
+    // (graph, recording, its MCAP, overlays of the 3 frames: every frame for a folder, a preview
+    // of every 30th frame, i.e. frame 0, for an MCAP recording)
     let cases = [
-        ("track_folder", "tests/fixtures/h2o_tiny", "recording.mcap"),
+        ("track_folder", "tests/fixtures/h2o_tiny", "recording.mcap", 3),
         (
             "track_mcap",
             "tests/fixtures/mcap/foxglove_protobuf.mcap",
             "tracked.mcap",
+            1,
         ),
-        ("track_mcap", "tests/fixtures/mcap/ros2_cdr.mcap", "tracked.mcap"),
+        (
+            "track_mcap",
+            "tests/fixtures/mcap/ros2_cdr.mcap",
+            "tracked.mcap",
+            1,
+        ),
     ];
-    for (k, (graph, input, mcap)) in cases.iter().enumerate() {
+    for (k, (graph, input, mcap, want_overlays)) in cases.iter().enumerate() {
         let out = tmp(&format!("recording{k}"));
         let o = sharpy(&[
             "run",
@@ -392,7 +400,7 @@ fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
         let overlays = std::fs::read_dir(out.join("overlay"))
             .expect("overlay folder")
             .count();
-        assert_eq!(overlays, 3, "{graph} on {input}: an overlay per frame");
+        assert_eq!(overlays, *want_overlays, "{graph} on {input}: overlays");
     }
     // A missing recording is refused before anything runs, naming the path.
     let o = sharpy(&[
