@@ -177,6 +177,18 @@ pub struct HandMatches {
     pub c2d: Vec<Match2d>,
     /// Median depth of the hand's pixels (m), the reference of the t_d filter.
     pub median_depth: f32,
+    /// The filters C3d passed, so that a later stage matching the hand's pixels again (the
+    /// uncertainty's) applies the same ones.
+    pub gates: DepthGates,
+}
+
+/// The matching stage's filters of a pixel by its depth (paper §3.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthGates {
+    /// t_d (m): a pixel whose depth differs from the hand's median depth by more is dropped.
+    pub t_depth: f32,
+    /// t_n: a pixel whose unit depth normal has |n_z| below this is dropped.
+    pub t_normal: f32,
 }
 
 /// A data point matched to a model vertex.

@@ -12,7 +12,8 @@
 //! hand's size in the image), and on a coarse grid a segment of N visible vertices covered by fewer
 //! than N grid pixels reads as less visible than it is. The node therefore matches the labelled
 //! pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
-//! segment-constrained search and the t_d, t_n gates (paper §3.2); `c3d_stride = 0` reuses the
+//! segment-constrained search and the t_d, t_n gates the match stage applied (they come with each
+//! hand's matches, paper §3.2); `c3d_stride = 0` reuses the
 //! fit's C3d as given.
 //!
 //! A matched vertex counts as seen only when nothing observed stands in front of it
@@ -25,7 +26,6 @@ use sharpy_geometry::{RasterOptions, Rasterizer};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
     Outputs, Params,
@@ -60,10 +60,6 @@ sharpy_runtime::node_config! {
         occlusion_margin: f64 = UncertaintyConfig::default().occlusion_margin => float(0.0, 1.0, "m"),
         /// grid step of the pixels matched again for the unobserved and 3D tests (1 = every labelled pixel); 0 = reuse the fit's (subsampled) C3d
         c3d_stride: usize = 1 => count(0, 64, "px"),
-        /// re-matching: drop pixels farther than this from the hand's median depth (keep equal to match.t_d)
-        t_d: f64 = decimal(MatchConfig::default().t_depth) => float(0.0, 10.0, "m"),
-        /// re-matching: drop pixels whose depth normal has |n_z| below this (keep equal to match.t_n)
-        t_n: f64 = decimal(MatchConfig::default().t_normal) => float(0.0, 1.0, ""),
         /// evaluation: a segment whose keypoint is off by more is truly unreliable
         truth_keypoint_error: f64 = TruthCriteria::default().keypoint_error => float(0.0, 1.0, "m"),
         /// evaluation vs ground truth, written to the output folder when truth exists (empty = none)
@@ -134,9 +130,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         };
         Some(Rematch {
             matchers: PerSide::try_from_fn(|s| matcher(&models[s]))?,
+            // t_d and t_n come with each hand's matches: the ones its C3d passed.
             cfg: MatchConfig {
-                t_depth: c.t_d as f32,
-                t_normal: c.t_n as f32,
                 stride,
                 max_points: 0,
                 ..MatchConfig::default()
@@ -219,8 +214,13 @@ impl Node for UncertaintyNode {
                         None => hm,
                         Some(r) => {
                             let m = &r.matchers[state.side];
+                            let cfg = MatchConfig {
+                                t_depth: hm.gates.t_depth,
+                                t_normal: hm.gates.t_normal,
+                                ..r.cfg
+                            };
                             full = m
-                                .match_hand(&hm.labelled, &frame.depth, &frame.intrinsics, &r.cfg)
+                                .match_hand(&hm.labelled, &frame.depth, &frame.intrinsics, &cfg)
                                 .map_err(|e| {
                                     NodeError::new(format!(
                                         "frame {}, {} hand, re-matching: {e}",

@@ -100,38 +100,41 @@ fn flags_follow_the_evidence() {
 /// The unobserved test counts distinct matched vertices: on the fit's C3d subsampled at stride 4 a
 /// segment reads as much less visible than at full resolution; re-matching every pixel (the
 /// default `c3d_stride = 1`) gives the same verdict whatever C3d the fit used.
+/// The uncertainty node's verdict (built with `uncertainty`) on the perfect fit of `f`, behind the
+/// front with the match node built with `matching`.
+fn verdict(
+    f: &Arc<Frame>,
+    matching: &[(&str, ParamValue)],
+    uncertainty: &[(&str, ParamValue)],
+    dir: &std::path::Path,
+) -> Uncertainties {
+    let mut front = Front::with_match(&[], matching, dir);
+    let m = front.matches(f).expect("matches");
+    let (kind, mut n) = node("uncertainty", uncertainty, dir);
+    let out = step(
+        &kind,
+        n.as_mut(),
+        0,
+        vec![
+            ("states", pk(truth_states(f))),
+            ("matches", Some(m)),
+            ("frame", Some(f.clone())),
+        ],
+    );
+    out.get::<Uncertainties>("uncertainty").expect("verdict").clone()
+}
+
 #[test]
 fn visible_fractions_do_not_depend_on_the_fit_subsampling() {
     let dir = tmp("stride");
     let fs = frames(Sequence::Abduction, 1, 320, 240);
     let f = &fs[0];
-    let states = truth_states(f);
     let ratios = |front_stride: i64, c3d_stride: i64| -> Vec<f32> {
-        let mut front = Front::with_match(
-            &[],
-            &[
-                ("stride", ParamValue::Int(front_stride)),
-                ("max_points", ParamValue::Int(0)),
-            ],
-            &dir,
-        );
-        let m = front.matches(f).expect("matches");
-        let (kind, mut n) = node(
-            "uncertainty",
-            &[("c3d_stride", ParamValue::Int(c3d_stride))],
-            &dir,
-        );
-        let out = step(
-            &kind,
-            n.as_mut(),
-            0,
-            vec![
-                ("states", pk(states.clone())),
-                ("matches", Some(m)),
-                ("frame", Some(f.clone())),
-            ],
-        );
-        let u = out.get::<Uncertainties>("uncertainty").expect("verdict");
+        let matching = [
+            ("stride", ParamValue::Int(front_stride)),
+            ("max_points", ParamValue::Int(0)),
+        ];
+        let u = verdict(f, &matching, &[("c3d_stride", ParamValue::Int(c3d_stride))], &dir);
         u.hands[0].segments.iter().map(|s| s.visible_ratio).collect()
     };
     let sum = |v: &[f32]| v.iter().sum::<f32>();
@@ -141,6 +144,28 @@ fn visible_fractions_do_not_depend_on_the_fit_subsampling() {
         "stride 4 {coarse:?} vs 1 {fine:?}"
     );
     assert_eq!(ratios(4, 1), fine, "re-matched at full resolution");
+}
+
+#[test]
+fn the_re_matching_applies_the_depth_gates_the_match_stage_applied() {
+    // A t_d of 3 mm drops many of a hand's pixels (it is deeper than that): the verdict's visible
+    // fractions, from the uncertainty's own matching of every pixel, must show it as the fit's
+    // C3d does, not match again with the default 15 cm.
+    let dir = tmp("gates");
+    let fs = frames(Sequence::Abduction, 1, 320, 240);
+    let f = &fs[0];
+    let visible = |t_d: Option<f64>| -> f32 {
+        let matching: Vec<(&str, ParamValue)> = t_d
+            .map(|t| vec![("t_d", ParamValue::Float(t))])
+            .unwrap_or_default();
+        let u = verdict(f, &matching, &[], &dir);
+        u.hands[0].segments.iter().map(|s| s.visible_ratio).sum()
+    };
+    let (wide, tight) = (visible(None), visible(Some(0.003)));
+    assert!(
+        tight < 0.8 * wide,
+        "t_d 3 mm: visible {tight} against {wide} at the default"
+    );
 }
 
 /// The `hidden_finger` sequence does hide fingers: turned edge-on with the index to the camera,

@@ -11,7 +11,7 @@ use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::CorrespondenceSpace;
-use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, NUM_LABELS};
+use sharpy_messages::{DepthGates, HandMatches, LabelledHand, Match2d, Match3d, NUM_LABELS};
 use thiserror::Error;
 
 /// Reference default of t_d: pixels farther than this from the hand's median depth are dropped (m).
@@ -68,6 +68,16 @@ impl Default for MatchConfig {
             stride: 2,
             max_points: 3000,
             c2d_stride: 2,
+        }
+    }
+}
+
+impl MatchConfig {
+    /// The depth filters t_d and t_n, as the matches carry them.
+    pub fn gates(&self) -> DepthGates {
+        DepthGates {
+            t_depth: self.t_depth,
+            t_normal: self.t_normal,
         }
     }
 }
@@ -308,6 +318,7 @@ impl Matcher {
                 c3d,
                 c2d,
                 median_depth,
+                gates: cfg.gates(),
             },
             stats,
         ))

@@ -33,7 +33,7 @@
 mod types;
 
 /// The version this build writes and reads.
-pub const WIRE_VERSION: u16 = 2;
+pub const WIRE_VERSION: u16 = 3;
 /// The envelope's first four bytes.
 pub const MAGIC: [u8; 4] = *b"SHRP";
 /// Bytes of the envelope before the body.

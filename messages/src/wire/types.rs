@@ -3,9 +3,9 @@
 
 use super::{Kind, Reader, Wire, WireError, Writer};
 use crate::{
-    BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, GroundTruth, HandMatches, HandState, HandStates,
-    HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Landmarks2d, Match2d, Match3d, Matches,
-    PoseAndShape, SegmentUncertainty, Side, TrackStatus, Uncertainties,
+    BBox, Calibrated2d, DepthGates, DetectedHand, DetectorInfo, Frame, GroundTruth, HandMatches, HandState,
+    HandStates, HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Landmarks2d, Match2d, Match3d,
+    Matches, PoseAndShape, SegmentUncertainty, Side, TrackStatus, Uncertainties,
 };
 use sharpy_geometry::{Image, Intrinsics};
 use std::sync::Arc;
@@ -227,11 +227,13 @@ record!(Match3d {
     distance
 });
 record!(Match2d { pixel, target, label });
+record!(DepthGates { t_depth, t_normal });
 record!(HandMatches {
     labelled,
     c3d,
     c2d,
-    median_depth
+    median_depth,
+    gates
 });
 record!(HandState {
     side,
