@@ -1,7 +1,8 @@
 //! The shipped folder graph on a real frame no one here made (the KeypointFusion fixture, MIT):
 //! the one real hand is tracked, no false hand appears (the forearm and the pillar once drew
-//! fits), its keypoints land on MediaPipe's own landmarks for the frame, and it is reported lost
-//! exactly when the quality report finds its surface off the observed one (refine's surface test).
+//! fits), its keypoints land on MediaPipe's own landmarks for the frame, its surface on the observed
+//! one (not lost), and it is reported lost exactly when the quality report finds its surface off
+//! the observed one (refine's surface test).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -11,6 +12,8 @@ const FIXTURE: &str = "tests/fixtures/keypointfusion";
 /// Median 2D error and PCK@0.3 of the real-frame targets, in palm lengths.
 const MAX_MEDIAN_PALM: f64 = 0.10;
 const MIN_PCK: f64 = 0.95;
+/// The KeypointFusion fit's depth residual: 9.3 mm when written; the target is 8 mm.
+const MAX_RESIDUAL_MM: f64 = 12.0;
 
 fn out_dir() -> PathBuf {
     out_dir_named("real_frame")
@@ -93,6 +96,14 @@ fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
         hand["status"] == "lost",
         residual > 25.0,
         "{hand} with a depth residual of {residual:.1} mm"
+    );
+    // The fingers curl round the box, away from the camera, which the landmarks alone leave open:
+    // the free space of a track's first fit puts them behind the surface measured around them
+    // (without it they came out 5 cm in front, and the fit was lost at a 50 mm residual).
+    assert!(
+        hand["status"] != "lost" && residual <= MAX_RESIDUAL_MM,
+        "{} at a depth residual of {residual:.1} mm",
+        hand["status"]
     );
 }
 

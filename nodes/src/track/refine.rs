@@ -106,6 +106,8 @@ sharpy_runtime::node_config! {
         kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// weight of the free-space term: a keypoint is kept behind the nearest surface measured around its landmark (per m² in front of it); 0 = off
         w_free_space: f64 = EnergyConfig::default().w_free_space => float(0.0, 1e9, "1/m²"),
+        /// w_free_space for a fit that starts a track (initialised, no previous frame to carry the fingers' depth); above w_free_space it also keeps that fit's shape; 0 = w_free_space
+        w_free_space_start: f64 = 10_000.0 => float(0.0, 1e9, "1/m²"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
         /// optimiser
@@ -254,6 +256,11 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         reserved_for: None,
         parallel_hands: c.parallel_hands,
         max_surface: c.lost_max_surface,
+        w_free_space_start: if c.w_free_space_start > 0.0 {
+            c.w_free_space_start
+        } else {
+            c.w_free_space
+        },
         raster: Rasterizer::new(RasterOptions::default()),
         stats: Stats::default(),
     }))
@@ -290,6 +297,8 @@ struct Refine {
     parallel_hands: bool,
     /// `lost_max_surface` (m; 0 = off).
     max_surface: f64,
+    /// The free-space weight of a fit that starts a track.
+    w_free_space_start: f64,
     /// Renders a fit for the surface test.
     raster: Rasterizer,
     stats: Stats,
@@ -361,7 +370,19 @@ impl Refine {
             }
             let track = &self.tracks[side];
             let mut x0 = hand_params_of(start);
-            let update_shape = hm.c3d.len() >= self.shape.min_matches;
+            // A fit that starts a track has no previous frame to carry its fingers' depth, which
+            // the landmarks leave open (a finger curled away or towards the camera projects the
+            // same): it takes the start's free-space weight, and with it keeps its shape (the
+            // free space's push moved β, and the shape memory then kept it for the track).
+            let starts_with_free_space = start.status != TrackStatus::Tracking
+                && self.w_free_space_start > self.cfg.energy.w_free_space
+                && hm.labelled.detection.landmarks.is_some();
+            let w_free_space = if starts_with_free_space {
+                self.w_free_space_start
+            } else {
+                self.cfg.energy.w_free_space
+            };
+            let update_shape = hm.c3d.len() >= self.shape.min_matches && !starts_with_free_space;
             if !update_shape && track.shape.frames > 0 {
                 x0.betas = track.shape.betas;
             }
@@ -393,9 +414,7 @@ impl Refine {
                                 depth: landmark_depth(hm, start),
                                 // Only E_fs reads them.
                                 nearest: match frame {
-                                    Some(f) if self.cfg.energy.w_free_space > 0.0 => {
-                                        nearest_surfaces(points, &f.depth)
-                                    }
+                                    Some(f) if w_free_space > 0.0 => nearest_surfaces(points, &f.depth),
                                     _ => [0.0; NUM_KEYPOINTS],
                                 },
                             }),
@@ -406,6 +425,10 @@ impl Refine {
                 },
                 cfg: FitConfig {
                     update_shape,
+                    energy: EnergyConfig {
+                        w_free_space,
+                        ..self.cfg.energy
+                    },
                     ..self.cfg
                 },
             }));
