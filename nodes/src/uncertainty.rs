@@ -27,8 +27,7 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Frame, HandMatches, HandStates, Matches, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::matching::{MatchConfig, MatchMode, Matcher};
 use sharpy_tracking::uncertainty::eval::wrong_observations;
@@ -37,6 +36,12 @@ use sharpy_tracking::uncertainty::{
     Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
 };
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const MATCHES: Port<Matches> = Port::new("matches");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 sharpy_runtime::node_config! {
     /// The `uncertainty` node's parameters; their defaults are the tracking crate's
@@ -80,22 +85,10 @@ pub fn kind() -> NodeKind {
         "Per segment: unobserved / error-prone (2D, 3D) → uncertain parameters and keypoints (paper §5)",
         build,
     )
-    .input(InputSpec::required::<HandStates>(
-        "states",
-        "fitted hands (from refine)",
-    ))
-    .input(InputSpec::required::<Matches>(
-        "matches",
-        "the correspondences they were fitted to",
-    ))
-    .input(InputSpec::required::<Frame>(
-        "frame",
-        "the frame: intrinsics, and ground truth for the evaluation",
-    ))
-    .output(OutputSpec::of::<Uncertainties>(
-        "uncertainty",
-        "verdicts, one per fitted hand",
-    ))
+    .input(STATES.required("fitted hands (from refine)"))
+    .input(MATCHES.required("the correspondences they were fitted to"))
+    .input(FRAME.required("the frame: intrinsics, and ground truth for the evaluation"))
+    .output(UNCERTAINTY.output("verdicts, one per fitted hand"))
     .params(UncertaintyNodeConfig::specs())
     .param(crate::model::model_param())
 }
@@ -184,9 +177,7 @@ impl Node for UncertaintyNode {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let (Some(states), Some(frame)) =
-            (inputs.get::<HandStates>("states")?, inputs.get::<Frame>("frame")?)
-        else {
+        let (Some(states), Some(frame)) = (inputs.get(STATES)?, inputs.get(FRAME)?) else {
             // Nothing fitted this frame: an explicit empty verdict (absence is a message).
             outputs.put(
                 "uncertainty",
@@ -197,7 +188,7 @@ impl Node for UncertaintyNode {
             )?;
             return Ok(Flow::Continue);
         };
-        let matches = inputs.get::<Matches>("matches")?;
+        let matches = inputs.get(MATCHES)?;
         let mut hands = Vec::with_capacity(states.hands.len());
         for state in &states.hands {
             let model = &self.segments[state.side];

@@ -3,7 +3,10 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::Frame;
-use sharpy_runtime::{Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs};
+use sharpy_runtime::{Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Port};
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
 
 /// Registers the utility kinds.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -19,7 +22,7 @@ pub fn null_kind() -> NodeKind {
         "Drops every frame (a sink for timing a pipeline)",
         |_, _| Ok(Box::new(Null)),
     )
-    .input(InputSpec::optional::<Frame>("frame", "frames to drop"))
+    .input(FRAME.optional("frames to drop"))
 }
 
 /// The `passthrough` kind.
@@ -27,8 +30,8 @@ pub fn passthrough_kind() -> NodeKind {
     NodeKind::new("passthrough", "Forwards each frame unchanged", |_, _| {
         Ok(Box::new(Passthrough))
     })
-    .input(InputSpec::required::<Frame>("frame", "input frames"))
-    .output(OutputSpec::of::<Frame>("frame", "the same frames"))
+    .input(FRAME.required("input frames"))
+    .output(FRAME.output("the same frames"))
 }
 
 struct Null;
@@ -48,8 +51,8 @@ impl Node for Passthrough {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        if let Some(frame) = inputs.get_arc::<Frame>("frame")? {
-            outputs.put_arc("frame", frame)?;
+        if let Some(frame) = inputs.get_arc(FRAME)? {
+            outputs.put_arc(FRAME, frame)?;
         }
         Ok(Flow::Continue)
     }

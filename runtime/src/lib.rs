@@ -18,6 +18,7 @@ pub use error::{BuildError, Cause, NodeError, RunError};
 pub use message::{Message, Packet, PortType};
 pub use node::{
     BuildContext, Flow, FrameContext, InputSpec, Inputs, Node, NodeFactory, NodeKind, OutputSpec, Outputs,
+    Port, PortName,
 };
 pub use params::{ParamKind, ParamSpec, ParamValue, Params};
 pub use scheduler::{EdgeSpec, NodeInstance, PipelineSpec, RunOptions, RunReport, run};

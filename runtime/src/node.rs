@@ -5,6 +5,7 @@ use crate::error::{BuildError, NodeError};
 use crate::message::{Message, Packet, PortType};
 use crate::params::{ParamSpec, Params};
 use std::any::Any;
+use std::marker::PhantomData;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -99,6 +100,86 @@ impl<'a> FrameContext<'a> {
     /// would only compete with them. What a node computes must never depend on it.
     pub fn idle_workers(&self) -> usize {
         self.idle.map_or(0, |n| n.load(Ordering::Relaxed))
+    }
+}
+
+/// A port's name with the message type it carries, declared once as a constant that a node's
+/// kind (its port declarations) and its `process` (reads and writes) share, so the two cannot
+/// name or type the port differently:
+///
+/// ```
+/// use sharpy_runtime::{InputSpec, Port};
+/// const FRAME: Port<u64> = Port::new("frame");
+/// let spec: InputSpec = FRAME.required("the frame counter");
+/// assert_eq!(spec.name, "frame");
+/// ```
+pub struct Port<T> {
+    name: &'static str,
+    message: PhantomData<fn() -> T>,
+}
+
+impl<T> Port<T> {
+    /// The port named `name`.
+    pub const fn new(name: &'static str) -> Self {
+        Port {
+            name,
+            message: PhantomData,
+        }
+    }
+
+    /// Its name.
+    pub const fn name(&self) -> &'static str {
+        self.name
+    }
+}
+
+impl<T> Clone for Port<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Port<T> {}
+
+impl<T> std::fmt::Debug for Port<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Port({:?})", self.name)
+    }
+}
+
+impl<T: Message> Port<T> {
+    /// This port as a required input.
+    pub fn required(self, doc: &'static str) -> InputSpec {
+        InputSpec::required::<T>(self.name, doc)
+    }
+
+    /// This port as an optional input.
+    pub fn optional(self, doc: &'static str) -> InputSpec {
+        InputSpec::optional::<T>(self.name, doc)
+    }
+
+    /// This port as an output.
+    pub fn output(self, doc: &'static str) -> OutputSpec {
+        OutputSpec::of::<T>(self.name, doc)
+    }
+}
+
+/// What names a port of message type `T` in [`Inputs`] and [`Outputs`]: a typed [`Port`], or its
+/// bare name (the type then given at the call).
+pub trait PortName<T> {
+    /// The port's name.
+    fn port_name(&self) -> &str;
+}
+
+impl<T> PortName<T> for Port<T> {
+    fn port_name(&self) -> &str {
+        self.name
+    }
+}
+
+impl<T> PortName<T> for &str {
+    fn port_name(&self) -> &str {
+        self
     }
 }
 
@@ -284,7 +365,8 @@ impl Inputs {
 
     /// The message on input `name`, or `None` for "nothing" (an unconnected optional input, the
     /// first frame of a delayed edge, or a producer that sent nothing this frame).
-    pub fn get<T: Message>(&self, name: &str) -> Result<Option<&T>, NodeError> {
+    pub fn get<T: Message>(&self, port: impl PortName<T>) -> Result<Option<&T>, NodeError> {
+        let name = port.port_name();
         let i = self.index(name)?;
         // A packet list shorter than the declared inputs (built by hand) has nothing there.
         match self.packets.get(i).and_then(Option::as_ref) {
@@ -303,7 +385,8 @@ impl Inputs {
     }
 
     /// The shared message on input `name`, to pass on without copying.
-    pub fn get_arc<T: Message>(&self, name: &str) -> Result<Option<Arc<T>>, NodeError> {
+    pub fn get_arc<T: Message>(&self, port: impl PortName<T>) -> Result<Option<Arc<T>>, NodeError> {
+        let name = port.port_name();
         let i = self.index(name)?;
         match &self.packets[i] {
             None => Ok(None),
@@ -318,8 +401,9 @@ impl Inputs {
     }
 
     /// The message on input `name`; "nothing" is an error naming the port.
-    pub fn require<T: Message>(&self, name: &str) -> Result<&T, NodeError> {
-        self.get(name)?
+    pub fn require<T: Message>(&self, port: impl PortName<T>) -> Result<&T, NodeError> {
+        let name = port.port_name();
+        self.get::<T>(name)?
             .ok_or_else(|| NodeError::new(format!("input \"{name}\" received nothing")))
     }
 }
@@ -342,12 +426,13 @@ impl Outputs {
     }
 
     /// Sets output `name` for this frame.
-    pub fn put<T: Message>(&mut self, name: &str, value: T) -> Result<(), NodeError> {
-        self.put_arc(name, Arc::new(value))
+    pub fn put<T: Message>(&mut self, port: impl PortName<T>, value: T) -> Result<(), NodeError> {
+        self.put_arc(port, Arc::new(value))
     }
 
     /// Sets output `name` to a shared message (no copy).
-    pub fn put_arc<T: Message>(&mut self, name: &str, value: Arc<T>) -> Result<(), NodeError> {
+    pub fn put_arc<T: Message>(&mut self, port: impl PortName<T>, value: Arc<T>) -> Result<(), NodeError> {
+        let name = port.port_name();
         let i = self
             .names
             .iter()
@@ -365,7 +450,8 @@ impl Outputs {
     }
 
     /// The message set on output `name`, if any (for tests).
-    pub fn get<T: Message>(&self, name: &str) -> Option<&T> {
+    pub fn get<T: Message>(&self, port: impl PortName<T>) -> Option<&T> {
+        let name = port.port_name();
         let i = self.names.iter().position(|n| *n == name)?;
         self.packets[i].as_ref()?.downcast_ref::<T>()
     }

@@ -15,14 +15,16 @@ use sharpy_io::FramePairer;
 use sharpy_io::camera_msgs::{self, Wire};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
 
 /// The DDS type names rmw_zenoh puts in its key expressions.
 pub const IMAGE_TYPE: &str = "sensor_msgs::msg::dds_::Image_";
@@ -45,10 +47,7 @@ pub fn kind() -> NodeKind {
         "RGB-D frames live from a ROS 2 camera over rmw_zenoh (sensor_msgs Image + CameraInfo in CDR)",
         |ctx, params| Ok(Box::new(Ros2Source::build(ctx, params)?)),
     )
-    .output(OutputSpec::of::<Frame>(
-        "frame",
-        "colour paired with the nearest depth image, intrinsics from CameraInfo",
-    ))
+    .output(FRAME.output("colour paired with the nearest depth image, intrinsics from CameraInfo"))
     .params(Ros2Config::specs())
     .params(SessionConfig::specs())
 }
@@ -307,7 +306,7 @@ impl Node for Ros2Source {
         }
         match self.next_frame()? {
             Some(frame) => {
-                outputs.put("frame", frame)?;
+                outputs.put(FRAME, frame)?;
                 Ok(Flow::Continue)
             }
             None => Ok(Flow::EndOfStream),

@@ -18,11 +18,14 @@ use sharpy_landmarks::{HandLandmarks, HandTracker, LandmarksError, TrackerConfig
 use sharpy_messages::{BBox, DetectedHand, DetectorInfo, Frame, Hands, Landmarks2d, NUM_KEYPOINTS};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::sync::Arc;
 use std::time::Instant;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const HANDS: Port<Hands> = Port::new("hands");
 
 /// MediaPipe's landmark minus the built-in hand's keypoint, per keypoint, in palm lengths (wrist to
 /// middle MCP) along the wrist → middle-MCP axis and across it towards the index side: the median
@@ -122,8 +125,8 @@ pub fn kind() -> NodeKind {
         "MediaPipe Hands (palm detection, 21 landmarks, tracking; models trained on real images, run with tract): side, box, landmarks and a depth mask cut at the wrist per hand",
         build,
     )
-    .input(InputSpec::required::<Frame>("frame", "colour frames (depth for the mask)"))
-    .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, with landmarks, left first; empty when none"))
+    .input(FRAME.required("colour frames (depth for the mask)"))
+    .output(HANDS.output("one detection per hand found, with landmarks, left first; empty when none"))
     .params(MediapipeConfig::specs())
 }
 
@@ -225,7 +228,7 @@ impl Node for MediapipeNode {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
+        let frame = inputs.require(FRAME)?;
         let t = Instant::now();
         let found = self
             .tracker

@@ -25,8 +25,12 @@ use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
 use sharpy_rng::SplitMix64;
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
-    BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs, Params,
+    BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const HANDS: Port<Hands> = Port::new("hands");
 
 /// The corruption settings (the default corrupts nothing).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -483,8 +487,8 @@ pub fn kind() -> NodeKind {
         "Detector from ground truth (synthetic frames): box, side, mask and F per hand, optionally corrupted like a network's output",
         build_oracle,
     )
-    .input(InputSpec::required::<Frame>("frame", "frames with ground truth (hand index and F)"))
-    .output(OutputSpec::of::<Hands>("hands", "one detection per visible hand, left first; empty when none"))
+    .input(FRAME.required("frames with ground truth (hand index and F)"))
+    .output(HANDS.output("one detection per visible hand, left first; empty when none"))
     .params(OracleConfig::specs())
     .param(crate::model::model_param())
     .params(super::occlusion::OcclusionConfig::specs())
@@ -563,7 +567,7 @@ impl Node for Oracle {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
+        let frame = inputs.require(FRAME)?;
         let mut hands = detect(frame, &self.spaces, &self.corruption, self.min_pixels);
         self.occlusion.apply(frame, &mut hands, &self.spaces);
         self.frames += 1;

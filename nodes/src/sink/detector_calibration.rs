@@ -16,12 +16,15 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::segments::NUM_LABELS;
 use sharpy_messages::{Frame, Labelled, LabelledHand};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::uncertainty::eval::TruthCriteria;
 use sharpy_tracking::uncertainty::{UncertaintyConfig, l1_error};
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const LABELLED: Port<Labelled> = Port::new("labelled");
 
 /// Registers `detector_calibration`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -36,8 +39,8 @@ pub fn kind() -> NodeKind {
         "Calibrates a learned detector on frames with ground truth: its F error per segment → the model's ε_2d, written as NAME.calibration.json for the network node",
         build,
     )
-    .input(InputSpec::required::<Labelled>("labelled", "the detector's hands with their labels d(F) (from correspond)"))
-    .input(InputSpec::required::<Frame>("frame", "frames with ground truth (hand index and correspondence image)"))
+    .input(LABELLED.required("the detector's hands with their labels d(F) (from correspond)"))
+    .input(FRAME.required("frames with ground truth (hand index and correspondence image)"))
     .params(CalibrationConfig::specs())
 }
 
@@ -169,8 +172,8 @@ impl DetectorCalibration {
 
 impl Node for DetectorCalibration {
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let labelled = inputs.require::<Labelled>("labelled")?;
+        let frame = inputs.require(FRAME)?;
+        let labelled = inputs.require(LABELLED)?;
         if frame.ground_truth.is_some() {
             self.frames += 1;
         }

@@ -13,10 +13,14 @@ use sharpy_io::MeshTopology;
 use sharpy_io::foxglove_msgs::{self as fx, topics};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::sync::Arc;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 /// Registers the `foxglove_live` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -31,18 +35,9 @@ pub fn kind() -> NodeKind {
         "live view in the Foxglove app (WebSocket server, the MCAP writer's topics); open ws://HOST:PORT",
         |ctx, params| Ok(Box::new(LiveSink::build(ctx, params)?)),
     )
-    .input(InputSpec::required::<Frame>(
-        "frame",
-        "the frame (images, intrinsics, ground truth)",
-    ))
-    .input(InputSpec::optional::<HandStates>(
-        "states",
-        "tracked hands (camera-frame mesh vertices)",
-    ))
-    .input(InputSpec::optional::<Uncertainties>(
-        "uncertainty",
-        "per-segment verdicts that colour the mesh",
-    ))
+    .input(FRAME.required("the frame (images, intrinsics, ground truth)"))
+    .input(STATES.optional("tracked hands (camera-frame mesh vertices)"))
+    .input(UNCERTAINTY.optional("per-segment verdicts that colour the mesh"))
     .params(LiveConfig::specs())
     .param(crate::model::model_param())
 }
@@ -143,9 +138,9 @@ impl Node for LiveSink {
     }
 
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let states = inputs.get::<HandStates>("states")?;
-        let unc = inputs.get::<Uncertainties>("uncertainty")?;
+        let frame = inputs.require(FRAME)?;
+        let states = inputs.get(STATES)?;
+        let unc = inputs.get(UNCERTAINTY)?;
         let Some((_, ch, _)) = &self.server else {
             return Err("the live view was not started".into());
         };

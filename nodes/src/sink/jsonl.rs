@@ -5,10 +5,14 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{JsonlWriter, Row};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 /// Registers the `jsonl` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -23,15 +27,9 @@ pub fn kind() -> NodeKind {
         "Results file: one JSON row per frame (hands, uncertainty, ground truth)",
         |ctx, params| Ok(Box::new(JsonlSink::build(ctx, params)?)),
     )
-    .input(InputSpec::required::<Frame>(
-        "frame",
-        "the frame (index, time, ground truth)",
-    ))
-    .input(InputSpec::optional::<HandStates>("states", "tracked hands"))
-    .input(InputSpec::optional::<Uncertainties>(
-        "uncertainty",
-        "per-segment and per-parameter verdicts",
-    ))
+    .input(FRAME.required("the frame (index, time, ground truth)"))
+    .input(STATES.optional("tracked hands"))
+    .input(UNCERTAINTY.optional("per-segment and per-parameter verdicts"))
     .params(JsonlConfig::specs())
 }
 
@@ -66,12 +64,8 @@ impl Node for JsonlSink {
     }
 
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let row = Row::new(
-            frame,
-            inputs.get::<HandStates>("states")?,
-            inputs.get::<Uncertainties>("uncertainty")?,
-        );
+        let frame = inputs.require(FRAME)?;
+        let row = Row::new(frame, inputs.get(STATES)?, inputs.get(UNCERTAINTY)?);
         let w = self.writer.as_mut().ok_or("results file was not opened")?;
         w.write(&row).map_err(NodeError::from_error)?;
         Ok(Flow::Continue)

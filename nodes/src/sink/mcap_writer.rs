@@ -8,10 +8,14 @@ use sharpy_hand::{PerSide, Side};
 use sharpy_io::{CameraEncoding, ChunkCompression, McapRecorder, MeshTopology};
 use sharpy_messages::{Frame, HandStates, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 /// Registers the `mcap_writer` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -26,9 +30,9 @@ pub fn kind() -> NodeKind {
         "Foxglove MCAP: colour/depth images, calibration, hand meshes (grey = unobserved, red = error-prone), keypoints, transforms",
         |ctx, params| Ok(Box::new(McapSink::build(ctx, params)?)),
     )
-    .input(InputSpec::required::<Frame>("frame", "the frame (images, intrinsics, ground truth)"))
-    .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh vertices)"))
-    .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
+    .input(FRAME.required("the frame (images, intrinsics, ground truth)"))
+    .input(STATES.optional("tracked hands (camera-frame mesh vertices)"))
+    .input(UNCERTAINTY.optional("per-segment verdicts that colour the mesh"))
     .params(McapWriterConfig::specs())
     .param(crate::model::model_param())
 }
@@ -88,9 +92,9 @@ impl Node for McapSink {
     }
 
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let states = inputs.get::<HandStates>("states")?;
-        let unc = inputs.get::<Uncertainties>("uncertainty")?;
+        let frame = inputs.require(FRAME)?;
+        let states = inputs.get(STATES)?;
+        let unc = inputs.get(UNCERTAINTY)?;
         let meshes = &self.topology;
         let topology = |side: Side| Some(&meshes[side]);
         let rec = self.recorder.as_mut().ok_or("recording was not opened")?;
@@ -158,7 +162,7 @@ mod tests {
             if src.process(&fctx, &none, &mut outs).expect("read") == Flow::EndOfStream {
                 break;
             }
-            let frame = outs.get::<Frame>("frame").expect("frame").clone();
+            let frame = outs.get(FRAME).expect("frame").clone();
             let packet: sharpy_runtime::Packet = Some(Arc::new(frame.clone()));
             for (s, k) in sinks.iter_mut().zip([&jk, &mk]) {
                 let ins = Inputs::from_parts(&k.inputs, vec![packet.clone(), None, None]);
@@ -186,7 +190,7 @@ mod tests {
                 .process(&fctx, &Inputs::from_parts(&[], vec![]), &mut outs)
                 .expect("read");
             assert_eq!(flow, Flow::Continue);
-            let got = outs.get::<Frame>("frame").expect("frame");
+            let got = outs.get(FRAME).expect("frame");
             assert_eq!(
                 (&got.color, &got.depth, got.intrinsics),
                 (&f.color, &f.depth, f.intrinsics)

@@ -4,13 +4,16 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::metrics::{EstimateSample, Evaluator, ShapeModels, TruthSample};
 use std::path::PathBuf;
 
 use crate::model::{load_models, model_param};
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
 
 /// Registers `metrics`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -25,8 +28,8 @@ pub fn kind() -> NodeKind {
         "Accuracy against ground truth: MEPE, 3D PCK@15/30 mm, AUC 0–50 mm per side, shape error, failure rate; table at the end, JSON file",
         build,
     )
-    .input(InputSpec::required::<Frame>("frame", "frames with ground truth (frames without are skipped)"))
-    .input(InputSpec::optional::<HandStates>("states", "the tracker's estimates (nothing = no hand estimated)"))
+    .input(FRAME.required("frames with ground truth (frames without are skipped)"))
+    .input(STATES.optional("the tracker's estimates (nothing = no hand estimated)"))
     .params(MetricsConfig::specs())
     .param(model_param())
 }
@@ -89,8 +92,8 @@ pub fn samples(
 
 impl Node for Metrics {
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        if let Some((truth, est)) = samples(frame, inputs.get::<HandStates>("states")?) {
+        let frame = inputs.require(FRAME)?;
+        if let Some((truth, est)) = samples(frame, inputs.get(STATES)?) {
             self.eval.add_frame(&truth, &est);
         }
         Ok(Flow::Continue)

@@ -10,10 +10,14 @@ use sharpy_hand::segments::label_color;
 use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, NUM_KEYPOINTS, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 /// Registers the `overlay` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -28,9 +32,9 @@ pub fn kind() -> NodeKind {
         "PNG per frame: hand mesh over the colour image (grey = unobserved, red = error-prone), keypoints, bones",
         |ctx, params| Ok(Box::new(Overlay::build(ctx, params)?)),
     )
-    .input(InputSpec::required::<Frame>("frame", "the frame to draw on"))
-    .input(InputSpec::optional::<HandStates>("states", "tracked hands (camera-frame mesh); without it the ground truth is drawn"))
-    .input(InputSpec::optional::<Uncertainties>("uncertainty", "per-segment verdicts that colour the mesh"))
+    .input(FRAME.required("the frame to draw on"))
+    .input(STATES.optional("tracked hands (camera-frame mesh); without it the ground truth is drawn"))
+    .input(UNCERTAINTY.optional("per-segment verdicts that colour the mesh"))
     .params(OverlayConfig::specs())
     .param(crate::model::model_param())
 }
@@ -148,14 +152,14 @@ impl Node for Overlay {
         if !ctx.frame.is_multiple_of(self.every) {
             return Ok(Flow::Continue);
         }
-        let frame = inputs.require::<Frame>("frame")?;
+        let frame = inputs.require(FRAME)?;
         if frame.color.is_empty() {
             // A frame without pixels (one lost on the way from a remote camera): nothing to draw.
             self.blank += 1;
             return Ok(Flow::Continue);
         }
-        let states = inputs.get::<HandStates>("states")?;
-        let verdicts = inputs.get::<Uncertainties>("uncertainty")?;
+        let states = inputs.get(STATES)?;
+        let verdicts = inputs.get(UNCERTAINTY)?;
         let mut hands = Vec::new();
         if let Some(states) = states {
             for (k, h) in states.hands.iter().enumerate() {

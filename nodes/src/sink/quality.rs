@@ -7,8 +7,7 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{PerSide, Side};
 use sharpy_messages::{FitQualities, Frame, HandStates, Matches, TrackStatus};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::quality::{
     HandFrameQuality, MaskInImage, QualityReport, QualitySummary, hand_frame_quality,
@@ -16,6 +15,12 @@ use sharpy_tracking::quality::{
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const MATCHES: Port<Matches> = Port::new("matches");
+const STATES: Port<HandStates> = Port::new("states");
+const SURFACE: Port<FitQualities> = Port::new("surface");
 
 /// Registers the `quality` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -30,14 +35,12 @@ pub fn kind() -> NodeKind {
         "Fit quality without ground truth: depth residual, silhouette agreement, bone-length spread, jitter, lost share",
         |ctx, params| Ok(Box::new(QualitySink::build(ctx, params)?)),
     )
-    .input(InputSpec::required::<Frame>("frame", "the frame (depth and intrinsics)"))
-    .input(InputSpec::required::<HandStates>("states", "fitted hands (camera-frame mesh)"))
-    .input(InputSpec::optional::<Matches>(
-        "matches",
+    .input(FRAME.required("the frame (depth and intrinsics)"))
+    .input(STATES.required("fitted hands (camera-frame mesh)"))
+    .input(MATCHES.optional(
         "the detector's hand masks; unconnected = each fit's own pixels (no silhouette figures)",
     ))
-    .input(InputSpec::optional::<FitQualities>(
-        "surface",
+    .input(SURFACE.optional(
         "refine's own measure of each fit against the same masks, taken as it is; a side it lacks is rendered here",
     ))
     .params(QualityConfig::specs())
@@ -111,14 +114,12 @@ impl Node for QualitySink {
     }
 
     fn process(&mut self, _: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let states = inputs.require::<HandStates>("states")?;
-        let matches = inputs.get::<Matches>("matches")?;
+        let frame = inputs.require(FRAME)?;
+        let states = inputs.require(STATES)?;
+        let matches = inputs.get(MATCHES)?;
         // Refine measured its fits against the detector's masks: the same figures, when this sink
         // reads those masks too.
-        let measured = inputs
-            .get::<FitQualities>("surface")?
-            .filter(|_| matches.is_some());
+        let measured = inputs.get(SURFACE)?.filter(|_| matches.is_some());
         let intr = frame.intrinsics;
         let fits_frame = frame.depth.size() == (intr.width, intr.height);
         let mut row = FrameRow {

@@ -7,9 +7,10 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{FolderLayout, FramePattern, H2oFolder};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
+
+use super::FRAME;
 
 /// Registers the `folder` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -24,8 +25,7 @@ pub fn kind() -> NodeKind {
         "RGB-D frames from a recording folder (H2O's rgb/, depth/ 16-bit mm, cam_intrinsics.txt, optional hand_pose/; other file names by pattern, PNG or JPEG colour; depth registered to colour through calibration.json)",
         |ctx, params| Ok(Box::new(FolderSource::build(ctx, params)?)),
     )
-    .output(OutputSpec::of::<Frame>(
-        "frame",
+    .output(FRAME.output(
         "colour, depth (mm), intrinsics; ground-truth keypoints when hand_pose/ has the frame",
     ))
     .params(FolderConfig::specs())
@@ -123,7 +123,7 @@ impl Node for FolderSource {
             self.skips.depthless += 1;
         }
         outputs.put(
-            "frame",
+            FRAME,
             Frame {
                 index: ctx.frame,
                 timestamp_ns: f.timestamp_ns,

@@ -4,8 +4,9 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{McapFrameReader, McapReadOptions};
-use sharpy_messages::Frame;
-use sharpy_runtime::{BuildContext, BuildError, NodeKind, OutputSpec, Params};
+use sharpy_runtime::{BuildContext, BuildError, NodeKind, Params};
+
+use super::FRAME;
 
 /// Registers the `mcap_reader` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -20,7 +21,7 @@ pub fn kind() -> NodeKind {
         "RGB-D frames from an MCAP file (foxglove.RawImage/CameraCalibration or ROS 2 sensor_msgs Image/CameraInfo)",
         |ctx, params| Ok(Box::new(build(ctx, params)?)),
     )
-    .output(OutputSpec::of::<Frame>("frame", "colour paired with the nearest depth image, intrinsics from the calibration"))
+    .output(FRAME.output("colour paired with the nearest depth image, intrinsics from the calibration"))
     .params(McapReaderConfig::specs())
 }
 

@@ -4,7 +4,10 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{DepthRegistration, IoResult, McapFrameReader, RealSenseBagReader, read_calibration};
 use sharpy_messages::Frame;
-use sharpy_runtime::{BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, Outputs};
+use sharpy_runtime::{BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, Outputs, Port};
+
+/// Every source's one output: the frames it reads or makes.
+pub(crate) const FRAME: Port<Frame> = Port::new("frame");
 
 pub mod folder;
 pub mod mcap_reader;
@@ -84,7 +87,7 @@ impl<R: PairedReader> Node for PairedSource<R> {
     fn process(&mut self, _: &FrameContext, _: &Inputs, outputs: &mut Outputs) -> Result<Flow, NodeError> {
         match self.reader.next_frame().map_err(NodeError::from_error)? {
             Some(frame) => {
-                outputs.put("frame", frame)?;
+                outputs.put(FRAME, frame)?;
                 Ok(Flow::Continue)
             }
             None => Ok(Flow::EndOfStream),

@@ -4,8 +4,9 @@
 
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::{RealSenseBagOptions, RealSenseBagReader};
-use sharpy_messages::Frame;
-use sharpy_runtime::{BuildContext, BuildError, NodeKind, OutputSpec, Params};
+use sharpy_runtime::{BuildContext, BuildError, NodeKind, Params};
+
+use super::FRAME;
 
 /// Registers the `realsense_bag` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -20,8 +21,7 @@ pub fn kind() -> NodeKind {
         "RGB-D frames from a RealSense .bag (ROS 1), depth registered to colour with the bag's intrinsics and extrinsics",
         |ctx, params| Ok(Box::new(build(ctx, params)?)),
     )
-    .output(OutputSpec::of::<Frame>(
-        "frame",
+    .output(FRAME.output(
         "colour paired with the nearest depth image, registered onto the colour grid, in mm",
     ))
     .params(RealSenseBagConfig::specs())

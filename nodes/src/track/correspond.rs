@@ -6,10 +6,13 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
 use sharpy_messages::{Hands, Labelled};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::labels::{LabelStats, label_detection};
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const HANDS: Port<Hands> = Port::new("hands");
+const LABELLED: Port<Labelled> = Port::new("labelled");
 
 /// Registers `correspond`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -24,8 +27,8 @@ pub fn kind() -> NodeKind {
         "Segment labels d(F) per mask pixel of each hand (the sets S2d); non-finite or out-of-range F is invalid",
         build,
     )
-    .input(InputSpec::required::<Hands>("hands", "detections with mask M and correspondence image F"))
-    .output(OutputSpec::of::<Labelled>("labelled", "per hand: label image (255 invalid) and pixels per label"))
+    .input(HANDS.required("detections with mask M and correspondence image F"))
+    .output(LABELLED.output("per hand: label image (255 invalid) and pixels per label"))
     .param(model_param())
 }
 
@@ -59,7 +62,7 @@ impl Node for Correspond {
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
         // Absence is a message: no detections in → an empty list out.
-        let Some(hands) = inputs.get::<Hands>("hands")? else {
+        let Some(hands) = inputs.get(HANDS)? else {
             outputs.put(
                 "labelled",
                 Labelled {
@@ -83,7 +86,7 @@ impl Node for Correspond {
             self.hands += 1;
             out.hands.push(lab);
         }
-        outputs.put("labelled", out)?;
+        outputs.put(LABELLED, out)?;
         Ok(Flow::Continue)
     }
 

@@ -21,14 +21,19 @@ use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::{HandParams, NUM_ANATOMICAL, NUM_BETAS, PerSide, PosePrior, Side};
 use sharpy_messages::{DetectedHand, Frame, HandState, HandStates, Match3d, Matches, TrackStatus};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::energy::{EnergyError, HandContext, Workspace};
 use sharpy_tracking::init::{
     InitConfig, PALM_KEYPOINTS, initialize, initialize_from, rigid_start_from_keypoints,
 };
 use sharpy_tracking::track_state::{hand_params_of, hand_state_of};
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const MATCHES: Port<Matches> = Port::new("matches");
+const PREVIOUS: Port<HandStates> = Port::new("previous");
+const STATES: Port<HandStates> = Port::new("states");
 
 /// Registers `initialize`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -67,17 +72,14 @@ pub fn kind() -> NodeKind {
         "Start point of each hand's fit: the previous estimate while tracked, else Procrustes + PCA pose prior",
         build,
     )
-    .input(InputSpec::required::<Matches>("matches", "C3d and C2d per hand"))
-    .input(InputSpec::optional::<HandStates>(
-        "previous",
+    .input(MATCHES.required("C3d and C2d per hand"))
+    .input(PREVIOUS.optional(
         "refine's states of the previous frame (wire with delay: 1)",
     ))
-    .input(InputSpec::optional::<Frame>(
-        "frame",
+    .input(FRAME.optional(
         "the frame, whose depth places hands that come with landmarks",
     ))
-    .output(OutputSpec::of::<HandStates>(
-        "states",
+    .output(STATES.output(
         "per matched hand: start point, status Tracking / Initialized / Lost",
     ))
     .param(model_param())
@@ -123,9 +125,9 @@ impl Node for Initialize {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let matches = inputs.require::<Matches>("matches")?;
-        let previous = inputs.get::<HandStates>("previous")?;
-        let frame = inputs.get::<Frame>("frame")?;
+        let matches = inputs.require(MATCHES)?;
+        let previous = inputs.get(PREVIOUS)?;
+        let frame = inputs.get(FRAME)?;
         let mut out = HandStates {
             frame: matches.frame,
             hands: Vec::with_capacity(matches.hands.len()),
@@ -186,7 +188,7 @@ impl Node for Initialize {
             st.num_matches = hm.c3d.len() as u32;
             out.hands.push(st);
         }
-        outputs.put("states", out)?;
+        outputs.put(STATES, out)?;
         Ok(Flow::Continue)
     }
 }

@@ -6,13 +6,17 @@ use sharpy_hand::PerSide;
 use sharpy_messages::{Frame, Labelled, Matches};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::matching::{MatchConfig, MatchMode, MatchStats, Matcher};
 
 use super::correspond::load_spaces;
 use crate::model::model_param;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const LABELLED: Port<Labelled> = Port::new("labelled");
+const MATCHES: Port<Matches> = Port::new("matches");
 
 /// Registers `match`.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -47,9 +51,9 @@ pub fn kind() -> NodeKind {
         "Nearest vertex in correspondence space per labelled pixel (same segment only, or unconstrained), back-projected, filtered by t_d and t_n",
         build,
     )
-    .input(InputSpec::required::<Labelled>("labelled", "labelled hands from `correspond`"))
-    .input(InputSpec::required::<Frame>("frame", "the frame: depth (mm) and intrinsics"))
-    .output(OutputSpec::of::<Matches>("matches", "per hand: C3d (point, normal, vertex), C2d, median depth"))
+    .input(LABELLED.required("labelled hands from `correspond`"))
+    .input(FRAME.required("the frame: depth (mm) and intrinsics"))
+    .output(MATCHES.output("per hand: C3d (point, normal, vertex), C2d, median depth"))
     .params(MatchNodeConfig::specs())
     .param(model_param())
 }
@@ -93,12 +97,12 @@ impl Node for Match {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
+        let frame = inputs.require(FRAME)?;
         let mut out = Matches {
             frame: frame.index,
             hands: Vec::new(),
         };
-        if let Some(labelled) = inputs.get::<Labelled>("labelled")? {
+        if let Some(labelled) = inputs.get(LABELLED)? {
             for hand in &labelled.hands {
                 let m = &self.matchers[hand.detection.side];
                 let (hm, st) = m
@@ -109,7 +113,7 @@ impl Node for Match {
                 out.hands.push(hm);
             }
         }
-        outputs.put("matches", out)?;
+        outputs.put(MATCHES, out)?;
         Ok(Flow::Continue)
     }
 

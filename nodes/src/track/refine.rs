@@ -29,8 +29,7 @@ use sharpy_messages::{
     TrackStatus,
 };
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::energy::{
     EnergyConfig, EnergyError, FrameData, HandContext, LambdaFormula, LandmarkTargets, Reference, Robust,
@@ -41,6 +40,13 @@ use sharpy_tracking::quality::{MaskInImage, hand_frame_quality};
 use sharpy_tracking::solver::{Settings, SolverKind};
 use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
 use std::time::Duration;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const INIT: Port<HandStates> = Port::new("init");
+const MATCHES: Port<Matches> = Port::new("matches");
+const STATES: Port<HandStates> = Port::new("states");
+const SURFACE: Port<FitQualities> = Port::new("surface");
 
 /// The depth at which E_kp counts pixels: the hand's observed median depth, or where no pixel of
 /// it was measured (landmarks without matches), the start point's wrist depth.
@@ -166,24 +172,19 @@ pub fn kind() -> NodeKind {
         "Fits pose and shape per hand (ω3d·λ·E3d + ω2d·E2d + Ereg; LM, Adam or L-BFGS) and flags lost tracks",
         build,
     )
-    .input(InputSpec::required::<HandStates>(
-        "init",
+    .input(INIT.required(
         "start points from initialize",
     ))
-    .input(InputSpec::required::<Matches>(
-        "matches",
+    .input(MATCHES.required(
         "C3d, C2d and the predicted mask per hand",
     ))
-    .input(InputSpec::optional::<Frame>(
-        "frame",
+    .input(FRAME.optional(
         "the frame (intrinsics for E2d and λ; without it E2d is off)",
     ))
-    .output(OutputSpec::of::<HandStates>(
-        "states",
+    .output(STATES.output(
         "per hand: pose, shape, keypoints, mesh, status",
     ))
-    .output(OutputSpec::of::<FitQualities>(
-        "surface",
+    .output(SURFACE.output(
         "per side, the fit's depth residual and silhouette agreement its surface test measured (none with the test off), for the quality sink",
     ))
     .param(model_param())
@@ -484,9 +485,9 @@ impl Node for Refine {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let init = inputs.require::<HandStates>("init")?;
-        let matches = inputs.require::<Matches>("matches")?;
-        let frame = inputs.get::<Frame>("frame")?;
+        let init = inputs.require(INIT)?;
+        let matches = inputs.require(MATCHES)?;
+        let frame = inputs.get(FRAME)?;
         if let Some(f) = frame.filter(|f| !f.color.is_empty()) {
             self.reserve(f)?;
         }
@@ -590,8 +591,8 @@ impl Node for Refine {
                 self.tracks[side].frames_tracked = 0;
             }
         }
-        outputs.put("states", out)?;
-        outputs.put("surface", surface)?;
+        outputs.put(STATES, out)?;
+        outputs.put(SURFACE, surface)?;
         Ok(Flow::Continue)
     }
 

@@ -73,10 +73,15 @@ use sharpy_hand::Side;
 use sharpy_messages::{BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, OutputSpec,
-    Outputs, Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::time::Instant;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const HANDS: Port<Hands> = Port::new("hands");
+const LANDMARKS: Port<Hands> = Port::new("landmarks");
+const PREVIOUS: Port<Hands> = Port::new("previous");
 
 pub mod decode;
 pub mod model;
@@ -159,13 +164,12 @@ pub fn kind() -> NodeKind {
         "Learned detector: an ONNX model (dense or yolact layout, run with tract) gives box, side, mask and F per hand; crops to the previous hands' ROI",
         build,
     )
-    .input(InputSpec::required::<Frame>("frame", "colour frames"))
-    .input(InputSpec::optional::<Hands>("previous", "this node's previous output (wire with delay: 1) for the ROI crop"))
-    .input(InputSpec::optional::<Hands>(
-        "landmarks",
+    .input(FRAME.required("colour frames"))
+    .input(PREVIOUS.optional("this node's previous output (wire with delay: 1) for the ROI crop"))
+    .input(LANDMARKS.optional(
         "hands a landmark model found (mediapipe_hands): when wired, the node crops to them, gives each its mask and F, cut at the wrist, and keeps their sides and landmarks",
     ))
-    .output(OutputSpec::of::<Hands>("hands", "one detection per hand found, left first; empty when none"))
+    .output(HANDS.output("one detection per hand found, left first; empty when none"))
     .params(NetworkConfig::specs())
 }
 
@@ -766,11 +770,11 @@ impl Node for NetworkNode {
         inputs: &Inputs,
         outputs: &mut Outputs,
     ) -> Result<Flow, NodeError> {
-        let frame = inputs.require::<Frame>("frame")?;
-        let previous = inputs.get::<Hands>("previous")?;
+        let frame = inputs.require(FRAME)?;
+        let previous = inputs.get(PREVIOUS)?;
         let t = Instant::now();
         // Hands a landmark model found are taken as they are: their sides and crops come with them.
-        let (mut hands, cropped) = match inputs.get::<Hands>("landmarks")? {
+        let (mut hands, cropped) = match inputs.get(LANDMARKS)? {
             Some(guides) => {
                 let (hands, roi) = self
                     .detector

@@ -15,8 +15,7 @@ use plot::{Panel, Series, write_plot};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_messages::{Frame, HandStates, NUM_LABELS, Side, Uncertainties};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, InputSpec, Inputs, Node, NodeError, NodeKind, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use sharpy_tracking::clinical::{FilterRule, Measure, ValidityFilter, finger_name};
 use sharpy_tracking::uncertainty::eval::TruthCriteria;
@@ -25,6 +24,11 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use summary::Summary;
+
+// The node's ports: each name with its message type, for its kind and its process alike.
+const FRAME: Port<Frame> = Port::new("frame");
+const STATES: Port<HandStates> = Port::new("states");
+const UNCERTAINTY: Port<Uncertainties> = Port::new("uncertainty");
 
 /// Registers the `clinical` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -39,10 +43,9 @@ pub fn kind() -> NodeKind {
         "Hand-function angles (abduction, MCP/PIP/DIP flexion) per finger, filtered by uncertainty: CSV, summary, plots",
         build,
     )
-    .input(InputSpec::required::<Frame>("frame", "frames (timestamps, ground truth)"))
-    .input(InputSpec::required::<HandStates>("states", "fitted hands"))
-    .input(InputSpec::optional::<Uncertainties>(
-        "uncertainty",
+    .input(FRAME.required("frames (timestamps, ground truth)"))
+    .input(STATES.required("fitted hands"))
+    .input(UNCERTAINTY.optional(
         "verdicts of the uncertainty stage; unconnected = every measurement valid",
     ))
     .params(ClinicalConfig::specs())
@@ -153,12 +156,10 @@ impl Node for Clinical {
     }
 
     fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
-        let (Some(frame), Some(states)) =
-            (inputs.get::<Frame>("frame")?, inputs.get::<HandStates>("states")?)
-        else {
+        let (Some(frame), Some(states)) = (inputs.get(FRAME)?, inputs.get(STATES)?) else {
             return Ok(Flow::Continue);
         };
-        let unc = inputs.get::<Uncertainties>("uncertainty")?;
+        let unc = inputs.get(UNCERTAINTY)?;
         let mut rows = Vec::new();
         for state in &states.hands {
             let key = state.side;

@@ -11,13 +11,13 @@ use depth_noise::DepthNoise;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
 use sharpy_hand::{NUM_BETAS, Side};
-use sharpy_messages::Frame;
 use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, OutputSpec, Outputs,
-    Params,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
 use std::sync::Arc;
+
+use super::FRAME;
 
 /// Registers the `synthetic` kind.
 pub fn register(r: &mut Registry) -> Result<(), DuplicateKind> {
@@ -32,10 +32,7 @@ pub fn kind() -> NodeKind {
         "Scripted RGB-D sequences of a synthetic hand with realistic depth and full ground truth",
         |ctx, params| Ok(Box::new(SyntheticSource::build(ctx, params)?)),
     )
-    .output(OutputSpec::of::<Frame>(
-        "frame",
-        "colour, depth (mm), intrinsics and ground truth",
-    ))
+    .output(FRAME.output("colour, depth (mm), intrinsics and ground truth"))
     .params(SyntheticConfig::specs())
 }
 
@@ -173,7 +170,7 @@ impl Node for SyntheticSource {
             return Ok(Flow::EndOfStream);
         }
         let frame = self.generator.frame(ctx.frame).map_err(NodeError::from_error)?;
-        outputs.put("frame", frame)?;
+        outputs.put(FRAME, frame)?;
         Ok(Flow::Continue)
     }
 
