@@ -24,6 +24,20 @@ impl ConfigValue for f64 {
     }
 }
 
+impl ConfigValue for f32 {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        // The spec wrote the f32's decimal value (`decimal`): `as f32` gives that f32 back.
+        p.f64(name).map(|v| v as f32)
+    }
+}
+
+impl ConfigValue for u32 {
+    fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
+        let v = p.usize(name)?;
+        u32::try_from(v).map_err(|_| BuildError::param(name, format!("{v} is beyond {}", u32::MAX)))
+    }
+}
+
 impl ConfigValue for usize {
     fn read(p: &Params, name: &str) -> Result<Self, BuildError> {
         p.usize(name)
@@ -54,33 +68,70 @@ impl ConfigValue for Vec<f64> {
     }
 }
 
+/// A real field's type: `f64`, or `f32` as the library keeps it (its parameter shows the decimal
+/// value the library states, [`decimal`]).
+pub trait RealField {
+    /// The parameter's value.
+    fn as_param(&self) -> f64;
+}
+
+impl RealField for f64 {
+    fn as_param(&self) -> f64 {
+        *self
+    }
+}
+
+impl RealField for f32 {
+    fn as_param(&self) -> f64 {
+        decimal(*self)
+    }
+}
+
+/// A count field's type: `usize` or `u32`.
+pub trait CountField {
+    /// The parameter's value.
+    fn as_param(&self) -> i64;
+}
+
+impl CountField for usize {
+    fn as_param(&self) -> i64 {
+        i64::try_from(*self).unwrap_or(i64::MAX)
+    }
+}
+
+impl CountField for u32 {
+    fn as_param(&self) -> i64 {
+        i64::from(*self)
+    }
+}
+
 /// The spec builders [`node_config!`] calls, one per kind of parameter: each takes the field's
 /// name, its default (from the config's `Default`) and doc, then the kind's own arguments.
 pub mod spec {
     use super::*;
 
-    /// A real in `min..=max`.
-    pub fn float(
+    /// A real in `min..=max` (an `f64` or `f32` field).
+    pub fn float<T: RealField>(
         name: &'static str,
-        default: &f64,
+        default: &T,
         doc: &'static str,
         min: f64,
         max: f64,
         unit: &'static str,
     ) -> ParamSpec {
-        ParamSpec::float(name, *default, min, max, unit, doc)
+        ParamSpec::float(name, default.as_param(), min, max, unit, doc)
     }
 
-    /// An integer in `min..=max` (a `usize` field).
-    pub fn count(
+    /// An integer in `min..=max` (a `usize` or `u32` field).
+    pub fn count<T: CountField>(
         name: &'static str,
-        default: &usize,
+        default: &T,
         doc: &'static str,
         min: i64,
         max: i64,
         unit: &'static str,
     ) -> ParamSpec {
-        ParamSpec::int(name, *default as i64, min, max, unit, doc)
+        ParamSpec::int(name, default.as_param(), min, max, unit, doc)
     }
 
     /// An integer in `min..=max` (an `i64` field).
@@ -218,6 +269,10 @@ mod tests {
             on: bool = true => flag(),
             /// a mode
             mode: String = "a".to_string() => choice(&["a", "b"]),
+            /// a library's f32
+            t: f32 = 0.15 => float(0.0, 1.0, "m"),
+            /// a library's u32
+            k: u32 = 7 => count(0, 100, ""),
         }
     }
 
@@ -232,7 +287,9 @@ mod tests {
     fn specs_and_reading_follow_the_fields() {
         let specs = Demo::specs();
         let names: Vec<_> = specs.iter().map(|s| s.name).collect();
-        assert_eq!(names, ["x", "n", "on", "mode"]);
+        assert_eq!(names, ["x", "n", "on", "mode", "t", "k"]);
+        // An f32 shows as the decimal it was written as, and reads back as the same f32.
+        assert_eq!(specs[4].default, Some(crate::ParamValue::Float(0.15)));
         assert_eq!(specs[0].doc, "a real over two lines");
         let resolved = crate::Params::resolve(&specs, Default::default()).expect("defaults resolve");
         assert_eq!(Demo::from_params(&resolved).expect("reads"), Demo::default());

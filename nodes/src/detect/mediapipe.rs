@@ -16,7 +16,6 @@ use sharpy_geometry::Image;
 use sharpy_geometry::depth::window_median;
 use sharpy_landmarks::{HandLandmarks, HandTracker, LandmarksError, TrackerConfig};
 use sharpy_messages::{BBox, DetectedHand, DetectorInfo, Frame, Hands, Landmarks2d, NUM_KEYPOINTS};
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
@@ -100,9 +99,9 @@ sharpy_runtime::node_config! {
         /// at most this many hands per frame
         max_hands: usize = TrackerConfig::default().max_hands => count(1, 16, ""),
         /// lowest palm detection score that starts a hand
-        min_detection: f64 = decimal(TrackerConfig::default().min_detection) => float(0.0, 1.0, ""),
+        min_detection: f32 = TrackerConfig::default().min_detection => float(0.0, 1.0, ""),
         /// hand presence score a hand's landmarks must exceed to be reported and tracked
-        min_presence: f64 = decimal(TrackerConfig::default().min_presence) => float(0.0, 1.0, ""),
+        min_presence: f32 = TrackerConfig::default().min_presence => float(0.0, 1.0, ""),
         /// track hands from the previous frame's landmarks (palm detection only while fewer than max_hands are tracked); false = detect on every frame (still images)
         track: bool = TrackerConfig::default().track => flag(),
         /// a tracked hand keeps its side unless the landmark model reads the other side for several frames in a row
@@ -171,8 +170,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     )?;
     let config = TrackerConfig {
         max_hands: c.max_hands,
-        min_detection: c.min_detection as f32,
-        min_presence: c.min_presence as f32,
+        min_detection: c.min_detection,
+        min_presence: c.min_presence,
         track: c.track,
     };
     let refuse = |param: &'static str, e: LandmarksError| {

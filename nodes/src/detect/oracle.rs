@@ -23,7 +23,6 @@ use sharpy_hand::segments::{NUM_FINGERS, label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
 use sharpy_rng::SplitMix64;
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
@@ -499,21 +498,21 @@ sharpy_runtime::node_config! {
     /// [`super::occlusion::OcclusionConfig`]).
     pub struct OracleConfig {
         /// σ of Gaussian noise on each channel of F (clamped to [0, 1])
-        f_noise: f64 = decimal(Corruption::default().f_noise) => float(0.0, 1.0, ""),
+        f_noise: f32 = Corruption::default().f_noise => float(0.0, 1.0, ""),
         /// box-blur radius of mask and F at silhouettes
-        edge_blur: f64 = decimal(Corruption::default().edge_blur) => float(0.0, 20.0, "px"),
+        edge_blur: f32 = Corruption::default().edge_blur => float(0.0, 20.0, "px"),
         /// σ of a mask-normalised Gaussian low-pass of F inside the mask (adjacent fingers' colours blend); 0 = off
-        smooth: f64 = decimal(Corruption::default().smooth) => float(0.0, 20.0, "px"),
+        smooth: f32 = Corruption::default().smooth => float(0.0, 20.0, "px"),
         /// F average-pooled to 1/this resolution inside the mask and bilinearly upsampled, as a low-resolution network head; 1 = off
         smooth_scale: usize = Corruption::default().smooth_scale as usize => count(1, 16, ""),
         /// fraction of each finger's pixels given a neighbour finger's hue, as one patch
-        mislabel: f64 = decimal(Corruption::default().mislabel) => float(0.0, 1.0, ""),
+        mislabel: f32 = Corruption::default().mislabel => float(0.0, 1.0, ""),
         /// fraction of the hand's pixels dropped from the mask
-        dropout: f64 = decimal(Corruption::default().dropout) => float(0.0, 0.9, ""),
+        dropout: f32 = Corruption::default().dropout => float(0.0, 0.9, ""),
         /// number of round holes the dropped pixels form
         dropout_blobs: usize = Corruption::default().dropout_blobs as usize => count(1, 100, ""),
         /// spurious mask pixels near the hand, as a fraction of its pixels, random F
-        false_pixels: f64 = decimal(Corruption::default().false_pixels) => float(0.0, 1.0, ""),
+        false_pixels: f32 = Corruption::default().false_pixels => float(0.0, 1.0, ""),
         /// how far outside the hand spurious pixels may lie
         false_margin: usize = Corruption::default().false_margin as usize => count(1, 100, "px"),
         /// a hand with fewer visible pixels is not detected
@@ -526,14 +525,14 @@ sharpy_runtime::node_config! {
 fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let c = OracleConfig::from_params(p)?;
     let corruption = Corruption {
-        f_noise: c.f_noise as f32,
-        edge_blur: c.edge_blur as f32,
-        smooth: c.smooth as f32,
+        f_noise: c.f_noise,
+        edge_blur: c.edge_blur,
+        smooth: c.smooth,
         smooth_scale: c.smooth_scale as u32,
-        mislabel: c.mislabel as f32,
-        dropout: c.dropout as f32,
+        mislabel: c.mislabel,
+        dropout: c.dropout,
         dropout_blobs: c.dropout_blobs as u32,
-        false_pixels: c.false_pixels as f32,
+        false_pixels: c.false_pixels,
         false_margin: c.false_margin as u32,
         seed: c.seed as u64,
     };

@@ -4,7 +4,6 @@
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::PerSide;
 use sharpy_messages::{Frame, Labelled, Matches};
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
@@ -30,11 +29,11 @@ sharpy_runtime::node_config! {
         /// segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)
         mode: String = MatchConfig::default().mode.name().to_string() => choice(MatchMode::NAMES),
         /// drop pixels farther than this from the hand's median depth
-        t_d: f64 = decimal(MatchConfig::default().t_depth) => float(0.0, 10.0, "m"),
+        t_d: f32 = MatchConfig::default().t_depth => float(0.0, 10.0, "m"),
         /// drop pixels whose depth normal has |n_z| below this
-        t_n: f64 = decimal(MatchConfig::default().t_normal) => float(0.0, 1.0, ""),
+        t_n: f32 = MatchConfig::default().t_normal => float(0.0, 1.0, ""),
         /// drop matches farther than this in correspondence space; 0 = no limit
-        max_distance: f64 = decimal(MatchConfig::default().max_distance) => float(0.0, 2.0, ""),
+        max_distance: f32 = MatchConfig::default().max_distance => float(0.0, 2.0, ""),
         /// grid step of the C3d pixels (anchored at the frame origin)
         stride: usize = MatchConfig::default().stride as usize => count(1, 64, "px"),
         /// cap on C3d candidates per hand: the stride grows until they fit; 0 = no cap
@@ -64,9 +63,9 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         .ok_or_else(|| BuildError::param("mode", format!("unknown mode {:?}", c.mode)))?;
     let cfg = MatchConfig {
         mode,
-        t_depth: c.t_d as f32,
-        t_normal: c.t_n as f32,
-        max_distance: c.max_distance as f32,
+        t_depth: c.t_d,
+        t_normal: c.t_n,
+        max_distance: c.max_distance,
         stride: c.stride as u32,
         max_points: c.max_points,
         c2d_stride: c.c2d_stride as u32,

@@ -71,7 +71,6 @@ use sharpy_geometry::Image;
 use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_hand::Side;
 use sharpy_messages::{BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, Hands};
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
@@ -137,9 +136,9 @@ sharpy_runtime::node_config! {
         /// network input WIDTHxHEIGHT in px; the model's input shape is fixed to it
         input_size: String = DEFAULT_INPUT_SIZE.to_string() => text(),
         /// minimum class probability of a detection
-        score_threshold: f64 = decimal(DecodeConfig::default().score_threshold) => float(0.0, 1.0, ""),
+        score_threshold: f32 = DecodeConfig::default().score_threshold => float(0.0, 1.0, ""),
         /// yolact layout: boxes of one side overlapping more than this IoU are suppressed
-        nms_iou: f64 = decimal(DecodeConfig::default().nms_iou) => float(0.0, 1.0, ""),
+        nms_iou: f32 = DecodeConfig::default().nms_iou => float(0.0, 1.0, ""),
         /// at most this many hands per frame (highest scores)
         max_hands: usize = DecodeConfig::default().max_hands => count(1, 16, ""),
         /// dense layout: a hand with fewer pixels than this fraction of the other side's hand is a stray patch, not a second hand
@@ -200,8 +199,8 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         ));
     }
     let cfg = DecodeConfig {
-        score_threshold: c.score_threshold as f32,
-        nms_iou: c.nms_iou as f32,
+        score_threshold: c.score_threshold,
+        nms_iou: c.nms_iou,
         max_hands: c.max_hands,
         min_relative_size: c.min_relative_size as f32,
         guided_sides: GuidedSides::from_name(&c.guided_sides).ok_or_else(|| {

@@ -11,7 +11,6 @@ use depth_noise::DepthNoise;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
 use sharpy_hand::{NUM_BETAS, Side};
-use sharpy_runtime::config::decimal;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
@@ -60,11 +59,11 @@ sharpy_runtime::node_config! {
         /// sensor model: depth noise σ = 1.5 mm·(z/0.5 m)², edge loss, flying pixels, dropout; colour noise
         noise: bool = SynthConfig::default().noise => flag(),
         /// probability of a missing depth pixel anywhere (with noise)
-        dropout: f64 = decimal(DepthNoise::default().dropout) => float(0.0, 1.0, ""),
+        dropout: f32 = DepthNoise::default().dropout => float(0.0, 1.0, ""),
         /// probability of a missing pixel on a depth edge (with noise)
-        edge_missing: f64 = decimal(DepthNoise::default().edge_missing) => float(0.0, 1.0, ""),
+        edge_missing: f32 = DepthNoise::default().edge_missing => float(0.0, 1.0, ""),
         /// probability of a flying pixel on a depth edge (with noise)
-        edge_flying: f64 = decimal(DepthNoise::default().edge_flying) => float(0.0, 1.0, ""),
+        edge_flying: f32 = DepthNoise::default().edge_flying => float(0.0, 1.0, ""),
         /// frame rate (timestamps)
         fps: f64 = SynthConfig::default().fps => float(1.0, 1000.0, "Hz"),
         /// skin colour, 0 light … 1 dark
@@ -100,9 +99,9 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         u32::try_from(v).map_err(|_| BuildError::param(name, "out of range"))
     };
     let depth_noise = DepthNoise {
-        dropout: c.dropout as f32,
-        edge_missing: c.edge_missing as f32,
-        edge_flying: c.edge_flying as f32,
+        dropout: c.dropout,
+        edge_missing: c.edge_missing,
+        edge_flying: c.edge_flying,
         ..Default::default()
     };
     Ok(SynthConfig {
