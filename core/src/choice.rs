@@ -1,6 +1,17 @@
 //! Names for the choices a parameter takes: one macro gives a fieldless enum its list of names,
 //! its `name()` and its `from_name()`, so that a choice's spelling is written once.
 
+/// A fieldless enum whose values have names ([`choice_names!`] implements it), so that generic
+/// code (a node's configuration) can list, write and read them.
+pub trait Choice: Copy + Sized + 'static {
+    /// The names, the default first.
+    const NAMES: &'static [&'static str];
+    /// This choice's name.
+    fn name(self) -> &'static str;
+    /// The choice named `name`; `None` for a name not in [`Choice::NAMES`].
+    fn from_name(name: &str) -> Option<Self>;
+}
+
 /// Gives a fieldless enum `NAMES` (in the order given: the default first, as parameter docs and
 /// errors list them), `name()` and `from_name()`:
 ///
@@ -33,6 +44,16 @@ macro_rules! choice_names {
                     $($name => Some($ty::$variant),)+
                     _ => None,
                 }
+            }
+        }
+
+        impl $crate::choice::Choice for $ty {
+            const NAMES: &'static [&'static str] = <$ty>::NAMES;
+            fn name(self) -> &'static str {
+                <$ty>::name(self)
+            }
+            fn from_name(name: &str) -> Option<Self> {
+                <$ty>::from_name(name)
             }
         }
     };

@@ -54,7 +54,7 @@ sharpy_runtime::node_config! {
         /// a detection of a calibrated learned model is judged with the model's own ε_2d (its calibration) instead of eps_2d
         eps_2d_from_detector: bool = true => flag(),
         /// unit: F in [0,1]^3; byte: 8-bit colours as the reference code (threshold / 255)
-        eps_2d_units: String = UncertaintyConfig::default().eps_2d_units.name().to_string() => choice(Eps2dUnits::NAMES),
+        eps_2d_units: Eps2dUnits = UncertaintyConfig::default().eps_2d_units => choice_of(),
         /// error-prone (2D) at this fraction of bad pixels
         tau_2d: f64 = UncertaintyConfig::default().tau_2d => float(0.0, 1.0, ""),
         /// mean |z| error above which a matched vertex is error-prone
@@ -95,8 +95,7 @@ pub fn kind() -> NodeKind {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let c = UncertaintyNodeConfig::from_params(p)?;
-    let units = Eps2dUnits::from_name(&c.eps_2d_units)
-        .ok_or_else(|| BuildError::param("eps_2d_units", format!("unknown unit {:?}", c.eps_2d_units)))?;
+    let units = c.eps_2d_units;
     let cfg = UncertaintyConfig {
         tau_v: c.tau_v,
         eps_2d: c.eps_2d,

@@ -1,4 +1,4 @@
-//! Typed node configurations: [`node_config!`] declares a node's parameters once, as a struct whose
+//! Typed node configurations: [`node_config!`](crate::node_config) declares a node's parameters once, as a struct whose
 //! `Default` is the only source of their defaults, and derives the parameter specs (name, kind,
 //! range, unit, doc) and the reading of resolved [`Params`] from it.
 
@@ -105,7 +105,7 @@ impl CountField for u32 {
     }
 }
 
-/// The spec builders [`node_config!`] calls, one per kind of parameter: each takes the field's
+/// The spec builders [`node_config!`](crate::node_config) calls, one per kind of parameter: each takes the field's
 /// name, its default (from the config's `Default`) and doc, then the kind's own arguments.
 pub mod spec {
     use super::*;
@@ -167,6 +167,21 @@ pub mod spec {
         )
     }
 
+    /// One of an enum's named values (`sharpy_core::choice_names!`); the field holds the enum.
+    pub fn choice_of<T: sharpy_core::choice::Choice>(
+        name: &'static str,
+        default: &T,
+        doc: &'static str,
+    ) -> ParamSpec {
+        ParamSpec::new(
+            name,
+            ParamKind::Choice(T::NAMES),
+            Some(ParamValue::Str(default.name().to_string())),
+            "",
+            doc,
+        )
+    }
+
     /// Free text.
     pub fn text(name: &'static str, default: &str, doc: &'static str) -> ParamSpec {
         ParamSpec::string(name, default, doc)
@@ -191,6 +206,36 @@ pub mod spec {
         unit: &'static str,
     ) -> ParamSpec {
         ParamSpec::floats(name, default, len, unit, doc)
+    }
+}
+
+/// How [`node_config!`](crate::node_config) reads each kind of parameter back into its field, by the same names as
+/// [`spec`]'s builders.
+pub mod read {
+    use super::*;
+
+    /// One reader per [`spec`] builder whose field type reads itself ([`ConfigValue`]).
+    macro_rules! by_value {
+        ($($spec:ident),+) => {$(
+            #[doc = concat!("A [`spec::", stringify!($spec), "`] field.")]
+            pub fn $spec<T: ConfigValue>(p: &Params, name: &str) -> Result<T, BuildError> {
+                T::read(p, name)
+            }
+        )+};
+    }
+
+    by_value!(float, count, int, flag, choice, text, path, required_path, floats);
+
+    /// A [`spec::choice_of`] field: the enum value of the name (the graph check has refused any
+    /// other name already; one that slips through is an error naming the choices).
+    pub fn choice_of<T: sharpy_core::choice::Choice>(p: &Params, name: &str) -> Result<T, BuildError> {
+        let given = p.str(name)?;
+        T::from_name(given).ok_or_else(|| {
+            BuildError::param(
+                name,
+                format!("unknown value {given:?}; one of {}", T::NAMES.join(", ")),
+            )
+        })
     }
 }
 
@@ -249,7 +294,7 @@ macro_rules! node_config {
 
             /// Reads a resolved parameter set (every field's parameter must be in it).
             pub fn from_params(p: &$crate::Params) -> Result<Self, $crate::BuildError> {
-                Ok(Self { $( $field: <$ty as $crate::config::ConfigValue>::read(p, stringify!($field))?, )* })
+                Ok(Self { $( $field: $crate::config::read::$spec::<$ty>(p, stringify!($field))?, )* })
             }
         }
     };
@@ -257,6 +302,18 @@ macro_rules! node_config {
 
 #[cfg(test)]
 mod tests {
+    /// A choice with names.
+    #[derive(Clone, Copy, Debug, PartialEq, Default)]
+    enum Shape {
+        #[default]
+        Box,
+        Gauss,
+    }
+    sharpy_core::choice_names!(Shape {
+        Box => "box",
+        Gauss => "gauss",
+    });
+
     crate::node_config! {
         /// Test parameters.
         struct Demo {
@@ -273,6 +330,8 @@ mod tests {
             t: f32 = 0.15 => float(0.0, 1.0, "m"),
             /// a library's u32
             k: u32 = 7 => count(0, 100, ""),
+            /// an enum's choice
+            shape: Shape = Shape::default() => choice_of(),
         }
     }
 
@@ -287,11 +346,17 @@ mod tests {
     fn specs_and_reading_follow_the_fields() {
         let specs = Demo::specs();
         let names: Vec<_> = specs.iter().map(|s| s.name).collect();
-        assert_eq!(names, ["x", "n", "on", "mode", "t", "k"]);
+        assert_eq!(names, ["x", "n", "on", "mode", "t", "k", "shape"]);
+        assert_eq!(specs[6].kind, crate::ParamKind::Choice(&["box", "gauss"]));
         // An f32 shows as the decimal it was written as, and reads back as the same f32.
         assert_eq!(specs[4].default, Some(crate::ParamValue::Float(0.15)));
         assert_eq!(specs[0].doc, "a real over two lines");
         let resolved = crate::Params::resolve(&specs, Default::default()).expect("defaults resolve");
         assert_eq!(Demo::from_params(&resolved).expect("reads"), Demo::default());
+        let given = [("shape".to_string(), crate::ParamValue::Str("gauss".into()))]
+            .into_iter()
+            .collect();
+        let resolved = crate::Params::resolve(&specs, given).expect("a named choice resolves");
+        assert_eq!(Demo::from_params(&resolved).expect("reads").shape, Shape::Gauss);
     }
 }

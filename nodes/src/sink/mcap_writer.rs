@@ -43,9 +43,9 @@ sharpy_runtime::node_config! {
         /// output file, relative to the run's output folder
         file: String = "recording.mcap".to_string() => path(),
         /// camera streams: foxglove RawImage/CameraCalibration (protobuf, the Foxglove SDK's schemas) or ROS 2 sensor_msgs Image/CameraInfo (CDR)
-        camera_encoding: String = CameraEncoding::default().name().to_string() => choice(CameraEncoding::NAMES),
+        camera_encoding: CameraEncoding = CameraEncoding::default() => choice_of(),
         /// chunk compression: lz4 (cheapest to write and read), zstd (level 1, files ~20 % smaller), or none (largest files)
-        compression: String = ChunkCompression::default().name().to_string() => choice(ChunkCompression::NAMES),
+        compression: ChunkCompression = ChunkCompression::default() => choice_of(),
     }
 }
 
@@ -63,19 +63,10 @@ impl McapSink {
     pub fn build(ctx: &BuildContext, params: &Params) -> Result<Self, BuildError> {
         let topology = crate::model::load_topology(ctx, params)?;
         let c = McapWriterConfig::from_params(params)?;
-        let camera = CameraEncoding::from_name(&c.camera_encoding).ok_or_else(|| {
-            BuildError::param(
-                "camera_encoding",
-                format!("unknown encoding {:?}", c.camera_encoding),
-            )
-        })?;
-        let compression = ChunkCompression::from_name(&c.compression).ok_or_else(|| {
-            BuildError::param("compression", format!("unknown compression {:?}", c.compression))
-        })?;
         Ok(Self {
             path: ctx.out_path(&c.file),
-            camera,
-            compression,
+            camera: c.camera_encoding,
+            compression: c.compression,
             recorder: None,
             topology,
         })

@@ -27,7 +27,7 @@ sharpy_runtime::node_config! {
     /// The `match` node's parameters; their defaults are the tracking crate's `MatchConfig`.
     pub struct MatchNodeConfig {
         /// segment: search only the pixel's segment (paper); unconstrained: all vertices (baseline)
-        mode: String = MatchConfig::default().mode.name().to_string() => choice(MatchMode::NAMES),
+        mode: MatchMode = MatchConfig::default().mode => choice_of(),
         /// drop pixels farther than this from the hand's median depth
         t_d: f32 = MatchConfig::default().t_depth => float(0.0, 10.0, "m"),
         /// drop pixels whose depth normal has |n_z| below this
@@ -59,8 +59,7 @@ pub fn kind() -> NodeKind {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let c = MatchNodeConfig::from_params(p)?;
-    let mode = MatchMode::from_name(&c.mode)
-        .ok_or_else(|| BuildError::param("mode", format!("unknown mode {:?}", c.mode)))?;
+    let mode = c.mode;
     let cfg = MatchConfig {
         mode,
         t_depth: c.t_d,

@@ -99,7 +99,7 @@ sharpy_runtime::node_config! {
         /// ω2d, weight of E2d (0 switches E2d off)
         w_2d: f64 = EnergyConfig::default().w2d => float(0.0, 1e6, ""),
         /// λ from the Jaccard index J: exp(1 − J) (reference code), exp(J + 1) (paper) or 1
-        lambda: String = EnergyConfig::default().lambda.name().to_string() => choice(LambdaFormula::NAMES),
+        lambda: LambdaFormula = EnergyConfig::default().lambda => choice_of(),
         /// E3d mix: 0 point-to-point only, 1 point-to-plane only
         point_to_plane: f64 = EnergyConfig::default().point_to_plane => float(0.0, 1.0, ""),
         /// robust loss on each 3D match
@@ -117,7 +117,7 @@ sharpy_runtime::node_config! {
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
         /// optimiser
-        solver: String = FitConfig::default().solver.name().to_string() => choice(SolverKind::NAMES),
+        solver: SolverKind = FitConfig::default().solver => choice_of(),
         /// iterations per stage (two stages); 0 = solver default (LM 20/10, Adam 100/25, L-BFGS 25/10 first/later)
         max_iterations: usize = FitConfig::default().max_iterations => count(0, 100_000, "iterations"),
         /// at most this many C2d pixels enter E2d (a regular subsample; 0 = all)
@@ -197,12 +197,10 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
     })?;
     let c = RefineConfig::from_params(p)?;
-    let lambda = LambdaFormula::from_name(&c.lambda)
-        .ok_or_else(|| BuildError::param("lambda", format!("unknown formula {:?}", c.lambda)))?;
+    let lambda = c.lambda;
     let robust = Robust::parse(&c.robust, c.robust_scale)
         .ok_or_else(|| BuildError::param("robust", format!("unknown loss {:?}", c.robust)))?;
-    let solver = SolverKind::from_name(&c.solver)
-        .ok_or_else(|| BuildError::param("solver", format!("unknown solver {:?}", c.solver)))?;
+    let solver = c.solver;
     let energy = EnergyConfig {
         w3d: c.w_3d,
         w2d: c.w_2d,

@@ -146,7 +146,7 @@ sharpy_runtime::node_config! {
         /// a tracked hand keeps its side and stays one hand unless the network reads the other side for several frames in a row (a hand does not change chirality; its back looks like the other hand's palm)
         keep_sides: bool = true => flag(),
         /// hands guided by landmarks: `fused` takes the network's side where it reads one clearly (three quarters of the box's hand probability on one side), the landmarks' elsewhere; `landmarks` always the landmarks'
-        guided_sides: String = DecodeConfig::default().guided_sides.name().to_string() => choice(GuidedSides::NAMES),
+        guided_sides: GuidedSides = DecodeConfig::default().guided_sides => choice_of(),
         /// margin around the previous frame's boxes for the tracking crop, as a fraction of the largest box's longer side
         roi_margin: f64 = DEFAULT_ROI_MARGIN => float(0.0, 10.0, ""),
         /// while the tracking crop holds fewer than max_hands hands, the whole frame is searched as well every this many frames, for a hand the crop cannot see (one entering the view, one lost outside the crop); 0 = never
@@ -203,9 +203,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         nms_iou: c.nms_iou,
         max_hands: c.max_hands,
         min_relative_size: c.min_relative_size as f32,
-        guided_sides: GuidedSides::from_name(&c.guided_sides).ok_or_else(|| {
-            BuildError::param("guided_sides", format!("unknown choice {:?}", c.guided_sides))
-        })?,
+        guided_sides: c.guided_sides,
     };
     let model_path = ctx.resolve_path(path);
     let (name, bytes) = match SHIPPED_MODEL {

@@ -60,7 +60,7 @@ sharpy_runtime::node_config! {
         window: usize = 3 => count(1, 1000, "frames"),
         /// any_in_window: discard when a segment was uncertain in any of the last `window` frames (the
         /// paper's figure: every flagged pose is a grey dot); all_in_window: only when uncertain in all of them
-        filter: String = FilterRule::default().name().to_string() => choice(FilterRule::NAMES),
+        filter: FilterRule = FilterRule::default() => choice_of(),
         /// write the PNG figure per hand side
         plots: bool = true => flag(),
         /// first frame analysed (CSV, summary, plots); earlier frames only feed the filter
@@ -86,8 +86,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         summary_path: ctx.out_path(&format!("{prefix}_summary.csv")),
         plot_base: ctx.out_path(&prefix),
         window: c.window,
-        rule: FilterRule::from_name(&c.filter)
-            .ok_or_else(|| BuildError::param("filter", "any_in_window or all_in_window"))?,
+        rule: c.filter,
         first: c.first_frame.max(0) as u64,
         last: u64::try_from(c.last_frame).ok(),
         plots: c.plots,

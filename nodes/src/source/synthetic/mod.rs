@@ -43,7 +43,7 @@ sharpy_runtime::node_config! {
         /// length; the whole script plays over it
         frames: usize = SynthConfig::default().frames => count(1, 1_000_000, "frames"),
         /// which hand(s); both = side by side
-        side: String = SynthConfig::default().hands.name().to_string() => choice(HandSet::NAMES),
+        side: HandSet = SynthConfig::default().hands => choice_of(),
         /// distance of the wrist from the camera
         distance: f64 = SynthConfig::default().distance => float(0.2, 3.0, "m"),
         /// image width (intrinsics: VGA camera scaled)
@@ -84,8 +84,7 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
     let c = SyntheticConfig::from_params(params)?;
     let sequence = Sequence::from_name(&c.sequence)
         .ok_or_else(|| BuildError::param("sequence", format!("not one of {}", SEQUENCE_NAMES.join(", "))))?;
-    let hands = HandSet::from_name(&c.side)
-        .ok_or_else(|| BuildError::param("side", format!("\"{}\" is not left, right or both", c.side)))?;
+    let hands = c.side;
     let betas: [f64; NUM_BETAS] = c.shape.as_slice().try_into().map_err(|_| {
         BuildError::param(
             "shape",
