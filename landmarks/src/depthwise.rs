@@ -107,8 +107,11 @@ mod x86 {
 }
 
 /// The name of the channel-last depthwise kernel tract runs on this machine, `None` for its
-/// scalar loop. Calling it also keeps this module, and so its registration, in the link.
+/// scalar loop. On x86_64 it names the kernel's function too, so that the object holding the
+/// kernel and its registration is linked into every binary that loads a model.
 pub fn depthwise_kernel() -> Option<&'static str> {
+    #[cfg(target_arch = "x86_64")]
+    std::hint::black_box(x86::depthwise_c_f32 as tract_linalg::routines::DepthwiseCF32);
     tract_linalg::routines::best_for(
         tract_linalg::routines::Func::DepthwiseC,
         tract_tflite::prelude::DatumType::F32,

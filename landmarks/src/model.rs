@@ -68,7 +68,7 @@ impl TfliteModel {
                 "the outputs have {output_lens:?} values; expected {outputs:?} (in this order)"
             )));
         }
-        // tract picks its depthwise kernel at the first run; this keeps ours in the link.
+        // Links the x86_64 depthwise kernel in (tract picks its kernels at the first run).
         let _ = crate::depthwise::depthwise_kernel();
         let runnable = parsed
             .into_optimized()

@@ -62,8 +62,10 @@ impl fmt::Display for Cause {
 }
 
 impl std::error::Error for Cause {
+    /// The wrapped error itself (its text is this one's), so that a walk down the sources meets it
+    /// with its own type.
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        self.0.source()
+        Some(&*self.0)
     }
 }
 
@@ -216,6 +218,13 @@ mod tests {
         );
         let source = std::error::Error::source(&e).map(|s| s.to_string());
         assert_eq!(source.as_deref(), Some("no such file"));
+        // A walk down the sources meets the io::Error with its own type.
+        let chain = std::iter::successors(std::error::Error::source(&e), |s| s.source());
+        assert!(
+            chain
+                .into_iter()
+                .any(|s| s.downcast_ref::<std::io::Error>().is_some())
+        );
         assert!(NodeError::new("plain").cause.is_none());
         assert_eq!(
             NodeError::from_error(std::fmt::Error).to_string(),

@@ -1,7 +1,7 @@
 //! The wire encoding of every pipeline message, for graphs that cross a process or a machine (the
 //! zenoh bridge nodes): a fixed envelope, then the message's fields in declaration order.
 //!
-//! # Format, version 1
+//! # Format (version [`WIRE_VERSION`])
 //!
 //! All integers and floats are little-endian; floats are IEEE 754 bit patterns, so a message
 //! decodes to exactly the values that were encoded (NaN payloads included).

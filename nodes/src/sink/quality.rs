@@ -126,11 +126,16 @@ impl Node for QualitySink {
             frame: frame.index,
             hands: Vec::new(),
         };
+        // Refine measures one fit per side: a side with two states renders its own.
+        let one_per_side = PerSide::from_fn(|s| states.hands.iter().filter(|h| h.side == s).count() == 1);
         for h in &states.hands {
             let lost = h.status == TrackStatus::Lost;
             // A hand without its mesh (or a mesh of another model) cannot be rendered: only its
             // keypoints count.
-            let quality = if let Some(q) = measured.and_then(|m| m.hands[h.side]) {
+            let quality = if let Some(q) = measured
+                .filter(|_| one_per_side[h.side])
+                .and_then(|m| m.hands[h.side])
+            {
                 Some(q)
             } else if fits_frame && h.vertices.len() == self.vertex_counts[h.side] {
                 let mask = matches

@@ -112,7 +112,7 @@ sharpy_runtime::node_config! {
         kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// weight of the free-space term: a keypoint is kept behind the nearest surface measured around its landmark (per m² in front of it); 0 = off
         w_free_space: f64 = EnergyConfig::default().w_free_space => float(0.0, 1e9, "1/m²"),
-        /// w_free_space for a fit that starts a track (initialised, no previous frame to carry the fingers' depth); above w_free_space it also keeps that fit's shape; 0 = w_free_space
+        /// free-space weight of a fit that starts a track (initialised, with landmarks and a frame: no previous frame carries its fingers' depth); used, with that fit's shape kept, when above w_free_space; 0 = w_free_space
         w_free_space_start: f64 = 10_000.0 => float(0.0, 1e9, "1/m²"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
@@ -375,7 +375,8 @@ impl Refine {
             // free space's push moved β, and the shape memory then kept it for the track).
             let starts_with_free_space = start.status != TrackStatus::Tracking
                 && self.w_free_space_start > self.cfg.energy.w_free_space
-                && hm.labelled.detection.landmarks.is_some();
+                && hm.labelled.detection.landmarks.is_some()
+                && frame.is_some();
             let w_free_space = if starts_with_free_space {
                 self.w_free_space_start
             } else {
