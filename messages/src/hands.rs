@@ -179,16 +179,19 @@ pub struct HandMatches {
     pub median_depth: f32,
     /// The filters C3d passed, so that a later stage matching the hand's pixels again (the
     /// uncertainty's) applies the same ones.
-    pub gates: DepthGates,
+    pub filters: MatchFilters,
 }
 
-/// The matching stage's filters of a pixel by its depth (paper §3.2).
+/// The matching stage's filters of a pixel (paper §3.2): by its depth, and by how far its
+/// correspondence lies from the matched vertex.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DepthGates {
+pub struct MatchFilters {
     /// t_d (m): a pixel whose depth differs from the hand's median depth by more is dropped.
     pub t_depth: f32,
     /// t_n: a pixel whose unit depth normal has |n_z| below this is dropped.
     pub t_normal: f32,
+    /// A match farther than this in correspondence space is dropped; 0 = no limit.
+    pub max_distance: f32,
 }
 
 /// A data point matched to a model vertex.

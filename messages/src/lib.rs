@@ -15,8 +15,8 @@ pub mod wire;
 
 pub use frame::{Frame, GroundTruth, HandTruth};
 pub use hands::{
-    BBox, Calibrated2d, DepthGates, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand,
-    Landmarks2d, Match2d, Match3d, Matches,
+    BBox, Calibrated2d, DetectedHand, DetectorInfo, HandMatches, Hands, Labelled, LabelledHand, Landmarks2d,
+    Match2d, Match3d, MatchFilters, Matches,
 };
 pub use quality::{FitQualities, HandFrameQuality};
 pub use sharpy_core::Side;

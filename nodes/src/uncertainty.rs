@@ -12,9 +12,8 @@
 //! hand's size in the image), and on a coarse grid a segment of N visible vertices covered by fewer
 //! than N grid pixels reads as less visible than it is. The node therefore matches the labelled
 //! pixels again on a grid of `c3d_stride` (default 1: every pixel), with the same
-//! segment-constrained search and the t_d, t_n gates the match stage applied (they come with each
-//! hand's matches, paper §3.2); `c3d_stride = 0` reuses the
-//! fit's C3d as given.
+//! segment-constrained search and the filters the match stage applied (t_d, t_n, max_distance:
+//! they come with each hand's matches, paper §3.2); `c3d_stride = 0` reuses the fit's C3d as given.
 //!
 //! A matched vertex counts as seen only when nothing observed stands in front of it
 //! (`occlusion_margin`, see `sharpy_tracking::uncertainty::occluded_vertices`): without that test
@@ -122,7 +121,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         };
         Some(Rematch {
             matchers: PerSide::try_from_fn(|s| matcher(&models[s]))?,
-            // t_d and t_n come with each hand's matches: the ones its C3d passed.
+            // t_d, t_n and max_distance come with each hand's matches: the ones its C3d passed.
             cfg: MatchConfig {
                 stride,
                 max_points: 0,
@@ -205,8 +204,9 @@ impl Node for UncertaintyNode {
                         Some(r) => {
                             let m = &r.matchers[state.side];
                             let cfg = MatchConfig {
-                                t_depth: hm.gates.t_depth,
-                                t_normal: hm.gates.t_normal,
+                                t_depth: hm.filters.t_depth,
+                                t_normal: hm.filters.t_normal,
+                                max_distance: hm.filters.max_distance,
                                 ..r.cfg
                             };
                             full = m

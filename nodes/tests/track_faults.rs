@@ -88,7 +88,7 @@ fn patch(n: u32, at: [f32; 3], columns: u32) -> Matches {
             c3d,
             c2d: Vec::new(),
             median_depth: at[2],
-            gates: sharpy_tracking::matching::MatchConfig::default().gates(),
+            filters: sharpy_tracking::matching::MatchConfig::default().filters(),
         }],
     }
 }

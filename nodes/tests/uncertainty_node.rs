@@ -147,7 +147,7 @@ fn visible_fractions_do_not_depend_on_the_fit_subsampling() {
 }
 
 #[test]
-fn the_re_matching_applies_the_depth_gates_the_match_stage_applied() {
+fn the_re_matching_applies_the_filters_the_match_stage_applied() {
     // A t_d of 3 mm drops many of a hand's pixels (it is deeper than that): the verdict's visible
     // fractions, from the uncertainty's own matching of every pixel, must show it as the fit's
     // C3d does, not match again with the default 15 cm.

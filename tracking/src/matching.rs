@@ -11,7 +11,7 @@ use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use sharpy_geometry::depth::METRES_PER_MM;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::CorrespondenceSpace;
-use sharpy_messages::{DepthGates, HandMatches, LabelledHand, Match2d, Match3d, NUM_LABELS};
+use sharpy_messages::{HandMatches, LabelledHand, Match2d, Match3d, MatchFilters, NUM_LABELS};
 use thiserror::Error;
 
 /// Reference default of t_d: pixels farther than this from the hand's median depth are dropped (m).
@@ -73,11 +73,12 @@ impl Default for MatchConfig {
 }
 
 impl MatchConfig {
-    /// The depth filters t_d and t_n, as the matches carry them.
-    pub fn gates(&self) -> DepthGates {
-        DepthGates {
+    /// The filters t_d, t_n and `max_distance`, as the matches carry them.
+    pub fn filters(&self) -> MatchFilters {
+        MatchFilters {
             t_depth: self.t_depth,
             t_normal: self.t_normal,
+            max_distance: self.max_distance,
         }
     }
 }
@@ -318,7 +319,7 @@ impl Matcher {
                 c3d,
                 c2d,
                 median_depth,
-                gates: cfg.gates(),
+                filters: cfg.filters(),
             },
             stats,
         ))

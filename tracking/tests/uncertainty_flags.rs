@@ -69,7 +69,7 @@ fn hand_matches(c3d: Vec<Match3d>, bbox: BBox, f: Image<[f32; 3]>, labels: Image
         c3d,
         c2d: Vec::new(),
         median_depth: 0.45,
-        gates: sharpy_tracking::matching::MatchConfig::default().gates(),
+        filters: sharpy_tracking::matching::MatchConfig::default().filters(),
     }
 }
 

@@ -146,9 +146,10 @@ fn every_message_type_survives_the_wire_bit_for_bit() {
             3
         ],
         median_depth: 0.48,
-        gates: crate::DepthGates {
+        filters: crate::MatchFilters {
             t_depth: 0.2,
             t_normal: 0.3,
+            max_distance: 0.05,
         },
     };
     round_trip(

@@ -3,8 +3,8 @@
 
 use super::{Kind, Reader, Wire, WireError, Writer};
 use crate::{
-    BBox, Calibrated2d, DepthGates, DetectedHand, DetectorInfo, Frame, GroundTruth, HandMatches, HandState,
-    HandStates, HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Landmarks2d, Match2d, Match3d,
+    BBox, Calibrated2d, DetectedHand, DetectorInfo, Frame, GroundTruth, HandMatches, HandState, HandStates,
+    HandTruth, HandUncertainty, Hands, Labelled, LabelledHand, Landmarks2d, Match2d, Match3d, MatchFilters,
     Matches, PoseAndShape, SegmentUncertainty, Side, TrackStatus, Uncertainties,
 };
 use sharpy_geometry::{Image, Intrinsics};
@@ -227,13 +227,17 @@ record!(Match3d {
     distance
 });
 record!(Match2d { pixel, target, label });
-record!(DepthGates { t_depth, t_normal });
+record!(MatchFilters {
+    t_depth,
+    t_normal,
+    max_distance
+});
 record!(HandMatches {
     labelled,
     c3d,
     c2d,
     median_depth,
-    gates
+    filters
 });
 record!(HandState {
     side,
