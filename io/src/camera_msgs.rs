@@ -309,12 +309,12 @@ pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
 /// Converts a depth message to millimetres: 16UC1 / mono16 are taken as mm, 32FC1 as metres
 /// (rounded to mm; NaN, infinite, non-positive or beyond 65.535 m become 0 = no measurement).
 pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
-    let metres = sharpy_geometry::depth::metres_to_mm;
+    let to_mm = sharpy_geometry::depth::metres_to_mm;
     match (m.encoding.as_str(), m.big_endian) {
         ("16UC1" | "mono16", false) => convert_rows(m, 2, |p| u16::from_le_bytes([p[0], p[1]])),
         ("16UC1" | "mono16", true) => convert_rows(m, 2, |p| u16::from_be_bytes([p[0], p[1]])),
-        ("32FC1", false) => convert_rows(m, 4, |p| metres(f32::from_le_bytes([p[0], p[1], p[2], p[3]]))),
-        ("32FC1", true) => convert_rows(m, 4, |p| metres(f32::from_be_bytes([p[0], p[1], p[2], p[3]]))),
+        ("32FC1", false) => convert_rows(m, 4, |p| to_mm(f32::from_le_bytes([p[0], p[1], p[2], p[3]]))),
+        ("32FC1", true) => convert_rows(m, 4, |p| to_mm(f32::from_be_bytes([p[0], p[1], p[2], p[3]]))),
         (e, _) => Err(format!("unsupported depth encoding {e:?}")),
     }
 }

@@ -112,7 +112,7 @@ sharpy_runtime::node_config! {
         kp_scale: f64 = EnergyConfig::default().robust_kp.scale().unwrap_or(0.01) => float(1e-6, 1.0, "m"),
         /// weight of the free-space term: a keypoint is kept behind the nearest surface measured around its landmark (per m² in front of it); 0 = off
         w_free_space: f64 = EnergyConfig::default().w_free_space => float(0.0, 1e9, "1/m²"),
-        /// free-space weight of a fit that starts a track (initialised, with landmarks and a frame: no previous frame carries its fingers' depth); used, with that fit's shape kept, when above w_free_space; 0 = w_free_space
+        /// free-space weight of a fit that starts a track (initialised, with landmarks and a frame: no previous frame carries its fingers' depth); used, with that fit's shape kept, when above w_free_space (else that fit takes w_free_space)
         w_free_space_start: f64 = 10_000.0 => float(0.0, 1e9, "1/m²"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
@@ -255,11 +255,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         reserved_for: None,
         parallel_hands: c.parallel_hands,
         max_surface: c.lost_max_surface,
-        w_free_space_start: if c.w_free_space_start > 0.0 {
-            c.w_free_space_start
-        } else {
-            c.w_free_space
-        },
+        w_free_space_start: c.w_free_space_start,
         raster: Rasterizer::new(RasterOptions::default()),
         stats: Stats::default(),
     }))

@@ -47,9 +47,9 @@ sharpy_runtime::node_config! {
         /// distance of the wrist from the camera
         distance: f64 = SynthConfig::default().distance => float(0.2, 3.0, "m"),
         /// image width (intrinsics: VGA camera scaled)
-        width: usize = SynthConfig::default().width as usize => count(16, 4096, "px"),
+        width: u32 = SynthConfig::default().width => count(16, 4096, "px"),
         /// image height
-        height: usize = SynthConfig::default().height as usize => count(16, 4096, "px"),
+        height: u32 = SynthConfig::default().height => count(16, 4096, "px"),
         /// seed of shape, random motion, scene and noise
         seed: i64 = SynthConfig::default().seed as i64 => int(0, i64::MAX, ""),
         /// shape coefficients β (10)
@@ -84,7 +84,6 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
     let c = SyntheticConfig::from_params(params)?;
     let sequence = Sequence::from_name(&c.sequence)
         .ok_or_else(|| BuildError::param("sequence", format!("not one of {}", SEQUENCE_NAMES.join(", "))))?;
-    let hands = c.side;
     let betas: [f64; NUM_BETAS] = c.shape.as_slice().try_into().map_err(|_| {
         BuildError::param(
             "shape",
@@ -94,9 +93,6 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
     if betas.iter().any(|b| !b.is_finite()) {
         return Err(BuildError::param("shape", "values must be finite"));
     }
-    let dim = |name: &str, v: usize| -> Result<u32, BuildError> {
-        u32::try_from(v).map_err(|_| BuildError::param(name, "out of range"))
-    };
     let depth_noise = DepthNoise {
         dropout: c.dropout,
         edge_missing: c.edge_missing,
@@ -106,10 +102,10 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
     Ok(SynthConfig {
         sequence,
         frames: c.frames,
-        hands,
+        hands: c.side,
         distance: c.distance,
-        width: dim("width", c.width)?,
-        height: dim("height", c.height)?,
+        width: c.width,
+        height: c.height,
         seed: c.seed.max(0) as u64,
         betas,
         random_shape: c.random_shape,
@@ -118,13 +114,8 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
         fps: c.fps,
         skin_tone: c.skin_tone,
         forearm: c.forearm,
-        randomize: false,
-        view: View::ThirdPerson,
-        photos: Photos::default(),
-        occlusion: 0.0,
-        fists: 0.0,
-        wide_turns: 0.0,
-        hyperextension: 0.0,
+        // The randomised training scenes are the export's (`sharpy synth export`), not the node's.
+        ..SynthConfig::default()
     })
 }
 
