@@ -4,8 +4,10 @@
 //! one (not lost), and it is reported lost exactly when the quality report finds its surface off
 //! the observed one (refine's surface test).
 
+mod common;
+
+use common::sharpy_ok;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const FIXTURE: &str = "tests/fixtures/keypointfusion";
 
@@ -109,23 +111,20 @@ fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
 
 /// Runs `examples/track_folder.ron` on the fixture into `out` with `--set` values `sets`.
 fn track_fixture(out: &Path, sets: &[&str]) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sharpy"));
-    cmd.args(["run", "examples/track_folder.ron", "--quiet", "--out"])
-        .arg(out)
-        .args(["--set", &format!("source.path={FIXTURE}")]);
+    let (out, source) = (out.to_string_lossy(), format!("source.path={FIXTURE}"));
+    let mut args = vec![
+        "run",
+        "examples/track_folder.ron",
+        "--quiet",
+        "--out",
+        &out,
+        "--set",
+        &source,
+    ];
     for s in sets {
-        cmd.args(["--set", s]);
+        args.extend(["--set", s]);
     }
-    let o = cmd
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the sharpy binary runs");
-    assert!(
-        o.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    sharpy_ok(&args);
 }
 
 #[test]

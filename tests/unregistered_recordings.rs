@@ -3,10 +3,12 @@
 //! registers the depth camera's images onto the colour grid, and tracking matches the run on the
 //! same frames as the renderer registered them (the colour camera's own depth).
 
+mod common;
+
+use common::sharpy_ok;
 use sharpy_geometry::Image;
 use sharpy_io::{RealSenseBagOptions, RealSenseBagReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 const FIXTURES: &str = "tests/fixtures/realsense";
 /// The frames of the fixture bags: `sharpy synth export` with these arguments.
@@ -22,21 +24,6 @@ const EXPORT: [&str; 8] = [
 ];
 /// Median keypoint difference allowed between the two runs, m.
 const MAX_MEDIAN_DIFFERENCE: f64 = 0.015;
-
-fn sharpy(args: &[&str]) -> Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_sharpy"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the sharpy binary runs");
-    assert!(
-        o.status.success(),
-        "sharpy {args:?}: {}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -71,7 +58,7 @@ fn export_with(name: &str, export_args: &[&str]) -> PathBuf {
     args.extend(export_args);
     let out = dir.to_string_lossy().into_owned();
     args.push(&out);
-    sharpy(&args);
+    sharpy_ok(&args);
     // The renderer's own registration: the colour camera's depth, read as a folder.
     let k = &serde_json::from_str::<serde_json::Value>(
         &std::fs::read_to_string(dir.join("depth_camera.json")).expect("depth_camera.json"),
@@ -171,7 +158,7 @@ fn tracking_a_realsense_bag_matches_tracking_the_renderers_registration() {
     let export = export("realsense_export_tracked");
     let (from_bag, from_folder) = (scratch("realsense_bag_run"), scratch("realsense_folder_run"));
     let bag = format!("source.path={FIXTURES}/tour_bz2.bag");
-    sharpy(&[
+    sharpy_ok(&[
         "run",
         "examples/track_realsense.ron",
         "--quiet",
@@ -181,7 +168,7 @@ fn tracking_a_realsense_bag_matches_tracking_the_renderers_registration() {
         &bag,
     ]);
     let folder = format!("source.path={}", export.display());
-    sharpy(&[
+    sharpy_ok(&[
         "run",
         "examples/track_folder.ron",
         "--quiet",

@@ -683,12 +683,7 @@ fn the_tracking_crop_matches_the_training_recipe() {
             margin,
             (n(&c["input"][0]), n(&c["input"][1])),
         );
-        let want: Vec<f32> = c["crop"]
-            .as_array()
-            .expect("crop")
-            .iter()
-            .map(|v| v.as_f64().expect("number") as f32)
-            .collect();
+        let want = f32s(&c["crop"], "crop");
         assert_eq!(
             [r.x0, r.y0, r.x0 + r.width, r.y0 + r.height],
             [want[0], want[1], want[2], want[3]],
@@ -711,12 +706,7 @@ fn depth_plane_matches_the_training_recipe() {
         .map(|v| n(v) as u16)
         .collect();
     let depth = Image::from_fn(w, h, |x, y| mm[(y * w + x) as usize]);
-    let r: Vec<f32> = case["roi"]
-        .as_array()
-        .expect("roi")
-        .iter()
-        .map(|v| v.as_f64().expect("number") as f32)
-        .collect();
+    let r = f32s(&case["roi"], "roi");
     let roi = Roi {
         x0: r[0],
         y0: r[1],
@@ -941,4 +931,13 @@ fn a_hand_outside_the_tracking_crop_is_found_by_the_whole_frame_search() {
     // Without the search the left hand is never seen.
     let seen = hands_beside_a_tracked_one(0, 5);
     assert!(seen.iter().all(|s| *s == right), "{seen:?}");
+}
+
+/// A fixture's array of numbers (`what` names it when it is not one).
+fn f32s(v: &serde_json::Value, what: &str) -> Vec<f32> {
+    v.as_array()
+        .expect(what)
+        .iter()
+        .map(|v| v.as_f64().expect("number") as f32)
+        .collect()
 }
