@@ -14,8 +14,9 @@ const FIXTURE: &str = "tests/fixtures/keypointfusion";
 /// Median 2D error and PCK@0.3 of the real-frame targets, in palm lengths.
 const MAX_MEDIAN_PALM: f64 = 0.10;
 const MIN_PCK: f64 = 0.95;
-/// The KeypointFusion fit's depth residual: 9.3 mm when written; the target is 8 mm.
-const MAX_RESIDUAL_MM: f64 = 12.0;
+/// The real-frame target for the fit's depth residual (the KeypointFusion fit: 5.2 mm when
+/// written).
+const MAX_RESIDUAL_MM: f64 = 8.0;
 
 fn out_dir() -> PathBuf {
     out_dir_named("real_frame")
@@ -101,7 +102,9 @@ fn the_keypointfusion_hand_is_tracked_onto_mediapipes_landmarks() {
     );
     // The fingers curl round the box, away from the camera, which the landmarks alone leave open:
     // the free space of a track's first fit puts them behind the surface measured around them
-    // (without it they came out 5 cm in front, and the fit was lost at a 50 mm residual).
+    // (without it they came out 5 cm in front, and the fit was lost at a 50 mm residual); stage 2
+    // pairs each point with the nearest visible vertex, since most of the network's F puts it on
+    // the far side of the hand (9.3 mm with those pairs).
     assert!(
         hand["status"] != "lost" && residual <= MAX_RESIDUAL_MM,
         "{} at a depth residual of {residual:.1} mm",

@@ -4,7 +4,8 @@
 //! Schedule: stage 1 minimises E over all of C3d for up to `max_iterations`, without E2d unless
 //! `e2d_in_first_stage` (a coarse, cheap alignment: E2d only helps near the solution, where the
 //! rendered and predicted silhouettes overlap); then pairs with |z_p − z_v| > t_3d on the current
-//! model are dropped (the paper's third filter, §3.2) and λ is recomputed; stage 2 runs the full
+//! model are dropped (the paper's third filter, §3.2; with [`Pairing::Closest`] each point is first
+//! paired again with the nearest camera-facing vertex of that model) and λ is recomputed; stage 2 runs the full
 //! energy for up to `max_iterations` again (LM stops much earlier once E stops falling). E2d uses
 //! at most `max_c2d` pixels of C2d (a regular subsample, deterministic). Anytime: each stage returns the best point it
 //! evaluated; an optional wall-clock budget ends the fit early (off by default: it breaks
@@ -16,6 +17,7 @@
 //! the RMS and inlier tests, as a fraction of the landmarks' palm length: the 3D matches of a
 //! learned detector can be poor (a misread finger) where the image landmarks still place the hand.
 
+use crate::closest::closest_front_vertices;
 use crate::energy::keypoints2d;
 use crate::energy::{
     Energy, EnergyConfig, EnergyError, Evaluation, FrameData, HandContext, Reference, Terms, Workspace,
@@ -104,6 +106,22 @@ pub enum LostReason {
     Degenerate,
 }
 
+/// How the second stage pairs each observed point of C3d with a model vertex.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Pairing {
+    /// The vertex the match stage found by F, in both stages (paper §3.2).
+    #[default]
+    Predicted,
+    /// The nearest camera-facing vertex of the stage-1 fit (ICP): for a detector whose F does not
+    /// hold on the frames it sees ([`crate::closest`]).
+    Closest,
+}
+
+sharpy_core::choice_names!(Pairing {
+    Predicted => "predicted",
+    Closest => "closest",
+});
+
 /// Settings of a fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitConfig {
@@ -119,6 +137,8 @@ pub struct FitConfig {
     pub max_c2d: usize,
     /// The t_3d filter between the stages (m); 0 disables it (one stage).
     pub t_3d: f64,
+    /// How stage 2 pairs each C3d point with a vertex (with one stage, the predicted pairs hold).
+    pub pairing: Pairing,
     /// A θ parameter is frozen when its joint's subtree has fewer matches than this.
     pub min_segment_matches: usize,
     /// Whether β is optimised this frame (the shape estimator decides).
@@ -140,6 +160,7 @@ impl Default for FitConfig {
             max_iterations: 0,
             max_c2d: 2000,
             t_3d: 0.1,
+            pairing: Pairing::Predicted,
             min_segment_matches: 5,
             update_shape: true,
             e2d_in_first_stage: false,
@@ -489,11 +510,17 @@ pub fn fit(
     x = HandParams::from_vector(&report.x)?;
 
     // Stage 2: the t_3d filter on the current model, λ again, the remaining iterations.
-    let filtered;
+    let (filtered, closest);
     if two_stages {
-        ctx.skinner
-            .forward_hand_without_normals(&x, &mut ws.skin)
-            .map_err(EnergyError::from)?;
+        match cfg.pairing {
+            Pairing::Predicted => ctx.skinner.forward_hand_without_normals(&x, &mut ws.skin),
+            Pairing::Closest => ctx.skinner.forward_hand(&x, &mut ws.skin),
+        }
+        .map_err(EnergyError::from)?;
+        if cfg.pairing == Pairing::Closest {
+            closest = closest_front_vertices(data.c3d, &ws.skin.vertices, &ws.skin.normals);
+            data.c3d = &closest;
+        }
         filtered = filter_depth(&data, &ws.skin.vertices, cfg.t_3d);
         data.active = &filtered;
         // λ at the same x: the model is already posed.

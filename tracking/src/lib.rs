@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod clinical;
+pub mod closest;
 pub mod energy;
 pub mod fit;
 pub mod init;

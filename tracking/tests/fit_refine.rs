@@ -6,8 +6,8 @@ mod fit_common;
 
 use fit_common::{Rng, bent_pose, keypoint_error, perturbed, scene};
 use sharpy_messages::Match3d;
-use sharpy_tracking::energy::{Energy, Reference, Workspace};
-use sharpy_tracking::fit::{FitConfig, FitInput, fit};
+use sharpy_tracking::energy::{Energy, Reference, Robust, Workspace};
+use sharpy_tracking::fit::{FitConfig, FitInput, Pairing, fit};
 use sharpy_tracking::solver::Derivatives;
 use sharpy_tracking::solver::SolverKind;
 
@@ -141,6 +141,67 @@ fn garbage_matches_are_declared_lost() {
         matches!(r.lost, Some(sharpy_tracking::fit::LostReason::TooFewMatches(_))),
         "{:?}",
         r.lost
+    );
+}
+
+#[test]
+fn closest_pairs_undo_correspondences_on_the_far_side_of_the_hand() {
+    let s = scene(bent_pose(), 0.001, 3, 2, 6);
+    // A detector's mistake on real skin: every point matched to the far side of the hand (the
+    // nearest vertex of the true pose that faces away from the camera), which the predicted pairs
+    // then pull onto the observed surface.
+    let mut skin = s.ctx.skinner.output();
+    s.ctx.skinner.forward_hand(&s.truth, &mut skin).expect("pose");
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let far: Vec<u32> = (0..skin.vertices.len() as u32)
+        .filter(|&i| dot(skin.vertices[i as usize], skin.normals[i as usize]) > 0.0)
+        .collect();
+    let dist2 = |v: [f64; 3], p: [f32; 3]| (0..3).map(|k| (v[k] - p[k] as f64).powi(2)).sum::<f64>();
+    let far_side: Vec<Match3d> = s
+        .c3d
+        .iter()
+        .map(|m| {
+            let nearest = far.iter().copied().min_by(|&a, &b| {
+                dist2(skin.vertices[a as usize], m.point)
+                    .total_cmp(&dist2(skin.vertices[b as usize], m.point))
+            });
+            Match3d {
+                vertex: nearest.unwrap_or(m.vertex),
+                ..*m
+            }
+        })
+        .collect();
+    let inp = FitInput {
+        data: sharpy_tracking::energy::FrameData {
+            c3d: &far_side,
+            ..s.data()
+        },
+        ..input(&s, perturbed(&s.truth, 0.3))
+    };
+    let error_with = |pairing| {
+        let mut cfg = FitConfig {
+            pairing,
+            ..FitConfig::default()
+        };
+        // Only the 3D pairs say where the hand is (E2d's colours are the true ones); the loss of
+        // the real-frame graphs.
+        cfg.energy.e2d = false;
+        cfg.energy.point_to_plane = 1.0;
+        cfg.energy.robust = Robust::GemanMcClure(0.01);
+        let r = fit(&s.ctx, &inp, &cfg, &mut Workspace::default()).expect("fit");
+        keypoint_error(&s.ctx, &r.params, &s.keypoints)
+    };
+    let (predicted, closest) = (error_with(Pairing::Predicted), error_with(Pairing::Closest));
+    eprintln!(
+        "far-side matches: keypoint error {:.1} mm predicted, {:.1} mm closest",
+        predicted * 1e3,
+        closest * 1e3
+    );
+    assert!(predicted > 0.01, "predicted pairs: {:.1} mm", predicted * 1e3);
+    assert!(
+        closest < 0.6 * predicted,
+        "closest pairs: {:.1} mm",
+        closest * 1e3
     );
 }
 

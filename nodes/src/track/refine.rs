@@ -35,7 +35,7 @@ use sharpy_tracking::energy::{
     EnergyConfig, EnergyError, FrameData, HandContext, LambdaFormula, LandmarkTargets, Reference, Robust,
     TemporalWeights, Workspace,
 };
-use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, fit};
+use sharpy_tracking::fit::{FitConfig, FitError, FitInput, FitResult, LostConfig, Pairing, fit};
 use sharpy_tracking::quality::{MaskInImage, hand_frame_quality};
 use sharpy_tracking::solver::{Settings, SolverKind};
 use sharpy_tracking::track_state::{ShapePolicy, Tracks, hand_params_of, hand_state_of};
@@ -116,6 +116,8 @@ sharpy_runtime::node_config! {
         w_free_space_start: f64 = 10_000.0 => float(0.0, 1e9, "1/m²"),
         /// after stage 1 drop pairs with |z_p − z_v| above this (0: one stage)
         t_3d: f64 = FitConfig::default().t_3d => float(0.0, 10.0, "m"),
+        /// how stage 2 pairs each matched point with a vertex: by F, as the match stage did (paper §3.2), or the nearest camera-facing vertex of the stage-1 fit (ICP: for a detector whose F does not hold on the frames, as on real images)
+        pairing: Pairing = FitConfig::default().pairing => choice_of(),
         /// optimiser
         solver: SolverKind = FitConfig::default().solver => choice_of(),
         /// iterations per stage (two stages); 0 = solver default (LM 20/10, Adam 100/25, L-BFGS 25/10 first/later)
@@ -230,6 +232,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
         max_iterations: c.max_iterations,
         max_c2d: c.max_c2d,
         t_3d: c.t_3d,
+        pairing: c.pairing,
         min_segment_matches: c.min_segment_matches,
         budget: (c.budget_ms > 0.0).then(|| Duration::from_secs_f64(c.budget_ms / 1e3)),
         lost: LostConfig {
