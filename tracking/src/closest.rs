@@ -25,7 +25,8 @@ pub fn closest_front_vertices(
     // along the ray to it.
     let (mut pts, mut ids) = (Vec::new(), Vec::new());
     for (i, (v, n)) in vertices.iter().zip(normals).enumerate() {
-        if dot(*v, *n) < 0.0 {
+        // A non-finite pose (the solver's problem to report) must not reach the tree.
+        if dot(*v, *n) < 0.0 && v.iter().all(|x| x.is_finite()) {
             pts.push([v[0] as f32, v[1] as f32, v[2] as f32]);
             ids.push(i as u32);
         }
