@@ -1,6 +1,7 @@
 //! One refine call per hand at 640×480 (the model-fit half of the 15 ms budget): a tracking frame
 //! (start = the truth moved by a typical inter-frame step, temporal reference set), ~1500 C3d
-//! matches and ~2000 C2d pixels, with LM (default) and with Adam (the paper's schedule).
+//! matches and ~2000 C2d pixels, with LM (default; also with stage 2 paired by position, the
+//! real-frame graphs' `closest` pairing) and with Adam (the paper's schedule).
 //!
 //! Instruction counts (deterministic, unlike the shared machine's wall clock): `REFINE_ONLY=lm`
 //! (or `adam`) runs just that fit `REFINE_REPS` times (default 1) on one workspace and exits, so
@@ -17,7 +18,7 @@ mod fit_common;
 
 use fit_common::{bent_pose, keypoint_error, perturbed, scene};
 use sharpy_tracking::energy::{Reference, Workspace};
-use sharpy_tracking::fit::{FitConfig, FitInput, fit};
+use sharpy_tracking::fit::{FitConfig, FitInput, Pairing, fit};
 use sharpy_tracking::solver::SolverKind;
 
 fn bench(c: &mut Criterion) {
@@ -62,9 +63,14 @@ fn bench(c: &mut Criterion) {
     }
     let mut group = c.benchmark_group("refine");
     group.sample_size(20);
-    for (name, solver) in [("lm", SolverKind::Lm), ("adam", SolverKind::Adam)] {
+    for (name, solver, pairing) in [
+        ("lm", SolverKind::Lm, Pairing::Predicted),
+        ("lm, closest pairs", SolverKind::Lm, Pairing::Closest),
+        ("adam", SolverKind::Adam, Pairing::Predicted),
+    ] {
         let cfg = FitConfig {
             solver,
+            pairing,
             ..FitConfig::default()
         };
         let mut ws = Workspace::default();
