@@ -360,7 +360,7 @@ fn ctrl_c_stops_cleanly_and_keeps_complete_results() {
 #[test]
 #[cfg(feature = "network")]
 fn recording_graphs_run_on_a_folder_and_on_mcap_files() {
-    let detector = "nodes/tests/fixtures/detector_dense.onnx";
+    let detector = "detection/tests/fixtures/detector_dense.onnx";
     // (graph, recording, its MCAP, overlays of the 3 frames: every frame for a folder, a preview
     // of every 30th frame, i.e. frame 0, for an MCAP recording)
     let cases = [

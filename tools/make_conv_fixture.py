@@ -4,8 +4,8 @@
 The recipe's architecture (training/model.py, `DenseNet`) at 64x48 with narrow layers
 (channels 8, 8, 16, 16) and seeded random weights: real convolutions, so tract's matrix-multiply
 pool has work to split, in a file of about 80 KB. Written to
-`nodes/tests/fixtures/detector_conv_64x48.onnx` and used by
-`nodes/tests/network_detector.rs::inference_is_bit_identical_on_any_thread_count`.
+`detection/tests/fixtures/detector_conv_64x48.onnx` and used by
+`detection/tests/network_detector.rs::inference_is_bit_identical_on_any_thread_count`.
 
 Needs torch and onnx (the training venv: `training/requirements.txt`). Run from the repository
 root: `python tools/make_conv_fixture.py`. Deterministic (torch seed 11).
@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "training"))
 from export import export  # noqa: E402
 from model import DenseNet  # noqa: E402
 
-OUT = os.path.join(os.path.dirname(__file__), "..", "nodes", "tests", "fixtures", "detector_conv_64x48.onnx")
+OUT = os.path.join(os.path.dirname(__file__), "..", "detection", "tests", "fixtures", "detector_conv_64x48.onnx")
 
 
 def main():

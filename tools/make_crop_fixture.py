@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes nodes/tests/fixtures/crop_rule.json: cases of the training recipe's tracking crop
+"""Writes detection/tests/fixtures/crop_rule.json: cases of the training recipe's tracking crop
 (training/crop.py, what evaluate.py's ``roi`` mode crops), which the Rust test
 `the_tracking_crop_matches_the_training_recipe` holds the `network` node's `roi_for` to, exactly.
 
@@ -39,7 +39,7 @@ def main():
                       "crop": [float(v) for v in crop]})
     cases.append({"frame": [320, 240], "input": [64, 48], "margin": 0.25, "boxes": [],
                   "crop": list(crop_for([], 0.25, (64, 48), (320, 240)))})
-    out = os.path.join(here, "..", "nodes", "tests", "fixtures", "crop_rule.json")
+    out = os.path.join(here, "..", "detection", "tests", "fixtures", "crop_rule.json")
     with open(out, "w") as f:
         json.dump({"source": "training/crop.py (tools/make_crop_fixture.py)", "cases": cases}, f, indent=0)
         f.write("\n")

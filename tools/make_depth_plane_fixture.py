@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """The RGB-D contract's depth plane as the training recipe computes it, for the Rust node's test.
 
-Writes nodes/tests/fixtures/depth_plane_case.json: a seeded 40×30 depth image (mm, 15 % missing),
+Writes detection/tests/fixtures/depth_plane_case.json: a seeded 40×30 depth image (mm, 15 % missing),
 a crop box, the network input size and the plane that training/dataset.py's `resample` (nearest
-neighbour) and `depth_plane` make of them; nodes/tests/network_detector.rs checks that the node's
+neighbour) and `depth_plane` make of them; detection/tests/network_detector.rs checks that the node's
 `depth_plane` gives the same values. Needs the training requirements (numpy, opencv, pillow).
 Run from the repository root: `python3 tools/make_depth_plane_fixture.py`.
 """
@@ -16,7 +16,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "training"))
 from dataset import depth_plane, resample  # noqa: E402
 
-OUT = os.path.join(os.path.dirname(__file__), "..", "nodes", "tests", "fixtures", "depth_plane_case.json")
+OUT = os.path.join(os.path.dirname(__file__), "..", "detection", "tests", "fixtures", "depth_plane_case.json")
 
 rng = np.random.default_rng(11)
 h, w = 30, 40

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Tiny ONNX models for the `network` detector's tests (nodes/tests/network_*.rs).
+"""Tiny ONNX models for the `network` detector's tests (detection/tests/network_*.rs, nodes/tests/network_node.rs).
 
-Needs only `onnx` and `numpy` (`pip install onnx numpy`). Writes, under nodes/tests/fixtures/:
+Needs only `onnx` and `numpy` (`pip install onnx numpy`). Writes, under detection/tests/fixtures/:
 
 - `detector_dense.onnx`: the `dense` layout as a fixed function of the input. `logits` is a 1x1
   convolution: background 0.5, left = 2R - G - B, right = 2G - R - B, so a pure red blob on a grey
@@ -32,7 +32,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-OUT = os.path.join(os.path.dirname(__file__), "..", "nodes", "tests", "fixtures")
+OUT = os.path.join(os.path.dirname(__file__), "..", "detection", "tests", "fixtures")
 OPSET = [helper.make_opsetid("", 13)]
 
 

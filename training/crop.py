@@ -1,4 +1,4 @@
-"""The tracking crop of the `network` node (`roi_for` in nodes/src/detect/network/mod.rs), in the
+"""The tracking crop of the `network` node (`roi_for` in detection/src/network/input.rs), in the
 same arithmetic: what evaluate.py's ``roi`` mode crops, so that the recipe measures the crops the
 product feeds the model. tools/make_crop_fixture.py records cases of it that a Rust test holds
 `roi_for` to, exactly.

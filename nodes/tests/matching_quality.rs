@@ -12,12 +12,12 @@
 //! sequence (tour, 640×480, seed 0, sensor noise on); `SHARPY_MQ_ONLY` keeps the settings whose
 //! name contains it. The fast test below checks the scoring itself on clean F.
 
+use sharpy_detection::oracle::{Corruption, detect};
 use sharpy_geometry::{Image, RasterOptions, Rasterizer};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::segments::{label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, HandModel, HandParams, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, LabelledHand};
-use sharpy_nodes::detect::oracle::{Corruption, detect};
 use sharpy_nodes::source::synthetic::{Generator, SynthConfig};
 use sharpy_tracking::labels::label_detection;
 use sharpy_tracking::matching::{MatchConfig, MatchMode, Matcher};

@@ -190,7 +190,7 @@ pub fn prior(data: &[u8]) {
 #[cfg(feature = "network")]
 pub fn onnx(data: &[u8]) {
     let path = scratch("fuzz.onnx", data);
-    let _ = sharpy_nodes::detect::network::model::NetworkModel::load(&path, 32, 24);
+    let _ = sharpy_detection::network::model::NetworkModel::load(&path, 32, 24);
 }
 
 /// A target: its name, its body and the committed files that seed it.
@@ -255,8 +255,8 @@ pub const TARGETS: &[Target] = &[
         "onnx",
         onnx,
         &[
-            "nodes/tests/fixtures/detector_dense.onnx",
-            "nodes/tests/fixtures/detector_yolact.onnx",
+            "detection/tests/fixtures/detector_dense.onnx",
+            "detection/tests/fixtures/detector_yolact.onnx",
         ],
     ),
 ];

@@ -1,9 +1,9 @@
-//! Detectors: per frame, the hands with box, side, mask M and correspondence image F (paper §3.1).
-//! `oracle` reads them from a synthetic frame's ground truth; the learned network sits beside it.
+//! Detectors as nodes: per frame, the hands with box, side, mask M and correspondence image F
+//! (paper §3.1). `oracle` reads them from a synthetic frame's ground truth; the learned `network`
+//! and `mediapipe_hands` sit beside it. The algorithms live in `sharpy-detection`.
 
 use sharpy_graph::{DuplicateKind, Registry};
 
-pub mod calibration;
 #[cfg(feature = "network")]
 pub mod mediapipe;
 #[cfg(feature = "network")]

@@ -11,7 +11,7 @@
 //! threshold under which a fraction `coverage` of them would pass the 2D test had the fit been
 //! exact ([`choose_eps_2d`]). Frames without ground truth are skipped.
 
-use crate::detect::calibration::{Calibration, Measurement, choose_eps_2d, segment_statistic};
+use sharpy_detection::calibration::{Calibration, Measurement, choose_eps_2d, segment_statistic};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::segments::NUM_LABELS;
 use sharpy_messages::{Frame, Labelled, LabelledHand};

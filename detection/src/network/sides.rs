@@ -1,5 +1,5 @@
-//! The `network` node's side memory: between decoding and the output, a tracked hand keeps its
-//! side and stays one hand unless the network contradicts it for several frames in a row.
+//! The detectors' side memory: between decoding and the output, a tracked hand keeps its side and
+//! stays one hand unless the network contradicts it for several frames in a row.
 //!
 //! The back of a right hand looks much like the palm of a left one, so a network that reads the
 //! side from one frame flips all or part of a turning hand; a hand does not change chirality. But

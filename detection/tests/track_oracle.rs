@@ -5,11 +5,11 @@
 mod front_common;
 
 use front_common::{scene, truth_detection};
+use sharpy_detection::oracle::{Corruption, detect};
 use sharpy_geometry::Image;
 use sharpy_hand::segments::{label_finger, label_segment};
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame, GroundTruth};
-use sharpy_nodes::detect::oracle::{Corruption, detect};
 
 /// The scene has only a right hand: the left space is never read.
 fn spaces(s: &front_common::Scene) -> PerSide<CorrespondenceSpace> {

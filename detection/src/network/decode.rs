@@ -2,7 +2,7 @@
 //! coordinates), and mapping an instance back to a full-frame [`DetectedHand`].
 //!
 //! Everything here is plain arithmetic on `f32` slices, independent of tract, so it is tested on
-//! its own (`nodes/tests/network_decode.rs`, against a numpy reference).
+//! its own (`detection/tests/network_decode.rs`, against a numpy reference).
 
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
@@ -627,6 +627,14 @@ pub struct Roi {
     pub width: f32,
     /// Height (px).
     pub height: f32,
+}
+
+impl Roi {
+    /// Whether this region is a part of a `frame_width × frame_height` frame rather than all of
+    /// it (the network saw a crop).
+    pub fn is_crop_of(&self, frame_width: u32, frame_height: u32) -> bool {
+        self.width < frame_width as f32 || self.height < frame_height as f32
+    }
 }
 
 /// Maps an instance back to the full frame: box from the normalised box through `roi` (rounded

@@ -1,5 +1,7 @@
-//! Loading an ONNX detector with tract and checking it against the contract (see the module docs
-//! of [`super`]): the input `image` [1, 3, H, W] f32 (RGB) or the inputs `image` and `depth`
+//! Loading an ONNX detector with tract, checking it against the contract (see the module docs of
+//! [`super`]) and running it: the first step of the learned detector, before the decoding.
+//!
+//! The contract: the input `image` [1, 3, H, W] f32 (RGB) or the inputs `image` and `depth`
 //! [1, 1, H, W] f32 (RGB-D), and the outputs of the `dense` or the `yolact` layout. The input
 //! shapes are fixed before tract optimises the model, once.
 
@@ -96,8 +98,164 @@ pub struct NetworkModel {
     executor: Executor,
 }
 
-fn e(msg: impl std::fmt::Display) -> String {
-    msg.to_string()
+/// Why a model cannot be loaded or run. Loading errors name the model (its file, or the shipped
+/// model), the tensor and the shape the contract expects.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The model file does not exist.
+    #[error("model file {file} does not exist")]
+    Missing {
+        /// The file.
+        file: String,
+    },
+    /// The model file could not be read.
+    #[error("model file {file}: {source}")]
+    Read {
+        /// The file.
+        file: String,
+        /// Why it could not be read.
+        source: std::io::Error,
+    },
+    /// The bytes are not an ONNX model tract can load (its parser failed or panicked).
+    #[error("{file}: not a loadable ONNX model: {reason}")]
+    NotOnnx {
+        /// The model.
+        file: String,
+        /// tract's words.
+        reason: String,
+    },
+    /// The model's inputs are neither the RGB nor the RGB-D contract's.
+    #[error(
+        "{file}: the model has inputs [{}]; expected {expected_image} (RGB model) or {expected_image} and {expected_depth} (RGB-D model)",
+        .inputs.join(", ")
+    )]
+    Inputs {
+        /// The model.
+        file: String,
+        /// Its input names.
+        inputs: Vec<String>,
+        /// The `image` input the contract expects.
+        expected_image: String,
+        /// The `depth` input the contract expects.
+        expected_depth: String,
+    },
+    /// An input's declared shape or type cannot be the contract's.
+    #[error("{file}: input `{input}` is {fact}; expected {expected}")]
+    InputShape {
+        /// The model.
+        file: String,
+        /// The input's name.
+        input: String,
+        /// Its shape and type as the model declares them.
+        fact: String,
+        /// What the contract expects.
+        expected: String,
+    },
+    /// tract refused to fix an input to the contract's shape.
+    #[error("{file}: cannot fix input `{input}` to {expected}: {reason}")]
+    FixInput {
+        /// The model.
+        file: String,
+        /// The input's name.
+        input: String,
+        /// What the contract expects.
+        expected: String,
+        /// tract's words.
+        reason: String,
+    },
+    /// tract cannot infer the model's shapes and types with the fixed inputs.
+    #[error("{file}: tract cannot analyse the model with input {inputs}: {reason}")]
+    Analyse {
+        /// The model.
+        file: String,
+        /// The inputs as fixed.
+        inputs: String,
+        /// tract's words.
+        reason: String,
+    },
+    /// The output names fit neither layout.
+    #[error(
+        "{file}: outputs [{}] fit neither layout: `dense` needs `logits` [1, 3, Ho, Wo] and `correspondence` [1, 3, Hc, Wc]; `yolact` needs `loc` [1, P, 4], `conf` [1, P, 3], `mask_coeff` [1, P, K], `proto` [1, Hp, Wp, K], `priors` [P, 4] and `correspondence` [1, 3, Hc, Wc]",
+        .outputs.join(", ")
+    )]
+    Layout {
+        /// The model.
+        file: String,
+        /// Its output names.
+        outputs: Vec<String>,
+    },
+    /// An output the layout needs is missing.
+    #[error("{file}: output `{output}` is missing; the {layout:?} layout expects it as {expected}")]
+    MissingOutput {
+        /// The model.
+        file: String,
+        /// The output's name.
+        output: String,
+        /// The layout the other outputs chose.
+        layout: Layout,
+        /// Its shape and type in the contract.
+        expected: String,
+    },
+    /// An output's shape or type is not the layout's.
+    #[error("{file}: output `{output}` is {shape}; expected {expected}{why}")]
+    OutputShape {
+        /// The model.
+        file: String,
+        /// The output's name.
+        output: String,
+        /// Its shape and type once the input is fixed (`?` for an unknown dimension).
+        shape: String,
+        /// Its shape and type in the contract.
+        expected: String,
+        /// Which rule it breaks, in parentheses, when the shapes alone do not say.
+        why: String,
+    },
+    /// tract cannot optimise the model into a runnable plan.
+    #[error("{file}: tract cannot optimise the model: {reason}")]
+    Optimise {
+        /// The model.
+        file: String,
+        /// tract's words.
+        reason: String,
+    },
+    /// tract failed on a model it had loaded (reading its inputs, outputs or facts).
+    #[error("{file}: {reason}")]
+    Tract {
+        /// The model.
+        file: String,
+        /// tract's words.
+        reason: String,
+    },
+    /// The inference thread pool could not be started.
+    #[error("cannot start {threads} inference threads: {reason}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// The system's words.
+        reason: String,
+    },
+    /// An input for inference does not fit the model.
+    #[error("inference input: {0}")]
+    Input(String),
+    /// Inference failed.
+    #[error("inference failed: {0}")]
+    Inference(String),
+    /// An output of inference is missing or not what the model declared.
+    #[error("output `{output}`: {reason}")]
+    Output {
+        /// The output's name.
+        output: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// tract's failure on the model `file`, once loaded (reading its inputs, outputs or facts).
+fn tract_failed(file: &str, err: impl std::fmt::Display) -> ModelError {
+    ModelError::Tract {
+        file: file.to_string(),
+        reason: format!("{err:#}"),
+    }
 }
 
 fn show(shape: &[Option<i64>]) -> String {
@@ -109,18 +267,18 @@ fn show(shape: &[Option<i64>]) -> String {
 }
 
 /// The bytes of a model file; the error names the file (and says when it does not exist).
-pub fn read_model_file(path: &Path) -> Result<Vec<u8>, String> {
+pub fn read_model_file(path: &Path) -> Result<Vec<u8>, ModelError> {
     let file = path.display().to_string();
     if !path.is_file() {
-        return Err(format!("model file {file} does not exist"));
+        return Err(ModelError::Missing { file });
     }
-    std::fs::read(path).map_err(|err| format!("model file {file}: {err}"))
+    std::fs::read(path).map_err(|source| ModelError::Read { file, source })
 }
 
 impl NetworkModel {
     /// Loads `path`, fixes the input to [1, 3, `height`, `width`] f32, checks the outputs against
     /// the contract and optimises. Errors name the file, the tensor and the expected shape.
-    pub fn load(path: &Path, width: usize, height: usize) -> Result<Self, String> {
+    pub fn load(path: &Path, width: usize, height: usize) -> Result<Self, ModelError> {
         Self::from_bytes(
             &path.display().to_string(),
             &read_model_file(path)?,
@@ -131,7 +289,7 @@ impl NetworkModel {
 
     /// [`NetworkModel::load`] from the bytes of an ONNX file (the shipped model is embedded in the
     /// binary); `file` names it in errors.
-    pub fn from_bytes(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, String> {
+    pub fn from_bytes(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, ModelError> {
         // tract's ONNX parser panics on some malformed files (a dangling reference in the graph):
         // that is a bad input, reported as one, without the panic's message on this thread.
         quiet_panics::install();
@@ -144,34 +302,38 @@ impl NetworkModel {
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_default();
-            Err(format!(
-                "{file}: not a loadable ONNX model: the parser failed ({why})"
-            ))
+            Err(ModelError::NotOnnx {
+                file: file.to_string(),
+                reason: format!("the parser failed ({why})"),
+            })
         })
     }
 
     /// [`Self::from_bytes`] without its guard.
-    fn parse(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, String> {
-        let onnx = tract::onnx().map_err(e)?;
-        let mut model = onnx
-            .load_buffer(bytes)
-            .map_err(|err| format!("{file}: not a loadable ONNX model: {err:#}"))?;
+    fn parse(file: &str, bytes: &[u8], width: usize, height: usize) -> Result<Self, ModelError> {
+        let onnx = tract::onnx().map_err(|err| tract_failed(file, err))?;
+        let mut model = onnx.load_buffer(bytes).map_err(|err| ModelError::NotOnnx {
+            file: file.to_string(),
+            reason: format!("{err:#}"),
+        })?;
         let expected_image =
             format!("`image` [1, 3, {height}, {width}] f32 (RGB in [0, 1], `input_size` {width}x{height})");
         let expected_depth = format!("`depth` [1, 1, {height}, {width}] f32 (the depth plane)");
-        let n_in = model.input_count().map_err(e)?;
+        let n_in = model.input_count().map_err(|err| tract_failed(file, err))?;
         let names: Vec<String> = (0..n_in)
-            .map(|i| model.input_name(i).map_err(e))
+            .map(|i| model.input_name(i).map_err(|err| tract_failed(file, err)))
             .collect::<Result<_, _>>()?;
         let (image_at, depth_at) = match names.iter().map(String::as_str).collect::<Vec<_>>()[..] {
             [_] => (0, None),
             ["image", "depth"] => (0, Some(1)),
             ["depth", "image"] => (1, Some(0)),
             _ => {
-                return Err(format!(
-                    "{file}: the model has inputs [{}]; expected {expected_image} (RGB model) or {expected_image} and {expected_depth} (RGB-D model)",
-                    names.join(", ")
-                ));
+                return Err(ModelError::Inputs {
+                    file: file.to_string(),
+                    inputs: names,
+                    expected_image,
+                    expected_depth,
+                });
             }
         };
         let mut fixed = vec![(image_at, 3usize, expected_image)];
@@ -180,7 +342,10 @@ impl NetworkModel {
         }
         for (at, channels, expected) in &fixed {
             let in_name = &names[*at];
-            let fact = model.input_fact(*at).map_err(e)?.to_string();
+            let fact = model
+                .input_fact(*at)
+                .map_err(|err| tract_failed(file, err))?
+                .to_string();
             let dims: Vec<&str> = fact.split(',').collect();
             let want = [1usize, *channels, height, width];
             let parts: Vec<&str> = dims.iter().take(dims.len().saturating_sub(1)).copied().collect();
@@ -197,13 +362,21 @@ impl NetworkModel {
                     && !t.chars().next().is_some_and(|c| c.is_ascii_digit())
             });
             if bad_rank || bad_dim || bad_type {
-                return Err(format!(
-                    "{file}: input `{in_name}` is {fact}; expected {expected}"
-                ));
+                return Err(ModelError::InputShape {
+                    file: file.to_string(),
+                    input: in_name.clone(),
+                    fact,
+                    expected: expected.clone(),
+                });
             }
             model
                 .set_input_fact(*at, format!("1,{channels},{height},{width},f32").as_str())
-                .map_err(|err| format!("{file}: cannot fix input `{in_name}` to {expected}: {err:#}"))?;
+                .map_err(|err| ModelError::FixInput {
+                    file: file.to_string(),
+                    input: in_name.clone(),
+                    expected: expected.clone(),
+                    reason: format!("{err:#}"),
+                })?;
         }
         let expected_in = fixed
             .iter()
@@ -211,17 +384,23 @@ impl NetworkModel {
             .collect::<Vec<_>>()
             .join(" and ");
         // Output names come from the ONNX graph (tract may rename nodes when it simplifies).
-        let names = (0..model.output_count().map_err(e)?)
-            .map(|i| model.output_name(i).map_err(e))
+        let names = (0..model.output_count().map_err(|err| tract_failed(file, err))?)
+            .map(|i| model.output_name(i).map_err(|err| tract_failed(file, err)))
             .collect::<Result<Vec<_>, _>>()?;
-        let typed = model.into_model().map_err(|err| {
-            format!("{file}: tract cannot analyse the model with input {expected_in}: {err:#}")
+        let typed = model.into_model().map_err(|err| ModelError::Analyse {
+            file: file.to_string(),
+            inputs: expected_in,
+            reason: format!("{err:#}"),
         })?;
         let mut found = Vec::new();
         for (i, name) in names.into_iter().enumerate() {
-            let fact = typed.output_fact(i).map_err(e)?;
-            let shape: Vec<Option<i64>> = fact.dims().map_err(e)?.map(|d| d.to_int64().ok()).collect();
-            let dt = fact.datum_type().map_err(e)?;
+            let fact = typed.output_fact(i).map_err(|err| tract_failed(file, err))?;
+            let shape: Vec<Option<i64>> = fact
+                .dims()
+                .map_err(|err| tract_failed(file, err))?
+                .map(|d| d.to_int64().ok())
+                .collect();
+            let dt = fact.datum_type().map_err(|err| tract_failed(file, err))?;
             found.push((name, i, shape, dt));
         }
         let has = |n: &str| found.iter().any(|f| f.0 == n);
@@ -246,26 +425,29 @@ impl NetworkModel {
                 ],
             )
         } else {
-            let names: Vec<&str> = found.iter().map(|f| f.0.as_str()).collect();
-            return Err(format!(
-                "{file}: outputs [{}] fit neither layout: `dense` needs `logits` [1, 3, Ho, Wo] and `correspondence` [1, 3, Hc, Wc]; `yolact` needs `loc` [1, P, 4], `conf` [1, P, 3], `mask_coeff` [1, P, K], `proto` [1, Hp, Wp, K], `priors` [P, 4] and `correspondence` [1, 3, Hc, Wc]",
-                names.join(", ")
-            ));
+            return Err(ModelError::Layout {
+                file: file.to_string(),
+                outputs: found.iter().map(|f| f.0.clone()).collect(),
+            });
         };
         let mut symbols: Vec<(&str, i64)> = Vec::new();
         let mut outputs = Vec::new();
         for (name, want) in &spec {
             let expect = format!("[{}] f32", want.join(", "));
             let Some((_, idx, shape, dt)) = found.iter().find(|f| f.0 == *name) else {
-                return Err(format!(
-                    "{file}: output `{name}` is missing; the {layout:?} layout expects it as {expect}"
-                ));
+                return Err(ModelError::MissingOutput {
+                    file: file.to_string(),
+                    output: name.to_string(),
+                    layout,
+                    expected: expect,
+                });
             };
-            let refuse = |why: &str| {
-                format!(
-                    "{file}: output `{name}` is {} {dt:?}; expected {expect}{why}",
-                    show(shape)
-                )
+            let refuse = |why: &str| ModelError::OutputShape {
+                file: file.to_string(),
+                output: name.to_string(),
+                shape: format!("{} {dt:?}", show(shape)),
+                expected: expect.clone(),
+                why: why.to_string(),
             };
             if *dt != DatumType::F32 || shape.len() != want.len() {
                 return Err(refuse(""));
@@ -293,9 +475,10 @@ impl NetworkModel {
             }
             outputs.push((name.to_string(), *idx, dims));
         }
-        let runnable = typed
-            .into_runnable()
-            .map_err(|err| format!("{file}: tract cannot optimise the model: {err:#}"))?;
+        let runnable = typed.into_runnable().map_err(|err| ModelError::Optimise {
+            file: file.to_string(),
+            reason: format!("{err:#}"),
+        })?;
         Ok(NetworkModel {
             runnable,
             layout,
@@ -311,7 +494,7 @@ impl NetworkModel {
     /// pool splits each matrix product by output panels, so every value is computed by one thread
     /// in the same order and the outputs are bit-identical for any count. Fails when the system
     /// refuses the threads.
-    pub fn with_threads(mut self, threads: usize) -> Result<Self, String> {
+    pub fn with_threads(mut self, threads: usize) -> Result<Self, ModelError> {
         let threads = threads.max(1);
         self.executor = if threads == 1 {
             Executor::SingleThread
@@ -320,7 +503,10 @@ impl NetworkModel {
                 .thread_name(|i| format!("sharpy-network-{i}"))
                 .num_threads(threads)
                 .build()
-                .map_err(|err| format!("cannot start {threads} inference threads: {err}"))?;
+                .map_err(|err| ModelError::Threads {
+                    threads,
+                    reason: err.to_string(),
+                })?;
             Executor::MultiThread(std::sync::Arc::new(pool))
         };
         Ok(self)
@@ -351,28 +537,38 @@ impl NetworkModel {
 
     /// Runs the model on `image` ([3, H, W] planes, RGB in [0, 1]) and, for an RGB-D model, `depth`
     /// (one [H, W] plane, [`super::depth_plane`]); an RGB model ignores `depth`.
-    pub fn run(&self, image: &[f32], depth: Option<&[f32]>) -> Result<RawOutputs, String> {
-        let mut inputs = vec![Tensor::from_slice(&[1, 3, self.height, self.width], image).map_err(e)?];
+    pub fn run(&self, image: &[f32], depth: Option<&[f32]>) -> Result<RawOutputs, ModelError> {
+        let tensor = |shape: &[usize], data: &[f32], what: &str| {
+            Tensor::from_slice(shape, data)
+                .map_err(|err| ModelError::Input(format!("{what} for shape {shape:?}: {err:#}")))
+        };
+        let mut inputs = vec![tensor(&[1, 3, self.height, self.width], image, "image")?];
         if let Some(at) = self.depth_at {
-            let depth = depth.ok_or("internal: the RGB-D model needs the depth plane")?;
-            let plane = Tensor::from_slice(&[1, 1, self.height, self.width], depth).map_err(e)?;
-            inputs.insert(at, plane);
+            let depth = depth.ok_or_else(|| {
+                ModelError::Input("the RGB-D model needs the depth plane beside the image".to_string())
+            })?;
+            inputs.insert(at, tensor(&[1, 1, self.height, self.width], depth, "depth")?);
         }
         let result = multithread_tract_scope(self.executor.clone(), || self.runnable.run(inputs))
-            .map_err(|err| format!("inference failed: {err:#}"))?;
-        let take = |k: usize| -> Result<(Vec<usize>, Vec<f32>), String> {
-            let (name, idx, dims) = self.outputs.get(k).ok_or("internal: output table")?;
+            .map_err(|err| ModelError::Inference(format!("{err:#}")))?;
+        let take = |k: usize| -> Result<(Vec<usize>, Vec<f32>), ModelError> {
+            let (name, idx, dims) = self.outputs.get(k).ok_or_else(|| ModelError::Output {
+                output: format!("#{k}"),
+                reason: "internal: not in the model's output table".to_string(),
+            })?;
+            let refuse = |reason: String| ModelError::Output {
+                output: name.clone(),
+                reason,
+            };
             let t = result
                 .get(*idx)
-                .ok_or_else(|| format!("output `{name}` was not produced"))?;
-            let data = t
-                .as_slice::<f32>()
-                .map_err(|err| format!("output `{name}`: {err}"))?;
+                .ok_or_else(|| refuse("was not produced".to_string()))?;
+            let data = t.as_slice::<f32>().map_err(|err| refuse(err.to_string()))?;
             if data.len() != dims.iter().product::<usize>() {
-                return Err(format!(
-                    "output `{name}` has {} values, expected shape {dims:?}",
+                return Err(refuse(format!(
+                    "has {} values, expected shape {dims:?}",
                     data.len()
-                ));
+                )));
             }
             Ok((dims.clone(), data.to_vec()))
         };

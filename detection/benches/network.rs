@@ -2,13 +2,13 @@
 //! 2 cores): crop + resize, tract inference, decoding and the full-frame masks, full frame and ROI.
 //!
 //! Any model of the `dense` layout at 160×120 works: `SHARPY_NETWORK_MODEL=path.onnx cargo bench -p
-//! sharpy-nodes --bench network`; without it, the shipped model (when this build has one). Each
+//! sharpy-detection --bench network`; without it, the shipped model (when this build has one). Each
 //! case runs with the node's default 1 inference thread and with 2 (`threads: 2`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
-use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
-use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
+use sharpy_detection::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
+use sharpy_detection::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
+use sharpy_synth::{Generator, HandSet, Sequence, SynthConfig};
 use std::hint::black_box;
 
 #[path = "../tests/truth_common/mod.rs"]

@@ -2,14 +2,14 @@
 //! wrote a tiny model with constant outputs and, next to it, what its reference decoding makes of
 //! them (boxes, sides, scores, cropped masks on the prototype grid).
 
-use sharpy_geometry::Image;
-use sharpy_hand::Side;
-use sharpy_nodes::detect::network::decode::{
+use sharpy_detection::network::decode::{
     DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, DenseCues, GuidedSides, Instance, Planes, decode_dense,
     decode_yolact, iou,
 };
-use sharpy_nodes::detect::network::model::{Layout, NetworkModel, RawOutputs};
-use sharpy_nodes::detect::network::{NetworkDetector, crop_resize};
+use sharpy_detection::network::model::{Layout, NetworkModel, RawOutputs};
+use sharpy_detection::network::{NetworkDetector, crop_resize};
+use sharpy_geometry::Image;
+use sharpy_hand::Side;
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
@@ -111,8 +111,8 @@ fn yolact_decoding_matches_the_numpy_reference() {
     );
 }
 
-fn full(w: u32, h: u32) -> sharpy_nodes::detect::network::decode::Roi {
-    sharpy_nodes::detect::network::decode::Roi {
+fn full(w: u32, h: u32) -> sharpy_detection::network::decode::Roi {
+    sharpy_detection::network::decode::Roi {
         x0: 0.0,
         y0: 0.0,
         width: w as f32,
@@ -135,7 +135,7 @@ fn yolact_detections_map_to_the_frame() {
         64,
         48,
         cfg,
-        sharpy_nodes::detect::network::DEFAULT_ROI_MARGIN as f32,
+        sharpy_detection::network::DEFAULT_ROI_MARGIN as f32,
     )
     .expect("load");
     let (hands, _) = det

@@ -8,14 +8,14 @@
 //!
 //! The shipped model does not meet them yet (its card, `models/detector.md`, has its figures), so
 //! the tests are ignored (not passed) and run on demand; any model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
-//! sharpy-nodes --test learned_targets -- --ignored --nocapture` prints the figures.
+//! sharpy-detection --test learned_targets -- --ignored --nocapture` prints the figures.
 
+use sharpy_detection::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
+use sharpy_detection::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
 use sharpy_messages::{DetectedHand, Frame};
-use sharpy_nodes::detect::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
-use sharpy_nodes::detect::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
-use sharpy_nodes::source::synthetic::{Generator, HandSet, Sequence, SynthConfig};
+use sharpy_synth::{Generator, HandSet, Sequence, SynthConfig};
 use std::sync::OnceLock;
 
 mod truth_common;

@@ -9,6 +9,53 @@ use serde::{Deserialize, Serialize};
 use sharpy_tracking::uncertainty::{is_error_2d, ratio};
 use std::path::{Path, PathBuf};
 
+/// Why a calibration cannot be used. Each names the calibration (its file, or the shipped one).
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    /// The file could not be read.
+    #[error("calibration {file}: {source}")]
+    Read {
+        /// The file.
+        file: String,
+        /// Why it could not be read.
+        source: std::io::Error,
+    },
+    /// The text is not a calibration's JSON.
+    #[error("calibration {name}: not a detector calibration: {source}")]
+    Parse {
+        /// The calibration.
+        name: String,
+        /// What the JSON parser found wrong (with its line and column).
+        source: serde_json::Error,
+    },
+    /// ε_2d cannot be an L1 error of three channels in [0, 1].
+    #[error(
+        "calibration {name}: eps_2d {eps_2d} lies outside (0, 3], the range of an L1 error of three channels in [0, 1]"
+    )]
+    Eps2d {
+        /// The calibration.
+        name: String,
+        /// Its `eps_2d`.
+        eps_2d: f64,
+    },
+    /// It was measured for another model than the one it is given to.
+    #[error(
+        "calibration {name} was measured for another model ({measured_for}, CRC-32 {measured_crc32:08x}) than {model} (CRC-32 {model_crc32:08x}); recalibrate with examples/calibrate_detector.ron (--set network.model=...) or set `calibration: \"none\"`"
+    )]
+    OtherModel {
+        /// The calibration.
+        name: String,
+        /// The model it names.
+        measured_for: String,
+        /// That model's CRC-32.
+        measured_crc32: u32,
+        /// The model it was given to.
+        model: String,
+        /// The CRC-32 of that model's bytes.
+        model_crc32: u32,
+    },
+}
+
 /// The calibration of one detector model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
@@ -45,34 +92,43 @@ pub struct Measurement {
 
 impl Calibration {
     /// Reads a calibration file; errors name the file.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("calibration {}: {e}", path.display()))?;
-        Self::parse(&path.display().to_string(), &text)
+    pub fn load(path: &Path) -> Result<Self, CalibrationError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Read {
+            file: file.clone(),
+            source,
+        })?;
+        Self::parse(&file, &text)
     }
 
     /// Parses a calibration's JSON; `name` names it in errors.
-    pub fn parse(name: &str, text: &str) -> Result<Self, String> {
-        let c: Calibration = serde_json::from_str(text)
-            .map_err(|e| format!("calibration {name}: not a detector calibration: {e}"))?;
+    pub fn parse(name: &str, text: &str) -> Result<Self, CalibrationError> {
+        let c: Calibration = serde_json::from_str(text).map_err(|source| CalibrationError::Parse {
+            name: name.to_string(),
+            source,
+        })?;
         if !(c.eps_2d.is_finite() && c.eps_2d > 0.0 && c.eps_2d <= 3.0) {
-            return Err(format!(
-                "calibration {name}: eps_2d {} lies outside (0, 3], the range of an L1 error of three channels in [0, 1]",
-                c.eps_2d
-            ));
+            return Err(CalibrationError::Eps2d {
+                name: name.to_string(),
+                eps_2d: c.eps_2d,
+            });
         }
         Ok(c)
     }
 
-    /// Checks that this calibration was measured for the model with CRC-32 `crc`.
-    pub fn check_model(&self, name: &str, model: &str, crc: u32) -> Result<(), String> {
+    /// Checks that this calibration, `name`, was measured for `model`, whose bytes have CRC-32
+    /// `crc`.
+    pub fn check_model(&self, name: &str, model: &str, crc: u32) -> Result<(), CalibrationError> {
         if self.model_crc32 == crc {
             return Ok(());
         }
-        Err(format!(
-            "calibration {name} was measured for another model ({}, CRC-32 {:08x}) than {model} (CRC-32 {crc:08x}); recalibrate with examples/calibrate_detector.ron (--set network.model=...) or set `calibration: \"none\"`",
-            self.model, self.model_crc32
-        ))
+        Err(CalibrationError::OtherModel {
+            name: name.to_string(),
+            measured_for: self.model.clone(),
+            measured_crc32: self.model_crc32,
+            model: model.to_string(),
+            model_crc32: crc,
+        })
     }
 
     /// Where a model's calibration lives: `NAME.calibration.json` beside `NAME.onnx`.
@@ -168,9 +224,11 @@ mod tests {
             },
         };
         assert!(c.check_model("x", "a.onnx", 1).is_ok());
-        let err = c.check_model("x", "b.onnx", 2).unwrap_err();
+        let err = c.check_model("x", "b.onnx", 2).unwrap_err().to_string();
         assert!(err.contains("another model") && err.contains("b.onnx"), "{err}");
         let bad = serde_json::to_string(&Calibration { eps_2d: -1.0, ..c }).expect("json");
-        assert!(Calibration::parse("x", &bad).unwrap_err().contains("eps_2d"));
+        let err = Calibration::parse("x", &bad).unwrap_err();
+        assert!(matches!(err, CalibrationError::Eps2d { .. }), "{err}");
+        assert!(err.to_string().contains("eps_2d"), "{err}");
     }
 }

@@ -5,7 +5,7 @@
 //! sets `SHARPY_TRACT_DUMP="MODEL;INPUT;OUT_DIR[;DEPTH]"` and runs it with `--ignored`, and check_onnx.py
 //! compares `logits.npy` and `correspondence.npy` with onnxruntime's (≤ 1e-4).
 
-use sharpy_nodes::detect::network::model::{NetworkModel, RawOutputs};
+use sharpy_detection::network::model::{NetworkModel, RawOutputs};
 use std::path::Path;
 
 /// Reads a little-endian f32, C-order `.npy` file (format 1.0 or 2.0): (shape, values).
