@@ -3,9 +3,9 @@
 
 use crate::error::GraphError;
 use crate::registry::{Registry, closest};
-use crate::schema::{EdgeDecl, GraphFile, Override, line_of, param_value};
+use crate::schema::{EdgeDecl, GraphFile, Override, ValueError, line_of, param_value};
 use sharpy_runtime::{
-    BuildContext, EdgeSpec, NodeInstance, NodeKind, ParamKind, ParamValue, Params, PipelineSpec,
+    BuildContext, EdgeSpec, NodeInstance, NodeKind, ParamError, ParamKind, ParamValue, Params, PipelineSpec,
 };
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -201,7 +201,7 @@ pub fn check(
         // Checked against the kind's range or choices here, so that the error names the --set
         // and not the node's line in the file.
         let value = override_value(&o.value, Some(&spec.kind))
-            .and_then(|v| spec.check(v))
+            .and_then(|v| spec.check(v).map_err(OverrideValueError::from))
             .map_err(|m| {
                 GraphError::new(
                     file,
@@ -442,8 +442,52 @@ fn did_you_mean(c: &[&str]) -> String {
     }
 }
 
+/// Why a `--set` value is refused. The words name the value as typed and, where the parameter's
+/// type is known, what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum OverrideValueError {
+    /// The text is not RON.
+    #[error("{raw:?} is not a valid value ({code}){}", expected_suffix(expected))]
+    Syntax {
+        /// The value as typed.
+        raw: String,
+        /// What the RON parser said.
+        code: ron::Error,
+        /// The parameter's type, where known.
+        expected: Option<ParamKind>,
+    },
+    /// A bare word where a number, a bool or a list is expected (RON reads it as a unit value).
+    #[error("{raw:?} is not a valid value{}", expected_suffix(expected))]
+    BareWord {
+        /// The value as typed.
+        raw: String,
+        /// The parameter's type, where known.
+        expected: Option<ParamKind>,
+    },
+    /// RON that is not a parameter value (a map, bytes, a list of non-numbers…).
+    #[error("{raw:?} is not a valid value ({source}){}", expected_suffix(expected))]
+    Value {
+        /// The value as typed.
+        raw: String,
+        /// What kind of value it is not.
+        #[source]
+        source: ValueError,
+        /// The parameter's type, where known.
+        expected: Option<ParamKind>,
+    },
+    /// A value of the right form that the parameter's declaration refuses (out of range, not one
+    /// of the choices…).
+    #[error(transparent)]
+    Param(#[from] ParamError),
+}
+
+/// `: expected KIND` where the kind is known.
+fn expected_suffix(kind: &Option<ParamKind>) -> String {
+    kind.as_ref().map_or(String::new(), |k| format!(": expected {k}"))
+}
+
 /// Parses an override value: RON, except that text-like parameters take a bare word as is.
-fn override_value(raw: &str, kind: Option<&ParamKind>) -> Result<ParamValue, String> {
+fn override_value(raw: &str, kind: Option<&ParamKind>) -> Result<ParamValue, OverrideValueError> {
     let text_like = matches!(
         kind,
         Some(ParamKind::Str | ParamKind::Path | ParamKind::Choice(_))
@@ -451,18 +495,28 @@ fn override_value(raw: &str, kind: Option<&ParamKind>) -> Result<ParamValue, Str
     if text_like && !raw.trim_start().starts_with('"') {
         return Ok(ParamValue::Str(raw.to_string()));
     }
-    let expected = kind.map_or(String::new(), |k| format!(": expected {k}"));
-    let value: ron::Value =
-        ron::from_str(raw).map_err(|e| format!("{raw:?} is not a valid value ({}){expected}", e.code))?;
+    let expected = kind.cloned();
+    let value: ron::Value = ron::from_str(raw).map_err(|e| OverrideValueError::Syntax {
+        raw: raw.to_string(),
+        code: e.code,
+        expected: expected.clone(),
+    })?;
     // RON reads a bare word as a unit value: say what was typed, not "no value".
     if matches!(value, ron::Value::Unit | ron::Value::Option(None))
         && !raw.trim().is_empty()
         && raw.trim() != "None"
         && raw.trim() != "()"
     {
-        return Err(format!("{raw:?} is not a valid value{expected}"));
+        return Err(OverrideValueError::BareWord {
+            raw: raw.to_string(),
+            expected,
+        });
     }
-    param_value(&value).map_err(|m| format!("{raw:?} is not a valid value ({m}){expected}"))
+    param_value(&value).map_err(|source| OverrideValueError::Value {
+        raw: raw.to_string(),
+        source,
+        expected,
+    })
 }
 
 /// A cycle of non-delayed edges, as node indices in order, if there is one.
@@ -546,6 +600,7 @@ impl CheckedGraph {
                     None,
                     format!("node \"{}\" ({}): {e}", n.id, n.kind.name),
                 )
+                .with_cause(e)
             })?;
             nodes.push(NodeInstance {
                 id: n.id.clone(),

@@ -1,6 +1,7 @@
 //! Errors of loading and checking a graph file: each names the file and, where it can, the
 //! line, the node, the port or the parameter at fault.
 
+use sharpy_runtime::Cause;
 use std::fmt;
 use std::path::PathBuf;
 
@@ -13,6 +14,9 @@ pub struct GraphError {
     pub position: Option<(usize, usize)>,
     /// What is wrong and, where possible, how to fix it.
     pub message: String,
+    /// The error behind it, where a node's build failed on a library call (a model or a
+    /// recording that does not load): kept so that callers reach it with its own type.
+    pub cause: Option<Cause>,
 }
 
 impl GraphError {
@@ -26,7 +30,14 @@ impl GraphError {
             file: file.into(),
             position,
             message: message.into(),
+            cause: None,
         }
+    }
+
+    /// The same error with `cause` kept as its source.
+    pub fn with_cause(mut self, cause: impl std::error::Error + Send + Sync + 'static) -> Self {
+        self.cause = Some(Cause::new(cause));
+        self
     }
 }
 
@@ -39,4 +50,10 @@ impl fmt::Display for GraphError {
     }
 }
 
-impl std::error::Error for GraphError {}
+impl std::error::Error for GraphError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.cause
+            .as_ref()
+            .map(|c| c as &(dyn std::error::Error + 'static))
+    }
+}

@@ -16,4 +16,4 @@ pub use check::{CheckedEdge, CheckedGraph, CheckedNode, check};
 pub use dot::to_dot;
 pub use error::GraphError;
 pub use registry::{DuplicateKind, Registry};
-pub use schema::{EdgeDecl, GraphFile, NodeDecl, Override, load, parse_graph};
+pub use schema::{EdgeDecl, GraphFile, NodeDecl, Override, OverrideError, ValueError, load, parse_graph};

@@ -81,17 +81,43 @@ pub struct Override {
     pub value: String,
 }
 
+/// Why a `--set` argument is not `NODE.PARAM=VALUE`; each variant keeps the argument as typed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum OverrideError {
+    /// No `=` in the argument.
+    #[error("--set {arg:?}: expected NODE.PARAM=VALUE")]
+    NoEquals {
+        /// The argument as typed.
+        arg: String,
+    },
+    /// No `.` between the node and the parameter.
+    #[error("--set {arg:?}: expected NODE.PARAM=VALUE (no '.' in {target:?})")]
+    NoDot {
+        /// The argument as typed.
+        arg: String,
+        /// The part before the `=`.
+        target: String,
+    },
+    /// The node or the parameter name is empty.
+    #[error("--set {arg:?}: node and parameter names must not be empty")]
+    EmptyName {
+        /// The argument as typed.
+        arg: String,
+    },
+}
+
 impl std::str::FromStr for Override {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = OverrideError;
+    fn from_str(s: &str) -> Result<Self, OverrideError> {
         let (target, value) = s
             .split_once('=')
-            .ok_or_else(|| format!("--set {s:?}: expected NODE.PARAM=VALUE"))?;
-        let (node, param) = target
-            .split_once('.')
-            .ok_or_else(|| format!("--set {s:?}: expected NODE.PARAM=VALUE (no '.' in {target:?})"))?;
+            .ok_or_else(|| OverrideError::NoEquals { arg: s.to_string() })?;
+        let (node, param) = target.split_once('.').ok_or_else(|| OverrideError::NoDot {
+            arg: s.to_string(),
+            target: target.to_string(),
+        })?;
         if node.is_empty() || param.is_empty() {
-            return Err(format!("--set {s:?}: node and parameter names must not be empty"));
+            return Err(OverrideError::EmptyName { arg: s.to_string() });
         }
         Ok(Override {
             node: node.to_string(),
@@ -154,8 +180,25 @@ pub fn load(path: &Path) -> Result<GraphFile, GraphError> {
     parse_graph(&text, path)
 }
 
+/// A RON value that is not a parameter value: what was found instead.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ValueError {
+    /// A list with something other than numbers in it.
+    #[error("a list may hold only numbers")]
+    ListOfNonNumbers,
+    /// `None` or `()`.
+    #[error("no value given")]
+    NoValue,
+    /// A map or a struct.
+    #[error("a map is not a parameter value")]
+    Map,
+    /// A byte string.
+    #[error("bytes are not a parameter value")]
+    Bytes,
+}
+
 /// Converts a RON value to a parameter value; the error says what was found.
-pub fn param_value(v: &Value) -> Result<ParamValue, String> {
+pub fn param_value(v: &Value) -> Result<ParamValue, ValueError> {
     match v {
         Value::Bool(b) => Ok(ParamValue::Bool(*b)),
         Value::Number(n) => Ok(number(n)),
@@ -169,14 +212,14 @@ pub fn param_value(v: &Value) -> Result<ParamValue, String> {
                     ParamValue::Float(f) => f,
                     _ => f64::NAN,
                 }),
-                _ => Err("a list may hold only numbers".to_string()),
+                _ => Err(ValueError::ListOfNonNumbers),
             })
-            .collect::<Result<Vec<f64>, String>>()
+            .collect::<Result<Vec<f64>, ValueError>>()
             .map(ParamValue::FloatList),
         Value::Option(Some(inner)) => param_value(inner),
-        Value::Option(None) | Value::Unit => Err("no value given".to_string()),
-        Value::Map(_) => Err("a map is not a parameter value".to_string()),
-        Value::Bytes(_) => Err("bytes are not a parameter value".to_string()),
+        Value::Option(None) | Value::Unit => Err(ValueError::NoValue),
+        Value::Map(_) => Err(ValueError::Map),
+        Value::Bytes(_) => Err(ValueError::Bytes),
     }
 }
 

@@ -396,7 +396,7 @@ fn every_set_error_names_the_set_and_what_is_wrong() {
     );
     // Malformed: no '=', no '.', empty names.
     for s in ["source.frames", "frames=1", ".frames=1", "source.=1"] {
-        let e = s.parse::<Override>().expect_err(s);
+        let e = s.parse::<Override>().expect_err(s).to_string();
         assert!(
             e.contains(&format!("--set {s:?}")) && e.contains("NODE.PARAM=VALUE")
                 || e.contains("must not be empty"),

@@ -43,6 +43,17 @@ pub enum ModelError {
         /// What was wrong, with the expected and found values.
         message: String,
     },
+    /// An array's `.npy` member does not parse.
+    #[error("{path}: array `{array}`: {source}")]
+    Npy {
+        /// The file.
+        path: PathBuf,
+        /// Name of the array.
+        array: String,
+        /// What the `.npy` reader found.
+        #[source]
+        source: crate::npy::NpyError,
+    },
 }
 
 impl ModelError {

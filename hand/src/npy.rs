@@ -47,48 +47,98 @@ impl NpyArray {
 
 const MAGIC: &[u8] = b"\x93NUMPY";
 
-/// Parses one `.npy` file. Errors are plain messages; the caller adds file and array names.
-pub fn parse_npy(bytes: &[u8]) -> Result<NpyArray, String> {
+/// What is wrong with an `.npy` array. The caller adds the file and the array's name
+/// ([`crate::ModelError::Npy`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum NpyError {
+    /// The file does not start with `\x93NUMPY`.
+    #[error("not an .npy array (bad magic)")]
+    BadMagic,
+    /// A format version other than 1, 2 or 3.
+    #[error("unsupported .npy format version {0}")]
+    Version(u8),
+    /// The header is longer than the file.
+    #[error("truncated .npy header")]
+    TruncatedHeader,
+    /// The header is not UTF-8 text.
+    #[error("header is not text")]
+    HeaderNotText,
+    /// A key the header must have is absent (or, for `fortran_order`, not `True`/`False`).
+    #[error("header has no {}'{key}'", if *key == "fortran_order" { "valid " } else { "" })]
+    MissingKey {
+        /// `descr`, `fortran_order` or `shape`.
+        key: &'static str,
+    },
+    /// A shape that is not a tuple of sizes.
+    #[error("bad shape {0:?}")]
+    BadShape(String),
+    /// A shape whose element or byte count overflows.
+    #[error("shape too large")]
+    ShapeTooLarge,
+    /// A dtype string without a kind.
+    #[error("bad dtype {0:?}")]
+    BadDtype(String),
+    /// A dtype other than the numeric ones read.
+    #[error("unsupported dtype {0:?}")]
+    UnsupportedDtype(String),
+    /// Fewer data bytes than the shape needs.
+    #[error("data truncated: shape {shape:?} of {descr} needs {need} bytes, found {found}")]
+    TruncatedData {
+        /// The shape in the header.
+        shape: Vec<usize>,
+        /// The dtype.
+        descr: String,
+        /// Bytes the shape needs.
+        need: usize,
+        /// Bytes present.
+        found: usize,
+    },
+}
+
+/// Parses one `.npy` file; the caller adds file and array names to an error.
+pub fn parse_npy(bytes: &[u8]) -> Result<NpyArray, NpyError> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
-        return Err("not an .npy array (bad magic)".into());
+        return Err(NpyError::BadMagic);
     }
     let major = bytes[6];
     let (header_len, start) = match major {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
         2 | 3 => {
             if bytes.len() < 12 {
-                return Err("truncated .npy header".into());
+                return Err(NpyError::TruncatedHeader);
             }
             let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
             (n as usize, 12)
         }
-        v => return Err(format!("unsupported .npy format version {v}")),
+        v => return Err(NpyError::Version(v)),
     };
     let end = start
         .checked_add(header_len)
         .filter(|&e| e <= bytes.len())
-        .ok_or("truncated .npy header")?;
-    let header = std::str::from_utf8(&bytes[start..end]).map_err(|_| "header is not text")?;
-    let descr = dict_value(header, "descr").ok_or("header has no 'descr'")?;
+        .ok_or(NpyError::TruncatedHeader)?;
+    let header = std::str::from_utf8(&bytes[start..end]).map_err(|_| NpyError::HeaderNotText)?;
+    let descr = dict_value(header, "descr").ok_or(NpyError::MissingKey { key: "descr" })?;
     let descr = descr.trim_matches(|c| c == '\'' || c == '"').to_string();
     let fortran = match dict_value(header, "fortran_order").map(str::trim) {
         Some("True") => true,
         Some("False") => false,
-        _ => return Err("header has no valid 'fortran_order'".into()),
+        _ => return Err(NpyError::MissingKey { key: "fortran_order" }),
     };
-    let shape = parse_shape(dict_value(header, "shape").ok_or("header has no 'shape'")?)?;
+    let shape = parse_shape(dict_value(header, "shape").ok_or(NpyError::MissingKey { key: "shape" })?)?;
     let count = shape
         .iter()
         .try_fold(1usize, |acc, &d| acc.checked_mul(d))
-        .ok_or("shape too large")?;
+        .ok_or(NpyError::ShapeTooLarge)?;
     let (kind, size, big) = parse_descr(&descr)?;
-    let nbytes = count.checked_mul(size).ok_or("shape too large")?;
+    let nbytes = count.checked_mul(size).ok_or(NpyError::ShapeTooLarge)?;
     let body = &bytes[end..];
     if body.len() < nbytes {
-        return Err(format!(
-            "data truncated: shape {shape:?} of {descr} needs {nbytes} bytes, found {}",
-            body.len()
-        ));
+        return Err(NpyError::TruncatedData {
+            found: body.len(),
+            shape,
+            descr,
+            need: nbytes,
+        });
     }
     let body = &body[..nbytes];
     let word = |i: usize| -> [u8; 8] {
@@ -128,7 +178,7 @@ pub fn parse_npy(bytes: &[u8]) -> Result<NpyArray, String> {
                 .map(|i| i64::try_from(u64::from_le_bytes(word(i))).unwrap_or(i64::MAX))
                 .collect(),
         ),
-        _ => return Err(format!("unsupported dtype {descr}")),
+        _ => return Err(NpyError::UnsupportedDtype(descr)),
     };
     if fortran && shape.len() > 1 {
         data = match data {
@@ -164,24 +214,24 @@ fn fortran_to_c<T: Copy>(v: &[T], shape: &[usize]) -> Vec<T> {
 }
 
 /// (kind, item size, big-endian) of a dtype string such as `<f8`, `|u1`, `>i4`.
-fn parse_descr(descr: &str) -> Result<(char, usize, bool), String> {
+fn parse_descr(descr: &str) -> Result<(char, usize, bool), NpyError> {
     let mut chars = descr.chars();
     let (order, rest) = match chars.next() {
         Some(c @ ('<' | '>' | '|' | '=')) => (c, chars.as_str()),
         _ => ('=', descr),
     };
     let mut rc = rest.chars();
-    let kind = rc.next().ok_or_else(|| format!("bad dtype {descr:?}"))?;
+    let kind = rc.next().ok_or_else(|| NpyError::BadDtype(descr.to_string()))?;
     let size: usize = rc
         .as_str()
         .parse()
-        .map_err(|_| format!("unsupported dtype {descr:?}"))?;
+        .map_err(|_| NpyError::UnsupportedDtype(descr.to_string()))?;
     let ok = matches!(
         (kind, size),
         ('f', 4 | 8) | ('i', 1 | 2 | 4 | 8) | ('u', 1 | 2 | 4 | 8) | ('b', 1)
     );
     if !ok {
-        return Err(format!("unsupported dtype {descr:?}"));
+        return Err(NpyError::UnsupportedDtype(descr.to_string()));
     }
     Ok((kind, size, order == '>'))
 }
@@ -215,12 +265,12 @@ fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
 }
 
 /// Parses a shape tuple like `(778, 3)`, `(45,)` or `()`.
-fn parse_shape(text: &str) -> Result<Vec<usize>, String> {
+fn parse_shape(text: &str) -> Result<Vec<usize>, NpyError> {
     let inner = text
         .trim()
         .strip_prefix('(')
         .and_then(|t| t.strip_suffix(')'))
-        .ok_or_else(|| format!("bad shape {text:?}"))?;
+        .ok_or_else(|| NpyError::BadShape(text.to_string()))?;
     inner
         .split(',')
         .map(str::trim)
@@ -228,7 +278,7 @@ fn parse_shape(text: &str) -> Result<Vec<usize>, String> {
         .map(|s| {
             s.trim_end_matches('L')
                 .parse::<usize>()
-                .map_err(|_| format!("bad shape {text:?}"))
+                .map_err(|_| NpyError::BadShape(text.to_string()))
         })
         .collect()
 }

@@ -170,7 +170,11 @@ pub(crate) fn read_archive(bytes: &[u8], path: &Path) -> Result<Arrays, ModelErr
                 MAX_ARCHIVE_BYTES >> 20
             )));
         }
-        let array = parse_npy(&data).map_err(|m| ModelError::bad(path, &key, m))?;
+        let array = parse_npy(&data).map_err(|source| ModelError::Npy {
+            path: path.to_path_buf(),
+            array: key.clone(),
+            source,
+        })?;
         arrays.insert(key, array);
     }
     Ok(arrays)

@@ -61,8 +61,47 @@ pub enum PriorError {
         /// The field (`mean`, `components[3]`, …).
         field: String,
         /// What is wrong.
-        problem: String,
+        #[source]
+        problem: FieldProblem,
     },
+}
+
+/// What is wrong with one field of a prior or corpus file.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum FieldProblem {
+    /// The `format` tag is not this format's.
+    #[error("expected \"{expected}\", got \"{got}\"")]
+    Format {
+        /// The tag expected.
+        expected: &'static str,
+        /// The tag found.
+        got: String,
+    },
+    /// A pose vector of another length than θ's.
+    #[error("expected {expected} values, got {got}")]
+    Length {
+        /// θ's length.
+        expected: usize,
+        /// The length found.
+        got: usize,
+    },
+    /// A NaN or infinite value in a pose vector.
+    #[error("value {index} is not finite")]
+    NotFinite {
+        /// Its index.
+        index: usize,
+    },
+    /// Not one variance per component.
+    #[error("{variances} values for {components} components")]
+    VarianceCount {
+        /// Variances given.
+        variances: usize,
+        /// Components given.
+        components: usize,
+    },
+    /// A variance that is negative, NaN or infinite.
+    #[error("not a finite value ≥ 0")]
+    BadVariance,
 }
 
 /// A PCA of anatomical poses; components sorted by decreasing variance.
@@ -205,7 +244,7 @@ impl PosePrior {
     /// Reads a prior written by [`Self::save`], checking every field.
     pub fn load(path: &Path) -> Result<Self, PriorError> {
         let file: PriorFile = read_json(path)?;
-        let field = |field: &str, problem: String| PriorError::Field {
+        let field = |field: &str, problem: FieldProblem| PriorError::Field {
             path: path.to_path_buf(),
             field: field.to_string(),
             problem,
@@ -213,7 +252,10 @@ impl PosePrior {
         if file.format != FORMAT {
             return Err(field(
                 "format",
-                format!("expected \"{FORMAT}\", got \"{}\"", file.format),
+                FieldProblem::Format {
+                    expected: FORMAT,
+                    got: file.format,
+                },
             ));
         }
         let mean = to_pose(&file.mean).map_err(|p| field("mean", p))?;
@@ -226,15 +268,14 @@ impl PosePrior {
         if file.variances.len() != components.len() {
             return Err(field(
                 "variances",
-                format!(
-                    "{} values for {} components",
-                    file.variances.len(),
-                    components.len()
-                ),
+                FieldProblem::VarianceCount {
+                    variances: file.variances.len(),
+                    components: components.len(),
+                },
             ));
         }
         if let Some(i) = file.variances.iter().position(|v| !v.is_finite() || *v < 0.0) {
-            return Err(field(&format!("variances[{i}]"), "not a finite value ≥ 0".into()));
+            return Err(field(&format!("variances[{i}]"), FieldProblem::BadVariance));
         }
         Ok(Self {
             mean,
@@ -274,12 +315,15 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, PriorError>
 }
 
 /// A 23-vector of finite values, or what is wrong with it.
-fn to_pose(v: &[f64]) -> Result<Pose, String> {
+fn to_pose(v: &[f64]) -> Result<Pose, FieldProblem> {
     if v.len() != NUM_ANATOMICAL {
-        return Err(format!("expected {NUM_ANATOMICAL} values, got {}", v.len()));
+        return Err(FieldProblem::Length {
+            expected: NUM_ANATOMICAL,
+            got: v.len(),
+        });
     }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(format!("value {i} is not finite"));
+    if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+        return Err(FieldProblem::NotFinite { index });
     }
     Ok(std::array::from_fn(|i| v[i]))
 }

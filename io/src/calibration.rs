@@ -23,8 +23,30 @@
 
 use crate::error::{IoError, IoResult};
 use serde::{Deserialize, Serialize};
-use sharpy_geometry::{Extrinsic, Image, Intrinsics, Registration};
+use sharpy_geometry::{Extrinsic, GeometryError, Image, Intrinsics, Registration};
 use std::path::Path;
+
+/// Why a depth image cannot be registered onto the colour camera's grid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RegistrationError {
+    /// The image is not the size the calibration gives the depth camera.
+    #[error(
+        "depth is {}×{} but the calibration gives the depth camera {}×{}",
+        got.0,
+        got.1,
+        calibrated.0,
+        calibrated.1
+    )]
+    DepthSize {
+        /// The image's size (width, height).
+        got: (u32, u32),
+        /// The depth camera's size in the calibration.
+        calibrated: (u32, u32),
+    },
+    /// The registration itself failed.
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+}
 
 /// A checked two-camera calibration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -78,10 +100,9 @@ pub struct DepthRegistration {
 
 impl DepthRegistration {
     /// Prepares the registration of `calibration`'s cameras.
-    pub fn new(calibration: &RigCalibration) -> Result<Self, String> {
+    pub fn new(calibration: &RigCalibration) -> Result<Self, GeometryError> {
         let registration =
-            Registration::new(calibration.depth, calibration.color, calibration.depth_to_color)
-                .map_err(|e| e.to_string())?;
+            Registration::new(calibration.depth, calibration.color, calibration.depth_to_color)?;
         Ok(Self {
             registration,
             depth_unit_m: calibration.depth_unit_m,
@@ -101,14 +122,12 @@ impl DepthRegistration {
 
     /// `depth` (the depth camera's size, in its units; 0 = none) in mm on the colour grid; the
     /// error says how the size disagrees.
-    pub fn apply(&self, mut depth: Image<u16>) -> Result<Image<u16>, String> {
-        let (w, h) = self.depth_size();
-        if depth.size() != (w, h) {
-            return Err(format!(
-                "depth is {}×{} but the calibration gives the depth camera {w}×{h}",
-                depth.width(),
-                depth.height()
-            ));
+    pub fn apply(&self, mut depth: Image<u16>) -> Result<Image<u16>, RegistrationError> {
+        if depth.size() != self.depth_size() {
+            return Err(RegistrationError::DepthSize {
+                got: depth.size(),
+                calibrated: self.depth_size(),
+            });
         }
         if self.depth_unit_m != 1e-3 {
             // Beyond what a u16 in mm holds: not measured.
@@ -119,9 +138,7 @@ impl DepthRegistration {
             }
         }
         let mut out = Image::new(1, 1, 0u16);
-        self.registration
-            .register(&depth, &mut out)
-            .map_err(|e| e.to_string())?;
+        self.registration.register(&depth, &mut out)?;
         Ok(out)
     }
 }

@@ -2,13 +2,96 @@
 //! (protobuf or JSON) and ROS 2 sensor_msgs Image / CameraInfo (CDR) — decoded to one common
 //! form, then converted to sharpy's colour (RGB8) and depth (u16 mm) images.
 
-use crate::cdr::CdrReader;
+use crate::cdr::{CdrError, CdrReader};
 use crate::ros2_msgs;
 use base64::Engine;
 use foxglove::Decode;
 use foxglove::schemas::{CameraCalibration, RawImage, Timestamp};
 use serde::Deserialize;
-use sharpy_geometry::{Image, Intrinsics};
+use sharpy_geometry::{GeometryError, Image, Intrinsics};
+
+/// The protobuf decoder's error (the same for every foxglove schema).
+type ProtobufError = <RawImage as Decode>::Error;
+
+/// What is wrong with a camera message, in any wire format, or with its pixels.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraMsgError {
+    /// A protobuf message that does not decode.
+    #[error("protobuf {schema}: {source}")]
+    Protobuf {
+        /// `RawImage` or `CameraCalibration`.
+        schema: &'static str,
+        /// What the decoder said.
+        #[source]
+        source: ProtobufError,
+    },
+    /// A JSON message that does not parse as its schema.
+    #[error("JSON {schema}: {source}")]
+    Json {
+        /// `RawImage` or `CameraCalibration`.
+        schema: &'static str,
+        /// What serde said (with line and column).
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The `data` of a JSON image that is not base64.
+    #[error("JSON RawImage: data is not base64: {0}")]
+    Base64(#[source] base64::DecodeError),
+    /// A ROS 2 (CDR) message that does not decode.
+    #[error(transparent)]
+    Cdr(#[from] CdrError),
+    /// A calibration whose K is not 3×3.
+    #[error("calibration K has {0} values, expected 9")]
+    KLength(usize),
+    /// Intrinsics that no camera has (zero size, non-positive focal length…).
+    #[error(transparent)]
+    Intrinsics(GeometryError),
+    /// An image of no pixels.
+    #[error("{encoding} image is empty ({width}×{height})")]
+    Empty {
+        /// The pixel encoding.
+        encoding: String,
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+    },
+    /// Rows shorter than their pixels.
+    #[error("{encoding} image: step {step} is less than width {width} × {bytes_per_pixel} bytes")]
+    Step {
+        /// The pixel encoding.
+        encoding: String,
+        /// Bytes per row, as the message gives them.
+        step: usize,
+        /// Width in pixels.
+        width: u32,
+        /// Bytes per pixel of the encoding.
+        bytes_per_pixel: usize,
+    },
+    /// Fewer pixel bytes than the size and the step need.
+    #[error("{encoding} image {width}×{height}: data has {have} bytes, needs {need}")]
+    DataLength {
+        /// The pixel encoding.
+        encoding: String,
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+        /// Bytes present.
+        have: usize,
+        /// Bytes needed.
+        need: usize,
+    },
+    /// The converted pixels do not make an image (a size the geometry crate refuses).
+    #[error(transparent)]
+    Image(GeometryError),
+    /// A colour encoding the reader does not convert.
+    #[error("unsupported colour encoding {0:?}")]
+    ColorEncoding(String),
+    /// A depth encoding the reader does not convert.
+    #[error("unsupported depth encoding {0:?}")]
+    DepthEncoding(String),
+}
 
 /// How a channel's messages are encoded, from its schema name and message encoding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,11 +170,11 @@ pub struct CalibrationMsg {
 impl CalibrationMsg {
     /// Pinhole intrinsics from K and the size; distortion is ignored (sharpy expects
     /// undistorted, registered images).
-    pub fn intrinsics(&self) -> Result<Intrinsics, String> {
+    pub fn intrinsics(&self) -> Result<Intrinsics, CameraMsgError> {
         let [fx, _, cx, _, fy, cy, ..] = self.k[..] else {
-            return Err(format!("calibration K has {} values, expected 9", self.k.len()));
+            return Err(CameraMsgError::KLength(self.k.len()));
         };
-        Intrinsics::new(fx, fy, cx, cy, self.width, self.height).map_err(|e| e.to_string())
+        Intrinsics::new(fx, fy, cx, cy, self.width, self.height).map_err(CameraMsgError::Intrinsics)
     }
 }
 
@@ -137,10 +220,13 @@ fn stamp_ns(t: Option<Timestamp>) -> u64 {
 }
 
 /// Decodes a raw image message.
-pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
+pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, CameraMsgError> {
     match wire {
         Wire::FoxgloveProto => {
-            let m = RawImage::decode(data).map_err(|e| format!("protobuf RawImage: {e}"))?;
+            let m = RawImage::decode(data).map_err(|source| CameraMsgError::Protobuf {
+                schema: "RawImage",
+                source,
+            })?;
             Ok(RawImageMsg {
                 stamp_ns: stamp_ns(m.timestamp),
                 frame_id: m.frame_id,
@@ -153,10 +239,13 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
             })
         }
         Wire::FoxgloveJson => {
-            let j: JsonRawImage = serde_json::from_slice(data).map_err(|e| format!("JSON RawImage: {e}"))?;
+            let j: JsonRawImage = serde_json::from_slice(data).map_err(|source| CameraMsgError::Json {
+                schema: "RawImage",
+                source,
+            })?;
             let bytes = base64::engine::general_purpose::STANDARD
                 .decode(j.data.as_bytes())
-                .map_err(|e| format!("JSON RawImage: data is not base64: {e}"))?;
+                .map_err(CameraMsgError::Base64)?;
             Ok(RawImageMsg {
                 stamp_ns: j.timestamp.ns(),
                 frame_id: j.frame_id,
@@ -193,11 +282,13 @@ pub fn decode_image(wire: Wire, data: &[u8]) -> Result<RawImageMsg, String> {
 }
 
 /// Decodes a camera calibration message.
-pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, String> {
+pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, CameraMsgError> {
     match wire {
         Wire::FoxgloveProto => {
-            let m =
-                CameraCalibration::decode(data).map_err(|e| format!("protobuf CameraCalibration: {e}"))?;
+            let m = CameraCalibration::decode(data).map_err(|source| CameraMsgError::Protobuf {
+                schema: "CameraCalibration",
+                source,
+            })?;
             Ok(CalibrationMsg {
                 stamp_ns: stamp_ns(m.timestamp),
                 frame_id: m.frame_id,
@@ -207,8 +298,10 @@ pub fn decode_calibration(wire: Wire, data: &[u8]) -> Result<CalibrationMsg, Str
             })
         }
         Wire::FoxgloveJson => {
-            let j: JsonCalibration =
-                serde_json::from_slice(data).map_err(|e| format!("JSON CameraCalibration: {e}"))?;
+            let j: JsonCalibration = serde_json::from_slice(data).map_err(|source| CameraMsgError::Json {
+                schema: "CameraCalibration",
+                source,
+            })?;
             Ok(CalibrationMsg {
                 stamp_ns: j.timestamp.ns(),
                 frame_id: j.frame_id,
@@ -248,33 +341,36 @@ pub fn is_depth_encoding(e: &str) -> bool {
 }
 
 /// The rows of an image, each `row_bytes` long, checking `step` and the data length.
-fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = &[u8]>, String> {
+fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = &[u8]>, CameraMsgError> {
     if m.width == 0 || m.height == 0 {
-        return Err(format!(
-            "{} image is empty ({}×{})",
-            m.encoding, m.width, m.height
-        ));
+        return Err(CameraMsgError::Empty {
+            encoding: m.encoding.clone(),
+            width: m.width,
+            height: m.height,
+        });
     }
     let row_bytes = (m.width as usize).saturating_mul(bytes_per_pixel);
     let step = if m.step == 0 { row_bytes } else { m.step as usize };
     if step < row_bytes {
-        return Err(format!(
-            "{} image: step {step} is less than width {} × {bytes_per_pixel} bytes",
-            m.encoding, m.width
-        ));
+        return Err(CameraMsgError::Step {
+            encoding: m.encoding.clone(),
+            step,
+            width: m.width,
+            bytes_per_pixel,
+        });
     }
     // Sizes come from the file: saturate rather than overflow on absurd values.
     let need = step
         .saturating_mul((m.height as usize).saturating_sub(1))
         .saturating_add(row_bytes);
     if m.data.len() < need {
-        return Err(format!(
-            "{} image {}×{}: data has {} bytes, needs {need}",
-            m.encoding,
-            m.width,
-            m.height,
-            m.data.len()
-        ));
+        return Err(CameraMsgError::DataLength {
+            encoding: m.encoding.clone(),
+            width: m.width,
+            height: m.height,
+            have: m.data.len(),
+            need,
+        });
     }
     Ok((0..m.height as usize).filter_map(move |y| m.data.get(y * step..y * step + row_bytes)))
 }
@@ -282,7 +378,7 @@ fn rows(m: &RawImageMsg, bytes_per_pixel: usize) -> Result<impl Iterator<Item = 
 /// The rows of `m` (`bpp` bytes per pixel) converted pixel by pixel with `f` into one buffer of
 /// the final size. Generic over `f`, so that each encoding's loop is compiled with its pixel
 /// conversion inlined (through a function pointer, a call per pixel kept it from vectorising).
-fn convert_rows<T>(m: &RawImageMsg, bpp: usize, f: impl Fn(&[u8]) -> T) -> Result<Image<T>, String> {
+fn convert_rows<T>(m: &RawImageMsg, bpp: usize, f: impl Fn(&[u8]) -> T) -> Result<Image<T>, CameraMsgError> {
     // Row by row into a buffer of the final size (a flattened iterator has no size hint, and
     // collecting it would regrow the buffer many times per frame); rows() has checked the sizes
     // against the data, so the capacity is bounded by the file.
@@ -291,31 +387,31 @@ fn convert_rows<T>(m: &RawImageMsg, bpp: usize, f: impl Fn(&[u8]) -> T) -> Resul
     for r in rows {
         data.extend(r.chunks_exact(bpp).map(&f));
     }
-    Image::from_vec(m.width, m.height, data).map_err(|e| e.to_string())
+    Image::from_vec(m.width, m.height, data).map_err(CameraMsgError::Image)
 }
 
 /// Converts a colour message to RGB (rgb8, bgr8, rgba8, bgra8 or mono8).
-pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, String> {
+pub fn to_color(m: &RawImageMsg) -> Result<Image<[u8; 3]>, CameraMsgError> {
     match m.encoding.as_str() {
         "rgb8" => convert_rows(m, 3, |p| [p[0], p[1], p[2]]),
         "bgr8" => convert_rows(m, 3, |p| [p[2], p[1], p[0]]),
         "rgba8" => convert_rows(m, 4, |p| [p[0], p[1], p[2]]),
         "bgra8" => convert_rows(m, 4, |p| [p[2], p[1], p[0]]),
         "mono8" => convert_rows(m, 1, |p| [p[0], p[0], p[0]]),
-        e => Err(format!("unsupported colour encoding {e:?}")),
+        e => Err(CameraMsgError::ColorEncoding(e.to_string())),
     }
 }
 
 /// Converts a depth message to millimetres: 16UC1 / mono16 are taken as mm, 32FC1 as metres
 /// (rounded to mm; NaN, infinite, non-positive or beyond 65.535 m become 0 = no measurement).
-pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, String> {
+pub fn to_depth_mm(m: &RawImageMsg) -> Result<Image<u16>, CameraMsgError> {
     let to_mm = sharpy_geometry::depth::metres_to_mm;
     match (m.encoding.as_str(), m.big_endian) {
         ("16UC1" | "mono16", false) => convert_rows(m, 2, |p| u16::from_le_bytes([p[0], p[1]])),
         ("16UC1" | "mono16", true) => convert_rows(m, 2, |p| u16::from_be_bytes([p[0], p[1]])),
         ("32FC1", false) => convert_rows(m, 4, |p| to_mm(f32::from_le_bytes([p[0], p[1], p[2], p[3]]))),
         ("32FC1", true) => convert_rows(m, 4, |p| to_mm(f32::from_be_bytes([p[0], p[1], p[2], p[3]]))),
-        (e, _) => Err(format!("unsupported depth encoding {e:?}")),
+        (e, _) => Err(CameraMsgError::DepthEncoding(e.to_string())),
     }
 }
 
@@ -344,7 +440,7 @@ mod tests {
             data: vec![0; 3],
             ..m.clone()
         };
-        assert!(to_color(&short).unwrap_err().contains("needs"));
+        assert!(to_color(&short).unwrap_err().to_string().contains("needs"));
         // Sizes from a hostile file are checked against the data before anything is allocated.
         let huge = RawImageMsg {
             width: 100_000,
@@ -353,18 +449,23 @@ mod tests {
             data: vec![0; 3],
             ..m
         };
-        assert!(to_color(&huge).unwrap_err().contains("needs"));
+        assert!(to_color(&huge).unwrap_err().to_string().contains("needs"));
         let huge_depth = RawImageMsg {
             encoding: "16UC1".into(),
             ..huge.clone()
         };
-        assert!(to_depth_mm(&huge_depth).unwrap_err().contains("needs"));
+        assert!(
+            to_depth_mm(&huge_depth)
+                .unwrap_err()
+                .to_string()
+                .contains("needs")
+        );
         let empty = RawImageMsg {
             width: 0,
             height: u32::MAX,
             ..huge
         };
-        assert!(to_color(&empty).unwrap_err().contains("empty"));
+        assert!(to_color(&empty).unwrap_err().to_string().contains("empty"));
         let f = RawImageMsg {
             width: 3,
             height: 1,

@@ -60,8 +60,9 @@ pub enum IoError {
         path: PathBuf,
         /// Frames successfully read before the error.
         frames: u64,
-        /// Which record and which field, in words.
-        what: String,
+        /// Which record and which field.
+        #[source]
+        what: crate::MalformedRecord,
     },
     /// The ROS 1 bag container itself is broken: truncated, a bad record or chunk. Frames before
     /// the damage have already been delivered.
@@ -83,8 +84,52 @@ pub enum IoError {
         topic: String,
         /// Log time of the message (ns), to find it with other tools.
         log_time: u64,
-        /// What is wrong.
-        what: String,
+        /// What is wrong: the decoder's error ([`crate::camera_msgs::CameraMsgError`],
+        /// [`crate::ros1_msgs::Ros1Error`], [`crate::tf::TfError`]) or, for a message that
+        /// decodes but cannot be used, the reason in words. Boxed because one recording mixes
+        /// several decoders; downcast it to reach the decoder's own type.
+        #[source]
+        what: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A recording's two cameras cannot be registered onto one grid (a size beyond the
+    /// rasterizer, a camera that does not project).
+    #[error("{}: {context}: {source}", path.display())]
+    Registration {
+        /// The recording (or its calibration file).
+        path: PathBuf,
+        /// Which cameras, in words.
+        context: String,
+        /// What the geometry crate refused.
+        #[source]
+        source: sharpy_geometry::GeometryError,
+    },
+    /// A folder recording's depth image that its `calibration.json` cannot register (another
+    /// size than the calibration's depth camera).
+    #[error("{}: {source} (calibration.json)", path.display())]
+    DepthRegistration {
+        /// The depth image.
+        path: PathBuf,
+        /// Why it cannot be registered.
+        #[source]
+        source: crate::RegistrationError,
+    },
+    /// A file could not be created.
+    #[error("cannot create {}: {source}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An image could not be encoded into its file or written (a full disk).
+    #[error("cannot write {}: {source}", path.display())]
+    ImageWrite {
+        /// The image file.
+        path: PathBuf,
+        /// What the encoder said (an OS error included).
+        #[source]
+        source: image::ImageError,
     },
     /// The recording lacks a stream the reader needs (no depth channel, unknown topic, …).
     #[error("{}: {what}", path.display())]
@@ -124,8 +169,13 @@ impl IoError {
     }
 
     /// A message of `topic` in the recording `path`, logged at `log_time` (ns), that cannot be
-    /// decoded or used.
-    pub fn message(path: impl Into<PathBuf>, topic: &str, log_time: u64, what: impl Into<String>) -> Self {
+    /// decoded or used: `what` is the decoder's error, or a reason in words.
+    pub fn message(
+        path: impl Into<PathBuf>,
+        topic: &str,
+        log_time: u64,
+        what: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
         IoError::Message {
             path: path.into(),
             topic: topic.to_string(),

@@ -71,7 +71,11 @@ impl H2oFolder {
         let calibration = root.join("calibration.json");
         let (intrinsics, registration) = if calibration.exists() {
             let rig = read_calibration(&calibration)?;
-            let reg = DepthRegistration::new(&rig).map_err(|e| IoError::format(&calibration, e))?;
+            let reg = DepthRegistration::new(&rig).map_err(|source| IoError::Registration {
+                path: calibration.clone(),
+                context: "the cameras cannot be registered".into(),
+                source,
+            })?;
             (rig.color, Some(reg))
         } else {
             (read_intrinsics(&root.join("cam_intrinsics.txt"))?, None)
@@ -171,9 +175,10 @@ impl H2oFolder {
             ));
         }
         let depth = match &self.registration {
-            Some(reg) => reg
-                .apply(depth)
-                .map_err(|e| IoError::format(&depth_path, format!("{e} (calibration.json)")))?,
+            Some(reg) => reg.apply(depth).map_err(|source| IoError::DepthRegistration {
+                path: depth_path.clone(),
+                source,
+            })?,
             None => depth,
         };
         if depth.size() != color.size() {
@@ -217,6 +222,42 @@ impl H2oFolder {
     }
 }
 
+/// A file pattern that [`FramePattern::parse`] refuses: the pattern and what is wrong with it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("file pattern {pattern:?}: {problem} (e.g. \"rgb/{{n:06}}.png\")")]
+pub struct PatternError {
+    /// The pattern as given.
+    pub pattern: String,
+    /// What is wrong with it.
+    pub problem: PatternProblem,
+}
+
+/// What is wrong with a file pattern.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PatternProblem {
+    /// A placeholder in a folder name.
+    #[error("the number goes in the file name, not in a folder")]
+    NumberInFolder,
+    /// An absolute path or one with `..`.
+    #[error("must stay inside the recording folder")]
+    OutsideFolder,
+    /// No `{` at all.
+    #[error("no {{n}} placeholder")]
+    NoPlaceholder,
+    /// A `{` without its `}`.
+    #[error("an unclosed {{")]
+    Unclosed,
+    /// More than one placeholder.
+    #[error("one placeholder only")]
+    TwoPlaceholders,
+    /// A placeholder other than `{n}` or `{n:0W}`.
+    #[error("the placeholder is {{n}} or {{n:0W}} with W from 1 to 20")]
+    BadPlaceholder,
+    /// Nothing after the number.
+    #[error("no extension after the number")]
+    NoExtension,
+}
+
 /// Where a folder keeps each frame's file: a path relative to the folder with one number
 /// placeholder in the file name, `{n}` (the number as it is) or `{n:0W}` (zero-padded to W
 /// digits), e.g. `rgb/{n:06}.png` or `color/color_{n:04}.jpeg`.
@@ -230,40 +271,43 @@ pub struct FramePattern {
 
 impl FramePattern {
     /// Parses a pattern; the error says what is wrong with it.
-    pub fn parse(pattern: &str) -> Result<Self, String> {
-        let bad = |why: &str| format!("file pattern {pattern:?}: {why} (e.g. \"rgb/{{n:06}}.png\")");
+    pub fn parse(pattern: &str) -> Result<Self, PatternError> {
+        let bad = |problem| PatternError {
+            pattern: pattern.to_string(),
+            problem,
+        };
         let (dir, name) = match pattern.rsplit_once('/') {
             Some((d, n)) => (d, n),
             None => ("", pattern),
         };
         if dir.contains('{') || dir.contains('}') {
-            return Err(bad("the number goes in the file name, not in a folder"));
+            return Err(bad(PatternProblem::NumberInFolder));
         }
         if Path::new(dir)
             .components()
             .any(|c| matches!(c, std::path::Component::ParentDir))
             || dir.starts_with('/')
         {
-            return Err(bad("must stay inside the recording folder"));
+            return Err(bad(PatternProblem::OutsideFolder));
         }
         let Some((prefix, rest)) = name.split_once('{') else {
-            return Err(bad("no {n} placeholder"));
+            return Err(bad(PatternProblem::NoPlaceholder));
         };
         let Some((spec, suffix)) = rest.split_once('}') else {
-            return Err(bad("an unclosed {"));
+            return Err(bad(PatternProblem::Unclosed));
         };
         if suffix.contains('{') || suffix.contains('}') {
-            return Err(bad("one placeholder only"));
+            return Err(bad(PatternProblem::TwoPlaceholders));
         }
         let width = match spec {
             "n" => 0,
             _ => match spec.strip_prefix("n:0").map(str::parse::<usize>) {
                 Some(Ok(w)) if (1..=20).contains(&w) => w,
-                _ => return Err(bad("the placeholder is {n} or {n:0W} with W from 1 to 20")),
+                _ => return Err(bad(PatternProblem::BadPlaceholder)),
             },
         };
         if suffix.is_empty() {
-            return Err(bad("no extension after the number"));
+            return Err(bad(PatternProblem::NoExtension));
         }
         Ok(Self {
             dir: PathBuf::from(dir),
@@ -493,7 +537,7 @@ mod pattern_tests {
             ("rgb/{n}", "no extension"),
             ("rgb/{n.png", "unclosed"),
         ] {
-            let e = FramePattern::parse(pattern).unwrap_err();
+            let e = FramePattern::parse(pattern).unwrap_err().to_string();
             assert!(e.contains(expect) && e.contains(pattern), "{pattern}: {e}");
         }
     }

@@ -10,6 +10,7 @@ use foxglove::schemas::{
     Vector3, scene_entity_deletion,
 };
 use sharpy_geometry::{Image, Intrinsics};
+use sharpy_hand::correspondence::CorrespondenceError;
 use sharpy_hand::{CorrespondenceSpace, HandModel, NUM_KEYPOINTS, Side};
 use sharpy_messages::{Frame, HandState, HandStates, HandUncertainty, Uncertainties};
 
@@ -64,8 +65,8 @@ pub struct MeshTopology {
 
 impl MeshTopology {
     /// Faces and labels of `model` (labels from its correspondence space, as the tracker uses).
-    pub fn from_model(model: &HandModel) -> Result<Self, String> {
-        let space = CorrespondenceSpace::new(model).map_err(|e| e.to_string())?;
+    pub fn from_model(model: &HandModel) -> Result<Self, CorrespondenceError> {
+        let space = CorrespondenceSpace::new(model)?;
         Ok(Self {
             faces: model.faces.clone(),
             labels: space.vertex_labels().to_vec(),
@@ -73,7 +74,7 @@ impl MeshTopology {
     }
 
     /// The built-in hand's topology.
-    pub fn builtin(side: Side) -> Result<Self, String> {
+    pub fn builtin(side: Side) -> Result<Self, CorrespondenceError> {
         Self::from_model(&sharpy_hand::builtin::builtin_hand(side))
     }
 }

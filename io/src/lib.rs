@@ -26,12 +26,15 @@ pub mod ros2_msgs;
 pub mod rosbag;
 pub mod tf;
 
-pub use calibration::{DepthRegistration, RigCalibration, read_calibration, write_calibration};
+pub use calibration::{
+    DepthRegistration, RegistrationError, RigCalibration, read_calibration, write_calibration,
+};
 pub use error::{IoError, IoResult};
-pub use folder::{FolderFrame, FolderLayout, FramePattern, H2oFolder};
+pub use folder::{FolderFrame, FolderLayout, FramePattern, H2oFolder, PatternError, PatternProblem};
 pub use foxglove_msgs::MeshTopology;
 pub use frame_pairing::{FramePairer, PairError};
 pub use jsonl::{GroundTruthRow, HandRow, JsonlWriter, Row, read_rows, write_row};
 pub use mcap_read::{McapFrameReader, McapReadOptions};
+pub use mcap_records::{MalformedRecord, RecordFieldError};
 pub use mcap_write::{CameraEncoding, ChunkCompression, McapRecorder};
 pub use realsense_bag::{RealSenseBagOptions, RealSenseBagReader};

@@ -347,22 +347,25 @@ impl McapFrameReader {
         };
         let topic = &msg.channel.topic;
         let path = self.path.clone();
-        let err = |what: String| IoError::message(&path, topic, msg.log_time, what);
+        let err = |what: Box<dyn std::error::Error + Send + Sync>| {
+            IoError::message(&path, topic, msg.log_time, what)
+        };
         let at = |stamp: u64| if stamp == 0 { msg.log_time } else { stamp };
         match (role, kind) {
             (Role::Color, ChannelKind::Image(w)) => {
-                let m = camera_msgs::decode_image(w, &msg.data).map_err(err)?;
-                let img = camera_msgs::to_color(&m).map_err(err)?;
+                let m = camera_msgs::decode_image(w, &msg.data).map_err(|e| err(e.into()))?;
+                let img = camera_msgs::to_color(&m).map_err(|e| err(e.into()))?;
                 self.pairer.push_color(at(m.stamp_ns), img);
             }
             (Role::Depth, ChannelKind::Image(w)) => {
-                let m = camera_msgs::decode_image(w, &msg.data).map_err(err)?;
-                let img = camera_msgs::to_depth_mm(&m).map_err(err)?;
+                let m = camera_msgs::decode_image(w, &msg.data).map_err(|e| err(e.into()))?;
+                let img = camera_msgs::to_depth_mm(&m).map_err(|e| err(e.into()))?;
                 self.pairer.push_depth(at(m.stamp_ns), img);
             }
             (Role::Calibration | Role::DepthCalibration | Role::Candidate, ChannelKind::Calibration(w)) => {
-                let m: CalibrationMsg = camera_msgs::decode_calibration(w, &msg.data).map_err(err)?;
-                let k = m.intrinsics().map_err(err)?;
+                let m: CalibrationMsg =
+                    camera_msgs::decode_calibration(w, &msg.data).map_err(|e| err(e.into()))?;
+                let k = m.intrinsics().map_err(|e| err(e.into()))?;
                 let t = at(m.stamp_ns);
                 match role {
                     Role::Calibration => {
@@ -374,8 +377,8 @@ impl McapFrameReader {
                 }
             }
             (Role::Tf, ChannelKind::Tf) => {
-                for t in decode_tf_message(&msg.data).map_err(err)? {
-                    self.tf.insert(&t).map_err(err)?;
+                for t in decode_tf_message(&msg.data).map_err(|e| err(e.into()))? {
+                    self.tf.insert(&t).map_err(|e| err(e.into()))?;
                 }
             }
             _ => {}
@@ -498,12 +501,13 @@ impl McapFrameReader {
             // ROS depth images: 16UC1 in mm; 32FC1 in m, read as mm.
             depth_unit_m: 1e-3,
         };
-        let registration = DepthRegistration::new(&rig).map_err(|e| IoError::Missing {
+        let registration = DepthRegistration::new(&rig).map_err(|source| IoError::Registration {
             path: self.path.clone(),
-            what: format!(
-                "the depth camera of {depth_topic} cannot be registered onto {}: {e}",
+            context: format!(
+                "the depth camera of {depth_topic} cannot be registered onto {}",
                 color.topic
             ),
+            source,
         })?;
         self.pairer.set_registration(registration);
         self.alignment = Alignment::OwnCamera { built: true };

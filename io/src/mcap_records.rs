@@ -24,8 +24,60 @@ const READ_STEP: usize = 1 << 20;
 pub(crate) enum RecordError {
     /// The mcap crate's error (framing, CRC, decompression, linking).
     Mcap(McapError),
-    /// A record whose fields do not fit in it (what, in words).
-    Malformed(String),
+    /// A record whose fields do not fit in it.
+    Malformed(MalformedRecord),
+}
+
+/// A record of an MCAP file whose strings or maps do not fit in it: which record, how long it
+/// is, and which field overruns.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{record} record ({len} bytes): {}{field}", if *in_map { "in its map: " } else { "" })]
+pub struct MalformedRecord {
+    /// The record type (`channel`, `chunk index`, …).
+    pub record: &'static str,
+    /// The record's length, bytes.
+    pub len: usize,
+    /// Whether the field at fault is inside the record's string map.
+    pub in_map: bool,
+    /// What overruns.
+    pub field: RecordFieldError,
+}
+
+/// One field of a record that does not fit in what is left of it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RecordFieldError {
+    /// The record ends inside its fixed-size fields.
+    #[error("ends inside its fixed fields ({left} bytes left, {need} needed)")]
+    Fixed {
+        /// Bytes left in the record.
+        left: usize,
+        /// Bytes the fields need.
+        need: usize,
+    },
+    /// The record ends inside a length prefix.
+    #[error("ends inside a {what} length")]
+    Length {
+        /// `string` or `map`.
+        what: &'static str,
+    },
+    /// A string or map longer than what is left.
+    #[error("a {what} claims {len} bytes but {left} are left in the record")]
+    Overlong {
+        /// `string` or `map`.
+        what: &'static str,
+        /// Its claimed length.
+        len: usize,
+        /// Bytes left in the record.
+        left: usize,
+    },
+    /// A map of fixed-size entries whose length is not a whole number of them.
+    #[error("its map of {len} bytes is not a whole number of {entry}-byte entries")]
+    PartialEntry {
+        /// The map's length, bytes.
+        len: usize,
+        /// One entry's size, bytes.
+        entry: usize,
+    },
 }
 
 /// Messages of an MCAP byte stream, in file order.
@@ -166,31 +218,38 @@ fn strings_layout(opcode: u8) -> Option<(&'static str, &'static [Field])> {
 }
 
 /// Checks that every string and map of a record fits in the record's `data`.
-pub(crate) fn check_record(opcode: u8, data: &[u8]) -> Result<(), String> {
+pub(crate) fn check_record(opcode: u8, data: &[u8]) -> Result<(), MalformedRecord> {
     let Some((name, fields)) = strings_layout(opcode) else {
         return Ok(());
     };
     let mut rest = data;
-    let fail = |what: String| format!("{name} record ({} bytes): {what}", data.len());
+    let fail = |in_map: bool| {
+        move |field: RecordFieldError| MalformedRecord {
+            record: name,
+            len: data.len(),
+            in_map,
+            field,
+        }
+    };
     for field in fields {
         match field {
-            Field::Fixed(n) => rest = take(rest, *n).map_err(fail)?,
-            Field::Str => rest = skip_string(rest).map_err(fail)?,
+            Field::Fixed(n) => rest = take(rest, *n).map_err(fail(false))?,
+            Field::Str => rest = skip_string(rest).map_err(fail(false))?,
             Field::FixedMap(entry) => {
-                let (map, after) = split_sized(rest, "map").map_err(fail)?;
+                let (map, after) = split_sized(rest, "map").map_err(fail(false))?;
                 if map.len() % entry != 0 {
-                    return Err(fail(format!(
-                        "its map of {} bytes is not a whole number of {entry}-byte entries",
-                        map.len()
-                    )));
+                    return Err(fail(false)(RecordFieldError::PartialEntry {
+                        len: map.len(),
+                        entry: *entry,
+                    }));
                 }
                 rest = after;
             }
             Field::StrMap => {
-                let (mut map, after) = split_sized(rest, "map").map_err(fail)?;
+                let (mut map, after) = split_sized(rest, "map").map_err(fail(false))?;
                 while !map.is_empty() {
-                    map = skip_string(map).map_err(|e| fail(format!("in its map: {e}")))?;
-                    map = skip_string(map).map_err(|e| fail(format!("in its map: {e}")))?;
+                    map = skip_string(map).map_err(fail(true))?;
+                    map = skip_string(map).map_err(fail(true))?;
                 }
                 rest = after;
             }
@@ -199,35 +258,34 @@ pub(crate) fn check_record(opcode: u8, data: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-fn take(rest: &[u8], n: usize) -> Result<&[u8], String> {
-    rest.get(n..).ok_or_else(|| {
-        format!(
-            "ends inside its fixed fields ({} bytes left, {n} needed)",
-            rest.len()
-        )
+fn take(rest: &[u8], n: usize) -> Result<&[u8], RecordFieldError> {
+    rest.get(n..).ok_or(RecordFieldError::Fixed {
+        left: rest.len(),
+        need: n,
     })
 }
 
 /// A u32 length prefix and the bytes it claims: (the bytes, what follows).
-fn split_sized<'a>(rest: &'a [u8], what: &str) -> Result<(&'a [u8], &'a [u8]), String> {
+fn split_sized<'a>(rest: &'a [u8], what: &'static str) -> Result<(&'a [u8], &'a [u8]), RecordFieldError> {
     let Some((len, body)) = rest.split_first_chunk::<4>() else {
-        return Err(format!("ends inside a {what} length"));
+        return Err(RecordFieldError::Length { what });
     };
     let len = u32::from_le_bytes(*len) as usize;
     if len > body.len() {
-        return Err(format!(
-            "a {what} claims {len} bytes but {} are left in the record",
-            body.len()
-        ));
+        return Err(RecordFieldError::Overlong {
+            what,
+            len,
+            left: body.len(),
+        });
     }
     Ok(body.split_at(len))
 }
 
-fn skip_sized<'a>(rest: &'a [u8], what: &str) -> Result<&'a [u8], String> {
+fn skip_sized<'a>(rest: &'a [u8], what: &'static str) -> Result<&'a [u8], RecordFieldError> {
     split_sized(rest, what).map(|(_, after)| after)
 }
 
-fn skip_string(rest: &[u8]) -> Result<&[u8], String> {
+fn skip_string(rest: &[u8]) -> Result<&[u8], RecordFieldError> {
     skip_sized(rest, "string")
 }
 
@@ -254,7 +312,7 @@ mod tests {
         // The topic's length damaged: 2.8 GB claimed inside a 40-byte record.
         let mut bad = channel.clone();
         bad[4..8].copy_from_slice(&2_812_782_503u32.to_le_bytes());
-        let err = check_record(op::CHANNEL, &bad).expect_err("overlong");
+        let err = check_record(op::CHANNEL, &bad).expect_err("overlong").to_string();
         assert!(
             err.contains("channel record") && err.contains("2812782503"),
             "{err}"
@@ -263,7 +321,7 @@ mod tests {
         let mut bad = channel.clone();
         let at = channel.len() - map.len();
         bad[at..at + 4].copy_from_slice(&100u32.to_le_bytes());
-        let err = check_record(op::CHANNEL, &bad).expect_err("map");
+        let err = check_record(op::CHANNEL, &bad).expect_err("map").to_string();
         assert!(err.contains("in its map"), "{err}");
         // Cut inside the fixed fields.
         assert!(check_record(op::CHANNEL, &channel[..3]).is_err());
@@ -276,7 +334,9 @@ mod tests {
         index.extend([0u8; 16]);
         assert_eq!(check_record(op::CHUNK_INDEX, &index), Ok(()));
         index[32..36].copy_from_slice(&4u32.to_le_bytes());
-        let err = check_record(op::CHUNK_INDEX, &index).expect_err("partial entry");
+        let err = check_record(op::CHUNK_INDEX, &index)
+            .expect_err("partial entry")
+            .to_string();
         assert!(
             err.contains("chunk index record") && err.contains("10-byte entries"),
             "{err}"

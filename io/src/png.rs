@@ -155,7 +155,7 @@ pub fn write_depth_png(path: &Path, img: &Image<u16>) -> IoResult<()> {
 
 /// Writes an RGB image as an 8-bit PNG (fast compression: overlays are for looking at), encoded
 /// from the image's own pixels.
-pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> Result<(), String> {
+pub fn write_rgb8(path: &Path, image: &Image<[u8; 3]>) -> IoResult<()> {
     let (w, h) = image.size();
     write_fast_png(path, |encoder| {
         image::ImageEncoder::write_image(
@@ -176,13 +176,13 @@ pub fn write_png<P, C>(
     h: u32,
     data: Vec<P::Subpixel>,
     make: impl FnOnce(u32, u32, Vec<P::Subpixel>) -> Option<image::ImageBuffer<P, C>>,
-) -> Result<(), String>
+) -> IoResult<()>
 where
     P: image::Pixel + image::PixelWithColorType,
     C: std::ops::Deref<Target = [P::Subpixel]>,
     [P::Subpixel]: image::EncodableLayout,
 {
-    let buf = make(w, h, data).ok_or_else(|| format!("{}: bad image size", path.display()))?;
+    let buf = make(w, h, data).ok_or_else(|| IoError::format(path, "bad image size"))?;
     write_fast_png(path, |encoder| buf.write_with_encoder(encoder))
 }
 
@@ -191,8 +191,11 @@ where
 fn write_fast_png(
     path: &Path,
     encode: impl FnOnce(image::codecs::png::PngEncoder<&mut BufWriter<File>>) -> image::ImageResult<()>,
-) -> Result<(), String> {
-    let file = File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+) -> IoResult<()> {
+    let file = File::create(path).map_err(|source| IoError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let mut out = BufWriter::new(file);
     let encoder = image::codecs::png::PngEncoder::new_with_quality(
         &mut out,
@@ -201,6 +204,11 @@ fn write_fast_png(
         // every row) made files about 6 % smaller for about 1 ms more per 1280×720 frame.
         image::codecs::png::FilterType::Sub,
     );
-    encode(encoder).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    std::io::Write::flush(&mut out).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    let write_error = |source| IoError::ImageWrite {
+        path: path.to_path_buf(),
+        source,
+    };
+    encode(encoder).map_err(write_error)?;
+    // An OS error is one kind of `ImageError` (it reads as the OS error itself).
+    std::io::Write::flush(&mut out).map_err(|e| write_error(image::ImageError::IoError(e)))
 }

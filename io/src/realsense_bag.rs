@@ -17,8 +17,9 @@ use crate::calibration::{DepthRegistration, RigCalibration};
 use crate::camera_msgs;
 use crate::error::{IoError, IoResult};
 use crate::frame_pairing::FramePairer;
-use crate::ros1_msgs::{self, CameraInfo};
+use crate::ros1_msgs::{self, CameraInfo, Ros1Error};
 use crate::rosbag::{BagMessage, BagReader};
+use crate::tf::TfError;
 use sharpy_geometry::{Extrinsic, Image};
 use sharpy_messages::Frame;
 use std::collections::BTreeMap;
@@ -36,6 +37,17 @@ fn changed_mid_recording(what: &str) -> String {
     format!(
         "the stream's {what} changed after the first frames (another camera mode mid-recording?): split the recording where it changes"
     )
+}
+
+/// Why a stream's extrinsic (a `geometry_msgs/Transform`) is refused.
+#[derive(Debug, thiserror::Error)]
+enum ExtrinsicError {
+    /// The message does not decode.
+    #[error("the extrinsic (transform) is refused: {0}")]
+    Decode(#[source] Ros1Error),
+    /// It decodes but is not a rigid transform.
+    #[error("the extrinsic (transform) is refused: {0}")]
+    NotRigid(#[source] TfError),
 }
 
 /// How to read a RealSense bag.
@@ -210,7 +222,8 @@ impl RealSenseBagReader {
         let topic_name = conn.topic.clone();
         let t = msg.time_ns;
         let path = self.path.clone();
-        let err = |what: String| IoError::message(&path, &topic_name, t, what);
+        let err =
+            |what: Box<dyn std::error::Error + Send + Sync>| IoError::message(&path, &topic_name, t, what);
         match Topic::parse(&topic_name) {
             Topic::Image(stream) => {
                 let name = stream_name(&stream);
@@ -225,17 +238,17 @@ impl RealSenseBagReader {
                 if !(is_color || is_depth) {
                     return Ok(());
                 }
-                let m = ros1_msgs::image(&msg.data).map_err(err)?;
+                let m = ros1_msgs::image(&msg.data).map_err(|e| err(e.into()))?;
                 let at = if m.stamp_ns == 0 { t } else { m.stamp_ns };
                 let early = if is_color {
-                    Early::Color(at, camera_msgs::to_color(&m).map_err(err)?)
+                    Early::Color(at, camera_msgs::to_color(&m).map_err(|e| err(e.into()))?)
                 } else {
-                    Early::Depth(at, camera_msgs::to_depth_mm(&m).map_err(err)?)
+                    Early::Depth(at, camera_msgs::to_depth_mm(&m).map_err(|e| err(e.into()))?)
                 };
                 self.push(early, &topic_name, t)?;
             }
             Topic::CameraInfo(stream) => {
-                let info = ros1_msgs::camera_info(&msg.data).map_err(err)?;
+                let info = ros1_msgs::camera_info(&msg.data).map_err(|e| err(e.into()))?;
                 let changed = self.infos.get(&stream).is_some_and(|(_, old)| {
                     (
                         old.calibration.width,
@@ -250,31 +263,32 @@ impl RealSenseBagReader {
                     )
                 });
                 if changed && self.pairer.is_some() && self.is_tracked(&stream) {
-                    return Err(err(changed_mid_recording("intrinsics")));
+                    return Err(err(changed_mid_recording("intrinsics").into()));
                 }
                 self.infos.insert(stream, (topic_name, info));
             }
             Topic::Extrinsic(stream, group) => {
                 let e = ros1_msgs::transform(&msg.data)
-                    .and_then(|tf| tf.extrinsic())
-                    .map_err(|e| err(format!("the extrinsic (transform) is refused: {e}")))?;
+                    .map_err(ExtrinsicError::Decode)
+                    .and_then(|tf| tf.extrinsic().map_err(ExtrinsicError::NotRigid))
+                    .map_err(|e| err(e.into()))?;
                 let changed = self
                     .extrinsics
                     .get(&stream)
                     .is_some_and(|(_, g, old)| (*g, *old) != (group, e));
                 if changed && self.pairer.is_some() && self.is_tracked(&stream) {
-                    return Err(err(changed_mid_recording("extrinsic")));
+                    return Err(err(changed_mid_recording("extrinsic").into()));
                 }
                 self.extrinsics.insert(stream, (topic_name, group, e));
             }
             Topic::DepthUnits(sensor) => {
-                let unit = ros1_msgs::float32(&msg.data).map_err(err)?;
+                let unit = ros1_msgs::float32(&msg.data).map_err(|e| err(e.into()))?;
                 let changed = self.depth_units.get(&sensor).is_some_and(|&old| old != unit);
                 if changed
                     && self.pairer.is_some()
                     && self.depth.as_deref().is_some_and(|d| sensor_of(d) == sensor)
                 {
-                    return Err(err(changed_mid_recording("depth unit")));
+                    return Err(err(changed_mid_recording("depth unit").into()));
                 }
                 self.depth_units.insert(sensor, unit);
             }
@@ -414,9 +428,10 @@ impl RealSenseBagReader {
             depth_to_color,
             depth_unit_m: unit,
         };
-        let registration = DepthRegistration::new(&rig).map_err(|e| IoError::Missing {
+        let registration = DepthRegistration::new(&rig).map_err(|source| IoError::Registration {
             path: self.path.clone(),
-            what: format!("the cameras of {} and {} cannot be registered: {e}", ci.0, di.0),
+            context: format!("the cameras of {} and {} cannot be registered", ci.0, di.0),
+            source,
         })?;
         let mut pairer = FramePairer::new(self.opts.tolerance_ns).with_registration(registration);
         pairer.push_calibration(0, color_k);

@@ -8,6 +8,44 @@
 use crate::camera_msgs::{CalibrationMsg, RawImageMsg};
 pub use crate::tf::Transform;
 
+/// What is wrong with a ROS 1 message: each variant names the message type and the field.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Ros1Error {
+    /// The message ends inside a field.
+    #[error("{message}: the message ends inside {field} ({need} bytes at offset {offset} of {len})")]
+    Truncated {
+        /// The message type, e.g. `sensor_msgs/Image`.
+        message: &'static str,
+        /// The field being read.
+        field: &'static str,
+        /// Where the field starts, bytes.
+        offset: usize,
+        /// Bytes the field needs.
+        need: usize,
+        /// The message's length, bytes.
+        len: usize,
+    },
+    /// A string field that is not UTF-8.
+    #[error("{message}: {field} is not UTF-8")]
+    NotUtf8 {
+        /// The message type.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+    },
+    /// An array whose count cannot fit in what is left of the message (checked before
+    /// allocating for it).
+    #[error("{message}: {field} claims {count} doubles, more than the message holds")]
+    TooLong {
+        /// The message type.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// The count the message gives.
+        count: usize,
+    },
+}
+
 /// Reads primitives from one ROS 1 message; every error names the field.
 struct Ros1Reader<'a> {
     bytes: &'a [u8],
@@ -24,68 +62,71 @@ impl<'a> Ros1Reader<'a> {
         }
     }
 
-    fn take(&mut self, n: usize, field: &str) -> Result<&'a [u8], String> {
+    fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], Ros1Error> {
         let s = self
             .pos
             .checked_add(n)
             .and_then(|end| self.bytes.get(self.pos..end))
-            .ok_or_else(|| {
-                format!(
-                    "{}: the message ends inside {field} ({n} bytes at offset {} of {})",
-                    self.message,
-                    self.pos,
-                    self.bytes.len()
-                )
+            .ok_or(Ros1Error::Truncated {
+                message: self.message,
+                field,
+                offset: self.pos,
+                need: n,
+                len: self.bytes.len(),
             })?;
         self.pos += n;
         Ok(s)
     }
 
-    fn fixed<const N: usize>(&mut self, field: &str) -> Result<[u8; N], String> {
+    fn fixed<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], Ros1Error> {
         let mut a = [0u8; N];
         a.copy_from_slice(self.take(N, field)?);
         Ok(a)
     }
 
-    fn u8(&mut self, field: &str) -> Result<u8, String> {
+    fn u8(&mut self, field: &'static str) -> Result<u8, Ros1Error> {
         Ok(self.fixed::<1>(field)?[0])
     }
 
-    fn u32(&mut self, field: &str) -> Result<u32, String> {
+    fn u32(&mut self, field: &'static str) -> Result<u32, Ros1Error> {
         self.fixed(field).map(u32::from_le_bytes)
     }
 
-    fn f32(&mut self, field: &str) -> Result<f32, String> {
+    fn f32(&mut self, field: &'static str) -> Result<f32, Ros1Error> {
         self.fixed(field).map(f32::from_le_bytes)
     }
 
-    fn f64(&mut self, field: &str) -> Result<f64, String> {
+    fn f64(&mut self, field: &'static str) -> Result<f64, Ros1Error> {
         self.fixed(field).map(f64::from_le_bytes)
     }
 
-    fn bytes(&mut self, field: &str) -> Result<&'a [u8], String> {
+    fn bytes(&mut self, field: &'static str) -> Result<&'a [u8], Ros1Error> {
         let n = self.u32(field)? as usize;
         self.take(n, field)
     }
 
-    fn string(&mut self, field: &str) -> Result<String, String> {
+    fn string(&mut self, field: &'static str) -> Result<String, Ros1Error> {
         let b = self.bytes(field)?;
-        String::from_utf8(b.to_vec()).map_err(|_| format!("{}: {field} is not UTF-8", self.message))
+        String::from_utf8(b.to_vec()).map_err(|_| Ros1Error::NotUtf8 {
+            message: self.message,
+            field,
+        })
     }
 
-    fn f64s(&mut self, n: usize, field: &str) -> Result<Vec<f64>, String> {
+    fn f64s(&mut self, n: usize, field: &'static str) -> Result<Vec<f64>, Ros1Error> {
         // The count comes from the file: check it against what is left before allocating.
         if n > (self.bytes.len() - self.pos.min(self.bytes.len())) / 8 {
-            return Err(format!(
-                "{}: {field} claims {n} doubles, more than the message holds",
-                self.message
-            ));
+            return Err(Ros1Error::TooLong {
+                message: self.message,
+                field,
+                count: n,
+            });
         }
         (0..n).map(|_| self.f64(field)).collect()
     }
 
     /// A `std_msgs/Header`: its stamp in ns and its frame id.
-    fn header(&mut self) -> Result<(u64, String), String> {
+    fn header(&mut self) -> Result<(u64, String), Ros1Error> {
         self.u32("header.seq")?;
         let sec = self.u32("header.stamp.secs")?;
         let nsec = self.u32("header.stamp.nsecs")?;
@@ -95,7 +136,7 @@ impl<'a> Ros1Reader<'a> {
 }
 
 /// Decodes a `sensor_msgs/Image` (the pixels are copied once, into the returned message).
-pub fn image(bytes: &[u8]) -> Result<RawImageMsg, String> {
+pub fn image(bytes: &[u8]) -> Result<RawImageMsg, Ros1Error> {
     let mut r = Ros1Reader::new(bytes, "sensor_msgs/Image");
     let (stamp_ns, frame_id) = r.header()?;
     let height = r.u32("height")?;
@@ -128,7 +169,7 @@ pub struct CameraInfo {
 }
 
 /// Decodes a `sensor_msgs/CameraInfo` (the fields after K are not needed).
-pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
+pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, Ros1Error> {
     let mut r = Ros1Reader::new(bytes, "sensor_msgs/CameraInfo");
     let (stamp_ns, frame_id) = r.header()?;
     let height = r.u32("height")?;
@@ -151,7 +192,7 @@ pub fn camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
 }
 
 /// Decodes a `geometry_msgs/Transform`.
-pub fn transform(bytes: &[u8]) -> Result<Transform, String> {
+pub fn transform(bytes: &[u8]) -> Result<Transform, Ros1Error> {
     let mut r = Ros1Reader::new(bytes, "geometry_msgs/Transform");
     let mut v = [0.0; 7];
     for (x, name) in v.iter_mut().zip([
@@ -172,7 +213,7 @@ pub fn transform(bytes: &[u8]) -> Result<Transform, String> {
 }
 
 /// Decodes a `std_msgs/Float32`.
-pub fn float32(bytes: &[u8]) -> Result<f32, String> {
+pub fn float32(bytes: &[u8]) -> Result<f32, Ros1Error> {
     Ros1Reader::new(bytes, "std_msgs/Float32").f32("data")
 }
 
@@ -209,7 +250,7 @@ pub(crate) mod tests {
         let m = image(&b).unwrap();
         assert_eq!((m.stamp_ns, m.width, m.height, m.step), (3_000_000_000, 2, 1, 4));
         assert_eq!(m.encoding, "mono16");
-        assert!(image(&b[..b.len() - 1]).unwrap_err().contains("data"));
+        assert!(image(&b[..b.len() - 1]).unwrap_err().to_string().contains("data"));
 
         let mut c = header(1, "cam");
         c.extend(480u32.to_le_bytes());
@@ -231,6 +272,7 @@ pub(crate) mod tests {
         assert!(
             camera_info(&lying)
                 .unwrap_err()
+                .to_string()
                 .contains("more than the message holds")
         );
     }

@@ -32,12 +32,180 @@ pub enum BagError {
     #[error("not a ROS 1 bag (format 2.0): it starts with {0:?}, not \"#ROSBAG V2.0\"")]
     NotABag(String),
     /// A record does not follow the format.
-    #[error("record at byte {offset}: {what}")]
+    #[error("record at byte {offset}: {}{source}", if *in_chunk { "in the chunk: " } else { "" })]
     Malformed {
         /// Byte offset of the record (for a record inside a chunk: of the chunk).
         offset: u64,
-        /// What is wrong, in words.
-        what: String,
+        /// Whether the record is one inside the chunk at `offset`.
+        in_chunk: bool,
+        /// What is wrong.
+        #[source]
+        source: RecordError,
+    },
+}
+
+/// What is wrong with one record of a bag (its place is [`BagError::Malformed`]'s).
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// A header's field length is cut short.
+    #[error("{header}: a field length is cut short")]
+    FieldLength {
+        /// Which header (`the record header`, `a connection's data`).
+        header: &'static str,
+    },
+    /// A header's field runs past the header.
+    #[error("{header}: a field of {len} bytes runs past the header")]
+    FieldPastHeader {
+        /// Which header.
+        header: &'static str,
+        /// The field's claimed length.
+        len: u32,
+    },
+    /// A header field that is not `name=value`.
+    #[error("{header}: a field has no '=' (name=value)")]
+    FieldNoEquals {
+        /// Which header.
+        header: &'static str,
+    },
+    /// A field the record needs is absent.
+    #[error("{record} has no {field:?} field")]
+    MissingField {
+        /// Which record (`a message record`, `connection 3 (/camera)`, …).
+        record: String,
+        /// The field's name.
+        field: &'static str,
+    },
+    /// A fixed-size field of another size.
+    #[error("{record}: {field:?} is {len} bytes, not {expected}")]
+    FieldSize {
+        /// Which record.
+        record: String,
+        /// The field's name.
+        field: &'static str,
+        /// Its length.
+        len: usize,
+        /// The length the format gives it.
+        expected: usize,
+    },
+    /// A text field that is not UTF-8.
+    #[error("{record}: {field:?} is not UTF-8")]
+    NotUtf8 {
+        /// Which record.
+        record: String,
+        /// The field's name.
+        field: &'static str,
+    },
+    /// The `op` field is not one byte.
+    #[error("the op field is {0} bytes, not 1")]
+    OpSize(usize),
+    /// No `op` field.
+    #[error("the record header has no op field")]
+    NoOp,
+    /// A length beyond what is read (a damaged length must not become a huge buffer).
+    #[error("{what} claims {len} bytes, more than the {limit} read")]
+    TooLong {
+        /// What claims it (`the record header`, `the record data`).
+        what: &'static str,
+        /// The claimed length.
+        len: usize,
+        /// The most that is read.
+        limit: usize,
+    },
+    /// The file could not be read.
+    #[error("{what}: {source}")]
+    Read {
+        /// What was being read.
+        what: &'static str,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file ends inside a header or data.
+    #[error("{what} is cut short: {got} of {len} bytes (the file ends)")]
+    CutShort {
+        /// What was being read.
+        what: &'static str,
+        /// Bytes read.
+        got: usize,
+        /// Bytes claimed.
+        len: usize,
+    },
+    /// The file ends inside a record's header length.
+    #[error("the header length is cut short (the file ends)")]
+    HeaderLengthCutShort,
+    /// The file ends inside a record's data length.
+    #[error("the data length is cut short (the file ends)")]
+    DataLengthCutShort,
+    /// A message before the connection record it refers to.
+    #[error("a message on connection {0} comes before that connection's record")]
+    UnknownConnection(u32),
+    /// A connection record that disagrees with an earlier one of the same id.
+    #[error(
+        "connection {conn} is {} ({}) here but {} ({}) before",
+        here.topic,
+        here.msg_type,
+        before.topic,
+        before.msg_type
+    )]
+    ConnectionChanged {
+        /// The connection id.
+        conn: u32,
+        /// The connection as this record gives it (boxed: the two are rare and large).
+        here: Box<Connection>,
+        /// The connection as an earlier record gave it.
+        before: Box<Connection>,
+    },
+    /// A chunk inside a chunk.
+    #[error("a chunk inside a chunk")]
+    NestedChunk,
+    /// An op code this reader does not know (or one out of place).
+    #[error("unexpected record op 0x{0:02x}")]
+    UnexpectedOp(u8),
+    /// A record of a chunk whose header length is cut short.
+    #[error("a header length is cut short")]
+    ChunkHeaderLength,
+    /// A record of a chunk whose header runs past the chunk.
+    #[error("a header of {0} bytes runs past the chunk")]
+    ChunkHeaderPastEnd(u32),
+    /// A record of a chunk whose data length is cut short.
+    #[error("a data length is cut short")]
+    ChunkDataLength,
+    /// A record of a chunk whose data runs past the chunk.
+    #[error("data of {0} bytes runs past the chunk")]
+    ChunkDataPastEnd(u32),
+    /// A chunk bigger uncompressed than is read.
+    #[error("a chunk claims {size} bytes uncompressed, more than the {limit} read")]
+    ChunkTooLarge {
+        /// The chunk's `size` field.
+        size: usize,
+        /// The most that is read.
+        limit: usize,
+    },
+    /// A chunk whose compressed bytes do not decompress.
+    #[error("{compression} chunk does not decompress: {source}")]
+    Decompress {
+        /// `lz4` or `bz2`.
+        compression: String,
+        /// What the decompressor said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A compression this reader does not know.
+    #[error("chunk compression {0:?}: only none, lz4 and bz2 are read")]
+    Compression(String),
+    /// A chunk that holds another number of bytes than its header says.
+    #[error(
+        "a {compression} chunk holds {}{} bytes, its header says {size}",
+        (*got).min(*size),
+        if got > size { "+" } else { "" }
+    )]
+    ChunkSize {
+        /// The chunk's compression.
+        compression: String,
+        /// Bytes it decompressed to (at most `size + 1`: one past tells that it holds more).
+        got: usize,
+        /// The chunk's `size` field.
+        size: usize,
     },
 }
 
@@ -76,18 +244,17 @@ struct Fields<'a>(Vec<(&'a [u8], &'a [u8])>);
 
 impl<'a> Fields<'a> {
     /// Splits `len | name=value` fields; `what` names the header in errors.
-    fn parse(mut bytes: &'a [u8], what: &str) -> Result<Self, String> {
+    fn parse(mut bytes: &'a [u8], what: &'static str) -> Result<Self, RecordError> {
         let mut fields = Vec::new();
         while !bytes.is_empty() {
-            let (len, rest) =
-                split_u32(bytes).ok_or_else(|| format!("{what}: a field length is cut short"))?;
+            let (len, rest) = split_u32(bytes).ok_or(RecordError::FieldLength { header: what })?;
             let field = rest
                 .get(..len as usize)
-                .ok_or_else(|| format!("{what}: a field of {len} bytes runs past the header"))?;
+                .ok_or(RecordError::FieldPastHeader { header: what, len })?;
             let eq = field
                 .iter()
                 .position(|&b| b == b'=')
-                .ok_or_else(|| format!("{what}: a field has no '=' (name=value)"))?;
+                .ok_or(RecordError::FieldNoEquals { header: what })?;
             fields.push((&field[..eq], &field[eq + 1..]));
             bytes = &rest[len as usize..];
         }
@@ -101,38 +268,47 @@ impl<'a> Fields<'a> {
             .map(|(_, v)| *v)
     }
 
-    fn require(&self, name: &str, what: &str) -> Result<&'a [u8], String> {
-        self.get(name)
-            .ok_or_else(|| format!("{what} has no {name:?} field"))
+    fn require(&self, name: &'static str, what: &str) -> Result<&'a [u8], RecordError> {
+        self.get(name).ok_or_else(|| RecordError::MissingField {
+            record: what.to_string(),
+            field: name,
+        })
     }
 
-    fn u32(&self, name: &str, what: &str) -> Result<u32, String> {
+    /// A fixed-size field of `N` bytes.
+    fn fixed<const N: usize>(&self, name: &'static str, what: &str) -> Result<[u8; N], RecordError> {
         let v = self.require(name, what)?;
-        let b: [u8; 4] = v
-            .try_into()
-            .map_err(|_| format!("{what}: {name:?} is {} bytes, not 4", v.len()))?;
-        Ok(u32::from_le_bytes(b))
+        v.try_into().map_err(|_| RecordError::FieldSize {
+            record: what.to_string(),
+            field: name,
+            len: v.len(),
+            expected: N,
+        })
     }
 
-    fn text(&self, name: &str, what: &str) -> Result<String, String> {
+    fn u32(&self, name: &'static str, what: &str) -> Result<u32, RecordError> {
+        self.fixed(name, what).map(u32::from_le_bytes)
+    }
+
+    fn text(&self, name: &'static str, what: &str) -> Result<String, RecordError> {
         let v = self.require(name, what)?;
-        String::from_utf8(v.to_vec()).map_err(|_| format!("{what}: {name:?} is not UTF-8"))
+        String::from_utf8(v.to_vec()).map_err(|_| RecordError::NotUtf8 {
+            record: what.to_string(),
+            field: name,
+        })
     }
 
-    fn op(&self) -> Result<u8, String> {
+    fn op(&self) -> Result<u8, RecordError> {
         match self.get("op") {
             Some([op]) => Ok(*op),
-            Some(v) => Err(format!("the op field is {} bytes, not 1", v.len())),
-            None => Err("the record header has no op field".into()),
+            Some(v) => Err(RecordError::OpSize(v.len())),
+            None => Err(RecordError::NoOp),
         }
     }
 
     /// A ROS time field (`u32` seconds, `u32` nanoseconds) in ns.
-    fn time_ns(&self, name: &str, what: &str) -> Result<u64, String> {
-        let v = self.require(name, what)?;
-        let b: [u8; 8] = v
-            .try_into()
-            .map_err(|_| format!("{what}: {name:?} is {} bytes, not 8", v.len()))?;
+    fn time_ns(&self, name: &'static str, what: &str) -> Result<u64, RecordError> {
+        let b: [u8; 8] = self.fixed(name, what)?;
         let sec = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         let nsec = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
         Ok(u64::from(sec) * 1_000_000_000 + u64::from(nsec))
@@ -146,20 +322,26 @@ fn split_u32(b: &[u8]) -> Option<(u32, &[u8])> {
 
 /// Reads `len` bytes (believed up to `limit`), growing the buffer only as bytes arrive, so that
 /// a damaged length in a short file allocates no more than the file holds.
-fn read_exact_bounded<R: Read>(r: &mut R, len: u32, limit: usize, what: &str) -> Result<Vec<u8>, String> {
+fn read_exact_bounded<R: Read>(
+    r: &mut R,
+    len: u32,
+    limit: usize,
+    what: &'static str,
+) -> Result<Vec<u8>, RecordError> {
     let len = len as usize;
     if len > limit {
-        return Err(format!("{what} claims {len} bytes, more than the {limit} read"));
+        return Err(RecordError::TooLong { what, len, limit });
     }
     let mut buf = Vec::with_capacity(len.min(1 << 20));
     r.take(len as u64)
         .read_to_end(&mut buf)
-        .map_err(|e| format!("{what}: {e}"))?;
+        .map_err(|source| RecordError::Read { what, source })?;
     if buf.len() != len {
-        return Err(format!(
-            "{what} is cut short: {} of {len} bytes (the file ends)",
-            buf.len()
-        ));
+        return Err(RecordError::CutShort {
+            what,
+            got: buf.len(),
+            len,
+        });
     }
     Ok(buf)
 }
@@ -216,9 +398,10 @@ impl<R: Read> BagReader<R> {
                 && chunk.pos < chunk.data.len()
             {
                 let offset = chunk.offset;
-                let malformed = |what: String| BagError::Malformed {
+                let malformed = |source| BagError::Malformed {
                     offset,
-                    what: format!("in the chunk: {what}"),
+                    in_chunk: true,
+                    source,
                 };
                 let (header, data, next) = record_in(&chunk.data, chunk.pos).map_err(malformed)?;
                 let message = self.record(header, data.to_vec(), true).map_err(malformed)?;
@@ -233,7 +416,11 @@ impl<R: Read> BagReader<R> {
             let Some((header, data)) = self.read_record()? else {
                 return Ok(None);
             };
-            let malformed = |what: String| BagError::Malformed { offset, what };
+            let malformed = |source| BagError::Malformed {
+                offset,
+                in_chunk: false,
+                source,
+            };
             let fields = Fields::parse(&header, "the record header").map_err(malformed)?;
             if fields.op().map_err(malformed)? == op::CHUNK {
                 let data = open_chunk(&fields, data).map_err(malformed)?;
@@ -262,13 +449,17 @@ impl<R: Read> BagReader<R> {
     /// The next top-level record's header and data; `None` at a clean end of the file.
     fn read_record(&mut self) -> Result<Option<RawRecord>, BagError> {
         let offset = self.offset;
-        let malformed = |what: String| BagError::Malformed { offset, what };
+        let malformed = |source| BagError::Malformed {
+            offset,
+            in_chunk: false,
+            source,
+        };
         let mut len = [0u8; 4];
         let mut got = 0;
         while got < 4 {
             match self.input.read(&mut len[got..])? {
                 0 if got == 0 => return Ok(None),
-                0 => return Err(malformed("the header length is cut short (the file ends)".into())),
+                0 => return Err(malformed(RecordError::HeaderLengthCutShort)),
                 n => got += n,
             }
         }
@@ -282,7 +473,7 @@ impl<R: Read> BagReader<R> {
         let mut len = [0u8; 4];
         self.input
             .read_exact(&mut len)
-            .map_err(|_| malformed("the data length is cut short (the file ends)".into()))?;
+            .map_err(|_| malformed(RecordError::DataLengthCutShort))?;
         let data = read_exact_bounded(
             &mut self.input,
             u32::from_le_bytes(len),
@@ -296,15 +487,18 @@ impl<R: Read> BagReader<R> {
 
     /// Handles a record other than a chunk: a message is returned, a connection remembered, the
     /// index records skipped.
-    fn record(&mut self, header: &[u8], data: Vec<u8>, in_chunk: bool) -> Result<Option<BagMessage>, String> {
+    fn record(
+        &mut self,
+        header: &[u8],
+        data: Vec<u8>,
+        in_chunk: bool,
+    ) -> Result<Option<BagMessage>, RecordError> {
         let fields = Fields::parse(header, "the record header")?;
         match fields.op()? {
             op::MESSAGE => {
                 let conn = fields.u32("conn", "a message record")?;
                 if !self.connections.contains_key(&conn) {
-                    return Err(format!(
-                        "a message on connection {conn} comes before that connection's record"
-                    ));
+                    return Err(RecordError::UnknownConnection(conn));
                 }
                 let time_ns = fields.time_ns("time", "a message record")?;
                 Ok(Some(BagMessage { conn, time_ns, data }))
@@ -318,10 +512,11 @@ impl<R: Read> BagReader<R> {
                 match self.connections.get(&conn) {
                     // The summary after the chunks repeats every connection.
                     Some(known) if *known != c => {
-                        return Err(format!(
-                            "connection {conn} is {} ({}) here but {} ({}) before",
-                            c.topic, c.msg_type, known.topic, known.msg_type
-                        ));
+                        return Err(RecordError::ConnectionChanged {
+                            conn,
+                            here: Box::new(c),
+                            before: Box::new(known.clone()),
+                        });
                     }
                     Some(_) => {}
                     None => {
@@ -331,60 +526,60 @@ impl<R: Read> BagReader<R> {
                 Ok(None)
             }
             op::BAG_HEADER | op::INDEX | op::CHUNK_INFO if !in_chunk => Ok(None),
-            op::CHUNK if in_chunk => Err("a chunk inside a chunk".into()),
-            other => Err(format!("unexpected record op 0x{other:02x}")),
+            op::CHUNK if in_chunk => Err(RecordError::NestedChunk),
+            other => Err(RecordError::UnexpectedOp(other)),
         }
     }
 }
 
 /// The record at `pos` of a chunk's bytes: header, data and where the next begins.
-fn record_in(bytes: &[u8], pos: usize) -> Result<(&[u8], &[u8], usize), String> {
+fn record_in(bytes: &[u8], pos: usize) -> Result<(&[u8], &[u8], usize), RecordError> {
     let rest = bytes.get(pos..).unwrap_or_default();
-    let (hlen, rest) = split_u32(rest).ok_or("a header length is cut short")?;
+    let (hlen, rest) = split_u32(rest).ok_or(RecordError::ChunkHeaderLength)?;
     let header = rest
         .get(..hlen as usize)
-        .ok_or_else(|| format!("a header of {hlen} bytes runs past the chunk"))?;
+        .ok_or(RecordError::ChunkHeaderPastEnd(hlen))?;
     let rest = &rest[hlen as usize..];
-    let (dlen, rest) = split_u32(rest).ok_or("a data length is cut short")?;
+    let (dlen, rest) = split_u32(rest).ok_or(RecordError::ChunkDataLength)?;
     let data = rest
         .get(..dlen as usize)
-        .ok_or_else(|| format!("data of {dlen} bytes runs past the chunk"))?;
+        .ok_or(RecordError::ChunkDataPastEnd(dlen))?;
     Ok((header, data, pos + 8 + hlen as usize + dlen as usize))
 }
 
 /// A chunk's records, decompressed; its `size` must be what comes out.
-fn open_chunk(fields: &Fields<'_>, data: Vec<u8>) -> Result<Vec<u8>, String> {
+fn open_chunk(fields: &Fields<'_>, data: Vec<u8>) -> Result<Vec<u8>, RecordError> {
     let compression = fields.text("compression", "a chunk record")?;
     let size = fields.u32("size", "a chunk record")? as usize;
     if size > MAX_RECORD_BYTES {
-        return Err(format!(
-            "a chunk claims {size} bytes uncompressed, more than the {MAX_RECORD_BYTES} read"
-        ));
+        return Err(RecordError::ChunkTooLarge {
+            size,
+            limit: MAX_RECORD_BYTES,
+        });
     }
-    let decompress = |r: &mut dyn Read| -> Result<Vec<u8>, String> {
+    let decompress = |r: &mut dyn Read| -> Result<Vec<u8>, RecordError> {
         let mut out = Vec::with_capacity(size.min(1 << 24));
         // One byte past the size tells a chunk that holds more than it says.
         r.take(size as u64 + 1)
             .read_to_end(&mut out)
-            .map_err(|e| format!("{compression} chunk does not decompress: {e}"))?;
+            .map_err(|source| RecordError::Decompress {
+                compression: compression.clone(),
+                source,
+            })?;
         Ok(out)
     };
     let out = match compression.as_str() {
         "none" => data,
         "lz4" => decompress(&mut lz4_flex::frame::FrameDecoder::new(&data[..]))?,
         "bz2" => decompress(&mut bzip2::read::BzDecoder::new(&data[..]))?,
-        other => {
-            return Err(format!(
-                "chunk compression {other:?}: only none, lz4 and bz2 are read"
-            ));
-        }
+        other => return Err(RecordError::Compression(other.to_string())),
     };
     if out.len() != size {
-        return Err(format!(
-            "a {compression} chunk holds {}{} bytes, its header says {size}",
-            out.len().min(size),
-            if out.len() > size { "+" } else { "" }
-        ));
+        return Err(RecordError::ChunkSize {
+            compression,
+            got: out.len(),
+            size,
+        });
     }
     Ok(out)
 }

@@ -2,13 +2,82 @@
 //! colour camera's — from a ROS 2 recording's `/tf_static` (`tf2_msgs/msg/TFMessage`) or a
 //! RealSense bag's `tf` topics — and the tree that composes them.
 
-use crate::cdr::CdrReader;
-use sharpy_geometry::Extrinsic;
+use crate::cdr::{CdrError, CdrReader};
+use sharpy_geometry::{Extrinsic, GeometryError};
 use sharpy_hand::rotation::quat_to_mat;
 use std::collections::BTreeMap;
 
 /// Schema name of a tf channel in MCAP.
 pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
+
+/// What is wrong with a transform, a tf message or a question to the tree of frames.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TfError {
+    /// A number that is NaN or infinite.
+    #[error("not finite: translation {translation:?}, rotation {rotation:?}")]
+    NotFinite {
+        /// The translation, m.
+        translation: [f64; 3],
+        /// The quaternion `[x, y, z, w]`.
+        rotation: [f64; 4],
+    },
+    /// A quaternion that is not a unit one.
+    #[error("the rotation quaternion {rotation:?} has norm {norm:.6}, not 1: not a rotation")]
+    NotARotation {
+        /// The quaternion `[x, y, z, w]`.
+        rotation: [f64; 4],
+        /// Its norm.
+        norm: f64,
+    },
+    /// The geometry crate refused the rigid transform.
+    #[error(transparent)]
+    Extrinsic(GeometryError),
+    /// A tf message that does not decode.
+    #[error(transparent)]
+    Cdr(#[from] CdrError),
+    /// A tf message whose transform count cannot fit in it (checked before allocating).
+    #[error("TFMessage claims {count} transforms, more than its {bytes} bytes hold")]
+    TooMany {
+        /// The count the message gives.
+        count: usize,
+        /// The message's length.
+        bytes: usize,
+    },
+    /// A transform of the tree that is not rigid.
+    #[error("the transform {child} → {parent}: {source}")]
+    Refused {
+        /// The child frame.
+        child: String,
+        /// The parent frame.
+        parent: String,
+        /// What is wrong with it.
+        #[source]
+        source: Box<TfError>,
+    },
+    /// Following parents from a frame came back to it (a damaged file).
+    #[error("the frames above {frame} form a loop")]
+    Loop {
+        /// The frame asked about.
+        frame: String,
+    },
+    /// Two frames under different roots.
+    #[error(
+        "no chain of transforms joins {from} (under {from_root}) and {to} (under {to_root}); known: {}",
+        if known.is_empty() { "none".to_string() } else { known.join(", ") }
+    )]
+    NotJoined {
+        /// The first frame.
+        from: String,
+        /// Its root.
+        from_root: String,
+        /// The second frame.
+        to: String,
+        /// Its root.
+        to_root: String,
+        /// Every transform of the tree as `parent → child`.
+        known: Vec<String>,
+    },
+}
 
 /// A `geometry_msgs/Transform`: translation (m) and rotation quaternion `[x, y, z, w]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,29 +91,29 @@ pub struct Transform {
 impl Transform {
     /// The rigid transform p' = R·p + t, refused unless the numbers are finite and the quaternion
     /// is a unit one (a rotation).
-    pub fn extrinsic(&self) -> Result<Extrinsic, String> {
+    pub fn extrinsic(&self) -> Result<Extrinsic, TfError> {
         if self
             .translation
             .iter()
             .chain(&self.rotation)
             .any(|v| !v.is_finite())
         {
-            return Err(format!(
-                "not finite: translation {:?}, rotation {:?}",
-                self.translation, self.rotation
-            ));
+            return Err(TfError::NotFinite {
+                translation: self.translation,
+                rotation: self.rotation,
+            });
         }
         let [x, y, z, w] = self.rotation;
         let norm = (x * x + y * y + z * z + w * w).sqrt();
         // Writers store quaternions from f32 matrices: unit to about 1e-6.
         if (norm - 1.0).abs() > 1e-3 {
-            return Err(format!(
-                "the rotation quaternion {:?} has norm {norm:.6}, not 1: not a rotation",
-                self.rotation
-            ));
+            return Err(TfError::NotARotation {
+                rotation: self.rotation,
+                norm,
+            });
         }
         let r = quat_to_mat([w / norm, x / norm, y / norm, z / norm]);
-        Extrinsic::new(r, self.translation).map_err(|e| e.to_string())
+        Extrinsic::new(r, self.translation).map_err(TfError::Extrinsic)
     }
 }
 
@@ -61,15 +130,15 @@ pub struct StampedTransform {
 }
 
 /// Decodes a `tf2_msgs/msg/TFMessage` in CDR.
-pub fn decode_tf_message(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
+pub fn decode_tf_message(data: &[u8]) -> Result<Vec<StampedTransform>, TfError> {
     let mut r = CdrReader::new(data)?;
     let n = r.u32("transforms")? as usize;
     // Each transform takes at least 72 bytes: check the count before allocating for it.
     if n > data.len() / 72 + 1 {
-        return Err(format!(
-            "TFMessage claims {n} transforms, more than its {} bytes hold",
-            data.len()
-        ));
+        return Err(TfError::TooMany {
+            count: n,
+            bytes: data.len(),
+        });
     }
     let mut out = Vec::with_capacity(n);
     for _ in 0..n {
@@ -104,11 +173,12 @@ pub struct TfTree {
 impl TfTree {
     /// Adds (or replaces) where `t.child` sits in `t.parent`; refuses a transform that is not a
     /// rigid one, naming the two frames.
-    pub fn insert(&mut self, t: &StampedTransform) -> Result<(), String> {
-        let e = t
-            .transform
-            .extrinsic()
-            .map_err(|e| format!("the transform {} → {}: {e}", t.child, t.parent))?;
+    pub fn insert(&mut self, t: &StampedTransform) -> Result<(), TfError> {
+        let e = t.transform.extrinsic().map_err(|e| TfError::Refused {
+            child: t.child.clone(),
+            parent: t.parent.clone(),
+            source: Box::new(e),
+        })?;
         self.parent_of.insert(t.child.clone(), (t.parent.clone(), e));
         Ok(())
     }
@@ -119,7 +189,7 @@ impl TfTree {
     }
 
     /// `frame`'s root and the transform frame → root.
-    fn to_root(&self, frame: &str) -> Result<(String, Extrinsic), String> {
+    fn to_root(&self, frame: &str) -> Result<(String, Extrinsic), TfError> {
         let mut at = frame.to_string();
         let mut acc = Extrinsic::IDENTITY;
         for _ in 0..MAX_DEPTH {
@@ -131,12 +201,14 @@ impl TfTree {
                 None => return Ok((at, acc)),
             }
         }
-        Err(format!("the frames above {frame} form a loop"))
+        Err(TfError::Loop {
+            frame: frame.to_string(),
+        })
     }
 
     /// The transform from frame `from` to frame `to`, through their common root; the error says
     /// which frames are known when they are not joined.
-    pub fn between(&self, from: &str, to: &str) -> Result<Extrinsic, String> {
+    pub fn between(&self, from: &str, to: &str) -> Result<Extrinsic, TfError> {
         let (root_a, a) = self.to_root(from)?;
         let (root_b, b) = self.to_root(to)?;
         if root_a != root_b {
@@ -145,14 +217,13 @@ impl TfTree {
                 .iter()
                 .map(|(c, (p, _))| format!("{p} → {c}"))
                 .collect();
-            return Err(format!(
-                "no chain of transforms joins {from} (under {root_a}) and {to} (under {root_b}); known: {}",
-                if known.is_empty() {
-                    "none".to_string()
-                } else {
-                    known.join(", ")
-                }
-            ));
+            return Err(TfError::NotJoined {
+                from: from.to_string(),
+                from_root: root_a,
+                to: to.to_string(),
+                to_root: root_b,
+                known,
+            });
         }
         Ok(a.then(&b.inverse()))
     }
@@ -188,12 +259,17 @@ mod tests {
             rotation: [0.0, 0.0, 1.0, 1.0],
             ..t
         };
-        assert!(bad.extrinsic().unwrap_err().contains("not a rotation"));
+        assert!(
+            bad.extrinsic()
+                .unwrap_err()
+                .to_string()
+                .contains("not a rotation")
+        );
         let nan = Transform {
             translation: [f64::NAN, 0.0, 0.0],
             ..t
         };
-        assert!(nan.extrinsic().unwrap_err().contains("not finite"));
+        assert!(nan.extrinsic().unwrap_err().to_string().contains("not finite"));
     }
 
     #[test]
@@ -255,7 +331,8 @@ mod tests {
         );
         let e = tree
             .between("camera_depth_optical_frame", "elsewhere")
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("no chain") && e.contains("camera_link → camera_depth_frame"),
             "{e}"
@@ -267,6 +344,6 @@ mod tests {
         looped
             .insert(&stamped("b", "a", [0.0; 3], [0.0, 0.0, 0.0, 1.0]))
             .unwrap();
-        assert!(looped.between("a", "c").unwrap_err().contains("loop"));
+        assert!(looped.between("a", "c").unwrap_err().to_string().contains("loop"));
     }
 }

@@ -25,7 +25,7 @@ pub fn load_models(ctx: &BuildContext, model: &str) -> Result<PerSide<HandModel>
     }
     let path = ctx.resolve_path(model);
     // The loader's errors already name the file and the array.
-    let right = load_npz(&path, Side::Right).map_err(|e| BuildError::param("model", e.to_string()))?;
+    let right = load_npz(&path, Side::Right).map_err(|e| BuildError::param_error("model", e))?;
     Ok(PerSide::new(mirror(right.clone()), right))
 }
 
@@ -35,6 +35,6 @@ pub fn load_topology(ctx: &BuildContext, params: &Params) -> Result<PerSide<Mesh
     let model = params.str("model")?;
     let models = load_models(ctx, model)?;
     PerSide::try_from_fn(|s| {
-        MeshTopology::from_model(&models[s]).map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+        MeshTopology::from_model(&models[s]).map_err(|e| BuildError::param_context("model", model, e))
     })
 }

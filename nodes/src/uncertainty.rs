@@ -106,18 +106,18 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
     let segments = PerSide::try_from_fn(|s| {
-        SegmentModel::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        SegmentModel::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })?;
     let spaces = PerSide::try_from_fn(|s| {
-        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })?;
     let stride = c.c3d_stride as u32;
     let rematch = if stride == 0 {
         None
     } else {
         let matcher = |m| {
-            let space = CorrespondenceSpace::new(m).map_err(|e| BuildError::param("model", e.to_string()))?;
-            Matcher::new(&space, MatchMode::Segment).map_err(|e| BuildError::param("model", e.to_string()))
+            let space = CorrespondenceSpace::new(m).map_err(|e| BuildError::param_error("model", e))?;
+            Matcher::new(&space, MatchMode::Segment).map_err(|e| BuildError::param_error("model", e))
         };
         Some(Rematch {
             matchers: PerSide::try_from_fn(|s| matcher(&models[s]))?,
@@ -196,7 +196,7 @@ impl Node for UncertaintyNode {
                 None => unobserved_hand(state.side),
                 Some(hm) => {
                     let err = |e: sharpy_tracking::uncertainty::UncertaintyError| {
-                        NodeError::new(format!("{} hand: {e}", state.side.name()))
+                        NodeError::with_context(format_args!("{} hand", state.side.name()), e)
                     };
                     let full: HandMatches;
                     let hm = match &self.rematch {
@@ -212,11 +212,14 @@ impl Node for UncertaintyNode {
                             full = m
                                 .match_hand(&hm.labelled, &frame.depth, &frame.intrinsics, &cfg)
                                 .map_err(|e| {
-                                    NodeError::new(format!(
-                                        "frame {}, {} hand, re-matching: {e}",
-                                        ctx.frame,
-                                        state.side.name()
-                                    ))
+                                    NodeError::with_context(
+                                        format_args!(
+                                            "frame {}, {} hand, re-matching",
+                                            ctx.frame,
+                                            state.side.name()
+                                        ),
+                                        e,
+                                    )
                                 })?
                                 .0;
                             &full
@@ -303,7 +306,8 @@ impl Node for UncertaintyNode {
         }
         let json = serde_json::to_string_pretty(&self.eval)
             .map_err(|e| NodeError::with_context("uncertainty evaluation", e))?;
-        std::fs::write(path, json).map_err(|e| NodeError::new(format!("writing {}: {e}", path.display())))
+        std::fs::write(path, json)
+            .map_err(|e| NodeError::with_context(format_args!("writing {}", path.display()), e))
     }
 
     fn summary(&self) -> Option<String> {

@@ -205,9 +205,13 @@ fn photos_texture_the_scene_and_leave_the_hands_alone() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("dir");
     // A missing or empty folder is an error that names it.
-    let err = sharpy_nodes::source::synthetic::load_photos(&dir.join("none")).expect_err("missing");
+    let err = sharpy_nodes::source::synthetic::load_photos(&dir.join("none"))
+        .expect_err("missing")
+        .to_string();
     assert!(err.contains("none"), "{err}");
-    let err = sharpy_nodes::source::synthetic::load_photos(&dir).expect_err("empty");
+    let err = sharpy_nodes::source::synthetic::load_photos(&dir)
+        .expect_err("empty")
+        .to_string();
     assert!(err.contains("no .png files"), "{err}");
     let img = image::RgbImage::from_fn(32, 24, |x, y| image::Rgb([(x * 8) as u8, (y * 10) as u8, 200]));
     img.save(dir.join("a.png")).expect("png");

@@ -13,22 +13,114 @@ pub enum BuildError {
     Param {
         /// The parameter's name.
         param: String,
-        /// What is wrong and, where possible, what to do.
+        /// What is wrong and, where possible, what to do (the cause's words included).
         message: String,
+        /// The library error behind it (a model file that does not load, a recording that does
+        /// not open), kept so that callers can walk to it with its own type.
+        #[source]
+        cause: Option<Cause>,
     },
-    /// Anything else that prevents the node from being built.
-    #[error("{0}")]
-    Other(String),
+    /// A library refused the node's configuration as a whole, no single parameter being at fault
+    /// (an image size and a camera that together do not render): its words, and the error kept
+    /// as the source.
+    #[error("{message}")]
+    Setup {
+        /// What went wrong (the cause's words included).
+        message: String,
+        /// The library error.
+        #[source]
+        cause: Cause,
+    },
 }
 
 impl BuildError {
-    /// A parameter error.
+    /// A parameter error with no underlying library error.
     pub fn param(param: impl Into<String>, message: impl Into<String>) -> Self {
         BuildError::Param {
             param: param.into(),
             message: message.into(),
+            cause: None,
         }
     }
+
+    /// A parameter whose value a library call refused: the error's words, and the error kept as
+    /// the cause.
+    pub fn param_error(
+        param: impl Into<String>,
+        error: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        BuildError::Param {
+            param: param.into(),
+            message: error.to_string(),
+            cause: Some(Cause::new(error)),
+        }
+    }
+
+    /// As [`Self::param_error`], the message being `context: error` (for example the value that
+    /// was given, when the error does not name it).
+    pub fn param_context(
+        param: impl Into<String>,
+        context: impl fmt::Display,
+        error: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        BuildError::Param {
+            param: param.into(),
+            message: format!("{context}: {error}"),
+            cause: Some(Cause::new(error)),
+        }
+    }
+
+    /// A library call that refused the configuration as a whole ([`BuildError::Setup`]).
+    pub fn setup(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        BuildError::Setup {
+            message: error.to_string(),
+            cause: Cause::new(error),
+        }
+    }
+}
+
+/// A pipeline that the scheduler refuses to run: a mistake in its construction that the graph
+/// loader catches for graph files, re-checked so that a hand-built pipeline cannot make the
+/// scheduler index out of bounds.
+#[derive(Debug, Error, Clone, PartialEq, Eq)]
+pub enum PipelineError {
+    /// No node at all.
+    #[error("the pipeline has no nodes")]
+    NoNodes,
+    /// An edge names a node or a port index that does not exist.
+    #[error("edge {from:?} -> {to:?} names a port that does not exist")]
+    NoSuchPort {
+        /// (node index, output port index).
+        from: (usize, usize),
+        /// (node index, input port index).
+        to: (usize, usize),
+    },
+    /// An edge joins ports of different message types.
+    #[error("\"{input}\" expects {expects} but \"{output}\" carries {carries}")]
+    TypeMismatch {
+        /// The consuming port, `node.input`.
+        input: String,
+        /// The input's message type.
+        expects: String,
+        /// The producing port, `node.output`.
+        output: String,
+        /// The output's message type.
+        carries: String,
+    },
+    /// Two edges feed one input.
+    #[error("input \"{node}.{input}\" has two edges")]
+    TwoEdges {
+        /// The node's id.
+        node: String,
+        /// The input port.
+        input: &'static str,
+    },
+    /// A node was handed to two workers at once (a scheduler bug, reported instead of racing).
+    #[error("node \"{node}\" was scheduled twice")]
+    ScheduledTwice {
+        /// The node's id.
+        node: String,
+    },
 }
 
 /// The error a node's failure came from, kept for callers that want its type
@@ -196,7 +288,7 @@ pub enum RunError {
     },
     /// The pipeline cannot run: a mistake in its construction that validation should have caught.
     #[error("invalid pipeline: {0}")]
-    Invalid(String),
+    Invalid(#[source] PipelineError),
     /// No node could make progress; names the nodes that were waiting (a runtime bug, reported
     /// instead of hanging).
     #[error("pipeline stalled: {0}")]
@@ -230,5 +322,23 @@ mod tests {
             NodeError::from_error(std::fmt::Error).to_string(),
             std::fmt::Error.to_string()
         );
+    }
+
+    #[test]
+    fn a_build_error_keeps_the_library_error_it_came_from() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = BuildError::param_context("model", "hand.npz", io);
+        assert_eq!(e.to_string(), "parameter \"model\": hand.npz: no such file");
+        let source = std::error::Error::source(&e).expect("a cause");
+        let chain = std::iter::successors(Some(source), |s| s.source());
+        assert!(
+            chain
+                .into_iter()
+                .any(|s| s.downcast_ref::<std::io::Error>().is_some())
+        );
+        assert!(std::error::Error::source(&BuildError::param("model", "plain")).is_none());
+        let setup = BuildError::setup(std::fmt::Error);
+        assert_eq!(setup.to_string(), std::fmt::Error.to_string());
+        assert!(std::error::Error::source(&setup).is_some());
     }
 }

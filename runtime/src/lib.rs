@@ -14,12 +14,12 @@ pub mod params;
 pub mod scheduler;
 pub mod stats;
 
-pub use error::{BuildError, Cause, NodeError, RunError};
+pub use error::{BuildError, Cause, NodeError, PipelineError, RunError};
 pub use message::{Message, Packet, PortType};
 pub use node::{
     BuildContext, Flow, FrameContext, InputSpec, Inputs, Node, NodeFactory, NodeKind, OutputSpec, Outputs,
     Port, PortName,
 };
-pub use params::{ParamKind, ParamSpec, ParamValue, Params};
+pub use params::{ParamError, ParamKind, ParamSpec, ParamValue, Params};
 pub use scheduler::{EdgeSpec, NodeInstance, PipelineSpec, RunOptions, RunReport, run};
 pub use stats::{NodeStats, RunStats};

@@ -216,12 +216,15 @@ impl ParamSpec {
 
     /// Checks a value against this declaration, converting integers to reals where a real is
     /// expected. The error says what was expected.
-    pub fn check(&self, value: ParamValue) -> Result<ParamValue, String> {
+    pub fn check(&self, value: ParamValue) -> Result<ParamValue, ParamError> {
         match (&self.kind, value) {
             (ParamKind::Bool, v @ ParamValue::Bool(_)) => Ok(v),
             (ParamKind::Int { min, max }, ParamValue::Int(i)) => {
                 if i < *min || i > *max {
-                    Err(format!("{i} is out of range: expected {}", self.kind))
+                    Err(ParamError::IntOutOfRange {
+                        value: i,
+                        expected: self.kind.clone(),
+                    })
                 } else {
                     Ok(ParamValue::Int(i))
                 }
@@ -233,9 +236,12 @@ impl ParamSpec {
                     _ => unreachable!("matched above"),
                 };
                 if !x.is_finite() {
-                    Err(format!("{x} is not a finite number"))
+                    Err(ParamError::NotFinite { value: x })
                 } else if x < *min || x > *max {
-                    Err(format!("{x} is out of range: expected {}", self.kind))
+                    Err(ParamError::FloatOutOfRange {
+                        value: x,
+                        expected: self.kind.clone(),
+                    })
                 } else {
                     Ok(ParamValue::Float(x))
                 }
@@ -245,23 +251,84 @@ impl ParamSpec {
                 if choices.contains(&s.as_str()) {
                     Ok(ParamValue::Str(s))
                 } else {
-                    Err(format!("{s:?} is not one of {}", choices.join(", ")))
+                    Err(ParamError::NotAChoice { value: s, choices })
                 }
             }
             (ParamKind::FloatList { len }, ParamValue::FloatList(v)) => {
                 if let Some(n) = len
                     && v.len() != *n
                 {
-                    return Err(format!("expected {n} numbers, got {}", v.len()));
+                    return Err(ParamError::ListLength {
+                        expected: *n,
+                        got: v.len(),
+                    });
                 }
                 if v.iter().any(|x| !x.is_finite()) {
-                    return Err("every number must be finite".to_string());
+                    return Err(ParamError::ListNotFinite);
                 }
                 Ok(ParamValue::FloatList(v))
             }
-            (kind, v) => Err(format!("expected {kind}, got {}", value_kind(&v))),
+            (kind, v) => Err(ParamError::WrongType {
+                expected: kind.clone(),
+                got: value_kind(&v),
+            }),
         }
     }
+}
+
+/// Why a value does not fit a parameter's declaration ([`ParamSpec::check`]). Each variant keeps
+/// the value and what was expected, so that the graph checker can name both.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// An integer outside the declared range.
+    #[error("{value} is out of range: expected {expected}")]
+    IntOutOfRange {
+        /// The value given.
+        value: i64,
+        /// The declaration, with its range.
+        expected: ParamKind,
+    },
+    /// A real number outside the declared range.
+    #[error("{value} is out of range: expected {expected}")]
+    FloatOutOfRange {
+        /// The value given.
+        value: f64,
+        /// The declaration, with its range.
+        expected: ParamKind,
+    },
+    /// A real number that is NaN or infinite.
+    #[error("{value} is not a finite number")]
+    NotFinite {
+        /// The value given.
+        value: f64,
+    },
+    /// A word that is not one of the choices.
+    #[error("{value:?} is not one of {}", choices.join(", "))]
+    NotAChoice {
+        /// The word given.
+        value: String,
+        /// The words accepted.
+        choices: &'static [&'static str],
+    },
+    /// A list of the wrong length.
+    #[error("expected {expected} numbers, got {got}")]
+    ListLength {
+        /// The declared length.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A list with a NaN or infinite number.
+    #[error("every number must be finite")]
+    ListNotFinite,
+    /// A value of another type than declared.
+    #[error("expected {expected}, got {got}")]
+    WrongType {
+        /// The declaration.
+        expected: ParamKind,
+        /// What was given, in words (`a string`, `an integer`, …).
+        got: &'static str,
+    },
 }
 
 fn value_kind(v: &ParamValue) -> &'static str {
@@ -301,7 +368,7 @@ impl Params {
                 };
                 return Err((name, msg));
             };
-            let checked = spec.check(value).map_err(|m| (name.clone(), m))?;
+            let checked = spec.check(value).map_err(|e| (name.clone(), e.to_string()))?;
             values.insert(name, checked);
         }
         for spec in specs {

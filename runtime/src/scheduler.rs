@@ -6,7 +6,7 @@
 //! at most `max_in_flight` frames ahead of the slowest sink, which bounds memory for any stream
 //! length. Scheduling decisions are taken under one lock; data moves through the channels.
 
-use crate::error::RunError;
+use crate::error::{PipelineError, RunError};
 use crate::message::Packet;
 use crate::node::{Flow, FrameContext, InputSpec, Inputs, Node, OutputSpec, Outputs};
 use crate::stats::{DurationHistogram, NodeStats, RunStats};
@@ -272,30 +272,35 @@ pub fn run(spec: PipelineSpec, options: RunOptions) -> RunReport {
 
 /// Re-checks what the graph loader guarantees, so that a hand-built pipeline cannot make the
 /// scheduler index out of bounds.
-fn check_indices(nodes: &[NodeInstance], edges: &[EdgeSpec]) -> Result<(), String> {
+fn check_indices(nodes: &[NodeInstance], edges: &[EdgeSpec]) -> Result<(), PipelineError> {
     if nodes.is_empty() {
-        return Err("the pipeline has no nodes".to_string());
+        return Err(PipelineError::NoNodes);
     }
     let mut fed: Vec<Vec<bool>> = nodes.iter().map(|n| vec![false; n.inputs.len()]).collect();
     for e in edges {
         let from_ok = nodes.get(e.from.0).is_some_and(|n| e.from.1 < n.outputs.len());
         let to_ok = nodes.get(e.to.0).is_some_and(|n| e.to.1 < n.inputs.len());
         if !from_ok || !to_ok {
-            return Err(format!(
-                "edge {:?} -> {:?} names a port that does not exist",
-                e.from, e.to
-            ));
+            return Err(PipelineError::NoSuchPort {
+                from: e.from,
+                to: e.to,
+            });
         }
         let (src, dst) = (&nodes[e.from.0], &nodes[e.to.0]);
         let (out, inp) = (&src.outputs[e.from.1], &dst.inputs[e.to.1]);
         if out.ty != inp.ty {
-            return Err(format!(
-                "\"{}.{}\" expects {} but \"{}.{}\" carries {}",
-                dst.id, inp.name, inp.ty, src.id, out.name, out.ty
-            ));
+            return Err(PipelineError::TypeMismatch {
+                input: format!("{}.{}", dst.id, inp.name),
+                expects: inp.ty.name(),
+                output: format!("{}.{}", src.id, out.name),
+                carries: out.ty.name(),
+            });
         }
         if std::mem::replace(&mut fed[e.to.0][e.to.1], true) {
-            return Err(format!("input \"{}.{}\" has two edges", dst.id, inp.name));
+            return Err(PipelineError::TwoEdges {
+                node: dst.id.clone(),
+                input: inp.name,
+            });
         }
     }
     Ok(())
@@ -541,7 +546,7 @@ impl Shared {
         let Some(mut node) = node else {
             let mut st = self.lock();
             st.failure
-                .get_or_insert(RunError::Invalid(format!("node \"{id}\" was scheduled twice")));
+                .get_or_insert(RunError::Invalid(PipelineError::ScheduledTwice { node: id }));
             st.end_frame = Some(0);
             st.active -= 1;
             self.schedule(&mut st);

@@ -99,7 +99,7 @@ fn run_export(args: ExportArgs) -> Result<()> {
         bail!("--view {}: expected third_person or egocentric", args.view);
     };
     let photos = match &args.photos {
-        Some(dir) => load_photos(dir).map_err(anyhow::Error::msg)?,
+        Some(dir) => load_photos(dir)?,
         None => SynthConfig::default().photos,
     };
     if !(0.0..=1.0).contains(&args.occlusion) {

@@ -6,6 +6,7 @@ use crate::depth_noise::DepthNoise;
 use crate::sequences::Sequence;
 use sharpy_geometry::Image;
 use sharpy_hand::{NUM_BETAS, Side};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Which hands are in the picture.
@@ -63,26 +64,73 @@ impl std::fmt::Debug for Photos {
     }
 }
 
+/// Why [`load_photos`] failed: each variant names the folder or the photo.
+#[derive(Debug, thiserror::Error)]
+pub enum PhotoError {
+    /// The folder cannot be listed.
+    #[error("photo folder {}: {source}", dir.display())]
+    Folder {
+        /// The folder.
+        dir: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The folder holds no `.png` file.
+    #[error("photo folder {}: no .png files", dir.display())]
+    Empty {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A photo does not decode.
+    #[error("photo {}: {source}", path.display())]
+    Decode {
+        /// The photo.
+        path: PathBuf,
+        /// What the decoder said.
+        #[source]
+        source: image::ImageError,
+    },
+    /// A photo's pixels do not make an image (a size the geometry crate refuses).
+    #[error("photo {}: {source}", path.display())]
+    Image {
+        /// The photo.
+        path: PathBuf,
+        /// What the geometry crate said.
+        #[source]
+        source: sharpy_geometry::GeometryError,
+    },
+}
+
 /// Loads every `.png` in `dir` (sorted by name, so a folder gives the same scenes every time) as
 /// RGB photographs for [`SynthConfig::photos`]. Errors name the folder or the file.
-pub fn load_photos(dir: &std::path::Path) -> Result<Photos, String> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("photo folder {}: {e}", dir.display()))?;
+pub fn load_photos(dir: &Path) -> Result<Photos, PhotoError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| PhotoError::Folder {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
     let mut paths: Vec<_> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
         .collect();
     paths.sort();
     if paths.is_empty() {
-        return Err(format!("photo folder {}: no .png files", dir.display()));
+        return Err(PhotoError::Empty {
+            dir: dir.to_path_buf(),
+        });
     }
     let mut out = Vec::new();
     for p in paths {
-        let img = image::open(&p)
-            .map_err(|e| format!("photo {}: {e}", p.display()))?
-            .to_rgb8();
+        let img = match image::open(&p) {
+            Ok(img) => img.to_rgb8(),
+            Err(source) => return Err(PhotoError::Decode { path: p, source }),
+        };
         let (w, h) = img.dimensions();
         let px: Vec<[u8; 3]> = img.pixels().map(|q| q.0).collect();
-        let image = Image::from_vec(w, h, px).map_err(|e| format!("photo {}: {e}", p.display()))?;
+        let image = Image::from_vec(w, h, px).map_err(|source| PhotoError::Image {
+            path: p.clone(),
+            source,
+        })?;
         out.push(Arc::new(image));
     }
     Ok(Photos(out))

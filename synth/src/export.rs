@@ -9,9 +9,10 @@ use crate::{Generator, SynthConfig, SynthError};
 use serde::Serialize;
 use sharpy_geometry::{Image, Intrinsics};
 use sharpy_hand::builtin::builtin_hand;
+use sharpy_hand::correspondence::CorrespondenceError;
 use sharpy_hand::{CorrespondenceSpace, Side};
 use sharpy_io::png::{write_depth_png, write_png, write_rgb8};
-use sharpy_io::{RigCalibration, write_calibration};
+use sharpy_io::{IoError, RigCalibration, write_calibration};
 use sharpy_messages::{Frame, GroundTruth};
 use std::path::{Path, PathBuf};
 
@@ -52,9 +53,33 @@ pub enum ExportError {
         #[source]
         source: SynthError,
     },
-    /// A file could not be written.
-    #[error("{0}")]
-    Write(String),
+    /// A frame's image or the depth camera's calibration could not be written.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// A folder could not be created.
+    #[error("cannot create {}: {source}", path.display())]
+    CreateDir {
+        /// The folder.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The manifest could not be serialised.
+    #[error("manifest: {0}")]
+    Manifest(#[source] serde_json::Error),
+    /// The manifest could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    WriteManifest {
+        /// The manifest file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The built-in hand has no correspondence space (its label bins go in the manifest).
+    #[error("correspondence space of the built-in hand: {0}")]
+    Correspondence(#[source] CorrespondenceError),
 }
 
 /// The manifest written beside the images.
@@ -112,8 +137,7 @@ pub struct LabelBins {
 
 impl LabelBins {
     fn of(side: Side) -> Result<Self, ExportError> {
-        let space = CorrespondenceSpace::new(&builtin_hand(side))
-            .map_err(|e| ExportError::Write(format!("correspondence space of the built-in hand: {e}")))?;
+        let space = CorrespondenceSpace::new(&builtin_hand(side)).map_err(ExportError::Correspondence)?;
         Ok(LabelBins {
             hue_bounds: space.hue_bounds.to_vec(),
             sat_bounds: space.sat_bounds.to_vec(),
@@ -183,8 +207,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
     let mut generator = Generator::new(cfg).map_err(|source| ExportError::Synth { frame: 0, source })?;
     for sub in ["color", "mask", "correspondence", "depth"] {
         let dir = opts.out.join(sub);
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ExportError::Write(format!("cannot create {}: {e}", dir.display())))?;
+        std::fs::create_dir_all(&dir).map_err(|source| ExportError::CreateDir { path: dir, source })?;
     }
     let rig = opts.depth_camera.map(|rig| RigCalibration {
         color: *generator.intrinsics(),
@@ -192,10 +215,8 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
     });
     if let Some(rig) = &rig {
         let dir = opts.out.join("depth_camera");
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ExportError::Write(format!("cannot create {}: {e}", dir.display())))?;
-        write_calibration(&opts.out.join("depth_camera.json"), rig)
-            .map_err(|e| ExportError::Write(e.to_string()))?;
+        std::fs::create_dir_all(&dir).map_err(|source| ExportError::CreateDir { path: dir, source })?;
+        write_calibration(&opts.out.join("depth_camera.json"), rig)?;
     }
     let mut frames = Vec::with_capacity(synth.frames);
     for i in 0..synth.frames as u64 {
@@ -204,7 +225,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
             Some(rig) => {
                 let (frame, depth) = generator.frame_with_depth_camera(i, rig).map_err(failed)?;
                 let path = opts.out.join(format!("depth_camera/{i:06}.png"));
-                write_depth_png(&path, &depth).map_err(|e| ExportError::Write(e.to_string()))?;
+                write_depth_png(&path, &depth)?;
                 frame
             }
             None => generator.frame(i).map_err(failed)?,
@@ -213,7 +234,7 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
             // Motion / focus blur on a third of the frames (colour only, as a camera blurs).
             frame.color = box_blur(&frame.color, 1 + (i % 2) as u32);
         }
-        frames.push(write_frame(&opts.out, &frame).map_err(ExportError::Write)?);
+        frames.push(write_frame(&opts.out, &frame)?);
         progress(i as usize + 1, synth.frames);
     }
     let manifest = Manifest {
@@ -240,14 +261,13 @@ pub fn export(opts: &ExportOptions, progress: &mut dyn FnMut(usize, usize)) -> R
         frames,
     };
     let path = opts.out.join("manifest.json");
-    let text = serde_json::to_string_pretty(&manifest).map_err(|e| ExportError::Write(e.to_string()))?;
-    std::fs::write(&path, text)
-        .map_err(|e| ExportError::Write(format!("cannot write {}: {e}", path.display())))?;
+    let text = serde_json::to_string_pretty(&manifest).map_err(ExportError::Manifest)?;
+    std::fs::write(&path, text).map_err(|source| ExportError::WriteManifest { path, source })?;
     Ok(manifest)
 }
 
 /// Writes one frame's PNGs and returns its manifest entry.
-fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, String> {
+fn write_frame(out: &Path, frame: &Frame) -> Result<FrameEntry, IoError> {
     let name = format!("{:06}.png", frame.index);
     let rel = |sub: &str| format!("{sub}/{name}");
     let empty = GroundTruth::default();

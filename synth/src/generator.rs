@@ -15,6 +15,7 @@ use crate::scene::{Background, SceneStyle, render_background};
 use crate::sequences::{Choreography, Motion, Sequence, random_motion};
 use sharpy_core::vec3::{mat_mul, mat_vec};
 use sharpy_geometry::{GeometryError, Image, Intrinsics, Rasterizer};
+use sharpy_hand::anatomical::AnatomicalError;
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::rotation::{log_rotation, rodrigues};
 use sharpy_hand::{HandModel, HandParams, NUM_BETAS, Side};
@@ -32,7 +33,7 @@ pub enum SynthError {
     Asset(#[from] AssetError),
     /// A pose could not be converted (degenerate model axes).
     #[error("pose: {0}")]
-    Pose(String),
+    Pose(#[source] AnatomicalError),
 }
 
 /// The prepared hand models, left and right (shared between generators).
@@ -367,7 +368,7 @@ impl Generator {
             let mano = asset
                 .skinner
                 .hand_to_mano(&spec.params)
-                .map_err(|e| SynthError::Pose(e.to_string()))?;
+                .map_err(SynthError::Pose)?;
             let mut out = asset.skinner.output();
             asset.skinner.forward(&mano, &mut out);
             let rot = rodrigues(spec.params.rot);

@@ -21,6 +21,6 @@ pub mod rng;
 pub mod scene;
 pub mod sequences;
 
-pub use config::{HandSet, Photos, SynthConfig, View, load_photos};
+pub use config::{HandSet, PhotoError, Photos, SynthConfig, View, load_photos};
 pub use generator::{Assets, Generator, SynthError};
 pub use sequences::{SEQUENCE_NAMES, Sequence};

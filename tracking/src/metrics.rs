@@ -57,12 +57,13 @@ pub struct EstimateSample {
 #[derive(Debug, Error)]
 pub enum MetricsError {
     /// A line of a results file is not a valid row.
-    #[error("line {line}: {message}")]
+    #[error("line {line}: {source}")]
     Row {
         /// 1-based line number.
         line: usize,
         /// What is wrong.
-        message: String,
+        #[source]
+        source: RowError,
     },
     /// Reading the results failed.
     #[error("reading results: {0}")]
@@ -77,6 +78,47 @@ pub enum MetricsError {
         /// Values expected (V·3·10).
         expected: usize,
     },
+}
+
+/// What is wrong with one row of a results file.
+#[derive(Debug, Error)]
+pub enum RowError {
+    /// The line is not JSON of the row format.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// The row parses but one of its hands cannot be evaluated.
+    #[error("frame {frame}: {source}")]
+    Frame {
+        /// The row's frame index.
+        frame: u64,
+        /// What is wrong with the hand.
+        #[source]
+        source: SampleError,
+    },
+}
+
+/// Why a row's hand cannot become a sample ([`ResultsRow::samples`]).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum SampleError {
+    /// An estimated hand without 21 keypoints.
+    #[error("{} hand has {got} keypoints, expected 21", side.name())]
+    Keypoints {
+        /// The hand's side.
+        side: Side,
+        /// Keypoints present.
+        got: usize,
+    },
+    /// A ground-truth hand without 21 keypoints.
+    #[error("ground truth: {} hand has {got} keypoints, expected 21", side.name())]
+    TruthKeypoints {
+        /// The hand's side.
+        side: Side,
+        /// Keypoints present.
+        got: usize,
+    },
+    /// A status word other than `initialized`, `tracking` or `lost`.
+    #[error("unknown status {0:?}")]
+    Status(String),
 }
 
 /// The rest meshes behind the shape error: v_template and shapedirs per side.
@@ -410,14 +452,9 @@ pub struct ResultsRow {
     pub ground_truth: Option<RowTruth>,
 }
 
-fn keypoints(h: &RowHand) -> Result<[[f64; 3]; NUM_KEYPOINTS], String> {
-    h.keypoints.as_slice().try_into().map_err(|_| {
-        format!(
-            "{} hand has {} keypoints, expected 21",
-            h.side.name(),
-            h.keypoints.len()
-        )
-    })
+/// The hand's 21 keypoints, or how many it has.
+fn keypoints(h: &RowHand) -> Result<[[f64; 3]; NUM_KEYPOINTS], usize> {
+    h.keypoints.as_slice().try_into().map_err(|_| h.keypoints.len())
 }
 
 /// Parses a status word of the results file.
@@ -435,7 +472,7 @@ pub type FrameSamples = (Vec<TruthSample>, Vec<EstimateSample>);
 
 impl ResultsRow {
     /// The row's ground truth and estimates as samples (`None` without ground truth).
-    pub fn samples(&self) -> Result<Option<FrameSamples>, String> {
+    pub fn samples(&self) -> Result<Option<FrameSamples>, SampleError> {
         let Some(gt) = &self.ground_truth else {
             return Ok(None);
         };
@@ -445,25 +482,26 @@ impl ResultsRow {
             .map(|h| {
                 Ok(TruthSample {
                     side: h.side,
-                    keypoints: keypoints(h).map_err(|e| format!("ground truth: {e}"))?,
+                    keypoints: keypoints(h)
+                        .map_err(|got| SampleError::TruthKeypoints { side: h.side, got })?,
                     betas: h.betas.clone(),
                 })
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, SampleError>>()?;
         let est = self
             .hands
             .iter()
             .map(|h| {
                 let word = h.status.as_deref().unwrap_or("tracking");
-                let status = parse_status(word).ok_or_else(|| format!("unknown status {word:?}"))?;
+                let status = parse_status(word).ok_or_else(|| SampleError::Status(word.to_string()))?;
                 Ok(EstimateSample {
                     side: h.side,
                     status,
-                    keypoints: keypoints(h)?,
+                    keypoints: keypoints(h).map_err(|got| SampleError::Keypoints { side: h.side, got })?,
                     betas: h.betas.clone(),
                 })
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, SampleError>>()?;
         Ok(Some((truth, est)))
     }
 }
@@ -480,12 +518,14 @@ pub fn evaluate_jsonl(
         if line.trim().is_empty() {
             continue;
         }
-        let row_err = |message: String| MetricsError::Row { line: i + 1, message };
-        let row: ResultsRow = serde_json::from_str(&line).map_err(|e| row_err(e.to_string()))?;
-        if let Some((truth, est)) = row
-            .samples()
-            .map_err(|m| row_err(format!("frame {}: {m}", row.frame)))?
-        {
+        let row_err = |source: RowError| MetricsError::Row { line: i + 1, source };
+        let row: ResultsRow = serde_json::from_str(&line).map_err(|e| row_err(e.into()))?;
+        if let Some((truth, est)) = row.samples().map_err(|source| {
+            row_err(RowError::Frame {
+                frame: row.frame,
+                source,
+            })
+        })? {
             ev.add_frame(&truth, &est);
         }
     }

@@ -192,7 +192,7 @@ impl Endpoints {
     }
 
     /// Opens a session on these endpoints only.
-    pub(crate) fn open(&self) -> Result<zenoh::Session, String> {
+    pub(crate) fn open(&self) -> Result<zenoh::Session, SessionError> {
         let mut c = zenoh::Config::default();
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
         let settings = [
@@ -202,17 +202,43 @@ impl Endpoints {
             ("scouting/multicast/enabled", "false".into()),
             ("scouting/gossip/enabled", "false".into()),
         ];
-        for (key, value) in &settings {
-            c.insert_json5(key, value)
-                .map_err(|e| format!("zenoh configuration {key} = {value}: {e}"))?;
+        for (key, value) in settings {
+            c.insert_json5(key, &value)
+                .map_err(|source| SessionError::Config { key, value, source })?;
         }
-        zenoh::open(c).wait().map_err(|e| {
-            format!(
-                "cannot open a zenoh session (connect {:?}, listen {:?}): {e}",
-                self.connect, self.listen
-            )
+        zenoh::open(c).wait().map_err(|source| SessionError::Open {
+            connect: self.connect.clone(),
+            listen: self.listen.clone(),
+            source,
         })
     }
+}
+
+/// Why a zenoh session could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum SessionError {
+    /// zenoh refused a configuration setting.
+    #[error("zenoh configuration {key} = {value}: {source}")]
+    Config {
+        /// The setting's key.
+        key: &'static str,
+        /// Its value (JSON5).
+        value: String,
+        /// What zenoh said.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// The session did not open (an endpoint that cannot be bound or reached).
+    #[error("cannot open a zenoh session (connect {connect:?}, listen {listen:?}): {source}")]
+    Open {
+        /// The endpoints to connect to.
+        connect: Vec<String>,
+        /// The endpoints to listen on.
+        listen: Vec<String>,
+        /// What zenoh said.
+        #[source]
+        source: zenoh::Error,
+    },
 }
 
 /// Closes a zenoh node's session at its `finish`, after its publishers or subscribers are dropped.

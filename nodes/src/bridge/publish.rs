@@ -111,7 +111,7 @@ impl PortVisitor for Encode<'_> {
 
 impl Node for Publisher {
     fn start(&mut self) -> Result<(), NodeError> {
-        let session = self.endpoints.open().map_err(NodeError::new)?;
+        let session = self.endpoints.open().map_err(NodeError::from_error)?;
         let declare = |suffix: &str| {
             session
                 .declare_publisher(format!("{}/{suffix}", self.key))

@@ -12,7 +12,7 @@
 use super::{Endpoints, SessionConfig, close_session};
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_io::FramePairer;
-use sharpy_io::camera_msgs::{self, Wire};
+use sharpy_io::camera_msgs::{self, CameraMsgError, Wire};
 use sharpy_messages::Frame;
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
@@ -198,7 +198,7 @@ impl Ros2Source {
         let at = self.first_arrival.get_or_insert_with(Instant::now);
         let arrival = at.elapsed().as_nanos() as u64;
         let when = |stamp: u64| if stamp == 0 { arrival } else { stamp };
-        let err = |e: String| NodeError::new(format!("{}: {e}", self.topic(stream)));
+        let err = |e: CameraMsgError| NodeError::with_context(self.topic(stream), e);
         match stream {
             Stream::Color | Stream::Depth => {
                 let m = camera_msgs::decode_image(Wire::Ros2Cdr, bytes).map_err(err)?;
@@ -278,7 +278,7 @@ fn forward(tx: &SyncSender<(Stream, Vec<u8>)>, dropped: &AtomicU64, stream: Stre
 
 impl Node for Ros2Source {
     fn start(&mut self) -> Result<(), NodeError> {
-        let session = self.endpoints.open().map_err(NodeError::new)?;
+        let session = self.endpoints.open().map_err(NodeError::from_error)?;
         let (tx, rx) = sync_channel(QUEUE);
         let mut subscribers = Vec::new();
         for (stream, key, _) in &self.topics {

@@ -216,7 +216,7 @@ impl PortVisitor for Decode<'_> {
 
 impl Node for SubscribeSource {
     fn start(&mut self) -> Result<(), NodeError> {
-        let session = self.endpoints.open().map_err(NodeError::new)?;
+        let session = self.endpoints.open().map_err(NodeError::from_error)?;
         let subscriber = session
             .declare_subscriber(format!("{}/**", self.key))
             // Back-pressure, not loss: a full queue holds the sender back.

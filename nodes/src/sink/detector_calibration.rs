@@ -219,7 +219,7 @@ impl Node for DetectorCalibration {
         let json = serde_json::to_string_pretty(&calibration)
             .map_err(|e| NodeError::with_context("calibration", e))?;
         std::fs::write(&self.path, json + "\n")
-            .map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
+            .map_err(|e| NodeError::with_context(self.path.display(), e))?;
         self.result = Some(calibration);
         Ok(())
     }

@@ -131,7 +131,9 @@ impl Node for LiveSink {
             .name("sharpy")
             .bind(self.host.clone(), self.port)
             .start_blocking()
-            .map_err(|e| NodeError::new(format!("cannot listen on {}:{}: {e}", self.host, self.port)))?;
+            .map_err(|e| {
+                NodeError::with_context(format_args!("cannot listen on {}:{}", self.host, self.port), e)
+            })?;
         self.bound = Some(handle.port());
         self.server = Some((handle, channels, ctx));
         Ok(())

@@ -44,8 +44,7 @@ sharpy_runtime::node_config! {
 
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let m = load_models(ctx, p.str("model")?)?;
-    let shape =
-        ShapeModels::new(&[&m.left, &m.right]).map_err(|e| BuildError::param("model", e.to_string()))?;
+    let shape = ShapeModels::new(&[&m.left, &m.right]).map_err(|e| BuildError::param_error("model", e))?;
     let file = MetricsConfig::from_params(p)?.file;
     let file = file.as_str();
     Ok(Box::new(Metrics {
@@ -105,7 +104,7 @@ impl Node for Metrics {
         };
         let json = serde_json::to_string_pretty(&self.eval.report())
             .map_err(|e| NodeError::with_context("metrics report", e))?;
-        std::fs::write(path, json + "\n").map_err(|e| NodeError::new(format!("{}: {e}", path.display())))
+        std::fs::write(path, json + "\n").map_err(|e| NodeError::with_context(path.display(), e))
     }
 
     fn summary(&self) -> Option<String> {
@@ -125,12 +124,22 @@ pub enum EvalError {
         source: sharpy_tracking::metrics::MetricsError,
     },
     /// The shape model cannot be loaded.
-    #[error("--model {model}: {message}")]
+    #[error("--model {model}: {source}")]
     Model {
         /// The model argument.
         model: String,
         /// What went wrong.
-        message: String,
+        #[source]
+        source: BuildError,
+    },
+    /// The shape model loads but has no usable shape space.
+    #[error("--model {model}: {source}")]
+    ShapeModel {
+        /// The model argument.
+        model: String,
+        /// What is wrong with it.
+        #[source]
+        source: sharpy_tracking::metrics::MetricsError,
     },
 }
 
@@ -145,12 +154,14 @@ pub fn evaluate_file(
         out_dir: PathBuf::new(),
         base_dir: PathBuf::from("."),
     };
-    let model_err = |message: String| EvalError::Model {
+    let m = load_models(&ctx, model).map_err(|source| EvalError::Model {
         model: model.to_string(),
-        message,
-    };
-    let m = load_models(&ctx, model).map_err(|e| model_err(e.to_string()))?;
-    let shape = ShapeModels::new(&[&m.left, &m.right]).map_err(|e| model_err(e.to_string()))?;
+        source,
+    })?;
+    let shape = ShapeModels::new(&[&m.left, &m.right]).map_err(|source| EvalError::ShapeModel {
+        model: model.to_string(),
+        source,
+    })?;
     let results_err = |source| EvalError::Results {
         path: path.display().to_string(),
         source,

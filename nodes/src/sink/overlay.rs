@@ -6,7 +6,9 @@
 
 use sharpy_geometry::{Colors, Image, Intrinsics, RasterOptions, Rasterizer, ShadeOptions};
 use sharpy_graph::{DuplicateKind, Registry};
+use sharpy_hand::correspondence::CorrespondenceError;
 use sharpy_hand::segments::label_color;
+use sharpy_hand::skinning::SkinError;
 use sharpy_hand::{CorrespondenceSpace, HandModel, ManoParams, NUM_KEYPOINTS, PerSide, Side, Skinner};
 use sharpy_messages::{Frame, HandStates, HandUncertainty, Uncertainties};
 use sharpy_runtime::{
@@ -60,6 +62,17 @@ const GREY: [f32; 3] = [0.55, 0.55, 0.55];
 /// Error-prone segments.
 const RED: [f32; 3] = [1.0, 0.15, 0.1];
 
+/// Why a hand model cannot be drawn.
+#[derive(Debug, thiserror::Error)]
+enum SideModelError {
+    /// Its segment labels cannot be derived.
+    #[error(transparent)]
+    Correspondence(#[from] CorrespondenceError),
+    /// Its arrays do not fit together for skinning.
+    #[error(transparent)]
+    Skin(#[from] SkinError),
+}
+
 /// Faces, labels and skinner of one side's model.
 struct SideModel {
     faces: Vec<[u32; 3]>,
@@ -69,15 +82,15 @@ struct SideModel {
 }
 
 impl SideModel {
-    fn new(model: HandModel) -> Result<Self, String> {
-        let space = CorrespondenceSpace::new(&model).map_err(|e| e.to_string())?;
+    fn new(model: HandModel) -> Result<Self, SideModelError> {
+        let space = CorrespondenceSpace::new(&model)?;
         let labels = space.vertex_labels();
         let tri_labels = model
             .faces
             .iter()
             .map(|f| labels.get(f[0] as usize).copied().unwrap_or(0))
             .collect();
-        let skinner = Skinner::new(&model).map_err(|e| e.to_string())?;
+        let skinner = Skinner::new(&model)?;
         Ok(SideModel {
             faces: model.faces,
             tri_labels,
@@ -123,7 +136,7 @@ impl Overlay {
         let loaded = crate::model::load_models(ctx, params.str("model")?)?;
         let models = PerSide::try_from_fn(|side| {
             SideModel::new(loaded[side].clone())
-                .map_err(|e| BuildError::param("model", format!("hand model: {e}")))
+                .map_err(|e| BuildError::param_context("model", "hand model", e))
         })?;
         Ok(Overlay {
             models,
@@ -145,7 +158,7 @@ impl Overlay {
 impl Node for Overlay {
     fn start(&mut self) -> Result<(), NodeError> {
         std::fs::create_dir_all(&self.dir)
-            .map_err(|e| NodeError::new(format!("cannot create {}: {e}", self.dir.display())))
+            .map_err(|e| NodeError::with_context(format_args!("cannot create {}", self.dir.display()), e))
     }
 
     fn process(&mut self, ctx: &FrameContext, inputs: &Inputs, _: &mut Outputs) -> Result<Flow, NodeError> {
@@ -184,7 +197,10 @@ impl Node for Overlay {
                     Some(pose) => {
                         let params = ManoParams::from_slices(&pose.pose_axis_angle, &pose.betas, &pose.trans)
                             .map_err(|e| {
-                                NodeError::new(format!("ground truth of frame {}: {e}", frame.index))
+                                NodeError::with_context(
+                                    format_args!("ground truth of frame {}", frame.index),
+                                    e,
+                                )
                             })?;
                         let skinner = &self.models[h.side].skinner;
                         let mut out = skinner.output();
@@ -204,7 +220,7 @@ impl Node for Overlay {
         }
         let image = self.draw(frame, &hands)?;
         let path = self.dir.join(format!("{:06}.png", frame.index));
-        sharpy_io::png::write_rgb8(&path, &image).map_err(NodeError::new)?;
+        sharpy_io::png::write_rgb8(&path, &image).map_err(NodeError::from_error)?;
         self.written += 1;
         Ok(Flow::Continue)
     }

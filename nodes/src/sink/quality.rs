@@ -107,8 +107,7 @@ impl QualitySink {
 
 impl Node for QualitySink {
     fn start(&mut self) -> Result<(), NodeError> {
-        let file =
-            File::create(&self.path).map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
+        let file = File::create(&self.path).map_err(|e| NodeError::with_context(self.path.display(), e))?;
         self.writer = Some(BufWriter::new(file));
         Ok(())
     }
@@ -147,7 +146,9 @@ impl Node for QualitySink {
                 let fit = self
                     .raster
                     .render(&h.vertices, &self.faces[h.side], &intr)
-                    .map_err(|e| NodeError::new(format!("rendering the {} hand: {e}", h.side.name())))?;
+                    .map_err(|e| {
+                        NodeError::with_context(format_args!("rendering the {} hand", h.side.name()), e)
+                    })?;
                 Some(hand_frame_quality(fit, &frame.depth, mask))
             } else {
                 None
@@ -161,9 +162,8 @@ impl Node for QualitySink {
             });
         }
         let w = self.writer.as_mut().ok_or("quality file was not opened")?;
-        let io = |e: std::io::Error| NodeError::new(format!("{}: {e}", self.path.display()));
-        serde_json::to_writer(&mut *w, &row)
-            .map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
+        let io = |e: std::io::Error| NodeError::with_context(self.path.display(), e);
+        serde_json::to_writer(&mut *w, &row).map_err(|e| NodeError::with_context(self.path.display(), e))?;
         w.write_all(b"\n").map_err(io)?;
         w.flush().map_err(io)?;
         Ok(Flow::Continue)
@@ -172,12 +172,12 @@ impl Node for QualitySink {
     fn finish(&mut self) -> Result<(), NodeError> {
         if let Some(w) = self.writer.as_mut() {
             w.flush()
-                .map_err(|e| NodeError::new(format!("{}: {e}", self.path.display())))?;
+                .map_err(|e| NodeError::with_context(self.path.display(), e))?;
         }
         let json = serde_json::to_string_pretty(&self.report.summary())
             .map_err(|e| NodeError::with_context("quality summary", e))?;
         std::fs::write(&self.summary_path, json + "\n")
-            .map_err(|e| NodeError::new(format!("{}: {e}", self.summary_path.display())))
+            .map_err(|e| NodeError::with_context(self.summary_path.display(), e))
     }
 
     fn summary(&self) -> Option<String> {

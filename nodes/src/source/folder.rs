@@ -64,11 +64,10 @@ impl FolderSource {
         let c = FolderConfig::from_params(params)?;
         let path = ctx.resolve_path(&c.path);
         let layout = FolderLayout {
-            color: FramePattern::parse(&c.color).map_err(|e| BuildError::param("color", e))?,
-            depth: FramePattern::parse(&c.depth).map_err(|e| BuildError::param("depth", e))?,
+            color: FramePattern::parse(&c.color).map_err(|e| BuildError::param_error("color", e))?,
+            depth: FramePattern::parse(&c.depth).map_err(|e| BuildError::param_error("depth", e))?,
         };
-        let folder =
-            H2oFolder::open_with(&path, layout).map_err(|e| BuildError::param("path", e.to_string()))?;
+        let folder = H2oFolder::open_with(&path, layout).map_err(|e| BuildError::param_error("path", e))?;
         let start = c.start as u64;
         let stop = (c.stop >= 0).then_some(c.stop as u64);
         let numbers = folder.select(start, stop, c.step);

@@ -58,6 +58,6 @@ pub fn build(ctx: &BuildContext, params: &Params) -> Result<McapSource, BuildErr
         tolerance_ns: (c.tolerance * 1e6).round() as u64,
         registration: super::depth_registration(ctx, &c.calibration)?,
     };
-    let reader = McapFrameReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;
+    let reader = McapFrameReader::open(&path, opts).map_err(|e| BuildError::param_error("path", e))?;
     Ok(super::PairedSource { reader })
 }

@@ -35,10 +35,10 @@ pub(crate) fn depth_registration(
         return Ok(None);
     }
     let path = ctx.resolve_path(path);
-    let rig = read_calibration(&path).map_err(|e| BuildError::param("calibration", e.to_string()))?;
+    let rig = read_calibration(&path).map_err(|e| BuildError::param_error("calibration", e))?;
     DepthRegistration::new(&rig)
         .map(Some)
-        .map_err(|e| BuildError::param("calibration", format!("{}: {e}", path.display())))
+        .map_err(|e| BuildError::param_context("calibration", path.display(), e))
 }
 
 /// A recording whose colour and depth streams are paired by time (an MCAP file, a RealSense

@@ -50,7 +50,6 @@ pub fn build(ctx: &BuildContext, params: &Params) -> Result<RealSenseBagSource, 
         tolerance_ns: (c.tolerance * 1e6).round() as u64,
         depth_unit_m: (c.depth_unit_m > 0.0).then_some(c.depth_unit_m),
     };
-    let reader =
-        RealSenseBagReader::open(&path, opts).map_err(|e| BuildError::param("path", e.to_string()))?;
+    let reader = RealSenseBagReader::open(&path, opts).map_err(|e| BuildError::param_error("path", e))?;
     Ok(super::PairedSource { reader })
 }

@@ -36,7 +36,7 @@ pub fn kind() -> NodeKind {
 pub fn load_spaces(ctx: &BuildContext, p: &Params) -> Result<PerSide<CorrespondenceSpace>, BuildError> {
     let models = load_models(ctx, p.str("model")?)?;
     PerSide::try_from_fn(|s| {
-        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })
 }
 

@@ -89,7 +89,7 @@ pub fn kind() -> NodeKind {
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let models = load_models(ctx, p.str("model")?)?;
     let hands = PerSide::try_from_fn(|s| {
-        HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        HandContext::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })?;
     let c = InitializeConfig::from_params(p)?;
     let mut cfg = InitConfig {

@@ -71,7 +71,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     };
     let spaces = load_spaces(ctx, p)?;
     let matchers = PerSide::try_from_fn(|s| {
-        Matcher::new(&spaces[s], mode).map_err(|e| BuildError::param("model", e.to_string()))
+        Matcher::new(&spaces[s], mode).map_err(|e| BuildError::param_error("model", e))
     })?;
     Ok(Box::new(Match {
         matchers,

@@ -196,7 +196,7 @@ pub fn kind() -> NodeKind {
 fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let models = load_models(ctx, p.str("model")?)?;
     let hands = PerSide::try_from_fn(|s| {
-        HandContext::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        HandContext::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })?;
     let c = RefineConfig::from_params(p)?;
     let lambda = c.lambda;
@@ -333,7 +333,9 @@ impl Refine {
         for side in [Side::Left, Side::Right] {
             self.ws[side]
                 .reserve(&self.hands[side], size.0, size.1)
-                .map_err(|e| NodeError::new(format!("frame {}: {side:?} hand: {e}", frame.index)))?;
+                .map_err(|e| {
+                    NodeError::with_context(format_args!("frame {}: {side:?} hand", frame.index), e)
+                })?;
         }
         self.reserved_for = Some(size);
         Ok(())

@@ -125,7 +125,7 @@ struct Clinical {
 
 impl Clinical {
     fn io(&self, e: std::io::Error) -> NodeError {
-        NodeError::new(format!("writing {}: {e}", self.csv_path.display()))
+        NodeError::with_context(format_args!("writing {}", self.csv_path.display()), e)
     }
 
     fn write_rows(&mut self, rows: &[Row]) -> Result<(), NodeError> {
@@ -224,8 +224,9 @@ impl Node for Clinical {
         if let Some(mut w) = self.csv.take() {
             w.flush().map_err(|e| self.io(e))?;
         }
-        std::fs::write(&self.summary_path, self.summary.csv())
-            .map_err(|e| NodeError::new(format!("writing {}: {e}", self.summary_path.display())))?;
+        std::fs::write(&self.summary_path, self.summary.csv()).map_err(|e| {
+            NodeError::with_context(format_args!("writing {}", self.summary_path.display()), e)
+        })?;
         if !self.plots {
             return Ok(());
         }
@@ -249,7 +250,7 @@ impl Node for Clinical {
             }
             let path = PathBuf::from(format!("{}_{}.png", self.plot_base.display(), side.name()));
             write_plot(&path, &panels)
-                .map_err(|e| NodeError::new(format!("plot {}: {e}", path.display())))?;
+                .map_err(|e| NodeError::with_context(format_args!("plot {}", path.display()), e))?;
         }
         Ok(())
     }

@@ -7,7 +7,42 @@
 //! the public-domain 8×8 bitmap glyphs of `font8x8`, and the PNG is encoded with `png`.
 
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// What plotters' bitmap backend reports.
+type DrawError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
+
+/// Why the figure could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// plotters refused to draw (an area or a series outside the bitmap).
+    #[error("drawing: {0}")]
+    Draw(#[source] DrawError),
+    /// The PNG file could not be created.
+    #[error("{}: {source}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The PNG could not be encoded or written.
+    #[error("{}: {source}", path.display())]
+    Encode {
+        /// The file.
+        path: PathBuf,
+        /// What the encoder said (an OS error included).
+        #[source]
+        source: png::EncodingError,
+    },
+}
+
+impl From<DrawError> for PlotError {
+    fn from(e: DrawError) -> Self {
+        PlotError::Draw(e)
+    }
+}
 
 /// One finger's series in one panel: (frame, degrees, valid).
 pub type Series = Vec<(u64, f64, bool)>;
@@ -43,19 +78,19 @@ const RIGHT: u32 = 110;
 type Label = (i32, i32, String, [u8; 3]);
 
 /// Renders the panels and writes them as one PNG.
-pub fn write_plot(path: &Path, panels: &[Panel]) -> Result<(), String> {
+pub fn write_plot(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
     let height = PANEL_H * panels.len().max(1) as u32;
     let mut buf = vec![255u8; (WIDTH * height * 3) as usize];
     let mut labels: Vec<Label> = Vec::new();
     {
         let root = BitMapBackend::with_buffer(&mut buf, (WIDTH, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE)?;
         let areas = root.split_evenly((panels.len().max(1), 1));
         for (k, (panel, area)) in panels.iter().zip(&areas).enumerate() {
             let y_off = k as i32 * PANEL_H as i32;
             draw_panel(panel, area, y_off, &mut labels)?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present()?;
     }
     for (x, y, text, color) in &labels {
         stamp(&mut buf, WIDTH, height, *x, *y, text, *color);
@@ -68,7 +103,7 @@ fn draw_panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     y_off: i32,
     labels: &mut Vec<Label>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let all = panel.series.iter().flat_map(|(_, _, s)| s.iter());
     let (mut f0, mut f1, mut lo, mut hi) = (u64::MAX, 0u64, f64::INFINITY, f64::NEG_INFINITY);
     for &(f, d, _) in all {
@@ -87,9 +122,7 @@ fn draw_panel(
         .margin_bottom(BOTTOM)
         .margin_left(LEFT)
         .margin_right(RIGHT)
-        .build_cartesian_2d(f0 as f64..f1 as f64, lo..hi)
-        .map_err(|e| e.to_string())?;
-    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+        .build_cartesian_2d(f0 as f64..f1 as f64, lo..hi)?;
     // Horizontal grid at the ticks, labelled on the left; a heavier line at 0°.
     let mut t = lo;
     while t <= hi + 1e-9 {
@@ -98,9 +131,7 @@ fn draw_panel(
         } else {
             GRID
         };
-        chart
-            .draw_series(LineSeries::new([(f0 as f64, t), (f1 as f64, t)], &c))
-            .map_err(e)?;
+        chart.draw_series(LineSeries::new([(f0 as f64, t), (f1 as f64, t)], &c))?;
         let (_, py) = chart.backend_coord(&(f0 as f64, t));
         let decimals = if step >= 1.0 {
             0
@@ -110,12 +141,8 @@ fn draw_panel(
         labels.push((4, py - 4, format!("{t:>7.decimals$}"), [60, 60, 60]));
         t += step;
     }
-    chart
-        .draw_series(LineSeries::new([(f0 as f64, lo), (f0 as f64, hi)], &BLACK))
-        .map_err(e)?;
-    chart
-        .draw_series(LineSeries::new([(f0 as f64, lo), (f1 as f64, lo)], &BLACK))
-        .map_err(e)?;
+    chart.draw_series(LineSeries::new([(f0 as f64, lo), (f0 as f64, hi)], &BLACK))?;
+    chart.draw_series(LineSeries::new([(f0 as f64, lo), (f1 as f64, lo)], &BLACK))?;
     for (i, x) in [f0, (f0 + f1) / 2, f1].into_iter().enumerate() {
         let (px, py) = chart.backend_coord(&(x as f64, lo));
         let text = format!("{x}");
@@ -143,50 +170,42 @@ fn draw_panel(
             last = Some(f);
         }
         flush(&mut chart, &mut run, color)?;
-        chart
-            .draw_series(
-                s.iter()
-                    .filter(|p| !p.2)
-                    .map(|&(f, d, _)| Circle::new((f as f64, d), 2, DISCARDED.filled())),
-            )
-            .map_err(e)?;
+        chart.draw_series(
+            s.iter()
+                .filter(|p| !p.2)
+                .map(|&(f, d, _)| Circle::new((f as f64, d), 2, DISCARDED.filled())),
+        )?;
         // Legend on the right: a colour bar and the finger's name.
         let ly = y_off + TOP as i32 + 10 + 16 * fi as i32;
         let lx = WIDTH as i32 - RIGHT as i32 + 10;
         area.draw(&Rectangle::new(
             [(lx, ly - y_off), (lx + 14, ly - y_off + 6)],
             color.filled(),
-        ))
-        .map_err(e)?;
+        ))?;
         labels.push((lx + 20, ly - 1, name.clone(), [color.0, color.1, color.2]));
     }
     let ly = y_off + TOP as i32 + 10 + 16 * panel.series.len() as i32;
     let lx = WIDTH as i32 - RIGHT as i32 + 10;
-    area.draw(&Circle::new((lx + 7, ly - y_off + 3), 3, DISCARDED.filled()))
-        .map_err(e)?;
+    area.draw(&Circle::new((lx + 7, ly - y_off + 3), 3, DISCARDED.filled()))?;
     labels.push((lx + 20, ly - 1, "discarded".into(), [120, 120, 120]));
     labels.push((LEFT as i32, y_off + 6, panel.title.clone(), [0, 0, 0]));
     Ok(())
 }
 
-fn flush<DB: DrawingBackend>(
+fn flush(
     chart: &mut ChartContext<
         '_,
-        DB,
+        BitMapBackend<'_>,
         Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
     >,
     run: &mut Vec<(f64, f64)>,
     color: RGBColor,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     if run.len() == 1 {
         let p = run[0];
-        chart
-            .draw_series(std::iter::once(Circle::new(p, 2, color.filled())))
-            .map_err(|e| e.to_string())?;
+        chart.draw_series(std::iter::once(Circle::new(p, 2, color.filled())))?;
     } else if run.len() > 1 {
-        chart
-            .draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| e.to_string())?;
+        chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))?;
     }
     run.clear();
     Ok(())
@@ -233,16 +252,19 @@ fn stamp(buf: &mut [u8], w: u32, h: u32, x: i32, y: i32, text: &str, color: [u8;
     }
 }
 
-fn encode_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), String> {
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn encode_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), PlotError> {
+    let file = std::fs::File::create(path).map_err(|source| PlotError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let encode_error = |source| PlotError::Encode {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc
-        .write_header()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    writer
-        .write_image_data(rgb)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    writer.finish().map_err(|e| format!("{}: {e}", path.display()))
+    let mut writer = enc.write_header().map_err(encode_error)?;
+    writer.write_image_data(rgb).map_err(encode_error)?;
+    writer.finish().map_err(encode_error)
 }

@@ -3,8 +3,8 @@
 //! world itself is the `sharpy-synth` crate, re-exported here.
 
 pub use sharpy_synth::{
-    Assets, Generator, HandSet, Photos, SEQUENCE_NAMES, Sequence, SynthConfig, SynthError, View, depth_noise,
-    generator, load_photos, render, rng, scene, sequences,
+    Assets, Generator, HandSet, PhotoError, Photos, SEQUENCE_NAMES, Sequence, SynthConfig, SynthError, View,
+    depth_noise, generator, load_photos, render, rng, scene, sequences,
 };
 
 use depth_noise::DepthNoise;
@@ -122,17 +122,15 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
 /// Loads the hand models named by the `model` parameter.
 pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError> {
     if model == "builtin" || model.is_empty() {
-        return Assets::builtin().map_err(|e| BuildError::Other(e.to_string()));
+        return Assets::builtin().map_err(|e| BuildError::param_context("model", "builtin", e));
     }
     if model == MISMATCHED_MODEL {
         let m = Mismatch::default();
         let (left, right) = (mismatched_hand(Side::Left, &m), mismatched_hand(Side::Right, &m));
-        return Assets::from_models(left, right)
-            .map_err(|e| BuildError::param("model", format!("{model}: {e}")));
+        return Assets::from_models(left, right).map_err(|e| BuildError::param_context("model", model, e));
     }
     let models = crate::model::load_models(ctx, model)?;
-    Assets::from_models(models.left, models.right)
-        .map_err(|e| BuildError::param("model", format!("{model}: {e}")))
+    Assets::from_models(models.left, models.right).map_err(|e| BuildError::param_context("model", model, e))
 }
 
 /// The source node.
@@ -147,8 +145,8 @@ impl SyntheticSource {
         let cfg = config_from_params(params)?;
         let assets = load_assets(ctx, params.str("model")?)?;
         let frames = cfg.frames as u64;
-        let generator =
-            Generator::with_assets(cfg, Arc::new(assets)).map_err(|e| BuildError::Other(e.to_string()))?;
+        // The camera and the hands together: no one parameter is at fault.
+        let generator = Generator::with_assets(cfg, Arc::new(assets)).map_err(BuildError::setup)?;
         Ok(SyntheticSource { generator, frames })
     }
 }
