@@ -30,6 +30,7 @@ use crate::npy::{NpyArray, NpyData, parse_npy, write_npy_f64, write_npy_i32, wri
 use std::collections::BTreeMap;
 use std::io::{Cursor, Read, Write};
 use std::path::Path;
+use sharpy_core::PerSide;
 
 /// The largest decompressed array accepted, bytes (guards against zip bombs: MANO's largest
 /// array, `posedirs`, is 2.5 MB).
@@ -451,4 +452,24 @@ fn regressor(c: &Checker, nv: usize) -> Result<Vec<Vec<(u32, f64)>>, ModelError>
         out.push(row.into_iter().filter(|&(_, w)| w != 0.0).collect());
     }
     Ok(out)
+}
+
+/// The name by which a user asks for the built-in hand where a model path is expected (`model`
+/// parameters, `--model`); the empty name means it too.
+pub const BUILTIN_MODEL: &str = "builtin";
+
+/// Whether a model name asks for the built-in hand ([`BUILTIN_MODEL`] or empty).
+pub fn is_builtin(model: &str) -> bool {
+    model.is_empty() || model == BUILTIN_MODEL
+}
+
+/// Both hands of one model: the built-in hands (`None`), or a right-hand MANO-format `.npz` and its
+/// mirror image as the left. One convention for every user of a model name, so that the synthetic
+/// source, the tracker, the sinks and `sharpy eval` agree on a vertex's meaning.
+pub fn load_hand_pair(right_npz: Option<&Path>) -> Result<PerSide<HandModel>, ModelError> {
+    let Some(path) = right_npz else {
+        return Ok(PerSide::from_fn(crate::builtin::builtin_hand));
+    };
+    let right = load_npz(path, Side::Right)?;
+    Ok(PerSide::new(crate::builtin::mirror(right.clone()), right))
 }

@@ -10,6 +10,7 @@
 pub mod frame;
 pub mod hands;
 pub mod quality;
+pub mod results;
 pub mod state;
 pub mod wire;
 

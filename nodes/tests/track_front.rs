@@ -220,7 +220,7 @@ fn eval_of_the_jsonl_equals_the_metrics_sink() {
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json"))
             .expect("json");
     let eval =
-        sharpy_nodes::sink::metrics::evaluate_file(&out.join("results.jsonl"), "builtin").expect("eval");
+        sharpy_tracking::metrics::evaluate_file(&out.join("results.jsonl"), "builtin").expect("eval");
     assert_eq!(serde_json::to_value(&eval).expect("json"), sink);
     assert_eq!(&eval.table(), table);
     assert_eq!(eval.frames, 12);

@@ -17,7 +17,7 @@ pub struct EvalArgs {
     /// The `jsonl` sink's results file (one row per frame, with `ground_truth`).
     pub results: PathBuf,
     /// Hand model for the shape error: `builtin` or a right-hand MANO-format .npz.
-    #[arg(long, default_value = "builtin")]
+    #[arg(long, default_value = sharpy_hand::npz::BUILTIN_MODEL)]
     pub model: String,
     /// Also write the report as JSON (the `metrics` sink's `metrics.json` format).
     #[arg(long)]
@@ -26,7 +26,7 @@ pub struct EvalArgs {
 
 /// Prints the table; writes the JSON report when asked.
 pub fn eval(args: &EvalArgs) -> Result<()> {
-    let report = sharpy_nodes::sink::metrics::evaluate_file(&args.results, &args.model)?;
+    let report = sharpy_tracking::metrics::evaluate_file(&args.results, &args.model)?;
     if report.frames == 0 {
         anyhow::bail!(
             "{}: no row has ground truth, nothing to evaluate",
@@ -35,8 +35,9 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     }
     println!("{}", report.table());
     // Uncertainty flags vs truth, when the results carry per-segment verdicts.
-    let criteria = sharpy_nodes::uncertainty::TruthCriteria::default();
-    if let Some(u) = sharpy_nodes::uncertainty::evaluate_file(&args.results, criteria)
+    let rows = sharpy_io::read_rows(&args.results)?;
+    let criteria = sharpy_tracking::uncertainty::eval::TruthCriteria::default();
+    if let Some(u) = sharpy_tracking::uncertainty::eval::evaluate_rows(&rows, criteria)
         .with_context(|| format!("uncertainty evaluation of {}", args.results.display()))?
     {
         println!("{}", u.table());

@@ -18,8 +18,10 @@
 //! Estimates are matched to ground truth by side (the first estimate of that side).
 
 use serde::{Deserialize, Serialize};
+use sharpy_hand::npz::{is_builtin, load_hand_pair};
 use sharpy_hand::{HandModel, NUM_BETAS, NUM_KEYPOINTS, Side};
 use sharpy_messages::TrackStatus;
+use sharpy_messages::results::{HandRow, Row};
 use std::collections::BTreeMap;
 use std::io::BufRead;
 use thiserror::Error;
@@ -97,7 +99,7 @@ pub enum RowError {
     },
 }
 
-/// Why a row's hand cannot become a sample ([`ResultsRow::samples`]).
+/// Why a row's hand cannot become a sample ([`samples`]).
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum SampleError {
     /// An estimated hand without 21 keypoints.
@@ -116,9 +118,6 @@ pub enum SampleError {
         /// Keypoints present.
         got: usize,
     },
-    /// A status word other than `initialized`, `tracking` or `lost`.
-    #[error("unknown status {0:?}")]
-    Status(String),
 }
 
 /// The rest meshes behind the shape error: v_template and shapedirs per side.
@@ -416,94 +415,44 @@ impl MetricsReport {
     }
 }
 
-/// One hand of a results row: an estimate or a ground-truth hand (extra fields are ignored).
-#[derive(Clone, Debug, Deserialize)]
-pub struct RowHand {
-    /// Left or right.
-    pub side: Side,
-    /// `initialized`, `tracking` or `lost` (estimates only).
-    #[serde(default)]
-    pub status: Option<String>,
-    /// The 21 keypoints (m).
-    pub keypoints: Vec<[f64; 3]>,
-    /// Shape β.
-    #[serde(default)]
-    pub betas: Vec<f64>,
-}
-
-/// The ground truth of a results row.
-#[derive(Clone, Debug, Deserialize)]
-pub struct RowTruth {
-    /// The true hands.
-    #[serde(default)]
-    pub hands: Vec<RowHand>,
-}
-
-/// One line of the `jsonl` sink's results: the fields the metrics read.
-#[derive(Clone, Debug, Deserialize)]
-pub struct ResultsRow {
-    /// Frame index.
-    pub frame: u64,
-    /// The estimates.
-    #[serde(default)]
-    pub hands: Vec<RowHand>,
-    /// The ground truth, when the source knew it.
-    #[serde(default)]
-    pub ground_truth: Option<RowTruth>,
-}
-
 /// The hand's 21 keypoints, or how many it has.
-fn keypoints(h: &RowHand) -> Result<[[f64; 3]; NUM_KEYPOINTS], usize> {
+fn keypoints(h: &HandRow) -> Result<[[f64; 3]; NUM_KEYPOINTS], usize> {
     h.keypoints.as_slice().try_into().map_err(|_| h.keypoints.len())
-}
-
-/// Parses a status word of the results file.
-pub fn parse_status(s: &str) -> Option<TrackStatus> {
-    match s {
-        "initialized" => Some(TrackStatus::Initialized),
-        "tracking" => Some(TrackStatus::Tracking),
-        "lost" => Some(TrackStatus::Lost),
-        _ => None,
-    }
 }
 
 /// The ground-truth hands and the estimates of one frame.
 pub type FrameSamples = (Vec<TruthSample>, Vec<EstimateSample>);
 
-impl ResultsRow {
-    /// The row's ground truth and estimates as samples (`None` without ground truth).
-    pub fn samples(&self) -> Result<Option<FrameSamples>, SampleError> {
-        let Some(gt) = &self.ground_truth else {
-            return Ok(None);
-        };
-        let truth = gt
-            .hands
-            .iter()
-            .map(|h| {
-                Ok(TruthSample {
-                    side: h.side,
-                    keypoints: keypoints(h)
-                        .map_err(|got| SampleError::TruthKeypoints { side: h.side, got })?,
-                    betas: h.betas.clone(),
-                })
+/// A results row's ground truth and estimates as samples (`None` without ground truth); an
+/// estimate without a status counts as tracked.
+pub fn samples(row: &Row) -> Result<Option<FrameSamples>, SampleError> {
+    let Some(gt) = &row.ground_truth else {
+        return Ok(None);
+    };
+    let truth = gt
+        .hands
+        .iter()
+        .map(|h| {
+            Ok(TruthSample {
+                side: h.side,
+                keypoints: keypoints(h).map_err(|got| SampleError::TruthKeypoints { side: h.side, got })?,
+                betas: h.betas.clone(),
             })
-            .collect::<Result<Vec<_>, SampleError>>()?;
-        let est = self
-            .hands
-            .iter()
-            .map(|h| {
-                let word = h.status.as_deref().unwrap_or("tracking");
-                let status = parse_status(word).ok_or_else(|| SampleError::Status(word.to_string()))?;
-                Ok(EstimateSample {
-                    side: h.side,
-                    status,
-                    keypoints: keypoints(h).map_err(|got| SampleError::Keypoints { side: h.side, got })?,
-                    betas: h.betas.clone(),
-                })
+        })
+        .collect::<Result<Vec<_>, SampleError>>()?;
+    let est = row
+        .hands
+        .iter()
+        .map(|h| {
+            Ok(EstimateSample {
+                side: h.side,
+                status: h.status.unwrap_or(TrackStatus::Tracking),
+                keypoints: keypoints(h).map_err(|got| SampleError::Keypoints { side: h.side, got })?,
+                betas: h.betas.clone(),
             })
-            .collect::<Result<Vec<_>, SampleError>>()?;
-        Ok(Some((truth, est)))
-    }
+        })
+        .collect::<Result<Vec<_>, SampleError>>()?;
+    Ok(Some((truth, est)))
 }
 
 /// Recomputes the report from a results file (one JSON row per line; blank lines are skipped, rows
@@ -519,8 +468,8 @@ pub fn evaluate_jsonl(
             continue;
         }
         let row_err = |source: RowError| MetricsError::Row { line: i + 1, source };
-        let row: ResultsRow = serde_json::from_str(&line).map_err(|e| row_err(e.into()))?;
-        if let Some((truth, est)) = row.samples().map_err(|source| {
+        let row: Row = serde_json::from_str(&line).map_err(|e| row_err(e.into()))?;
+        if let Some((truth, est)) = samples(&row).map_err(|source| {
             row_err(RowError::Frame {
                 frame: row.frame,
                 source,
@@ -531,3 +480,57 @@ pub fn evaluate_jsonl(
     }
     Ok(ev.report())
 }
+
+/// Why a results file cannot be evaluated; names the file or the model.
+#[derive(Debug, Error)]
+pub enum EvalError {
+    /// The file cannot be opened or a row is invalid.
+    #[error("{path}: {source}")]
+    Results {
+        /// The results file.
+        path: String,
+        /// What went wrong (with the line number for a bad row).
+        #[source]
+        source: MetricsError,
+    },
+    /// The shape model cannot be loaded.
+    #[error("--model {model}: {source}")]
+    Model {
+        /// The model argument.
+        model: String,
+        /// What went wrong.
+        #[source]
+        source: sharpy_hand::ModelError,
+    },
+    /// The shape model loads but has no usable shape space.
+    #[error("--model {model}: {source}")]
+    ShapeModel {
+        /// The model argument.
+        model: String,
+        /// What is wrong with it.
+        #[source]
+        source: MetricsError,
+    },
+}
+
+/// `sharpy eval`: recomputes the metrics sink's report from a `jsonl` sink's results file, with
+/// the shape error on `model` (`builtin` or a right-hand MANO-format .npz, as the nodes take it;
+/// a relative path from the working directory).
+pub fn evaluate_file(path: &std::path::Path, model: &str) -> Result<MetricsReport, EvalError> {
+    let npz = (!is_builtin(model)).then(|| std::path::Path::new(model));
+    let m = load_hand_pair(npz).map_err(|source| EvalError::Model {
+        model: model.to_string(),
+        source,
+    })?;
+    let shape = ShapeModels::new(&[&m.left, &m.right]).map_err(|source| EvalError::ShapeModel {
+        model: model.to_string(),
+        source,
+    })?;
+    let results_err = |source| EvalError::Results {
+        path: path.display().to_string(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(|e| results_err(e.into()))?;
+    evaluate_jsonl(std::io::BufReader::new(file), Some(shape)).map_err(results_err)
+}
+

@@ -17,7 +17,9 @@ use sharpy_geometry::Image;
 use sharpy_hand::CorrespondenceSpace;
 use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::segments::NUM_LABELS;
+use sharpy_messages::results::Row;
 use sharpy_messages::{BBox, HandTruth, HandUncertainty};
+use thiserror::Error;
 
 /// The observation truth of one detection: per segment, whether more than half of the pixels
 /// that `labels` (the detector's d(F) over `bbox`) gives the segment show, in the ground truth,
@@ -229,3 +231,84 @@ impl UncertaintyEval {
         s
     }
 }
+
+/// A results row whose hand cannot be scored: a per-segment or per-keypoint list of the wrong
+/// length.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+#[error("frame {frame}, {hand}: `{field}` has {got} entries, expected {expected}")]
+pub struct RowFieldError {
+    /// The row's frame index.
+    pub frame: u64,
+    /// Which hand: `left hand`, `true right hand`, …
+    pub hand: String,
+    /// The field.
+    pub field: &'static str,
+    /// Entries present.
+    pub got: usize,
+    /// Entries expected.
+    pub expected: usize,
+}
+
+/// The uncertainty evaluation recomputed from the rows of a results file (`sharpy eval` prints
+/// it): every estimated hand with per-segment verdicts and a ground-truth hand of the same side
+/// counts. `None` when no row carries both.
+pub fn evaluate_rows<'a>(
+    rows: impl IntoIterator<Item = &'a Row>,
+    criteria: TruthCriteria,
+) -> Result<Option<UncertaintyEval>, RowFieldError> {
+    // A per-segment or per-keypoint list of the row as its fixed-size array.
+    fn sized<T: Copy, const N: usize>(
+        frame: u64,
+        hand: &str,
+        field: &'static str,
+        v: &[T],
+    ) -> Result<[T; N], RowFieldError> {
+        <[T; N]>::try_from(v).map_err(|_| RowFieldError {
+            frame,
+            hand: hand.to_string(),
+            field,
+            got: v.len(),
+            expected: N,
+        })
+    }
+    let mut eval = UncertaintyEval::new(criteria);
+    for row in rows {
+        let Some(gt) = &row.ground_truth else { continue };
+        for est in &row.hands {
+            let Some(segments) = &est.segments else { continue };
+            let Some(t) = gt.hands.iter().find(|t| t.side == est.side) else {
+                continue;
+            };
+            let (estimate, truth) = (
+                format!("{} hand", est.side.name()),
+                format!("true {} hand", t.side.name()),
+            );
+            let f = row.frame;
+            let kp = sized(f, &estimate, "keypoints", &est.keypoints)?;
+            let tkp = sized(f, &truth, "keypoints", &t.keypoints)?;
+            let mut verdict = super::hand_uncertainty(est.side, sized(f, &estimate, "segments", segments)?);
+            if let Some(k) = &est.uncertain_keypoints {
+                verdict.uncertain_keypoints = sized(f, &estimate, "uncertain_keypoints", k)?;
+            }
+            verdict.wrong_observations = est
+                .wrong_observations
+                .as_ref()
+                .map(|w| sized(f, &estimate, "wrong_observations", w))
+                .transpose()?;
+            let segment_visible = t
+                .segment_visible
+                .as_ref()
+                .map(|v| sized(f, &truth, "segment_visible", v))
+                .transpose()?;
+            let truth = HandTruth {
+                side: t.side,
+                pose: None,
+                keypoints: tkp,
+                segment_visible,
+            };
+            eval.add(&verdict, &kp, &truth);
+        }
+    }
+    Ok((eval.hand_frames > 0).then_some(eval))
+}
+

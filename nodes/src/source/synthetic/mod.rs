@@ -10,6 +10,7 @@ pub use sharpy_synth::{
 use depth_noise::DepthNoise;
 use sharpy_graph::{DuplicateKind, Registry};
 use sharpy_hand::builtin::mismatch::{Mismatch, mismatched_hand};
+use sharpy_hand::npz::{BUILTIN_MODEL, is_builtin};
 use sharpy_hand::{NUM_BETAS, Side};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
@@ -71,7 +72,7 @@ sharpy_runtime::node_config! {
         /// draw a forearm below the wrist (not part of the hand mask)
         forearm: bool = SynthConfig::default().forearm => flag(),
         /// hand model to render: `builtin`, `mismatched` (outside the built-in hand's shape space: a finer mesh, other bone proportions, a bumpy skin; for tracking a hand the tracker's model cannot be) or a right-hand MANO-format .npz (the left hand is its mirror)
-        model: String = "builtin".to_string() => path(),
+        model: String = BUILTIN_MODEL.to_string() => path(),
     }
 }
 
@@ -121,8 +122,8 @@ pub fn config_from_params(params: &Params) -> Result<SynthConfig, BuildError> {
 
 /// Loads the hand models named by the `model` parameter.
 pub fn load_assets(ctx: &BuildContext, model: &str) -> Result<Assets, BuildError> {
-    if model == "builtin" || model.is_empty() {
-        return Assets::builtin().map_err(|e| BuildError::param_context("model", "builtin", e));
+    if is_builtin(model) {
+        return Assets::builtin().map_err(|e| BuildError::param_context("model", BUILTIN_MODEL, e));
     }
     if model == MISMATCHED_MODEL {
         let m = Mismatch::default();
