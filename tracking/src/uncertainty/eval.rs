@@ -17,7 +17,9 @@ use sharpy_geometry::Image;
 use sharpy_hand::CorrespondenceSpace;
 use sharpy_hand::NUM_KEYPOINTS;
 use sharpy_hand::segments::NUM_LABELS;
+use sharpy_messages::results::Row;
 use sharpy_messages::{BBox, HandTruth, HandUncertainty};
+use thiserror::Error;
 
 /// The observation truth of one detection: per segment, whether more than half of the pixels
 /// that `labels` (the detector's d(F) over `bbox`) gives the segment show, in the ground truth,
@@ -227,5 +229,144 @@ impl UncertaintyEval {
             pct(self.visible_flag_rate())
         );
         s
+    }
+}
+
+/// A results row whose hand cannot be scored: a per-segment or per-keypoint list of the wrong
+/// length.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+#[error("frame {frame}, {hand}: `{field}` has {got} entries, expected {expected}")]
+pub struct RowFieldError {
+    /// The row's frame index.
+    pub frame: u64,
+    /// Which hand: `left hand`, `true right hand`, …
+    pub hand: String,
+    /// The field.
+    pub field: &'static str,
+    /// Entries present.
+    pub got: usize,
+    /// Entries expected.
+    pub expected: usize,
+}
+
+/// The uncertainty evaluation recomputed from the rows of a results file (`sharpy eval` prints
+/// it): every estimated hand with per-segment verdicts and a ground-truth hand of the same side
+/// counts. `None` when no row carries both.
+pub fn evaluate_rows<'a>(
+    rows: impl IntoIterator<Item = &'a Row>,
+    criteria: TruthCriteria,
+) -> Result<Option<UncertaintyEval>, RowFieldError> {
+    // A per-segment or per-keypoint list of the row as its fixed-size array.
+    fn sized<T: Copy, const N: usize>(
+        frame: u64,
+        hand: &str,
+        field: &'static str,
+        v: &[T],
+    ) -> Result<[T; N], RowFieldError> {
+        <[T; N]>::try_from(v).map_err(|_| RowFieldError {
+            frame,
+            hand: hand.to_string(),
+            field,
+            got: v.len(),
+            expected: N,
+        })
+    }
+    let mut eval = UncertaintyEval::new(criteria);
+    for row in rows {
+        let Some(gt) = &row.ground_truth else { continue };
+        for est in &row.hands {
+            let Some(segments) = &est.segments else { continue };
+            let Some(t) = gt.hands.iter().find(|t| t.side == est.side) else {
+                continue;
+            };
+            let (estimate, truth) = (
+                format!("{} hand", est.side.name()),
+                format!("true {} hand", t.side.name()),
+            );
+            let f = row.frame;
+            let kp = sized(f, &estimate, "keypoints", &est.keypoints)?;
+            let tkp = sized(f, &truth, "keypoints", &t.keypoints)?;
+            let mut verdict = super::hand_uncertainty(est.side, sized(f, &estimate, "segments", segments)?);
+            if let Some(k) = &est.uncertain_keypoints {
+                verdict.uncertain_keypoints = sized(f, &estimate, "uncertain_keypoints", k)?;
+            }
+            verdict.wrong_observations = est
+                .wrong_observations
+                .as_ref()
+                .map(|w| sized(f, &estimate, "wrong_observations", w))
+                .transpose()?;
+            let segment_visible = t
+                .segment_visible
+                .as_ref()
+                .map(|v| sized(f, &truth, "segment_visible", v))
+                .transpose()?;
+            let truth = HandTruth {
+                side: t.side,
+                pose: None,
+                keypoints: tkp,
+                segment_visible,
+            };
+            eval.add(&verdict, &kp, &truth);
+        }
+    }
+    Ok((eval.hand_frames > 0).then_some(eval))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sharpy_core::Side;
+    use sharpy_messages::SegmentUncertainty;
+    use sharpy_messages::results::{GroundTruthRow, HandRow};
+
+    fn hand(side: Side, segments: Option<usize>) -> HandRow {
+        let row: HandRow = serde_json::from_str(&format!(
+            r#"{{"side": "{}", "keypoints": {}}}"#,
+            side.name(),
+            serde_json::to_string(&vec![[0.0, 0.0, 0.5]; NUM_KEYPOINTS]).unwrap_or_default()
+        ))
+        .expect("a hand row");
+        HandRow {
+            segments: segments.map(|n| vec![SegmentUncertainty::default(); n]),
+            ..row
+        }
+    }
+
+    fn row(frame: u64, estimate: HandRow) -> Row {
+        Row {
+            frame,
+            timestamp_ns: 0,
+            hands: vec![estimate],
+            ground_truth: Some(GroundTruthRow {
+                hands: vec![hand(Side::Right, None)],
+            }),
+        }
+    }
+
+    #[test]
+    fn rows_with_verdicts_and_truth_are_scored() {
+        let rows = [
+            row(0, hand(Side::Right, Some(NUM_LABELS))),
+            row(1, hand(Side::Right, None)),
+        ];
+        let eval = evaluate_rows(&rows, TruthCriteria::default()).expect("valid rows");
+        assert_eq!(eval.map(|e| e.hand_frames), Some(1));
+        // A hand of the other side has no truth to be held against.
+        let rows = [row(0, hand(Side::Left, Some(NUM_LABELS)))];
+        assert!(
+            evaluate_rows(&rows, TruthCriteria::default())
+                .expect("valid rows")
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_list_of_the_wrong_length_names_its_frame_hand_and_field() {
+        let rows = [row(7, hand(Side::Right, Some(3)))];
+        let e = evaluate_rows(&rows, TruthCriteria::default()).expect_err("3 segments");
+        assert_eq!(
+            e.to_string(),
+            "frame 7, right hand: `segments` has 3 entries, expected 20"
+        );
     }
 }
