@@ -23,13 +23,13 @@ fn text(o: &Output) -> String {
 fn tmp(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli").join(name);
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(&dir).expect("creating the test folder");
     dir
 }
 
 fn write_graph(dir: &Path, body: &str) -> String {
     let path = dir.join("graph.ron");
-    std::fs::write(&path, body).unwrap();
+    std::fs::write(&path, body).expect("writing a test file");
     path.to_string_lossy().into_owned()
 }
 
@@ -284,7 +284,7 @@ fn assert_bit_identical(graph: &str, set: &[&str], serial: &[&str]) {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = sharpy(&args);
         assert!(o.status.success(), "{}", text(&o));
-        let jsonl = std::fs::read(out.join("results.jsonl")).unwrap();
+        let jsonl = std::fs::read(out.join("results.jsonl")).expect("reading the run's results");
         assert_eq!(jsonl.iter().filter(|&&b| b == b'\n').count(), 24);
         assert!(out.join("stats.json").exists());
         results.push(jsonl);
@@ -663,7 +663,7 @@ fn source_graph(dir: &Path, source_kind: &str, path: &Path, sinks: &[&str]) -> S
             edges.join(", ")
         ),
     )
-    .unwrap();
+    .expect("writing the graph");
     graph.to_string_lossy().into_owned()
 }
 
@@ -675,13 +675,13 @@ fn folder_to_files_graph(dir: &Path, folder: &Path) -> String {
 /// The frames an MCAP file gives back, read by `sharpy` itself (mcap_reader → jsonl).
 fn frames_in_mcap(dir: &Path, mcap: &Path) -> usize {
     let dir = dir.join("read_back");
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(&dir).expect("creating the test folder");
     let graph = source_graph(&dir, "mcap_reader", mcap, &["jsonl"]);
     let out = dir.join("out");
     let o = sharpy(&["run", &graph, "--quiet", "--out", &out.to_string_lossy()]);
     assert!(o.status.success(), "the MCAP reads back: {}", text(&o));
     std::fs::read_to_string(out.join("results.jsonl"))
-        .unwrap()
+        .expect("reading the run's results")
         .lines()
         .count()
 }
@@ -691,11 +691,15 @@ fn fixture_copy(dir: &Path) -> PathBuf {
     let folder = dir.join("h2o");
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/h2o_tiny");
     for sub in ["", "rgb", "depth", "hand_pose"] {
-        std::fs::create_dir_all(folder.join(sub)).unwrap();
-        for e in std::fs::read_dir(fixture.join(sub)).unwrap() {
-            let p = e.unwrap().path();
+        std::fs::create_dir_all(folder.join(sub)).expect("creating the test folder");
+        for e in std::fs::read_dir(fixture.join(sub)).expect("listing the fixture") {
+            let p = e.expect("listing the fixture").path();
             if p.is_file() {
-                std::fs::copy(&p, folder.join(sub).join(p.file_name().unwrap())).unwrap();
+                std::fs::copy(
+                    &p,
+                    folder.join(sub).join(p.file_name().expect("a fixture file name")),
+                )
+                .expect("copying the fixture");
             }
         }
     }

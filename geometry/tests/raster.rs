@@ -7,7 +7,9 @@ use common::ray_cast;
 use sharpy_geometry::{CullMode, Intrinsics, NO_TRIANGLE, RasterOptions, Rasterizer, TriMesh};
 
 fn small_camera() -> Intrinsics {
-    Intrinsics::default_vga().scaled(160, 120).unwrap()
+    Intrinsics::default_vga()
+        .scaled(160, 120)
+        .expect("scaled intrinsics")
 }
 
 /// A sphere and a capsule overlapping it, in front of a tilted back plane.
@@ -32,7 +34,9 @@ fn scene() -> TriMesh {
 
 fn compare_with_ray_cast(mesh: &TriMesh, k: &Intrinsics, opts: RasterOptions) -> (usize, usize) {
     let mut r = Rasterizer::new(opts);
-    let vis = r.render(&mesh.vertices, &mesh.triangles, k).unwrap();
+    let vis = r
+        .render(&mesh.vertices, &mesh.triangles, k)
+        .expect("rendering the mesh");
     let (mut agree, mut total) = (0, 0);
     for v in 0..k.height {
         for u in 0..k.width {

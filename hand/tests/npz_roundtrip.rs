@@ -11,12 +11,12 @@ use std::io::{Cursor, Read, Write};
 use std::path::Path;
 
 fn entries(bytes: &[u8]) -> BTreeMap<String, Vec<u8>> {
-    let mut z = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
+    let mut z = zip::ZipArchive::new(Cursor::new(bytes)).expect("reading the npz");
     let mut out = BTreeMap::new();
     for i in 0..z.len() {
-        let mut f = z.by_index(i).unwrap();
+        let mut f = z.by_index(i).expect("reading the npz");
         let mut data = Vec::new();
-        f.read_to_end(&mut data).unwrap();
+        f.read_to_end(&mut data).expect("reading the npz");
         out.insert(f.name().trim_end_matches(".npy").to_string(), data);
     }
     out
@@ -31,10 +31,11 @@ fn pack(arrays: &BTreeMap<String, Vec<u8>>, stored: bool) -> Vec<u8> {
     };
     let opts = zip::write::SimpleFileOptions::default().compression_method(method);
     for (name, data) in arrays {
-        w.start_file(format!("{name}.npy"), opts).unwrap();
-        w.write_all(data).unwrap();
+        w.start_file(format!("{name}.npy"), opts)
+            .expect("writing the npz");
+        w.write_all(data).expect("writing the npz");
     }
-    w.finish().unwrap().into_inner()
+    w.finish().expect("writing the npz").into_inner()
 }
 
 fn load(arrays: &BTreeMap<String, Vec<u8>>) -> Result<sharpy_hand::HandModel, ModelError> {

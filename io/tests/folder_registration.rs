@@ -17,8 +17,8 @@ const CALIBRATION: &str = r#"{
 fn folder(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(dir.join("rgb")).unwrap();
-    std::fs::create_dir_all(dir.join("depth")).unwrap();
+    std::fs::create_dir_all(dir.join("rgb")).expect("creating the test folder");
+    std::fs::create_dir_all(dir.join("depth")).expect("creating the test folder");
     dir
 }
 

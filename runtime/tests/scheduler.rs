@@ -174,7 +174,7 @@ impl Probe {
         }
     }
     fn seen(&self) -> Vec<(u64, Option<u64>)> {
-        self.seen.lock().unwrap().clone()
+        self.seen.lock().expect("the sink's lock").clone()
     }
 }
 
