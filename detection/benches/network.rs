@@ -6,7 +6,7 @@
 //! case runs with the node's default 1 inference thread and with 2 (`threads: 2`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sharpy_detection::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
+use sharpy_detection::network::decode::DecodeConfig;
 use sharpy_detection::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_synth::{Generator, HandSet, Sequence, SynthConfig};
 use std::hint::black_box;
@@ -15,14 +15,6 @@ use std::hint::black_box;
 mod truth_common;
 use truth_common::truth_hands;
 
-const CFG: DecodeConfig = DecodeConfig {
-    score_threshold: 0.5,
-    nms_iou: 0.5,
-    max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
-    guided_sides: GuidedSides::Fused,
-};
-
 fn detector() -> Option<NetworkDetector> {
     match std::env::var("SHARPY_NETWORK_MODEL") {
         Ok(path) => Some(
@@ -30,12 +22,12 @@ fn detector() -> Option<NetworkDetector> {
                 std::path::Path::new(&path),
                 160,
                 120,
-                CFG,
+                DecodeConfig::default(),
                 DEFAULT_ROI_MARGIN as f32,
             )
             .unwrap_or_else(|e| panic!("SHARPY_NETWORK_MODEL: {e}")),
         ),
-        Err(_) => NetworkDetector::shipped(CFG, DEFAULT_ROI_MARGIN as f32)
+        Err(_) => NetworkDetector::shipped(DecodeConfig::default(), DEFAULT_ROI_MARGIN as f32)
             .map(|r| r.unwrap_or_else(|e| panic!("{e}"))),
     }
 }

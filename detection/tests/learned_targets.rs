@@ -10,7 +10,7 @@
 //! the tests are ignored (not passed) and run on demand; any model can be measured with them: `SHARPY_LEARNED_MODEL=path.onnx cargo test --release -p
 //! sharpy-detection --test learned_targets -- --ignored --nocapture` prints the figures.
 
-use sharpy_detection::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
+use sharpy_detection::network::decode::DecodeConfig;
 use sharpy_detection::network::{DEFAULT_ROI_MARGIN, NetworkDetector};
 use sharpy_hand::builtin::builtin_hand;
 use sharpy_hand::{CorrespondenceSpace, PerSide, Side};
@@ -30,14 +30,6 @@ const WIDTH: u32 = 320;
 const HEIGHT: u32 = 240;
 /// Tracking-crop margin: the node's default (relative to the hand, so the same at any frame size).
 const ROI_MARGIN: f32 = DEFAULT_ROI_MARGIN as f32;
-
-const CFG: DecodeConfig = DecodeConfig {
-    score_threshold: 0.5,
-    nms_iou: 0.5,
-    max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
-    guided_sides: GuidedSides::Fused,
-};
 
 /// The figures of one mode, pooled over the rendered frames.
 #[derive(Clone, Debug, Default)]
@@ -69,9 +61,15 @@ impl Figures {
 /// The model under test: `SHARPY_LEARNED_MODEL` when set, else the shipped one.
 fn detector() -> NetworkDetector {
     match std::env::var("SHARPY_LEARNED_MODEL") {
-        Ok(path) => NetworkDetector::load(std::path::Path::new(&path), 160, 120, CFG, ROI_MARGIN)
-            .unwrap_or_else(|e| panic!("SHARPY_LEARNED_MODEL: {e}")),
-        Err(_) => NetworkDetector::shipped(CFG, ROI_MARGIN)
+        Ok(path) => NetworkDetector::load(
+            std::path::Path::new(&path),
+            160,
+            120,
+            DecodeConfig::default(),
+            ROI_MARGIN,
+        )
+        .unwrap_or_else(|e| panic!("SHARPY_LEARNED_MODEL: {e}")),
+        Err(_) => NetworkDetector::shipped(DecodeConfig::default(), ROI_MARGIN)
             .expect("this build ships no detector model")
             .unwrap_or_else(|e| panic!("{e}")),
     }

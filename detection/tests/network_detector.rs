@@ -4,7 +4,7 @@
 //! that break the contract are refused. The `network` node itself: `nodes/tests/network_node.rs`.
 
 use sharpy_detection::network::decode::Roi;
-use sharpy_detection::network::decode::{DEFAULT_MIN_RELATIVE_SIZE, DecodeConfig, GuidedSides};
+use sharpy_detection::network::decode::DecodeConfig;
 use sharpy_detection::network::model::{ModelError, NetworkModel};
 use sharpy_detection::network::{
     DEFAULT_ROI_MARGIN, NetworkDetector, NetworkError, SideMemory, depth_plane, roi_for,
@@ -12,45 +12,17 @@ use sharpy_detection::network::{
 use sharpy_geometry::Image;
 use sharpy_hand::Side;
 use sharpy_messages::{BBox, DetectedHand, Hands};
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+mod painted_common;
+use painted_common::{bbox, close, filled, fixture, painted};
 
 /// The node's default tracking-crop margin, as the detector takes it.
 const MARGIN: f32 = DEFAULT_ROI_MARGIN as f32;
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(name)
-}
-
-const CFG: DecodeConfig = DecodeConfig {
-    score_threshold: 0.5,
-    nms_iou: 0.5,
-    max_hands: 2,
-    min_relative_size: DEFAULT_MIN_RELATIVE_SIZE as f32,
-    guided_sides: GuidedSides::Fused,
-};
-
-/// A grey 320×240 image with filled axis-aligned rectangles of pure colours.
-fn painted(rects: &[(BBox, [u8; 3])]) -> Image<[u8; 3]> {
-    Image::from_fn(320, 240, |x, y| {
-        rects
-            .iter()
-            .find(|(b, _)| b.contains(x, y))
-            .map_or([50, 50, 50], |r| r.1)
-    })
-}
-
 /// No depth: the RGB fixtures ignore it.
 fn no_depth() -> Image<u16> {
     Image::new(0, 0, 0)
-}
-
-fn close(a: BBox, b: BBox, tol: u32) -> bool {
-    a.x0.abs_diff(b.x0) <= tol
-        && a.y0.abs_diff(b.y0) <= tol
-        && a.x1.abs_diff(b.x1) <= tol
-        && a.y1.abs_diff(b.y1) <= tol
 }
 
 fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
@@ -69,7 +41,14 @@ fn mask_iou(h: &DetectedHand, truth: BBox) -> f32 {
 
 #[test]
 fn rgbd_model_reads_the_depth_plane() {
-    let det = NetworkDetector::load(&fixture("detector_rgbd.onnx"), 160, 120, CFG, MARGIN).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_rgbd.onnx"),
+        160,
+        120,
+        DecodeConfig::default(),
+        MARGIN,
+    )
+    .expect("load");
     assert!(det.takes_depth());
     // A flat grey scene at 1 m with a box 20 cm in front of it: the fixture calls everything nearer
     // than the median depth a left hand; colour carries nothing.
@@ -132,7 +111,14 @@ fn depth_plane_is_relative_to_the_median_and_clipped() {
 
 #[test]
 fn dense_model_finds_the_painted_hands() {
-    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, MARGIN).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_dense.onnx"),
+        160,
+        120,
+        DecodeConfig::default(),
+        MARGIN,
+    )
+    .expect("load");
     let left = BBox {
         x0: 40,
         y0: 60,
@@ -175,7 +161,14 @@ fn dense_model_finds_the_painted_hands() {
 #[test]
 fn roi_crop_maps_boxes_back_to_the_frame() {
     // A margin of a third of the previous box's longer side (60 px): 20 px.
-    let det = NetworkDetector::load(&fixture("detector_dense.onnx"), 64, 48, CFG, 1.0 / 3.0).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_dense.onnx"),
+        64,
+        48,
+        DecodeConfig::default(),
+        1.0 / 3.0,
+    )
+    .expect("load");
     let hand = BBox {
         x0: 200,
         y0: 150,
@@ -322,23 +315,6 @@ fn inference_is_bit_identical_on_any_thread_count() {
             "{threads} threads"
         );
     }
-}
-
-/// A detection of `side` whose mask fills `b` (F = 0.5 everywhere).
-fn filled(side: Side, b: BBox) -> DetectedHand {
-    DetectedHand {
-        side,
-        score: 0.9,
-        bbox: b,
-        mask: Image::new(b.width(), b.height(), 255),
-        correspondence: Image::new(b.width(), b.height(), [0.5; 3]),
-        detector: None,
-        landmarks: None,
-    }
-}
-
-fn bbox(x0: u32, y0: u32, x1: u32, y1: u32) -> BBox {
-    BBox { x0, y0, x1, y1 }
 }
 
 /// `filled` with a score.
@@ -645,7 +621,14 @@ fn the_shipped_calibration_belongs_to_the_shipped_model() {
 #[test]
 fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
     // correspondence = log(image): finite on this frame, −∞ once one pixel is black.
-    let det = NetworkDetector::load(&fixture("detector_log_corr.onnx"), 160, 120, CFG, MARGIN).expect("load");
+    let det = NetworkDetector::load(
+        &fixture("detector_log_corr.onnx"),
+        160,
+        120,
+        DecodeConfig::default(),
+        MARGIN,
+    )
+    .expect("load");
     let blob = BBox {
         x0: 40,
         y0: 40,
@@ -681,7 +664,7 @@ fn a_frame_whose_model_outputs_are_not_finite_has_no_hands_and_is_counted() {
 fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
     // Found by the fuzz replay: a graph output no node produces made tract panic.
     let path = fixture("detector_dangling_output.onnx");
-    let err = NetworkDetector::load(&path, 160, 120, CFG, MARGIN)
+    let err = NetworkDetector::load(&path, 160, 120, DecodeConfig::default(), MARGIN)
         .expect_err("refused")
         .to_string();
     assert!(
@@ -689,7 +672,14 @@ fn a_model_the_onnx_parser_panics_on_is_a_bad_model_not_a_crash() {
         "{err}"
     );
     // The guard leaves other panics alone, and a good model still loads after it.
-    NetworkDetector::load(&fixture("detector_dense.onnx"), 160, 120, CFG, MARGIN).expect("loads");
+    NetworkDetector::load(
+        &fixture("detector_dense.onnx"),
+        160,
+        120,
+        DecodeConfig::default(),
+        MARGIN,
+    )
+    .expect("loads");
 }
 
 /// A fixture's array of numbers (`what` names it when it is not one).

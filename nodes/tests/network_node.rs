@@ -11,32 +11,12 @@ use sharpy_messages::{BBox, DetectedHand, Frame, Hands};
 use sharpy_nodes::detect::network::kind as network_kind;
 use sharpy_runtime::{BuildContext, Flow, FrameContext, Inputs, Outputs, ParamValue, Params};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
-/// A fixture of the detector crate's tests.
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../detection/tests/fixtures")
-        .join(name)
-}
-
-/// A grey 320×240 image with filled axis-aligned rectangles of pure colours.
-fn painted(rects: &[(BBox, [u8; 3])]) -> Image<[u8; 3]> {
-    Image::from_fn(320, 240, |x, y| {
-        rects
-            .iter()
-            .find(|(b, _)| b.contains(x, y))
-            .map_or([50, 50, 50], |r| r.1)
-    })
-}
-
-fn close(a: BBox, b: BBox, tol: u32) -> bool {
-    a.x0.abs_diff(b.x0) <= tol
-        && a.y0.abs_diff(b.y0) <= tol
-        && a.x1.abs_diff(b.x1) <= tol
-        && a.y1.abs_diff(b.y1) <= tol
-}
+#[path = "../../detection/tests/painted_common/mod.rs"]
+mod painted_common;
+use painted_common::{bbox, close, filled, fixture, painted};
 
 fn params(values: &[(&str, ParamValue)]) -> Result<Params, (String, String)> {
     let given: BTreeMap<String, ParamValue> =
@@ -147,23 +127,6 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
         ("input_size", ParamValue::Str("big".into())),
     ]);
     assert!(size.contains("input_size"), "{size}");
-}
-
-/// A detection of `side` whose mask fills `b` (F = 0.5 everywhere).
-fn filled(side: Side, b: BBox) -> DetectedHand {
-    DetectedHand {
-        side,
-        score: 0.9,
-        bbox: b,
-        mask: Image::new(b.width(), b.height(), 255),
-        correspondence: Image::new(b.width(), b.height(), [0.5; 3]),
-        detector: None,
-        landmarks: None,
-    }
-}
-
-fn bbox(x0: u32, y0: u32, x1: u32, y1: u32) -> BBox {
-    BBox { x0, y0, x1, y1 }
 }
 
 /// One frame of a painted hand through a network node built from `values`: its detections.
