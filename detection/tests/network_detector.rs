@@ -3,8 +3,8 @@
 //! frame and matches the training recipe, the side memory keeps a tracked hand's side, and models
 //! that break the contract are refused. The `network` node itself: `nodes/tests/network_node.rs`.
 
-use sharpy_detection::network::decode::Roi;
 use sharpy_detection::network::decode::DecodeConfig;
+use sharpy_detection::network::decode::Roi;
 use sharpy_detection::network::model::{ModelError, NetworkModel};
 use sharpy_detection::network::{
     DEFAULT_ROI_MARGIN, NetworkDetector, NetworkError, SideMemory, depth_plane, roi_for,

@@ -178,7 +178,7 @@ impl Node for UncertaintyNode {
         let (Some(states), Some(frame)) = (inputs.get(STATES)?, inputs.get(FRAME)?) else {
             // Nothing fitted this frame: an explicit empty verdict (absence is a message).
             outputs.put(
-                "uncertainty",
+                UNCERTAINTY,
                 Uncertainties {
                     frame: ctx.frame,
                     hands: Vec::new(),
@@ -288,7 +288,7 @@ impl Node for UncertaintyNode {
             hands.push(verdict);
         }
         outputs.put(
-            "uncertainty",
+            UNCERTAINTY,
             Uncertainties {
                 frame: ctx.frame,
                 hands,

@@ -188,7 +188,7 @@ impl Node for MediapipeNode {
         self.detections += hands.len() as u64;
         self.palm_frames += u64::from(self.tracker.ran_palm_detection());
         outputs.put(
-            "hands",
+            HANDS,
             Hands {
                 frame: frame.index,
                 hands,

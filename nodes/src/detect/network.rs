@@ -171,7 +171,7 @@ impl Node for NetworkNode {
             self.roi_frames += 1;
         }
         outputs.put(
-            "hands",
+            HANDS,
             Hands {
                 frame: frame.index,
                 hands,

@@ -107,7 +107,7 @@ impl Node for Oracle {
         self.frames += 1;
         self.detections += hands.len() as u64;
         outputs.put(
-            "hands",
+            HANDS,
             Hands {
                 frame: frame.index,
                 hands,

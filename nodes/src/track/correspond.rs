@@ -64,7 +64,7 @@ impl Node for Correspond {
         // Absence is a message: no detections in → an empty list out.
         let Some(hands) = inputs.get(HANDS)? else {
             outputs.put(
-                "labelled",
+                LABELLED,
                 Labelled {
                     frame: ctx.frame,
                     hands: Vec::new(),
