@@ -74,7 +74,7 @@ fn build(ctx: &BuildContext, p: &Params) -> Result<Box<dyn Node>, BuildError> {
     let c = NetworkConfig::from_params(p)?;
     let path = c.model.as_str();
     let (width, height) =
-        parse_input_size(&c.input_size).map_err(|e| BuildError::param("input_size", e.to_string()))?;
+        parse_input_size(&c.input_size).map_err(|e| BuildError::param_error("input_size", e))?;
     let shipped = path.trim().is_empty();
     if shipped && SHIPPED_MODEL.is_none() {
         return Err(BuildError::param(

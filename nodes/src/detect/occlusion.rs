@@ -26,7 +26,7 @@ sharpy_runtime::node_config! {
 pub fn occlusion_from_params(p: &Params) -> Result<Occlusion, BuildError> {
     let c = OcclusionConfig::from_params(p)?;
     let swap = FingerSwap::new(&c.swap_finger, &c.swap_as, c.swap_first, c.swap_last)
-        .map_err(|e| BuildError::param(e.field(), e.to_string()))?;
+        .map_err(|e| BuildError::param_error(e.field(), e))?;
     Ok(Occlusion {
         swap,
         bleed: c.occlusion_bleed as u32,

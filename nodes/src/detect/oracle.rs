@@ -73,7 +73,7 @@ fn build_oracle(ctx: &sharpy_runtime::BuildContext, p: &Params) -> Result<Box<dy
     };
     let models = crate::model::load_models(ctx, p.str("model")?)?;
     let spaces = PerSide::try_from_fn(|s| {
-        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param("model", e.to_string()))
+        CorrespondenceSpace::new(&models[s]).map_err(|e| BuildError::param_error("model", e))
     })?;
     Ok(Box::new(Oracle {
         spaces,

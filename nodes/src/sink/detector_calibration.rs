@@ -101,8 +101,8 @@ impl DetectorCalibration {
             None => self.model = Some((info.model.clone(), info.model_crc32)),
             Some((name, crc)) if *crc != info.model_crc32 => {
                 return Err(NodeError::new(format!(
-                    "frame {}: detections of two models ({name} and {}); calibrate one model at a time",
-                    frame.index, info.model
+                    "detections of two models ({name} and {}); calibrate one model at a time",
+                    info.model
                 )));
             }
             Some(_) => {}

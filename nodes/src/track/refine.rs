@@ -333,9 +333,7 @@ impl Refine {
         for side in [Side::Left, Side::Right] {
             self.ws[side]
                 .reserve(&self.hands[side], size.0, size.1)
-                .map_err(|e| {
-                    NodeError::with_context(format_args!("frame {}: {side:?} hand", frame.index), e)
-                })?;
+                .map_err(|e| NodeError::with_context(format_args!("{side:?} hand"), e))?;
         }
         self.reserved_for = Some(size);
         Ok(())
