@@ -22,7 +22,9 @@ const EXPORT: [&str; 8] = [
     "tests/fixtures/realsense/depth_camera.json",
     "--out",
 ];
-/// Median keypoint difference allowed between the two runs, m.
+/// Median keypoint difference allowed between the two runs, m (the runs need the learned
+/// detector).
+#[cfg(feature = "network")]
 const MAX_MEDIAN_DIFFERENCE: f64 = 0.015;
 
 fn scratch(name: &str) -> PathBuf {
