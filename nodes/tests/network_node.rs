@@ -51,20 +51,8 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
     ])
     .expect("params");
     let mut node = (kind.factory)(&ctx(), &p).expect("build");
-    let hand = BBox {
-        x0: 100,
-        y0: 100,
-        x1: 150,
-        y1: 160,
-    };
-    let frame = Frame {
-        index: 0,
-        timestamp_ns: 0,
-        intrinsics: sharpy_geometry::Intrinsics::default_vga(),
-        color: painted(&[(hand, [0, 255, 0])]),
-        depth: Image::new(320, 240, 0),
-        ground_truth: None,
-    };
+    let hand = bbox(100, 100, 150, 160);
+    let frame = green_hand(hand);
     let mut previous: Option<Arc<Hands>> = None;
     for f in 0..3u64 {
         let fr = Frame {
@@ -129,20 +117,25 @@ fn node_runs_with_feedback_and_refuses_bad_models() {
     assert!(size.contains("input_size"), "{size}");
 }
 
-/// One frame of a painted hand through a network node built from `values`: its detections.
-fn detect_once(values: &[(&str, ParamValue)]) -> Result<Vec<DetectedHand>, String> {
-    let kind = network_kind();
-    let p = params(values).map_err(|(n, m)| format!("{n}: {m}"))?;
-    let mut node = (kind.factory)(&ctx(), &p).map_err(|e| e.to_string())?;
-    let hand = bbox(100, 100, 150, 160);
-    let frame = Frame {
+/// Frame 0: a green hand painted on grey at `hand`, no depth.
+fn green_hand(hand: BBox) -> Frame {
+    Frame {
         index: 0,
         timestamp_ns: 0,
         intrinsics: sharpy_geometry::Intrinsics::default_vga(),
         color: painted(&[(hand, [0, 255, 0])]),
         depth: Image::new(320, 240, 0),
         ground_truth: None,
-    };
+    }
+}
+
+/// One frame of a painted hand through a network node built from `values`: its detections.
+fn detect_once(values: &[(&str, ParamValue)]) -> Result<Vec<DetectedHand>, String> {
+    let kind = network_kind();
+    let p = params(values).map_err(|(n, m)| format!("{n}: {m}"))?;
+    let mut node = (kind.factory)(&ctx(), &p).map_err(|e| e.to_string())?;
+    let hand = bbox(100, 100, 150, 160);
+    let frame = green_hand(hand);
     let packets = vec![
         Some(Arc::new(frame) as Arc<dyn std::any::Any + Send + Sync>),
         None,

@@ -7,12 +7,10 @@
 //! surface off the measured one. Re-pairing by position keeps what the depth says (where the
 //! surface is) and leaves where each part of the hand goes to the other terms (the 2D landmarks).
 
+use crate::matching::Tree;
 use kiddo::SquaredEuclidean;
-use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use sharpy_core::vec3::dot;
 use sharpy_messages::Match3d;
-
-type Tree = ImmutableKdTree<f32, u32, 3, 16>;
 
 /// `matches` with each vertex replaced by the nearest camera-facing vertex of the posed model
 /// (`vertices`, `normals`: camera frame, metres); unchanged when no vertex faces the camera.

@@ -4,9 +4,10 @@
 //! Schedule: stage 1 minimises E over all of C3d for up to `max_iterations`, without E2d unless
 //! `e2d_in_first_stage` (a coarse, cheap alignment: E2d only helps near the solution, where the
 //! rendered and predicted silhouettes overlap); then pairs with |z_p − z_v| > t_3d on the current
-//! model are dropped (the paper's third filter, §3.2; with [`Pairing::Closest`] each point is first
-//! paired again with the nearest camera-facing vertex of that model) and λ is recomputed; stage 2 runs the full
-//! energy for up to `max_iterations` again (LM stops much earlier once E stops falling). E2d uses
+//! model are dropped (the paper's third filter, §3.2; with [`Pairing::Closest`] each point is
+//! first paired again with the nearest camera-facing vertex of that model) and λ is recomputed;
+//! stage 2 runs the full energy for up to `max_iterations` again (LM stops much earlier once E
+//! stops falling). E2d uses
 //! at most `max_c2d` pixels of C2d (a regular subsample, deterministic). Anytime: each stage returns the best point it
 //! evaluated; an optional wall-clock budget ends the fit early (off by default: it breaks
 //! bit-determinism). Parameters whose joints have too few matches are frozen at their start value
@@ -513,13 +514,18 @@ pub fn fit(
     let (filtered, closest);
     if two_stages {
         match cfg.pairing {
-            Pairing::Predicted => ctx.skinner.forward_hand_without_normals(&x, &mut ws.skin),
-            Pairing::Closest => ctx.skinner.forward_hand(&x, &mut ws.skin),
-        }
-        .map_err(EnergyError::from)?;
-        if cfg.pairing == Pairing::Closest {
-            closest = closest_front_vertices(data.c3d, &ws.skin.vertices, &ws.skin.normals);
-            data.c3d = &closest;
+            Pairing::Predicted => ctx
+                .skinner
+                .forward_hand_without_normals(&x, &mut ws.skin)
+                .map_err(EnergyError::from)?,
+            Pairing::Closest => {
+                // Facing the camera needs the posed normals.
+                ctx.skinner
+                    .forward_hand(&x, &mut ws.skin)
+                    .map_err(EnergyError::from)?;
+                closest = closest_front_vertices(data.c3d, &ws.skin.vertices, &ws.skin.normals);
+                data.c3d = &closest;
+            }
         }
         filtered = filter_depth(&data, &ws.skin.vertices, cfg.t_3d);
         data.active = &filtered;

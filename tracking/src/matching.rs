@@ -19,9 +19,10 @@ pub const DEFAULT_T_DEPTH: f32 = 0.15;
 /// Reference default of t_n: pixels whose depth normal has |n_z| below this are dropped.
 pub const DEFAULT_T_NORMAL: f32 = 0.1;
 
-/// A k-d tree over correspondence colours; items index the slice it was built from. Buckets of
-/// 16 (the matching bench, every pixel: 2.15 ms against 2.46 with 32 and 2.40 with 8).
-type Tree = ImmutableKdTree<f32, u32, 3, 16>;
+/// A k-d tree over 3-vectors (correspondence colours here, posed vertices in
+/// [`crate::closest`]); items index the slice it was built from. Buckets of 16 (the matching
+/// bench, every pixel: 2.15 ms against 2.46 with 32 and 2.40 with 8).
+pub(crate) type Tree = ImmutableKdTree<f32, u32, 3, 16>;
 
 /// Where the nearest vertex of a pixel is searched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

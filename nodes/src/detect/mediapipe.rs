@@ -15,16 +15,14 @@ use sharpy_detection::mediapipe::{detector_info, one_hand_per_side, to_detected,
 use sharpy_detection::network::SideMemory;
 use sharpy_detection::network::model::read_model_file;
 use sharpy_landmarks::{HandTracker, LandmarksError, TrackerConfig};
-use sharpy_messages::{DetectedHand, DetectorInfo, Frame, Hands};
+use sharpy_messages::{DetectedHand, DetectorInfo, Hands};
 use sharpy_runtime::{
-    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
+    BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params,
 };
 use std::sync::Arc;
 use std::time::Instant;
 
-// The node's ports: each name with its message type, for its kind and its process alike.
-const FRAME: Port<Frame> = Port::new("frame");
-const HANDS: Port<Hands> = Port::new("hands");
+use super::{FRAME, HANDS};
 
 sharpy_runtime::node_config! {
     /// The `mediapipe_hands` node's parameters.

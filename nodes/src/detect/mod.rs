@@ -3,6 +3,13 @@
 //! and `mediapipe_hands` sit beside it. The algorithms live in `sharpy-detection`.
 
 use sharpy_graph::{DuplicateKind, Registry};
+use sharpy_messages::{Frame, Hands};
+use sharpy_runtime::Port;
+
+// Every detector reads the frame and gives hands on ports of the same names, so that a graph
+// swaps one detector for another without touching its edges.
+pub(crate) const FRAME: Port<Frame> = Port::new("frame");
+pub(crate) const HANDS: Port<Hands> = Port::new("hands");
 
 #[cfg(feature = "network")]
 pub mod mediapipe;

@@ -11,16 +11,16 @@ use sharpy_detection::network::{
     CalibrationSource, DEFAULT_INPUT_SIZE, DEFAULT_ROI_MARGIN, DEFAULT_SEARCH_EVERY, NetworkDetector,
     NetworkTracker, SHIPPED_MODEL, SHIPPED_MODEL_NAME, detector_info, parse_input_size,
 };
-use sharpy_messages::{DetectorInfo, Frame, Hands};
+use sharpy_messages::{DetectorInfo, Hands};
 use sharpy_runtime::{
     BuildContext, BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
 };
 use std::sync::Arc;
 use std::time::Instant;
 
-// The node's ports: each name with its message type, for its kind and its process alike.
-const FRAME: Port<Frame> = Port::new("frame");
-const HANDS: Port<Hands> = Port::new("hands");
+use super::{FRAME, HANDS};
+
+// The node's own ports beside the detectors' FRAME and HANDS.
 const LANDMARKS: Port<Hands> = Port::new("landmarks");
 const PREVIOUS: Port<Hands> = Port::new("previous");
 

@@ -5,14 +5,10 @@ use super::occlusion::occlusion_from_params;
 use sharpy_detection::occlusion::Occlusion;
 use sharpy_detection::oracle::{Corruption, detect};
 use sharpy_hand::{CorrespondenceSpace, PerSide};
-use sharpy_messages::{Frame, Hands};
-use sharpy_runtime::{
-    BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params, Port,
-};
+use sharpy_messages::Hands;
+use sharpy_runtime::{BuildError, Flow, FrameContext, Inputs, Node, NodeError, NodeKind, Outputs, Params};
 
-// The node's ports: each name with its message type, for its kind and its process alike.
-const FRAME: Port<Frame> = Port::new("frame");
-const HANDS: Port<Hands> = Port::new("hands");
+use super::{FRAME, HANDS};
 
 /// The `oracle` kind: ground-truth detections with optional network-like mistakes.
 pub fn kind() -> NodeKind {

@@ -319,16 +319,17 @@ mod tests {
     use sharpy_messages::SegmentUncertainty;
     use sharpy_messages::results::{GroundTruthRow, HandRow};
 
+    /// A hand of `side` half a metre away, with `segments` verdicts when given.
     fn hand(side: Side, segments: Option<usize>) -> HandRow {
-        let row: HandRow = serde_json::from_str(&format!(
-            r#"{{"side": "{}", "keypoints": {}}}"#,
-            side.name(),
-            serde_json::to_string(&vec![[0.0, 0.0, 0.5]; NUM_KEYPOINTS]).unwrap_or_default()
-        ))
-        .expect("a hand row");
+        let at = HandTruth {
+            side,
+            pose: None,
+            keypoints: [[0.0, 0.0, 0.5]; NUM_KEYPOINTS],
+            segment_visible: None,
+        };
         HandRow {
             segments: segments.map(|n| vec![SegmentUncertainty::default(); n]),
-            ..row
+            ..HandRow::from_truth(&at)
         }
     }
 
