@@ -30,7 +30,7 @@ use sharpy_runtime::{
 };
 use sharpy_tracking::matching::{MatchConfig, MatchMode, Matcher};
 use sharpy_tracking::uncertainty::eval::wrong_observations;
-pub use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
+use sharpy_tracking::uncertainty::eval::{TruthCriteria, UncertaintyEval};
 use sharpy_tracking::uncertainty::{
     Eps2dUnits, SegmentModel, UncertaintyConfig, judge_hand, render_correspondence, unobserved_hand,
 };
